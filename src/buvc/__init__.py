@@ -1,0 +1,1 @@
+"""buvc: safe multi-robot coverage control with buffered uncertain Voronoi cells."""
