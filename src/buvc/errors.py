@@ -1,0 +1,34 @@
+"""Typed errors raised for user mistakes (bad scenario files, bad arguments).
+
+The CLI turns every :class:`BuvcError` into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+
+class BuvcError(Exception):
+    """Base class of every error that is the user's to fix."""
+
+
+class ScenarioError(BuvcError, ValueError):
+    """A scenario file or override is invalid.
+
+    Parameters
+    ----------
+    message
+        What is wrong.
+    source
+        The file (or ``"<override>"``) the value came from, if known.
+    key
+        The dotted key path of the offending value, e.g. ``"robots.positions[3]"``.
+    """
+
+    def __init__(self, message: str, source: str | None = None, key: str | None = None):
+        self.message = message
+        self.source = source
+        self.key = key
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        where = ": ".join(p for p in (self.source, self.key) if p)
+        return f"{where}: {self.message}" if where else self.message

@@ -1,0 +1,59 @@
+"""The robot team: positions, sizes and positioning uncertainties."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Robots:
+    """An immutable team of ``n`` disc robots.
+
+    Parameters
+    ----------
+    positions
+        ``(n, 2)`` centres.
+    radii
+        ``(n,)`` radii ``r_i >= 0``.
+    uncertainties
+        ``(n,)`` positioning-uncertainty factors ``lambda_i`` in ``[0, 1]``.
+
+    Examples
+    --------
+    >>> team = Robots.make([[0, 0], [1, 0]], radius=0.2, uncertainty=0.5)
+    >>> team.n
+    2
+    """
+
+    positions: np.ndarray
+    radii: np.ndarray
+    uncertainties: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = np.array(self.positions, dtype=float).reshape(-1, 2)
+        r = np.broadcast_to(np.asarray(self.radii, dtype=float), (len(p),)).copy()
+        lam = np.broadcast_to(np.asarray(self.uncertainties, dtype=float), (len(p),)).copy()
+        for a in (p, r, lam):
+            a.setflags(write=False)
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "radii", r)
+        object.__setattr__(self, "uncertainties", lam)
+
+    @classmethod
+    def make(cls, positions, radius=0.0, uncertainty=0.0) -> Robots:
+        """Build a team, broadcasting scalar ``radius`` and ``uncertainty``."""
+        return cls(np.asarray(positions, dtype=float), radius, uncertainty)
+
+    @property
+    def n(self) -> int:
+        return len(self.positions)
+
+    def with_positions(self, positions: np.ndarray) -> Robots:
+        """The same robots at new positions."""
+        return Robots(positions, self.radii, self.uncertainties)
+
+    def subset(self, index) -> Robots:
+        """The robots selected by ``index`` (an index array or boolean mask)."""
+        return Robots(self.positions[index], self.radii[index], self.uncertainties[index])

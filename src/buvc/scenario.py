@@ -1,0 +1,89 @@
+"""A whole experiment as frozen dataclasses (what a scenario YAML file describes).
+
+Loading and validation live in :mod:`buvc.config`; this module only holds the
+values and their defaults.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .density import ConstantDensity, Density
+from .environment import Environment
+from .robots import Robots
+
+CELL_KINDS = ("voronoi", "buffered", "buvc")
+CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
+OBSTACLE_STRATEGIES = ("paper", "project")
+
+
+@dataclass(frozen=True)
+class CellSettings:
+    """How cells are built (DESIGN.md section 1).
+
+    ``communication_range=None`` means all-to-all. ``cell_range=None`` means the
+    safe default ``r_c / 2 - r_i`` when a communication range is set, and no
+    range disk otherwise.
+    """
+
+    kind: str = "buvc"
+    communication_range: float | None = None
+    cell_range: float | None = None
+    visibility: bool = False
+
+    def effective_radii(self, robots: Robots) -> np.ndarray:
+        """Radii used in the cell formula (zero for plain Voronoi cells)."""
+        return np.zeros(robots.n) if self.kind == "voronoi" else np.asarray(robots.radii)
+
+    def effective_uncertainties(self, robots: Robots) -> np.ndarray:
+        """Uncertainties used in the cell formula (zero unless ``buvc``)."""
+        return np.asarray(robots.uncertainties) if self.kind == "buvc" else np.zeros(robots.n)
+
+    def ranges(self, robots: Robots) -> np.ndarray | None:
+        """Per-robot cell range rho_i, or ``None`` when cells are unlimited."""
+        if self.cell_range is not None:
+            return np.full(robots.n, float(self.cell_range))
+        if self.communication_range is None:
+            return None
+        return np.maximum(self.communication_range / 2.0 - np.asarray(robots.radii), 0.0)
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    type: str = "double_integrator"
+    kp: float = 1.0
+    kd: float = 1.0
+    k: float = 1.0
+    dt: float = 0.1
+    max_speed: float = 1.0
+    max_accel: float | None = None
+    max_turn_rate: float = 2.84
+
+
+@dataclass(frozen=True)
+class StopSettings:
+    tolerance: float = 1.0e-3
+    max_iterations: int = 500
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything needed to reproduce one coverage experiment."""
+
+    name: str
+    environment: Environment
+    robots: Robots
+    density: Density = field(default_factory=ConstantDensity)
+    cells: CellSettings = field(default_factory=CellSettings)
+    resolution: float = 0.005
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    obstacle_strategy: str = "project"
+    stop: StopSettings = field(default_factory=StopSettings)
+    seed: int = 0
+    source: str | None = None
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with some fields changed (see :func:`dataclasses.replace`)."""
+        return replace(self, **changes)
