@@ -1,0 +1,335 @@
+"""Typed value checks for :mod:`buvc.config`: each returns a clean value or raises.
+
+Every check takes a :class:`Ctx` (where the values came from) and the dotted
+key of the value, so that errors name the file, key and line.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.validation import explain_validity
+
+from .environment import Circle, Environment
+from .errors import ScenarioError
+from .robots import Robots
+
+MAX_GRID_POINTS = 10**8
+"""Largest grid a scenario may ask for (10,000 x 10,000 points)."""
+
+_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Ctx:
+    """Where raw values came from, to word errors.
+
+    Attributes
+    ----------
+    source
+        The file name shown in errors (``None`` for a Python mapping).
+    base_dir
+        Folder that relative file names in the scenario are resolved against.
+    lines
+        ``dotted key -> line number`` in the file.
+    overridden
+        Key paths set by overrides; errors under them name ``"<override>"``.
+    path
+        The file the scenario was read from, stored in ``Scenario.source``.
+    """
+
+    source: str | None = None
+    base_dir: Path | None = None
+    lines: Mapping[str, int] = field(default_factory=dict)
+    overridden: tuple[str, ...] = ()
+    path: str | None = None
+
+    def error(self, key: str | None, message: str, related: Sequence[str] = ()) -> ScenarioError:
+        """A :class:`ScenarioError` for ``key``, with its line when known.
+
+        The error names ``"<override>"`` as its source when ``key`` or one of the
+        ``related`` keys was set by an override.
+        """
+        key = key or None
+        for k in (key, *related):
+            if k is not None and any(k == p or k.startswith((p + ".", p + "["))
+                                     for p in self.overridden):
+                return ScenarioError(message, source="<override>", key=key)
+        line = self._line(key)
+        return ScenarioError(f"{message} (line {line})" if line else message, self.source, key)
+
+    def _line(self, key: str | None) -> int | None:
+        while key:
+            if key in self.lines:
+                return self.lines[key]
+            cut = max(key.rfind("."), key.rfind("["))
+            key = key[:cut] if cut > 0 else ""
+        return None
+
+
+def suggest(word: str, choices: Sequence[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest choice, or ``""``."""
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def type_name(value: Any) -> str:
+    """A user-facing name of a value's type."""
+    if value is None:
+        return "null"
+    return {dict: "mapping", list: "list", tuple: "list", str: "string", bool: "boolean",
+            int: "integer", float: "number"}.get(type(value), type(value).__name__)
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_)
+
+
+def _show(value: Any) -> str:
+    text = repr(value) if isinstance(value, str) else str(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def number(ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float | None = None,
+           le: float | None = None) -> float:
+    """A finite float, optionally bounded (``> gt``, ``>= ge``, ``<= le``)."""
+    if not is_number(value):
+        raise ctx.error(key, f"must be a number, got {type_name(value)} {_show(value)}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ctx.error(key, f"must be a finite number, got {v}")
+    if gt is not None and not v > gt:
+        raise ctx.error(key, f"must be > {gt:g}, got {v:g}")
+    if ge is not None and not v >= ge:
+        raise ctx.error(key, f"must be >= {ge:g}, got {v:g}")
+    if le is not None and not v <= le:
+        raise ctx.error(key, f"must be in [{ge:g}, {le:g}], got {v:g}" if ge is not None
+                        else f"must be <= {le:g}, got {v:g}")
+    return v
+
+
+def integer(ctx: Ctx, value: Any, key: str, *, ge: int | None = None) -> int:
+    """An integer (integral floats such as ``1e3`` accepted), optionally ``>= ge``."""
+    if not is_number(value) or not float(value).is_integer():
+        raise ctx.error(key, f"must be an integer, got {type_name(value)} {_show(value)}")
+    v = int(value)
+    if ge is not None and v < ge:
+        raise ctx.error(key, f"must be >= {ge}, got {v}")
+    return v
+
+
+def string(ctx: Ctx, value: Any, key: str, *, allow_empty: bool = False) -> str:
+    if not isinstance(value, str) or not (allow_empty or value.strip()):
+        raise ctx.error(key, f"must be a non-empty string, got {type_name(value)} {_show(value)}")
+    return value
+
+
+def boolean(ctx: Ctx, value: Any, key: str) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ctx.error(key, f"must be true or false, got {type_name(value)} {_show(value)}")
+    return bool(value)
+
+
+def choice(ctx: Ctx, value: Any, key: str, choices: Sequence[str], what: str) -> str:
+    """One of ``choices``, suggesting the closest on a typo."""
+    if not isinstance(value, str):
+        raise ctx.error(key, f"must be one of {', '.join(choices)}, got {type_name(value)} "
+                             f"{_show(value)}")
+    if value not in choices:
+        raise ctx.error(key, f"unknown {what} {value!r}{suggest(value, choices)} (choose one of "
+                             f"{', '.join(choices)})")
+    return value
+
+
+def _sub(key: str, k: Any) -> str:
+    return f"{key}.{k}" if key else str(k)
+
+
+def mapping(ctx: Ctx, value: Any, key: str, allowed: Sequence[str],
+            required: Sequence[str] = ()) -> dict:
+    """A mapping whose keys are all in ``allowed`` and include ``required``."""
+    if value is None and not required:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ctx.error(key or None, f"must be a mapping with keys {', '.join(allowed)}, got "
+                                     f"{type_name(value)} {_show(value)}")
+    for k in value:
+        if k not in allowed:
+            hint = suggest(k, allowed) or f"; valid keys here: {', '.join(allowed)}"
+            raise ctx.error(_sub(key, k), f"unknown key {str(k)!r}{hint}")
+    for k in required:
+        if k not in value:
+            raise ctx.error(key or None, f"missing required key {k!r}")
+    return dict(value)
+
+
+def exactly_one(ctx: Ctx, d: Mapping, key: str, kinds: Sequence[str]) -> str:
+    """The one key of ``kinds`` present in ``d``."""
+    present = [k for k in kinds if k in d]
+    if len(present) != 1:
+        got = f"got {' and '.join(map(repr, present))}" if present else "got none"
+        raise ctx.error(key, f"give exactly one of {', '.join(map(repr, kinds))} ({got})")
+    return present[0]
+
+
+def sequence(ctx: Ctx, value: Any, key: str, *, nonempty: bool = False) -> list:
+    """A list (numpy arrays and tuples accepted)."""
+    if isinstance(value, np.ndarray):
+        value = list(value)
+    if not isinstance(value, list | tuple):
+        raise ctx.error(key, f"must be a list, got {type_name(value)} {_show(value)}")
+    if nonempty and not value:
+        raise ctx.error(key, "must not be empty")
+    return list(value)
+
+
+def point(ctx: Ctx, value: Any, key: str) -> tuple[float, float]:
+    """A finite ``[x, y]``."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ctx.error(key, f"must be a point [x, y], got {type_name(value)} {_show(value)}")
+    return (number(ctx, value[0], f"{key}[0]"), number(ctx, value[1], f"{key}[1]"))
+
+
+def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, float]:
+    """``[xmin, ymin, xmax, ymax]`` with a positive width and height."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, list | tuple) or len(value) != 4:
+        raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax], got {type_name(value)} "
+                             f"{_show(value)}")
+    x0, y0, x1, y1 = (number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
+    if not (x0 < x1 and y0 < y1):
+        raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax] with xmin < xmax and "
+                             f"ymin < ymax, got {[x0, y0, x1, y1]}")
+    return x0, y0, x1, y1
+
+
+def shapely_polygon(ring: np.ndarray):
+    return shapely.Polygon(ring)
+
+
+def valid(ctx: Ctx, geom, key: str, what: str) -> None:
+    """Raise unless a shapely geometry is valid, explaining why."""
+    if not geom.is_valid:
+        raise ctx.error(key, f"{what} do not form a valid polygon: {explain_validity(geom)}")
+
+
+def ring(ctx: Ctx, value: Any, key: str) -> np.ndarray:
+    """A simple polygon outline ``[[x, y], ...]`` of at least 3 distinct vertices."""
+    pts = [point(ctx, p, f"{key}[{i}]") for i, p in enumerate(sequence(ctx, value, key))]
+    if len(pts) > 1 and pts[0] == pts[-1]:
+        pts = pts[:-1]
+    if len(pts) < 3:
+        raise ctx.error(key, f"a polygon needs at least 3 vertices, got {len(pts)}")
+    arr = np.array(pts, float)
+    geom = shapely.Polygon(arr)
+    if not geom.exterior.is_simple or not geom.is_valid or geom.area <= 0:
+        raise ctx.error(key, f"not a simple polygon: {explain_validity(geom)}")
+    return arr
+
+
+def density_array(ctx: Ctx, value: Any, key: str) -> np.ndarray:
+    """The ``(ny, nx)`` samples of ``density.array`` (``file:`` or ``values:``)."""
+    d = mapping(ctx, value, key, ("file", "values"))
+    kind = exactly_one(ctx, d, key, ("file", "values"))
+    if kind == "file":
+        name = string(ctx, d["file"], f"{key}.file")
+        path = Path(name) if Path(name).is_absolute() else (ctx.base_dir or Path.cwd()) / name
+        if not path.is_file():
+            raise ctx.error(f"{key}.file", f"no such file: {path}")
+        try:
+            if path.suffix in (".csv", ".txt"):
+                arr = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
+            else:
+                arr = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise ctx.error(f"{key}.file", f"cannot read {path}: {e}") from None
+    else:
+        try:
+            arr = np.array(d["values"], dtype=float)
+        except (TypeError, ValueError):
+            raise ctx.error(f"{key}.values", "must be a 2-D array of numbers") from None
+    k = f"{key}.{kind}"
+    if not isinstance(arr, np.ndarray) or arr.ndim != 2 or arr.size == 0:
+        raise ctx.error(k, f"must hold a non-empty 2-D array, got shape {np.shape(arr)}")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        raise ctx.error(k, "the density array holds NaN or infinite values")
+    if np.any(arr < 0) or not np.any(arr > 0):
+        raise ctx.error(k, "density values must be >= 0 and not all zero")
+    return arr
+
+
+def _where(p) -> str:
+    return f"({p[0]:g}, {p[1]:g})"
+
+
+def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[str]) -> None:
+    """Each robot's disc lies in the free space, and no two robots overlap."""
+    pts = robots.positions
+    xs, ys = pts[:, 0], pts[:, 1]
+    region = env.region.to_shapely()
+    inside = shapely.intersects_xy(region, xs, ys)
+    problems: list[list[str]] = [[] for _ in pts]
+    for i in np.flatnonzero(~inside):
+        problems[i].append("is outside the region")
+    edge = shapely.distance(region.boundary, shapely.points(pts))
+    for i in np.flatnonzero(inside & (edge < robots.radii - _TOL)):
+        problems[i].append(f"overlaps the region's boundary (clearance {edge[i]:.4g} < "
+                           f"radius {robots.radii[i]:g})")
+    for k, obst in enumerate(env.obstacles):
+        if isinstance(obst, Circle):
+            gap = np.hypot(xs - obst.center[0], ys - obst.center[1]) - obst.radius
+            within = gap < 0
+        else:
+            geom = obst.to_shapely()
+            within = shapely.contains_xy(geom, xs, ys)
+            gap = shapely.distance(geom.boundary, shapely.points(pts))
+        for i in np.flatnonzero(within):
+            problems[i].append(f"is inside obstacles[{k}]")
+        for i in np.flatnonzero(~within & (gap < robots.radii - _TOL)):
+            problems[i].append(f"overlaps obstacles[{k}] (clearance {gap[i]:.4g} < radius "
+                               f"{robots.radii[i]:g})")
+    for i, found in enumerate(problems):
+        if found:
+            raise ctx.error(keys[i], f"robot {i} at {_where(pts[i])} {found[0]}")
+    pair = _first_overlap(pts, robots.radii)
+    if pair is not None:
+        i, j, dist = pair
+        if dist <= _TOL:
+            msg = f"robots {i} and {j} are both at {_where(pts[i])}"
+        else:
+            msg = (f"robots {i} and {j} overlap: distance {dist:.4g} < r_{i} + r_{j} = "
+                   f"{robots.radii[i] + robots.radii[j]:.4g}")
+        raise ctx.error(keys[i], f"{msg} (see {keys[j]})", related=(keys[j],))
+
+
+def _first_overlap(pts: np.ndarray, radii: np.ndarray) -> tuple[int, int, float] | None:
+    """The first pair ``(i, j, distance)``, ``i < j``, closer than ``r_i + r_j`` or coincident."""
+    n = len(pts)
+    if n > 2000:
+        from scipy.spatial import cKDTree
+
+        cand = np.array(sorted(cKDTree(pts).query_pairs(max(2 * radii.max(), _TOL))), int)
+        cand = cand.reshape(-1, 2)
+    else:
+        ii, jj = np.triu_indices(n, 1)
+        cand = np.column_stack([ii, jj])
+    if not len(cand):
+        return None
+    d = np.hypot(*(pts[cand[:, 0]] - pts[cand[:, 1]]).T)
+    bad = (d < radii[cand[:, 0]] + radii[cand[:, 1]] - _TOL) | (d <= _TOL)
+    if not np.any(bad):
+        return None
+    i, j = cand[np.flatnonzero(bad)[0]]
+    return int(i), int(j), float(d[np.flatnonzero(bad)[0]])

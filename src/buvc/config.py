@@ -1,0 +1,492 @@
+"""Load and validate scenarios from YAML files, built-in names or Python dicts.
+
+The file format is DESIGN.md section 3. Every mistake raises
+:class:`buvc.errors.ScenarioError` naming the file (or ``"<override>"``), the
+dotted key (``robots.positions[3]``) and what is wrong, with the line number
+when the value came from a file.
+
+Examples
+--------
+>>> sc = load("paper-3", ["cells.kind=buffered"])
+>>> sc.cells.kind, sc.robots.n, sc.cells.communication_range
+('buffered', 9, 2.0)
+>>> load({"domain": {"rectangle": [0, 0, 1, 1]}, "robots": {"positions": [[0.5, 0.5]]}}).name
+'scenario'
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from collections.abc import Hashable, Mapping
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import _config_checks as ck
+from .density import (
+    ArrayDensity,
+    ConstantDensity,
+    Density,
+    GaussianDensity,
+    LinearDensity,
+    MixtureComponent,
+    MixtureDensity,
+)
+from .environment import Circle, Environment, Polygon
+from .errors import ScenarioError
+from .robots import Robots
+from .scenario import (
+    CELL_KINDS,
+    CONTROLLER_TYPES,
+    OBSTACLE_STRATEGIES,
+    CellSettings,
+    ControllerSettings,
+    Scenario,
+    StopSettings,
+)
+
+OVERRIDE = "<override>"
+"""The ``source`` of errors caused by a ``--set`` override."""
+
+TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "robots",
+            "cells", "grid", "controller", "obstacle_strategy", "stop")
+DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
+OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
+_OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
+_INDEX = re.compile(r"\[(\d+)\]")
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML that also reads ``1e-3`` as a float and rejects duplicate keys."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, Hashable) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+            if isinstance(key, Hashable):
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+# --------------------------------------------------------------------------- built-ins
+
+
+def _scenario_dir():
+    return resources.files("buvc") / "scenarios"
+
+
+def builtin_names() -> list[str]:
+    """The names of the built-in scenarios, sorted (``buvc scenarios`` lists them)."""
+    return sorted(p.name[:-5] for p in _scenario_dir().iterdir() if p.name.endswith(".yaml"))
+
+
+def builtin_path(name: str) -> Path:
+    """The YAML file of a built-in scenario.
+
+    Raises
+    ------
+    ScenarioError
+        If there is no built-in scenario of that name.
+    """
+    if name not in builtin_names():
+        raise ScenarioError(f"unknown built-in scenario {name!r}"
+                            f"{ck.suggest(name, builtin_names())}", key=None)
+    return Path(str(_scenario_dir() / f"{name}.yaml"))
+
+
+def builtin_description(name: str) -> str:
+    """The ``description:`` line of a built-in scenario ("" if it has none)."""
+    raw = yaml.load(builtin_path(name).read_text(encoding="utf-8"), Loader=_Loader)
+    return str(raw.get("description", "")) if isinstance(raw, dict) else ""
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
+    """Parse YAML text, returning the data and a ``key path -> line`` index."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        data = loader.construct_document(node) if node is not None else None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = " ".join(str(e.problem or e.context or "syntax error").split())
+        raise ScenarioError(f"invalid YAML{where}: {problem}", source=source) from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", source=source) from None
+    finally:
+        loader.dispose()
+    lines: dict[str, int] = {}
+    _index_lines(node, "", lines)
+    return data, lines
+
+
+def _index_lines(node, path: str, out: dict[str, int]) -> None:
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            if isinstance(k, yaml.ScalarNode):
+                p = f"{path}.{k.value}" if path else str(k.value)
+                out[p] = k.start_mark.line + 1
+                _index_lines(v, p, out)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            out[f"{path}[{i}]"] = v.start_mark.line + 1
+            _index_lines(v, f"{path}[{i}]", out)
+
+
+def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
+    """The raw mapping of a source, its error context and its default name."""
+    if isinstance(source, Mapping):
+        base = Path(base_dir) if base_dir is not None else Path.cwd()
+        return copy.deepcopy(dict(source)), ck.Ctx(base_dir=base), "scenario"
+    if not isinstance(source, str | Path):
+        raise ScenarioError(f"a scenario is a file path, a built-in name or a dict, "
+                            f"not {type(source).__name__}")
+    path, name, label = Path(source), Path(source).stem, str(source)
+    if not path.exists() and isinstance(source, str) and source in builtin_names():
+        path, name, label = builtin_path(source), source, source
+    elif not path.exists():
+        hint = ""
+        if isinstance(source, str) and path.suffix not in (".yaml", ".yml") and "/" not in source:
+            hint = (ck.suggest(source, builtin_names())
+                    or "; `buvc scenarios` lists the built-in scenarios")
+            raise ScenarioError(f"no such file or built-in scenario{hint}", source=label)
+        raise ScenarioError("no such file", source=label)
+    elif path.is_dir():
+        raise ScenarioError("is a directory, not a scenario file", source=label)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"cannot read the file: {e}", source=label) from None
+    raw, lines = _parse_yaml(text, label)
+    if raw is None:
+        raise ScenarioError("the scenario file is empty", source=label)
+    if not isinstance(raw, dict):
+        raise ScenarioError("a scenario file must be a mapping of keys (domain, robots, ...), "
+                            f"not a {ck.type_name(raw)}", source=label)
+    ctx = ck.Ctx(source=label, base_dir=path.resolve().parent, lines=lines, path=str(path))
+    return raw, ctx, name
+
+
+# --------------------------------------------------------------------------- overrides
+
+
+def apply_overrides(raw: dict, overrides: list[str] | Mapping[str, Any] | None) -> dict:
+    """A copy of ``raw`` with ``key.path=value`` overrides applied.
+
+    Parameters
+    ----------
+    raw
+        A scenario mapping (as read from YAML); not modified.
+    overrides
+        ``["cells.kind=voronoi", "robots.positions[0]=[1, 2]"]`` (each value
+        parsed as YAML) or ``{"cells.kind": "voronoi"}`` (values used as given).
+        Missing intermediate mappings are created; unknown keys are reported
+        when the result is validated.
+
+    Raises
+    ------
+    ScenarioError
+        With ``source="<override>"`` for a malformed override.
+    """
+    return _apply_overrides(raw, overrides)[0]
+
+
+def _apply_overrides(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
+    out = copy.deepcopy(raw)
+    if not overrides:
+        return out, ()
+    items = overrides.items() if isinstance(overrides, Mapping) else map(_split_override, overrides)
+    paths = []
+    for key, value in items:
+        if not isinstance(key, str) or not _OVERRIDE_KEY.match(key):
+            raise ScenarioError(f"bad override key {key!r}: expected a dotted key path like "
+                                "'cells.kind' or 'robots.positions[0]'", source=OVERRIDE)
+        _set_path(out, key, value)
+        paths.append(key)
+    return out, tuple(paths)
+
+
+def _split_override(text: str) -> tuple[str, Any]:
+    if not isinstance(text, str) or "=" not in text:
+        raise ScenarioError(f"bad override {text!r}: expected KEY=VALUE, e.g. cells.kind=voronoi",
+                            source=OVERRIDE)
+    key, _, value = text.partition("=")
+    key = key.strip()
+    try:
+        parsed, _ = _parse_yaml(value, OVERRIDE)
+    except ScenarioError as e:
+        raise ScenarioError(f"cannot parse the value of {text!r}: {e.message}",
+                            source=OVERRIDE, key=key) from None
+    return key, parsed
+
+
+def _set_path(raw: dict, key: str, value: Any) -> None:
+    node: Any = raw
+    steps: list[str | int] = []
+    for part in key.split("."):
+        name = part.split("[", 1)[0]
+        steps += [name, *(int(i) for i in _INDEX.findall(part))]
+    done = ""
+    for step, nxt in zip(steps, [*steps[1:], None], strict=True):
+        if isinstance(step, str):
+            if not isinstance(node, dict):
+                raise ScenarioError(f"cannot set it: {done or 'the scenario'} is a "
+                                    f"{ck.type_name(node)}, not a mapping", source=OVERRIDE,
+                                    key=key)
+            done = f"{done}.{step}" if done else step
+        else:
+            if not isinstance(node, list) or not -len(node) <= step < len(node):
+                size = f"has {len(node)} items" if isinstance(node, list) else "is not a list"
+                raise ScenarioError(f"no such item: {done} {size}", source=OVERRIDE,
+                                    key=key)
+            done = f"{done}[{step}]"
+        if nxt is None:
+            node[step] = value
+        elif isinstance(step, str) and not isinstance(node.get(step), dict | list):
+            node[step] = {} if isinstance(nxt, str) else node.get(step)
+            node = node[step]
+        else:
+            node = node[step]
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load(source: str | Path | Mapping, overrides: list[str] | Mapping | None = None, *,
+         base_dir: str | Path | None = None) -> Scenario:
+    """Load and validate a scenario.
+
+    Parameters
+    ----------
+    source
+        A YAML file path, a built-in scenario name (:func:`builtin_names`) or a
+        mapping in the file format (numpy arrays allowed, e.g.
+        ``{"density": {"array": {"values": arr}}}``).
+    overrides
+        ``key.path=value`` strings or a mapping, see :func:`apply_overrides`.
+    base_dir
+        For mapping sources: the folder relative ``density.array.file`` paths
+        are resolved against (default: the working directory).
+
+    Raises
+    ------
+    ScenarioError
+        For any invalid value, with ``source`` and ``key`` set.
+    """
+    raw, ctx, name = _read(source, base_dir)
+    raw, paths = _apply_overrides(raw, overrides)
+    return build(raw, replace(ctx, overridden=paths), default_name=name)
+
+
+def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario") -> Scenario:
+    """Validate a raw scenario mapping and build the :class:`Scenario`."""
+    ctx = ctx or ck.Ctx(base_dir=Path.cwd())
+    raw = ck.mapping(ctx, raw, "", TOP_KEYS, required=("domain", "robots"))
+    name = ck.string(ctx, raw.get("name", default_name), "name")
+    if "description" in raw:
+        ck.string(ctx, raw["description"], "description", allow_empty=True)
+    region = _region(ctx, raw["domain"])
+    env = Environment(region, _obstacles(ctx, raw.get("obstacles"), region))
+    robots, keys = _robots(ctx, raw["robots"])
+    ck.check_placement(ctx, env, robots, keys)
+    grid = ck.mapping(ctx, raw.get("grid", {}), "grid", ("resolution",))
+    resolution = 0.005
+    if grid.get("resolution") is not None:
+        resolution = ck.number(ctx, grid["resolution"], "grid.resolution", gt=0)
+    check_resolution(resolution, env, ctx=ctx)
+    return Scenario(
+        name=name,
+        environment=env,
+        robots=robots,
+        density=_density(ctx, raw.get("density"), env.bounds),
+        cells=_cells(ctx, raw.get("cells", {})),
+        resolution=resolution,
+        controller=_controller(ctx, raw.get("controller", {})),
+        obstacle_strategy=ck.choice(ctx, raw.get("obstacle_strategy", "project"),
+                                    "obstacle_strategy", OBSTACLE_STRATEGIES, "strategy"),
+        stop=_stop(ctx, raw.get("stop", {})),
+        seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0),
+        source=ctx.path,
+    )
+
+
+def check_resolution(resolution: float, environment: Environment, *, ctx: ck.Ctx | None = None,
+                     key: str = "grid.resolution") -> float:
+    """Check a grid spacing is positive, finite and gives a grid of sensible size."""
+    ctx = ctx or ck.Ctx()
+    h = ck.number(ctx, resolution, key, gt=0)
+    xmin, ymin, xmax, ymax = environment.bounds
+    if h >= environment.size:
+        raise ctx.error(key, f"resolution {h:g} is not smaller than the region "
+                             f"({xmax - xmin:g} x {ymax - ymin:g})")
+    points = math.ceil((xmax - xmin) / h) * math.ceil((ymax - ymin) / h)
+    if points > ck.MAX_GRID_POINTS:
+        raise ctx.error(key, f"resolution {h:g} gives {points:.3g} grid points over the "
+                             f"{xmax - xmin:g} x {ymax - ymin:g} region; at most "
+                             f"{ck.MAX_GRID_POINTS:.0e} are allowed")
+    return h
+
+
+def _region(ctx: ck.Ctx, raw) -> Polygon:
+    d = ck.mapping(ctx, raw, "domain", ("rectangle", "polygon", "holes"))
+    kind = ck.exactly_one(ctx, d, "domain", ("rectangle", "polygon"))
+    if kind == "rectangle":
+        ext = Polygon.rectangle(*ck.rectangle(ctx, d["rectangle"], "domain.rectangle")).exterior
+    else:
+        ext = ck.ring(ctx, d["polygon"], "domain.polygon")
+    shell = ck.shapely_polygon(ext)
+    holes = []
+    for i, h in enumerate(ck.sequence(ctx, d.get("holes", []), "domain.holes")):
+        ring = ck.ring(ctx, h, f"domain.holes[{i}]")
+        if not shell.contains(ck.shapely_polygon(ring)):
+            raise ctx.error(f"domain.holes[{i}]", "the hole is not inside the region's outline")
+        holes.append(ring)
+    region = Polygon(ext, tuple(holes))
+    ck.valid(ctx, region.to_shapely(), "domain.holes", "the holes")
+    return region
+
+
+def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
+    out = []
+    area = region.to_shapely()
+    for i, item in enumerate(ck.sequence(ctx, raw if raw is not None else [], "obstacles")):
+        key = f"obstacles[{i}]"
+        d = ck.mapping(ctx, item, key, OBSTACLE_KINDS)
+        kind = ck.exactly_one(ctx, d, key, OBSTACLE_KINDS)
+        key = f"{key}.{kind}"
+        if kind == "circle":
+            c = ck.mapping(ctx, d[kind], key, ("center", "radius"), required=("center", "radius"))
+            shape = Circle(ck.point(ctx, c["center"], f"{key}.center"),
+                           ck.number(ctx, c["radius"], f"{key}.radius", gt=0))
+        elif kind == "rectangle":
+            shape = Polygon.rectangle(*ck.rectangle(ctx, d[kind], key))
+        else:
+            shape = Polygon(ck.ring(ctx, d[kind], key))
+        if shape.to_shapely().intersection(area).area <= 0:
+            raise ctx.error(key, "the obstacle lies entirely outside the region")
+        out.append(shape)
+    return tuple(out)
+
+
+def _density(ctx: ck.Ctx, raw, bounds) -> Density:
+    if raw is None:
+        return ConstantDensity()
+    if ck.is_number(raw):
+        return ConstantDensity(ck.number(ctx, raw, "density", gt=0))
+    d = ck.mapping(ctx, raw, "density", DENSITY_KINDS)
+    kind = ck.exactly_one(ctx, d, "density", DENSITY_KINDS)
+    key, v = f"density.{kind}", d[kind]
+    if kind == "constant":
+        return ConstantDensity(ck.number(ctx, v, key, gt=0))
+    if kind == "gaussian":
+        g = ck.mapping(ctx, v, key, ("center", "a", "b", "delta"), required=("center",))
+        return GaussianDensity(ck.point(ctx, g["center"], f"{key}.center"),
+                               *(ck.number(ctx, g.get(k, 1.0), f"{key}.{k}", gt=0)
+                                 for k in ("a", "b", "delta")))
+    if kind == "mixture":
+        comps = []
+        for i, c in enumerate(ck.sequence(ctx, v, key, nonempty=True)):
+            k = f"{key}[{i}]"
+            c = ck.mapping(ctx, c, k, ("center", "sigma", "weight"), required=("center", "sigma"))
+            comps.append(MixtureComponent(ck.point(ctx, c["center"], f"{k}.center"),
+                                          ck.number(ctx, c["sigma"], f"{k}.sigma", gt=0),
+                                          ck.number(ctx, c.get("weight", 1.0), f"{k}.weight",
+                                                    ge=0)))
+        if not any(c.weight > 0 for c in comps):
+            raise ctx.error(key, "every component has weight 0: the density is zero everywhere")
+        return MixtureDensity(tuple(comps))
+    if kind == "linear":
+        g = ck.mapping(ctx, v, key, ("gradient", "offset"))
+        rho = LinearDensity(ck.point(ctx, g.get("gradient", [0.0, 0.0]), f"{key}.gradient"),
+                            ck.number(ctx, g.get("offset", 1.0), f"{key}.offset"))
+        xmin, ymin, xmax, ymax = bounds
+        if np.max(rho(np.array([xmin, xmax, xmin, xmax]), np.array([ymin, ymin, ymax, ymax]))) <= 0:
+            raise ctx.error(key, "the linear density is zero on the whole region")
+        return rho
+    return ArrayDensity(ck.density_array(ctx, v, key), tuple(bounds))
+
+
+def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
+    d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
+    defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults", ("radius", "uncertainty"))
+    r0 = ck.number(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
+    lam0 = ck.number(ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty",
+                     ge=0, le=1)
+    kind = ck.exactly_one(ctx, d, "robots", ("positions", "list"))
+    items = ck.sequence(ctx, d[kind], f"robots.{kind}")
+    if not items:
+        raise ctx.error(f"robots.{kind}", "the robot list is empty")
+    keys = [f"robots.{kind}[{i}]" for i in range(len(items))]
+    if kind == "positions":
+        pos = [ck.point(ctx, p, k) for p, k in zip(items, keys, strict=True)]
+        return Robots.make(pos, r0, lam0), keys
+    pos, radii, lams = [], [], []
+    for item, k in zip(items, keys, strict=True):
+        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty"), required=("position",))
+        pos.append(ck.point(ctx, m["position"], f"{k}.position"))
+        radii.append(ck.number(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
+        lams.append(ck.number(ctx, m.get("uncertainty", lam0), f"{k}.uncertainty", ge=0, le=1))
+    return Robots(np.array(pos), np.array(radii), np.array(lams)), keys
+
+
+def _cells(ctx: ck.Ctx, raw) -> CellSettings:
+    keys = ("kind", "communication_range", "cell_range", "visibility")
+    d = ck.mapping(ctx, raw, "cells", keys)
+    kw: dict[str, Any] = {}
+    if "kind" in d:
+        kw["kind"] = ck.choice(ctx, d["kind"], "cells.kind", CELL_KINDS, "cell kind")
+    for k in ("communication_range", "cell_range"):
+        if d.get(k) is not None:
+            kw[k] = ck.number(ctx, d[k], f"cells.{k}", gt=0)
+    if "visibility" in d:
+        kw["visibility"] = ck.boolean(ctx, d["visibility"], "cells.visibility")
+    return CellSettings(**kw)
+
+
+_CONTROLLER_BOUNDS = {"kp": {"gt": 0}, "kd": {"ge": 0}, "k": {"gt": 0}, "dt": {"gt": 0},
+                      "max_speed": {"gt": 0}, "max_accel": {"gt": 0}, "max_turn_rate": {"gt": 0}}
+
+
+def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
+    d = ck.mapping(ctx, raw, "controller", ("type", *_CONTROLLER_BOUNDS))
+    kw: dict[str, Any] = {}
+    if "type" in d:
+        kw["type"] = ck.choice(ctx, d["type"], "controller.type", CONTROLLER_TYPES,
+                               "controller type")
+    for k, bound in _CONTROLLER_BOUNDS.items():
+        if k in d and not (k == "max_accel" and d[k] is None):
+            kw[k] = ck.number(ctx, d[k], f"controller.{k}", **bound)
+    return ControllerSettings(**kw)
+
+
+def _stop(ctx: ck.Ctx, raw) -> StopSettings:
+    d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations"))
+    kw: dict[str, Any] = {}
+    if "tolerance" in d:
+        kw["tolerance"] = ck.number(ctx, d["tolerance"], "stop.tolerance", gt=0)
+    if "max_iterations" in d:
+        kw["max_iterations"] = ck.integer(ctx, d["max_iterations"], "stop.max_iterations", ge=1)
+    return StopSettings(**kw)
+
+
+__all__ = ["OVERRIDE", "apply_overrides", "build", "builtin_description", "builtin_names",
+           "builtin_path", "check_resolution", "load"]
