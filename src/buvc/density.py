@@ -93,8 +93,10 @@ class LinearDensity:
     polynomial_degree: int | None = 1
 
     def __call__(self, x, y):
-        v = self.offset + self.gradient[0] * np.asarray(x, float) + self.gradient[1] * np.asarray(
-            y, float
+        v = (
+            self.offset
+            + self.gradient[0] * np.asarray(x, float)
+            + self.gradient[1] * np.asarray(y, float)
         )
         return np.maximum(v, 0.0)
 

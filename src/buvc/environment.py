@@ -92,7 +92,12 @@ class Environment:
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         e = self.region.exterior
-        return (float(e[:, 0].min()), float(e[:, 1].min()), float(e[:, 0].max()), float(e[:, 1].max()))
+        return (
+            float(e[:, 0].min()),
+            float(e[:, 1].min()),
+            float(e[:, 0].max()),
+            float(e[:, 1].max()),
+        )
 
     @property
     def size(self) -> float:
@@ -215,6 +220,8 @@ class Environment:
 
     def safe_geometry(self, radius: float, quad_segs: int = 16):
         """F eroded by ``radius``: where a robot of that radius may keep its centre."""
-        return self.free_geometry.buffer(-radius, quad_segs=quad_segs) if radius > 0 else (
-            self.free_geometry
+        return (
+            self.free_geometry.buffer(-radius, quad_segs=quad_segs)
+            if radius > 0
+            else (self.free_geometry)
         )

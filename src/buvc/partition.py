@@ -26,13 +26,17 @@ class Partition:
         convex (pre-obstacle) cell, sorted.
     polygons
         For each robot, the convex pre-obstacle cell as a counter-clockwise
-        ``(k, 2)`` vertex array (region's bounding box, half-planes, and the
-        range disk approximated by a polygon when a cell range is set).
+        ``(k, 2)`` vertex array: the half-planes cut from the region's
+        bounding box. The range disc (``ranges``) is not part of it.
     geometries
         Exact engine only: each cell as a shapely geometry (after obstacles,
         range disk and visibility).
     labels
         Grid engine, on request: ``(ny, nx)`` int raster, robot index or -1.
+    extent
+        Grid engine: ``(xmin, xmax, ymin, ymax)`` of ``labels``.
+    ranges
+        ``(n,)`` cell-range radius of each robot (``inf``: unlimited), or ``None``.
     """
 
     engine: str
@@ -46,6 +50,7 @@ class Partition:
     geometries: tuple | None = None
     labels: np.ndarray | None = None
     extent: tuple[float, float, float, float] | None = field(default=None)
+    ranges: np.ndarray | None = None
 
     @property
     def n(self) -> int:

@@ -1,0 +1,362 @@
+"""BUVC half-planes and the convex cells they cut, for many robots at once.
+
+Robot ``i``'s cell before obstacles is the intersection of one half-plane per
+neighbour ``j`` (DESIGN.md section 1)::
+
+    (q - p_i) . u_ij <= t_ij,   u_ij = (p_j - p_i) / D,
+    t_ij = (1 + (lambda_i - lambda_j) / 2) (D - r_i - r_j) / 2
+
+with the region's bounding box (and, with a cell range, a disc). Everything
+here is vectorised over robots: the polygons are clipped by Sutherland-Hodgman
+on padded ``(n, M, 2)`` vertex arrays, one constraint slot at a time.
+
+Neighbours come from a KD-tree. A robot only needs the neighbours whose
+half-plane can reach its cell: because ``t_ij >= (1 + (lambda_i - lambda_max)/2)
+(D - r_i - r_max) / 2``, a robot farther than ``D`` cannot cut a cell of radius
+``R_i`` once that bound reaches ``R_i``; robots failing the test are redone
+with more neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+BOX = -1  # edge source: the region's bounding box
+
+
+def pair_weight(pi, pj, ri, rj, li, lj):
+    """The BUVC weight ``w_ij`` (paper Eq. 6).
+
+    Examples
+    --------
+    >>> float(pair_weight([0, 0], [2, 0], 0.2, 0.2, 0.5, 0.5))  # Eq. 5: (r_i + r_j) D
+    0.8
+    """
+    d = np.hypot(*(np.asarray(pj, float) - np.asarray(pi, float)).T)
+    delta = np.asarray(li, float) - np.asarray(lj, float)
+    return (1 + delta / 2) * (np.asarray(ri) + np.asarray(rj)) * d - delta / 2 * d * d
+
+
+def boundary_offset(d, ri, rj, li, lj):
+    """Distance ``t_ij`` from ``p_i`` to its side of the buffer toward ``p_j``.
+
+    Examples
+    --------
+    >>> float(boundary_offset(2.0, 0.0, 0.0, 0.0, 0.0))  # plain Voronoi: the bisector
+    1.0
+    """
+    return (1 + (np.asarray(li) - np.asarray(lj)) / 2) * (np.asarray(d) - ri - rj) / 2
+
+
+@dataclass(frozen=True, eq=False)
+class ConvexCells:
+    """Convex pre-obstacle cells of a team (before the range disc).
+
+    Attributes
+    ----------
+    vertices
+        ``(n, M, 2)`` CCW vertices, padded; ``counts[i]`` are valid (0 = empty).
+    sources
+        ``(n, M)`` for the edge starting at each vertex: the neighbour whose
+        half-plane made it, or ``BOX``.
+    ranges
+        ``(n,)`` cell-range radius, ``inf`` when unlimited.
+    """
+
+    positions: np.ndarray
+    vertices: np.ndarray
+    counts: np.ndarray
+    sources: np.ndarray
+    ranges: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.counts)
+
+    def polygon(self, i: int) -> np.ndarray:
+        """Robot ``i``'s convex cell as a ``(k, 2)`` CCW vertex array."""
+        return self.vertices[i, : self.counts[i]]
+
+    def neighbors(self, i: int) -> tuple[int, ...]:
+        """Robots whose half-plane forms an edge of cell ``i`` inside its range disc."""
+        k = self.counts[i]
+        if k == 0:
+            return ()
+        src = self.sources[i, :k]
+        a = self.vertices[i, :k]
+        b = np.roll(a, -1, axis=0)
+        keep = src >= 0
+        if np.isfinite(self.ranges[i]):
+            keep &= _segment_point_distance(a, b, self.positions[i]) < self.ranges[i]
+        return tuple(sorted({int(j) for j in src[keep]}))
+
+    def radius(self) -> np.ndarray:
+        """Per robot, the largest distance from ``p_i`` to its cell (range-capped)."""
+        d = np.hypot(*(self.vertices - self.positions[:, None, :]).transpose(2, 0, 1))
+        valid = np.arange(self.vertices.shape[1])[None, :] < self.counts[:, None]
+        r = np.where(valid, d, 0.0).max(axis=1)
+        return np.minimum(r, self.ranges)
+
+    def y_extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per robot, ``(ymin, ymax)`` of the cell including the range disc."""
+        valid = np.arange(self.vertices.shape[1])[None, :] < self.counts[:, None]
+        y = self.vertices[..., 1]
+        lo = np.where(valid, y, np.inf).min(axis=1)
+        hi = np.where(valid, y, -np.inf).max(axis=1)
+        lo = np.maximum(lo, self.positions[:, 1] - self.ranges)
+        hi = np.minimum(hi, self.positions[:, 1] + self.ranges)
+        return lo, hi
+
+
+def _intruders(cc, rows, tree, positions, used, r_i, sigma, r_max, rc, batch: int = 6):
+    """For each cell in ``rows``, up to ``batch`` unused robots that might cut it.
+
+    Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
+    only if ``v' . x > s_ij |x| (|x| - r_i - r_j) / 2`` with slope
+    ``s_ij >= sigma = 1 + (lambda_i - lambda_max) / 2``. All such ``x`` lie in
+    the ball of centre ``v' / sigma`` and radius ``|v'| / sigma + r_i + r_max``
+    (for Voronoi cells, the empty circle of the vertex). A KD-tree finds the
+    robots in those balls; the caller clips by the nearest ones and asks
+    again until none is left.
+
+    Returns an ``(len(rows), batch)`` table of robot indices, -1 padded.
+    """
+    v = cc.vertices[rows]
+    nv = v.shape[1]
+    live = np.arange(nv)[None, :] < cc.counts[rows, None]
+    p = cc.positions[rows]
+    rel = v - p[:, None, :]
+    centre = p[:, None, :] + rel / sigma[rows, None, None]
+    radius = np.hypot(rel[..., 0], rel[..., 1]) / sigma[rows, None] + r_i[rows, None] + r_max
+    radius = np.where(live, radius * (1 + 1e-9) + 1e-12, 0.0)
+    kq = min(8, tree.n)
+    dist, hit = tree.query(centre.reshape(-1, 2), k=kq)
+    inside = (dist.reshape(len(rows), nv, kq) <= radius[..., None]).reshape(len(rows), nv * kq)
+    full = inside.reshape(len(rows), nv, kq)[..., -1].any(axis=1)
+    hit = hit.reshape(len(rows), nv * kq)
+    fresh = inside & ~(hit[:, :, None] == used[:, None, :]).any(axis=2)
+    cand = np.where(fresh, hit, -1)
+    d = np.hypot(*(positions[np.maximum(cand, 0)] - p[:, None, :]).transpose(2, 0, 1))
+    fresh &= d <= rc
+    d = np.where(fresh, d, np.inf)
+    # Unique per row: sort by (distance, index) and drop repeats.
+    order = np.lexsort((cand, d), axis=1)
+    cand = np.take_along_axis(np.where(fresh, cand, -1), order, 1)
+    d = np.take_along_axis(d, order, 1)
+    dup = np.zeros_like(cand, dtype=bool)
+    dup[:, 1:] = cand[:, 1:] == cand[:, :-1]
+    cand = np.where(dup | ~np.isfinite(d), -1, cand)
+    order = np.argsort(cand < 0, axis=1, kind="stable")
+    table = np.take_along_axis(cand, order, 1)[:, :batch]
+    # A ball with more than ``kq`` robots may hide unused ones: list it whole.
+    for r in np.flatnonzero(full & (table[:, 0] < 0)):
+        found = set()
+        for c_, rad in zip(centre[r][live[r]], radius[r][live[r]], strict=True):
+            found.update(tree.query_ball_point(c_, rad))
+        extra = [
+            j
+            for j in sorted(found - set(used[r].tolist()))
+            if np.hypot(*(positions[j] - p[r])) <= rc
+        ][:batch]
+        table[r, : len(extra)] = extra
+    return table
+
+
+def _segment_point_distance(a, b, p):
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0, 1)
+    return np.hypot(*(a + t[:, None] * ab - p).T)
+
+
+def halfplanes(positions, radii, lambdas, rows, cols):
+    """Half-planes ``a . q <= b`` of robots ``rows`` from neighbours ``cols``.
+
+    ``rows`` and ``cols`` are ``(m, k)`` index arrays (``cols = -1`` pads).
+    Returns ``a (m, k, 2)``, ``b (m, k)`` and a validity mask; coincident
+    robots give no constraint.
+    """
+    valid = cols >= 0
+    c = np.where(valid, cols, rows)
+    d = positions[c] - positions[rows]
+    dist = np.hypot(d[..., 0], d[..., 1])
+    valid &= dist > 0
+    u = d / np.where(valid, dist, 1.0)[..., None]
+    t = boundary_offset(dist, radii[rows], radii[c], lambdas[rows], lambdas[c])
+    b = np.einsum("mkj,mkj->mk", u, positions[rows]) + t
+    return u, b, valid
+
+
+def clip_polygons(vertices, counts, sources, a, b, valid, source):
+    """Clip padded convex polygons by one half-plane each (vectorised).
+
+    Parameters
+    ----------
+    vertices, counts, sources
+        Padded CCW polygons ``(m, M, 2)``, ``(m,)``, ``(m, M)``.
+    a, b, valid
+        Half-plane ``a . q <= b`` per polygon (``(m, 2)``, ``(m,)``, ``(m,)``);
+        invalid ones leave the polygon as it is.
+    source
+        ``(m,)`` label recorded for the new edge.
+    """
+    m, cap = counts.shape[0], vertices.shape[1]
+    idx = np.arange(cap)[None, :]
+    live = idx < counts[:, None]
+    s = np.einsum("mvk,mk->mv", vertices, a) - b[:, None]
+    s = np.where(valid[:, None], s, -1.0)
+    nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+    rows = np.arange(m)[:, None]
+    vn = vertices[rows, nxt]
+    sn = s[rows, nxt]
+    ins = (s <= 0) & live
+    insn = (sn <= 0) & live
+    cross = live & (ins != insn)
+    denom = np.where(cross, s - sn, 1.0)
+    x = vertices + (s / denom)[..., None] * (vn - vertices)
+    emit = ins.astype(np.int64) + cross
+    offset = np.cumsum(emit, axis=1) - emit
+    new_counts = emit.sum(axis=1)
+    new_cap = cap + 1
+    out_v = np.zeros((m, new_cap, 2))
+    out_s = np.full((m, new_cap), BOX, dtype=np.int64)
+    r1, c1 = np.nonzero(emit > 0)
+    pos = offset[r1, c1]
+    first = np.where(ins[r1, c1][:, None], vertices[r1, c1], x[r1, c1])
+    out_v[r1, pos] = first
+    out_s[r1, pos] = sources[r1, c1]
+    r2, c2 = np.nonzero(emit == 2)
+    out_v[r2, offset[r2, c2] + 1] = x[r2, c2]
+    out_s[r2, offset[r2, c2] + 1] = source[r2]
+    new_counts = np.where(new_counts >= 3, new_counts, 0)
+    # Trim the padding to the widest polygon so later steps stay small.
+    width = max(int(new_counts.max(initial=0)), 1)
+    return out_v[:, :width], new_counts, out_s[:, :width]
+
+
+def _clip_team(positions, radii, lambdas, bounds, who, nbrs):
+    """Convex cells of robots ``who`` from neighbour table ``nbrs`` (``(m, k)``, -1 pads)."""
+    m = len(who)
+    xmin, ymin, xmax, ymax = bounds
+    box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
+    v = np.broadcast_to(box, (m, 4, 2)).copy()
+    counts = np.full(m, 4, dtype=np.int64)
+    src = np.full((m, 4), BOX, dtype=np.int64)
+    if nbrs.shape[1]:
+        a, b, valid = halfplanes(
+            positions, radii, lambdas, np.repeat(who[:, None], nbrs.shape[1], 1), nbrs
+        )
+        # Nearest neighbours first: they cut the most, keeping polygons small.
+        for k in range(nbrs.shape[1]):
+            v, counts, src = clip_polygons(
+                v, counts, src, a[:, k], b[:, k], valid[:, k], nbrs[:, k]
+            )
+    return v, counts, src
+
+
+def convex_cells(
+    positions,
+    radii,
+    lambdas,
+    bounds,
+    communication_range: float | None = None,
+    ranges: np.ndarray | None = None,
+    who: np.ndarray | None = None,
+    tree: cKDTree | None = None,
+) -> ConvexCells:
+    """Every (or every selected) robot's convex pre-obstacle cell.
+
+    Parameters
+    ----------
+    positions, radii, lambdas
+        ``(n, 2)``, ``(n,)``, ``(n,)``: the effective cell parameters.
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` of the region.
+    communication_range
+        Neighbours are the robots within this distance (``None``: all).
+    ranges
+        Per-robot cell range radius (``None``: unlimited).
+    who
+        Indices of the robots to build (default all); the result's rows follow it.
+    tree
+        A KD-tree over ``positions`` to reuse.
+
+    Examples
+    --------
+    >>> cc = convex_cells([[1, 1], [3, 1]], [0, 0], [0, 0], (0, 0, 4, 2))
+    >>> cc.polygon(0).max(axis=0).tolist()
+    [2.0, 2.0]
+    """
+    positions = np.asarray(positions, float).reshape(-1, 2)
+    n = len(positions)
+    radii = np.broadcast_to(np.asarray(radii, float), (n,))
+    lambdas = np.broadcast_to(np.asarray(lambdas, float), (n,))
+    who = np.arange(n) if who is None else np.asarray(who, dtype=np.int64)
+    rng = np.full(n, np.inf) if ranges is None else np.asarray(ranges, float)
+    m = len(who)
+    if tree is None and n > 1:
+        tree = cKDTree(positions)
+    r_max = float(radii.max(initial=0.0))
+    l_max = float(lambdas.max(initial=0.0))
+    rc = np.inf if communication_range is None else float(communication_range)
+    k = min(n - 1, 10)
+    if k > 0:
+        dist, nb = tree.query(positions[who], k=k + 1, distance_upper_bound=rc)
+        dist, nb = dist.reshape(m, -1), nb.reshape(m, -1)
+        bad = (nb == who[:, None]) | (nb >= n)
+        nb = np.where(bad, -1, nb)
+        dist = np.where(bad, np.inf, dist)
+        # Self is not always in column 0 (coincident robots): push pads last.
+        order = np.argsort(bad, axis=1, kind="stable")
+        nb = np.take_along_axis(nb, order, 1)[:, :k]
+        dist = np.take_along_axis(dist, order, 1)[:, :k]
+    else:
+        nb = np.zeros((m, 0), dtype=np.int64)
+        dist = np.zeros((m, 0))
+    v, c, s = _clip_team(positions, radii, lambdas, bounds, who, nb)
+    cc = ConvexCells(positions[who], v, c, s, rng[who])
+    if not 0 < k < n - 1:
+        return cc
+    r_i, l_i = radii[who], lambdas[who]
+    sigma = 1 + (l_i - l_max) / 2
+    # Cheap test: every cutting ball lies within the k-th neighbour's distance.
+    farthest = dist[:, -1]
+    done = ~np.isfinite(farthest) | (sigma * (farthest - r_i - r_max) / 2 >= cc.radius())
+    done |= c == 0
+    todo = np.flatnonzero(~done)
+    used = np.concatenate([who[todo, None], nb[todo]], axis=1)
+    while len(todo):
+        table = _intruders(cc, todo, tree, positions, used, r_i, sigma, r_max, rc)
+        keep = table[:, 0] >= 0
+        todo, table, used = todo[keep], table[keep], used[keep]
+        if not len(todo):
+            break
+        used = np.concatenate([used, table], axis=1)
+        cc = _reclip(cc, todo, positions, radii, lambdas, who, table)
+    return cc
+
+
+def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
+    """Clip the cells ``rows`` further by the neighbours in ``table``."""
+    sel = who[rows]
+    a, b, valid = halfplanes(
+        positions, radii, lambdas, np.repeat(sel[:, None], table.shape[1], 1), table
+    )
+    v, c, s = cc.vertices[rows], cc.counts[rows], cc.sources[rows]
+    for k in range(table.shape[1]):
+        v, c, s = clip_polygons(v, c, s, a[:, k], b[:, k], valid[:, k], table[:, k])
+    width = max(cc.vertices.shape[1], v.shape[1])
+    verts = np.zeros((cc.n, width, 2))
+    srcs = np.full((cc.n, width), BOX, dtype=np.int64)
+    verts[:, : cc.vertices.shape[1]] = cc.vertices
+    srcs[:, : cc.sources.shape[1]] = cc.sources
+    verts[rows] = 0.0
+    srcs[rows] = BOX
+    verts[rows, : v.shape[1]] = v
+    srcs[rows, : s.shape[1]] = s
+    counts = cc.counts.copy()
+    counts[rows] = c
+    return ConvexCells(cc.positions, verts, counts, srcs, cc.ranges)

@@ -1,0 +1,338 @@
+"""The grid engine: cells as sets of grid points, integrated with row prefix sums.
+
+Set-up (once per world, obstacles are static): the grid of pixel centres over
+the region's bounding box, the free mask, the density, and per-row prefix sums
+of ``1, rho, x rho, y rho, rho |q|^2`` over free points. Per partition, each
+robot's convex cell meets each grid row in one interval, so its area, mass,
+moments and cost cost O(rows it spans): the work does not grow with the number
+of grid points per cell, nor with n^2.
+
+With visibility on, only robots whose convex cell meets an element that can
+cast a shadow (an obstacle, a hole, or an edge of a non-convex region) test
+their own cell's points against those elements.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cells import ConvexCells, convex_cells
+from .environment import Environment
+from .partition import Partition
+from .robots import Robots
+from .scenario import CellSettings
+
+
+@dataclass(frozen=True, eq=False)
+class GridEngine:
+    """Grid partitions of one world (build with :meth:`build`).
+
+    Examples
+    --------
+    >>> from buvc.environment import Polygon
+    >>> from buvc.density import ConstantDensity
+    >>> eng = GridEngine.build(Environment(Polygon.rectangle(0, 0, 2, 1)), ConstantDensity(), 0.01)
+    >>> part = eng.partition(Robots.make([[0.5, 0.5], [1.5, 0.5]]), CellSettings(kind="voronoi"))
+    >>> part.areas.round(6).tolist()
+    [1.0, 1.0]
+    """
+
+    environment: Environment
+    h: float
+    x0: float
+    y0: float
+    nx: int
+    ny: int
+    free: np.ndarray
+    rho: np.ndarray
+    prefix: np.ndarray  # (ny * (nx + 1), 5)
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    circle_c: np.ndarray
+    circle_r: np.ndarray
+
+    @classmethod
+    def build(cls, environment: Environment, density, resolution: float) -> GridEngine:
+        """One-time set-up: grid, free mask, density and prefix sums."""
+        xmin, ymin, xmax, ymax = environment.bounds
+        h = float(resolution)
+        nx = max(int(np.ceil((xmax - xmin) / h - 1e-9)), 1)
+        ny = max(int(np.ceil((ymax - ymin) / h - 1e-9)), 1)
+        xs = xmin + (np.arange(nx) + 0.5) * h
+        ys = ymin + (np.arange(ny) + 0.5) * h
+        X, Y = np.meshgrid(xs, ys)
+        free = environment.contains(X, Y)
+        rho = np.where(free, density(X, Y), 0.0)
+        prefix = np.zeros((ny, nx + 1, 5))
+        w = rho
+        for q, val in enumerate((free.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
+            np.cumsum(val, axis=1, out=prefix[:, 1:, q])
+        a, b = environment.segments
+        shade = _can_shadow(environment, a, b)
+        centres, radii = environment.circles
+        free.setflags(write=False)
+        rho.setflags(write=False)
+        return cls(
+            environment,
+            h,
+            xmin,
+            ymin,
+            nx,
+            ny,
+            free,
+            rho,
+            prefix.reshape(-1, 5),
+            a[shade],
+            b[shade],
+            centres,
+            radii,
+        )
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the raster, for ``imshow``."""
+        return (self.x0, self.x0 + self.nx * self.h, self.y0, self.y0 + self.ny * self.h)
+
+    def convex(self, robots: Robots, cells: CellSettings, who=None) -> ConvexCells:
+        """The robots' convex pre-obstacle cells under ``cells`` settings."""
+        return convex_cells(
+            robots.positions,
+            cells.effective_radii(robots),
+            cells.effective_uncertainties(robots),
+            self.environment.bounds,
+            cells.communication_range,
+            cells.ranges(robots),
+            who=who,
+        )
+
+    def partition(self, robots: Robots, cells: CellSettings, labels: bool = False) -> Partition:
+        """Every robot's cell, mass, centroid and cost."""
+        cc = self.convex(robots, cells)
+        sums, lab = self.integrate(cc, cells.visibility, labels)
+        return self._result(cc, sums, lab)
+
+    def cell(self, robots: Robots, i: int, cells: CellSettings) -> Partition:
+        """Robot ``i``'s cell only, in time proportional to that cell.
+
+        ``robots`` holds what robot ``i`` knows: itself and its neighbours.
+        The result is a one-robot :class:`Partition`.
+        """
+        cc = self.convex(robots, cells, who=np.array([i]))
+        sums, _ = self.integrate(cc, cells.visibility, False)
+        return self._result(cc, sums, None, ids=None)
+
+    def _result(self, cc: ConvexCells, sums: np.ndarray, lab, ids=None) -> Partition:
+        h2 = self.h * self.h
+        count, m, sx, sy, s2 = sums.T
+        p = cc.positions
+        safe = m > 0
+        cx = np.where(safe, sx / np.where(safe, m, 1.0), p[:, 0])
+        cy = np.where(safe, sy / np.where(safe, m, 1.0), p[:, 1])
+        cost = h2 * (s2 - 2 * (p[:, 0] * sx + p[:, 1] * sy) + (p * p).sum(axis=1) * m)
+        return Partition(
+            engine="grid",
+            positions=p,
+            areas=count * h2,
+            masses=m * h2,
+            centroids=np.column_stack([cx, cy]),
+            costs=np.maximum(cost, 0.0),
+            neighbors=_Lazy(cc.n, cc.neighbors),
+            polygons=_Lazy(cc.n, cc.polygon),
+            labels=lab,
+            extent=self.extent,
+            ranges=cc.ranges,
+        )
+
+    # -- integration -----------------------------------------------------
+
+    def rows(self, cc: ConvexCells):
+        """The ``(robot, row, first column, end column)`` intervals of every cell."""
+        h, m = self.h, cc.n
+        lo, hi = cc.y_extent()
+        j0 = np.clip(np.ceil((lo - self.y0) / h - 0.5), 0, self.ny).astype(np.int64)
+        j1 = np.clip(np.ceil((hi - self.y0) / h - 0.5), 0, self.ny).astype(np.int64)
+        nrows = np.where(cc.counts > 0, np.maximum(j1 - j0, 0), 0)
+        robot = np.repeat(np.arange(m), nrows)
+        starts = np.cumsum(nrows) - nrows
+        row = j0[robot] + np.arange(len(robot)) - starts[robot]
+        y = self.y0 + (row + 0.5) * h
+        xl, xr = self._chains(cc, j0, j1, starts, len(robot))
+        rng = cc.ranges[robot]
+        disc = np.isfinite(rng)
+        if disc.any():
+            py = cc.positions[robot, 1]
+            px = cc.positions[robot, 0]
+            half = np.sqrt(np.maximum(rng * rng - (y - py) ** 2, 0.0))
+            half = np.where(disc, half, np.inf)
+            xl = np.maximum(xl, px - half)
+            xr = np.minimum(xr, px + half)
+        k0 = np.clip(np.ceil((xl - self.x0) / h - 0.5), 0, self.nx).astype(np.int64)
+        k1 = np.clip(np.ceil((xr - self.x0) / h - 0.5), 0, self.nx).astype(np.int64)
+        k1 = np.maximum(k1, k0)
+        return robot, row, k0, k1
+
+    def _chains(self, cc: ConvexCells, j0, j1, starts, total):
+        """Left and right x of every (robot, row) pair, edge by edge.
+
+        In a CCW convex polygon each row is crossed by exactly one rising edge
+        (the right side) and one falling edge (the left side), so every pair is
+        written once per side: O(rows) work, not O(rows x edges).
+        """
+        h, m = self.h, cc.n
+        v = cc.vertices
+        width = v.shape[1]
+        idx = np.arange(width)[None, :]
+        live = idx < cc.counts[:, None]
+        nxt = np.where(idx + 1 < cc.counts[:, None], idx + 1, 0)
+        w = v[np.arange(m)[:, None], nxt]
+        er, ec = np.nonzero(live & (w[..., 1] != v[..., 1]))
+        a, b = v[er, ec], w[er, ec]
+        lo_y = np.minimum(a[:, 1], b[:, 1])
+        hi_y = np.maximum(a[:, 1], b[:, 1])
+        r0 = np.maximum(np.ceil((lo_y - self.y0) / h - 0.5).astype(np.int64), j0[er])
+        r1 = np.minimum(np.ceil((hi_y - self.y0) / h - 0.5).astype(np.int64), j1[er])
+        cnt = np.maximum(r1 - r0, 0)
+        e = np.repeat(np.arange(len(er)), cnt)
+        row = r0[e] + np.arange(len(e)) - (np.cumsum(cnt) - cnt)[e]
+        y = self.y0 + (row + 0.5) * h
+        ae, be = a[e], b[e]
+        x = ae[:, 0] + (y - ae[:, 1]) * (be[:, 0] - ae[:, 0]) / (be[:, 1] - ae[:, 1])
+        slot = starts[er[e]] + row - j0[er[e]]
+        up = be[:, 1] > ae[:, 1]
+        xl = np.full(total, np.inf)
+        xr = np.full(total, -np.inf)
+        xr[slot[up]] = x[up]
+        xl[slot[~up]] = x[~up]
+        return xl, xr
+
+    def integrate(self, cc: ConvexCells, visibility: bool, labels: bool):
+        """Per robot ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``."""
+        robot, row, k0, k1 = self.rows(cc)
+        base = row * (self.nx + 1)
+        vals = self.prefix[base + k1] - self.prefix[base + k0]
+        sums = np.zeros((cc.n, 5))
+        _group_sum(sums, robot, vals)
+        lab = np.full((self.ny, self.nx), -1, dtype=np.int32) if labels else None
+        shadowed = self._shadowed_robots(cc) if visibility else np.zeros(cc.n, dtype=bool)
+        if lab is not None:
+            keep = ~shadowed[robot]
+            _fill_labels(lab, robot[keep], row[keep], k0[keep], k1[keep], self.free)
+        for i in np.flatnonzero(shadowed):
+            sel = robot == i
+            sums[i], pts = self._visible_sums(cc.positions[i], row[sel], k0[sel], k1[sel])
+            if lab is not None:
+                lab[pts] = i
+        return sums, lab
+
+    def _shadowed_robots(self, cc: ConvexCells) -> np.ndarray:
+        """Robots whose convex cell may contain points hidden from them."""
+        rad = cc.radius()
+        p = cc.positions
+        out = np.zeros(cc.n, dtype=bool)
+        if len(self.circle_r):
+            d = np.hypot(*(p[:, None, :] - self.circle_c[None]).transpose(2, 0, 1))
+            out |= (d < rad[:, None] + self.circle_r[None]).any(axis=1)
+        if len(self.seg_a):
+            from .geometry import point_segment_distance
+
+            d = point_segment_distance(p, self.seg_a, self.seg_b)
+            out |= (d < rad[:, None]).any(axis=1)
+        return out & (cc.counts > 0)
+
+    def _visible_sums(self, p, rows, k0, k1):
+        """Sums over the free points of these row intervals that ``p`` can see."""
+        lengths = k1 - k0
+        total = int(lengths.sum())
+        pair = np.repeat(np.arange(len(rows)), lengths)
+        col = k0[pair] + np.arange(total) - (np.cumsum(lengths) - lengths)[pair]
+        row = rows[pair]
+        ok = self.free[row, col]
+        row, col = row[ok], col[ok]
+        x = self.x0 + (col + 0.5) * self.h
+        y = self.y0 + (row + 0.5) * self.h
+        vis = visible_from(p, x, y, self.seg_a, self.seg_b, self.circle_c, self.circle_r)
+        row, col, x, y = row[vis], col[vis], x[vis], y[vis]
+        w = self.rho[row, col]
+        sums = np.array(
+            [len(w), w.sum(), (w * x).sum(), (w * y).sum(), (w * (x * x + y * y)).sum()]
+        )
+        return sums, (row, col)
+
+
+def visible_from(p, x, y, seg_a, seg_b, circle_c, circle_r) -> np.ndarray:
+    """Whether the segment from ``p`` to each point ``(x, y)`` avoids every blocker.
+
+    A segment is blocked when it properly crosses a boundary edge or passes
+    through the interior of a circle obstacle.
+    """
+    px, py = float(p[0]), float(p[1])
+    vis = np.ones(len(x), dtype=bool)
+    for (ax_, ay_), (bx_, by_) in zip(seg_a, seg_b, strict=True):
+        o1 = (bx_ - ax_) * (py - ay_) - (by_ - ay_) * (px - ax_)
+        o2 = (bx_ - ax_) * (y - ay_) - (by_ - ay_) * (x - ax_)
+        o3 = (x - px) * (ay_ - py) - (y - py) * (ax_ - px)
+        o4 = (x - px) * (by_ - py) - (y - py) * (bx_ - px)
+        vis &= ~((o1 * o2 < 0) & (o3 * o4 < 0))
+    for (cx, cy), r in zip(circle_c, circle_r, strict=True):
+        dx, dy = x - px, y - py
+        ll = dx * dx + dy * dy
+        t = np.clip(((cx - px) * dx + (cy - py) * dy) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+        vis &= (px + t * dx - cx) ** 2 + (py + t * dy - cy) ** 2 >= r * r
+    return vis
+
+
+def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Edges that can hide part of the region: not supporting lines of a convex region."""
+    ext = env.region.exterior
+    n_ext = len(ext)
+    shade = np.ones(len(a), dtype=bool)
+    for k in range(n_ext):
+        d = b[k] - a[k]
+        side = d[0] * (ext[:, 1] - a[k, 1]) - d[1] * (ext[:, 0] - a[k, 0])
+        # Every vertex of the outer ring on one side: the edge's line supports Q.
+        shade[k] = not (np.all(side >= -1e-12) or np.all(side <= 1e-12))
+    return shade
+
+
+def _group_sum(out, group, vals):
+    """``out[g] += sum of vals over group == g`` for a sorted ``group``."""
+    if not len(group):
+        return
+    starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+    out[group[starts]] += np.add.reduceat(vals, starts, axis=0)
+
+
+def _fill_labels(lab, robot, row, k0, k1, free):
+    lengths = k1 - k0
+    total = int(lengths.sum())
+    pair = np.repeat(np.arange(len(row)), lengths)
+    col = k0[pair] + np.arange(total) - (np.cumsum(lengths) - lengths)[pair]
+    r = row[pair]
+    ok = free[r, col]
+    lab[r[ok], col[ok]] = robot[pair][ok]
+
+
+class _Lazy(Sequence):
+    """A read-only sequence whose items are computed on access (and cached)."""
+
+    def __init__(self, n: int, item):
+        self._n = n
+        self._item = item
+        self._cache: dict[int, object] = {}
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._n))]
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(i)
+        if i not in self._cache:
+            self._cache[i] = self._item(i)
+        return self._cache[i]
