@@ -1,0 +1,38 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  buvc: Cyclone DDS configuration for runs confined to ONE machine (loopback only).
+
+  Used by `DdsTransport(config="local")` (the default), the tests and the latency
+  benchmark. It is passed to Cyclone through `cyclonedds.domain.Domain(id, config)`, so it
+  applies only to the process that creates the transport: it is not exported through the
+  CYCLONEDDS_URI environment variable and does not leak into child processes.
+
+  - Traffic uses the loopback interface only (127.0.0.1): nothing is sent on the LAN.
+  - Multicast is off. The loopback interface often has no MULTICAST flag (Linux `lo`
+    usually does not), so discovery is unicast: every process sends its participant
+    announcements (SPDP) to the peer 127.0.0.1 on the well-known ports of participant
+    indices 0..MaxAutoParticipantIndex (RTPS port mapping: 7400 + 250*domain + 10 + 2*index).
+  - ParticipantIndex "auto": each process takes the first free index, so at most
+    MaxAutoParticipantIndex + 1 processes per domain can run on this machine (41 here:
+    a world, up to ~38 agents and a couple of tools).
+  - Domain ids up to 232 keep every port below 65536 with these settings.
+-->
+<CycloneDDS xmlns="https://cdds.io/config"
+            xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
+            xsi:schemaLocation="https://cdds.io/config https://raw.githubusercontent.com/eclipse-cyclonedds/cyclonedds/master/etc/cyclonedds.xsd">
+  <Domain id="any">
+    <General>
+      <Interfaces>
+        <NetworkInterface address="127.0.0.1"/>
+      </Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>40</MaxAutoParticipantIndex>
+      <Peers>
+        <Peer address="127.0.0.1"/>
+      </Peers>
+    </Discovery>
+  </Domain>
+</CycloneDDS>

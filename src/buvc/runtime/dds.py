@@ -1,0 +1,476 @@
+"""A :class:`~buvc.runtime.transport.Transport` over Eclipse Cyclone DDS.
+
+Each :class:`DdsTransport` is one DDS participant with a reader and a writer per topic.
+Messages travel as the ROS 2-compatible IDL structs of :mod:`buvc.runtime.messages` on
+topics ``rt/<namespace>/<topic>`` (ROS 2 topic ``/<namespace>/<topic>``), so ROS 2 tools
+on the same domain see them (``docs/dds.md``).
+
+Quality of service (:data:`DEFAULT_QOS`, overridable per topic):
+
+- ``state``, ``pose``, ``cmd``: **best effort**. They are periodic samples superseded by
+  the next step's; a retransmitted old state only arrives late and, on Wi-Fi, delays the
+  fresh ones behind it. A lost sample costs one step of staleness, which the runtime
+  tolerates (hold the last command; neighbours' uncertainty buffers).
+- ``control``: **reliable** (``start``/``stop``/``kill`` are rare and must arrive);
+  volatile, so a late joiner is never replayed an old ``kill``.
+- All: ``KeepLast(depth)``. The topics are keyless (as in ROS 2), so one reader's history
+  is shared by *all* writers of a topic: ``depth`` bounds the samples kept between two
+  ``poll()`` calls for the whole team, not per robot.
+
+Configuration is applied with :class:`cyclonedds.domain.Domain` (``config=`` below), never
+through the ``CYCLONEDDS_URI`` environment variable, so it affects only this process's
+domain and is not inherited by child processes.
+
+Run ``python -m buvc.runtime.dds echo --domain 42`` for a process that sends back every
+message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import warnings
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from importlib.resources import files
+from pathlib import Path
+from types import MappingProxyType, TracebackType
+from typing import Any, Self, TextIO
+
+from cyclonedds.core import (
+    DDSException,
+    InstanceState,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.internal import InvalidSample
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from .messages import TOPICS, Control, Message, check_topics, dds_topic_name, idl_types, topic_of
+from .transport import TransportClosedError
+
+#: Built-in configurations, by name (files next to this module).
+CONFIGS: Mapping[str, str] = MappingProxyType(
+    {"local": "cyclonedds-local.xml", "robots": "cyclonedds-robots.xml"}
+)
+
+#: Largest domain id whose RTPS ports (7400 + 250 * id + ...) fit below 65536.
+MAX_DOMAIN_ID = 232
+
+_TAKE_BATCH = 256
+
+
+@dataclass(frozen=True)
+class TopicQos:
+    """The QoS of one topic's reader and writer.
+
+    Parameters
+    ----------
+    reliable
+        Reliable (retransmit until acknowledged) or best-effort delivery. Both sides of
+        a topic must agree: a reliable reader does not match a best-effort writer.
+    depth
+        ``KeepLast`` history depth of the reader and the writer (``>= 1``).
+    max_blocking_ms
+        How long a reliable ``publish`` may block when the writer's history is full.
+    """
+
+    reliable: bool = False
+    depth: int = 64
+    max_blocking_ms: float = 100.0
+
+    def __post_init__(self) -> None:
+        if int(self.depth) != self.depth or self.depth < 1:
+            raise ValueError(f"depth must be an integer >= 1, got {self.depth!r}")
+
+    def qos(self, *, ignore_local: bool = True) -> Qos:
+        """The Cyclone :class:`~cyclonedds.qos.Qos` for a reader or writer of the topic."""
+        policies: list[Any] = [
+            Policy.Reliability.Reliable(duration(milliseconds=self.max_blocking_ms))
+            if self.reliable
+            else Policy.Reliability.BestEffort,
+            Policy.History.KeepLast(int(self.depth)),
+            Policy.Durability.Volatile,
+            # XCDR1 ("plain CDR"), the representation ROS 2's rmw_cyclonedds_cpp uses.
+            Policy.DataRepresentation(use_cdrv0_representation=True),
+        ]
+        if ignore_local:
+            policies.append(Policy.IgnoreLocal.Participant)
+        return Qos(*policies)
+
+
+#: The default QoS of each topic (see the module docstring for why).
+DEFAULT_QOS: Mapping[str, TopicQos] = MappingProxyType(
+    {
+        "control": TopicQos(reliable=True, depth=32),
+        "pose": TopicQos(reliable=False, depth=64),
+        "state": TopicQos(reliable=False, depth=64),
+        "cmd": TopicQos(reliable=False, depth=64),
+    }
+)
+
+
+def config_xml(config: str | os.PathLike[str] | None) -> str | None:
+    """The Cyclone configuration text for ``config``.
+
+    Parameters
+    ----------
+    config
+        ``"local"`` or ``"robots"`` (the files shipped with buvc), a path to an XML file,
+        an XML string (starting with ``<``), or ``None`` for Cyclone's own defaults (which
+        honour ``CYCLONEDDS_URI``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        If the text is not ASCII (the Cyclone Python binding passes it as ASCII).
+    """
+    if config is None:
+        return None
+    if isinstance(config, str) and config.lstrip().startswith("<"):
+        text = config
+    else:
+        name = CONFIGS.get(str(config))
+        path = Path(str(files(__package__) / name)) if name else Path(config)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"Cyclone DDS config {str(config)!r} is neither {sorted(CONFIGS)} nor a file"
+            )
+        text = path.read_text(encoding="utf-8")
+    if not text.isascii():
+        raise ValueError("Cyclone DDS configuration must be ASCII (check comments)")
+    return text
+
+
+def pid_domain_id(pid: int | None = None, low: int = 120, high: int = MAX_DOMAIN_ID) -> int:
+    """A domain id in ``[low, high]`` derived from a process id (default: this process).
+
+    Parallel test runs on one machine then use different domains and do not hear each
+    other. The default range stays clear of the low ids people use for ROS 2.
+
+    >>> pid_domain_id(1000, low=120, high=219)
+    120
+    """
+    pid = os.getpid() if pid is None else pid
+    return low + pid % (high - low + 1)
+
+
+def _check_domain_id(domain_id: int) -> int:
+    if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
+        raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
+    return int(domain_id)
+
+
+class DdsTransport:
+    """A :class:`~buvc.runtime.transport.Transport` that is one Cyclone DDS participant.
+
+    Parameters
+    ----------
+    domain_id
+        DDS domain (ROS 2's ``ROS_DOMAIN_ID``), 0..232. Processes only talk within a domain.
+    config
+        ``"local"`` (default: loopback only, unicast discovery), ``"robots"``, a path to a
+        Cyclone XML file, an XML string, or ``None`` (Cyclone defaults / ``CYCLONEDDS_URI``).
+        See :func:`config_xml`. If this process already has ``domain_id`` open (another
+        transport), the transport joins it and the first configuration stays in force.
+    topics
+        The topics it publishes and receives (default: all of :data:`~.messages.TOPICS`).
+    namespace
+        ROS namespace of the topics: DDS topic ``rt/<namespace>/<topic>``.
+    qos
+        Per-topic overrides of :data:`DEFAULT_QOS`.
+    name
+        Participant name shown by DDS tools (default ``buvc-<pid>``).
+
+    Examples
+    --------
+    >>> from buvc.runtime.messages import RobotState
+    >>> domain = pid_domain_id()
+    >>> with DdsTransport(domain) as a, DdsTransport(domain) as b:  # doctest: +SKIP
+    ...     a.wait_for_peers()
+    ...     a.publish(RobotState(0, (1.0, 2.0)))
+    ...     b.wait(1.0)
+    ...     b.poll()
+    True
+    True
+    [RobotState(id=0, position=(1.0, 2.0), ...)]
+    """
+
+    def __init__(
+        self,
+        domain_id: int = 0,
+        config: str | os.PathLike[str] | None = "local",
+        topics: Iterable[str] | str | None = None,
+        *,
+        namespace: str = "buvc",
+        qos: Mapping[str, TopicQos] | None = None,
+        name: str | None = None,
+    ) -> None:
+        self._domain_id = _check_domain_id(domain_id)
+        self._topics = check_topics(topics)
+        overrides = dict(qos or {})
+        check_topics(overrides)
+        self._qos = {t: overrides.get(t, DEFAULT_QOS[t]) for t in self._topics}
+        self._closed = False
+        self._rejected = 0
+        self._domain = self._open_domain(config_xml(config))
+        self._participant = DomainParticipant(
+            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"))
+        )
+        if self._domain is None:
+            # Joined a domain opened earlier in this process. Keep its Python handle alive
+            # so that it is deleted only once every transport using it has let go.
+            self._domain = self._participant.get_parent()
+            if self._domain is None and config is not None:
+                warnings.warn(
+                    f"DDS domain {self._domain_id} was already open in this process "
+                    "(not by buvc); its configuration applies, not the one given",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        types = idl_types()
+        self._dds_topics: dict[str, Topic] = {}
+        self._writers: dict[str, DataWriter] = {}
+        self._readers: dict[str, DataReader] = {}
+        self._waitset = WaitSet(self._participant)
+        self._conditions = []
+        mask = SampleState.Any | ViewState.Any | InstanceState.Any
+        for topic in self._topics:
+            dds_topic = Topic(self._participant, dds_topic_name(topic, namespace), types[topic])
+            self._dds_topics[topic] = dds_topic
+            topic_qos = self._qos[topic].qos()
+            self._writers[topic] = DataWriter(self._participant, dds_topic, qos=topic_qos)
+            reader = DataReader(self._participant, dds_topic, qos=topic_qos)
+            self._readers[topic] = reader
+            condition = ReadCondition(reader, mask)
+            self._waitset.attach(condition)
+            self._conditions.append(condition)
+
+    def _open_domain(self, xml: str | None) -> Domain | None:
+        """Create this process's domain with ``xml``; ``None`` if it already exists."""
+        if xml is None:
+            return None
+        try:
+            return Domain(self._domain_id, xml)
+        except DDSException as exc:
+            if exc.code == DDSException.DDS_RETCODE_PRECONDITION_NOT_MET:
+                return None
+            raise
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"<DdsTransport domain={self._domain_id} topics={list(self._topics)} {state}>"
+
+    @property
+    def domain_id(self) -> int:
+        return self._domain_id
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics this transport publishes and receives."""
+        return self._topics
+
+    @property
+    def qos(self) -> Mapping[str, TopicQos]:
+        """The QoS in force, per topic."""
+        return MappingProxyType(self._qos)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def rejected(self) -> int:
+        """Samples received but discarded because they were not valid messages."""
+        return self._rejected
+
+    def publish(self, msg: Message) -> None:
+        """Write ``msg`` on its topic (it reaches the *matched* readers only).
+
+        Raises
+        ------
+        TypeError
+            If ``msg`` is not a runtime message.
+        ValueError
+            If its topic is not one of this transport's topics.
+        TransportClosedError
+            If the transport is closed.
+        """
+        self._check_open()
+        topic = topic_of(msg)
+        if topic not in self._writers:
+            raise ValueError(f"transport has no topic {topic!r} (it has {list(self._topics)})")
+        self._writers[topic].write(msg.to_idl())
+
+    def poll(self) -> list[Message]:
+        """Take every sample received since the last call; never blocks.
+
+        Messages are grouped by topic, in :data:`~.messages.TOPICS` order (``control``
+        first), and within a topic in reception order. Samples that do not convert to a
+        valid message (e.g. from a foreign publisher) are counted in :attr:`rejected`.
+        """
+        self._check_open()
+        out: list[Message] = []
+        for topic, reader in self._readers.items():
+            convert = TOPICS[topic].from_idl
+            while True:
+                batch = reader.take(N=_TAKE_BATCH)
+                for sample in batch:
+                    if isinstance(sample, InvalidSample):
+                        continue  # an instance-state notice (a writer left), not data
+                    try:
+                        out.append(convert(sample))
+                    except (TypeError, ValueError):
+                        self._rejected += 1
+                if len(batch) < _TAKE_BATCH:
+                    break
+        return out
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` seconds until something can be polled; ``True`` if so."""
+        self._check_open()
+        if not self._conditions:
+            time.sleep(max(timeout, 0.0))
+            return False
+        return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+
+    def matched(self, topic: str) -> tuple[int, int]:
+        """``(remote readers matching our writer, remote writers matching our reader)``."""
+        self._check_open()
+        if topic not in self._readers:
+            raise ValueError(f"transport has no topic {topic!r}")
+        return (
+            len(self._writers[topic].get_matched_subscriptions()),
+            len(self._readers[topic].get_matched_publications()),
+        )
+
+    def wait_for_peers(
+        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
+    ) -> bool:
+        """Wait until each topic has ``count`` remote readers and ``count`` remote writers.
+
+        DDS discovery takes a moment, and a best-effort sample written before a reader is
+        matched is simply not sent. Call this once at start-up. Returns ``False`` on timeout.
+        """
+        chosen = self._topics if topics is None else check_topics(topics)
+        deadline = time.monotonic() + timeout
+        while True:
+            if all(min(self.matched(t)) >= count for t in chosen):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+
+    def close(self, ack_timeout: float = 0.5) -> None:
+        """Delete the participant (and the domain, if no other transport uses it).
+
+        Reliable writers first wait up to ``ack_timeout`` seconds for their last samples to
+        be acknowledged, so a final ``kill`` is not lost. Idempotent.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        for topic, writer in self._writers.items():
+            if self._qos[topic].reliable and writer.get_matched_subscriptions():
+                try:
+                    writer.wait_for_acks(duration(seconds=ack_timeout))
+                except DDSException:
+                    pass
+        # Dropping the last references deletes the entities (children first).
+        self._waitset = None
+        self._conditions = []
+        self._readers = {}
+        self._writers = {}
+        self._dds_topics = {}
+        self._participant = None
+        self._domain = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise TransportClosedError(f"DDS transport on domain {self._domain_id} is closed")
+
+
+def echo(
+    transport: DdsTransport,
+    *,
+    count: int | None = None,
+    lifetime: float = 30.0,
+    parent_pid: int | None = None,
+) -> int:
+    """Publish back every message ``transport`` receives; return how many were echoed.
+
+    Stops after ``count`` messages, after ``lifetime`` seconds, when a ``Control('kill')``
+    arrives (it is echoed first, as an acknowledgement), or when the process whose pid is
+    ``parent_pid`` is no longer this process's parent (it died), so an echo never outlives
+    the test or benchmark that started it.
+    """
+    deadline = time.monotonic() + lifetime
+    echoed = 0
+    while time.monotonic() < deadline:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            break
+        if not transport.wait(0.1):
+            continue
+        for msg in transport.poll():
+            transport.publish(msg)
+            echoed += 1
+            if (isinstance(msg, Control) and msg.kind == "kill") or echoed == count:
+                return echoed
+    return echoed
+
+
+def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
+    """Entry point of ``python -m buvc.runtime.dds``."""
+    out = sys.stdout if out is None else out
+    parser = argparse.ArgumentParser(prog="python -m buvc.runtime.dds", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    cmd = sub.add_parser("echo", help="send back every message received (for tests)")
+    cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..232)")
+    cmd.add_argument("--config", default="local", help="local | robots | PATH (default local)")
+    cmd.add_argument("--namespace", default="buvc")
+    cmd.add_argument("--count", type=int, default=None, help="stop after N messages")
+    cmd.add_argument("--lifetime", type=float, default=30.0, help="stop after S seconds")
+    cmd.add_argument("--reliable", action="store_true", help="make every topic reliable")
+    cmd.add_argument("--orphan-exit", action="store_true",
+                     help="exit as soon as the parent process dies")
+    args = parser.parse_args(argv)
+    qos = {t: TopicQos(reliable=True, depth=q.depth) for t, q in DEFAULT_QOS.items()}
+    parent = os.getppid() if args.orphan_exit else None
+    try:
+        transport = DdsTransport(args.domain, args.config, namespace=args.namespace,
+                                 qos=qos if args.reliable else None, name="buvc-echo")
+    except (OSError, ValueError, DDSException) as exc:
+        print(f"buvc.runtime.dds: error: {exc}", file=sys.stderr)
+        return 2
+    with transport:
+        print(f"ready domain={args.domain} pid={os.getpid()}", file=out, flush=True)
+        n = echo(transport, count=args.count, lifetime=args.lifetime, parent_pid=parent)
+        print(f"echoed {n}", file=out, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

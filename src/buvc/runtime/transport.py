@@ -1,0 +1,313 @@
+"""The transport interface, and a deterministic in-memory bus for simulation and tests.
+
+A :class:`Transport` moves the messages of :mod:`buvc.runtime.messages` between the
+participants of a run (the world and the agents). It is deliberately tiny:
+
+- ``publish(msg)`` sends one message on its topic (``msg.topic``);
+- ``poll()`` returns, without blocking, every message that arrived since the last poll;
+- ``close()`` releases it (idempotent; afterwards ``publish``/``poll`` raise
+  :class:`TransportClosedError`); a transport is also a context manager.
+
+An endpoint never receives its own publications. Two implementations exist:
+:class:`InMemoryBus` endpoints (here, simulated time) and
+:class:`buvc.runtime.dds.DdsTransport` (real processes over Cyclone DDS).
+
+Examples
+--------
+>>> from buvc.runtime.messages import Control
+>>> bus = InMemoryBus(delay_steps=1)
+>>> world, agent = bus.endpoint("world"), bus.endpoint("agent-0")
+>>> world.publish(Control("start"))
+>>> agent.poll()          # published at step 0 with delay 1: not yet
+[]
+>>> bus.tick()
+1
+>>> agent.poll()
+[Control(kind='start', id=-1, stamp=0.0)]
+>>> bus.stats
+BusStats(published=1, delivered=1, dropped=0, pending=0)
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Protocol, Self, runtime_checkable
+
+import numpy as np
+
+from .messages import Message, check_topics, topic_of
+
+
+class TransportClosedError(RuntimeError):
+    """``publish`` or ``poll`` was called on a closed transport."""
+
+
+@runtime_checkable
+class Transport(Protocol):
+    """What the runtime needs from a message transport.
+
+    Implementations must also be context managers (``__enter__`` returns the transport,
+    ``__exit__`` closes it).
+    """
+
+    def publish(self, msg: Message) -> None:
+        """Send ``msg`` to every other endpoint subscribed to its topic."""
+        ...
+
+    def poll(self) -> list[Message]:
+        """Every message received since the previous call, oldest first; never blocks."""
+        ...
+
+    def close(self) -> None:
+        """Release the transport. Calling it again does nothing."""
+        ...
+
+    def __enter__(self) -> Self: ...
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None: ...
+
+
+@dataclass(frozen=True)
+class BusStats:
+    """Message counts of an :class:`InMemoryBus` since it was created.
+
+    Attributes
+    ----------
+    published
+        ``publish`` calls.
+    delivered
+        Copies handed to receivers by ``poll``.
+    dropped
+        Copies the bus decided to lose (one decision per receiver).
+    pending
+        Copies scheduled but not yet polled (in flight, or due and waiting for ``poll``).
+    """
+
+    published: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    pending: int = 0
+
+
+@dataclass
+class _Inbox:
+    """One receiver's scheduled copies: a heap of ``(due_step, order, message)``."""
+
+    topics: frozenset[str]
+    heap: list[tuple[int, int, Message]] = field(default_factory=list)
+
+
+class InMemoryBus:
+    """A simulated network shared by named endpoints, driven by simulation steps.
+
+    Each receiver gets its own copy of a message, and for each copy the bus decides
+    independently whether to drop it and by how many steps to delay it. A copy published
+    at step ``k`` with delay ``d`` is returned by the receiver's first ``poll()`` at a step
+    ``>= k + d``; copies come out ordered by due step, then publication order. Time only
+    moves with :meth:`tick`, and every random decision comes from one seeded
+    :class:`numpy.random.Generator`, so a run is reproducible: the same seed and the same
+    sequence of calls give the same deliveries.
+
+    Parameters
+    ----------
+    delay_steps
+        A fixed delay ``d >= 0`` in steps, or an inclusive range ``(lo, hi)`` from which
+        each copy's delay is drawn uniformly.
+    drop
+        Probability in ``[0, 1]`` that a copy is lost.
+    seed
+        Seed or generator for the drop and delay decisions (``None``: fresh OS entropy).
+        It is drawn from only when needed (``drop > 0``, or a range with ``lo < hi``).
+
+    Examples
+    --------
+    >>> from buvc.runtime.messages import RobotState
+    >>> bus = InMemoryBus(drop=0.5, seed=1)
+    >>> a, b = bus.endpoint("a"), bus.endpoint("b")
+    >>> for k in range(1000):
+    ...     a.publish(RobotState(0, (0, 0), seq=k))
+    >>> len(b.poll()) + bus.stats.dropped
+    1000
+    """
+
+    def __init__(
+        self,
+        delay_steps: int | tuple[int, int] = 0,
+        drop: float = 0.0,
+        seed: int | np.random.Generator | None = None,
+    ) -> None:
+        lo, hi = (delay_steps, delay_steps) if np.isscalar(delay_steps) else delay_steps
+        if int(lo) != lo or int(hi) != hi or not 0 <= lo <= hi:
+            raise ValueError(f"delay_steps must be d >= 0 or (lo, hi) with 0 <= lo <= hi, "
+                             f"got {delay_steps!r}")
+        if not 0.0 <= drop <= 1.0:
+            raise ValueError(f"drop must be a probability in [0, 1], got {drop!r}")
+        self._delay = (int(lo), int(hi))
+        self._drop = float(drop)
+        self._rng = np.random.default_rng(seed)
+        self._step = 0
+        self._order = 0
+        self._inboxes: dict[str, _Inbox] = {}
+        self._counts = {"published": 0, "delivered": 0, "dropped": 0}
+
+    @property
+    def step(self) -> int:
+        """The current simulation step (starts at 0)."""
+        return self._step
+
+    @property
+    def delay_steps(self) -> tuple[int, int]:
+        """The inclusive delay range ``(lo, hi)`` in steps."""
+        return self._delay
+
+    @property
+    def drop(self) -> float:
+        """The drop probability of each copy."""
+        return self._drop
+
+    @property
+    def endpoints(self) -> tuple[str, ...]:
+        """Names of the open endpoints, in creation order."""
+        return tuple(self._inboxes)
+
+    @property
+    def stats(self) -> BusStats:
+        """A snapshot of the message counts."""
+        pending = sum(len(box.heap) for box in self._inboxes.values())
+        return BusStats(pending=pending, **self._counts)
+
+    def tick(self, steps: int = 1) -> int:
+        """Advance simulated time by ``steps`` (``>= 0``) and return the new step."""
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
+        self._step += int(steps)
+        return self._step
+
+    def endpoint(self, name: str, topics: Iterable[str] | str | None = None) -> InMemoryEndpoint:
+        """A new transport attached to this bus.
+
+        Parameters
+        ----------
+        name
+            Unique among the open endpoints (a closed endpoint's name may be reused).
+        topics
+            The topics it may publish and will receive (default: all of them).
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is taken or a topic is unknown.
+        """
+        if name in self._inboxes:
+            raise ValueError(f"an open endpoint is already named {name!r}")
+        chosen = check_topics(topics)
+        self._inboxes[name] = _Inbox(frozenset(chosen))
+        return InMemoryEndpoint(self, name, chosen)
+
+    # -- used by the endpoints ---------------------------------------------------------
+
+    def _send(self, sender: str, topic: str, msg: Message) -> None:
+        self._counts["published"] += 1
+        lo, hi = self._delay
+        for name, box in self._inboxes.items():
+            if name == sender or topic not in box.topics:
+                continue
+            if self._drop > 0.0 and self._rng.random() < self._drop:
+                self._counts["dropped"] += 1
+                continue
+            delay = lo if lo == hi else int(self._rng.integers(lo, hi, endpoint=True))
+            heapq.heappush(box.heap, (self._step + delay, self._order, msg))
+            self._order += 1
+
+    def _receive(self, name: str) -> list[Message]:
+        heap = self._inboxes[name].heap
+        out = []
+        while heap and heap[0][0] <= self._step:
+            out.append(heapq.heappop(heap)[2])
+        self._counts["delivered"] += len(out)
+        return out
+
+    def _detach(self, name: str) -> None:
+        del self._inboxes[name]  # its undelivered copies are discarded
+
+
+class InMemoryEndpoint:
+    """One participant's :class:`Transport` on an :class:`InMemoryBus`.
+
+    Made by :meth:`InMemoryBus.endpoint`; not meant to be built directly.
+    """
+
+    def __init__(self, bus: InMemoryBus, name: str, topics: tuple[str, ...]) -> None:
+        self._bus = bus
+        self._name = name
+        self._topics = topics
+        self._closed = False
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"<InMemoryEndpoint {self._name!r} topics={list(self._topics)} {state}>"
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics this endpoint publishes and receives."""
+        return self._topics
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def publish(self, msg: Message) -> None:
+        """Hand ``msg`` to the bus, which schedules (or drops) one copy per receiver.
+
+        Raises
+        ------
+        TypeError
+            If ``msg`` is not a runtime message.
+        ValueError
+            If its topic is not one of this endpoint's topics.
+        TransportClosedError
+            If the endpoint is closed.
+        """
+        self._check_open()
+        topic = topic_of(msg)
+        if topic not in self._topics:
+            raise ValueError(f"endpoint {self._name!r} has no topic {topic!r}")
+        self._bus._send(self._name, topic, msg)
+
+    def poll(self) -> list[Message]:
+        """The copies due at or before the bus's current step, oldest first."""
+        self._check_open()
+        return self._bus._receive(self._name)
+
+    def close(self) -> None:
+        """Detach from the bus, discarding undelivered copies. Idempotent."""
+        if not self._closed:
+            self._closed = True
+            self._bus._detach(self._name)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise TransportClosedError(f"endpoint {self._name!r} is closed")
