@@ -21,7 +21,14 @@ import pytest
 
 pytest.importorskip("cyclonedds")
 
-from buvc.runtime import Command, Control, Pose, RobotState, TransportClosedError  # noqa: E402
+from buvc.runtime import (  # noqa: E402
+    Command,
+    Control,
+    Pose,
+    RobotState,
+    Transport,
+    TransportClosedError,
+)
 from buvc.runtime.dds import (  # noqa: E402
     CONFIGS,
     DEFAULT_QOS,
@@ -153,6 +160,7 @@ def test_qos_choices():
 def test_same_process_round_trip():
     with DdsTransport(DOMAIN, namespace=NS) as a, \
             DdsTransport(DOMAIN, topics=["state", "control"], namespace=NS) as b:
+        assert isinstance(a, Transport)
         assert a.wait_for_peers(topics=["state", "control"], timeout=10)
         sent = random_states(25, seed=1)
         for msg in sent:
