@@ -1,1 +1,56 @@
-"""buvc: safe multi-robot coverage control with buffered uncertain Voronoi cells."""
+"""buvc: safe multi-robot coverage control with buffered uncertain Voronoi cells.
+
+The method is the buffered uncertain Voronoi cell (BUVC) of Cao et al.,
+"Distributed Weighted Coverage for Multi-Robot Systems in Non-Convex
+Environment", Appl. Sci. 2023, 13, 8530.
+
+Examples
+--------
+>>> import buvc
+>>> scenario = buvc.load("paper-2", ["stop.max_iterations=5"])
+>>> result = buvc.run(scenario, seed=0)
+>>> result.iterations
+5
+>>> cells = buvc.partition(scenario)
+>>> len(cells.areas)
+9
+"""
+
+from __future__ import annotations
+
+from .config import builtin_names, load
+from .density import ArrayDensity, ConstantDensity, GaussianDensity, LinearDensity, MixtureDensity
+from .engine import compute_partition as partition
+from .engine import make_engine
+from .environment import Circle, Environment, Polygon
+from .errors import BuvcError, ScenarioError
+from .partition import Partition
+from .result import RunResult
+from .robots import Robots
+from .scenario import CellSettings, ControllerSettings, Scenario, StopSettings
+from .sim import run
+
+__all__ = [
+    "ArrayDensity",
+    "BuvcError",
+    "CellSettings",
+    "Circle",
+    "ConstantDensity",
+    "ControllerSettings",
+    "Environment",
+    "GaussianDensity",
+    "LinearDensity",
+    "MixtureDensity",
+    "Partition",
+    "Polygon",
+    "Robots",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "StopSettings",
+    "builtin_names",
+    "load",
+    "make_engine",
+    "partition",
+    "run",
+]

@@ -1,0 +1,46 @@
+"""Safety and coverage metrics of a team configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .environment import Environment
+
+
+def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
+    """Smallest ``|p_i - p_j| - r_i - r_j`` over all pairs (``inf`` for one robot).
+
+    Examples
+    --------
+    >>> round(min_pair_gap(np.array([[0, 0], [1, 0], [3, 0]]), np.array([0.2, 0.2, 0.2])), 9)
+    0.6
+    """
+    p = np.asarray(positions, float)
+    r = np.asarray(radii, float)
+    n = len(p)
+    if n < 2:
+        return float("inf")
+    if n <= 64:
+        d = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1)) - r[:, None] - r[None]
+        return float(d[np.triu_indices(n, 1)].min())
+    tree = cKDTree(p)
+    dist, idx = tree.query(p, k=2)
+    first = float((dist[:, 1] - r - r[idx[:, 1]]).min())
+    # Any pair with a smaller gap is closer than first + 2 r_max.
+    pairs = tree.query_pairs(first + 2 * float(r.max()) + 1e-12, output_type="ndarray")
+    if not len(pairs):
+        return first
+    i, j = pairs.T
+    return float(min(first, (np.hypot(*(p[i] - p[j]).T) - r[i] - r[j]).min()))
+
+
+def pair_distances(positions: np.ndarray) -> np.ndarray:
+    """All ``n x n`` centre distances."""
+    p = np.asarray(positions, float)
+    return np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))
+
+
+def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np.ndarray:
+    """Each robot's distance to the nearest obstacle or region edge, minus its radius."""
+    return env.clearance(positions) - np.asarray(radii, float)

@@ -1,0 +1,135 @@
+"""Safe motion: how far a robot may go along a straight step.
+
+Two limits, both exact:
+
+* its own convex cell (half-planes of the current partition and the range
+  disc), so that the paper's safety theorem holds along the whole path;
+* its safe set F eroded by its radius: the first contact of the robot's disc
+  with an obstacle or the region's edge, found by casting the step against
+  each boundary edge's capsule and each circle obstacle grown by the radius.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .environment import Environment
+
+
+def ray_cast(
+    p: np.ndarray,
+    directions: np.ndarray,
+    radius: float,
+    env: Environment,
+) -> np.ndarray:
+    """Distance a disc of ``radius`` at ``p`` travels along each unit direction
+    before it touches the boundary of the free space (``inf`` if never).
+
+    Parameters
+    ----------
+    p
+        ``(2,)`` start; assumed to have clearance ``>= radius`` (up to rounding).
+    directions
+        ``(k, 2)`` unit vectors.
+    """
+    p = np.asarray(p, float)
+    u = np.asarray(directions, float).reshape(-1, 2)
+    best = np.full(len(u), np.inf)
+    a, b = env.segments
+    if len(a):
+        best = np.minimum(best, _hit_capsules(p, u, a, b, radius))
+        best = np.minimum(best, _hit_discs(p, u, a, radius))
+    centres, radii = env.circles
+    if len(radii):
+        best = np.minimum(best, _hit_discs(p, u, centres, radii + radius))
+    return best
+
+
+def _hit_discs(p, u, centres, radii) -> np.ndarray:
+    """First ``t >= 0`` at which ``p + t u`` enters each disc, minimised over discs."""
+    radii = np.broadcast_to(np.asarray(radii, float), (len(centres),))
+    w = p[None, :] - centres  # (s, 2)
+    bq = u @ w.T  # (k, s)  u . (p - c)
+    cq = np.einsum("ij,ij->i", w, w) - radii**2  # (s,)
+    disc = bq * bq - cq[None, :]
+    root = -bq - np.sqrt(np.maximum(disc, 0.0))
+    # Only approaching hits count; a start on the rim moving outward is free.
+    hit = (disc > 0) & (bq < 0) & (root >= -1e-12)
+    inside = (cq[None, :] < 0) & (bq < 0)
+    t = np.where(hit, np.maximum(root, 0.0), np.inf)
+    t = np.where(inside, 0.0, t)
+    return t.min(axis=1, initial=np.inf)
+
+
+def _hit_capsules(p, u, a, b, r) -> np.ndarray:
+    """First contact with the flat sides of each segment's capsule."""
+    ab = b - a
+    length = np.hypot(ab[:, 0], ab[:, 1])
+    ok = length > 0
+    tang = ab / np.where(ok, length, 1.0)[:, None]
+    normal = np.column_stack([-tang[:, 1], tang[:, 0]])
+    dist0 = np.einsum("ij,ij->i", p[None, :] - a, normal)
+    speed = u @ normal.T  # (k, s) rate of change of the signed distance
+    side = np.sign(dist0)[None, :]
+    # Move toward the segment's line: touch when |signed distance| = r.
+    approaching = speed * side < 0
+    t = (np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0)
+    q = p[None, None, :] + t[..., None] * u[:, None, :]
+    s = np.einsum("ksj,sj->ks", q - a[None], tang) / np.where(ok, length, 1.0)[None, :]
+    valid = approaching & ok[None, :] & (s >= 0) & (s <= 1) & (t >= -1e-12)
+    return np.where(valid, np.maximum(t, 0.0), np.inf).min(axis=1, initial=np.inf)
+
+
+def cell_limit(p, step, vertices, cell_range: float, centre) -> float:
+    """Largest fraction ``t`` in ``[0, 1]`` of ``step`` that keeps ``p + t step``
+    in the convex polygon ``vertices`` (CCW) and within ``cell_range`` of ``centre``.
+    """
+    p = np.asarray(p, float)
+    step = np.asarray(step, float)
+    t = 1.0
+    k = len(vertices)
+    if k >= 3:
+        a = vertices
+        d = np.roll(vertices, -1, axis=0) - a
+        normal = np.column_stack([d[:, 1], -d[:, 0]])  # outward for CCW
+        slack = np.einsum("ij,ij->i", a - p[None], normal)  # >= 0 inside
+        rate = normal @ step
+        lim = np.where(rate > 1e-15, np.maximum(slack, 0.0) / np.where(rate > 0, rate, 1.0), 1.0)
+        t = min(t, float(lim.min()))
+    if np.isfinite(cell_range):
+        w = p - np.asarray(centre, float)
+        aa = float(step @ step)
+        if aa > 0:
+            bb = float(w @ step)
+            cc = float(w @ w) - cell_range**2
+            disc = bb * bb - aa * cc
+            if disc > 0:
+                t = min(t, max((-bb + np.sqrt(disc)) / aa, 0.0))
+            else:
+                t = 0.0
+    return max(t, 0.0)
+
+
+def safe_step(
+    p: np.ndarray,
+    step: np.ndarray,
+    radius: float,
+    env: Environment,
+    vertices: np.ndarray,
+    cell_range: float = np.inf,
+    margin: float = 1e-9,
+) -> tuple[np.ndarray, bool]:
+    """The part of ``step`` from ``p`` that stays in the cell and the safe set.
+
+    Returns the allowed step and whether it was shortened.
+    """
+    step = np.asarray(step, float)
+    length = float(np.hypot(*step))
+    if length == 0.0:
+        return step, False
+    t = cell_limit(p, step, vertices, cell_range, p)
+    reach = float(ray_cast(p, (step / length)[None], radius + margin, env)[0])
+    t = min(t, reach / length)
+    if t >= 1.0:
+        return step, False
+    return step * max(t, 0.0), True
