@@ -85,12 +85,16 @@ def clip_convex(
         b = (a + 1) % k
         if s[a] <= 0.0:
             out_v.append(vertices[a])
-            out_l.append(labels[a])
-            if s[b] > 0.0:
+            if s[b] <= 0.0:
+                out_l.append(labels[a])
+            elif s[a] == 0.0:  # the edge leaves from a vertex on the line
+                out_l.append(label)
+            else:
+                out_l.append(labels[a])
                 t = s[a] / (s[a] - s[b])
                 out_v.append(vertices[a] + t * (vertices[b] - vertices[a]))
                 out_l.append(label)
-        elif s[b] <= 0.0:
+        elif s[b] < 0.0:  # (an entry exactly at b is b itself, added next)
             t = s[a] / (s[a] - s[b])
             out_v.append(vertices[a] + t * (vertices[b] - vertices[a]))
             out_l.append(labels[a])

@@ -5,6 +5,8 @@ space F. Leaving F means crossing its boundary from the free side, so only the
 *front-facing* straight edges of F (``p`` strictly on their free side) and the
 circle obstacles cast shadows; a point beyond a reflex corner of the region is
 either outside the region or behind the edge through which ``p q`` leaves it.
+When ``p`` lies on an edge (or a circle), the open half-plane on the edge's
+non-free side (beyond the tangent) is invisible too.
 
 Every shadow is a star-shaped polygon from ``p``: the caster's near side and a
 fan of far points at distance ``far`` along rays from ``p`` (at most 30 degrees
@@ -17,6 +19,7 @@ import numpy as np
 import shapely
 
 from .environment import Environment, Polygon
+from .geometry import point_segment_distance
 
 FAN = 7  # far points per shadow; the widest fan (just under pi) gets steps < pi / 6
 
@@ -132,9 +135,14 @@ def visible_part(
     a, b = segments
     if len(a):
         ab = b - a
+        length = np.hypot(*ab.T)
+        tol = rel_tol * (np.hypot(*(p - a).T) + length)
         cross = ab[:, 0] * (p[1] - a[:, 1]) - ab[:, 1] * (p[0] - a[:, 0])
-        scale = np.hypot(*ab.T) * (np.hypot(*(p - a).T) + np.hypot(*ab.T))
-        front = cross > rel_tol * scale
+        front = cross > tol * length
+        # From a point on an edge, every direction into its non-free side leaves F.
+        on = point_segment_distance(p, a, b)[0] <= tol
+        for k in np.flatnonzero(on):
+            shadows.append(_half_plane(p, np.array([ab[k, 1], -ab[k, 0]]), far))
         if front.any():
             lines = shapely.linestrings(np.stack([a[front], b[front]], axis=1))
             hit = shapely.intersects(hull, lines)
