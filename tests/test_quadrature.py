@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from buvc.quadrature import (
+    bisect,
     collapsed_gauss,
     integrate_adaptive,
     integrate_triangles,
@@ -99,6 +100,10 @@ def test_subdivision_preserves_area_and_bounds_edges(coords, h):
     kids = subdivide(tri)
     assert kids.shape == (4, 3, 2)
     assert triangle_areas(kids).sum() == pytest.approx(triangle_areas(tri)[0], abs=1e-12)
+    halves = bisect(tri)
+    assert halves.shape == (2, 3, 2)
+    assert triangle_areas(halves).sum() == pytest.approx(triangle_areas(tri)[0], abs=1e-12)
+    assert np.all(max_edge(halves) <= max_edge(tri)[0] + 1e-12)
     fine = refine_to_edge(tri, h)
     assert np.all(max_edge(fine) <= h)
     assert triangle_areas(fine).sum() == pytest.approx(triangle_areas(tri)[0], abs=1e-10)

@@ -160,6 +160,22 @@ def triangulate(geometry) -> np.ndarray:
     return shapely.get_coordinates(tris).reshape(-1, 4, 2)[:, :3].copy()
 
 
+def polygonal(geometry):
+    """The polygons of a geometry as one Polygon or MultiPolygon (lines and points dropped)."""
+    if geometry.geom_type in ("Polygon", "MultiPolygon"):
+        return geometry
+    parts = shapely.get_parts(geometry)
+    polys = []
+    for g in parts:
+        if g.geom_type == "Polygon" and not g.is_empty:
+            polys.append(g)
+        elif g.geom_type in ("MultiPolygon", "GeometryCollection"):
+            polys.extend(shapely.get_parts(polygonal(g)))
+    if not polys:
+        return shapely.Polygon()
+    return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
+
+
 def _halfplane_polygon(bounds, normal, offset: float):
     """The box ``bounds`` (slightly enlarged) cut by ``normal . q <= offset``."""
     xmin, ymin, xmax, ymax = bounds
@@ -356,6 +372,7 @@ class ExactEngine:
                 geom = visible_part(geom, p, self._segments, env.circles)
             else:
                 geom = shapely.Polygon()
+        geom = polygonal(geom)
         area, mass, centroid, cost = cell_integrals(
             geom, p, self.density, self.rtol, self.environment.size / 4.0
         )

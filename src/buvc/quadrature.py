@@ -131,6 +131,21 @@ def subdivide(tri: np.ndarray) -> np.ndarray:
     return kids.reshape(-1, 3, 2)
 
 
+def bisect(tri: np.ndarray) -> np.ndarray:
+    """Split each triangle in two at the midpoint of its longest edge, ``(2 t, 3, 2)``.
+
+    Unlike :func:`subdivide` this shortens long thin triangles where they are long.
+    """
+    e = np.roll(tri, -1, axis=1) - tri  # edge k runs from vertex k to k + 1
+    k = np.argmax(np.hypot(e[..., 0], e[..., 1]), axis=1)
+    t = np.arange(len(tri))
+    a, b, c = tri[t, k], tri[t, (k + 1) % 3], tri[t, (k + 2) % 3]
+    m = (a + b) / 2.0
+    return np.stack([np.stack([a, m, c], axis=1), np.stack([m, b, c], axis=1)], axis=1).reshape(
+        -1, 3, 2
+    )
+
+
 def max_edge(tri: np.ndarray) -> np.ndarray:
     """Longest edge of each triangle, ``(t,)``."""
     e = tri - np.roll(tri, -1, axis=1)
@@ -144,7 +159,7 @@ def refine_to_edge(tri: np.ndarray, h: float) -> np.ndarray:
     while len(tri):
         big = max_edge(tri) > h
         done.append(tri[~big])
-        tri = subdivide(tri[big])
+        tri = bisect(tri[big])
     return np.concatenate(done) if done else tri
 
 
@@ -154,7 +169,7 @@ def integrate_adaptive(
     rtol: float = 1e-9,
     low: int = 7,
     high: int = 11,
-    max_levels: int = 10,
+    max_levels: int = 24,
     max_triangles: int = 50_000,
 ) -> np.ndarray:
     """Integrate a smooth vector integrand over a union of triangles.
@@ -162,7 +177,7 @@ def integrate_adaptive(
     Each triangle is integrated with a degree-``low`` and a degree-``high``
     rule; the higher one is kept where the two agree to within the triangle's
     share (by area) of ``rtol`` times the L1 size of each component's
-    integral (or to rounding), and the triangle is split in four otherwise.
+    integral (or to rounding), and the triangle is bisected otherwise.
     ``|high - low|`` over-estimates the error of the kept value, so the result
     is usually far more accurate than ``rtol``. Refinement stops after
     ``max_levels`` levels or when more than ``max_triangles`` would be active.
@@ -172,7 +187,9 @@ def integrate_adaptive(
     ``(k,)`` integrals.
     """
     tri = np.asarray(tri, float).reshape(-1, 3, 2)
-    lo_rule, hi_rule = triangle_rule(low), triangle_rule(high)
+    (blo, wlo), (bhi, whi) = triangle_rule(low), triangle_rule(high)
+    m = len(whi)
+    both = (np.concatenate([bhi, blo]), np.zeros(m + len(wlo)))
     total_area = float(triangle_areas(tri).sum())
     if len(tri) == 0 or total_area == 0.0:
         k = np.asarray(integrand(np.zeros((1, 1)), np.zeros((1, 1))))
@@ -180,12 +197,16 @@ def integrate_adaptive(
     total = None
     scale = None
     for level in range(max_levels + 1):
-        hi = integrate_triangles(tri, integrand, hi_rule)
-        lo = integrate_triangles(tri, integrand, lo_rule)
+        pts = rule_points(tri, both[0])
+        vals = np.asarray(integrand(pts[..., 0], pts[..., 1]), float)
+        vals = vals[None] if vals.ndim == 2 else vals
+        areas = triangle_areas(tri)[None]
+        hi = (vals[..., :m] @ whi) * areas
+        lo = (vals[..., m:] @ wlo) * areas
         if scale is None:
             scale = np.abs(hi).sum(axis=1)
             total = np.zeros(len(scale))
-        tol = rtol * scale[:, None] * (triangle_areas(tri) / total_area)[None]
+        tol = rtol * scale[:, None] * (areas / total_area)
         tol = np.maximum(tol, 64.0 * np.finfo(float).eps * np.abs(hi))
         ok = np.all(np.abs(hi - lo) <= tol, axis=0)
         if level == max_levels or 4 * np.count_nonzero(~ok) > max_triangles:
@@ -193,5 +214,5 @@ def integrate_adaptive(
         total += hi[:, ok].sum(axis=1)
         if ok.all():
             break
-        tri = subdivide(tri[~ok])
+        tri = bisect(tri[~ok])
     return total
