@@ -192,6 +192,16 @@ def test_cells_meeting_at_a_point_are_not_neighbours():
     assert part.engine == "exact" and len(part.polygons) == 4
 
 
+def test_with_a_range_only_edges_reaching_into_the_disc_make_neighbours():
+    team = Robots.make([[1.0, 2.5], [2.9, 2.5], [4.0, 2.5]])
+    cells = CellSettings("voronoi", communication_range=2.0, cell_range=0.9)
+    part = ExactEngine(BOX, UNIT).partition(team, cells)
+    # 0 and 1 are in range, but their bisector is 0.95 from both: beyond the 0.9 disc.
+    assert part.neighbors == ((), (2,), (1,))
+    wide = ExactEngine(BOX, UNIT).partition(team, CellSettings("voronoi", 2.0, cell_range=1.0))
+    assert wide.neighbors == ((1,), (0, 2), (1,))
+
+
 def test_engine_is_a_frozen_value():
     eng = ExactEngine(BOX, UNIT)
     with pytest.raises(AttributeError):

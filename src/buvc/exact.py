@@ -26,6 +26,7 @@ import shapely
 
 from .density import ArrayDensity, LinearDensity
 from .environment import Circle, Environment
+from .geometry import point_segment_distance
 from .partition import Partition
 from .quadrature import (
     integrate_adaptive,
@@ -349,16 +350,26 @@ class ExactEngine:
         return np.flatnonzero(ok)
 
     def cell(self, robots: Robots, i: int, cells: CellSettings) -> ExactCell:
-        """Robot ``i``'s cell with its integrals."""
+        """Robot ``i``'s cell with its integrals.
+
+        ``neighbors`` are the robots whose half-plane makes an edge of the
+        convex cell (bounding box and half-planes) that reaches into the range
+        disc when there is one; ``polygon`` is that convex cell cut by the
+        range disc's polygon.
+        """
         p = robots.positions[i]
         js = self._candidates(robots, i, cells)
         radii = cells.effective_radii(robots)
         lams = cells.effective_uncertainties(robots)
         normals, offsets = pair_halfplanes(robots.positions, radii, lams, i, js)
         verts, labels = convex_cell(self.environment.bounds, p, normals, offsets, js, self._eps)
-        neighbors = tuple(sorted({int(j) for j in labels if j != BOX}))
-        geom = shapely.Polygon(verts) if len(verts) else shapely.Polygon()
         ranges = cells.ranges(robots)
+        made = labels != BOX
+        if ranges is not None and len(verts):
+            # An edge of the cell only if it reaches into the range disc.
+            made &= point_segment_distance(p, verts, np.roll(verts, -1, axis=0))[0] < ranges[i]
+        neighbors = tuple(sorted({int(j) for j in labels[made]}))
+        geom = shapely.Polygon(verts) if len(verts) else shapely.Polygon()
         if ranges is not None and not geom.is_empty:
             geom = shapely.intersection(geom, round_polygon(p, float(ranges[i]), self.quad_segs))
             polygon = _ccw_vertices(geom)
