@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 BOX = -1  # edge source: the region's bounding box
 
@@ -296,37 +296,24 @@ def convex_cells(
     lambdas = np.broadcast_to(np.asarray(lambdas, float), (n,))
     who = np.arange(n) if who is None else np.asarray(who, dtype=np.int64)
     rng = np.full(n, np.inf) if ranges is None else np.asarray(ranges, float)
-    m = len(who)
     if tree is None and n > 1:
         tree = cKDTree(positions)
     r_max = float(radii.max(initial=0.0))
     l_max = float(lambdas.max(initial=0.0))
     rc = np.inf if communication_range is None else float(communication_range)
-    k = min(n - 1, 10)
-    if k > 0:
-        dist, nb = tree.query(positions[who], k=k + 1, distance_upper_bound=rc)
-        dist, nb = dist.reshape(m, -1), nb.reshape(m, -1)
-        bad = (nb == who[:, None]) | (nb >= n)
-        nb = np.where(bad, -1, nb)
-        dist = np.where(bad, np.inf, dist)
-        # Self is not always in column 0 (coincident robots): push pads last.
-        order = np.argsort(bad, axis=1, kind="stable")
-        nb = np.take_along_axis(nb, order, 1)[:, :k]
-        dist = np.take_along_axis(dist, order, 1)[:, :k]
-    else:
-        nb = np.zeros((m, 0), dtype=np.int64)
-        dist = np.zeros((m, 0))
+    nb, exhaustive, delaunay = _initial_neighbours(positions, who, tree, rc)
+    # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
+    # bisector moved in by the same r, and erosion commutes with intersection,
+    # so the Delaunay neighbours are exactly the ones that matter.
+    uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
+    exhaustive |= uniform and delaunay and not np.isfinite(rc)
     v, c, s = _clip_team(positions, radii, lambdas, bounds, who, nb)
     cc = ConvexCells(positions[who], v, c, s, rng[who])
-    if not 0 < k < n - 1:
+    if exhaustive:
         return cc
     r_i, l_i = radii[who], lambdas[who]
     sigma = 1 + (l_i - l_max) / 2
-    # Cheap test: every cutting ball lies within the k-th neighbour's distance.
-    farthest = dist[:, -1]
-    done = ~np.isfinite(farthest) | (sigma * (farthest - r_i - r_max) / 2 >= cc.radius())
-    done |= c == 0
-    todo = np.flatnonzero(~done)
+    todo = np.flatnonzero(c > 0)
     used = np.concatenate([who[todo, None], nb[todo]], axis=1)
     while len(todo):
         table = _intruders(cc, todo, tree, positions, used, r_i, sigma, r_max, rc)
@@ -337,6 +324,46 @@ def convex_cells(
         used = np.concatenate([used, table], axis=1)
         cc = _reclip(cc, todo, positions, radii, lambdas, who, table)
     return cc
+
+
+def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, bool]:
+    """A first neighbour table for robots ``who``: their Delaunay neighbours.
+
+    For plain Voronoi cells these are exactly the robots that bound a cell;
+    for buffered and uncertain cells they are a good start that the cut
+    certificate completes. Falls back to nearest neighbours when the
+    triangulation is degenerate (fewer than three robots, all collinear).
+    Returns the table (-1 padded, nearest first, robots beyond ``rc`` left
+    out), whether it holds every other robot (then no certificate is needed),
+    and whether it came from the triangulation.
+    """
+    n, m = len(positions), len(who)
+    exhaustive, delaunay = False, True
+    try:
+        if n < 4:
+            raise QhullError("too few points")
+        indptr, indices = Delaunay(positions).vertex_neighbor_vertices
+        deg = np.diff(indptr)[who]
+        width = max(int(deg.max(initial=0)), 1)
+        col = np.arange(width)[None, :]
+        ok = col < deg[:, None]
+        flat = indptr[who][:, None] + np.minimum(col, np.maximum(deg[:, None] - 1, 0))
+        nb = np.where(ok, indices[flat], -1)
+    except QhullError:
+        delaunay = False
+        k = min(n - 1, 10)
+        exhaustive = k == n - 1
+        if n == 1:
+            return np.zeros((m, 0), dtype=np.int64), True, False
+        _, nb = tree.query(positions[who], k=k + 1)
+        nb = nb.reshape(m, -1)
+        nb = np.where((nb == who[:, None]) | (nb >= n), -1, nb)
+    dist = np.hypot(*(positions[np.maximum(nb, 0)] - positions[who][:, None]).transpose(2, 0, 1))
+    bad = (nb < 0) | (dist > rc)
+    dist = np.where(bad, np.inf, dist)
+    order = np.argsort(dist, axis=1, kind="stable")
+    nb = np.take_along_axis(np.where(bad, -1, nb), order, 1)
+    return nb, exhaustive, delaunay
 
 
 def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:

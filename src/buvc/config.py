@@ -55,7 +55,7 @@ OVERRIDE = "<override>"
 """The ``source`` of errors caused by a ``--set`` override."""
 
 TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "robots",
-            "cells", "grid", "controller", "obstacle_strategy", "stop")
+            "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop")
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 _OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
@@ -302,8 +302,9 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     ctx = ctx or ck.Ctx(base_dir=Path.cwd())
     raw = ck.mapping(ctx, raw, "", TOP_KEYS, required=("domain", "robots"))
     name = ck.string(ctx, raw.get("name", default_name), "name")
+    description = ""
     if "description" in raw:
-        ck.string(ctx, raw["description"], "description", allow_empty=True)
+        description = ck.string(ctx, raw["description"], "description", allow_empty=True)
     region = _region(ctx, raw["domain"])
     env = Environment(region, _obstacles(ctx, raw.get("obstacles"), region))
     robots, keys = _robots(ctx, raw["robots"])
@@ -315,6 +316,7 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     check_resolution(resolution, env, ctx=ctx)
     return Scenario(
         name=name,
+        description=description,
         environment=env,
         robots=robots,
         density=_density(ctx, raw.get("density"), env.bounds),
@@ -323,6 +325,8 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
         controller=_controller(ctx, raw.get("controller", {})),
         obstacle_strategy=ck.choice(ctx, raw.get("obstacle_strategy", "project"),
                                     "obstacle_strategy", OBSTACLE_STRATEGIES, "strategy"),
+        obstacle_step=(None if raw.get("obstacle_step") is None else
+                       ck.number(ctx, raw["obstacle_step"], "obstacle_step", gt=0)),
         stop=_stop(ctx, raw.get("stop", {})),
         seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0),
         source=ctx.path,

@@ -80,6 +80,8 @@ class Scenario:
     resolution: float = 0.005
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     obstacle_strategy: str = "project"
+    obstacle_step: float | None = None  # Algorithm 1's delta; None: 5 % of the region
+    description: str = ""
     stop: StopSettings = field(default_factory=StopSettings)
     seed: int = 0
     source: str | None = None

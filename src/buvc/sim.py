@@ -29,7 +29,7 @@ KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this si
 
 def strategy_step(scenario: Scenario) -> float:
     """Algorithm 1's ``delta``: the scenario's ``obstacle_step`` or 5 % of the region."""
-    step = getattr(scenario, "obstacle_step", None)
+    step = scenario.obstacle_step
     return float(step) if step else 0.05 * scenario.environment.size
 
 

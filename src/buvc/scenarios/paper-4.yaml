@@ -8,7 +8,7 @@
 #   - controller: double integrator (Eqs. 12-13) with K_p = K_d = 1, dt = 0.1,
 #     speed limited to 1.0 (the paper gives no gains, step or limit);
 #   - stop: mean position error below 5e-3 (1e-3 of the region size), at most
-#     500 iterations (the paper reports 119-267 iterations to "stable");
+#     1000 iterations (the paper reports 119-267 iterations to "stable"; the limited range slows it: about 700 iterations with K_p = K_d = 1);
 #   - obstacle_strategy: project (the library's safe default; `paper` is Algorithm 1);
 #   - Gaussian density (Eq. 24): centre (3.5, 3.5), a = b = delta = 1 (the paper
 #     prints no values; this project's choice, a peak in the upper right);
@@ -51,4 +51,4 @@ controller:
 obstacle_strategy: project
 stop:
   tolerance: 5.0e-3                             # mean position error, = 1e-3 x region size 5
-  max_iterations: 500
+  max_iterations: 1000

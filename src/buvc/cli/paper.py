@@ -1,0 +1,102 @@
+"""``buvc paper``: the paper's six scenarios and the TurtleBot3 runs, with a report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+DEFAULT_OUT = "paper-out"
+
+
+def register(subparsers) -> None:
+    """Add the ``paper`` command."""
+    p = subparsers.add_parser(
+        "paper", help="reproduce the paper's scenarios and write a report",
+        description="Run paper-1..6 and the TurtleBot3 scenarios, compare the obstacle "
+        "strategies, and write DIR/report.md with Table 2 and the figures.",
+    )
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
+                   help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--no-figures", action="store_true", help="skip figures and animations")
+    p.add_argument("--no-animations", action="store_true", help="skip the GIF animations")
+    p.add_argument("--only", action="append", metavar="SCENARIO",
+                   help="run only these scenarios (repeatable)")
+    p.add_argument("--jobs", type=int, default=2, metavar="N",
+                   help="runs in parallel (default 2)")
+    p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(run=run)
+
+
+def _one(job: tuple[str, str, str, bool, bool]) -> dict:
+    """Run one scenario with one strategy and write its files (a worker process)."""
+    from .. import config
+    from ..sim import run as simulate
+
+    name, strategy, out, figures, animations = job
+    scenario = config.load(name, [f"obstacle_strategy={strategy}"])
+    result = simulate(scenario)
+    folder = Path(out) / (name if strategy == "project" else f"{name}-{strategy}")
+    result.save(folder)
+    summary = result.summary()
+    summary["substituted_steps"] = int(result.substituted.sum())
+    entry = {"scenario": name, "strategy": strategy, "summary": summary}
+    if figures:
+        result.plot(folder / "figure.png")
+        entry["figure"] = str((folder / "figure.png").relative_to(out))
+        if animations:
+            result.animate(folder / "animation.gif")
+            entry["animation"] = str((folder / "animation.gif").relative_to(out))
+    return entry
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run everything, write the report; return the exit status."""
+    from ..report import (
+        OBSTACLE_SCENARIOS,
+        PAPER_SCENARIOS,
+        TURTLEBOT_SCENARIOS,
+        Row,
+        report_markdown,
+    )
+    from . import UsageError
+
+    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
+    if args.only:
+        unknown = sorted(set(args.only) - set(names))
+        if unknown:
+            raise UsageError(f"paper: --only: unknown scenario {unknown[0]!r}; "
+                             f"choose from {', '.join(names)}")
+        names = [n for n in names if n in args.only]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = not args.no_figures
+    jobs = [(n, "project", str(out), figures, figures and not args.no_animations)
+            for n in names]
+    jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
+    t0 = time.perf_counter()
+    entries = []
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        for k, entry in enumerate(pool.map(_one, jobs), 1):
+            entries.append(entry)
+            if not args.quiet:
+                s = entry["summary"]
+                print(f"[{k}/{len(jobs)}] {entry['scenario']} ({entry['strategy']}): "
+                      f"{s['iterations']} iterations, cost {s['cost']:.4g}, "
+                      f"converged {s['converged']}", flush=True)
+    seconds = time.perf_counter() - t0
+    rows = {(e["scenario"], e["strategy"]): Row(**e) for e in entries}
+    main = [rows[(n, "project")] for n in names if n in PAPER_SCENARIOS]
+    bots = [rows[(n, "project")] for n in names if n in TURTLEBOT_SCENARIOS]
+    pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in names if n in OBSTACLE_SCENARIOS]
+    report = out / "report.md"
+    report.write_text(report_markdown(main, pairs, seconds, bots))
+    (out / "summary.json").write_text(json.dumps(entries, indent=1))
+    if args.json:
+        print(json.dumps(entries))
+    elif not args.quiet:
+        print(f"wrote {report} ({seconds:.0f} s)")
+    return 0
