@@ -1,0 +1,195 @@
+"""An animation of a run: cells, robots and trails evolving (GIF, or MP4 with ffmpeg).
+
+Frames are drawn on one pyplot-free Agg figure, then written with pillow (GIF,
+one shared 128-colour palette, no dithering, no metadata) or piped as raw RGB
+into ``ffmpeg`` (MP4, bit-exact flags, metadata stripped), so identical runs
+give identical files.
+
+At the defaults (5 x 5 inches at 80 dpi, at most 60 frames) the GIF of a
+300-iteration run of nine robots is about 1-2 MB.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BuvcError
+from . import style
+from .cells import draw_cells, grid_engine, legend_handles
+
+FIGSIZE = (5.0, 5.0)
+DPI = 80
+PALETTE_COLORS = 128
+HOLD_LAST_SECONDS = 1.5
+"""The last frame stays this long before the GIF loops."""
+
+
+def frame_indices(iterations: int, stride: int | None = None,
+                  max_frames: int | None = 60) -> list[int]:
+    """The iterations shown as frames: ``0, s, 2s, ...`` and always the last one.
+
+    Parameters
+    ----------
+    iterations
+        The run's last iteration (``result.iterations``).
+    stride
+        Iterations between frames. Default: the smallest stride that keeps
+        the frame count at most ``max_frames``.
+    max_frames
+        Upper bound of the frame count (``None``: no bound). An explicit
+        ``stride`` that would exceed it is raised to fit.
+
+    Examples
+    --------
+    >>> len(frame_indices(300))
+    51
+    >>> frame_indices(10, stride=4)
+    [0, 4, 8, 10]
+    """
+    last = max(int(iterations), 0)
+    if max_frames is not None and max_frames < 2:
+        raise BuvcError(f"max_frames must be at least 2, got {max_frames}")
+    if stride is not None and int(stride) < 1:
+        raise BuvcError(f"stride must be a positive integer, got {stride}")
+    fit = 1 if max_frames is None else max(1, math.ceil(last / (max_frames - 1)))
+    step = fit if stride is None else max(int(stride), fit)
+    out = list(range(0, last + 1, step))
+    if out[-1] != last:
+        out.append(last)
+    return out
+
+
+def _render_frames(result, indices, engine, figsize, dpi):
+    """Yield each frame as an ``(h, w, 3)`` uint8 array."""
+    import matplotlib
+
+    sc = result.scenario
+    n = sc.robots.n
+    with matplotlib.rc_context(style.rc()):
+        fig = style.new_figure(figsize, dpi)
+        ax = fig.add_subplot()
+        fig.legend(handles=legend_handles(sc, trajectories=True), loc="outside lower center",
+                   ncols=3, frameon=False, fontsize=6.5, handlelength=1.5, columnspacing=1.0)
+        width_px = figsize[0] * dpi
+        step = max(1, int(max(engine.nx, engine.ny) / (0.9 * width_px)))
+        art = None
+        for count, k in enumerate(indices):
+            if art is not None:
+                for artist in art["dynamic"]:
+                    artist.remove()
+            trails = [result.positions[: k + 1, i] for i in range(n)]
+            art = draw_cells(ax, sc, engine, result.positions[k], result.centroids[k], trails,
+                             world=art is None, raster_step=step)
+            ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=9)
+            if count == 0:
+                ax.tick_params(labelsize=6.5)
+                ax.set_xlabel("")
+                ax.set_ylabel("")
+            fig.canvas.draw()
+            if count == 0:
+                # Freeze the layout found for the first frame: no jitter between frames.
+                fig.set_layout_engine("none")
+            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
+    from PIL import Image
+
+    sample = np.concatenate([frames[0], frames[len(frames) // 2], frames[-1]], axis=0)
+    palette = Image.fromarray(sample).quantize(
+        colors=PALETTE_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
+    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
+              for f in frames]
+    step = int(round(1000.0 / fps))
+    durations = [step] * len(images)
+    durations[-1] = max(step, int(HOLD_LAST_SECONDS * 1000))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=durations, loop=0, optimize=False)
+
+
+def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) -> None:
+    h, w = frames[0].shape[:2]
+    cmd = [
+        ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+        "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
+        "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+        "-threads", "1", "-map_metadata", "-1", "-fflags", "+bitexact",
+        "-flags:v", "+bitexact", str(path),
+    ]
+    data = b"".join(np.ascontiguousarray(f).tobytes() for f in frames)
+    proc = subprocess.run(cmd, input=data, capture_output=True, check=False)
+    if proc.returncode != 0:
+        msg = proc.stderr.decode(errors="replace").strip().splitlines()
+        raise BuvcError(f"ffmpeg failed writing {path}: {msg[-1] if msg else proc.returncode}")
+
+
+def animate_run(result, path: str | Path, stride: int | None = None, fps: float = 10,
+                max_frames: int | None = 60, *, figsize: tuple[float, float] = FIGSIZE,
+                dpi: float = DPI, engine=None) -> Path:
+    """Animate a run: the cells, robots and trails at every ``stride``-th iteration.
+
+    Parameters
+    ----------
+    result
+        A :class:`buvc.result.RunResult`.
+    path
+        ``.gif`` (pillow) or ``.mp4`` (needs ``ffmpeg`` on the ``PATH``).
+    stride
+        Iterations between frames (default: fit ``max_frames``); the last
+        iteration is always a frame. See :func:`frame_indices`.
+    fps
+        Frames per second (the last GIF frame is held 1.5 s).
+    max_frames
+        Upper bound of the number of frames (``None``: unbounded).
+    figsize, dpi
+        Frame size: ``figsize * dpi`` pixels (default 400 x 400).
+    engine
+        A grid engine of the scenario's world (default ``result.engine``).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    BuvcError
+        For another file type, or ``.mp4`` without ffmpeg.
+
+    Examples
+    --------
+    >>> import buvc.config, buvc.sim, tempfile, pathlib
+    >>> sc = buvc.config.load("paper-2", ["stop.max_iterations=4", "grid.resolution=0.05"])
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run.gif"
+    >>> animate_run(buvc.sim.run(sc), out).suffix
+    '.gif'
+    """
+    style.require_matplotlib()
+    path = Path(path)
+    kind = path.suffix.lower()
+    if kind not in (".gif", ".mp4"):
+        raise BuvcError(f"cannot animate to {path.name!r}: use a .gif or .mp4 file name")
+    ffmpeg = None
+    if kind == ".mp4":
+        ffmpeg = shutil.which("ffmpeg")
+        if ffmpeg is None:
+            raise BuvcError(
+                f"cannot write {path}: MP4 needs ffmpeg on the PATH; install it or use a .gif"
+            )
+    if fps <= 0:
+        raise BuvcError(f"fps must be positive, got {fps}")
+    eng = grid_engine(result.scenario, engine if engine is not None else result.engine)
+    indices = frame_indices(result.iterations, stride, max_frames)
+    frames = list(_render_frames(result, indices, eng, figsize, dpi))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if kind == ".gif":
+        _write_gif(frames, path, fps)
+    else:
+        _write_mp4(frames, path, fps, ffmpeg)
+    return path

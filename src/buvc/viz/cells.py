@@ -1,0 +1,330 @@
+"""One panel of the cells: the paper's Figs. 8-13 (a)-(c).
+
+The cells come from the grid engine's label raster, so what is drawn is what
+the controller integrates: each cell in its robot's tint, free space that
+belongs to no cell (the buffer strips) dark blue, obstacles solid, points a
+robot cannot see (with ``cells.visibility`` on) washed out and striped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from . import style
+
+NUMBERS_UP_TO = 20
+"""Robots are numbered on the map (as in the bar chart) for teams up to this size."""
+
+
+def grid_engine(scenario, engine=None):
+    """``engine`` if it is a grid engine (it can label points), else a new one.
+
+    Examples
+    --------
+    >>> import buvc.config
+    >>> sc = buvc.config.load("paper-2", ["grid.resolution=0.05"])
+    >>> grid_engine(sc).nx
+    100
+    """
+    if engine is not None and hasattr(engine, "free") and hasattr(engine, "partition"):
+        return engine
+    from ..engine import make_engine
+
+    return make_engine(scenario, "grid")
+
+
+def cell_raster(engine, scenario, positions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cells at ``positions`` as an image.
+
+    Returns
+    -------
+    rgba
+        ``(ny, nx, 4)`` uint8, row 0 at the bottom (``imshow(origin="lower")``):
+        cell tints, ``BUFFER`` for unassigned free space, striped washed-out
+        tints for invisible points, transparent outside the free space.
+    labels
+        ``(ny, nx)`` robot index or -1 (with visibility as the scenario says).
+    invisible
+        ``(ny, nx)`` bool: in a robot's convex cell and range, free, but hidden
+        from it by an obstacle (always empty when visibility is off).
+    """
+    cells = scenario.cells
+    robots = scenario.robots.with_positions(np.asarray(positions, float))
+    labels = engine.partition(robots, cells, labels=True).labels
+    if cells.visibility:
+        seen = engine.partition(robots, replace(cells, visibility=False), labels=True).labels
+        invisible = (seen >= 0) & (labels < 0)
+    else:
+        seen = labels
+        invisible = np.zeros(labels.shape, dtype=bool)
+    # One lookup: 0 transparent (not free), 1 buffer, 2 + i robot i's tint.
+    tints = style.cell_colors(robots.n)
+    lut = np.zeros((robots.n + 2, 4))
+    lut[1] = [*style.rgb(style.BUFFER), 1.0]
+    lut[2:, :3] = tints
+    lut[2:, 3] = 1.0
+    code = np.where(labels >= 0, labels + 2, np.asarray(engine.free, dtype=np.int32))
+    rgba = _to_uint8(lut)[code]
+    if invisible.any():
+        rows, cols = np.nonzero(invisible)
+        x = engine.x0 + (cols + 0.5) * engine.h
+        y = engine.y0 + (rows + 0.5) * engine.h
+        period = scenario.environment.size / 60.0
+        stripe = (((x + y) / period) % 1.0) < 0.35
+        washed = _to_uint8(np.c_[style.lighten(tints, style.INVISIBLE_MIX), np.ones(robots.n)])
+        grey = _to_uint8(np.r_[style.rgb(style.INVISIBLE_STRIPE), 1.0])
+        rgba[rows, cols] = np.where(stripe[:, None], grey, washed[seen[rows, cols]])
+    return rgba, labels, invisible
+
+
+def _to_uint8(values) -> np.ndarray:
+    return np.round(np.asarray(values, float) * 255).astype(np.uint8)
+
+
+def _ring_path(rings):
+    """A compound path: the first ring counter-clockwise, the others (holes) clockwise."""
+    from matplotlib.path import Path as MplPath
+
+    verts, codes = [], []
+    for k, ring in enumerate(rings):
+        r = np.asarray(ring, float)
+        area = 0.5 * np.sum(r[:, 0] * np.roll(r[:, 1], -1) - np.roll(r[:, 0], -1) * r[:, 1])
+        if (area < 0) == (k == 0):
+            r = r[::-1]
+        verts.extend([*r, r[0]])
+        codes.extend([MplPath.MOVETO] + [MplPath.LINETO] * (len(r) - 1) + [MplPath.CLOSEPOLY])
+    return MplPath(np.array(verts), codes)
+
+
+def draw_world(ax, environment, zorder: float = 2.0) -> dict:
+    """Obstacles and region holes (solid) and the region's outline on ``ax``."""
+    from matplotlib.patches import Circle, PathPatch
+
+    from ..environment import Circle as CircleShape
+
+    patches = []
+    for ob in environment.obstacles:
+        if isinstance(ob, CircleShape):
+            patch = Circle(ob.center, ob.radius)
+        else:
+            patch = PathPatch(_ring_path(ob.rings))
+        patches.append(patch)
+    for hole in environment.region.holes:
+        patches.append(PathPatch(_ring_path([hole])))
+    for patch in patches:
+        patch.set(facecolor=style.OBSTACLE, edgecolor="black", linewidth=0.8, zorder=zorder)
+        ax.add_patch(patch)
+    outline = PathPatch(
+        _ring_path([environment.region.exterior]), fill=False, edgecolor=style.REGION_EDGE,
+        linewidth=1.2, zorder=zorder + 0.5,
+    )
+    ax.add_patch(outline)
+    return {"obstacles": patches, "region": outline}
+
+
+def frame_axes(ax, environment) -> None:
+    """Equal scales, the region's bounding box with a small margin, axis labels."""
+    xmin, ymin, xmax, ymax = environment.bounds
+    pad = 0.02 * environment.size
+    ax.set_xlim(xmin - pad, xmax + pad)
+    ax.set_ylim(ymin - pad, ymax + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+
+
+def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=None,
+               numbers: bool | None = None, *, world: bool = True,
+               raster_step: int = 1) -> dict:
+    """Draw cells, world, robots, uncertainty rings, centroids and trails on ``ax``.
+
+    The building block of :func:`plot_cells`, :func:`buvc.viz.plot_run` and
+    :func:`buvc.viz.animate_run`; returns the artists (see :func:`plot_cells`),
+    with ``"dynamic"`` listing those that depend on the positions (an
+    animation removes them and draws the next frame with ``world=False``).
+    ``raster_step`` (odd) shows every k-th grid point only, for small images.
+    """
+    from matplotlib.patches import Circle
+
+    positions = np.asarray(positions, float)
+    team = scenario.robots
+    n = team.n
+    env = scenario.environment
+    rgba, labels, invisible = cell_raster(engine, scenario, positions)
+    art: dict = {"axes": ax, "labels": labels, "invisible_mask": invisible}
+    step = max(int(raster_step), 1) | 1  # odd: the kept points are the blocks' centres
+    extent = engine.extent
+    if step > 1:
+        rgba = rgba[step // 2::step, step // 2::step]
+        x0, y0, span = engine.x0, engine.y0, step * engine.h
+        extent = (x0, x0 + rgba.shape[1] * span, y0, y0 + rgba.shape[0] * span)
+    art["cells"] = ax.imshow(rgba, origin="lower", extent=extent, interpolation="nearest",
+                             zorder=0)
+    dynamic = [art["cells"]]
+    if world:
+        art.update(draw_world(ax, env))
+    colors = style.robot_colors(n)
+    art["trajectories"], art["starts"] = [], []
+    if trajectories:
+        import matplotlib.patheffects as pe
+
+        # A pale halo keeps dark trails visible on the dark buffer.
+        halo = [pe.Stroke(linewidth=2.8, foreground="white", alpha=0.7), pe.Normal()]
+        for i, tr in enumerate(trajectories):
+            tr = np.asarray(tr, float).reshape(-1, 2)
+            (line,) = ax.plot(tr[:, 0], tr[:, 1], color=colors[i % n], linewidth=1.4,
+                              solid_capstyle="round", zorder=4, path_effects=halo)
+            (first,) = ax.plot(tr[:1, 0], tr[:1, 1], "o", markersize=4, markerfacecolor="white",
+                               markeredgecolor=colors[i % n], markeredgewidth=1.2, zorder=4.5)
+            art["trajectories"].append(line)
+            art["starts"].append(first)
+    art["uncertainty"] = []
+    if scenario.cells.kind == "buvc":
+        for i in range(n):
+            rad = style.uncertainty_radius(float(team.radii[i]), float(team.uncertainties[i]),
+                                           env.size)
+            ring = Circle(positions[i], rad, fill=False, edgecolor=style.UNCERTAINTY,
+                          linewidth=1.1, zorder=5)
+            ax.add_patch(ring)
+            art["uncertainty"].append(ring)
+    art["robots"] = []
+    for i in range(n):
+        if team.radii[i] > 0:
+            body = Circle(positions[i], float(team.radii[i]), facecolor=style.ROBOT,
+                          edgecolor="white", linewidth=0.6, zorder=6)
+            ax.add_patch(body)
+            art["robots"].append(body)
+    # A dot at every centre keeps robots visible however small they are.
+    (art["robot_markers"],) = ax.plot(positions[:, 0], positions[:, 1], "o", color=style.ROBOT,
+                                      markersize=2.5, markeredgewidth=0.0, zorder=6.5)
+    art["centroids"] = None
+    if centroids is not None:
+        c = np.asarray(centroids, float)
+        (art["centroids"],) = ax.plot(c[:, 0], c[:, 1], "x", color=style.CENTROID,
+                                      markersize=6, markeredgewidth=1.6, zorder=7)
+        dynamic.append(art["centroids"])
+    art["numbers"] = []
+    if numbers if numbers is not None else n <= NUMBERS_UP_TO:
+        import matplotlib.patheffects as pe
+
+        halo = [pe.withStroke(linewidth=2.0, foreground="white")]
+        for i in range(n):
+            off = max(float(team.radii[i]), 0.01 * env.size) * 0.8
+            txt = ax.text(positions[i, 0] + off, positions[i, 1] + off, str(i), fontsize=7,
+                          color="black", zorder=8, path_effects=halo)
+            art["numbers"].append(txt)
+    dynamic += [*art["trajectories"], *art["starts"], *art["uncertainty"], *art["robots"],
+                art["robot_markers"], *art["numbers"]]
+    art["dynamic"] = dynamic
+    if world:
+        frame_axes(ax, env)
+    return art
+
+
+def legend_handles(scenario, trajectories: bool = False) -> list:
+    """Legend entries for a cell panel of ``scenario`` (only what it shows)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [
+        Patch(facecolor=style.rgb(style.BUFFER), edgecolor="none",
+              label="buffer / no cell (free space)"),
+        Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"),
+    ]
+    if scenario.cells.visibility:
+        handles.append(Patch(facecolor=style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5),
+                             edgecolor=style.INVISIBLE_STRIPE, hatch="////",
+                             label="not visible (shadowed)"))
+    handles.append(Line2D([], [], linestyle="none", marker="o", markersize=8,
+                          color=style.ROBOT, markeredgecolor="white",
+                          label="robot (true radius r)"))
+    if scenario.cells.kind == "buvc":
+        handles.append(Line2D([], [], linestyle="none", marker="o", markersize=11,
+                              markerfacecolor="none", markeredgecolor=style.UNCERTAINTY,
+                              label="uncertainty ring r(1+λ)"))
+    handles.append(Line2D([], [], linestyle="none", marker="x", markersize=7,
+                          markeredgewidth=1.6, color=style.CENTROID, label="centroid"))
+    if trajectories:
+        handles.append(Line2D([], [], color="0.3", linewidth=1.3, marker="o", markevery=[0],
+                              markerfacecolor="white", markersize=4,
+                              label="trajectory (from its start)"))
+    return handles
+
+
+def plot_cells(partition, scenario, path: str | Path | None = None, ax=None, engine=None,
+               trajectories=None, title: str | None = None, *, legend: bool = True,
+               numbers: bool | None = None, figsize: tuple[float, float] = (7.6, 5.4),
+               dpi: float = 120):
+    """Plot one partition: cells, buffers, obstacles, robots, centroids.
+
+    Parameters
+    ----------
+    partition
+        A :class:`buvc.partition.Partition` (either engine); its ``positions``
+        and ``centroids`` are drawn. The cells themselves are recomputed as a
+        label raster with the grid ``engine`` at those positions.
+    scenario
+        The scenario the partition belongs to (world, robots, cell settings).
+    path
+        Write a PNG here (exactly ``figsize * dpi`` pixels, no time stamp).
+    ax
+        Draw into these axes instead of a new figure.
+    engine
+        A :class:`buvc.grid.GridEngine` for the scenario's world (e.g.
+        ``result.engine``); built from the scenario when missing.
+    trajectories
+        Optional list of ``(K, 2)`` arrays, one per robot, drawn in the
+        robots' colours.
+    title
+        Axes title (default: scenario name and cell kind).
+    legend
+        Add a legend outside the map, to its right.
+    numbers
+        Number the robots on the map (default: for teams up to 20).
+
+    Returns
+    -------
+    fig, artists
+        ``artists`` holds ``"axes"``, ``"cells"`` (the ``AxesImage``),
+        ``"obstacles"``, ``"region"``, ``"robots"`` (``Circle`` patches of the
+        true radii), ``"robot_markers"``, ``"uncertainty"`` (``Circle`` rings of
+        radius ``r_i (1 + lambda_i)``, drawn for ``buvc`` cells only),
+        ``"centroids"``, ``"trajectories"``, ``"numbers"``, ``"legend"``,
+        ``"title"``, and the rasters ``"labels"`` and ``"invisible_mask"``.
+
+    Examples
+    --------
+    >>> import buvc.config, buvc.engine
+    >>> sc = buvc.config.load("paper-6", ["grid.resolution=0.05"])
+    >>> part = buvc.engine.compute_partition(sc)
+    >>> fig, art = plot_cells(part, sc)
+    >>> len(art["robots"])
+    9
+    """
+    style.require_matplotlib()
+    import matplotlib
+
+    eng = grid_engine(scenario, engine)
+    with matplotlib.rc_context(style.rc()):
+        if ax is None:
+            fig = style.new_figure(figsize, dpi)
+            ax = fig.add_subplot()
+        else:
+            fig = ax.figure
+        art = draw_cells(ax, scenario, eng, partition.positions, partition.centroids,
+                         trajectories, numbers)
+        if title is None:
+            title = f"{scenario.name}: {scenario.cells.kind} cells"
+        art["title"] = ax.set_title(title)
+        art["legend"] = None
+        if legend:
+            art["legend"] = ax.legend(
+                handles=legend_handles(scenario, bool(trajectories)), loc="upper left",
+                bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
+            )
+        if path is not None:
+            style.save_png(fig, path)
+    return fig, art

@@ -1,0 +1,228 @@
+"""Plots and animations: files made, valid, sized, not blank, deterministic; headless (Agg)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+PIL = pytest.importorskip("PIL")
+from PIL import Image  # noqa: E402
+
+import buvc.config  # noqa: E402
+import buvc.engine  # noqa: E402
+import buvc.sim  # noqa: E402
+from buvc import viz  # noqa: E402
+from buvc.errors import BuvcError  # noqa: E402
+from buvc.viz import animation, style  # noqa: E402
+
+SHORT = ["stop.max_iterations=20", "grid.resolution=0.02"]
+MIN_STD = 10.0  # grey-level standard deviation of a non-blank image
+
+
+def short_run(name: str = "paper-6", extra: tuple[str, ...] = ()):
+    return buvc.sim.run(buvc.config.load(name, [*SHORT, *extra]))
+
+
+@pytest.fixture(scope="module")
+def result():
+    return short_run()
+
+
+def open_image(path) -> Image.Image:
+    im = Image.open(path)
+    im.load()
+    return im
+
+
+def grey_std(im: Image.Image) -> float:
+    return float(np.asarray(im.convert("L"), float).std())
+
+
+def test_plot_cells_writes_a_sized_nonblank_png(tmp_path, result):
+    out = tmp_path / "cells.png"
+    fig, art = viz.plot_cells(result.final_partition, result.scenario, out, engine=result.engine,
+                              trajectories=list(result.positions.transpose(1, 0, 2)))
+    im = open_image(out)
+    assert im.format == "PNG"
+    assert im.size == (round(7.6 * 120), round(5.4 * 120))
+    assert grey_std(im) > MIN_STD
+    team = result.scenario.robots
+    assert [c.get_radius() for c in art["robots"]] == pytest.approx(team.radii.tolist())
+    rings = [c.get_radius() for c in art["uncertainty"]]
+    assert rings == pytest.approx((team.radii * (1 + team.uncertainties)).tolist())
+    assert len(art["trajectories"]) == team.n
+    assert art["legend"] is not None and art["axes"].get_aspect() == 1.0
+    assert art["labels"].shape == (result.engine.ny, result.engine.nx)
+
+
+def test_plot_cells_builds_an_engine_and_draws_into_given_axes():
+    sc = buvc.config.load("paper-2", ["grid.resolution=0.05"])
+    part = buvc.engine.compute_partition(sc)
+    fig = style.new_figure((4, 4), 50)
+    ax = fig.add_subplot()
+    fig2, art = viz.plot_cells(part, sc, ax=ax, legend=False, title="mine")
+    assert fig2 is fig and art["axes"] is ax and art["legend"] is None
+    assert ax.get_title() == "mine"
+
+
+def obstacle_pixel(path, ax, xy) -> np.ndarray:
+    """The RGB of the PNG pixel under data point ``xy`` (after the figure was saved)."""
+    im = np.asarray(open_image(path).convert("RGB"))
+    px, py = ax.transData.transform(xy)
+    return im[im.shape[0] - 1 - int(py), int(px)].astype(int)
+
+
+def test_obstacle_colour_at_obstacle_centre_with_visibility(tmp_path):
+    sc = buvc.config.load("paper-6", ["grid.resolution=0.02", "cells.visibility=true"])
+    (ob,) = sc.environment.obstacles
+    part = buvc.engine.compute_partition(sc)
+    out = tmp_path / "vis.png"
+    _, art = viz.plot_cells(part, sc, out)
+    rgb = obstacle_pixel(out, art["axes"], ob.center)
+    assert np.abs(rgb - style.rgb(style.OBSTACLE) * 255).max() <= 3
+
+
+def test_invisible_points_are_marked():
+    sc = buvc.config.load("turtlebot-buvc-obstacle",
+                          ["grid.resolution=0.05", "cells.visibility=true"])
+    part = buvc.engine.compute_partition(sc)
+    _, art = viz.plot_cells(part, sc)
+    hidden = art["invisible_mask"]
+    assert hidden.sum() > 100  # the square casts a large shadow from the corner
+    assert (art["labels"][hidden] == -1).all()
+    rgba = np.asarray(art["cells"].get_array())
+    buffer = np.round(style.rgb(style.BUFFER) * 255)
+    assert not (rgba[hidden][:, :3] == buffer).all(axis=1).any()  # not drawn as buffer
+    assert any(h.get_label().startswith("not visible") for h in art["legend"].legend_handles)
+
+
+def test_plot_run_eight_panels(tmp_path, result):
+    out = tmp_path / "run.png"
+    fig, axes = viz.plot_run(result, out)
+    assert sorted(axes) == list("abcdefgh")
+    im = open_image(out)
+    assert im.size == (2000, 1050)
+    assert grey_std(im) > MIN_STD
+    assert axes["f"].get_yscale() == "log"
+    assert len(axes["g"].patches) == result.scenario.robots.n
+    # (h): every pair, the closest pair, and the safety line r_i + r_j.
+    n = result.scenario.robots.n
+    assert len(axes["h"].lines) >= n * (n - 1) // 2 + 2
+    assert "k = 5" in axes["b"].get_title()  # a quarter of 20 iterations
+
+
+def test_plot_run_tall_layout_and_chosen_intermediate(tmp_path, result):
+    out = tmp_path / "tall.png"
+    fig, axes = result.plot(out, intermediate=7, layout="4x2", dpi=50)
+    assert open_image(out).size == (500, 1000)
+    assert "k = 7" in axes["b"].get_title()
+    with pytest.raises(BuvcError, match="intermediate"):
+        viz.plot_run(result, intermediate=999)
+
+
+def test_plot_run_many_robots_draws_gaps():
+    raw = {"domain": {"rectangle": [0, 0, 4, 4]},
+           "robots": {"defaults": {"radius": 0.05},
+                      "positions": [[0.3 + 0.25 * i, 0.3 + 0.2 * (i % 3)] for i in range(14)]},
+           "grid": {"resolution": 0.04}, "stop": {"max_iterations": 3}}
+    r = buvc.sim.run(buvc.config.load(raw))
+    _, axes = viz.plot_run(r, dpi=40)
+    assert len(axes["h"].lines) == 2  # the smallest gap and the zero line
+
+
+def test_frame_indices():
+    assert animation.frame_indices(0) == [0]
+    idx = animation.frame_indices(300)
+    assert idx[0] == 0 and idx[-1] == 300 and len(idx) <= 60
+    assert animation.frame_indices(20, stride=3) == [0, 3, 6, 9, 12, 15, 18, 20]
+    assert len(animation.frame_indices(1000, stride=1, max_frames=10)) <= 10
+    assert animation.frame_indices(5, max_frames=None) == [0, 1, 2, 3, 4, 5]
+    with pytest.raises(BuvcError):
+        animation.frame_indices(5, stride=0)
+
+
+def test_animate_gif_frames_size_and_content(tmp_path, result):
+    out = result.animate(tmp_path / "run.gif", max_frames=6)
+    im = Image.open(out)
+    assert im.format == "GIF"
+    assert im.size == (400, 400)
+    assert im.n_frames == len(animation.frame_indices(result.iterations, max_frames=6))
+    im.seek(im.n_frames // 2)
+    assert grey_std(im.convert("RGB")) > MIN_STD
+    assert out.stat().st_size < 3_000_000
+
+
+def test_identical_runs_give_identical_bytes(tmp_path):
+    a, b = short_run(), short_run()
+    for tag, r in (("a", a), ("b", b)):
+        viz.plot_run(r, tmp_path / f"{tag}.png", dpi=40)
+        viz.animate_run(r, tmp_path / f"{tag}.gif", max_frames=4)
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
+    assert b"Software" not in (tmp_path / "a.png").read_bytes()
+
+
+def test_mp4_needs_ffmpeg(tmp_path, result, monkeypatch):
+    monkeypatch.setattr(animation.shutil, "which", lambda name: None)
+    with pytest.raises(BuvcError, match="ffmpeg"):
+        viz.animate_run(result, tmp_path / "run.mp4")
+    with pytest.raises(BuvcError, match=r"\.gif or \.mp4"):
+        viz.animate_run(result, tmp_path / "run.avi")
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="shell-script stand-in for ffmpeg")
+def test_mp4_pipes_raw_frames_to_ffmpeg(tmp_path, result, monkeypatch):
+    fake = tmp_path / "ffmpeg"
+    fake.write_text('#!/bin/sh\nfor last; do :; done\ncat > "$last"\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(animation.shutil, "which", lambda name: str(fake))
+    out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=3, dpi=40)
+    frames = len(animation.frame_indices(result.iterations, max_frames=3))
+    assert out.stat().st_size == frames * 200 * 200 * 3
+
+
+def test_no_global_matplotlib_state(result):
+    import matplotlib
+
+    before = dict(matplotlib.rcParams)
+    viz.plot_run(result, dpi=30)
+    assert dict(matplotlib.rcParams) == before
+
+
+def test_core_and_viz_import_without_matplotlib():
+    code = textwrap.dedent("""
+        import sys
+        sys.modules["matplotlib"] = None   # any import of it fails
+        import buvc.config, buvc.sim, buvc.viz
+        from buvc.errors import BuvcError
+        r = buvc.sim.run(buvc.config.load("paper-2", ["stop.max_iterations=2",
+                                                      "grid.resolution=0.1"]))
+        try:
+            r.plot()
+        except BuvcError as exc:
+            print("refused:", exc)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "refused:" in proc.stdout and "matplotlib" in proc.stdout
+
+
+def test_plotting_does_not_load_pyplot():
+    code = textwrap.dedent("""
+        import sys
+        import buvc.config, buvc.sim
+        r = buvc.sim.run(buvc.config.load("paper-2", ["stop.max_iterations=2",
+                                                      "grid.resolution=0.1"]))
+        r.plot(dpi=20)
+        print("pyplot" if "matplotlib.pyplot" in sys.modules else "clean")
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "clean"
