@@ -229,11 +229,14 @@ def legend_handles(scenario, trajectories: bool = False) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [
-        Patch(facecolor=style.rgb(style.BUFFER), edgecolor="none",
-              label="buffer / no cell (free space)"),
-        Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"),
-    ]
+    c = scenario.cells
+    handles = []
+    if c.kind != "voronoi" or c.communication_range is not None or c.cell_range is not None:
+        handles.append(Patch(facecolor=style.rgb(style.BUFFER), edgecolor="none",
+                             label="buffer / no cell (free space)"))
+    env = scenario.environment
+    if env.obstacles or env.region.holes:
+        handles.append(Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"))
     if scenario.cells.visibility:
         handles.append(Patch(facecolor=style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5),
                              edgecolor=style.INVISIBLE_STRIPE, hatch="////",

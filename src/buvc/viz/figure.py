@@ -9,6 +9,7 @@ safety distance.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ def default_intermediate(iterations: int) -> int:
     return int(round(iterations / 4))
 
 
-def _title(result) -> str:
+def _title(result, width: int) -> str:
     sc = result.scenario
     c = sc.cells
     bits = [f"{c.kind} cells", f"n = {sc.robots.n}"]
@@ -47,10 +48,10 @@ def _title(result) -> str:
         bits.append("visibility")
     bits.append(f"{sc.controller.type.replace('_', ' ')} controller")
     if sc.environment.obstacles or sc.environment.region.holes:
-        bits.append(f"obstacle strategy {sc.obstacle_strategy}")
+        bits.append(f"obstacles: {sc.obstacle_strategy} strategy")
     state = "converged" if result.converged else ("stalled" if result.stalled else "stopped")
     bits.append(f"{state} after {result.iterations} iterations")
-    return f"{sc.name}: " + ", ".join(bits)
+    return "\n".join(textwrap.wrap(f"{sc.name}: " + ", ".join(bits), width))
 
 
 def _cells_panel(ax, result, engine, k: int, label: str, trails: bool) -> dict:
@@ -221,7 +222,7 @@ def plot_run(result, path: str | Path | None = None, intermediate: int | None = 
         _pairs_panel(axes["h"], result)
         maps.legend(handles=legend_handles(result.scenario, trajectories=True),
                     loc="outside lower center", ncols=8 if wide else 4, frameon=False)
-        fig.suptitle(_title(result))
+        fig.suptitle(_title(result, 160 if wide else 80))
         if path is not None:
             style.save_png(fig, path)
     return fig, axes
