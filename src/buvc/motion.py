@@ -73,11 +73,12 @@ def _hit_capsules(p, u, a, b, r) -> np.ndarray:
     side = np.sign(dist0)[None, :]
     # Move toward the segment's line: touch when |signed distance| = r.
     approaching = speed * side < 0
-    t = (np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0)
+    # Already touching (within rounding) and approaching: no motion at all.
+    t = np.maximum((np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0), 0.0)
     q = p[None, None, :] + t[..., None] * u[:, None, :]
     s = np.einsum("ksj,sj->ks", q - a[None], tang) / np.where(ok, length, 1.0)[None, :]
-    valid = approaching & ok[None, :] & (s >= 0) & (s <= 1) & (t >= -1e-12)
-    return np.where(valid, np.maximum(t, 0.0), np.inf).min(axis=1, initial=np.inf)
+    valid = approaching & ok[None, :] & (s >= 0) & (s <= 1)
+    return np.where(valid, t, np.inf).min(axis=1, initial=np.inf)
 
 
 def cell_limit(p, step, vertices, cell_range: float, centre) -> float:

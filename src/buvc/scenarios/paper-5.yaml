@@ -8,7 +8,8 @@
 #   - controller: double integrator (Eqs. 12-13) with K_p = K_d = 1, dt = 0.1,
 #     speed limited to 1.0 (the paper gives no gains, step or limit);
 #   - stop: mean position error below 5e-3 (1e-3 of the region size), at most
-#     500 iterations (the paper reports 119-267 iterations to "stable");
+#     1000 iterations (the paper reports 119-267 iterations to "stable"; the
+#     limited range slows it: about 400-750 iterations with K_p = K_d = 1);
 #   - obstacle_strategy: project (the library's safe default; `paper` is Algorithm 1);
 #   - obstacle: the paper shows a block in the upper-right corner without
 #     coordinates; this file uses the rectangle [3.8, 3.8, 5, 5];
@@ -55,4 +56,4 @@ controller:
 obstacle_strategy: project
 stop:
   tolerance: 5.0e-3                             # mean position error, = 1e-3 x region size 5
-  max_iterations: 500
+  max_iterations: 1000
