@@ -62,7 +62,8 @@ def test_paper_scenarios_use_table_1(name):
     assert sc.resolution == 0.005
     assert sc.controller == ControllerSettings("double_integrator", kp=1, kd=1, dt=0.1,
                                                max_speed=1.0)
-    assert sc.stop == StopSettings(tolerance=5e-3, max_iterations=500)
+    limits = {"paper-3": 2000, "paper-4": 1000, "paper-5": 1000, "paper-6": 1000}
+    assert sc.stop == StopSettings(tolerance=5e-3, max_iterations=limits.get(name, 500))
 
 
 def test_paper_scenarios_differ_as_the_paper_says():
@@ -70,8 +71,11 @@ def test_paper_scenarios_differ_as_the_paper_says():
     assert s["paper-1"].cells == CellSettings(kind="voronoi")
     assert s["paper-2"].cells == CellSettings(kind="buvc")
     ranged = CellSettings(kind="buvc", communication_range=2.0, cell_range=1.0)
-    for n in PAPER[2:]:
+    for n in PAPER[2:4]:
         assert s[n].cells == ranged
+    for n in PAPER[4:]:  # with obstacles, the invisible set is removed (paper Sec. 4.2)
+        assert s[n].cells == CellSettings(kind="buvc", communication_range=2.0, cell_range=1.0,
+                                          visibility=True)
     for n in PAPER[:3]:
         assert isinstance(s[n].density, ConstantDensity)
     for n in PAPER[3:]:

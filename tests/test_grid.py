@@ -15,6 +15,7 @@ from buvc.environment import Environment, Polygon
 from buvc.grid import GridEngine
 from buvc.robots import Robots
 from buvc.scenario import CellSettings
+from buvc.shadows import visible_from
 from helpers import WORLDS, random_team
 
 H = 0.025
@@ -194,3 +195,25 @@ def test_collinear_and_tiny_teams(n):
     part = eng.partition(team, cells, labels=True)
     assert (brute_labels(eng, team, cells) != part.labels).sum() <= 2
     assert part.areas.sum() <= env.free_area + 1e-9
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 8), world=st.sampled_from(sorted(WORLDS)),
+       rc=st.sampled_from([None, 2.0]))
+def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
+    eng = ENGINES[world]
+    team = random_team(seed, n, eng.environment)
+    cells = CellSettings(kind="buvc", communication_range=rc, visibility=True)
+    part = eng.partition(team, cells, labels=True)
+    ref = brute_labels(eng, team, CellSettings(kind="buvc", communication_range=rc))
+    X, Y = _points(eng)
+    for i in range(n):
+        mine = ref == i
+        vis = visible_from(team.positions[i], X[mine], Y[mine], eng.seg_a, eng.seg_b,
+                           eng.circle_c, eng.circle_r)
+        hidden = np.zeros_like(mine)
+        hidden[mine] = ~vis
+        ref[hidden] = -1
+    assert (ref != part.labels).sum() <= 3
+    counts = np.bincount(part.labels[part.labels >= 0], minlength=n)
+    np.testing.assert_allclose(part.areas, counts * H * H)

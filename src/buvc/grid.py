@@ -24,6 +24,7 @@ from .environment import Environment
 from .partition import Partition
 from .robots import Robots
 from .scenario import CellSettings
+from .shadows import blocker_table, shadow_halfplanes, shadow_pieces
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,72 +217,36 @@ class GridEngine:
         sums = np.zeros((cc.n, 5))
         _group_sum(sums, robot, vals)
         lab = np.full((self.ny, self.nx), -1, dtype=np.int32) if labels else None
-        shadowed = self._shadowed_robots(cc) if visibility else np.zeros(cc.n, dtype=bool)
         if lab is not None:
-            keep = ~shadowed[robot]
-            _fill_labels(lab, robot[keep], row[keep], k0[keep], k1[keep], self.free)
-        for i in np.flatnonzero(shadowed):
-            sel = robot == i
-            sums[i], pts = self._visible_sums(cc.positions[i], row[sel], k0[sel], k1[sel])
-            if lab is not None:
-                lab[pts] = i
+            _fill_labels(lab, robot, row, k0, k1, self.free)
+        if visibility and (len(self.seg_a) or len(self.circle_r)):
+            self._subtract_shadows(cc, sums, lab, robot, row, k0, k1)
         return sums, lab
 
-    def _shadowed_robots(self, cc: ConvexCells) -> np.ndarray:
-        """Robots whose convex cell may contain points hidden from them."""
-        rad = cc.radius()
-        p = cc.positions
-        out = np.zeros(cc.n, dtype=bool)
-        if len(self.circle_r):
-            d = np.hypot(*(p[:, None, :] - self.circle_c[None]).transpose(2, 0, 1))
-            out |= (d < rad[:, None] + self.circle_r[None]).any(axis=1)
-        if len(self.seg_a):
-            from .geometry import point_segment_distance
-
-            d = point_segment_distance(p, self.seg_a, self.seg_b)
-            out |= (d < rad[:, None]).any(axis=1)
-        return out & (cc.counts > 0)
-
-    def _visible_sums(self, p, rows, k0, k1):
-        """Sums over the free points of these row intervals that ``p`` can see."""
-        lengths = k1 - k0
-        total = int(lengths.sum())
-        pair = np.repeat(np.arange(len(rows)), lengths)
-        col = k0[pair] + np.arange(total) - (np.cumsum(lengths) - lengths)[pair]
-        row = rows[pair]
-        ok = self.free[row, col]
-        row, col = row[ok], col[ok]
-        x = self.x0 + (col + 0.5) * self.h
-        y = self.y0 + (row + 0.5) * self.h
-        vis = visible_from(p, x, y, self.seg_a, self.seg_b, self.circle_c, self.circle_r)
-        row, col, x, y = row[vis], col[vis], x[vis], y[vis]
-        w = self.rho[row, col]
-        sums = np.array(
-            [len(w), w.sum(), (w * x).sum(), (w * y).sum(), (w * (x * x + y * y)).sum()]
+    def _subtract_shadows(self, cc, sums, lab, robot, row, k0, k1) -> None:
+        """Remove from each cell the points its robot cannot see (in place)."""
+        table = blocker_table(
+            cc.positions, cc.radius(), self.seg_a, self.seg_b, self.circle_c, self.circle_r
         )
-        return sums, (row, col)
-
-
-def visible_from(p, x, y, seg_a, seg_b, circle_c, circle_r) -> np.ndarray:
-    """Whether the segment from ``p`` to each point ``(x, y)`` avoids every blocker.
-
-    A segment is blocked when it properly crosses a boundary edge or passes
-    through the interior of a circle obstacle.
-    """
-    px, py = float(p[0]), float(p[1])
-    vis = np.ones(len(x), dtype=bool)
-    for (ax_, ay_), (bx_, by_) in zip(seg_a, seg_b, strict=True):
-        o1 = (bx_ - ax_) * (py - ay_) - (by_ - ay_) * (px - ax_)
-        o2 = (bx_ - ax_) * (y - ay_) - (by_ - ay_) * (x - ax_)
-        o3 = (x - px) * (ay_ - py) - (y - py) * (ax_ - px)
-        o4 = (x - px) * (by_ - py) - (y - py) * (bx_ - px)
-        vis &= ~((o1 * o2 < 0) & (o3 * o4 < 0))
-    for (cx, cy), r in zip(circle_c, circle_r, strict=True):
-        dx, dy = x - px, y - py
-        ll = dx * dx + dy * dy
-        t = np.clip(((cx - px) * dx + (cy - py) * dy) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
-        vis &= (px + t * dx - cx) ** 2 + (py + t * dy - cy) ** 2 >= r * r
-    return vis
+        if table.shape[1] == 0:
+            return
+        hit = (table >= 0).any(axis=1) & (cc.counts > 0)
+        pair = np.flatnonzero(hit[robot])
+        if not len(pair):
+            return
+        planes, valid = shadow_halfplanes(
+            cc.positions, table, self.seg_a, self.seg_b, self.circle_c, self.circle_r
+        )
+        r = robot[pair]
+        y = self.y0 + (row[pair] + 0.5) * self.h
+        s0, s1 = shadow_pieces(y, k0[pair], k1[pair], planes[r], valid[r], self.x0, self.h)
+        base = (row[pair] * (self.nx + 1))[:, None]
+        hidden = (self.prefix[base + s1] - self.prefix[base + s0]).sum(axis=1)
+        _group_sum(sums, r, -hidden)
+        if lab is not None:
+            keep = s1 > s0
+            pr = np.broadcast_to(row[pair][:, None], s0.shape)[keep]
+            _clear_labels(lab, pr, s0[keep], s1[keep])
 
 
 def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -303,6 +268,13 @@ def _group_sum(out, group, vals):
         return
     starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
     out[group[starts]] += np.add.reduceat(vals, starts, axis=0)
+
+
+def _clear_labels(lab, row, k0, k1) -> None:
+    lengths = k1 - k0
+    pair = np.repeat(np.arange(len(row)), lengths)
+    col = k0[pair] + np.arange(int(lengths.sum())) - (np.cumsum(lengths) - lengths)[pair]
+    lab[row[pair], col] = -1
 
 
 def _fill_labels(lab, robot, row, k0, k1, free):

@@ -45,6 +45,7 @@ cells:
   kind: buvc
   communication_range: 2.0
   cell_range: 1.0                               # 0.5 x communication range, as the paper
+  visibility: true                              # invisible set S_i removed (paper Sec. 4.2)
 grid:
   resolution: 0.005                             # 1000 x 1000 grid, as the paper's MATLAB area
 controller:

@@ -34,6 +34,7 @@ robots:
     - {position: [0.85, 4.15], uncertainty: 0.3}
 cells:
   kind: buvc
+  visibility: true                              # invisible set S_i removed (paper Sec. 4.2)
 grid:
   resolution: 0.005
 controller:
