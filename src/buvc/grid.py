@@ -64,13 +64,19 @@ class GridEngine:
         ny = max(int(np.ceil((ymax - ymin) / h - 1e-9)), 1)
         xs = xmin + (np.arange(nx) + 0.5) * h
         ys = ymin + (np.arange(ny) + 0.5) * h
-        X, Y = np.meshgrid(xs, ys)
-        free = environment.contains(X, Y)
-        rho = np.where(free, density(X, Y), 0.0)
+        free = np.empty((ny, nx), dtype=bool)
+        rho = np.empty((ny, nx), dtype=np.float32)  # for plots; sums use the prefix
         prefix = np.zeros((ny, nx + 1, 5))
-        w = rho
-        for q, val in enumerate((free.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
-            np.cumsum(val, axis=1, out=prefix[:, 1:, q])
+        # Row blocks keep the set-up's temporaries small on big grids.
+        for r0 in range(0, ny, 128):
+            X, Y = np.meshgrid(xs, ys[r0 : r0 + 128])
+            f = environment.contains(X, Y)
+            w = np.where(f, density(X, Y), 0.0)
+            free[r0 : r0 + 128] = f
+            rho[r0 : r0 + 128] = w
+            block = prefix[r0 : r0 + 128, 1:]
+            for q, val in enumerate((f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
+                np.cumsum(val, axis=1, out=block[..., q])
         a, b = environment.segments
         shade = _can_shadow(environment, a, b)
         centres, radii = environment.circles
