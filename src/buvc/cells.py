@@ -25,6 +25,7 @@ import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 BOX = -1  # edge source: the region's bounding box
+FIRST = 6  # neighbours clipped before the certificate asks for more
 
 
 def pair_weight(pi, pj, ri, rj, li, lj):
@@ -111,57 +112,59 @@ class ConvexCells:
         return lo, hi
 
 
-def _intruders(cc, rows, tree, positions, used, r_i, sigma, r_max, rc, batch: int = 6):
-    """For each cell in ``rows``, up to ``batch`` unused robots that might cut it.
+def _intruders(cc, rows, tree, positions, radii, lambdas, who, used, sigma, r_max, rc,
+               batch: int = 8):
+    """For each cell in ``rows``, up to ``batch`` unused robots that cut it.
 
     Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
-    only if ``v' . x > s_ij |x| (|x| - r_i - r_j) / 2`` with slope
-    ``s_ij >= sigma = 1 + (lambda_i - lambda_max) / 2``. All such ``x`` lie in
+    iff ``v' . x > |x| t_ij``, which needs ``v' . x > sigma |x| (|x| - r_i - r_max) / 2``
+    with ``sigma = 1 + (lambda_i - lambda_max) / 2``. All such ``x`` lie in
     the ball of centre ``v' / sigma`` and radius ``|v'| / sigma + r_i + r_max``
     (for Voronoi cells, the empty circle of the vertex). A KD-tree finds the
-    robots in those balls; the caller clips by the nearest ones and asks
-    again until none is left.
+    robots in those balls, the exact test keeps those that really cut, and the
+    caller clips by the nearest of them and asks again until none is left.
 
     Returns an ``(len(rows), batch)`` table of robot indices, -1 padded.
     """
+    n = len(positions)
+    m = len(rows)
     v = cc.vertices[rows]
     nv = v.shape[1]
     live = np.arange(nv)[None, :] < cc.counts[rows, None]
     p = cc.positions[rows]
     rel = v - p[:, None, :]
     centre = p[:, None, :] + rel / sigma[rows, None, None]
-    radius = np.hypot(rel[..., 0], rel[..., 1]) / sigma[rows, None] + r_i[rows, None] + r_max
-    radius = np.where(live, radius * (1 + 1e-9) + 1e-12, 0.0)
-    kq = min(8, tree.n)
+    radius = np.hypot(rel[..., 0], rel[..., 1]) / sigma[rows, None] + radii[who[rows], None] + r_max
+    radius = np.where(live, radius * (1 + 1e-9) + 1e-12, -1.0)
+    kq = min(12, tree.n)
     dist, hit = tree.query(centre.reshape(-1, 2), k=kq)
-    inside = (dist.reshape(len(rows), nv, kq) <= radius[..., None]).reshape(len(rows), nv * kq)
-    full = inside.reshape(len(rows), nv, kq)[..., -1].any(axis=1)
-    hit = hit.reshape(len(rows), nv * kq)
-    fresh = inside & ~(hit[:, :, None] == used[:, None, :]).any(axis=2)
-    cand = np.where(fresh, hit, -1)
-    d = np.hypot(*(positions[np.maximum(cand, 0)] - p[:, None, :]).transpose(2, 0, 1))
-    fresh &= d <= rc
-    d = np.where(fresh, d, np.inf)
-    # Unique per row: sort by (distance, index) and drop repeats.
-    order = np.lexsort((cand, d), axis=1)
-    cand = np.take_along_axis(np.where(fresh, cand, -1), order, 1)
-    d = np.take_along_axis(d, order, 1)
-    dup = np.zeros_like(cand, dtype=bool)
-    dup[:, 1:] = cand[:, 1:] == cand[:, :-1]
-    cand = np.where(dup | ~np.isfinite(d), -1, cand)
-    order = np.argsort(cand < 0, axis=1, kind="stable")
-    table = np.take_along_axis(cand, order, 1)[:, :batch]
-    # A ball with more than ``kq`` robots may hide unused ones: list it whole.
-    for r in np.flatnonzero(full & (table[:, 0] < 0)):
-        found = set()
-        for c_, rad in zip(centre[r][live[r]], radius[r][live[r]], strict=True):
-            found.update(tree.query_ball_point(c_, rad))
-        extra = [
-            j
-            for j in sorted(found - set(used[r].tolist()))
-            if np.hypot(*(positions[j] - p[r])) <= rc
-        ][:batch]
-        table[r, : len(extra)] = extra
+    inside = dist.reshape(m, nv, kq) <= radius[..., None]
+    owner = np.broadcast_to(np.arange(m)[:, None, None], inside.shape)
+    codes = owner[inside] * n + hit.reshape(m, nv, kq)[inside]
+    # A ball with kq robots inside may hold more: list those balls whole.
+    full = np.flatnonzero(inside[..., -1].reshape(-1))
+    if len(full):
+        extra = tree.query_ball_point(centre.reshape(-1, 2)[full], radius.reshape(-1)[full])
+        more = [np.asarray(e, dtype=np.int64) + (f // nv) * n for f, e in zip(full, extra,
+                                                                            strict=True)]
+        codes = np.concatenate([codes, *more])
+    u = np.unique(codes)
+    u = u[~np.isin(u, (np.arange(m)[:, None] * n + used)[used >= 0])]
+    row_u, j_u = u // n, u % n
+    x = positions[j_u] - p[row_u]
+    d = np.hypot(x[:, 0], x[:, 1])
+    me = who[rows][row_u]
+    t = boundary_offset(d, radii[me], radii[j_u], lambdas[me], lambdas[j_u])
+    dot = np.einsum("pvk,pk->pv", rel[row_u], x)
+    cut = ((dot > (d * t)[:, None] + 1e-12) & live[row_u]).any(axis=1) & (d <= rc)
+    row_u, j_u, d = row_u[cut], j_u[cut], d[cut]
+    order = np.lexsort((d, row_u))
+    row_u, j_u = row_u[order], j_u[order]
+    first = np.searchsorted(row_u, row_u, side="left")
+    rank = np.arange(len(row_u)) - first
+    keep = rank < batch
+    table = np.full((m, batch), -1, dtype=np.int64)
+    table[row_u[keep], rank[keep]] = j_u[keep]
     return table
 
 
@@ -307,16 +310,21 @@ def convex_cells(
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
     exhaustive |= uniform and delaunay and not np.isfinite(rc)
+    if not exhaustive and nb.shape[1] > FIRST:
+        # The nearest few cut most; the certificate below brings in the rest.
+        nb = nb[:, :FIRST]
     v, c, s = _clip_team(positions, radii, lambdas, bounds, who, nb)
     cc = ConvexCells(positions[who], v, c, s, rng[who])
     if exhaustive:
         return cc
-    r_i, l_i = radii[who], lambdas[who]
+    l_i = lambdas[who]
     sigma = 1 + (l_i - l_max) / 2
     todo = np.flatnonzero(c > 0)
     used = np.concatenate([who[todo, None], nb[todo]], axis=1)
     while len(todo):
-        table = _intruders(cc, todo, tree, positions, used, r_i, sigma, r_max, rc)
+        table = _intruders(
+            cc, todo, tree, positions, radii, lambdas, who, used, sigma, r_max, rc
+        )
         keep = table[:, 0] >= 0
         todo, table, used = todo[keep], table[keep], used[keep]
         if not len(todo):

@@ -156,63 +156,60 @@ class GridEngine:
     # -- integration -----------------------------------------------------
 
     def rows(self, cc: ConvexCells):
-        """The ``(robot, row, first column, end column)`` intervals of every cell."""
+        """The ``(robot, row, first column, end column)`` intervals of every cell.
+
+        Rows and columns are half-open: a grid point on a boundary shared by
+        two cells belongs to exactly one of them.
+        """
         h, m = self.h, cc.n
         lo, hi = cc.y_extent()
         j0 = np.clip(np.ceil((lo - self.y0) / h - 0.5), 0, self.ny).astype(np.int64)
         j1 = np.clip(np.ceil((hi - self.y0) / h - 0.5), 0, self.ny).astype(np.int64)
         nrows = np.where(cc.counts > 0, np.maximum(j1 - j0, 0), 0)
-        robot = np.repeat(np.arange(m), nrows)
         starts = np.cumsum(nrows) - nrows
-        row = j0[robot] + np.arange(len(robot)) - starts[robot]
-        y = self.y0 + (row + 0.5) * h
-        xl, xr = self._chains(cc, j0, j1, starts, len(robot))
-        rng = cc.ranges[robot]
-        disc = np.isfinite(rng)
-        if disc.any():
-            py = cc.positions[robot, 1]
+        total = int(nrows.sum())
+        robot = np.repeat(np.arange(m), nrows)
+        row = np.arange(total) - np.repeat(starts - j0, nrows)
+        xl, xr = self._chains(cc, j0, j1, starts, total)
+        if np.isfinite(cc.ranges).any():
+            rng = cc.ranges[robot]
+            y = self.y0 + (row + 0.5) * h
+            half = np.sqrt(np.maximum(rng * rng - (y - cc.positions[robot, 1]) ** 2, 0.0))
             px = cc.positions[robot, 0]
-            half = np.sqrt(np.maximum(rng * rng - (y - py) ** 2, 0.0))
-            half = np.where(disc, half, np.inf)
             xl = np.maximum(xl, px - half)
             xr = np.minimum(xr, px + half)
         k0 = np.clip(np.ceil((xl - self.x0) / h - 0.5), 0, self.nx).astype(np.int64)
         k1 = np.clip(np.ceil((xr - self.x0) / h - 0.5), 0, self.nx).astype(np.int64)
-        k1 = np.maximum(k1, k0)
-        return robot, row, k0, k1
+        return robot, row, k0, np.maximum(k1, k0)
 
     def _chains(self, cc: ConvexCells, j0, j1, starts, total):
         """Left and right x of every (robot, row) pair, edge by edge.
 
         In a CCW convex polygon each row is crossed by exactly one rising edge
         (the right side) and one falling edge (the left side), so every pair is
-        written once per side: O(rows) work, not O(rows x edges).
+        written once per side: O(rows) work, not O(rows x edges). Along an
+        edge, x is an arithmetic sequence over the rows.
         """
-        h, m = self.h, cc.n
+        h = self.h
         v = cc.vertices
-        width = v.shape[1]
-        idx = np.arange(width)[None, :]
-        live = idx < cc.counts[:, None]
-        nxt = np.where(idx + 1 < cc.counts[:, None], idx + 1, 0)
-        w = v[np.arange(m)[:, None], nxt]
-        er, ec = np.nonzero(live & (w[..., 1] != v[..., 1]))
-        a, b = v[er, ec], w[er, ec]
-        lo_y = np.minimum(a[:, 1], b[:, 1])
-        hi_y = np.maximum(a[:, 1], b[:, 1])
-        r0 = np.maximum(np.ceil((lo_y - self.y0) / h - 0.5).astype(np.int64), j0[er])
-        r1 = np.minimum(np.ceil((hi_y - self.y0) / h - 0.5).astype(np.int64), j1[er])
-        cnt = np.maximum(r1 - r0, 0)
-        e = np.repeat(np.arange(len(er)), cnt)
-        row = r0[e] + np.arange(len(e)) - (np.cumsum(cnt) - cnt)[e]
-        y = self.y0 + (row + 0.5) * h
-        ae, be = a[e], b[e]
-        x = ae[:, 0] + (y - ae[:, 1]) * (be[:, 0] - ae[:, 0]) / (be[:, 1] - ae[:, 1])
-        slot = starts[er[e]] + row - j0[er[e]]
-        up = be[:, 1] > ae[:, 1]
+        er, ec = np.nonzero(np.arange(v.shape[1])[None, :] < cc.counts[:, None])
+        nxt = np.where(ec + 1 < cc.counts[er], ec + 1, 0)
+        a, b = v[er, ec], v[er, nxt]
         xl = np.full(total, np.inf)
         xr = np.full(total, -np.inf)
-        xr[slot[up]] = x[up]
-        xl[slot[~up]] = x[~up]
+        for out, sel, lo, hi in (
+            (xr, b[:, 1] > a[:, 1], a, b),  # rising edges: the right side
+            (xl, b[:, 1] < a[:, 1], b, a),  # falling edges: the left side
+        ):
+            r, lo, hi = er[sel], lo[sel], hi[sel]
+            r0 = np.maximum(np.ceil((lo[:, 1] - self.y0) / h - 0.5).astype(np.int64), j0[r])
+            r1 = np.minimum(np.ceil((hi[:, 1] - self.y0) / h - 0.5).astype(np.int64), j1[r])
+            cnt = np.maximum(r1 - r0, 0)
+            slope = (hi[:, 0] - lo[:, 0]) / (hi[:, 1] - lo[:, 1])
+            x_first = lo[:, 0] + (self.y0 + (r0 + 0.5) * h - lo[:, 1]) * slope
+            local = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            slot = np.repeat(starts[r] + r0 - j0[r], cnt) + local
+            out[slot] = np.repeat(x_first, cnt) + np.repeat(slope * h, cnt) * local
         return xl, xr
 
     def integrate(self, cc: ConvexCells, visibility: bool, labels: bool):
