@@ -109,3 +109,18 @@ def test_boxed_in_robot_does_not_hang(strategy):
     assert result.errors[-1][0] > 0.1
     if strategy == "paper":
         assert result.stalled and not result.converged
+
+
+@pytest.mark.parametrize("strategy", ["paper", "project"])
+def test_both_strategies_go_round_a_dent_and_a_hole(strategy):
+    """Centroids behind a wall: each strategy reaches the far side, never touching it."""
+    u = run(buvc.load("u-turn", [f"obstacle_strategy={strategy}"]))
+    assert u.converged
+    assert u.final_positions[1][0] > 3.2  # the lower robot is in the right arm
+    assert u.substituted.any()  # its centroid was out of straight reach at first
+    hole = run(buvc.load("hole-detour", [f"obstacle_strategy={strategy}"]))
+    assert hole.converged
+    assert np.all(hole.final_positions[:, 0] > 3.2)  # both went round the hole
+    for r in (u, hole):
+        assert r.clearances.min() > 0
+        assert r.pair_gaps.min() > 0

@@ -74,7 +74,9 @@ def _hit_capsules(p, u, a, b, r) -> np.ndarray:
     # Move toward the segment's line: touch when |signed distance| = r.
     approaching = speed * side < 0
     # Already touching (within rounding) and approaching: no motion at all.
-    t = np.maximum((np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0), 0.0)
+    with np.errstate(over="ignore"):
+        t = (np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0)
+    t = np.maximum(t, 0.0)
     q = p[None, None, :] + t[..., None] * u[:, None, :]
     s = np.einsum("ksj,sj->ks", q - a[None], tang) / np.where(ok, length, 1.0)[None, :]
     valid = approaching & ok[None, :] & (s >= 0) & (s <= 1)
@@ -95,7 +97,9 @@ def cell_limit(p, step, vertices, cell_range: float, centre) -> float:
         normal = np.column_stack([d[:, 1], -d[:, 0]])  # outward for CCW
         slack = np.einsum("ij,ij->i", a - p[None], normal)  # >= 0 inside
         rate = normal @ step
-        lim = np.where(rate > 1e-15, np.maximum(slack, 0.0) / np.where(rate > 0, rate, 1.0), 1.0)
+        with np.errstate(over="ignore"):
+            lim = np.maximum(slack, 0.0) / np.where(rate > 0, rate, 1.0)
+        lim = np.where(rate > 1e-15, lim, 1.0)
         t = min(t, float(lim.min()))
     if np.isfinite(cell_range):
         w = p - np.asarray(centre, float)
@@ -122,7 +126,8 @@ def safe_step(
 ) -> tuple[np.ndarray, bool]:
     """The part of ``step`` from ``p`` that stays in the cell and the safe set.
 
-    Returns the allowed step and whether it was shortened.
+    The robot's disc stops ``margin`` short of any wall. Returns the allowed
+    step and whether it was shortened.
     """
     step = np.asarray(step, float)
     length = float(np.hypot(*step))

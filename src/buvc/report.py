@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 PAPER_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4", "paper-5", "paper-6")
 TURTLEBOT_SCENARIOS = ("turtlebot-cvt", "turtlebot-buvc", "turtlebot-buvc-obstacle")
-OBSTACLE_SCENARIOS = ("paper-5", "paper-6", "turtlebot-buvc-obstacle")
+OBSTACLE_SCENARIOS = ("paper-5", "paper-6", "turtlebot-buvc-obstacle", "u-turn", "hole-detour")
+DETOUR_SCENARIOS = ("u-turn", "hole-detour")
 
 # Table 2 of Cao et al. (2023): iterations, cost and mean position error "when stable".
 PAPER_TABLE2 = {

@@ -33,10 +33,19 @@ def strategy_step(scenario: Scenario) -> float:
     return float(step) if step else 0.05 * scenario.environment.size
 
 
+def wall_margin(scenario: Scenario) -> float:
+    """Gap kept between a robot and walls, beyond its radius: 1e-3 of the region.
+
+    Steps stop this far short of contact, so robots never touch a wall, and
+    targets are chosen with the same margin so they stay reachable.
+    """
+    return 1e-3 * scenario.environment.size
+
+
 def choose_targets(scenario, partition, positions, previous) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's target and whether it is a substitute for the centroid."""
     env = scenario.environment
-    radii = scenario.robots.radii
+    radii = scenario.robots.radii + wall_margin(scenario)
     ranges = partition.ranges
     targets = partition.centroids.copy()
     for i in range(len(positions)):
@@ -176,7 +185,7 @@ def _advance(scenario: Scenario, state: MotionState, targets, part, robots: Robo
         rng = np.inf if ranges is None else float(ranges[i])
         step, cut = safe_step(
             state.positions[i], steps[i], float(robots.radii[i]), scenario.environment,
-            part.polygons[i], rng,
+            part.polygons[i], rng, margin=wall_margin(scenario),
         )
         new_p[i] = state.positions[i] + step
         if cut:

@@ -56,6 +56,7 @@ def _one(job: tuple[str, str, str, bool, bool]) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Run everything, write the report; return the exit status."""
     from ..report import (
+        DETOUR_SCENARIOS,
         OBSTACLE_SCENARIOS,
         PAPER_SCENARIOS,
         TURTLEBOT_SCENARIOS,
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from . import UsageError
 
-    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
+    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + DETOUR_SCENARIOS)
     if args.only:
         unknown = sorted(set(args.only) - set(names))
         if unknown:
@@ -74,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
-    jobs = [(n, "project", str(out), figures, figures and not args.no_animations)
-            for n in names]
+    jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
+             figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
     jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
     t0 = time.perf_counter()
     entries = []
