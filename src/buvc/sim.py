@@ -23,6 +23,7 @@ from .scenario import Scenario
 from .strategies import paper_target, project_target
 
 STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
+COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
 STALL_ITERATIONS = 25  # no robot moving for this long ends a run
 KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
 
@@ -116,7 +117,10 @@ def run(
             part_iters.append(k)
         if progress is not None:
             progress(k, part.cost, float(part.position_errors.mean()))
-        stable = stable + 1 if terr.mean() < tol else 0
+        costs = series["costs"]
+        # Stable: the error is below tolerance and the cost has stopped falling.
+        settled = len(costs) < 2 or costs[-2] - costs[-1] <= COST_SETTLED * abs(costs[-1])
+        stable = stable + 1 if terr.mean() < tol and settled else 0
         if stable >= STABLE_ITERATIONS:
             converged = True
             break

@@ -78,13 +78,18 @@ def run(args: argparse.Namespace) -> int:
     jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
              figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
     jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
+    from ..progress import Progress
+
     t0 = time.perf_counter()
     entries = []
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+    # A bar over the runs on stderr (a terminal only); one line per run on stdout.
+    bar = Progress(len(jobs), "buvc paper", enabled=None if not args.quiet else False)
+    with bar, ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for k, entry in enumerate(pool.map(_one, jobs), 1):
             entries.append(entry)
-            if not args.quiet:
-                s = entry["summary"]
+            s = entry["summary"]
+            bar(k, s["cost"], s["mean_position_error"])
+            if not args.quiet and not args.json:
                 print(f"[{k}/{len(jobs)}] {entry['scenario']} ({entry['strategy']}): "
                       f"{s['iterations']} iterations, cost {s['cost']:.4g}, "
                       f"converged {s['converged']}", flush=True)
