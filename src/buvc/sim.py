@@ -43,13 +43,20 @@ def wall_margin(scenario: Scenario) -> float:
     return 1e-3 * scenario.environment.size
 
 
-def choose_targets(scenario, partition, positions, previous) -> tuple[np.ndarray, np.ndarray]:
-    """Each robot's target and whether it is a substitute for the centroid."""
+def choose_targets(
+    scenario, partition, positions, previous, rows=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's target and whether it is a substitute for the centroid.
+
+    ``rows`` (default: every robot) limits the work to those robots; the partition
+    then needs rows only for them (a distributed agent passes ``rows=(0,)`` with its
+    own one-robot cell, and itself plus its neighbours as ``positions``).
+    """
     env = scenario.environment
     radii = scenario.robots.radii + wall_margin(scenario)
     ranges = partition.ranges
     targets = partition.centroids.copy()
-    for i in range(len(positions)):
+    for i in range(len(positions)) if rows is None else rows:
         c = partition.centroids[i]
         if scenario.obstacle_strategy == "paper":
             targets[i] = paper_target(
