@@ -1,0 +1,117 @@
+"""``buvc swarm SCENARIO``: a distributed run, one DDS process per robot plus a world."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from . import UsageError
+from ._common import add_scenario_arguments, load_scenario
+from .run import format_summary
+
+
+def register(subparsers) -> None:
+    """Add the ``swarm`` command."""
+    p = subparsers.add_parser(
+        "swarm", help="run a scenario with one agent process per robot over Cyclone DDS",
+        description="Start a world process and one `buvc agent` process per robot, talking "
+        "Cyclone DDS, run in lock-step to convergence, stop every process, and print the "
+        "same summary as `buvc run`. Times (--kill, --join, --delay) are seconds of the "
+        "run's clock (step * dt).",
+    )
+    add_scenario_arguments(p)
+    p.add_argument("--local", action="store_true",
+                   help="loopback only (the packaged cyclonedds-local.xml)")
+    p.add_argument("--config", default=None, metavar="robots|PATH",
+                   help="Cyclone DDS configuration when not --local (default: Cyclone's)")
+    p.add_argument("--domain", type=int, default=None, metavar="D",
+                   help="DDS domain id 0..232 (default: derived from this process id)")
+    p.add_argument("--namespace", default=None,
+                   help="topic namespace (default buvc_<pid> with --local, else buvc)")
+    p.add_argument("--drop", type=float, default=0.0, metavar="P",
+                   help="lose each agent-to-agent state with probability P")
+    p.add_argument("--delay", default="0", metavar="S|LO:HI",
+                   help="delay each agent-to-agent state by S seconds (or uniform in LO:HI)")
+    p.add_argument("--kill", action="append", default=[], metavar="I@T",
+                   help="robot I's agent crashes at time T s (repeatable)")
+    p.add_argument("--join", action="append", default=[], metavar="X,Y@T",
+                   help="a new robot appears at (X, Y) at time T s (repeatable)")
+    p.add_argument("--noise", type=float, default=0.0, metavar="R_U",
+                   help="positioning noise: poses off by up to lambda_i * R_U")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated faults")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="S",
+                   help="wall-clock limit of the run (default 600 s)")
+    p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(run=run)
+
+
+def plan_from_args(args: argparse.Namespace):
+    """Validate the arguments and build the :class:`~buvc.runtime.swarm.SwarmPlan`."""
+    from ..runtime.agent import parse_delay
+    from ..runtime.swarm import SwarmPlan
+    from ..runtime.world import parse_join, parse_kill
+
+    scenario = load_scenario(args)
+    try:
+        kills = tuple(parse_kill(k) for k in args.kill)
+        joins = tuple(parse_join(j) for j in args.join)
+        delay = parse_delay(args.delay)
+    except ValueError as e:
+        raise UsageError(f"swarm: {e}") from None
+    total = scenario.robots.n + len(joins)
+    for i, _ in kills:
+        if i >= total:
+            raise UsageError(f"swarm: argument --kill: no robot {i} (robots are 0..{total - 1})")
+    env = scenario.environment
+    for (x, y), _ in joins:
+        if not env.contains([x], [y])[0]:
+            raise UsageError(f"swarm: argument --join: ({x:g}, {y:g}) is not in the free space")
+    if not 0.0 <= args.drop <= 1.0:
+        raise UsageError(f"swarm: argument --drop: must be in [0, 1], got {args.drop}")
+    if args.noise < 0:
+        raise UsageError(f"swarm: argument --noise: must be >= 0, got {args.noise}")
+    config = "local" if args.local else args.config
+    try:
+        from ..runtime.dds import MAX_DOMAIN_ID, config_xml, pid_domain_id
+
+        config_xml(config)
+    except ImportError as e:
+        raise UsageError(f"swarm: Cyclone DDS is not available ({e}); pip install buvc[dds]") \
+            from None
+    except (FileNotFoundError, ValueError) as e:
+        raise UsageError(f"swarm: argument --config: {e}") from None
+    domain = pid_domain_id() if args.domain is None else args.domain
+    if not 0 <= domain <= MAX_DOMAIN_ID:
+        raise UsageError(f"swarm: argument --domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")
+    namespace = args.namespace or (f"buvc_{os.getpid()}" if args.local else "buvc")
+    source = args.scenario
+    if Path(source).exists():
+        source = str(Path(source).resolve())
+    return SwarmPlan(
+        scenario=source, robots=scenario.robots.n, overrides=tuple(args.overrides),
+        kills=kills, joins=joins, domain=domain, config=config, namespace=namespace,
+        drop=args.drop, delay=delay, noise=args.noise, seed=args.seed,
+        out=str(Path(args.out).resolve()) if args.out else None, quiet=args.quiet or args.json,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the swarm, print the summary; return the exit status."""
+    from ..runtime.swarm import run_swarm
+
+    plan = plan_from_args(args)
+    summary = run_swarm(plan, timeout=args.timeout)
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(format_summary(summary))
+    for event in summary.get("events", []):
+        print(f"event: {event}")
+    if plan.out:
+        for name in ("metrics.json", "summary.md"):
+            print(f"wrote {Path(plan.out) / name}")
+    return 0

@@ -1,0 +1,443 @@
+"""One robot's agent: its own BUVC cell, target and safe step, from what it knows.
+
+The decision logic is a pure function, :func:`agent_step`, over a frozen
+:class:`AgentState`; it does no I/O, so the same code runs in the deterministic
+in-memory runner (:mod:`buvc.runtime.inmemory`) and in a real process
+(:func:`serve`, ``buvc agent``) that talks Cyclone DDS.
+
+Each control step ``k`` the agent
+
+1. gets its :class:`~buvc.runtime.messages.Pose` for step ``k`` from the world and
+   broadcasts its :class:`~buvc.runtime.messages.RobotState` (:func:`announce`);
+2. merges the neighbours' states that reached it (through a lossy, delayed link),
+   forgets those older than a timeout and ignores those out of communication range;
+3. computes **only its own cell** with :meth:`buvc.grid.GridEngine.cell` (itself plus
+   the neighbours it knows), picks its target with the simulation's own code
+   (:func:`buvc.sim.choose_targets` for its row: the obstacle strategies of
+   :mod:`buvc.strategies`) and takes the simulation's control step for its robot
+   (``buvc.sim._advance``: :func:`buvc.controllers.desired_steps`, shortened by
+   :func:`buvc.motion.safe_step` to the cell and the safe set);
+4. sends a :class:`~buvc.runtime.messages.Command`: the target and the velocity
+   ``step / dt`` that the world applies for one ``dt``.
+
+**Stale neighbours.** A neighbour whose newest state is ``tau`` seconds old (world
+time: ``now - stamp``) may have moved up to ``v_max tau`` since (``v_max`` =
+``controller.max_speed``). The step is clipped against a *safety cell* in which that
+neighbour's radius is ``r_j + v_max tau`` (plus ``R_u (lambda_i + lambda_j)`` when the
+world adds positioning noise of size ``lambda R_u``), so the cell keeps clear of every
+place the neighbour can be. The *target* comes from the nominal cell (true radii at
+the last known positions): inflating it would move the centroid with every lost
+message, and a team would never settle. With fresh information both cells coincide
+and the agent computes exactly what the centralized simulation computes.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..controllers import MotionState, desired_steps
+from ..robots import Robots
+from ..scenario import CellSettings, Scenario
+from ..sim import _advance, choose_targets
+from .messages import Command, Control, Pose, RobotState, Vec2
+
+#: Default neighbour timeout, in control steps (``timeout = TIMEOUT_STEPS * dt``).
+TIMEOUT_STEPS = 20
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    """How an agent treats what it hears.
+
+    Parameters
+    ----------
+    timeout
+        Forget a neighbour whose newest state is older than this (seconds of world
+        time; ``None``: ``TIMEOUT_STEPS * dt``). A crashed robot's cell is re-covered
+        this long after its last message. Too short a timeout forgets live neighbours
+        during bursts of loss, which is unsafe.
+    listen_steps
+        Steps after start (or a join) during which the agent only listens and holds
+        still, so that it knows its neighbours before it moves.
+    noise
+        ``R_u``: the world's positioning noise is at most ``lambda_i R_u`` per robot;
+        it is added to the neighbours' radii in the safety cell.
+    max_speed
+        ``v_max`` used to grow stale neighbours (default ``controller.max_speed``).
+    """
+
+    timeout: float | None = None
+    listen_steps: int = 0
+    noise: float = 0.0
+    max_speed: float | None = None
+
+
+@dataclass(frozen=True)
+class Neighbour:
+    """The newest state heard from one neighbour, and the position it had before."""
+
+    state: RobotState
+    previous: Vec2 | None = None
+
+
+@dataclass(frozen=True)
+class AgentState:
+    """Everything an agent remembers between steps (immutable).
+
+    Attributes
+    ----------
+    id, radius, uncertainty
+        The robot's identity, ``r_i`` and ``lambda_i``.
+    neighbours
+        Newest known state per neighbour, sorted by id.
+    previous
+        Own position at the previous step (the ``paper`` strategy's motion direction).
+    steps
+        Steps taken so far.
+    area, clipped, known
+        Diagnostics of the last step: own cell's area, whether the step was shortened
+        (or held) for safety, and the ids used in the cell.
+    """
+
+    id: int
+    radius: float
+    uncertainty: float
+    neighbours: tuple[Neighbour, ...] = ()
+    previous: Vec2 | None = None
+    steps: int = 0
+    area: float = 0.0
+    clipped: bool = False
+    known: tuple[int, ...] = ()
+
+    @classmethod
+    def initial(
+        cls,
+        scenario: Scenario,
+        robot_id: int,
+        radius: float | None = None,
+        uncertainty: float | None = None,
+    ) -> AgentState:
+        """A fresh agent for robot ``robot_id`` (radius and lambda from the scenario)."""
+        r, lam = robot_parameters(scenario, robot_id)
+        return cls(int(robot_id), r if radius is None else float(radius),
+                   lam if uncertainty is None else float(uncertainty))
+
+
+def robot_parameters(scenario: Scenario, robot_id: int) -> tuple[float, float]:
+    """``(r_i, lambda_i)`` of robot ``robot_id``; robots beyond the scenario's team
+    (joiners) get robot 0's values."""
+    team = scenario.robots
+    j = robot_id if 0 <= robot_id < team.n else 0
+    return float(team.radii[j]), float(team.uncertainties[j])
+
+
+def announce(state: AgentState, pose: Pose) -> RobotState:
+    """The state the agent broadcasts for ``pose``: stamped with the world's time and step."""
+    return RobotState(state.id, pose.position, pose.velocity, state.radius, state.uncertainty,
+                      seq=pose.seq, stamp=pose.stamp)
+
+
+def merge(
+    neighbours: tuple[Neighbour, ...], states: Iterable[RobotState], own_id: int
+) -> tuple[Neighbour, ...]:
+    """The neighbour table updated with ``states``; older or duplicate samples are ignored."""
+    table = {n.state.id: n for n in neighbours}
+    for s in states:
+        if s.id == own_id:
+            continue
+        old = table.get(s.id)
+        if old is None:
+            table[s.id] = Neighbour(s, None)
+        elif s.seq > old.state.seq:
+            table[s.id] = Neighbour(s, old.state.position)
+    return tuple(table[i] for i in sorted(table))
+
+
+def timeout_of(settings: AgentSettings, scenario: Scenario) -> float:
+    """The neighbour timeout in seconds."""
+    if settings.timeout is not None:
+        return float(settings.timeout)
+    return TIMEOUT_STEPS * scenario.controller.dt
+
+
+def _safety_cells(cells: CellSettings, own_range: float) -> CellSettings:
+    """Cell settings for the inflated safety cell: the agent has already chosen the
+    neighbours, so no range filter; voronoi becomes buffered (zero own radius) so the
+    inflation is honoured; the own cell range stays."""
+    kind = "buffered" if cells.kind == "voronoi" else cells.kind
+    rng = None if not np.isfinite(own_range) else float(own_range)
+    return CellSettings(kind=kind, communication_range=None, cell_range=rng, visibility=False)
+
+
+def agent_step(
+    state: AgentState,
+    own_pose: Pose,
+    neighbour_states: Iterable[RobotState],
+    now: float,
+    scenario: Scenario,
+    engine,
+    settings: AgentSettings | None = None,
+) -> tuple[AgentState, Command, RobotState]:
+    """One control step of one robot, without I/O.
+
+    Parameters
+    ----------
+    state
+        What the agent remembers.
+    own_pose
+        The world's measurement of this robot for the current step.
+    neighbour_states
+        States received since the previous step (any order; stale ones are ignored).
+    now
+        The current time in the world's clock (seconds; normally ``own_pose.stamp``).
+    scenario
+        The experiment (cells, controller, obstacle strategy, environment).
+    engine
+        The scenario's :class:`~buvc.grid.GridEngine`.
+    settings
+        Timeout, listening and noise settings (:class:`AgentSettings`).
+
+    Returns
+    -------
+    new_state, command, robot_state
+        The updated memory, the command for the world and the state to broadcast.
+
+    Examples
+    --------
+    >>> import buvc
+    >>> sc = buvc.load("paper-3", ["grid.resolution=0.05"])
+    >>> eng = buvc.make_engine(sc)
+    >>> a0, a1 = AgentState.initial(sc, 0), AgentState.initial(sc, 1)
+    >>> p0, p1 = Pose(0, (0.4, 1.0)), Pose(1, (1.0, 0.5))
+    >>> s0, cmd, _ = agent_step(a0, p0, [announce(a1, p1)], 0.0, sc, eng)
+    >>> s0.known, cmd.seq
+    ((1,), 0)
+    """
+    settings = AgentSettings() if settings is None else settings
+    ctrl = scenario.controller
+    cells = scenario.cells
+    p = np.array(own_pose.position, float)
+    mine = announce(state, own_pose)
+    table = merge(state.neighbours, neighbour_states, state.id)
+    limit = timeout_of(settings, scenario)
+    table = tuple(n for n in table if now - n.state.stamp <= limit)
+    v_max = ctrl.max_speed if settings.max_speed is None else settings.max_speed
+    rc = np.inf if cells.communication_range is None else float(cells.communication_range)
+    chosen, grow = [], []
+    for n in table:
+        s = n.state
+        extra = v_max * max(now - s.stamp, 0.0)
+        extra += settings.noise * (state.uncertainty + s.uncertainty)
+        if np.hypot(s.position[0] - p[0], s.position[1] - p[1]) <= rc + extra:
+            chosen.append(n)
+            grow.append(extra)
+    positions = np.array([p, *(n.state.position for n in chosen)], float).reshape(-1, 2)
+    radii = np.array([state.radius, *(n.state.radius for n in chosen)])
+    lambdas = np.array([state.uncertainty, *(n.state.uncertainty for n in chosen)])
+    robots = Robots(positions, radii, lambdas)
+    part = engine.cell(robots, 0, cells)
+    rng = np.inf if part.ranges is None else float(part.ranges[0])
+    previous = np.array(
+        [state.previous if state.previous is not None else p,
+         *(n.previous if n.previous is not None else n.state.position for n in chosen)],
+        float,
+    ).reshape(-1, 2)
+    local = scenario.replace(robots=robots)
+    targets, _ = choose_targets(local, part, positions, previous, rows=(0,))
+    if any(g > 0 for g in grow):
+        flat = 0.0 if cells.kind == "voronoi" else 1.0
+        safe_r = np.array([flat * state.radius,
+                           *(flat * n.state.radius + g for n, g in zip(chosen, grow, strict=True))])
+        safe = engine.convex(Robots(positions, safe_r, lambdas), _safety_cells(cells, rng),
+                             who=np.array([0]))
+        safe_part = replace(part, polygons=(safe.polygon(0),))
+    else:
+        safe_part = part
+    motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
+                         np.array([own_pose.heading], float))
+    listening = state.steps < settings.listen_steps
+    if listening or len(safe_part.polygons[0]) < 3:
+        # Listening, or an empty safety cell (the robot overlaps an inflated neighbour):
+        # no motion is known to be safe, so hold still.
+        want = desired_steps(ctrl, motion, targets)[0][0]
+        step, velocity, cut = np.zeros(2), np.zeros(2), bool(np.any(want != 0))
+    else:
+        moved, cut = _advance(local, motion, targets, safe_part, robots.subset([0]))
+        step = moved.positions[0] - p
+        exact = not cut and ctrl.type in ("single_integrator", "double_integrator")
+        velocity = moved.velocities[0] if exact else step / ctrl.dt
+    command = Command(state.id, tuple(targets[0]), tuple(velocity), stamp=now, seq=own_pose.seq)
+    new_state = replace(
+        state, neighbours=table, previous=own_pose.position, steps=state.steps + 1,
+        area=float(part.areas[0]), clipped=bool(cut),
+        known=tuple(n.state.id for n in chosen),
+    )
+    return new_state, command, mine
+
+
+# -- fault injection on a real link -----------------------------------------------------
+
+
+class FaultyLink:
+    """Received neighbour states, with simulated loss and delay (for ``buvc swarm``).
+
+    On DDS the delay is applied on the receiving side, in the world's clock: a state
+    stamped ``t`` is released to the agent at the first step whose time is at least
+    ``t + d``, ``d`` drawn uniformly from ``delay`` (seconds). A dropped state counts as
+    *arrived* for :meth:`has_all`, so a simulated loss does not also cost a wait.
+
+    Parameters
+    ----------
+    drop
+        Probability that a received state is discarded.
+    delay
+        ``(lo, hi)`` delay range in seconds of world time.
+    seed
+        Seed of the loss and delay decisions.
+    """
+
+    def __init__(self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0),
+                 seed: int | None = None) -> None:
+        self._drop = float(drop)
+        self._delay = (float(delay[0]), float(delay[1]))
+        self._rng = np.random.default_rng(seed)
+        self._heap: list[tuple[float, int, RobotState]] = []
+        self._order = 0
+        self._arrived: dict[int, int] = {}
+
+    def receive(self, msg: RobotState) -> None:
+        """Take one state from the network."""
+        self._arrived[msg.id] = max(self._arrived.get(msg.id, -1), msg.seq)
+        if self._drop > 0 and self._rng.random() < self._drop:
+            return
+        lo, hi = self._delay
+        d = lo if lo == hi else float(self._rng.uniform(lo, hi))
+        heapq.heappush(self._heap, (msg.stamp + d, self._order, msg))
+        self._order += 1
+
+    def has_all(self, ids: Iterable[int], seq: int) -> bool:
+        """Whether a state of step ``seq`` or later has arrived from every robot in ``ids``."""
+        return all(self._arrived.get(i, -1) >= seq for i in ids)
+
+    def release(self, now: float) -> list[RobotState]:
+        """The states due at world time ``now``."""
+        out = []
+        while self._heap and self._heap[0][0] <= now + 1e-9:
+            out.append(heapq.heappop(self._heap)[2])
+        return out
+
+
+def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
+                 settings: AgentSettings) -> list[int]:
+    """Neighbours the agent expects to hear from this step (fresh and in range)."""
+    rc = scenario.cells.communication_range
+    rc = np.inf if rc is None else 1.5 * float(rc)
+    limit = min(timeout_of(settings, scenario), 3 * scenario.controller.dt)
+    out = []
+    for n in state.neighbours:
+        s = n.state
+        if pose.stamp - s.stamp <= limit and np.hypot(
+                s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc:
+            out.append(s.id)
+    return out
+
+
+def serve(
+    transport,
+    scenario: Scenario,
+    engine,
+    state: AgentState,
+    settings: AgentSettings | None = None,
+    link: FaultyLink | None = None,
+    state_wait: float = 0.2,
+    idle_timeout: float = 120.0,
+    parent_pid: int | None = None,
+) -> str:
+    """Run one agent over a transport until told to stop; returns why it stopped.
+
+    The loop answers the world's pose for each step with a command (lock-step: the
+    world waits for every live agent). A repeated pose (the world re-sends when a
+    command is late) gets the same command again. Before computing, the agent waits up
+    to ``state_wait`` seconds (wall clock) for this step's state from each neighbour it
+    expects; on its first step it listens that long in any case.
+
+    Returns
+    -------
+    str
+        ``"kill"`` (a ``Control("kill")`` for it or all), ``"idle"`` (no pose for
+        ``idle_timeout`` s), or ``"orphan"`` (the parent process ``parent_pid`` died).
+    """
+    settings = AgentSettings() if settings is None else settings
+    link = FaultyLink() if link is None else link
+    me = state.id
+    last_seq = -1
+    answer: tuple[RobotState, Command] | None = None
+    pending: Pose | None = None
+    heard = time.monotonic()
+
+    def drain() -> str | None:
+        nonlocal pending
+        for msg in transport.poll():
+            if isinstance(msg, Control) and msg.applies_to(me) and msg.kind == "kill":
+                return "kill"
+            if isinstance(msg, Pose) and msg.id == me and msg.seq >= last_seq:
+                if pending is None or msg.seq >= pending.seq:
+                    pending = msg
+            elif isinstance(msg, RobotState) and msg.id != me:
+                link.receive(msg)
+        return None
+
+    while True:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            return "orphan"
+        if time.monotonic() - heard > idle_timeout:
+            return "idle"
+        transport.wait(0.1)
+        if (why := drain()) is not None:
+            return why
+        if pending is None:
+            continue
+        pose, pending = pending, None
+        heard = time.monotonic()
+        if pose.seq == last_seq and answer is not None:
+            for msg in answer:
+                transport.publish(msg)
+            continue
+        mine = announce(state, pose)
+        transport.publish(mine)
+        expected = expected_ids(state, pose, scenario, settings)
+        deadline = time.monotonic() + state_wait
+        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
+                (left := deadline - time.monotonic()) > 0:
+            transport.wait(left)
+            if (why := drain()) is not None:
+                return why
+        states = link.release(pose.stamp)
+        state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
+                                          settings)
+        transport.publish(command)
+        answer, last_seq = (mine, command), pose.seq
+
+
+def parse_delay(text: str | float | Mapping | None) -> tuple[float, float]:
+    """``"S"`` or ``"LO:HI"`` (seconds) as a ``(lo, hi)`` range.
+
+    >>> parse_delay("0.1:0.3")
+    (0.1, 0.3)
+    """
+    if text is None:
+        return (0.0, 0.0)
+    parts = str(text).split(":")
+    try:
+        lo, hi = (float(parts[0]), float(parts[-1])) if len(parts) <= 2 else (None, None)
+    except ValueError:
+        lo = hi = None
+    if lo is None or hi is None or not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
+        raise ValueError(f"a delay is S or LO:HI seconds with 0 <= LO <= HI, got {text!r}")
+    return (lo, hi)

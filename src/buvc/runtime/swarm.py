@@ -1,0 +1,210 @@
+"""Process orchestration for ``buvc swarm``: one world process and one agent process per
+robot, over Cyclone DDS, and a clean stop of every process it started.
+
+The children are ordinary commands, so the same run can be spread over machines by
+hand (``python -m buvc.runtime.world`` on the operator's laptop, ``buvc agent --id I``
+on each robot)::
+
+    python -m buvc.runtime.world SCENARIO --domain D --config C --namespace NS ...
+    python -m buvc agent --id I SCENARIO --domain D --config C --namespace NS ...
+
+Each child runs in its own session (so a Ctrl-C on the terminal reaches only
+``buvc swarm``, which then stops the children in order) and with ``--orphan-exit`` (so
+it exits by itself if ``buvc swarm`` is killed outright).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from ..errors import BuvcError
+
+
+class SwarmError(BuvcError):
+    """A swarm run failed (a child exited with an error, or the run timed out)."""
+
+
+class _Terminated(KeyboardInterrupt):
+    """Raised in ``buvc swarm`` when it receives SIGTERM."""
+
+
+@dataclass(frozen=True)
+class SwarmPlan:
+    """What to start.
+
+    Parameters
+    ----------
+    scenario
+        A scenario file or built-in name (as the children will load it).
+    robots
+        Size of the scenario's team (agents ``0..robots-1``).
+    overrides
+        ``--set KEY=VALUE`` overrides for every child.
+    kills, joins
+        ``(i, t)`` and ``((x, y), t)`` events (seconds of world time). Joiners are robots
+        ``robots, robots + 1, ...``; their agents start with the others and wait.
+    domain, config, namespace
+        DDS domain id, Cyclone configuration (``"local"``, ``"robots"``, a path, or
+        ``None`` for Cyclone's defaults) and topic namespace.
+    drop, delay
+        Simulated loss probability and ``(lo, hi)`` delay (seconds of world time) of the
+        agent-to-agent states, applied by each receiving agent.
+    noise, seed
+        World positioning noise ``R_u`` and the seed of every random decision.
+    out, quiet
+        Folder for ``metrics.json`` and ``summary.md``; no progress lines.
+    """
+
+    scenario: str
+    robots: int
+    overrides: tuple[str, ...] = ()
+    kills: tuple[tuple[int, float], ...] = ()
+    joins: tuple[tuple[tuple[float, float], float], ...] = ()
+    domain: int = 0
+    config: str | None = "local"
+    namespace: str = "buvc"
+    drop: float = 0.0
+    delay: tuple[float, float] = (0.0, 0.0)
+    noise: float = 0.0
+    seed: int = 0
+    out: str | None = None
+    quiet: bool = False
+    python: str = field(default=sys.executable)
+
+    @property
+    def agents(self) -> int:
+        """Agent processes: the team plus the joiners."""
+        return self.robots + len(self.joins)
+
+    def _common(self) -> list[str]:
+        argv = [self.scenario, "--domain", str(self.domain), "--namespace", self.namespace,
+                "--config", "" if self.config is None else str(self.config)]
+        for o in self.overrides:
+            argv += ["--set", o]
+        return argv
+
+    def world_argv(self) -> list[str]:
+        """The world's command line."""
+        argv = [self.python, "-m", "buvc.runtime.world", *self._common(),
+                "--agents", str(self.agents), "--seed", str(self.seed),
+                "--noise", repr(self.noise), "--orphan-exit"]
+        for i, t in self.kills:
+            argv += ["--kill", f"{i}@{t!r}"]
+        for (x, y), t in self.joins:
+            argv += ["--join", f"{x!r},{y!r}@{t!r}"]
+        if self.out:
+            argv += ["--out", str(self.out)]
+        if self.quiet:
+            argv.append("--quiet")
+        return argv
+
+    def agent_argv(self, robot_id: int) -> list[str]:
+        """Robot ``robot_id``'s agent command line."""
+        lo, hi = self.delay
+        return [self.python, "-m", "buvc", "agent", "--id", str(robot_id), *self._common(),
+                "--drop", repr(self.drop), "--delay", f"{lo!r}:{hi!r}",
+                "--seed", str(self.seed * 1000 + robot_id), "--noise", repr(self.noise),
+                "--idle-timeout", "600", "--orphan-exit", "--quiet"]
+
+
+def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> None:
+    """Terminate every process still running, wait ``grace`` s, kill the rest, and reap all."""
+    for p in procs:
+        if p.poll() is None:
+            try:
+                p.terminate()
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace
+    for p in procs:
+        try:
+            p.wait(max(deadline - time.monotonic(), 0.01))
+        except subprocess.TimeoutExpired:
+            p.kill()
+    for p in procs:
+        try:
+            p.wait(5.0)
+        except subprocess.TimeoutExpired:  # pragma: no cover - a process ignoring SIGKILL
+            pass
+
+
+def wait_all(procs: Sequence[subprocess.Popen], timeout: float) -> bool:
+    """Wait up to ``timeout`` s for every process to exit; ``True`` if they all did."""
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(max(deadline - time.monotonic(), 0.01))
+        except subprocess.TimeoutExpired:
+            return False
+    return True
+
+
+def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
+              started: list[subprocess.Popen] | None = None) -> dict:
+    """Start the world and the agents, wait for the world's summary, stop everything.
+
+    Parameters
+    ----------
+    plan
+        What to start.
+    timeout
+        Wall-clock limit of the whole run, in seconds.
+    started
+        If given, every process started is appended to it (for tests).
+
+    Returns
+    -------
+    dict
+        The world's summary (the ``buvc run --json`` keys plus ``alive``, ``events``).
+
+    Raises
+    ------
+    SwarmError
+        If the world fails or the run exceeds ``timeout``.
+    KeyboardInterrupt
+        On Ctrl-C or SIGTERM, after every child has been stopped.
+    """
+    procs: list[subprocess.Popen] = [] if started is None else started
+    restore = _on_sigterm()
+    try:
+        world = subprocess.Popen(plan.world_argv(), stdout=subprocess.PIPE, text=True,
+                                 start_new_session=True)
+        procs.append(world)
+        agents = []
+        for i in range(plan.agents):
+            agents.append(subprocess.Popen(plan.agent_argv(i), stdout=subprocess.DEVNULL,
+                                           start_new_session=True))
+            procs.append(agents[-1])
+        try:
+            out, _ = world.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise SwarmError(f"swarm: the run did not finish within {timeout:g} s") from None
+        if world.returncode != 0:
+            raise SwarmError(f"swarm: the world process exited with status {world.returncode}")
+        lines = [line for line in out.splitlines() if line.startswith("{")]
+        if not lines:
+            raise SwarmError("swarm: the world process printed no summary")
+        wait_all(agents, 5.0)  # they were sent Control("kill") at the end
+        return json.loads(lines[-1])
+    finally:
+        stop_processes(procs)
+        restore()
+
+
+def _on_sigterm():
+    """Turn SIGTERM into an exception (so ``finally`` clauses run); returns the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,541 @@
+"""The world: robot motion, poses, crashes and joins, and the record of a distributed run.
+
+The :class:`World` plays physics (and the motion-capture system): each step ``k`` it
+publishes every live robot's :class:`~buvc.runtime.messages.Pose`, collects the agents'
+:class:`~buvc.runtime.messages.Command` s for step ``k`` and moves each robot by its
+command's ``velocity * dt``, shortened where the robot would touch an obstacle or the
+region's edge (the world enforces obstacle safety itself, from the *true* position,
+so positioning noise cannot push a robot into a wall). A unicycle's heading turns
+toward the commanded target as its base controller would
+(:func:`buvc.controllers.desired_steps`). A missing command means "hold still"; a robot
+without a command for ``missing_limit`` consecutive steps is declared crashed and
+removed. Joins put a new robot at a given point at a given time.
+
+It records the same series as :func:`buvc.sim.run` (from its own full partition of the
+live robots) and stops with the same rule: mean distance to the commanded targets below
+``stop.tolerance`` with the cost no longer falling (``COST_SETTLED``) for
+``STABLE_ITERATIONS`` steps, or ``stop.max_iterations``, or no motion for
+``STALL_ITERATIONS`` steps. The result is a :class:`SwarmResult`, a
+:class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
+the series and ``null`` in ``metrics.json``).
+
+``python -m buvc.runtime.world SCENARIO --domain D ...`` runs a world over Cyclone DDS
+(``buvc swarm`` starts it); see :func:`main`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers import MotionState, desired_steps
+from ..engine import make_engine
+from ..metrics import clearances, min_pair_gap
+from ..motion import safe_step
+from ..result import RunResult
+from ..robots import Robots
+from ..scenario import Scenario
+from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
+from .agent import TIMEOUT_STEPS, robot_parameters
+from .messages import ALL_ROBOTS, Command, Control, Pose
+
+_NO_CELL = np.zeros((0, 2))
+
+
+def parse_kill(text: str) -> tuple[int, float]:
+    """``"I@T"``: robot ``I`` crashes at time ``T`` seconds (world clock).
+
+    >>> parse_kill("3@2.5")
+    (3, 2.5)
+    """
+    who, sep, when = str(text).partition("@")
+    try:
+        i, t = int(who), float(when)
+    except ValueError:
+        i, t = -1, -1.0
+    if not sep or i < 0 or not (math.isfinite(t) and t >= 0):
+        raise ValueError(f"a kill is I@T (robot id >= 0, time >= 0 s), got {text!r}")
+    return i, t
+
+
+def parse_join(text: str) -> tuple[tuple[float, float], float]:
+    """``"X,Y@T"``: a new robot appears at ``(X, Y)`` at time ``T`` seconds.
+
+    >>> parse_join("1.5,2@3")
+    ((1.5, 2.0), 3.0)
+    """
+    where, sep, when = str(text).partition("@")
+    try:
+        x, y = (float(v) for v in where.split(","))
+        t = float(when)
+    except ValueError:
+        x = y = t = math.nan
+    if not sep or not all(math.isfinite(v) for v in (x, y, t)) or t < 0:
+        raise ValueError(f"a join is X,Y@T (a point, time >= 0 s), got {text!r}")
+    return (x, y), t
+
+
+def step_of(t: float, dt: float) -> int:
+    """The control step at time ``t`` (seconds)."""
+    return int(round(float(t) / dt))
+
+
+@dataclass(frozen=True, eq=False)
+class SwarmResult(RunResult):
+    """A :class:`~buvc.result.RunResult` of a distributed run.
+
+    Robots are columns ``0..n-1`` (the scenario's team, then the joiners in order).
+
+    Attributes
+    ----------
+    alive
+        ``(K, n)`` whether each robot was in the world at each recorded step.
+    events
+        What happened, e.g. ``"k=30: robot 4 removed (no command for 3 steps)"``.
+    messages
+        Message statistics of the agents' link (in-memory runs), or ``None``.
+    partition_ids
+        The robot ids of each of :attr:`partitions` (their rows).
+    """
+
+    alive: np.ndarray | None = None
+    events: tuple[str, ...] = ()
+    messages: Mapping | None = None
+    partition_ids: tuple[tuple[int, ...], ...] = ()
+
+    @property
+    def mean_errors(self) -> np.ndarray:
+        """``(K,)`` mean position error of the robots present at each step."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmean(self.errors, axis=1)
+
+    @property
+    def final_positions(self) -> np.ndarray:
+        """Each robot's last recorded position (where a crashed one was removed)."""
+        out = np.full(self.positions.shape[1:], np.nan)
+        for row in self.positions:
+            ok = ~np.isnan(row[:, 0])
+            out[ok] = row[ok]
+        return out
+
+    def summary(self) -> dict:
+        """The ``buvc run --json`` keys, plus ``alive``, ``events`` and ``messages``."""
+        s = super().summary()
+        s["final_positions"] = self.final_positions.tolist()
+        s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
+        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
+        s["events"] = list(self.events)
+        s["messages"] = None if self.messages is None else dict(self.messages)
+        return s
+
+    def metrics(self) -> dict:
+        """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
+        m = super().metrics()
+        m["summary"] = self.summary()
+        m["alive"] = self.alive.astype(int).tolist()
+        return _nan_to_none(m)
+
+
+def _nan_to_none(x):
+    if isinstance(x, float):
+        return None if math.isnan(x) else x
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nan_to_none(v) for v in x]
+    return x
+
+
+@dataclass(frozen=True)
+class _Join:
+    id: int
+    position: tuple[float, float]
+    step: int
+
+
+@dataclass
+class _Series:
+    rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in (
+        "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
+        "areas", "masses", "gaps", "clear", "clipped", "subst", "alive")})
+
+
+class World:
+    """The simulated robots of a distributed run (one instance per run).
+
+    Parameters
+    ----------
+    scenario
+        The experiment; its robots are ids ``0..n-1``.
+    engine
+        A prebuilt grid engine (default: built from the scenario).
+    joins
+        ``[((x, y), t), ...]``: robot ``n + j`` appears at ``(x, y)`` at time ``t`` s
+        (postponed while the spot is not clear of robots and obstacles).
+    noise
+        ``R_u``: each published position is off by a uniform point of the disc of
+        radius ``lambda_i R_u`` (0: exact poses).
+    seed
+        Seed of the noise.
+    missing_limit
+        Consecutive steps without a command after which a robot is removed.
+    holdoff
+        After a robot joins or is removed, convergence is not declared for this many
+        steps (default: the agents' neighbour timeout, ``TIMEOUT_STEPS``): until then the
+        survivors may still be avoiding the crashed robot's last known place.
+    """
+
+    def __init__(self, scenario: Scenario, engine=None, *,
+                 joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
+                 seed: int | None = 0, missing_limit: int = 3,
+                 holdoff: int = TIMEOUT_STEPS) -> None:
+        self.scenario = scenario
+        self.engine = make_engine(scenario, "grid") if engine is None else engine
+        team = scenario.robots
+        dt = scenario.controller.dt
+        self._joins = [_Join(team.n + j, (float(p[0]), float(p[1])), step_of(t, dt))
+                       for j, (p, t) in enumerate(joins)]
+        n = team.n + len(self._joins)
+        params = [robot_parameters(scenario, i) for i in range(n)]
+        self.radii = np.array([r for r, _ in params])
+        self.uncertainties = np.array([lam for _, lam in params])
+        self._start = np.vstack([team.positions, *(np.array([j.position]) for j in self._joins)])
+        self._pos = self._start.astype(float).copy()
+        self._vel = np.zeros((n, 2))
+        self._head = np.zeros(n)
+        self._alive = np.zeros(n, dtype=bool)
+        self._alive[: team.n] = True
+        self._entered = self._alive.copy()
+        self._missing = np.zeros(n, dtype=int)
+        self._target = np.full((n, 2), np.nan)
+        self._noise = float(noise)
+        self._rng = np.random.default_rng(seed)
+        self._missing_limit = int(missing_limit)
+        self._holdoff = int(holdoff)
+        self._changed = -self._holdoff
+        self._series = _Series()
+        self._parts: list = []
+        self._part_iters: list[int] = []
+        self._part_ids: list[tuple[int, ...]] = []
+        self.events: list[str] = []
+        self.step = 0
+        self._stable = self._still = self._clipped = 0
+        self.converged = self.stalled = self.done = False
+        self._t0 = time.perf_counter()
+
+    @property
+    def n(self) -> int:
+        """Robots ever in the run (the scenario's team plus the joiners)."""
+        return len(self._pos)
+
+    @property
+    def time(self) -> float:
+        """The world clock: ``step * dt`` seconds."""
+        return self.step * self.scenario.controller.dt
+
+    @property
+    def live(self) -> list[int]:
+        """Ids of the robots in the world now."""
+        return [int(i) for i in np.flatnonzero(self._alive)]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """True positions (rows of absent robots are stale)."""
+        return self._pos.copy()
+
+    def begin_step(self) -> list[int]:
+        """Admit the joins due now; returns the ids that joined."""
+        joined = []
+        for j in self._joins:
+            if j.step > self.step or self._entered[j.id]:
+                continue
+            live = self.live
+            p = np.array([j.position])
+            gap = np.hypot(*(self._pos[live] - p).T) - self.radii[live] - self.radii[j.id]
+            clear = clearances(p, self.radii[[j.id]], self.scenario.environment)[0]
+            if (gap.size and gap.min() < 0) or clear < 0:
+                continue  # not clear yet: try again next step
+            self._alive[j.id] = self._entered[j.id] = True
+            self._changed = self.step
+            self._pos[j.id] = j.position
+            self.events.append(f"k={self.step}: robot {j.id} joined at {list(j.position)}")
+            joined.append(j.id)
+        return joined
+
+    def poses(self) -> list[Pose]:
+        """The measured pose of every live robot for the current step."""
+        out = []
+        for i in self.live:
+            p = self._pos[i]
+            if self._noise > 0:
+                a = self._rng.uniform(0, 2 * np.pi)
+                rad = self._noise * self.uncertainties[i] * np.sqrt(self._rng.uniform())
+                p = p + rad * np.array([np.cos(a), np.sin(a)])
+            out.append(Pose(i, tuple(p), float(self._head[i]), self.time, self.step,
+                            tuple(self._vel[i])))
+        return out
+
+    def finish_step(self, commands: Mapping[int, Command] | Iterable[Command]) -> bool:
+        """Record step ``k`` with the commands received for it, then advance.
+
+        Returns ``True`` when the run is over (converged, out of steps, stalled or no
+        robot left); the world then no longer moves.
+        """
+        if self.done:
+            return True
+        if not isinstance(commands, Mapping):
+            commands = {c.id: c for c in commands}
+        cmds = {i: c for i, c in commands.items() if c.seq == self.step and self._alive[i]}
+        live = self.live
+        if not live:
+            self.done = True
+            return True
+        for i, c in cmds.items():
+            self._target[i] = c.target
+        for i in live:
+            if np.isnan(self._target[i, 0]):
+                self._target[i] = self._pos[i]
+        self._record(live)
+        terr = np.hypot(*(self._pos[live] - self._target[live]).T)
+        costs = self._series.rows["costs"]
+        settled = len(costs) < 2 or costs[-2] - costs[-1] <= COST_SETTLED * abs(costs[-1])
+        low = terr.mean() < self.scenario.stop.tolerance
+        self._stable = self._stable + 1 if low and settled else 0
+        if self._stable >= STABLE_ITERATIONS and self.step >= self._changed + self._holdoff:
+            self.converged = self.done = True
+        elif self.step >= self.scenario.stop.max_iterations or self._still >= STALL_ITERATIONS:
+            self.stalled = self._still >= STALL_ITERATIONS
+            self.done = True
+        if self.done:
+            self._keep_partition(force=True)
+            return True
+        self._advance(live, cmds)
+        return False
+
+    def _record(self, live: list[int]) -> None:
+        sc = self.scenario
+        rows = self._series.rows
+        n = self.n
+        robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
+        part = self.engine.partition(robots, sc.cells)
+        self._last_part = (part, tuple(live))
+
+        def pad(values, shape=()):
+            out = np.full((n, *shape), np.nan)
+            out[live] = values
+            return out
+
+        terr = np.hypot(*(self._pos[live] - self._target[live]).T)
+        rows["positions"].append(pad(self._pos[live], (2,)))
+        rows["headings"].append(pad(self._head[live]))
+        rows["targets"].append(pad(self._target[live], (2,)))
+        rows["centroids"].append(pad(part.centroids, (2,)))
+        rows["costs"].append(part.cost)
+        rows["errors"].append(pad(part.position_errors))
+        rows["target_errors"].append(pad(terr))
+        rows["areas"].append(pad(part.areas))
+        rows["masses"].append(pad(part.masses))
+        rows["gaps"].append(min_pair_gap(self._pos[live], self.radii[live]))
+        clear = clearances(self._pos[live], self.radii[live], sc.environment)
+        rows["clear"].append(float(clear.min()) if len(live) else np.inf)
+        rows["clipped"].append(self._clipped)
+        subst = np.zeros(n, dtype=bool)
+        subst[live] = np.hypot(*(self._target[live] - part.centroids).T) > 1e-12
+        rows["subst"].append(subst)
+        rows["alive"].append(self._alive.copy())
+        self._keep_partition()
+
+    def _keep_partition(self, force: bool = False) -> None:
+        part, ids = self._last_part
+        if self._part_iters and self._part_iters[-1] == self.step:
+            return
+        if force or self.n <= KEEP_ALL_PARTITIONS or self.step == 0:
+            self._parts.append(part)
+            self._part_iters.append(self.step)
+            self._part_ids.append(ids)
+
+    def _advance(self, live: list[int], cmds: Mapping[int, Command]) -> None:
+        ctrl = self.scenario.controller
+        env = self.scenario.environment
+        before = self._pos.copy()
+        idx = np.array(live)
+        motion = MotionState(self._pos[idx], self._vel[idx], self._head[idx])
+        want, _, headings = desired_steps(ctrl, motion, self._target[idx])
+        vel = np.zeros((len(idx), 2))
+        has = np.array([i in cmds for i in live])
+        for k, i in enumerate(live):
+            if has[k]:
+                vel[k] = cmds[i].velocity
+        steps = vel * ctrl.dt
+        # Obstacle safety from the true position; only robots a step away from the
+        # boundary can touch it (the ray cast is the expensive part).
+        reach = env.clearance(self._pos[idx]) - self.radii[idx]
+        wall = np.zeros(len(idx), dtype=bool)
+        for k in np.flatnonzero(has & (np.hypot(*steps.T) >= reach)):
+            steps[k], wall[k] = safe_step(self._pos[idx[k]], steps[k], float(self.radii[idx[k]]),
+                                          env, _NO_CELL, np.inf, margin=0.0)
+        vel[wall] = steps[wall] / ctrl.dt
+        off = np.hypot(*(steps - want).T) > 1e-9 * np.hypot(*want.T) + 1e-15
+        self._clipped = int(np.count_nonzero(has & (wall | off)))
+        self._pos[idx] += steps
+        self._vel[idx] = vel
+        self._head[idx] = np.where(has, headings, self._head[idx])
+        self._missing[idx] = np.where(has, 0, self._missing[idx] + 1)
+        for i in live:
+            if self._missing[i] >= self._missing_limit:
+                self._alive[i] = False
+                self._changed = self.step
+                self.events.append(f"k={self.step}: robot {i} removed "
+                                   f"(no command for {self._missing_limit} steps)")
+        both = [i for i in live if self._alive[i]]
+        moved = np.hypot(*(self._pos[both] - before[both]).T).max(initial=0.0)
+        self._still = self._still + 1 if moved < 1e-9 else 0
+        self.step += 1
+
+    def result(self, messages: Mapping | None = None) -> SwarmResult:
+        """The run so far as a :class:`SwarmResult`."""
+        arr = {k: np.array(v) for k, v in self._series.rows.items()}
+        team = Robots(self._start, self.radii, self.uncertainties)
+        return SwarmResult(
+            scenario=self.scenario.replace(robots=team),
+            converged=self.converged, stalled=self.stalled, iterations=self.step,
+            positions=arr["positions"], headings=arr["headings"], targets=arr["targets"],
+            centroids=arr["centroids"], costs=arr["costs"], errors=arr["errors"],
+            target_errors=arr["target_errors"], areas=arr["areas"], masses=arr["masses"],
+            pair_gaps=arr["gaps"], clearances=arr["clear"], clipped=arr["clipped"],
+            substituted=arr["subst"], partitions=tuple(self._parts),
+            partition_iterations=tuple(self._part_iters),
+            seconds=time.perf_counter() - self._t0, engine=self.engine, alive=arr["alive"],
+            events=tuple(self.events), messages=messages, partition_ids=tuple(self._part_ids),
+        )
+
+
+# -- the world as a DDS process ---------------------------------------------------------
+
+
+def serve(world: World, transport, kills: Iterable[tuple[int, float]] = (), *,
+          agents: int | None = None, cmd_timeout: float = 1.0, resend: float = 0.2,
+          startup_timeout: float = 60.0, progress=None, parent_pid: int | None = None) -> bool:
+    """Run ``world`` in lock-step with agents over ``transport`` until it is done.
+
+    Each step: send ``Control("kill")`` to robots whose crash is due, publish the poses,
+    and wait until every live robot's command for this step has arrived or
+    ``cmd_timeout`` seconds have passed (poses are re-sent every ``resend`` s to robots
+    that have not answered, since poses and commands are best effort). At the end it
+    sends ``Control("kill")`` to every agent. Returns ``False`` if the agents were not
+    all discovered within ``startup_timeout`` (then nothing ran).
+    """
+    dt = world.scenario.controller.dt
+    due = {}
+    for i, t in kills:
+        due.setdefault(step_of(t, dt), []).append(int(i))
+    count = world.n if agents is None else agents
+    if count and not transport.wait_for_peers(count, timeout=startup_timeout,
+                                              topics=("pose", "cmd")):
+        return False
+    while not world.done:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            break
+        world.begin_step()
+        for i in due.get(world.step, ()):
+            transport.publish(Control("kill", i, world.time))
+            world.events.append(f"k={world.step}: robot {i} sent kill")
+        poses = {p.id: p for p in world.poses()}
+        for p in poses.values():
+            transport.publish(p)
+        got: dict[int, Command] = {}
+        start = time.monotonic()
+        resend_at = start + resend
+        while len(got) < len(poses) and (now := time.monotonic()) < start + cmd_timeout:
+            if transport.wait(max(min(resend_at, start + cmd_timeout) - now, 0.0)):
+                for msg in transport.poll():
+                    if isinstance(msg, Command) and msg.seq == world.step and msg.id in poses:
+                        got[msg.id] = msg
+            if time.monotonic() >= resend_at:
+                for i in set(poses) - set(got):
+                    transport.publish(poses[i])
+                resend_at += resend
+        world.finish_step(got)
+        if progress is not None:
+            progress(world)
+    transport.publish(Control("kill", ALL_ROBOTS, world.time))
+    return True
+
+
+def _progress_printer(every: int = 50):
+    def show(world: World) -> None:
+        if world.step % every == 0 or world.done:
+            err = world._series.rows["target_errors"][-1]
+            print(f"buvc world: k={world.step} robots={len(world.live)} "
+                  f"target error={np.nanmean(err):.4g}", file=sys.stderr, flush=True)
+    return show
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m buvc.runtime.world``: a world process over Cyclone DDS.
+
+    Prints the run's summary as one JSON line on stdout; bad arguments give one error
+    line on stderr and exit status 2; agents not discovered in time give status 1.
+    """
+    from ..config import load
+    from ..errors import BuvcError
+
+    parser = argparse.ArgumentParser(prog="python -m buvc.runtime.world",
+                                     description="The world of a distributed buvc run.")
+    parser.add_argument("scenario")
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--domain", type=int, required=True)
+    parser.add_argument("--config", default="local")
+    parser.add_argument("--namespace", default="buvc")
+    parser.add_argument("--agents", type=int, default=None,
+                        help="agent processes to wait for (default: robots + joins)")
+    parser.add_argument("--kill", action="append", default=[], type=parse_kill)
+    parser.add_argument("--join", action="append", default=[], type=parse_join)
+    parser.add_argument("--noise", type=float, default=0.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--cmd-timeout", type=float, default=1.0)
+    parser.add_argument("--startup-timeout", type=float, default=60.0)
+    parser.add_argument("--orphan-exit", action="store_true")
+    try:
+        args = parser.parse_args(argv)
+        scenario = load(args.scenario, args.overrides)
+        from .dds import DdsTransport
+
+        transport = DdsTransport(args.domain, args.config, topics=("control", "pose", "cmd"),
+                                 namespace=args.namespace, name="buvc-world")
+    except SystemExit as e:
+        return int(e.code or 0)
+    except (BuvcError, OSError, ValueError) as e:
+        print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed)
+    parent = os.getppid() if args.orphan_exit else None
+    with transport:
+        ok = serve(world, transport, args.kill, agents=args.agents,
+                   cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
+                   progress=None if args.quiet else _progress_printer(), parent_pid=parent)
+    if not ok:
+        print("buvc world: error: agents not discovered within "
+              f"{args.startup_timeout:g} s", file=sys.stderr)
+        return 1
+    result = world.result()
+    if args.out:
+        result.save(args.out)
+    print(json.dumps(_nan_to_none(result.summary())), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
