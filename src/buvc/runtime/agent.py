@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..cells import BOX, clip_polygons, halfplanes
 from ..controllers import MotionState, desired_steps
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
@@ -166,13 +167,24 @@ def timeout_of(settings: AgentSettings, scenario: Scenario) -> float:
     return TIMEOUT_STEPS * scenario.controller.dt
 
 
-def _safety_cells(cells: CellSettings, own_range: float) -> CellSettings:
-    """Cell settings for the inflated safety cell: the agent has already chosen the
-    neighbours, so no range filter; voronoi becomes buffered (zero own radius) so the
-    inflation is honoured; the own cell range stays."""
-    kind = "buffered" if cells.kind == "voronoi" else cells.kind
-    rng = None if not np.isfinite(own_range) else float(own_range)
-    return CellSettings(kind=kind, communication_range=None, cell_range=rng, visibility=False)
+def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int],
+                grow: np.ndarray) -> np.ndarray:
+    """The nominal cell of row 0 cut by the half-planes of the ``stale`` rows with their
+    radii grown by ``grow``.
+
+    A grown neighbour's half-plane is its nominal one moved toward ``p_0`` (same normal),
+    so cutting the nominal cell by it gives exactly the cell of the grown team.
+    """
+    radii = np.array(cells.effective_radii(robots), float)
+    radii[stale] += grow
+    lambdas = cells.effective_uncertainties(robots)
+    cols = np.array([stale])
+    a, b, valid = halfplanes(robots.positions, radii, lambdas, np.zeros_like(cols), cols)
+    v, count = polygon[None].astype(float), np.array([len(polygon)])
+    src = np.full((1, len(polygon)), BOX, dtype=np.int64)
+    for k in range(len(stale)):
+        v, count, src = clip_polygons(v, count, src, a[:, k], b[:, k], valid[:, k], cols[:, k])
+    return v[0, : count[0]]
 
 
 def agent_step(
@@ -242,7 +254,6 @@ def agent_step(
     lambdas = np.array([state.uncertainty, *(n.state.uncertainty for n in chosen)])
     robots = Robots(positions, radii, lambdas)
     part = engine.cell(robots, 0, cells)
-    rng = np.inf if part.ranges is None else float(part.ranges[0])
     previous = np.array(
         [state.previous if state.previous is not None else p,
          *(n.previous if n.previous is not None else n.state.position for n in chosen)],
@@ -250,13 +261,10 @@ def agent_step(
     ).reshape(-1, 2)
     local = scenario.replace(robots=robots)
     targets, _ = choose_targets(local, part, positions, previous, rows=(0,))
-    if any(g > 0 for g in grow):
-        flat = 0.0 if cells.kind == "voronoi" else 1.0
-        safe_r = np.array([flat * state.radius,
-                           *(flat * n.state.radius + g for n, g in zip(chosen, grow, strict=True))])
-        safe = engine.convex(Robots(positions, safe_r, lambdas), _safety_cells(cells, rng),
-                             who=np.array([0]))
-        safe_part = replace(part, polygons=(safe.polygon(0),))
+    stale = [k for k, g in enumerate(grow, start=1) if g > 0]
+    if stale:
+        safe_part = replace(part, polygons=(_grown_cell(part.polygons[0], robots, cells, stale,
+                                                        np.array(grow)[np.array(stale) - 1]),))
     else:
         safe_part = part
     motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],

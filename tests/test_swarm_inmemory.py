@@ -1,0 +1,141 @@
+"""Whole distributed runs in memory: equal to the centralized simulation without faults;
+safe and convergent with loss and delay; re-covering after a crash; admitting a joiner.
+
+Grid resolution 0.02 (250 x 250) for speed, the same for both sides of each comparison.
+Iteration counts are printed (``pytest -s``) for the record.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import buvc
+from buvc.runtime.inmemory import run_inmemory
+from buvc.runtime.world import SwarmResult
+
+COARSE = ["grid.resolution=0.02"]
+
+
+@pytest.fixture(scope="module")
+def paper6():
+    sc = buvc.load("paper-6", COARSE)
+    eng = buvc.make_engine(sc)
+    return sc, eng, buvc.run(sc, engine=eng), run_inmemory(sc, engine=eng)
+
+
+def _same_run(central, distributed, h):
+    assert distributed.iterations == central.iterations
+    assert distributed.converged == central.converged
+    gap = np.abs(distributed.final_positions - central.final_positions).max()
+    assert gap <= h, f"final positions differ by {gap}"
+
+
+def test_paper3_distributed_equals_centralized():
+    # paper-3 needs ~1300 iterations; the first 250 exercise the same code (the full run
+    # was checked to agree exactly as well).
+    sc = buvc.load("paper-3", [*COARSE, "stop.max_iterations=250"])
+    eng = buvc.make_engine(sc)
+    central, distributed = buvc.run(sc, engine=eng), run_inmemory(sc, engine=eng)
+    _same_run(central, distributed, sc.resolution)
+    np.testing.assert_allclose(distributed.positions, central.positions, atol=1e-9)
+
+
+def test_paper6_distributed_equals_centralized(paper6):
+    sc, _, central, distributed = paper6
+    assert central.converged
+    _same_run(central, distributed, sc.resolution)
+    print(f"\npaper-6 without faults: {distributed.iterations} iterations "
+          f"(centralized {central.iterations})")
+
+
+def test_metrics_json_has_the_run_layout(paper6, tmp_path):
+    _, _, central, distributed = paper6
+    assert isinstance(distributed, buvc.RunResult)
+    distributed.save(tmp_path)
+    m = json.loads((tmp_path / "metrics.json").read_text(),
+                   parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    ref = central.metrics()
+    assert set(ref) <= set(m) and set(ref["series"]) == set(m["series"])
+    assert set(ref["summary"]) <= set(m["summary"])
+    assert m["summary"]["iterations"] == ref["summary"]["iterations"]
+    np.testing.assert_allclose(m["trajectories"], ref["trajectories"], atol=1e-12)
+    assert (tmp_path / "summary.md").is_file()
+
+
+def test_loss_and_delay_keep_robots_apart_and_still_converge(paper6):
+    sc, eng, _, clean = paper6
+    faulty = run_inmemory(sc, drop=0.3, delay=(0, 3), seed=1, engine=eng)
+    assert faulty.converged
+    assert np.all(faulty.pair_gaps >= 0), faulty.pair_gaps.min()
+    assert np.all(faulty.clearances >= 0)
+    assert faulty.messages["dropped"] > 0.25 * (faulty.messages["dropped"]
+                                                + faulty.messages["delivered"])
+    assert faulty.iterations < 2 * clean.iterations
+    final = np.abs(faulty.final_positions - clean.final_positions).max()
+    print(f"\npaper-6, 30 % loss, delay 0-3 steps: {faulty.iterations} iterations "
+          f"(no faults: {clean.iterations}); final positions within {final:.3f}")
+
+
+def _small(n_positions, rc=2.8):
+    return buvc.load({
+        "name": "small", "domain": {"rectangle": [0, 0, 3, 3]},
+        "robots": {"defaults": {"radius": 0.15, "uncertainty": 0.5}, "positions": n_positions},
+        "cells": {"kind": "buvc", "communication_range": rc},  # cell range 1.25
+        "grid": {"resolution": 0.03}, "stop": {"tolerance": 3.0e-3, "max_iterations": 600},
+    })
+
+
+def _uncovered(engine, positions, reach):
+    """Free grid points farther than ``reach`` from every robot present."""
+    xs = engine.x0 + (np.arange(engine.nx) + 0.5) * engine.h
+    ys = engine.y0 + (np.arange(engine.ny) + 0.5) * engine.h
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X[engine.free], Y[engine.free]])
+    p = positions[~np.isnan(positions[:, 0])]
+    d = np.hypot(*(pts[:, None, :] - p[None]).transpose(2, 0, 1)).min(axis=1)
+    return int(np.count_nonzero(d > reach))
+
+
+def test_survivors_recover_a_crashed_robots_region():
+    sc = _small([[0.5, 0.5], [1.5, 0.5], [2.5, 0.5], [0.5, 2.5], [1.5, 2.5], [2.5, 2.5]])
+    eng = buvc.make_engine(sc)
+    reach = float(sc.cells.ranges(sc.robots)[0])
+    clean = run_inmemory(sc, engine=eng)
+    run = run_inmemory(sc, kills=[(0, 3.0)], engine=eng)
+    assert isinstance(run, SwarmResult)
+    removed = [e for e in run.events if "robot 0 removed" in e]
+    assert removed, run.events
+    k = int(removed[0].split(":")[0][2:])
+    assert not run.alive[k + 1, 0] and run.alive[k + 1, 1:].all()
+    assert _uncovered(eng, run.positions[k + 1], reach) > 0  # a hole right after the crash
+    assert run.converged and _uncovered(eng, run.positions[-1], reach) == 0
+    assert np.all(run.pair_gaps >= 0)
+    s = run.summary()
+    assert s["alive"] == [1, 2, 3, 4, 5] and s["areas"][0] == 0.0
+    print(f"\ncrash of robot 0 at t = 3 s: {run.iterations} iterations (no crash: "
+          f"{clean.iterations})")
+
+
+@pytest.mark.parametrize("faults", [{}, {"drop": 0.3, "delay": (0, 3)}], ids=["clean", "lossy"])
+def test_a_joining_robot_gets_a_cell_and_nobody_collides(faults):
+    sc = _small([[0.5, 0.5], [1.0, 0.5], [0.5, 1.0], [1.0, 1.0]])
+    run = run_inmemory(sc, joins=[((1.5, 1.5), 1.0)], seed=2, **faults)
+    assert run.events and "robot 4 joined" in run.events[0]
+    k = int(run.events[0].split(":")[0][2:])
+    assert np.isnan(run.areas[:k, 4]).all() and (run.areas[k:, 4] > 0).all()
+    assert run.alive[-1].all() and run.converged
+    assert np.all(run.pair_gaps >= 0) and np.all(run.clearances >= 0)
+    assert len(run.final_positions) == 5 and not np.isnan(run.final_positions).any()
+
+
+def test_inmemory_runs_are_reproducible_and_noise_is_safe():
+    sc = _small([[0.5, 0.5], [1.0, 0.5], [0.5, 1.0], [1.0, 1.0]])
+    sc = sc.replace(stop=buvc.StopSettings(tolerance=1e-3, max_iterations=40))
+    a = run_inmemory(sc, drop=0.3, delay=(0, 2), seed=5, noise=0.05)
+    b = run_inmemory(sc, drop=0.3, delay=(0, 2), seed=5, noise=0.05)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert a.messages == b.messages
+    assert np.all(a.pair_gaps >= 0) and np.all(a.clearances >= 0)
