@@ -18,7 +18,7 @@ from buvc.runtime.agent import (
     parse_delay,
 )
 from buvc.runtime.messages import Pose, RobotState
-from buvc.runtime.world import parse_join, parse_kill
+from buvc.runtime.swarm import parse_join, parse_kill
 from buvc.sim import _advance, choose_targets
 
 

@@ -52,8 +52,7 @@ def register(subparsers) -> None:
 def plan_from_args(args: argparse.Namespace):
     """Validate the arguments and build the :class:`~buvc.runtime.swarm.SwarmPlan`."""
     from ..runtime.agent import parse_delay
-    from ..runtime.swarm import SwarmPlan
-    from ..runtime.world import parse_join, parse_kill
+    from ..runtime.swarm import SwarmPlan, parse_join, parse_kill
 
     scenario = load_scenario(args)
     try:

@@ -16,6 +16,7 @@ it exits by itself if ``buvc swarm`` is killed outright).
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -25,6 +26,39 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from ..errors import BuvcError
+
+
+def parse_kill(text: str) -> tuple[int, float]:
+    """``"I@T"``: robot ``I`` crashes at time ``T`` seconds (world clock).
+
+    >>> parse_kill("3@2.5")
+    (3, 2.5)
+    """
+    who, sep, when = str(text).partition("@")
+    try:
+        i, t = int(who), float(when)
+    except ValueError:
+        i, t = -1, -1.0
+    if not sep or i < 0 or not (math.isfinite(t) and t >= 0):
+        raise ValueError(f"a kill is I@T (robot id >= 0, time >= 0 s), got {text!r}")
+    return i, t
+
+
+def parse_join(text: str) -> tuple[tuple[float, float], float]:
+    """``"X,Y@T"``: a new robot appears at ``(X, Y)`` at time ``T`` seconds.
+
+    >>> parse_join("1.5,2@3")
+    ((1.5, 2.0), 3.0)
+    """
+    where, sep, when = str(text).partition("@")
+    try:
+        x, y = (float(v) for v in where.split(","))
+        t = float(when)
+    except ValueError:
+        x = y = t = math.nan
+    if not sep or not all(math.isfinite(v) for v in (x, y, t)) or t < 0:
+        raise ValueError(f"a join is X,Y@T (a point, time >= 0 s), got {text!r}")
+    return (x, y), t
 
 
 class SwarmError(BuvcError):

@@ -33,7 +33,7 @@ import sys
 import time
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -47,41 +47,9 @@ from ..scenario import Scenario
 from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
 from .agent import TIMEOUT_STEPS, robot_parameters
 from .messages import ALL_ROBOTS, Command, Control, Pose
+from .swarm import parse_join, parse_kill
 
 _NO_CELL = np.zeros((0, 2))
-
-
-def parse_kill(text: str) -> tuple[int, float]:
-    """``"I@T"``: robot ``I`` crashes at time ``T`` seconds (world clock).
-
-    >>> parse_kill("3@2.5")
-    (3, 2.5)
-    """
-    who, sep, when = str(text).partition("@")
-    try:
-        i, t = int(who), float(when)
-    except ValueError:
-        i, t = -1, -1.0
-    if not sep or i < 0 or not (math.isfinite(t) and t >= 0):
-        raise ValueError(f"a kill is I@T (robot id >= 0, time >= 0 s), got {text!r}")
-    return i, t
-
-
-def parse_join(text: str) -> tuple[tuple[float, float], float]:
-    """``"X,Y@T"``: a new robot appears at ``(X, Y)`` at time ``T`` seconds.
-
-    >>> parse_join("1.5,2@3")
-    ((1.5, 2.0), 3.0)
-    """
-    where, sep, when = str(text).partition("@")
-    try:
-        x, y = (float(v) for v in where.split(","))
-        t = float(when)
-    except ValueError:
-        x = y = t = math.nan
-    if not sep or not all(math.isfinite(v) for v in (x, y, t)) or t < 0:
-        raise ValueError(f"a join is X,Y@T (a point, time >= 0 s), got {text!r}")
-    return (x, y), t
 
 
 def step_of(t: float, dt: float) -> int:
@@ -163,13 +131,6 @@ class _Join:
     step: int
 
 
-@dataclass
-class _Series:
-    rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in (
-        "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-        "areas", "masses", "gaps", "clear", "clipped", "subst", "alive")})
-
-
 class World:
     """The simulated robots of a distributed run (one instance per run).
 
@@ -223,7 +184,9 @@ class World:
         self._missing_limit = int(missing_limit)
         self._holdoff = int(holdoff)
         self._changed = -self._holdoff
-        self._series = _Series()
+        self._rows: dict[str, list] = {k: [] for k in (
+            "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
+            "areas", "masses", "gaps", "clear", "clipped", "subst", "alive")}
         self._parts: list = []
         self._part_iters: list[int] = []
         self._part_ids: list[tuple[int, ...]] = []
@@ -247,11 +210,6 @@ class World:
     def live(self) -> list[int]:
         """Ids of the robots in the world now."""
         return [int(i) for i in np.flatnonzero(self._alive)]
-
-    @property
-    def positions(self) -> np.ndarray:
-        """True positions (rows of absent robots are stale)."""
-        return self._pos.copy()
 
     def begin_step(self) -> list[int]:
         """Admit the joins due now; returns the ids that joined."""
@@ -307,7 +265,7 @@ class World:
                 self._target[i] = self._pos[i]
         self._record(live)
         terr = np.hypot(*(self._pos[live] - self._target[live]).T)
-        costs = self._series.rows["costs"]
+        costs = self._rows["costs"]
         settled = len(costs) < 2 or costs[-2] - costs[-1] <= COST_SETTLED * abs(costs[-1])
         low = terr.mean() < self.scenario.stop.tolerance
         self._stable = self._stable + 1 if low and settled else 0
@@ -324,8 +282,7 @@ class World:
 
     def _record(self, live: list[int]) -> None:
         sc = self.scenario
-        rows = self._series.rows
-        n = self.n
+        rows, n = self._rows, self.n
         robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
         part = self.engine.partition(robots, sc.cells)
         self._last_part = (part, tuple(live))
@@ -404,7 +361,7 @@ class World:
 
     def result(self, messages: Mapping | None = None) -> SwarmResult:
         """The run so far as a :class:`SwarmResult`."""
-        arr = {k: np.array(v) for k, v in self._series.rows.items()}
+        arr = {k: np.array(v) for k, v in self._rows.items()}
         team = Robots(self._start, self.radii, self.uncertainties)
         return SwarmResult(
             scenario=self.scenario.replace(robots=team),
@@ -475,7 +432,7 @@ def serve(world: World, transport, kills: Iterable[tuple[int, float]] = (), *,
 def _progress_printer(every: int = 50):
     def show(world: World) -> None:
         if world.step % every == 0 or world.done:
-            err = world._series.rows["target_errors"][-1]
+            err = world._rows["target_errors"][-1]
             print(f"buvc world: k={world.step} robots={len(world.live)} "
                   f"target error={np.nanmean(err):.4g}", file=sys.stderr, flush=True)
     return show
@@ -501,19 +458,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="agent processes to wait for (default: robots + joins)")
     parser.add_argument("--kill", action="append", default=[], type=parse_kill)
     parser.add_argument("--join", action="append", default=[], type=parse_join)
-    parser.add_argument("--noise", type=float, default=0.0)
-    parser.add_argument("--seed", type=int, default=0)
+    for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
+                                ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0)):
+        parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
     parser.add_argument("--quiet", action="store_true")
-    parser.add_argument("--cmd-timeout", type=float, default=1.0)
-    parser.add_argument("--startup-timeout", type=float, default=60.0)
     parser.add_argument("--orphan-exit", action="store_true")
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
         from .dds import DdsTransport
 
-        transport = DdsTransport(args.domain, args.config, topics=("control", "pose", "cmd"),
+        transport = DdsTransport(args.domain, args.config or None,
+                                 topics=("control", "pose", "cmd"),
                                  namespace=args.namespace, name="buvc-world")
     except SystemExit as e:
         return int(e.code or 0)
