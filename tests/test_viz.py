@@ -168,7 +168,7 @@ def test_identical_runs_give_identical_bytes(tmp_path):
 
 
 def test_mp4_needs_ffmpeg(tmp_path, result, monkeypatch):
-    monkeypatch.setattr(animation.shutil, "which", lambda name: None)
+    monkeypatch.setattr(animation, "find_ffmpeg", lambda: None)
     with pytest.raises(BuvcError, match="ffmpeg"):
         viz.animate_run(result, tmp_path / "run.mp4")
     with pytest.raises(BuvcError, match=r"\.gif or \.mp4"):
@@ -180,10 +180,27 @@ def test_mp4_pipes_raw_frames_to_ffmpeg(tmp_path, result, monkeypatch):
     fake = tmp_path / "ffmpeg"
     fake.write_text('#!/bin/sh\nfor last; do :; done\ncat > "$last"\n')
     fake.chmod(0o755)
-    monkeypatch.setattr(animation.shutil, "which", lambda name: str(fake))
+    monkeypatch.setattr(animation, "find_ffmpeg", lambda: str(fake))
     out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=3, dpi=40)
     frames = len(animation.frame_indices(result.iterations, max_frames=3))
     assert out.stat().st_size == frames * 200 * 200 * 3
+
+
+@pytest.mark.skipif(animation.find_ffmpeg() is None, reason="no ffmpeg (pip install imageio-ffmpeg)")
+def test_mp4_with_real_ffmpeg(tmp_path, result):
+    """A real H.264 file: ffmpeg itself reads it back with the right frame count and size."""
+    out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=5, dpi=40)
+    probe = subprocess.run(
+        [animation.find_ffmpeg(), "-v", "error", "-i", str(out), "-f", "null", "-"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert probe.returncode == 0, probe.stderr
+    decoded = subprocess.run(
+        [animation.find_ffmpeg(), "-v", "error", "-i", str(out), "-f", "rawvideo",
+         "-pix_fmt", "rgb24", "-"], capture_output=True, timeout=60,
+    ).stdout
+    frames = len(animation.frame_indices(result.iterations, max_frames=5))
+    assert len(decoded) == frames * 200 * 200 * 3
 
 
 def test_no_global_matplotlib_state(result):

@@ -113,6 +113,18 @@ def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
                    duration=durations, loop=0, optimize=False)
 
 
+def find_ffmpeg() -> str | None:
+    """An ffmpeg executable: the one on the ``PATH``, else imageio-ffmpeg's bundled one."""
+    found = shutil.which("ffmpeg")
+    if found is None:
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            return None
+        found = imageio_ffmpeg.get_ffmpeg_exe()
+    return found
+
+
 def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) -> None:
     h, w = frames[0].shape[:2]
     cmd = [
@@ -177,10 +189,11 @@ def animate_run(result, path: str | Path, stride: int | None = None, fps: float 
         raise BuvcError(f"cannot animate to {path.name!r}: use a .gif or .mp4 file name")
     ffmpeg = None
     if kind == ".mp4":
-        ffmpeg = shutil.which("ffmpeg")
+        ffmpeg = find_ffmpeg()
         if ffmpeg is None:
             raise BuvcError(
-                f"cannot write {path}: MP4 needs ffmpeg on the PATH; install it or use a .gif"
+                f"cannot write {path}: MP4 needs ffmpeg on the PATH (or pip install "
+                "imageio-ffmpeg); install it or use a .gif"
             )
     if fps <= 0:
         raise BuvcError(f"fps must be positive, got {fps}")
