@@ -186,7 +186,7 @@ def test_mp4_pipes_raw_frames_to_ffmpeg(tmp_path, result, monkeypatch):
     assert out.stat().st_size == frames * 200 * 200 * 3
 
 
-@pytest.mark.skipif(animation.find_ffmpeg() is None, reason="no ffmpeg (pip install imageio-ffmpeg)")
+@pytest.mark.skipif(animation.find_ffmpeg() is None, reason="no ffmpeg (imageio-ffmpeg)")
 def test_mp4_with_real_ffmpeg(tmp_path, result):
     """A real H.264 file: ffmpeg itself reads it back with the right frame count and size."""
     out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=5, dpi=40)
