@@ -131,6 +131,20 @@ def test_a_joining_robot_gets_a_cell_and_nobody_collides(faults):
     assert len(run.final_positions) == 5 and not np.isnan(run.final_positions).any()
 
 
+def test_a_joiner_among_moving_robots_is_announced_before_it_enters(paper6):
+    # paper-6 with a crash, a join next to moving robots, 30 % loss and 0-3 steps delay.
+    # Put there without warning, robot 9 is hit by neighbours that hear of it late (with
+    # join_lead=0 these seeds overlap by 0.2 to 46 mm); announced join_lead steps before
+    # it enters, its spot is kept clear.
+    sc, eng, _, _ = paper6
+    sc = sc.replace(stop=buvc.StopSettings(sc.stop.tolerance, max_iterations=70))
+    run = run_inmemory(sc, drop=0.3, delay=(0, 3), seed=1, kills=[(4, 3.0)],
+                       joins=[((1.0, 2.5), 5.0)], engine=eng)
+    assert any("robot 9 joined" in e for e in run.events)
+    assert np.all(run.pair_gaps >= 0), run.pair_gaps.min()
+    assert np.isnan(run.positions[:50, 9]).all()  # announced from step 45, enters at 50
+
+
 def test_inmemory_runs_are_reproducible_and_noise_is_safe():
     sc = _small([[0.5, 0.5], [1.0, 0.5], [0.5, 1.0], [1.0, 1.0]])
     sc = sc.replace(stop=buvc.StopSettings(tolerance=1e-3, max_iterations=40))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 
@@ -87,6 +88,9 @@ def plan_from_args(args: argparse.Namespace):
     if not 0 <= domain <= MAX_DOMAIN_ID:
         raise UsageError(f"swarm: argument --domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")
     namespace = args.namespace or (f"buvc_{os.getpid()}" if args.local else "buvc")
+    from ..runtime.inmemory import default_listen_steps
+
+    lead = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
     source = args.scenario
     if Path(source).exists():
         source = str(Path(source).resolve())
@@ -95,6 +99,7 @@ def plan_from_args(args: argparse.Namespace):
         kills=kills, joins=joins, domain=domain, config=config, namespace=namespace,
         drop=args.drop, delay=delay, noise=args.noise, seed=args.seed,
         out=str(Path(args.out).resolve()) if args.out else None, quiet=args.quiet or args.json,
+        join_lead=lead,
     )
 
 

@@ -32,8 +32,9 @@ from ..engine import make_engine
 from ..scenario import Scenario
 from .agent import AgentSettings, AgentState, agent_step, announce
 from .messages import Command, Pose, RobotState
+from .swarm import step_of
 from .transport import InMemoryBus, InMemoryEndpoint
-from .world import SwarmResult, World, step_of
+from .world import SwarmResult, World
 
 
 @dataclass
@@ -59,6 +60,7 @@ def run_inmemory(
     *,
     noise: float = 0.0,
     settings: AgentSettings | None = None,
+    join_lead: int | None = None,
     engine=None,
     progress: Callable[[World], None] | None = None,
 ) -> SwarmResult:
@@ -77,10 +79,14 @@ def run_inmemory(
         answering; the world removes the robot after ``missing_limit`` silent steps).
     joins
         ``[((x, y), t), ...]``: robot ``n + j`` appears at ``(x, y)`` at time ``t`` s.
+        Its agent starts (and announces it) ``join_lead`` steps earlier.
     noise
         ``R_u`` of the world's positioning noise (also known to the agents).
     settings
         Agent settings (default: :func:`default_listen_steps` and ``noise``).
+    join_lead
+        Steps a joiner is announced before it enters (default
+        :func:`default_listen_steps`; see :class:`~buvc.runtime.world.World`).
     engine
         A prebuilt grid engine for the scenario.
     progress
@@ -96,7 +102,8 @@ def run_inmemory(
         settings = AgentSettings(listen_steps=default_listen_steps(drop, delay), noise=noise)
     dt = scenario.controller.dt
     crash = {int(i): step_of(t, dt) for i, t in kills}
-    world = World(scenario, eng, joins=joins, noise=noise, seed=seed)
+    world = World(scenario, eng, joins=joins, noise=noise, seed=seed,
+                  join_lead=default_listen_steps(drop, delay) if join_lead is None else join_lead)
     link = InMemoryBus(delay_steps=delay, drop=drop, seed=seed)
     wire = InMemoryBus()
     to_world = wire.endpoint("world", ("pose", "cmd"))
@@ -109,7 +116,7 @@ def run_inmemory(
             agents[i].link.close()
             del agents[i]
         world.begin_step()
-        for i in world.live:
+        for i in world.expected:
             if i not in started and crash.get(i, k + 1) > k:
                 started.add(i)
                 agents[i] = _Agent(AgentState.initial(scenario, i),

@@ -1,5 +1,6 @@
 """Process orchestration for ``buvc swarm``: one world process and one agent process per
-robot, over Cyclone DDS, and a clean stop of every process it started.
+robot, over Cyclone DDS, and a clean stop of every process it started. Also the world
+process's lock-step loop (:func:`serve_world`) and the ``--kill``/``--join`` parsers.
 
 The children are ordinary commands, so the same run can be spread over machines by
 hand (``python -m buvc.runtime.world`` on the operator's laptop, ``buvc agent --id I``
@@ -17,15 +18,17 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 from ..errors import BuvcError
+from .messages import ALL_ROBOTS, Command, Control
 
 
 def parse_kill(text: str) -> tuple[int, float]:
@@ -61,6 +64,11 @@ def parse_join(text: str) -> tuple[tuple[float, float], float]:
     return (x, y), t
 
 
+def step_of(t: float, dt: float) -> int:
+    """The control step at time ``t`` (seconds)."""
+    return int(round(float(t) / dt))
+
+
 class SwarmError(BuvcError):
     """A swarm run failed (a child exited with an error, or the run timed out)."""
 
@@ -94,6 +102,8 @@ class SwarmPlan:
         World positioning noise ``R_u`` and the seed of every random decision.
     out, quiet
         Folder for ``metrics.json`` and ``summary.md``; no progress lines.
+    join_lead
+        Steps a joiner is announced before it enters (see :class:`~.world.World`).
     """
 
     scenario: str
@@ -110,6 +120,7 @@ class SwarmPlan:
     seed: int = 0
     out: str | None = None
     quiet: bool = False
+    join_lead: int = 0
     python: str = field(default=sys.executable)
 
     @property
@@ -133,6 +144,8 @@ class SwarmPlan:
             argv += ["--kill", f"{i}@{t!r}"]
         for (x, y), t in self.joins:
             argv += ["--join", f"{x!r},{y!r}@{t!r}"]
+        if self.joins:
+            argv += ["--join-lead", str(self.join_lead)]
         if self.out:
             argv += ["--out", str(self.out)]
         if self.quiet:
@@ -242,3 +255,65 @@ def _on_sigterm():
 
     previous = signal.signal(signal.SIGTERM, handler)
     return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+# -- the world's loop over DDS ---------------------------------------------------------
+
+
+def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
+                agents: int | None = None, cmd_timeout: float = 1.0, resend: float = 0.2,
+                startup_timeout: float = 60.0, progress=None,
+                parent_pid: int | None = None) -> bool:
+    """Run a :class:`~buvc.runtime.world.World` in lock-step with agents over ``transport``.
+
+    Each step: send ``Control("kill")`` to robots whose crash is due, publish the poses,
+    and wait until every live robot's command for this step has arrived or
+    ``cmd_timeout`` seconds have passed (poses are re-sent every ``resend`` s to robots
+    that have not answered, since poses and commands are best effort). At the end it
+    sends ``Control("kill")`` to every agent. Returns ``False`` if the agents were not
+    all discovered within ``startup_timeout`` (then nothing ran).
+    """
+    dt = world.scenario.controller.dt
+    due = {}
+    for i, t in kills:
+        due.setdefault(step_of(t, dt), []).append(int(i))
+    count = world.n if agents is None else agents
+    if count and not transport.wait_for_peers(count, timeout=startup_timeout,
+                                              topics=("pose", "cmd")):
+        return False
+    while not world.done:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            break
+        world.begin_step()
+        for i in due.get(world.step, ()):
+            transport.publish(Control("kill", i, world.time))
+            world.events.append(f"k={world.step}: robot {i} sent kill")
+        poses = {p.id: p for p in world.poses()}
+        for p in poses.values():
+            transport.publish(p)
+        got: dict[int, Command] = {}
+        start = time.monotonic()
+        resend_at = start + resend
+        while len(got) < len(poses) and (now := time.monotonic()) < start + cmd_timeout:
+            if transport.wait(max(min(resend_at, start + cmd_timeout) - now, 0.0)):
+                for msg in transport.poll():
+                    if isinstance(msg, Command) and msg.seq == world.step and msg.id in poses:
+                        got[msg.id] = msg
+            if time.monotonic() >= resend_at:
+                for i in set(poses) - set(got):
+                    transport.publish(poses[i])
+                resend_at += resend
+        world.finish_step(got)
+        if progress is not None:
+            progress(world)
+    transport.publish(Control("kill", ALL_ROBOTS, world.time))
+    return True
+
+
+def progress_printer(every: int = 50):
+    """A ``progress`` callback for :func:`serve_world`: a line on stderr every ``every`` steps."""
+    def show(world) -> None:
+        if world.step % every == 0 or world.done:
+            print(f"buvc world: k={world.step} robots={len(world.live)} "
+                  f"target error={world.target_error:.4g}", file=sys.stderr, flush=True)
+    return show

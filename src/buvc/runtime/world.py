@@ -20,7 +20,7 @@ live robots) and stops with the same rule: mean distance to the commanded target
 the series and ``null`` in ``metrics.json``).
 
 ``python -m buvc.runtime.world SCENARIO --domain D ...`` runs a world over Cyclone DDS
-(``buvc swarm`` starts it); see :func:`main`.
+(``buvc swarm`` starts it; the loop is :func:`buvc.runtime.swarm.serve_world`).
 """
 
 from __future__ import annotations
@@ -46,15 +46,10 @@ from ..robots import Robots
 from ..scenario import Scenario
 from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
 from .agent import TIMEOUT_STEPS, robot_parameters
-from .messages import ALL_ROBOTS, Command, Control, Pose
-from .swarm import parse_join, parse_kill
+from .messages import Command, Pose
+from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
 
 _NO_CELL = np.zeros((0, 2))
-
-
-def step_of(t: float, dt: float) -> int:
-    """The control step at time ``t`` (seconds)."""
-    return int(round(float(t) / dt))
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +145,11 @@ class World:
         Seed of the noise.
     missing_limit
         Consecutive steps without a command after which a robot is removed.
+    join_lead
+        A joiner's pose is published this many steps *before* it enters, so that its
+        agent announces it and the neighbours already keep clear of its spot (use the
+        largest message delay in steps, plus a few under loss). Until it enters, the
+        world ignores its commands and it is not part of the record.
     holdoff
         After a robot joins or is removed, convergence is not declared for this many
         steps (default: the agents' neighbour timeout, ``TIMEOUT_STEPS``): until then the
@@ -158,7 +158,7 @@ class World:
 
     def __init__(self, scenario: Scenario, engine=None, *,
                  joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
-                 seed: int | None = 0, missing_limit: int = 3,
+                 seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
                  holdoff: int = TIMEOUT_STEPS) -> None:
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
@@ -183,6 +183,7 @@ class World:
         self._rng = np.random.default_rng(seed)
         self._missing_limit = int(missing_limit)
         self._holdoff = int(holdoff)
+        self._join_lead = int(join_lead)
         self._changed = -self._holdoff
         self._rows: dict[str, list] = {k: [] for k in (
             "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
@@ -211,8 +212,21 @@ class World:
         """Ids of the robots in the world now."""
         return [int(i) for i in np.flatnonzero(self._alive)]
 
+    @property
+    def target_error(self) -> float:
+        """Mean distance of the live robots to their targets at the last recorded step."""
+        rows = self._rows["target_errors"]
+        return float(np.nanmean(rows[-1])) if rows else float("nan")
+
+    @property
+    def expected(self) -> list[int]:
+        """Ids that get a pose this step: the live robots and the announced joiners."""
+        ann = [j.id for j in self._joins if not self._entered[j.id]
+               and self.step >= j.step - self._join_lead]
+        return sorted(self.live + ann)
+
     def begin_step(self) -> list[int]:
-        """Admit the joins due now; returns the ids that joined."""
+        """Admit the joins due now (if their spot is clear); returns the ids that joined."""
         joined = []
         for j in self._joins:
             if j.step > self.step or self._entered[j.id]:
@@ -225,15 +239,15 @@ class World:
                 continue  # not clear yet: try again next step
             self._alive[j.id] = self._entered[j.id] = True
             self._changed = self.step
-            self._pos[j.id] = j.position
+            self._vel[j.id], self._head[j.id] = 0.0, 0.0
             self.events.append(f"k={self.step}: robot {j.id} joined at {list(j.position)}")
             joined.append(j.id)
         return joined
 
     def poses(self) -> list[Pose]:
-        """The measured pose of every live robot for the current step."""
+        """The measured pose of every live robot (and announced joiner) for this step."""
         out = []
-        for i in self.live:
+        for i in self.expected:
             p = self._pos[i]
             if self._noise > 0:
                 a = self._rng.uniform(0, 2 * np.pi)
@@ -377,67 +391,6 @@ class World:
         )
 
 
-# -- the world as a DDS process ---------------------------------------------------------
-
-
-def serve(world: World, transport, kills: Iterable[tuple[int, float]] = (), *,
-          agents: int | None = None, cmd_timeout: float = 1.0, resend: float = 0.2,
-          startup_timeout: float = 60.0, progress=None, parent_pid: int | None = None) -> bool:
-    """Run ``world`` in lock-step with agents over ``transport`` until it is done.
-
-    Each step: send ``Control("kill")`` to robots whose crash is due, publish the poses,
-    and wait until every live robot's command for this step has arrived or
-    ``cmd_timeout`` seconds have passed (poses are re-sent every ``resend`` s to robots
-    that have not answered, since poses and commands are best effort). At the end it
-    sends ``Control("kill")`` to every agent. Returns ``False`` if the agents were not
-    all discovered within ``startup_timeout`` (then nothing ran).
-    """
-    dt = world.scenario.controller.dt
-    due = {}
-    for i, t in kills:
-        due.setdefault(step_of(t, dt), []).append(int(i))
-    count = world.n if agents is None else agents
-    if count and not transport.wait_for_peers(count, timeout=startup_timeout,
-                                              topics=("pose", "cmd")):
-        return False
-    while not world.done:
-        if parent_pid is not None and os.getppid() != parent_pid:
-            break
-        world.begin_step()
-        for i in due.get(world.step, ()):
-            transport.publish(Control("kill", i, world.time))
-            world.events.append(f"k={world.step}: robot {i} sent kill")
-        poses = {p.id: p for p in world.poses()}
-        for p in poses.values():
-            transport.publish(p)
-        got: dict[int, Command] = {}
-        start = time.monotonic()
-        resend_at = start + resend
-        while len(got) < len(poses) and (now := time.monotonic()) < start + cmd_timeout:
-            if transport.wait(max(min(resend_at, start + cmd_timeout) - now, 0.0)):
-                for msg in transport.poll():
-                    if isinstance(msg, Command) and msg.seq == world.step and msg.id in poses:
-                        got[msg.id] = msg
-            if time.monotonic() >= resend_at:
-                for i in set(poses) - set(got):
-                    transport.publish(poses[i])
-                resend_at += resend
-        world.finish_step(got)
-        if progress is not None:
-            progress(world)
-    transport.publish(Control("kill", ALL_ROBOTS, world.time))
-    return True
-
-
-def _progress_printer(every: int = 50):
-    def show(world: World) -> None:
-        if world.step % every == 0 or world.done:
-            err = world._rows["target_errors"][-1]
-            print(f"buvc world: k={world.step} robots={len(world.live)} "
-                  f"target error={np.nanmean(err):.4g}", file=sys.stderr, flush=True)
-    return show
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m buvc.runtime.world``: a world process over Cyclone DDS.
 
@@ -459,7 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--kill", action="append", default=[], type=parse_kill)
     parser.add_argument("--join", action="append", default=[], type=parse_join)
     for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
-                                ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0)):
+                                ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0),
+                                ("--join-lead", int, 0)):
         parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
     parser.add_argument("--quiet", action="store_true")
@@ -477,12 +431,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (BuvcError, OSError, ValueError) as e:
         print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed)
+    world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
+                  join_lead=args.join_lead)
     parent = os.getppid() if args.orphan_exit else None
     with transport:
-        ok = serve(world, transport, args.kill, agents=args.agents,
+        ok = serve_world(world, transport, args.kill, agents=args.agents,
                    cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
-                   progress=None if args.quiet else _progress_printer(), parent_pid=parent)
+                   progress=None if args.quiet else progress_printer(), parent_pid=parent)
     if not ok:
         print("buvc world: error: agents not discovered within "
               f"{args.startup_timeout:g} s", file=sys.stderr)
