@@ -9,6 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
+from buvc import kernels
 from buvc.cells import _clip_team, boundary_offset, convex_cells, pair_weight
 from buvc.density import ConstantDensity, GaussianDensity, LinearDensity
 from buvc.environment import Environment, Polygon
@@ -217,3 +218,20 @@ def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
     assert (ref != part.labels).sum() <= 3
     counts = np.bincount(part.labels[part.labels >= 0], minlength=n)
     np.testing.assert_allclose(part.areas, counts * H * H)
+
+
+@pytest.mark.skipif(not kernels.available(), reason="compiled kernels not built")
+@pytest.mark.parametrize("kind,rc", [("voronoi", None), ("buvc", None), ("buvc", 2.0)])
+def test_compiled_kernels_equal_the_numpy_code(kind, rc, monkeypatch):
+    """The C loops and the numpy code compute the same cells and sums."""
+    eng = ENGINES["obstacles"]
+    team = random_team(11, 12, eng.environment, lam_max=1.0)
+    cells = CellSettings(kind=kind, communication_range=rc)
+    fast = eng.partition(team, cells)
+    monkeypatch.setattr(kernels, "available", lambda: False)
+    slow = eng.partition(team, cells)
+    np.testing.assert_allclose(fast.areas, slow.areas, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.masses, slow.masses, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast.centroids, slow.centroids, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast.costs, slow.costs, rtol=1e-9, atol=1e-12)
+    assert [tuple(x) for x in fast.neighbors] == [tuple(x) for x in slow.neighbors]

@@ -24,8 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
+from . import kernels
+
 BOX = -1  # edge source: the region's bounding box
-FIRST = 6  # neighbours clipped before the certificate asks for more
+FIRST = 6  # neighbours clipped (numpy path) before the certificate asks for more
 
 
 def pair_weight(pi, pj, ri, rj, li, lj):
@@ -248,6 +250,8 @@ def _clip_team(positions, radii, lambdas, bounds, who, nbrs):
     v = np.broadcast_to(box, (m, 4, 2)).copy()
     counts = np.full(m, 4, dtype=np.int64)
     src = np.full((m, 4), BOX, dtype=np.int64)
+    if nbrs.shape[1] and kernels.available():
+        return kernels.clip_cells(positions, radii, lambdas, who, nbrs, v, src, counts)
     if nbrs.shape[1]:
         a, b, valid = halfplanes(
             positions, radii, lambdas, np.repeat(who[:, None], nbrs.shape[1], 1), nbrs
@@ -310,7 +314,7 @@ def convex_cells(
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
     exhaustive |= uniform and delaunay and not np.isfinite(rc)
-    if not exhaustive and nb.shape[1] > FIRST:
+    if not exhaustive and nb.shape[1] > FIRST and not kernels.available():
         # The nearest few cut most; the certificate below brings in the rest.
         nb = nb[:, :FIRST]
     v, c, s = _clip_team(positions, radii, lambdas, bounds, who, nb)
@@ -377,12 +381,23 @@ def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, boo
 def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
     """Clip the cells ``rows`` further by the neighbours in ``table``."""
     sel = who[rows]
+    if kernels.available():
+        v, c, s = kernels.clip_cells(
+            positions, radii, lambdas, sel, table, cc.vertices[rows], cc.sources[rows],
+            cc.counts[rows],
+        )
+        return _merge(cc, rows, v, c, s)
     a, b, valid = halfplanes(
         positions, radii, lambdas, np.repeat(sel[:, None], table.shape[1], 1), table
     )
     v, c, s = cc.vertices[rows], cc.counts[rows], cc.sources[rows]
     for k in range(table.shape[1]):
         v, c, s = clip_polygons(v, c, s, a[:, k], b[:, k], valid[:, k], table[:, k])
+    return _merge(cc, rows, v, c, s)
+
+
+def _merge(cc, rows, v, c, s) -> ConvexCells:
+    """``cc`` with the cells ``rows`` replaced by ``(v, c, s)``."""
     width = max(cc.vertices.shape[1], v.shape[1])
     verts = np.zeros((cc.n, width, 2))
     srcs = np.full((cc.n, width), BOX, dtype=np.int64)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .cells import ConvexCells, convex_cells
 from .environment import Environment
 from .partition import Partition
@@ -214,6 +215,9 @@ class GridEngine:
 
     def integrate(self, cc: ConvexCells, visibility: bool, labels: bool):
         """Per robot ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``."""
+        shading = visibility and (len(self.seg_a) or len(self.circle_r))
+        if kernels.available() and not labels and not shading:
+            return kernels.row_sums(cc, self), None
         robot, row, k0, k1 = self.rows(cc)
         base = row * (self.nx + 1)
         vals = self.prefix[base + k1] - self.prefix[base + k0]
@@ -222,7 +226,7 @@ class GridEngine:
         lab = np.full((self.ny, self.nx), -1, dtype=np.int32) if labels else None
         if lab is not None:
             _fill_labels(lab, robot, row, k0, k1, self.free)
-        if visibility and (len(self.seg_a) or len(self.circle_r)):
+        if shading:
             self._subtract_shadows(cc, sums, lab, robot, row, k0, k1)
         return sums, lab
 

@@ -1,0 +1,168 @@
+/*
+ * Compiled inner loops of the grid engine (optional; buvc falls back to numpy).
+ *
+ * Two plain C functions, called through ctypes (see kernels.py):
+ *   buvc_clip_cells  - each robot's convex cell: its box clipped by one BUVC
+ *                      half-plane per neighbour (Sutherland-Hodgman);
+ *   buvc_row_sums    - each cell's (count, sum rho, sum x rho, sum y rho,
+ *                      sum rho |q|^2) from the per-row prefix sums.
+ * They follow the numpy code in cells.py and grid.py rule for rule (the same
+ * half-plane offsets, the same half-open rows and columns), and the tests
+ * compare the two.
+ *
+ * The file is also a (trivial) Python extension module so that setuptools
+ * builds it and it installs next to the package.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+#define BOX (-1)
+
+/* Clip polygon (vx, vy, vs)[0..cnt) by a.q <= b; result in (ox, oy, os). */
+static int64_t clip_one(const double *vx, const double *vy, const int64_t *vs, int64_t cnt,
+                        double ax, double ay, double b, int64_t src,
+                        double *ox, double *oy, int64_t *os)
+{
+    int64_t out = 0;
+    for (int64_t m = 0; m < cnt; m++) {
+        int64_t nx = (m + 1 < cnt) ? m + 1 : 0;
+        double s = ax * vx[m] + ay * vy[m] - b;
+        double sn = ax * vx[nx] + ay * vy[nx] - b;
+        int in = s <= 0.0, inn = sn <= 0.0;
+        if (in) {
+            ox[out] = vx[m]; oy[out] = vy[m]; os[out] = vs[m]; out++;
+        }
+        if (in != inn) {
+            double t = s / (s - sn);
+            ox[out] = vx[m] + t * (vx[nx] - vx[m]);
+            oy[out] = vy[m] + t * (vy[nx] - vy[m]);
+            os[out] = in ? src : vs[m];
+            out++;
+        }
+    }
+    return out >= 3 ? out : 0;
+}
+
+/*
+ * For robot r (position index who[r]) start from the polygon in
+ * (v, s, c)[r] (cap slots) and clip it by the half-plane of each neighbour
+ * nb[r, 0..k) (-1 = none), in that order. Polygons are written back in place.
+ * Half-plane of j for i: (q - p_i) . u <= t,  u = (p_j - p_i) / D,
+ *   t = (1 + (l_i - l_j) / 2) (D - r_i - r_j) / 2.
+ */
+void buvc_clip_cells(int64_t m, int64_t k, int64_t cap, const double *pos, const double *rad,
+                     const double *lam, const int64_t *who, const int64_t *nb, double *v,
+                     int64_t *s, int64_t *c)
+{
+    double *tx = malloc(sizeof(double) * cap), *ty = malloc(sizeof(double) * cap);
+    int64_t *ts = malloc(sizeof(int64_t) * cap);
+    for (int64_t r = 0; r < m; r++) {
+        int64_t i = who[r];
+        double px = pos[2 * i], py = pos[2 * i + 1];
+        double *vr = v + r * cap * 2;
+        int64_t *sr = s + r * cap;
+        int64_t cnt = c[r];
+        double vx[cap], vy[cap];
+        for (int64_t q = 0; q < cnt; q++) { vx[q] = vr[2 * q]; vy[q] = vr[2 * q + 1]; }
+        for (int64_t col = 0; col < k && cnt > 0; col++) {
+            int64_t j = nb[r * k + col];
+            if (j < 0) continue;
+            double dx = pos[2 * j] - px, dy = pos[2 * j + 1] - py;
+            double d = hypot(dx, dy);
+            if (!(d > 0.0)) continue;
+            double ux = dx / d, uy = dy / d;
+            double t = (1.0 + (lam[i] - lam[j]) / 2.0) * (d - rad[i] - rad[j]) / 2.0;
+            double b = ux * px + uy * py + t;
+            if (cnt + 1 > cap) break; /* cannot happen: the caller sizes cap */
+            cnt = clip_one(vx, vy, sr, cnt, ux, uy, b, j, tx, ty, ts);
+            for (int64_t q = 0; q < cnt; q++) { vx[q] = tx[q]; vy[q] = ty[q]; sr[q] = ts[q]; }
+        }
+        for (int64_t q = 0; q < cnt; q++) { vr[2 * q] = vx[q]; vr[2 * q + 1] = vy[q]; }
+        c[r] = cnt;
+    }
+    free(tx); free(ty); free(ts);
+}
+
+static int64_t clampi(double x, int64_t lo, int64_t hi)
+{
+    if (!(x > (double)lo)) return lo; /* also NaN */
+    if (x > (double)hi) return hi;
+    return (int64_t)x;
+}
+
+/*
+ * Sums over each cell's grid points: rows [j0, j1) from the polygon's (and the
+ * range disc's) y-extent, each row's [k0, k1) from the polygon's rising
+ * (right) and falling (left) edges and the disc. prefix is (ny, nx + 1, 5).
+ */
+void buvc_row_sums(int64_t m, int64_t cap, const double *v, const int64_t *c,
+                   const double *centre, const double *range, double x0, double y0, double h,
+                   int64_t nx, int64_t ny, const double *prefix, double *sums)
+{
+    double *xl = malloc(sizeof(double) * (ny + 1)), *xr = malloc(sizeof(double) * (ny + 1));
+    for (int64_t r = 0; r < m; r++) {
+        double *out = sums + 5 * r;
+        for (int q = 0; q < 5; q++) out[q] = 0.0;
+        int64_t cnt = c[r];
+        if (cnt == 0) continue;
+        const double *vr = v + r * cap * 2;
+        double lo = INFINITY, hi = -INFINITY;
+        for (int64_t q = 0; q < cnt; q++) {
+            if (vr[2 * q + 1] < lo) lo = vr[2 * q + 1];
+            if (vr[2 * q + 1] > hi) hi = vr[2 * q + 1];
+        }
+        double px = centre[2 * r], py = centre[2 * r + 1], rg = range[r];
+        if (isfinite(rg)) {
+            if (py - rg > lo) lo = py - rg;
+            if (py + rg < hi) hi = py + rg;
+        }
+        int64_t j0 = clampi(ceil((lo - y0) / h - 0.5), 0, ny);
+        int64_t j1 = clampi(ceil((hi - y0) / h - 0.5), 0, ny);
+        if (j1 <= j0) continue;
+        for (int64_t j = j0; j < j1; j++) { xl[j - j0] = INFINITY; xr[j - j0] = -INFINITY; }
+        for (int64_t q = 0; q < cnt; q++) {
+            int64_t nq = (q + 1 < cnt) ? q + 1 : 0;
+            double ax = vr[2 * q], ay = vr[2 * q + 1], bx = vr[2 * nq], by = vr[2 * nq + 1];
+            if (by == ay) continue;
+            int up = by > ay;
+            double lx = up ? ax : bx, ly = up ? ay : by, hx = up ? bx : ax, hy = up ? by : ay;
+            double r0d = ceil((ly - y0) / h - 0.5), r1d = ceil((hy - y0) / h - 0.5);
+            int64_t r0 = (int64_t)r0d, r1 = (int64_t)r1d;
+            if (r0 < j0) r0 = j0;
+            if (r1 > j1) r1 = j1;
+            double slope = (hx - lx) / (hy - ly);
+            for (int64_t j = r0; j < r1; j++) {
+                double x = lx + (y0 + (j + 0.5) * h - ly) * slope;
+                if (up) xr[j - j0] = x; else xl[j - j0] = x;
+            }
+        }
+        for (int64_t j = j0; j < j1; j++) {
+            double a = xl[j - j0], b = xr[j - j0];
+            if (isfinite(rg)) {
+                double dy = y0 + (j + 0.5) * h - py;
+                double half = rg * rg - dy * dy;
+                half = half > 0.0 ? sqrt(half) : 0.0;
+                if (px - half > a) a = px - half;
+                if (px + half < b) b = px + half;
+            }
+            int64_t k0 = clampi(ceil((a - x0) / h - 0.5), 0, nx);
+            int64_t k1 = clampi(ceil((b - x0) / h - 0.5), 0, nx);
+            if (k1 <= k0) continue;
+            const double *p0 = prefix + (j * (nx + 1) + k0) * 5;
+            const double *p1 = prefix + (j * (nx + 1) + k1) * 5;
+            for (int q = 0; q < 5; q++) out[q] += p1[q] - p0[q];
+        }
+    }
+    free(xl); free(xr);
+}
+
+static struct PyModuleDef kernels_module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "Compiled inner loops of the grid engine, called through ctypes (see buvc.kernels).",
+    -1, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }
