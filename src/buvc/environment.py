@@ -13,7 +13,7 @@ from functools import cached_property
 import numpy as np
 import shapely
 
-from .geometry import point_segment_distance, polygon_edges, segment_segment_distance
+from .geometry import point_segment_distance, polygon_edges
 
 QUAD_SEGS = 64
 
@@ -197,31 +197,3 @@ class Environment:
             d = np.minimum(d, np.abs(dc).min(axis=1))
         sign = np.where(self.contains(pts[:, 0], pts[:, 1]), 1.0, -1.0)
         return sign * d
-
-    def segment_clearance(self, p0, p1) -> float:
-        """Smallest distance from segment ``p0 p1`` to the boundary of F.
-
-        Zero if the segment crosses the boundary. Combine with
-        :meth:`contains` of one end point to know the segment lies in F.
-        """
-        p0 = np.asarray(p0, float)
-        p1 = np.asarray(p1, float)
-        a, b = self.segments
-        d = float(segment_segment_distance(p0, p1, a, b).min()) if len(a) else np.inf
-        centres, radii = self.circles
-        if len(radii):
-            dist_c = point_segment_distance(centres, p0[None], p1[None])[:, 0]
-            far = np.maximum(np.hypot(*(centres - p0).T), np.hypot(*(centres - p1).T))
-            # Distance from the segment to the circle line: inside-the-disc segments
-            # are caught by ``contains``; a segment crossing it touches it.
-            dcirc = np.where(far < radii, radii - far, np.maximum(dist_c - radii, 0.0))
-            d = min(d, float(dcirc.min()))
-        return d
-
-    def safe_geometry(self, radius: float, quad_segs: int = 16):
-        """F eroded by ``radius``: where a robot of that radius may keep its centre."""
-        return (
-            self.free_geometry.buffer(-radius, quad_segs=quad_segs)
-            if radius > 0
-            else (self.free_geometry)
-        )

@@ -35,12 +35,6 @@ def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
     return float(min(first, (np.hypot(*(p[i] - p[j]).T) - r[i] - r[j]).min()))
 
 
-def pair_distances(positions: np.ndarray) -> np.ndarray:
-    """All ``n x n`` centre distances."""
-    p = np.asarray(positions, float)
-    return np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))
-
-
 def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np.ndarray:
     """Each robot's distance to the nearest obstacle or region edge, minus its radius."""
     return env.clearance(positions) - np.asarray(radii, float)
