@@ -32,6 +32,8 @@ def test_every_builtin_scenario_converges_safely(name, controller):
         # With a limited range the cells grow as the robots spread out, so the
         # cost summed over the cells need not fall; unlimited, it must.
         assert result.costs[-1] < result.costs[0]
+    # The cost over the whole free space (nearest robot, capped at the range) falls.
+    assert result.coverage_costs[-1] < result.coverage_costs[0]
     _check_safe(result)
 
 

@@ -38,3 +38,34 @@ def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
 def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np.ndarray:
     """Each robot's distance to the nearest obstacle or region edge, minus its radius."""
     return env.clearance(positions) - np.asarray(radii, float)
+
+
+def coverage_cost(engine, robots, cells) -> float:
+    """The team's locational cost over the *whole* free space.
+
+    Every free point is charged to its nearest robot, at ``|q - p_i|^2`` capped
+    at ``rho_i^2`` when cells have a range ``rho_i`` (the limited-range cost of
+    Cortes, Martinez and Bullo 2005); without a range it is the plain Voronoi
+    cost. Unlike the cost summed over BUVC cells (which leave out buffers and
+    points beyond every range), it cannot fall by covering less.
+    """
+    from .cells import convex_cells
+
+    ranges = cells.ranges(robots)
+    bounds = engine.environment.bounds
+    whole = convex_cells(robots.positions, 0.0, 0.0, bounds)
+    sums, _ = engine.integrate(whole, False, False)
+    p = robots.positions
+    cost = engine.h**2 * (
+        sums[:, 4] - 2 * (p[:, 0] * sums[:, 2] + p[:, 1] * sums[:, 3])
+        + (p * p).sum(axis=1) * sums[:, 1]
+    )
+    if ranges is None:
+        return float(cost.sum())
+    near = convex_cells(robots.positions, 0.0, 0.0, bounds, ranges=ranges)
+    ns, _ = engine.integrate(near, False, False)
+    near_cost = engine.h**2 * (
+        ns[:, 4] - 2 * (p[:, 0] * ns[:, 2] + p[:, 1] * ns[:, 3]) + (p * p).sum(axis=1) * ns[:, 1]
+    )
+    far_mass = engine.h**2 * (sums[:, 1] - ns[:, 1])
+    return float((near_cost + ranges**2 * far_mass).sum())

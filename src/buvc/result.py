@@ -38,6 +38,9 @@ class RunResult:
         ``(K,)`` how many robots had their step shortened for safety.
     substituted
         ``(K, n)`` whether the robot pursued a substitute target.
+    coverage_costs
+        ``(K,)`` the team's cost over the whole free space (nearest robot,
+        capped at the cell range): see :func:`buvc.metrics.coverage_cost`.
     targets, centroids
         ``(K, n, 2)``.
     """
@@ -63,6 +66,7 @@ class RunResult:
     partition_iterations: tuple[int, ...]
     seconds: float
     engine: object = None
+    coverage_costs: np.ndarray | None = None
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -95,6 +99,8 @@ class RunResult:
             "obstacle_strategy": self.scenario.obstacle_strategy,
             "cell_kind": self.scenario.cells.kind,
             "seconds": round(self.seconds, 3),
+            **({} if self.coverage_costs is None else
+               {"coverage_cost": float(self.coverage_costs[-1])}),
         }
 
     def metrics(self) -> dict:
@@ -114,6 +120,8 @@ class RunResult:
                 "min_obstacle_clearance": [_finite(c) for c in self.clearances],
                 "clipped": self.clipped.tolist(),
                 "substituted": self.substituted.astype(int).tolist(),
+                **({} if self.coverage_costs is None else
+                   {"coverage_cost": self.coverage_costs.tolist()}),
             },
             "trajectories": self.positions.tolist(),
             "headings": self.headings.tolist(),

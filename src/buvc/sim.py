@@ -15,7 +15,7 @@ import numpy as np
 
 from .controllers import MotionState, desired_steps
 from .engine import make_engine
-from .metrics import clearances, min_pair_gap
+from .metrics import clearances, coverage_cost, min_pair_gap
 from .motion import safe_step
 from .result import RunResult
 from .robots import Robots
@@ -107,7 +107,7 @@ def run(
     previous = state.positions.copy()
     series: dict[str, list] = {k: [] for k in (
         "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-        "areas", "masses", "gaps", "clear", "clipped", "subst")}
+        "areas", "masses", "gaps", "clear", "clipped", "subst", "coverage")}
     partitions, part_iters = [], []
     stable = still = 0
     converged = stalled = False
@@ -119,6 +119,7 @@ def run(
         targets, subst = choose_targets(scenario, part, state.positions, previous)
         terr = np.hypot(*(state.positions - targets).T)
         _record(series, state, targets, part, terr, subst, clipped, team, env)
+        series["coverage"].append(coverage_cost(eng, robots, scenario.cells))
         if n <= KEEP_ALL_PARTITIONS or k == 0:
             partitions.append(part)
             part_iters.append(k)
@@ -165,6 +166,7 @@ def run(
         partition_iterations=tuple(part_iters),
         seconds=time.perf_counter() - t0,
         engine=eng,
+        coverage_costs=arr["coverage"],
     )
 
 

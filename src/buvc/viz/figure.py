@@ -77,9 +77,15 @@ def _density_panel(ax, result, engine) -> None:
 
 def _cost_panel(ax, result) -> None:
     k = np.arange(len(result.costs))
-    ax.plot(k, result.costs, color="black", linewidth=1.4)
+    ax.plot(k, result.costs, color="black", linewidth=1.4, label="F over the cells (Eq. 2)")
+    whole = getattr(result, "coverage_costs", None)
+    if whole is not None and not np.allclose(whole, result.costs):
+        # With buffers or a range the cells leave points out; this one charges every point.
+        ax.plot(k, whole, color="tab:blue", linestyle="--", linewidth=1.2,
+                label="whole free space (nearest robot, capped at range)")
+        ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
     ax.set_xlabel("iteration k")
-    ax.set_ylabel("cost F")
+    ax.set_ylabel("cost")
     ax.set_title("(e) coverage cost")
     ax.grid(True, alpha=0.3)
     ax.set_xlim(0, max(k[-1], 1))

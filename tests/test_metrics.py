@@ -1,0 +1,46 @@
+"""Metrics against brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import WORLDS, random_team
+from scipy.spatial import cKDTree
+
+from buvc.density import GaussianDensity
+from buvc.grid import GridEngine
+from buvc.metrics import clearances, coverage_cost, min_pair_gap
+from buvc.scenario import CellSettings
+
+ENG = GridEngine.build(WORLDS["obstacles"], GaussianDensity((3.5, 3.5)), 0.02)
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("rc", [None, 1.5])
+def test_coverage_cost_is_the_capped_nearest_robot_cost(seed, rc):
+    team = random_team(seed, 7, ENG.environment)
+    cells = CellSettings(kind="buvc", communication_range=rc)
+    xs = ENG.x0 + (np.arange(ENG.nx) + 0.5) * ENG.h
+    ys = ENG.y0 + (np.arange(ENG.ny) + 0.5) * ENG.h
+    X, Y = np.meshgrid(xs, ys)
+    q = np.stack([X[ENG.free], Y[ENG.free]], 1)
+    d, i = cKDTree(team.positions).query(q)
+    d2 = d**2
+    ranges = cells.ranges(team)
+    if ranges is not None:
+        d2 = np.minimum(d2, ranges[i] ** 2)
+    rho = GaussianDensity((3.5, 3.5))(q[:, 0], q[:, 1])
+    expect = float((rho * d2).sum() * ENG.h**2)
+    assert coverage_cost(ENG, team, cells) == pytest.approx(expect, rel=1e-6)
+
+
+def test_pair_gap_and_clearance_brute_force():
+    rng = np.random.default_rng(0)
+    p = rng.uniform(0, 5, (200, 2))
+    r = rng.uniform(0, 0.1, 200)
+    d = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1)) - r[:, None] - r[None]
+    assert min_pair_gap(p, r) == pytest.approx(d[np.triu_indices(200, 1)].min())
+    env = WORLDS["obstacles"]
+    c = clearances(np.array([[1.0, 1.0], [2.5, 3.8]]), np.array([0.1, 0.1]), env)
+    # (1, 1): nearest wall 1 away; (2.5, 3.8): 0.2 above the disc of radius 0.6 at (2.5, 3).
+    np.testing.assert_allclose(c, [0.9, 0.1], atol=1e-12)
