@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import WORLDS, random_team
 from scipy.spatial import cKDTree
 
 from buvc.density import GaussianDensity
 from buvc.grid import GridEngine
 from buvc.metrics import clearances, coverage_cost, min_pair_gap
 from buvc.scenario import CellSettings
+from helpers import WORLDS, random_team
 
 ENG = GridEngine.build(WORLDS["obstacles"], GaussianDensity((3.5, 3.5)), 0.02)
 
