@@ -39,7 +39,7 @@ import numpy as np
 
 from ..controllers import MotionState, desired_steps
 from ..engine import make_engine
-from ..metrics import clearances, min_pair_gap
+from ..metrics import clearances, coverage_cost, min_pair_gap
 from ..motion import safe_step
 from ..result import RunResult
 from ..robots import Robots
@@ -187,7 +187,7 @@ class World:
         self._changed = -self._holdoff
         self._rows: dict[str, list] = {k: [] for k in (
             "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-            "areas", "masses", "gaps", "clear", "clipped", "subst", "alive")}
+            "areas", "masses", "gaps", "clear", "clipped", "subst", "alive", "coverage")}
         self._parts: list = []
         self._part_iters: list[int] = []
         self._part_ids: list[tuple[int, ...]] = []
@@ -312,6 +312,7 @@ class World:
         rows["targets"].append(pad(self._target[live], (2,)))
         rows["centroids"].append(pad(part.centroids, (2,)))
         rows["costs"].append(part.cost)
+        rows["coverage"].append(coverage_cost(self.engine, robots, sc.cells) if live else 0.0)
         rows["errors"].append(pad(part.position_errors))
         rows["target_errors"].append(pad(terr))
         rows["areas"].append(pad(part.areas))
@@ -387,6 +388,7 @@ class World:
             substituted=arr["subst"], partitions=tuple(self._parts),
             partition_iterations=tuple(self._part_iters),
             seconds=time.perf_counter() - self._t0, engine=self.engine, alive=arr["alive"],
+            coverage_costs=arr["coverage"],
             events=tuple(self.events), messages=messages, partition_ids=tuple(self._part_ids),
         )
 
