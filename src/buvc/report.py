@@ -40,8 +40,9 @@ def table2(rows: Sequence[Row]) -> str:
     """Markdown: the paper's Table 2 columns beside ours, plus our safety columns."""
     head = (
         "| scenario | iterations (paper) | iterations (ours) | cost (paper) | cost (ours) "
-        "| mean error (paper) | mean error (ours) | converged | min pair gap | min clearance |\n"
-        "|---|---:|---:|---:|---:|---:|---:|:---:|---:|---:|"
+        "| whole-space cost (ours) | mean error (paper) | mean error (ours) | converged "
+        "| min pair gap | min clearance |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|:---:|---:|---:|"
     )
     lines = [head]
     for r in rows:
@@ -49,7 +50,8 @@ def table2(rows: Sequence[Row]) -> str:
         it, cost, err = PAPER_TABLE2.get(r.scenario, (None, None, None))
         lines.append(
             f"| {r.scenario} | {_fmt(it, 'd')} | {s['iterations']} | {_fmt(cost)} "
-            f"| {s['cost']:.4g} | {_fmt(err)} | {s['mean_position_error']:.2g} "
+            f"| {s['cost']:.4g} | {_fmt(s.get('coverage_cost'))} | {_fmt(err)} "
+            f"| {s['mean_position_error']:.2g} "
             f"| {'yes' if s['converged'] else 'no'} | {_fmt(s['min_pair_gap'], '.3f')} "
             f"| {_fmt(s['min_obstacle_clearance'], '.3f')} |"
         )
@@ -109,6 +111,9 @@ def report_markdown(
         table2(rows),
         "",
         DIFFERENCES,
+        "`whole-space cost` charges every free point to its nearest robot at the squared "
+        "distance capped at the cell range (it falls in every run; the cost over the cells "
+        "need not when the range is limited). "
         "Safety columns: `min pair gap` is the smallest |p_i - p_j| - r_i - r_j over all pairs "
         "and iterations (>= 0: no two robots ever touch); `min clearance` the smallest "
         "distance from a robot to an obstacle or the region's edge minus its radius.",
