@@ -171,15 +171,20 @@ def test_one_robot_cell_equals_its_row_of_the_partition():
         np.testing.assert_allclose(one.centroids[0], whole.centroids[i])
 
 
-def test_neighbour_search_matches_all_pairs_for_many_robots():
+@pytest.mark.parametrize("rc", [None, 9.0])
+@pytest.mark.parametrize("compiled", [True, False])
+def test_neighbour_search_matches_all_pairs_for_many_robots(rc, compiled, monkeypatch):
+    if not compiled:
+        monkeypatch.setattr(kernels, "available", lambda: False)
     rng = np.random.default_rng(7)
     p = rng.uniform(0, 100, (400, 2))
     r = rng.uniform(0, 0.3, 400)
     lam = rng.uniform(0, 1, 400)
-    fast = convex_cells(p, r, lam, (0, 0, 100, 100))
+    fast = convex_cells(p, r, lam, (0, 0, 100, 100), rc)
     for i in rng.choice(400, 25, replace=False):
-        others = np.array([[j for j in range(400) if j != i]])
-        ref = convex_cells(p, r, lam, (0, 0, 100, 100), who=np.array([i]))
+        near = [j for j in range(400) if j != i and (rc is None or np.hypot(*(p[j] - p[i])) <= rc)]
+        others = np.array([near])
+        ref = convex_cells(p, r, lam, (0, 0, 100, 100), rc, who=np.array([i]))
         v, c, _ = _clip_team(p, r, lam, (0, 0, 100, 100), np.array([i]), others)
         a = shapely.Polygon(v[0, : c[0]])
         assert a.symmetric_difference(shapely.Polygon(fast.polygon(i))).area < 1e-9

@@ -159,6 +159,83 @@ void buvc_row_sums(int64_t m, int64_t cap, const double *v, const int64_t *c,
     free(xl); free(xr);
 }
 
+/*
+ * The cut certificate (see cells._intruders): for each cell r in rows, the up
+ * to `batch` robots nearest to p_i, not in used[r], within rc, whose BUVC
+ * half-plane cuts off a live vertex of the cell. Candidates come from the
+ * bucket grid (bucket_start: (gx * gy + 1) offsets into bucket_items, robots
+ * sorted by bucket; origin bx0, by0; bucket side bs), scanned over each
+ * vertex's ball of centre p_i + v'/sigma and radius |v'|/sigma + r_i + r_max.
+ * table is (nrows, batch), -1 padded.
+ */
+void buvc_cut_candidates(int64_t nrows, const int64_t *rows, int64_t cap, const double *v,
+                         const int64_t *c, const double *pos, const double *rad,
+                         const double *lam, const int64_t *who, int64_t ucols,
+                         const int64_t *used, const double *sigma, double r_max, double rc,
+                         int64_t gx, int64_t gy, double bx0, double by0, double bs,
+                         const int64_t *bucket_start, const int64_t *bucket_items,
+                         int64_t batch, int64_t *table)
+{
+    int64_t *best_j = malloc(sizeof(int64_t) * (batch + 1));
+    double *best_d = malloc(sizeof(double) * (batch + 1));
+    for (int64_t q = 0; q < nrows; q++) {
+        int64_t r = rows[q], i = who[r], cnt = c[r], nb = 0;
+        const double *vr = v + r * cap * 2;
+        const int64_t *ur = used + q * ucols;
+        double px = pos[2 * i], py = pos[2 * i + 1], sg = sigma[r];
+        for (int64_t t = 0; t < batch; t++) table[q * batch + t] = -1;
+        for (int64_t a = 0; a < cnt; a++) {
+            double rx = vr[2 * a] - px, ry = vr[2 * a + 1] - py;
+            double cx = px + rx / sg, cy = py + ry / sg;
+            double rr = hypot(rx, ry) / sg + rad[i] + r_max;
+            rr = rr * (1 + 1e-9) + 1e-12;
+            int64_t i0 = (int64_t)floor((cx - rr - bx0) / bs), i1 = (int64_t)floor((cx + rr - bx0) / bs);
+            int64_t j0 = (int64_t)floor((cy - rr - by0) / bs), j1 = (int64_t)floor((cy + rr - by0) / bs);
+            if (i0 < 0) i0 = 0;
+            if (j0 < 0) j0 = 0;
+            if (i1 >= gx) i1 = gx - 1;
+            if (j1 >= gy) j1 = gy - 1;
+            for (int64_t bj = j0; bj <= j1; bj++) {
+                for (int64_t bi = i0; bi <= i1; bi++) {
+                    int64_t b = bj * gx + bi;
+                    for (int64_t e = bucket_start[b]; e < bucket_start[b + 1]; e++) {
+                        int64_t j = bucket_items[e];
+                        if (j == i) continue;
+                        double dx = pos[2 * j] - cx, dy = pos[2 * j + 1] - cy;
+                        if (dx * dx + dy * dy > rr * rr) continue;
+                        int seen = 0;
+                        for (int64_t u = 0; u < ucols && !seen; u++) seen = ur[u] == j;
+                        for (int64_t u = 0; u < nb && !seen; u++) seen = best_j[u] == j;
+                        if (seen) continue;
+                        double xx = pos[2 * j] - px, xy = pos[2 * j + 1] - py;
+                        double d = hypot(xx, xy);
+                        if (!(d > 0.0) || d > rc) continue;
+                        double tt = (1.0 + (lam[i] - lam[j]) / 2.0) * (d - rad[i] - rad[j]) / 2.0;
+                        int cuts = 0;
+                        for (int64_t w = 0; w < cnt && !cuts; w++) {
+                            double dot = (vr[2 * w] - px) * xx + (vr[2 * w + 1] - py) * xy;
+                            cuts = dot > d * tt + 1e-12;
+                        }
+                        if (!cuts) continue;
+                        /* keep the `batch` nearest, sorted by distance */
+                        int64_t at = nb < batch ? nb : batch;
+                        while (at > 0 && best_d[at - 1] > d) {
+                            if (at < batch) { best_d[at] = best_d[at - 1]; best_j[at] = best_j[at - 1]; }
+                            at--;
+                        }
+                        if (at < batch) {
+                            best_d[at] = d; best_j[at] = j;
+                            if (nb < batch) nb++;
+                        }
+                    }
+                }
+            }
+        }
+        for (int64_t t = 0; t < nb; t++) table[q * batch + t] = best_j[t];
+    }
+    free(best_j); free(best_d);
+}
+
 static struct PyModuleDef kernels_module = {
     PyModuleDef_HEAD_INIT, "_kernels",
     "Compiled inner loops of the grid engine, called through ctypes (see buvc.kernels).",

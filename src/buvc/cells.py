@@ -325,10 +325,16 @@ def convex_cells(
     sigma = 1 + (l_i - l_max) / 2
     todo = np.flatnonzero(c > 0)
     used = np.concatenate([who[todo, None], nb[todo]], axis=1)
+    grid = kernels.bucket_grid(positions) if kernels.available() and len(todo) else None
     while len(todo):
-        table = _intruders(
-            cc, todo, tree, positions, radii, lambdas, who, used, sigma, r_max, rc
-        )
+        if grid is not None:
+            table = kernels.cut_candidates(
+                cc, todo, positions, radii, lambdas, who, used, sigma, r_max, rc, grid
+            )
+        else:
+            table = _intruders(
+                cc, todo, tree, positions, radii, lambdas, who, used, sigma, r_max, rc
+            )
         keep = table[:, 0] >= 0
         todo, table, used = todo[keep], table[keep], used[keep]
         if not len(todo):

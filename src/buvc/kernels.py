@@ -34,6 +34,10 @@ def _library():
     lib.buvc_row_sums.argtypes = [_i64, _i64, _D, _I, _D, _D, _f64, _f64, _f64, _i64, _i64,
                                   _D, _D]
     lib.buvc_row_sums.restype = None
+    lib.buvc_cut_candidates.argtypes = [_i64, _I, _i64, _D, _I, _D, _D, _D, _I, _i64, _I, _D,
+                                        _f64, _f64, _i64, _i64, _f64, _f64, _f64, _I, _I, _i64,
+                                        _I]
+    lib.buvc_cut_candidates.restype = None
     return lib
 
 
@@ -80,3 +84,43 @@ def row_sums(cc, grid) -> np.ndarray:
         grid.nx, grid.ny, grid.prefix, sums,
     )
     return sums
+
+
+def bucket_grid(positions: np.ndarray) -> tuple:
+    """Robots sorted into square buckets about one mean spacing wide.
+
+    Returns ``(gx, gy, x0, y0, side, starts, items)`` for :func:`cut_candidates`.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    span = float(max(hi[0] - lo[0], hi[1] - lo[1], 1e-12))
+    side = span / max(np.sqrt(len(p)), 1.0)
+    gx = int(min((hi[0] - lo[0]) // side + 1, 4096))
+    gy = int(min((hi[1] - lo[1]) // side + 1, 4096))
+    ix = np.clip(((p[:, 0] - lo[0]) // side).astype(np.int64), 0, gx - 1)
+    iy = np.clip(((p[:, 1] - lo[1]) // side).astype(np.int64), 0, gy - 1)
+    b = iy * gx + ix
+    items = np.argsort(b, kind="stable").astype(np.int64)
+    starts = np.concatenate([[0], np.cumsum(np.bincount(b, minlength=gx * gy))]).astype(np.int64)
+    return gx, gy, float(lo[0]), float(lo[1]), float(side), starts, items
+
+
+def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, grid,
+                   batch: int = 8) -> np.ndarray:
+    """The compiled :func:`buvc.cells._intruders`: an ``(len(rows), batch)`` table."""
+    lib = _library()
+    gx, gy, x0, y0, side, starts, items = grid
+    table = np.full((len(rows), batch), -1, dtype=np.int64)
+    v = np.ascontiguousarray(cc.vertices, dtype=np.float64)
+    lib.buvc_cut_candidates(
+        len(rows), np.ascontiguousarray(rows, dtype=np.int64), v.shape[1], v,
+        np.ascontiguousarray(cc.counts, dtype=np.int64),
+        np.ascontiguousarray(positions, dtype=np.float64),
+        np.ascontiguousarray(radii, dtype=np.float64),
+        np.ascontiguousarray(lambdas, dtype=np.float64), np.ascontiguousarray(who, np.int64),
+        used.shape[1], np.ascontiguousarray(used, dtype=np.int64),
+        np.ascontiguousarray(sigma, dtype=np.float64), float(r_max),
+        float(rc) if np.isfinite(rc) else 1e300, gx, gy, x0, y0, side, starts, items, batch,
+        table,
+    )
+    return table
