@@ -130,23 +130,17 @@ class GridEngine:
         """
         cc = self.convex(robots, cells, who=np.array([i]))
         sums, _ = self.integrate(cc, cells.visibility, False)
-        return self._result(cc, sums, None, ids=None)
+        return self._result(cc, sums, None)
 
-    def _result(self, cc: ConvexCells, sums: np.ndarray, lab, ids=None) -> Partition:
-        h2 = self.h * self.h
-        count, m, sx, sy, s2 = sums.T
-        p = cc.positions
-        safe = m > 0
-        cx = np.where(safe, sx / np.where(safe, m, 1.0), p[:, 0])
-        cy = np.where(safe, sy / np.where(safe, m, 1.0), p[:, 1])
-        cost = h2 * (s2 - 2 * (p[:, 0] * sx + p[:, 1] * sy) + (p * p).sum(axis=1) * m)
+    def _result(self, cc: ConvexCells, sums: np.ndarray, lab) -> Partition:
+        areas, masses, centroids, costs = cell_integrals(sums, cc.positions, self.h)
         return Partition(
             engine="grid",
-            positions=p,
-            areas=count * h2,
-            masses=m * h2,
-            centroids=np.column_stack([cx, cy]),
-            costs=np.maximum(cost, 0.0),
+            positions=cc.positions,
+            areas=areas,
+            masses=masses,
+            centroids=centroids,
+            costs=costs,
             neighbors=_Lazy(cc.n, cc.neighbors),
             polygons=_Lazy(cc.n, cc.polygon),
             labels=lab,
@@ -254,6 +248,23 @@ class GridEngine:
             keep = s1 > s0
             pr = np.broadcast_to(row[pair][:, None], s0.shape)[keep]
             _clear_labels(lab, pr, s0[keep], s1[keep])
+
+
+def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float):
+    """Areas, masses, centroids and costs from per-cell grid sums.
+
+    ``sums`` rows are ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``;
+    the cost about ``p_i`` is ``sum rho |q|^2 - 2 p_i . sum q rho + |p_i|^2 sum rho``.
+    A cell without mass has its generator as centroid.
+    """
+    h2 = h * h
+    count, m, sx, sy, s2 = sums.T
+    p = positions
+    safe = m > 0
+    cx = np.where(safe, sx / np.where(safe, m, 1.0), p[:, 0])
+    cy = np.where(safe, sy / np.where(safe, m, 1.0), p[:, 1])
+    cost = h2 * (s2 - 2 * (p[:, 0] * sx + p[:, 1] * sy) + (p * p).sum(axis=1) * m)
+    return count * h2, m * h2, np.column_stack([cx, cy]), np.maximum(cost, 0.0)
 
 
 def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:

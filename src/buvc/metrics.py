@@ -50,22 +50,15 @@ def coverage_cost(engine, robots, cells) -> float:
     points beyond every range), it cannot fall by covering less.
     """
     from .cells import convex_cells
+    from .grid import cell_integrals
 
     ranges = cells.ranges(robots)
     bounds = engine.environment.bounds
-    whole = convex_cells(robots.positions, 0.0, 0.0, bounds)
-    sums, _ = engine.integrate(whole, False, False)
     p = robots.positions
-    cost = engine.h**2 * (
-        sums[:, 4] - 2 * (p[:, 0] * sums[:, 2] + p[:, 1] * sums[:, 3])
-        + (p * p).sum(axis=1) * sums[:, 1]
-    )
+    whole, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
+    _, mass, _, cost = cell_integrals(whole, p, engine.h)
     if ranges is None:
         return float(cost.sum())
-    near = convex_cells(robots.positions, 0.0, 0.0, bounds, ranges=ranges)
-    ns, _ = engine.integrate(near, False, False)
-    near_cost = engine.h**2 * (
-        ns[:, 4] - 2 * (p[:, 0] * ns[:, 2] + p[:, 1] * ns[:, 3]) + (p * p).sum(axis=1) * ns[:, 1]
-    )
-    far_mass = engine.h**2 * (sums[:, 1] - ns[:, 1])
-    return float((near_cost + ranges**2 * far_mass).sum())
+    near, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
+    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h)
+    return float((near_cost + ranges**2 * (mass - near_mass)).sum())
