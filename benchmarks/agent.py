@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 
@@ -103,29 +102,13 @@ def dds_latency(pings: int) -> tuple[float, float, float, int] | None:
     """Median, p95 and p99 one-way latency (us) and losses, or ``None`` without DDS."""
     try:
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-        from buvc.runtime import Control
-        from buvc.runtime.dds import DdsTransport, pid_domain_id
-        from dds_latency import ping_pong
+        from dds_latency import measure
     except ImportError:
         return None
-    domain, namespace = pid_domain_id(), f"buvc_bench_agent_{os.getpid()}"
-    echo = subprocess.Popen([sys.executable, "-m", "buvc.runtime.dds", "echo", "--domain",
-                             str(domain), "--namespace", namespace, "--lifetime", "120",
-                             "--orphan-exit"], stdout=subprocess.PIPE, text=True)
     try:
-        with DdsTransport(domain, "local", topics=["state", "control"], namespace=namespace,
-                          name="buvc-bench-agent") as t:
-            if not echo.stdout.readline().startswith("ready") or not t.wait_for_peers(
-                    timeout=10):
-                return None
-            ping_pong(t, 50)
-            rtts, lost = ping_pong(t, pings)
-            t.publish(Control("kill"))
-        echo.wait(10)
-    finally:
-        if echo.poll() is None:
-            echo.kill()
-            echo.wait()
+        rtts, lost, _ = measure(pings, warmup=50)
+    except RuntimeError:
+        return None
     med, p95, p99 = np.percentile(rtts / 2 * 1e6, [50, 95, 99])
     return float(med), float(p95), float(p99), lost
 

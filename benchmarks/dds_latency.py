@@ -44,20 +44,20 @@ def ping_pong(t: DdsTransport, n: int, timeout: float = 1.0) -> tuple[np.ndarray
     return np.asarray(rtts), lost
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("-n", type=int, default=2000, help="measured round trips")
-    parser.add_argument("--warmup", type=int, default=100, help="unmeasured round trips first")
-    parser.add_argument("--reliable", action="store_true", help="reliable QoS on every topic")
-    parser.add_argument("--domain", type=int, default=None, help="default: derived from the pid")
-    args = parser.parse_args(argv)
+def measure(pings: int, warmup: int = 100, reliable: bool = False,
+            domain: int | None = None) -> tuple[np.ndarray, int, int]:
+    """Round trips with a real echo process on loopback: ``(rtts in s, lost, domain)``.
 
-    domain = pid_domain_id() if args.domain is None else args.domain
+    Starts ``python -m buvc.runtime.dds echo``, waits for discovery, runs
+    ``warmup`` unmeasured then ``pings`` measured ping-pongs, and always stops
+    the echo process.
+    """
+    domain = pid_domain_id() if domain is None else domain
     namespace = f"buvc_bench_{os.getpid()}"
     cmd = [sys.executable, "-m", "buvc.runtime.dds", "echo", "--domain", str(domain),
            "--namespace", namespace, "--lifetime", "300", "--orphan-exit"]
     qos = None
-    if args.reliable:
+    if reliable:
         cmd.append("--reliable")
         qos = {t: TopicQos(reliable=True, depth=q.depth) for t, q in DEFAULT_QOS.items()}
     echo = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
@@ -65,18 +65,31 @@ def main(argv: list[str] | None = None) -> int:
         with DdsTransport(domain, "local", topics=["state", "control"], namespace=namespace,
                           qos=qos, name="buvc-bench") as t:
             if not echo.stdout.readline().startswith("ready"):
-                raise SystemExit("echo process failed to start")
+                raise RuntimeError("echo process failed to start")
             if not t.wait_for_peers(timeout=10):
-                raise SystemExit("echo process not discovered within 10 s")
-            ping_pong(t, args.warmup)
-            rtts, lost = ping_pong(t, args.n)
+                raise RuntimeError("echo process not discovered within 10 s")
+            ping_pong(t, warmup)
+            rtts, lost = ping_pong(t, pings)
             t.publish(Control("kill"))
         echo.wait(10)
     finally:
         if echo.poll() is None:
             echo.kill()
             echo.wait()
+    return rtts, lost, domain
 
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=2000, help="measured round trips")
+    parser.add_argument("--warmup", type=int, default=100, help="unmeasured round trips first")
+    parser.add_argument("--reliable", action="store_true", help="reliable QoS on every topic")
+    parser.add_argument("--domain", type=int, default=None, help="default: derived from the pid")
+    args = parser.parse_args(argv)
+    try:
+        rtts, lost, domain = measure(args.n, args.warmup, args.reliable, args.domain)
+    except RuntimeError as e:
+        raise SystemExit(str(e)) from None
     one_way_us = rtts / 2 * 1e6
     med, p95, p99 = np.percentile(one_way_us, [50, 95, 99])
     kind = "reliable" if args.reliable else "best-effort"
