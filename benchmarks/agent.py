@@ -28,8 +28,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import buvc
+from buvc.comms.messages import Pose
 from buvc.runtime.agent import AgentState, agent_step, announce
-from buvc.runtime.messages import Pose
 
 RADIUS = 0.05
 RANGE = 3.0

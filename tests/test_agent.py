@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import buvc
+from buvc.comms.messages import Pose, RobotState
 from buvc.controllers import MotionState
 from buvc.runtime.agent import (
     AgentSettings,
@@ -17,7 +18,6 @@ from buvc.runtime.agent import (
     merge,
     parse_delay,
 )
-from buvc.runtime.messages import Pose, RobotState
 from buvc.runtime.swarm import parse_join, parse_kill
 from buvc.sim import _advance, choose_targets
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from buvc.runtime import (
+from buvc.comms import (
     ALL_ROBOTS,
     BusStats,
     Command,
@@ -17,7 +17,7 @@ from buvc.runtime import (
     TransportClosedError,
     topic_of,
 )
-from buvc.runtime.messages import check_topics, dds_topic_name, idl_typename
+from buvc.comms.messages import check_topics, dds_topic_name, idl_typename
 
 
 def state(seq: int, robot: int = 0) -> RobotState:

@@ -86,7 +86,7 @@ def _transport(domain: int, config, namespace: str, robot_id: int):
     try:
         from cyclonedds.core import DDSException
 
-        from ..runtime.dds import DdsTransport
+        from ..comms.dds import DdsTransport
     except ImportError as e:
         raise UsageError(f"agent: Cyclone DDS is not available ({e}); "
                          "pip install buvc[dds]") from None

@@ -76,7 +76,7 @@ def plan_from_args(args: argparse.Namespace):
         raise UsageError(f"swarm: argument --noise: must be >= 0, got {args.noise}")
     config = "local" if args.local else args.config
     try:
-        from ..runtime.dds import MAX_DOMAIN_ID, config_xml, pid_domain_id
+        from ..comms.dds import MAX_DOMAIN_ID, config_xml, pid_domain_id
 
         config_xml(config)
     except ImportError as e:

@@ -1,56 +1,7 @@
-"""The distributed runtime's message layer: messages, transports, and DDS.
+"""The coverage application on top of the message layer (:mod:`buvc.comms`).
 
-- :mod:`buvc.runtime.messages`: the four message types and their ROS 2 IDL mapping;
-- :mod:`buvc.runtime.transport`: the :class:`Transport` protocol and the deterministic
-  :class:`InMemoryBus`;
-- :mod:`buvc.runtime.dds`: :class:`DdsTransport` over Cyclone DDS (``pip install buvc[dds]``).
-
-The DDS names are imported lazily, so ``import buvc.runtime`` works without ``cyclonedds``.
-This layer has no dependency on the geometry code.
+- :mod:`buvc.runtime.agent`: one robot's pure step and its serving loop;
+- :mod:`buvc.runtime.world`: the world process (physics, poses, the run's record);
+- :mod:`buvc.runtime.inmemory`: a whole distributed run in one process, in lock-step;
+- :mod:`buvc.runtime.swarm`: a world and one agent process per robot over Cyclone DDS.
 """
-
-from typing import Any
-
-from .messages import (
-    ALL_ROBOTS,
-    CONTROL_KINDS,
-    TOPICS,
-    Command,
-    Control,
-    Message,
-    Pose,
-    RobotState,
-    dds_topic_name,
-    topic_of,
-)
-from .transport import BusStats, InMemoryBus, InMemoryEndpoint, Transport, TransportClosedError
-
-_DDS_NAMES = frozenset({"DdsTransport", "TopicQos", "DEFAULT_QOS", "pid_domain_id"})
-
-__all__ = [
-    "ALL_ROBOTS",
-    "CONTROL_KINDS",
-    "TOPICS",
-    "BusStats",
-    "Command",
-    "Control",
-    "InMemoryBus",
-    "InMemoryEndpoint",
-    "Message",
-    "Pose",
-    "RobotState",
-    "Transport",
-    "TransportClosedError",
-    "dds_topic_name",
-    "topic_of",
-    *sorted(_DDS_NAMES),
-]
-
-
-def __getattr__(name: str) -> Any:
-    """``buvc.runtime.DdsTransport`` etc., imported from :mod:`.dds` on first access."""
-    if name in _DDS_NAMES:
-        from . import dds
-
-        return getattr(dds, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

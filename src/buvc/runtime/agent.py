@@ -7,8 +7,8 @@ in-memory runner (:mod:`buvc.runtime.inmemory`) and in a real process
 
 Each control step ``k`` the agent
 
-1. gets its :class:`~buvc.runtime.messages.Pose` for step ``k`` from the world and
-   broadcasts its :class:`~buvc.runtime.messages.RobotState` (:func:`announce`);
+1. gets its :class:`~buvc.comms.messages.Pose` for step ``k`` from the world and
+   broadcasts its :class:`~buvc.comms.messages.RobotState` (:func:`announce`);
 2. merges the neighbours' states that reached it (through a lossy, delayed link),
    forgets those older than a timeout and ignores those out of communication range;
 3. computes **only its own cell** with :meth:`buvc.grid.GridEngine.cell` (itself plus
@@ -17,7 +17,7 @@ Each control step ``k`` the agent
    :mod:`buvc.strategies`) and takes the simulation's control step for its robot
    (``buvc.sim._advance``: :func:`buvc.controllers.desired_steps`, shortened by
    :func:`buvc.motion.safe_step` to the cell and the safe set);
-4. sends a :class:`~buvc.runtime.messages.Command`: the target and the velocity
+4. sends a :class:`~buvc.comms.messages.Command`: the target and the velocity
    ``step / dt`` that the world applies for one ``dt``.
 
 **Stale neighbours.** A neighbour whose newest state is ``tau`` seconds old (world
@@ -42,11 +42,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..cells import BOX, clip_polygons, halfplanes
+from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
 from ..sim import _advance, choose_targets
-from .messages import Command, Control, Pose, RobotState, Vec2
 
 #: Default neighbour timeout, in control steps (``timeout = TIMEOUT_STEPS * dt``).
 TIMEOUT_STEPS = 20

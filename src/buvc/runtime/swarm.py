@@ -27,8 +27,8 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
+from ..comms.messages import ALL_ROBOTS, Command, Control
 from ..errors import BuvcError
-from .messages import ALL_ROBOTS, Command, Control
 
 
 def parse_kill(text: str) -> tuple[int, float]:

@@ -1,8 +1,8 @@
 """The world: robot motion, poses, crashes and joins, and the record of a distributed run.
 
 The :class:`World` plays physics (and the motion-capture system): each step ``k`` it
-publishes every live robot's :class:`~buvc.runtime.messages.Pose`, collects the agents'
-:class:`~buvc.runtime.messages.Command` s for step ``k`` and moves each robot by its
+publishes every live robot's :class:`~buvc.comms.messages.Pose`, collects the agents'
+:class:`~buvc.comms.messages.Command` s for step ``k`` and moves each robot by its
 command's ``velocity * dt``, shortened where the robot would touch an obstacle or the
 region's edge (the world enforces obstacle safety itself, from the *true* position,
 so positioning noise cannot push a robot into a wall). A unicycle's heading turns
@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
 from ..engine import make_engine
 from ..metrics import clearances, coverage_cost, min_pair_gap
@@ -46,7 +47,6 @@ from ..robots import Robots
 from ..scenario import Scenario
 from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
 from .agent import TIMEOUT_STEPS, robot_parameters
-from .messages import Command, Pose
 from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
 
 _NO_CELL = np.zeros((0, 2))
@@ -423,7 +423,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
-        from .dds import DdsTransport
+        from ..comms.dds import DdsTransport
 
         transport = DdsTransport(args.domain, args.config or None,
                                  topics=("control", "pose", "cmd"),

@@ -1,6 +1,6 @@
 """Messages exchanged between the world process and the robot agents.
 
-Four small immutable message types travel over a :class:`~buvc.runtime.transport.Transport`:
+Four small immutable message types travel over a :class:`~buvc.comms.transport.Transport`:
 
 ================  ==============  =========================================================
 message           topic           direction and meaning

@@ -1,6 +1,6 @@
 """The transport interface, and a deterministic in-memory bus for simulation and tests.
 
-A :class:`Transport` moves the messages of :mod:`buvc.runtime.messages` between the
+A :class:`Transport` moves the messages of :mod:`buvc.comms.messages` between the
 participants of a run (the world and the agents). It is deliberately tiny:
 
 - ``publish(msg)`` sends one message on its topic (``msg.topic``);
@@ -10,11 +10,11 @@ participants of a run (the world and the agents). It is deliberately tiny:
 
 An endpoint never receives its own publications. Two implementations exist:
 :class:`InMemoryBus` endpoints (here, simulated time) and
-:class:`buvc.runtime.dds.DdsTransport` (real processes over Cyclone DDS).
+:class:`buvc.comms.dds.DdsTransport` (real processes over Cyclone DDS).
 
 Examples
 --------
->>> from buvc.runtime.messages import Control
+>>> from buvc.comms.messages import Control
 >>> bus = InMemoryBus(delay_steps=1)
 >>> world, agent = bus.endpoint("world"), bus.endpoint("agent-0")
 >>> world.publish(Control("start"))
@@ -129,7 +129,7 @@ class InMemoryBus:
 
     Examples
     --------
-    >>> from buvc.runtime.messages import RobotState
+    >>> from buvc.comms.messages import RobotState
     >>> bus = InMemoryBus(drop=0.5, seed=1)
     >>> a, b = bus.endpoint("a"), bus.endpoint("b")
     >>> for k in range(1000):

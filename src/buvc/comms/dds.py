@@ -1,7 +1,7 @@
-"""A :class:`~buvc.runtime.transport.Transport` over Eclipse Cyclone DDS.
+"""A :class:`~buvc.comms.transport.Transport` over Eclipse Cyclone DDS.
 
 Each :class:`DdsTransport` is one DDS participant with a reader and a writer per topic.
-Messages travel as the ROS 2-compatible IDL structs of :mod:`buvc.runtime.messages` on
+Messages travel as the ROS 2-compatible IDL structs of :mod:`buvc.comms.messages` on
 topics ``rt/<namespace>/<topic>`` (ROS 2 topic ``/<namespace>/<topic>``), so ROS 2 tools
 on the same domain see them (``docs/dds.md``).
 
@@ -21,7 +21,7 @@ Configuration is applied with :class:`cyclonedds.domain.Domain` (``config=`` bel
 through the ``CYCLONEDDS_URI`` environment variable, so it affects only this process's
 domain and is not inherited by child processes.
 
-Run ``python -m buvc.runtime.dds echo --domain 42`` for a process that sends back every
+Run ``python -m buvc.comms.dds echo --domain 42`` for a process that sends back every
 message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
 """
 
@@ -173,7 +173,7 @@ def _check_domain_id(domain_id: int) -> int:
 
 
 class DdsTransport:
-    """A :class:`~buvc.runtime.transport.Transport` that is one Cyclone DDS participant.
+    """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
 
     Parameters
     ----------
@@ -195,7 +195,7 @@ class DdsTransport:
 
     Examples
     --------
-    >>> from buvc.runtime.messages import RobotState
+    >>> from buvc.comms.messages import RobotState
     >>> domain = pid_domain_id()
     >>> with DdsTransport(domain) as a, DdsTransport(domain) as b:  # doctest: +SKIP
     ...     a.wait_for_peers()
@@ -442,9 +442,9 @@ def echo(
 
 
 def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
-    """Entry point of ``python -m buvc.runtime.dds``."""
+    """Entry point of ``python -m buvc.comms.dds``."""
     out = sys.stdout if out is None else out
-    parser = argparse.ArgumentParser(prog="python -m buvc.runtime.dds", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m buvc.comms.dds", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("echo", help="send back every message received (for tests)")
@@ -463,7 +463,7 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
         transport = DdsTransport(args.domain, args.config, namespace=args.namespace,
                                  qos=qos if args.reliable else None, name="buvc-echo")
     except (OSError, ValueError, DDSException) as exc:
-        print(f"buvc.runtime.dds: error: {exc}", file=sys.stderr)
+        print(f"buvc.comms.dds: error: {exc}", file=sys.stderr)
         return 2
     with transport:
         print(f"ready domain={args.domain} pid={os.getpid()}", file=out, flush=True)
