@@ -33,7 +33,7 @@ def _points(eng: GridEngine):
 
 
 def brute_labels(eng: GridEngine, team: Robots, cells: CellSettings) -> np.ndarray:
-    """Every grid point tested against every pairwise condition (DESIGN.md section 1)."""
+    """Every grid point tested against every pairwise condition (docs/method.md)."""
     X, Y = _points(eng)
     q = np.stack([X.ravel(), Y.ravel()], axis=1)
     r = cells.effective_radii(team)

@@ -1,7 +1,7 @@
 """BUVC half-planes and the convex cells they cut, for many robots at once.
 
 Robot ``i``'s cell before obstacles is the intersection of one half-plane per
-neighbour ``j`` (DESIGN.md section 1)::
+neighbour ``j`` (docs/method.md, "Cells, weights and buffers")::
 
     (q - p_i) . u_ij <= t_ij,   u_ij = (p_j - p_i) / D,
     t_ij = (1 + (lambda_i - lambda_j) / 2) (D - r_i - r_j) / 2

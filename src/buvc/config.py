@@ -1,6 +1,6 @@
 """Load and validate scenarios from YAML files, built-in names or Python dicts.
 
-The file format is DESIGN.md section 3. Every mistake raises
+The file format is docs/scenarios.md. Every mistake raises
 :class:`buvc.errors.ScenarioError` naming the file (or ``"<override>"``), the
 dotted key (``robots.positions[3]``) and what is wrong, with the line number
 when the value came from a file.

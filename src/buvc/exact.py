@@ -1,6 +1,6 @@
 """The exact engine: every cell as a shapely polygon, integrals by quadrature.
 
-An independent computation of DESIGN.md section 1 used to cross-check the grid
+An independent computation of the cells of docs/method.md used to cross-check the grid
 engine. A cell is built straight from the formula: the region's bounding box
 clipped by one half-plane per neighbour (exact arithmetic on the vertices,
 tracking which robot made each edge), intersected with the free space F and
@@ -291,7 +291,7 @@ class ExactCell:
 
 @dataclass(frozen=True, eq=False)
 class ExactEngine:
-    """Cells as shapely polygons (DESIGN.md section 1) with accurate integrals.
+    """Cells as shapely polygons (docs/method.md) with accurate integrals.
 
     Parameters
     ----------

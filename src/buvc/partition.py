@@ -67,7 +67,7 @@ class Partition:
         return np.hypot(*(self.positions - self.centroids).T)
 
     def to_dict(self) -> dict:
-        """The JSON form of ``buvc cells --json`` (DESIGN.md section 3)."""
+        """The JSON form of ``buvc cells --json`` (docs/scenarios.md)."""
         return {
             "engine": self.engine,
             "cost": self.cost,

@@ -82,7 +82,7 @@ class RunResult:
         return self.partitions[-1]
 
     def summary(self) -> dict:
-        """The JSON summary of ``buvc run --json`` (DESIGN.md section 3)."""
+        """The JSON summary of ``buvc run --json`` (docs/scenarios.md)."""
         return {
             "scenario": self.scenario.name,
             "converged": bool(self.converged),

@@ -21,7 +21,7 @@ OBSTACLE_STRATEGIES = ("paper", "project")
 
 @dataclass(frozen=True)
 class CellSettings:
-    """How cells are built (DESIGN.md section 1).
+    """How cells are built (docs/method.md, "Cells, weights and buffers" and "Range").
 
     ``communication_range=None`` means all-to-all. ``cell_range=None`` means the
     safe default ``r_c / 2 - r_i`` when a communication range is set, and no
