@@ -281,10 +281,10 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
     region = env.region.to_shapely()
     inside = shapely.intersects_xy(region, xs, ys)
     problems: list[list[str]] = [[] for _ in pts]
-    for i in np.flatnonzero(~inside):
+    for i in np.flatnonzero(~inside).tolist():
         problems[i].append("is outside the region")
     edge = shapely.distance(region.boundary, shapely.points(pts))
-    for i in np.flatnonzero(inside & (edge < robots.radii - _TOL)):
+    for i in np.flatnonzero(inside & (edge < robots.radii - _TOL)).tolist():
         problems[i].append(f"overlaps the region's boundary (clearance {edge[i]:.4g} < "
                            f"radius {robots.radii[i]:g})")
     for k, obst in enumerate(env.obstacles):
@@ -295,9 +295,9 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
             geom = obst.to_shapely()
             within = shapely.contains_xy(geom, xs, ys)
             gap = shapely.distance(geom.boundary, shapely.points(pts))
-        for i in np.flatnonzero(within):
+        for i in np.flatnonzero(within).tolist():
             problems[i].append(f"is inside obstacles[{k}]")
-        for i in np.flatnonzero(~within & (gap < robots.radii - _TOL)):
+        for i in np.flatnonzero(~within & (gap < robots.radii - _TOL)).tolist():
             problems[i].append(f"overlaps obstacles[{k}] (clearance {gap[i]:.4g} < radius "
                                f"{robots.radii[i]:g})")
     for i, found in enumerate(problems):

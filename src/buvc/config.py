@@ -377,6 +377,7 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
         d = ck.mapping(ctx, item, key, OBSTACLE_KINDS)
         kind = ck.exactly_one(ctx, d, key, OBSTACLE_KINDS)
         key = f"{key}.{kind}"
+        shape: Circle | Polygon
         if kind == "circle":
             c = ck.mapping(ctx, d[kind], key, ("center", "radius"), required=("center", "radius"))
             shape = Circle(ck.point(ctx, c["center"], f"{key}.center"),
@@ -403,9 +404,9 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
         return ConstantDensity(ck.number(ctx, v, key, gt=0))
     if kind == "gaussian":
         g = ck.mapping(ctx, v, key, ("center", "a", "b", "delta"), required=("center",))
-        return GaussianDensity(ck.point(ctx, g["center"], f"{key}.center"),
-                               *(ck.number(ctx, g.get(k, 1.0), f"{key}.{k}", gt=0)
-                                 for k in ("a", "b", "delta")))
+        a, b, delta = (ck.number(ctx, g.get(k, 1.0), f"{key}.{k}", gt=0)
+                       for k in ("a", "b", "delta"))
+        return GaussianDensity(ck.point(ctx, g["center"], f"{key}.center"), a, b, delta)
     if kind == "mixture":
         comps = []
         for i, c in enumerate(ck.sequence(ctx, v, key, nonempty=True)):

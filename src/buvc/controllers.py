@@ -53,9 +53,9 @@ def desired_steps(
     Examples
     --------
     >>> s = MotionState.at_rest([[0.0, 0.0]])
-    >>> steps, _, _ = desired_steps(ControllerSettings(type="lloyd"), s, np.array([[0.05, 0.0]]))
+    >>> steps, _, _ = desired_steps(ControllerSettings(type="lloyd"), s, np.array([[0.03, 0.04]]))
     >>> steps.tolist()
-    [[0.05, 0.0]]
+    [[0.03, 0.04]]
     """
     dt = settings.dt
     p, v, th = state.positions, state.velocities, state.headings

@@ -32,3 +32,27 @@ class ScenarioError(BuvcError, ValueError):
     def __str__(self) -> str:
         where = ": ".join(p for p in (self.source, self.key) if p)
         return f"{where}: {self.message}" if where else self.message
+
+
+class ContractError(BuvcError):
+    """An engine or a transport does not keep its protocol.
+
+    Raised by the conformance checks :func:`buvc.engine.check_engine` and
+    :func:`buvc.comms.transport.check_transport`, naming the first broken rule.
+    """
+
+
+class PartitionError(BuvcError):
+    """A partition failed its self-check (cells overlap, or leave out free space).
+
+    Parameters
+    ----------
+    message
+        What is wrong, with the numbers.
+    robots
+        The robots whose cells are at fault.
+    """
+
+    def __init__(self, message: str, robots: tuple[int, ...] = ()):
+        self.robots = tuple(int(i) for i in robots)
+        super().__init__(message)

@@ -148,12 +148,12 @@ def round_polygon(center, radius: float, quad_segs: int):
 def triangulate(geometry) -> np.ndarray:
     """The polygons of a geometry as ``(t, 3, 2)`` triangles (constrained Delaunay)."""
     parts = shapely.get_parts(np.atleast_1d(geometry))
-    polys = []
+    found = []
     while len(parts):
         tid = shapely.get_type_id(parts)
-        polys.append(parts[tid == 3])
+        found.append(parts[tid == 3])
         parts = shapely.get_parts(parts[(tid == 6) | (tid == 7)])
-    polys = np.concatenate(polys) if polys else np.empty(0, object)
+    polys = np.concatenate(found) if found else np.empty(0, object)
     polys = polys[~shapely.is_empty(polys)]
     if len(polys) == 0:
         return np.empty((0, 3, 2))

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -147,6 +148,23 @@ class GridEngine:
             extent=self.extent,
             ranges=cc.ranges,
         )
+
+    def coverage_cost(self, robots: Robots, cells: CellSettings) -> float:
+        """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) on the grid.
+
+        Plain Voronoi cells of all robots charge ``|q - p_i|^2``; with cell ranges, the
+        part of a Voronoi cell beyond ``rho_i`` is charged ``rho_i^2`` instead.
+        """
+        ranges = cells.ranges(robots)
+        p = robots.positions
+        bounds = self.environment.bounds
+        whole, _ = self.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
+        _, mass, _, cost = cell_integrals(whole, p, self.h)
+        if ranges is None:
+            return float(cost.sum())
+        near, _ = self.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
+        _, near_mass, _, near_cost = cell_integrals(near, p, self.h)
+        return float((near_cost + ranges**2 * (mass - near_mass)).sum())
 
     # -- integration -----------------------------------------------------
 
@@ -305,7 +323,7 @@ def _fill_labels(lab, robot, row, k0, k1, free):
     lab[r[ok], col[ok]] = robot[pair][ok]
 
 
-class _Lazy(Sequence):
+class _Lazy(Sequence[Any]):
     """A read-only sequence whose items are computed on access (and cached)."""
 
     def __init__(self, n: int, item):

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .environment import Environment
+
+if TYPE_CHECKING:
+    from .engine import Engine
+    from .robots import Robots
+    from .scenario import CellSettings
 
 
 def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
@@ -40,25 +47,15 @@ def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np
     return env.clearance(positions) - np.asarray(radii, float)
 
 
-def coverage_cost(engine, robots, cells) -> float:
-    """The team's locational cost over the *whole* free space.
+def coverage_cost(engine: Engine, robots: Robots, cells: CellSettings) -> float:
+    """The team's locational cost over the *whole* free space, with either engine.
 
     Every free point is charged to its nearest robot, at ``|q - p_i|^2`` capped
     at ``rho_i^2`` when cells have a range ``rho_i`` (the limited-range cost of
     Cortes, Martinez and Bullo 2005); without a range it is the plain Voronoi
     cost. Unlike the cost summed over BUVC cells (which leave out buffers and
-    points beyond every range), it cannot fall by covering less.
+    points beyond every range), it cannot fall by covering less
+    (docs/method.md, "Cells, weights and buffers"). Each engine integrates it
+    its own way: :meth:`buvc.engine.Engine.coverage_cost`.
     """
-    from .cells import convex_cells
-    from .grid import cell_integrals
-
-    ranges = cells.ranges(robots)
-    bounds = engine.environment.bounds
-    p = robots.positions
-    whole, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
-    _, mass, _, cost = cell_integrals(whole, p, engine.h)
-    if ranges is None:
-        return float(cost.sum())
-    near, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
-    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h)
-    return float((near_cost + ranges**2 * (mass - near_mass)).sum())
+    return float(engine.coverage_cost(robots, cells))

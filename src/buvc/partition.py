@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,10 +12,13 @@ import numpy as np
 class Partition:
     """Every robot's cell with its integrals.
 
+    Both engines (:class:`buvc.engine.Engine`) fill every field with the same
+    meaning, except the three marked as one engine's extra.
+
     Attributes
     ----------
     engine
-        ``"grid"`` or ``"exact"``.
+        ``"grid"`` or ``"exact"``: which engine made it.
     positions
         ``(n, 2)`` the generators.
     areas, masses, costs
@@ -23,20 +27,21 @@ class Partition:
         ``(n, 2)``: ``c_i`` (``p_i`` where ``m_i = 0``).
     neighbors
         For each robot, the robots whose pairwise constraint forms an edge of its
-        convex (pre-obstacle) cell, sorted.
+        convex (pre-obstacle) cell that reaches into its range disc, sorted.
     polygons
         For each robot, the convex pre-obstacle cell as a counter-clockwise
         ``(k, 2)`` vertex array: the half-planes cut from the region's
         bounding box. The range disc (``ranges``) is not part of it.
-    geometries
-        Exact engine only: each cell as a shapely geometry (after obstacles,
-        range disk and visibility).
-    labels
-        Grid engine, on request: ``(ny, nx)`` int raster, robot index or -1.
-    extent
-        Grid engine: ``(xmin, xmax, ymin, ymax)`` of ``labels``.
     ranges
-        ``(n,)`` cell-range radius of each robot (``inf``: unlimited), or ``None``.
+        ``(n,)`` cell-range radius ``rho_i`` of each robot (``inf``: unlimited);
+        ``None`` only in a partition built by hand.
+    geometries
+        Exact engine's extra: each cell as a shapely geometry (after obstacles,
+        range disc and visibility).
+    labels
+        Grid engine's extra, on request: ``(ny, nx)`` int raster, robot index or -1.
+    extent
+        Grid engine's extra: ``(xmin, xmax, ymin, ymax)`` of ``labels``.
     """
 
     engine: str
@@ -45,8 +50,8 @@ class Partition:
     masses: np.ndarray
     centroids: np.ndarray
     costs: np.ndarray
-    neighbors: tuple[tuple[int, ...], ...]
-    polygons: tuple[np.ndarray, ...] = ()
+    neighbors: Sequence[tuple[int, ...]]
+    polygons: Sequence[np.ndarray] = ()
     geometries: tuple | None = None
     labels: np.ndarray | None = None
     extent: tuple[float, float, float, float] | None = field(default=None)

@@ -29,10 +29,10 @@ Rule = tuple[np.ndarray, np.ndarray]
 Integrand = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def _frozen(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
-    for a in arrays:
-        a.setflags(write=False)
-    return arrays
+def _frozen(points: np.ndarray, weights: np.ndarray) -> Rule:
+    points.setflags(write=False)
+    weights.setflags(write=False)
+    return points, weights
 
 
 @lru_cache(maxsize=1)
@@ -194,7 +194,7 @@ def integrate_adaptive(
     if len(tri) == 0 or total_area == 0.0:
         k = np.asarray(integrand(np.zeros((1, 1)), np.zeros((1, 1))))
         return np.zeros(1 if k.ndim == 2 else k.shape[0])
-    total = None
+    total = np.zeros(0)
     scale = None
     for level in range(max_levels + 1):
         pts = rule_points(tri, both[0])

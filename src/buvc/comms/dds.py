@@ -224,8 +224,9 @@ class DdsTransport:
         self._qos = {t: overrides.get(t, DEFAULT_QOS[t]) for t in self._topics}
         self._closed = False
         self._rejected = 0
-        self._domain = self._open_domain(config_xml(config))
-        self._participant = DomainParticipant(
+        # Entity handles; close() drops them (None) so that DDS deletes the entities.
+        self._domain: Any = self._open_domain(config_xml(config))
+        self._participant: Any = DomainParticipant(
             self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"))
         )
         if self._domain is None:
@@ -243,9 +244,10 @@ class DdsTransport:
         self._dds_topics: dict[str, Topic] = {}
         self._writers: dict[str, DataWriter] = {}
         self._readers: dict[str, DataReader] = {}
-        self._waitset = WaitSet(self._participant)
+        self._waitset: Any = WaitSet(self._participant)
         self._conditions = []
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
+        dds_topic: Topic
         for topic in self._topics:
             dds_topic = Topic(self._participant, dds_topic_name(topic, namespace), types[topic])
             self._dds_topics[topic] = dds_topic

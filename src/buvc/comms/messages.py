@@ -324,7 +324,7 @@ def topic_of(msg: object) -> str:
         If ``msg`` is not one of the four message types.
     """
     topic = getattr(type(msg), "topic", None)
-    if topic not in TOPICS or not isinstance(msg, TOPICS[topic]):
+    if not isinstance(topic, str) or topic not in TOPICS or not isinstance(msg, TOPICS[topic]):
         raise TypeError(f"not a buvc runtime message: {msg!r}")
     return topic
 
@@ -379,7 +379,7 @@ def idl_types() -> Mapping[str, type]:
     from cyclonedds.idl import types as t
     from cyclonedds.idl.annotations import final
 
-    vec2 = t.array[t.float64, 2]
+    vec2 = t.array[t.float64, 2]  # type: ignore[type-arg, valid-type]  # an IDL annotation
 
     @final
     @idl_dataclass

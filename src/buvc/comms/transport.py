@@ -5,12 +5,16 @@ participants of a run (the world and the agents). It is deliberately tiny:
 
 - ``publish(msg)`` sends one message on its topic (``msg.topic``);
 - ``poll()`` returns, without blocking, every message that arrived since the last poll;
+- ``wait(timeout)`` blocks until something can be polled (or ``timeout`` seconds pass);
+- ``wait_for_peers(count, timeout, topics)`` blocks until ``count`` other endpoints
+  publish and receive each topic (DDS discovery; at once on a bus);
 - ``close()`` releases it (idempotent; afterwards ``publish``/``poll`` raise
   :class:`TransportClosedError`); a transport is also a context manager.
 
 An endpoint never receives its own publications. Two implementations exist:
-:class:`InMemoryBus` endpoints (here, simulated time) and
-:class:`buvc.comms.dds.DdsTransport` (real processes over Cyclone DDS).
+:class:`InMemoryBus` endpoints (here, simulated time; safe to share between threads)
+and :class:`buvc.comms.dds.DdsTransport` (real processes over Cyclone DDS).
+:func:`check_transport` checks that a pair of connected transports keeps this contract.
 
 Examples
 --------
@@ -31,10 +35,12 @@ BusStats(published=1, delivered=1, dropped=0, pending=0)
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterable
+import threading
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Protocol, Self, runtime_checkable
+from typing import Any, Protocol, Self, runtime_checkable
 
 import numpy as np
 
@@ -47,11 +53,17 @@ class TransportClosedError(RuntimeError):
 
 @runtime_checkable
 class Transport(Protocol):
-    """What the runtime needs from a message transport.
+    """What the runtime (agents, the world's runner) needs from a message transport.
 
     Implementations must also be context managers (``__enter__`` returns the transport,
-    ``__exit__`` closes it).
+    ``__exit__`` closes it). Every method but ``close`` raises
+    :class:`TransportClosedError` once the transport is closed.
     """
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics this transport publishes and receives."""
+        ...
 
     def publish(self, msg: Message) -> None:
         """Send ``msg`` to every other endpoint subscribed to its topic."""
@@ -59,6 +71,17 @@ class Transport(Protocol):
 
     def poll(self) -> list[Message]:
         """Every message received since the previous call, oldest first; never blocks."""
+        ...
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` seconds until something can be polled; ``True`` if so."""
+        ...
+
+    def wait_for_peers(
+        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
+    ) -> bool:
+        """Block until each topic (default: all of :attr:`topics`) has ``count`` other
+        endpoints that publish and receive it; ``False`` on timeout."""
         ...
 
     def close(self) -> None:
@@ -144,7 +167,8 @@ class InMemoryBus:
         drop: float = 0.0,
         seed: int | np.random.Generator | None = None,
     ) -> None:
-        lo, hi = (delay_steps, delay_steps) if np.isscalar(delay_steps) else delay_steps
+        span: Any = (delay_steps, delay_steps) if np.isscalar(delay_steps) else delay_steps
+        lo, hi = span
         if int(lo) != lo or int(hi) != hi or not 0 <= lo <= hi:
             raise ValueError(f"delay_steps must be d >= 0 or (lo, hi) with 0 <= lo <= hi, "
                              f"got {delay_steps!r}")
@@ -157,6 +181,9 @@ class InMemoryBus:
         self._order = 0
         self._inboxes: dict[str, _Inbox] = {}
         self._counts = {"published": 0, "delivered": 0, "dropped": 0}
+        # Endpoints may live in different threads (a world and its agents): every
+        # change happens under this condition, and waiting endpoints are woken by it.
+        self._changed = threading.Condition()
 
     @property
     def step(self) -> int:
@@ -176,20 +203,24 @@ class InMemoryBus:
     @property
     def endpoints(self) -> tuple[str, ...]:
         """Names of the open endpoints, in creation order."""
-        return tuple(self._inboxes)
+        with self._changed:
+            return tuple(self._inboxes)
 
     @property
     def stats(self) -> BusStats:
         """A snapshot of the message counts."""
-        pending = sum(len(box.heap) for box in self._inboxes.values())
-        return BusStats(pending=pending, **self._counts)
+        with self._changed:
+            pending = sum(len(box.heap) for box in self._inboxes.values())
+            return BusStats(pending=pending, **self._counts)
 
     def tick(self, steps: int = 1) -> int:
         """Advance simulated time by ``steps`` (``>= 0``) and return the new step."""
         if int(steps) != steps or steps < 0:
             raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
-        self._step += int(steps)
-        return self._step
+        with self._changed:
+            self._step += int(steps)
+            self._changed.notify_all()
+            return self._step
 
     def endpoint(self, name: str, topics: Iterable[str] | str | None = None) -> InMemoryEndpoint:
         """A new transport attached to this bus.
@@ -206,37 +237,57 @@ class InMemoryBus:
         ValueError
             If ``name`` is taken or a topic is unknown.
         """
-        if name in self._inboxes:
-            raise ValueError(f"an open endpoint is already named {name!r}")
         chosen = check_topics(topics)
-        self._inboxes[name] = _Inbox(frozenset(chosen))
+        with self._changed:
+            if name in self._inboxes:
+                raise ValueError(f"an open endpoint is already named {name!r}")
+            self._inboxes[name] = _Inbox(frozenset(chosen))
+            self._changed.notify_all()
         return InMemoryEndpoint(self, name, chosen)
 
     # -- used by the endpoints ---------------------------------------------------------
 
     def _send(self, sender: str, topic: str, msg: Message) -> None:
-        self._counts["published"] += 1
-        lo, hi = self._delay
-        for name, box in self._inboxes.items():
-            if name == sender or topic not in box.topics:
-                continue
-            if self._drop > 0.0 and self._rng.random() < self._drop:
-                self._counts["dropped"] += 1
-                continue
-            delay = lo if lo == hi else int(self._rng.integers(lo, hi, endpoint=True))
-            heapq.heappush(box.heap, (self._step + delay, self._order, msg))
-            self._order += 1
+        with self._changed:
+            self._counts["published"] += 1
+            lo, hi = self._delay
+            for name, box in self._inboxes.items():
+                if name == sender or topic not in box.topics:
+                    continue
+                if self._drop > 0.0 and self._rng.random() < self._drop:
+                    self._counts["dropped"] += 1
+                    continue
+                delay = lo if lo == hi else int(self._rng.integers(lo, hi, endpoint=True))
+                heapq.heappush(box.heap, (self._step + delay, self._order, msg))
+                self._order += 1
+            self._changed.notify_all()
 
     def _receive(self, name: str) -> list[Message]:
-        heap = self._inboxes[name].heap
-        out = []
-        while heap and heap[0][0] <= self._step:
-            out.append(heapq.heappop(heap)[2])
-        self._counts["delivered"] += len(out)
-        return out
+        with self._changed:
+            heap = self._inboxes[name].heap
+            out = []
+            while heap and heap[0][0] <= self._step:
+                out.append(heapq.heappop(heap)[2])
+            self._counts["delivered"] += len(out)
+            return out
 
     def _detach(self, name: str) -> None:
-        del self._inboxes[name]  # its undelivered copies are discarded
+        with self._changed:
+            del self._inboxes[name]  # its undelivered copies are discarded
+            self._changed.notify_all()
+
+    def _has_due(self, name: str) -> bool:
+        heap = self._inboxes[name].heap
+        return bool(heap) and heap[0][0] <= self._step
+
+    def _peers(self, name: str, topic: str) -> int:
+        return sum(1 for other, box in self._inboxes.items()
+                   if other != name and topic in box.topics)
+
+    def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
+        """Block (wall clock) until ``ready()`` holds under the lock, at most ``timeout`` s."""
+        with self._changed:
+            return self._changed.wait_for(ready, max(float(timeout), 0.0))
 
 
 class InMemoryEndpoint:
@@ -291,6 +342,32 @@ class InMemoryEndpoint:
         self._check_open()
         return self._bus._receive(self._name)
 
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` seconds (wall clock) until a copy is due; ``True`` if so.
+
+        Copies become due when another thread publishes or ticks the bus; in a single
+        thread, a ``False`` answer simply costs ``timeout``.
+        """
+        self._check_open()
+        return self._bus._wait_until(lambda: self._closed or self._bus._has_due(self._name),
+                                     timeout) and not self._closed
+
+    def wait_for_peers(
+        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
+    ) -> bool:
+        """Block until ``count`` other endpoints of the bus have each of ``topics``.
+
+        ``topics`` defaults to this endpoint's; on a bus, an endpoint is "discovered" as
+        soon as it exists. Returns ``False`` on timeout.
+        """
+        self._check_open()
+        chosen = self._topics if topics is None else check_topics(topics)
+        unknown = set(chosen) - set(self._topics)
+        if unknown:
+            raise ValueError(f"endpoint {self._name!r} has no topic {sorted(unknown)[0]!r}")
+        return self._bus._wait_until(
+            lambda: all(self._bus._peers(self._name, t) >= count for t in chosen), timeout)
+
     def close(self) -> None:
         """Detach from the bus, discarding undelivered copies. Idempotent."""
         if not self._closed:
@@ -311,3 +388,59 @@ class InMemoryEndpoint:
     def _check_open(self) -> None:
         if self._closed:
             raise TransportClosedError(f"endpoint {self._name!r} is closed")
+
+
+def check_transport(a: Transport, b: Transport, timeout: float = 10.0) -> None:
+    """Check that two connected, freshly opened transports keep the :class:`Transport` contract.
+
+    ``a`` and ``b`` must share the ``state`` topic (on one bus, or one DDS domain) and
+    be otherwise idle. Both are closed at the end. In the spirit of Gymnasium's
+    ``check_env``: call it on a new implementation before running agents over it.
+
+    Raises
+    ------
+    buvc.errors.ContractError
+        Naming the first rule that does not hold.
+
+    Examples
+    --------
+    >>> bus = InMemoryBus()
+    >>> check_transport(bus.endpoint("a"), bus.endpoint("b"))
+    """
+    from ..errors import ContractError
+    from .messages import RobotState
+
+    def need(ok: bool, rule: str) -> None:
+        if not ok:
+            raise ContractError(f"{type(a).__name__}: {rule}")
+
+    for t in (a, b):
+        need(isinstance(t, Transport), "is not a Transport (missing methods)")
+        need("state" in t.topics, "has no 'state' topic")
+    need(a.wait_for_peers(1, timeout, ("state",)), "wait_for_peers(1) timed out")
+    need(b.wait_for_peers(1, timeout, ("state",)), "wait_for_peers(1) timed out")
+    need(isinstance(b.poll(), list), "poll() must return a list")
+    sent = [RobotState(7, (1.0, 2.0), seq=k) for k in range(3)]
+    deadline = time.monotonic() + timeout
+    got: list[Message] = []
+    for msg in sent:
+        a.publish(msg)
+    while len(got) < len(sent) and time.monotonic() < deadline:
+        if b.wait(max(deadline - time.monotonic(), 0.0)):
+            got += b.poll()
+    need(got == sent, f"published {sent} but the peer polled {got}")
+    need(all(m not in sent for m in a.poll()), "an endpoint received its own message")
+    t0 = time.monotonic()
+    need(not b.wait(0.05), "wait() reported a message when none was sent")
+    need(time.monotonic() - t0 >= 0.04, "wait(timeout) returned early with nothing to poll")
+    with a as entered:
+        need(entered is a, "__enter__ must return the transport")
+    for t in (a, b):
+        t.close()
+        t.close()  # idempotent
+        for call in (t.poll, lambda t=t: t.publish(sent[0]), lambda t=t: t.wait(0.0)):
+            try:
+                call()
+            except TransportClosedError:
+                continue
+            need(False, "a closed transport must raise TransportClosedError")

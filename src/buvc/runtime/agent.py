@@ -280,7 +280,9 @@ def agent_step(
         step = moved.positions[0] - p
         exact = not cut and ctrl.type in ("single_integrator", "double_integrator")
         velocity = moved.velocities[0] if exact else step / ctrl.dt
-    command = Command(state.id, tuple(targets[0]), tuple(velocity), stamp=now, seq=own_pose.seq)
+    target = (float(targets[0, 0]), float(targets[0, 1]))
+    command = Command(state.id, target, (float(velocity[0]), float(velocity[1])), stamp=now,
+                      seq=own_pose.seq)
     new_state = replace(
         state, neighbours=table, previous=own_pose.position, steps=state.steps + 1,
         area=float(part.areas[0]), clipped=bool(cut),

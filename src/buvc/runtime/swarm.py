@@ -274,7 +274,7 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
     all discovered within ``startup_timeout`` (then nothing ran).
     """
     dt = world.scenario.controller.dt
-    due = {}
+    due: dict[int, list[int]] = {}
     for i, t in kills:
         due.setdefault(step_of(t, dt), []).append(int(i))
     count = world.n if agents is None else agents

@@ -91,12 +91,18 @@ class SwarmResult(RunResult):
             out[ok] = row[ok]
         return out
 
+    def alive_mask(self) -> np.ndarray:
+        """``alive``, or every robot alive at every iteration when it was not recorded."""
+        if self.alive is not None:
+            return self.alive
+        return np.ones(self.positions.shape[:2], dtype=bool)
+
     def summary(self) -> dict:
         """The ``buvc run --json`` keys, plus ``alive``, ``events`` and ``messages``."""
         s = super().summary()
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
+        s["alive"] = [int(i) for i in np.flatnonzero(self.alive_mask()[-1])]
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         return s
@@ -105,7 +111,7 @@ class SwarmResult(RunResult):
         """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
         m = super().metrics()
         m["summary"] = self.summary()
-        m["alive"] = self.alive.astype(int).tolist()
+        m["alive"] = self.alive_mask().astype(int).tolist()
         return _nan_to_none(m)
 
 
@@ -353,7 +359,7 @@ class World:
         # boundary can touch it (the ray cast is the expensive part).
         reach = env.clearance(self._pos[idx]) - self.radii[idx]
         wall = np.zeros(len(idx), dtype=bool)
-        for k in np.flatnonzero(has & (np.hypot(*steps.T) >= reach)):
+        for k in np.flatnonzero(has & (np.hypot(*steps.T) >= reach)).tolist():
             steps[k], wall[k] = safe_step(self._pos[idx[k]], steps[k], float(self.radii[idx[k]]),
                                           env, _NO_CELL, np.inf, margin=0.0)
         vel[wall] = steps[wall] / ctrl.dt

@@ -203,6 +203,6 @@ def animate_run(result, path: str | Path, stride: int | None = None, fps: float 
     path.parent.mkdir(parents=True, exist_ok=True)
     if kind == ".gif":
         _write_gif(frames, path, fps)
-    else:
+    elif ffmpeg is not None:  # found above, or an error was raised
         _write_mp4(frames, path, fps, ffmpeg)
     return path

@@ -105,8 +105,9 @@ def draw_world(ax, environment, zorder: float = 2.0) -> dict:
 
     from ..environment import Circle as CircleShape
 
-    patches = []
+    patches: list[Circle | PathPatch] = []
     for ob in environment.obstacles:
+        patch: Circle | PathPatch
         if isinstance(ob, CircleShape):
             patch = Circle(ob.center, ob.radius)
         else:
@@ -230,15 +231,15 @@ def legend_handles(scenario, trajectories: bool = False) -> list:
     from matplotlib.patches import Patch
 
     c = scenario.cells
-    handles = []
+    handles: list[Patch | Line2D] = []
     if c.kind != "voronoi" or c.communication_range is not None or c.cell_range is not None:
-        handles.append(Patch(facecolor=style.rgb(style.BUFFER), edgecolor="none",
+        handles.append(Patch(facecolor=tuple(style.rgb(style.BUFFER)), edgecolor="none",
                              label="buffer / no cell (free space)"))
     env = scenario.environment
     if env.obstacles or env.region.holes:
         handles.append(Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"))
     if scenario.cells.visibility:
-        handles.append(Patch(facecolor=style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5),
+        handles.append(Patch(facecolor=tuple(style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5)),
                              edgecolor=style.INVISIBLE_STRIPE, hatch="////",
                              label="not visible (shadowed)"))
     handles.append(Line2D([], [], linestyle="none", marker="o", markersize=8,

@@ -94,7 +94,7 @@ def new_figure(figsize: tuple[float, float], dpi: float, layout: str | None = "c
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)  # type: ignore[arg-type]  # a name
     FigureCanvasAgg(fig)
     return fig
 
