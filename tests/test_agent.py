@@ -9,6 +9,7 @@ import pytest
 import buvc
 from buvc.comms.messages import Pose, RobotState
 from buvc.controllers import MotionState
+from buvc.core import advance, choose_targets
 from buvc.runtime.agent import (
     AgentSettings,
     AgentState,
@@ -19,7 +20,6 @@ from buvc.runtime.agent import (
     parse_delay,
 )
 from buvc.runtime.swarm import parse_join, parse_kill
-from buvc.sim import _advance, choose_targets
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def test_fresh_agent_computes_what_the_simulation_computes(paper6):
     pos = sc.robots.positions
     part = eng.partition(sc.robots, sc.cells)
     targets, _ = choose_targets(sc, part, pos, pos)
-    moved, _ = _advance(sc, MotionState.at_rest(pos), targets, part, sc.robots)
+    moved, _ = advance(sc, MotionState.at_rest(pos), targets, part, sc.robots.radii)
     everyone = _states(sc, pos)
     for i in range(sc.robots.n):
         state = AgentState.initial(sc, i)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,6 +150,73 @@ class RunResult:
         from .viz import animate_run
 
         return animate_run(self, path, **kwargs)
+
+
+@dataclass(frozen=True, eq=False)
+class SwarmResult(RunResult):
+    """A :class:`~buvc.result.RunResult` of a distributed run.
+
+    Robots are columns ``0..n-1`` (the scenario's team, then the joiners in order).
+
+    Attributes
+    ----------
+    alive
+        ``(K, n)`` whether each robot was in the world at each recorded step.
+    events
+        What happened, e.g. ``"k=30: robot 4 removed (no command for 3 steps)"``.
+    messages
+        Message statistics of the agents' link (in-memory runs), or ``None``.
+    partition_ids
+        The robot ids of each of :attr:`partitions` (their rows).
+    """
+
+    alive: np.ndarray | None = None
+    events: tuple[str, ...] = ()
+    messages: Mapping | None = None
+    partition_ids: tuple[tuple[int, ...], ...] = ()
+
+    @property
+    def mean_errors(self) -> np.ndarray:
+        """``(K,)`` mean position error of the robots present at each step."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmean(self.errors, axis=1)
+
+    @property
+    def final_positions(self) -> np.ndarray:
+        """Each robot's last recorded position (where a crashed one was removed)."""
+        out = np.full(self.positions.shape[1:], np.nan)
+        for row in self.positions:
+            ok = ~np.isnan(row[:, 0])
+            out[ok] = row[ok]
+        return out
+
+    def summary(self) -> dict:
+        """The ``buvc run --json`` keys, plus ``alive``, ``events`` and ``messages``."""
+        s = super().summary()
+        s["final_positions"] = self.final_positions.tolist()
+        s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
+        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
+        s["events"] = list(self.events)
+        s["messages"] = None if self.messages is None else dict(self.messages)
+        return s
+
+    def metrics(self) -> dict:
+        """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
+        m = super().metrics()
+        m["summary"] = self.summary()
+        m["alive"] = self.alive.astype(int).tolist()
+        return nan_to_none(m)
+
+
+def nan_to_none(x):
+    if isinstance(x, float):
+        return None if math.isnan(x) else x
+    if isinstance(x, dict):
+        return {k: nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [nan_to_none(v) for v in x]
+    return x
 
 
 def _finite(x) -> float | None:

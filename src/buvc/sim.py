@@ -4,6 +4,8 @@ Each iteration ``k``: partition the free space at the current positions (grid
 engine), record the metrics, choose each robot's target (its centroid, or the
 obstacle strategy's substitute), ask the controller for a step, and shorten
 that step so the robot stays inside its own convex cell and its safe set.
+Every part of the iteration is :mod:`buvc.core`'s; this module is its
+centralized driver.
 """
 
 from __future__ import annotations
@@ -11,62 +13,26 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-import numpy as np
-
-from .controllers import MotionState, desired_steps
+from .controllers import MotionState
+from .core import (
+    COST_SETTLED,
+    KEEP_ALL_PARTITIONS,
+    STABLE_ITERATIONS,
+    STALL_ITERATIONS,
+    Recorder,
+    StopState,
+    advance,
+    choose_targets,
+    strategy_step,
+    update_stop,
+    wall_margin,
+)
 from .engine import make_engine
-from .metrics import clearances, coverage_cost, min_pair_gap
-from .motion import safe_step
 from .result import RunResult
-from .robots import Robots
 from .scenario import Scenario
-from .strategies import paper_target, project_target
 
-STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
-COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
-STALL_ITERATIONS = 25  # no robot moving for this long ends a run
-KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
-
-
-def strategy_step(scenario: Scenario) -> float:
-    """Algorithm 1's ``delta``: the scenario's ``obstacle_step`` or 5 % of the region."""
-    step = scenario.obstacle_step
-    return float(step) if step else 0.05 * scenario.environment.size
-
-
-def wall_margin(scenario: Scenario) -> float:
-    """Gap kept between a robot and walls, beyond its radius: 1e-3 of the region.
-
-    Steps stop this far short of contact, so robots never touch a wall, and
-    targets are chosen with the same margin so they stay reachable.
-    """
-    return 1e-3 * scenario.environment.size
-
-
-def choose_targets(
-    scenario, partition, positions, previous, rows=None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each robot's target and whether it is a substitute for the centroid.
-
-    ``rows`` (default: every robot) limits the work to those robots; the partition
-    then needs rows only for them (a distributed agent passes ``rows=(0,)`` with its
-    own one-robot cell, and itself plus its neighbours as ``positions``).
-    """
-    env = scenario.environment
-    radii = scenario.robots.radii + wall_margin(scenario)
-    ranges = partition.ranges
-    targets = partition.centroids.copy()
-    for i in range(len(positions)) if rows is None else rows:
-        c = partition.centroids[i]
-        if scenario.obstacle_strategy == "paper":
-            targets[i] = paper_target(
-                i, positions, previous, c, radii[i], env, strategy_step(scenario)
-            )
-        else:
-            rng = np.inf if ranges is None else ranges[i]
-            targets[i] = project_target(positions[i], c, radii[i], env, partition.polygons[i], rng)
-    substituted = np.hypot(*(targets - partition.centroids).T) > 1e-12
-    return targets, substituted
+__all__ = ["COST_SETTLED", "KEEP_ALL_PARTITIONS", "STABLE_ITERATIONS", "STALL_ITERATIONS",
+           "choose_targets", "run", "strategy_step", "wall_margin"]
 
 
 def run(
@@ -100,109 +66,23 @@ def run(
         scenario = scenario.replace(seed=int(seed))
     eng = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots
-    env = scenario.environment
-    tol = scenario.stop.tolerance
-    n = team.n
-    state = MotionState.at_rest(team.positions)
-    previous = state.positions.copy()
-    series: dict[str, list] = {k: [] for k in (
-        "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-        "areas", "masses", "gaps", "clear", "clipped", "subst", "coverage")}
-    partitions, part_iters = [], []
-    stable = still = 0
-    converged = stalled = False
+    motion = MotionState.at_rest(team.positions)
+    previous = motion.positions.copy()
+    rec = Recorder(scenario, eng)
+    stop = StopState()
     clipped = 0
-    k = 0
     while True:
-        robots = team.with_positions(state.positions)
+        robots = team.with_positions(motion.positions)
         part = eng.partition(robots, scenario.cells)
-        targets, subst = choose_targets(scenario, part, state.positions, previous)
-        terr = np.hypot(*(state.positions - targets).T)
-        _record(series, state, targets, part, terr, subst, clipped, team, env)
-        series["coverage"].append(coverage_cost(eng, robots, scenario.cells))
-        if n <= KEEP_ALL_PARTITIONS or k == 0:
-            partitions.append(part)
-            part_iters.append(k)
+        targets, _ = choose_targets(scenario, part, motion.positions, previous)
+        sample = rec.record(robots, motion.headings, targets, part, clipped)
         if progress is not None:
-            progress(k, part.cost, float(part.position_errors.mean()))
-        costs = series["costs"]
-        # Stable: the error is below tolerance and the cost has stopped falling.
-        settled = len(costs) < 2 or costs[-2] - costs[-1] <= COST_SETTLED * abs(costs[-1])
-        stable = stable + 1 if terr.mean() < tol and settled else 0
-        if stable >= STABLE_ITERATIONS:
-            converged = True
+            progress(sample.iteration, part.cost, float(sample.errors.mean()))
+        stop = update_stop(stop, scenario.stop, sample)
+        if stop.done:
             break
-        if k >= scenario.stop.max_iterations or still >= STALL_ITERATIONS:
-            stalled = still >= STALL_ITERATIONS
-            break
-        state, clipped = _advance(scenario, state, targets, part, robots)
-        moved = np.hypot(*(state.positions - series["positions"][-1]).T).max()
-        still = still + 1 if moved < 1e-9 else 0
-        previous = series["positions"][-1]
-        k += 1
-    if part_iters[-1] != k:
-        partitions.append(part)
-        part_iters.append(k)
-    arr = {key: np.array(val) for key, val in series.items()}
-    return RunResult(
-        scenario=scenario,
-        converged=converged,
-        stalled=stalled,
-        iterations=k,
-        positions=arr["positions"],
-        headings=arr["headings"],
-        targets=arr["targets"],
-        centroids=arr["centroids"],
-        costs=arr["costs"],
-        errors=arr["errors"],
-        target_errors=arr["target_errors"],
-        areas=arr["areas"],
-        masses=arr["masses"],
-        pair_gaps=arr["gaps"],
-        clearances=arr["clear"],
-        clipped=arr["clipped"],
-        substituted=arr["subst"],
-        partitions=tuple(partitions),
-        partition_iterations=tuple(part_iters),
-        seconds=time.perf_counter() - t0,
-        engine=eng,
-        coverage_costs=arr["coverage"],
-    )
-
-
-def _record(series, state, targets, part, terr, subst, clipped, team: Robots, env) -> None:
-    series["positions"].append(state.positions.copy())
-    series["headings"].append(state.headings.copy())
-    series["targets"].append(targets)
-    series["centroids"].append(part.centroids)
-    series["costs"].append(part.cost)
-    series["errors"].append(part.position_errors)
-    series["target_errors"].append(terr)
-    series["areas"].append(part.areas)
-    series["masses"].append(part.masses)
-    series["gaps"].append(min_pair_gap(state.positions, team.radii))
-    series["clear"].append(float(clearances(state.positions, team.radii, env).min()))
-    series["clipped"].append(clipped)
-    series["subst"].append(subst)
-
-
-def _advance(scenario: Scenario, state: MotionState, targets, part, robots: Robots):
-    """One control step for every robot, each clipped to its cell and safe set."""
-    ctrl = scenario.controller
-    steps, vel, headings = desired_steps(ctrl, state, targets)
-    ranges = part.ranges
-    new_p = state.positions.copy()
-    new_v = vel.copy()
-    clipped = 0
-    for i in range(robots.n):
-        rng = np.inf if ranges is None else float(ranges[i])
-        step, cut = safe_step(
-            state.positions[i], steps[i], float(robots.radii[i]), scenario.environment,
-            part.polygons[i], rng, margin=wall_margin(scenario),
-        )
-        new_p[i] = state.positions[i] + step
-        if cut:
-            clipped += 1
-            # Brake: the velocity is what the shortened step achieved.
-            new_v[i] = step / ctrl.dt
-    return MotionState(new_p, new_v, headings), clipped
+        previous = motion.positions
+        motion, cut = advance(scenario, motion, targets, part, team.radii)
+        clipped = int(cut.sum())
+    rec.keep_last()
+    return rec.result(stop, rec.iterations, time.perf_counter() - t0)

@@ -13,10 +13,10 @@ Each control step ``k`` the agent
    forgets those older than a timeout and ignores those out of communication range;
 3. computes **only its own cell** with :meth:`buvc.grid.GridEngine.cell` (itself plus
    the neighbours it knows), picks its target with the simulation's own code
-   (:func:`buvc.sim.choose_targets` for its row: the obstacle strategies of
+   (:func:`buvc.core.choose_targets` for its row: the obstacle strategies of
    :mod:`buvc.strategies`) and takes the simulation's control step for its robot
-   (``buvc.sim._advance``: :func:`buvc.controllers.desired_steps`, shortened by
-   :func:`buvc.motion.safe_step` to the cell and the safe set);
+   (:func:`buvc.core.advance`: :func:`buvc.controllers.desired_steps`, shortened by
+   :func:`buvc.core.safe_steps` to the cell and the safe set);
 4. sends a :class:`~buvc.comms.messages.Command`: the target and the velocity
    ``step / dt`` that the world applies for one ``dt``.
 
@@ -44,9 +44,9 @@ import numpy as np
 from ..cells import BOX, clip_polygons, halfplanes
 from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
+from ..core import advance, choose_targets
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
-from ..sim import _advance, choose_targets
 
 #: Default neighbour timeout, in control steps (``timeout = TIMEOUT_STEPS * dt``).
 TIMEOUT_STEPS = 20
@@ -276,7 +276,8 @@ def agent_step(
         want = desired_steps(ctrl, motion, targets)[0][0]
         step, velocity, cut = np.zeros(2), np.zeros(2), bool(np.any(want != 0))
     else:
-        moved, cut = _advance(local, motion, targets, safe_part, robots.subset([0]))
+        moved, shortened = advance(local, motion, targets, safe_part, robots.radii[:1])
+        cut = bool(shortened[0])
         step = moved.positions[0] - p
         exact = not cut and ctrl.type in ("single_integrator", "double_integrator")
         velocity = moved.velocities[0] if exact else step / ctrl.dt

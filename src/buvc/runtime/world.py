@@ -12,11 +12,12 @@ without a command for ``missing_limit`` consecutive steps is declared crashed an
 removed. Joins put a new robot at a given point at a given time.
 
 It records the same series as :func:`buvc.sim.run` (from its own full partition of the
-live robots) and stops with the same rule: mean distance to the commanded targets below
-``stop.tolerance`` with the cost no longer falling (``COST_SETTLED``) for
-``STABLE_ITERATIONS`` steps, or ``stop.max_iterations``, or no motion for
-``STALL_ITERATIONS`` steps. The result is a :class:`SwarmResult`, a
-:class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
+live robots) and stops with the same rule, both from :mod:`buvc.core`
+(:class:`~buvc.core.Recorder`, :func:`~buvc.core.update_stop`): mean distance to the
+commanded targets below ``stop.tolerance`` with the cost no longer falling
+(``COST_SETTLED``) for ``STABLE_ITERATIONS`` steps, or ``stop.max_iterations``, or no
+motion for ``STALL_ITERATIONS`` steps. The result is a :class:`~buvc.result.SwarmResult`,
+a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
 the series and ``null`` in ``metrics.json``).
 
 ``python -m buvc.runtime.world SCENARIO --domain D ...`` runs a world over Cyclone DDS
@@ -27,11 +28,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
-import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -39,84 +38,16 @@ import numpy as np
 
 from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
+from ..core import Recorder, StopState, safe_steps, update_stop
 from ..engine import make_engine
-from ..metrics import clearances, coverage_cost, min_pair_gap
-from ..motion import safe_step
-from ..result import RunResult
+from ..metrics import clearances
+from ..result import SwarmResult, nan_to_none
 from ..robots import Robots
 from ..scenario import Scenario
-from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
 from .agent import TIMEOUT_STEPS, robot_parameters
 from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
 
-_NO_CELL = np.zeros((0, 2))
-
-
-@dataclass(frozen=True, eq=False)
-class SwarmResult(RunResult):
-    """A :class:`~buvc.result.RunResult` of a distributed run.
-
-    Robots are columns ``0..n-1`` (the scenario's team, then the joiners in order).
-
-    Attributes
-    ----------
-    alive
-        ``(K, n)`` whether each robot was in the world at each recorded step.
-    events
-        What happened, e.g. ``"k=30: robot 4 removed (no command for 3 steps)"``.
-    messages
-        Message statistics of the agents' link (in-memory runs), or ``None``.
-    partition_ids
-        The robot ids of each of :attr:`partitions` (their rows).
-    """
-
-    alive: np.ndarray | None = None
-    events: tuple[str, ...] = ()
-    messages: Mapping | None = None
-    partition_ids: tuple[tuple[int, ...], ...] = ()
-
-    @property
-    def mean_errors(self) -> np.ndarray:
-        """``(K,)`` mean position error of the robots present at each step."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmean(self.errors, axis=1)
-
-    @property
-    def final_positions(self) -> np.ndarray:
-        """Each robot's last recorded position (where a crashed one was removed)."""
-        out = np.full(self.positions.shape[1:], np.nan)
-        for row in self.positions:
-            ok = ~np.isnan(row[:, 0])
-            out[ok] = row[ok]
-        return out
-
-    def summary(self) -> dict:
-        """The ``buvc run --json`` keys, plus ``alive``, ``events`` and ``messages``."""
-        s = super().summary()
-        s["final_positions"] = self.final_positions.tolist()
-        s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
-        s["events"] = list(self.events)
-        s["messages"] = None if self.messages is None else dict(self.messages)
-        return s
-
-    def metrics(self) -> dict:
-        """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
-        m = super().metrics()
-        m["summary"] = self.summary()
-        m["alive"] = self.alive.astype(int).tolist()
-        return _nan_to_none(m)
-
-
-def _nan_to_none(x):
-    if isinstance(x, float):
-        return None if math.isnan(x) else x
-    if isinstance(x, dict):
-        return {k: _nan_to_none(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_nan_to_none(v) for v in x]
-    return x
+__all__ = ["SwarmResult", "World", "main"]
 
 
 @dataclass(frozen=True)
@@ -185,16 +116,11 @@ class World:
         self._holdoff = int(holdoff)
         self._join_lead = int(join_lead)
         self._changed = -self._holdoff
-        self._rows: dict[str, list] = {k: [] for k in (
-            "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-            "areas", "masses", "gaps", "clear", "clipped", "subst", "alive", "coverage")}
-        self._parts: list = []
-        self._part_iters: list[int] = []
-        self._part_ids: list[tuple[int, ...]] = []
+        self._rec = Recorder(scenario, self.engine, n, masked=True)
+        self._stop = StopState()
         self.events: list[str] = []
         self.step = 0
-        self._stable = self._still = self._clipped = 0
-        self.converged = self.stalled = self.done = False
+        self._clipped = 0
         self._t0 = time.perf_counter()
 
     @property
@@ -213,9 +139,21 @@ class World:
         return [int(i) for i in np.flatnonzero(self._alive)]
 
     @property
+    def converged(self) -> bool:
+        return self._stop.converged
+
+    @property
+    def stalled(self) -> bool:
+        return self._stop.stalled
+
+    @property
+    def done(self) -> bool:
+        return self._stop.done
+
+    @property
     def target_error(self) -> float:
         """Mean distance of the live robots to their targets at the last recorded step."""
-        rows = self._rows["target_errors"]
+        rows = self._rec.rows["target_errors"]
         return float(np.nanmean(rows[-1])) if rows else float("nan")
 
     @property
@@ -270,76 +208,28 @@ class World:
         cmds = {i: c for i, c in commands.items() if c.seq == self.step and self._alive[i]}
         live = self.live
         if not live:
-            self.done = True
+            self._stop = StopState(done=True)
             return True
         for i, c in cmds.items():
             self._target[i] = c.target
         for i in live:
             if np.isnan(self._target[i, 0]):
                 self._target[i] = self._pos[i]
-        self._record(live)
-        terr = np.hypot(*(self._pos[live] - self._target[live]).T)
-        costs = self._rows["costs"]
-        settled = len(costs) < 2 or costs[-2] - costs[-1] <= COST_SETTLED * abs(costs[-1])
-        low = terr.mean() < self.scenario.stop.tolerance
-        self._stable = self._stable + 1 if low and settled else 0
-        if self._stable >= STABLE_ITERATIONS and self.step >= self._changed + self._holdoff:
-            self.converged = self.done = True
-        elif self.step >= self.scenario.stop.max_iterations or self._still >= STALL_ITERATIONS:
-            self.stalled = self._still >= STALL_ITERATIONS
-            self.done = True
+        robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
+        part = self.engine.partition(robots, self.scenario.cells)
+        sample = self._rec.record(robots, self._head[live], self._target[live], part,
+                                  self._clipped, alive=self._alive)
+        hold = self.step < self._changed + self._holdoff
+        self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
-            self._keep_partition(force=True)
+            self._rec.keep_last()
             return True
         self._advance(live, cmds)
         return False
 
-    def _record(self, live: list[int]) -> None:
-        sc = self.scenario
-        rows, n = self._rows, self.n
-        robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
-        part = self.engine.partition(robots, sc.cells)
-        self._last_part = (part, tuple(live))
-
-        def pad(values, shape=()):
-            out = np.full((n, *shape), np.nan)
-            out[live] = values
-            return out
-
-        terr = np.hypot(*(self._pos[live] - self._target[live]).T)
-        rows["positions"].append(pad(self._pos[live], (2,)))
-        rows["headings"].append(pad(self._head[live]))
-        rows["targets"].append(pad(self._target[live], (2,)))
-        rows["centroids"].append(pad(part.centroids, (2,)))
-        rows["costs"].append(part.cost)
-        rows["coverage"].append(coverage_cost(self.engine, robots, sc.cells) if live else 0.0)
-        rows["errors"].append(pad(part.position_errors))
-        rows["target_errors"].append(pad(terr))
-        rows["areas"].append(pad(part.areas))
-        rows["masses"].append(pad(part.masses))
-        rows["gaps"].append(min_pair_gap(self._pos[live], self.radii[live]))
-        clear = clearances(self._pos[live], self.radii[live], sc.environment)
-        rows["clear"].append(float(clear.min()) if len(live) else np.inf)
-        rows["clipped"].append(self._clipped)
-        subst = np.zeros(n, dtype=bool)
-        subst[live] = np.hypot(*(self._target[live] - part.centroids).T) > 1e-12
-        rows["subst"].append(subst)
-        rows["alive"].append(self._alive.copy())
-        self._keep_partition()
-
-    def _keep_partition(self, force: bool = False) -> None:
-        part, ids = self._last_part
-        if self._part_iters and self._part_iters[-1] == self.step:
-            return
-        if force or self.n <= KEEP_ALL_PARTITIONS or self.step == 0:
-            self._parts.append(part)
-            self._part_iters.append(self.step)
-            self._part_ids.append(ids)
-
     def _advance(self, live: list[int], cmds: Mapping[int, Command]) -> None:
         ctrl = self.scenario.controller
         env = self.scenario.environment
-        before = self._pos.copy()
         idx = np.array(live)
         motion = MotionState(self._pos[idx], self._vel[idx], self._head[idx])
         want, _, headings = desired_steps(ctrl, motion, self._target[idx])
@@ -353,9 +243,9 @@ class World:
         # boundary can touch it (the ray cast is the expensive part).
         reach = env.clearance(self._pos[idx]) - self.radii[idx]
         wall = np.zeros(len(idx), dtype=bool)
-        for k in np.flatnonzero(has & (np.hypot(*steps.T) >= reach)):
-            steps[k], wall[k] = safe_step(self._pos[idx[k]], steps[k], float(self.radii[idx[k]]),
-                                          env, _NO_CELL, np.inf, margin=0.0)
+        near = np.flatnonzero(has & (np.hypot(*steps.T) >= reach))
+        steps[near], wall[near] = safe_steps(env, self._pos[idx[near]], steps[near],
+                                             self.radii[idx[near]], margin=0.0)
         vel[wall] = steps[wall] / ctrl.dt
         off = np.hypot(*(steps - want).T) > 1e-9 * np.hypot(*want.T) + 1e-15
         self._clipped = int(np.count_nonzero(has & (wall | off)))
@@ -369,28 +259,14 @@ class World:
                 self._changed = self.step
                 self.events.append(f"k={self.step}: robot {i} removed "
                                    f"(no command for {self._missing_limit} steps)")
-        both = [i for i in live if self._alive[i]]
-        moved = np.hypot(*(self._pos[both] - before[both]).T).max(initial=0.0)
-        self._still = self._still + 1 if moved < 1e-9 else 0
         self.step += 1
 
     def result(self, messages: Mapping | None = None) -> SwarmResult:
         """The run so far as a :class:`SwarmResult`."""
-        arr = {k: np.array(v) for k, v in self._rows.items()}
         team = Robots(self._start, self.radii, self.uncertainties)
-        return SwarmResult(
-            scenario=self.scenario.replace(robots=team),
-            converged=self.converged, stalled=self.stalled, iterations=self.step,
-            positions=arr["positions"], headings=arr["headings"], targets=arr["targets"],
-            centroids=arr["centroids"], costs=arr["costs"], errors=arr["errors"],
-            target_errors=arr["target_errors"], areas=arr["areas"], masses=arr["masses"],
-            pair_gaps=arr["gaps"], clearances=arr["clear"], clipped=arr["clipped"],
-            substituted=arr["subst"], partitions=tuple(self._parts),
-            partition_iterations=tuple(self._part_iters),
-            seconds=time.perf_counter() - self._t0, engine=self.engine, alive=arr["alive"],
-            coverage_costs=arr["coverage"],
-            events=tuple(self.events), messages=messages, partition_ids=tuple(self._part_ids),
-        )
+        return self._rec.result(self._stop, self.step, time.perf_counter() - self._t0,
+                                scenario=self.scenario.replace(robots=team),
+                                events=tuple(self.events), messages=messages)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -447,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = world.result()
     if args.out:
         result.save(args.out)
-    print(json.dumps(_nan_to_none(result.summary())), flush=True)
+    print(json.dumps(nan_to_none(result.summary())), flush=True)
     return 0
 
 

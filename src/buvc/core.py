@@ -1,0 +1,450 @@
+"""The one iteration core below every driver: targets, the safe advance, the record,
+the stop rule and the result.
+
+Every driver of a coverage run -- the simulation (:func:`buvc.sim.run`), the world
+process (:class:`buvc.runtime.world.World`), one robot's agent
+(:func:`buvc.runtime.agent.agent_step`), a robot bridge -- repeats the same
+iteration, and each part of it lives here, once:
+
+1. partition at the positions the driver *plans* with (an engine's ``partition`` or
+   ``cell``; not part of the core);
+2. :func:`choose_targets`: each robot's target, its centroid or the obstacle
+   strategy's substitute (:mod:`buvc.strategies`);
+3. :meth:`Recorder.record`: one row of every series (positions, targets, centroids,
+   costs, errors, areas, masses, pair gaps, clearances, clipped steps, substitutes,
+   the whole-space coverage cost, and an ``alive`` mask for robots that are absent);
+   it returns the :class:`Sample` the stop rule reads;
+4. :func:`update_stop`: the stop rule, a frozen :class:`StopState` and one update;
+5. :func:`advance`: the controller's step (:func:`buvc.controllers.desired_steps`),
+   shortened by :func:`safe_steps` to the robot's convex cell and its safe set, with
+   braking when shortened;
+6. :meth:`Recorder.result`: the :class:`~buvc.result.RunResult` (or
+   :class:`~buvc.result.SwarmResult` when robots may be absent).
+
+The core owns no positions: every function takes them explicitly. A driver that
+*plans* on estimated positions passes those to the engine and to
+:func:`choose_targets`, computes the wanted steps with
+:func:`~buvc.controllers.desired_steps` on them, and hands the *true* positions to
+:func:`safe_steps` (the step is taken from where the robot really is) and to
+:meth:`Recorder.record` (so every safety metric is measured on true positions).
+A driver without physics (a robot bridge reading odometry) calls :func:`advance`
+on the measured poses and turns each robot's safe step (``new - old`` position) or
+target into its own velocity command. Absent or silent robots are left out of the
+arrays and marked in ``alive``; a driver that clips commands itself passes its own
+``clipped`` count to :meth:`Recorder.record`.
+
+A stop-rule variant is a predicate ``(settings, state, sample) -> bool`` ("low this
+iteration") registered in :data:`CONVERGENCE` under the name that
+``StopSettings.rule`` selects (default ``"target"``).
+
+Examples
+--------
+The whole loop of :func:`buvc.sim.run`, written with the core:
+
+>>> import numpy as np, buvc
+>>> from buvc import core
+>>> from buvc.controllers import MotionState
+>>> sc = buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=4"])
+>>> eng = buvc.make_engine(sc)
+>>> motion = MotionState.at_rest(sc.robots.positions)
+>>> rec, stop, previous, clipped = core.Recorder(sc, eng), core.StopState(), None, 0
+>>> while not stop.done:
+...     robots = sc.robots.with_positions(motion.positions)
+...     part = eng.partition(robots, sc.cells)
+...     prev = motion.positions if previous is None else previous
+...     targets, _ = core.choose_targets(sc, part, motion.positions, prev)
+...     stop = core.update_stop(stop, sc.stop, rec.record(robots, motion.headings,
+...                                                       targets, part, clipped))
+...     if not stop.done:
+...         previous = motion.positions
+...         motion, cut = core.advance(sc, motion, targets, part, robots.radii)
+...         clipped = int(cut.sum())
+>>> rec.keep_last()
+>>> result = rec.result(stop, iterations=rec.iterations, seconds=0.0)
+>>> result.iterations, result.positions.shape, bool(result.pair_gaps.min() > 0)
+(4, (5, 9, 2), True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controllers import MotionState, desired_steps
+from .environment import Environment
+from .metrics import clearances, coverage_cost, min_pair_gap
+from .motion import safe_step
+from .result import RunResult, SwarmResult
+from .robots import Robots
+from .scenario import Scenario, StopSettings
+from .strategies import paper_target, project_target
+
+STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
+COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
+STALL_ITERATIONS = 25  # no robot moving for this long ends a run
+STILL = 1e-9  # a robot that moved less than this did not move
+KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
+
+_NO_CELL = np.zeros((0, 2))
+
+
+# -- targets -------------------------------------------------------------------------
+
+
+def strategy_step(scenario: Scenario) -> float:
+    """Algorithm 1's ``delta``: the scenario's ``obstacle_step`` or 5 % of the region."""
+    step = scenario.obstacle_step
+    return float(step) if step else 0.05 * scenario.environment.size
+
+
+def wall_margin(scenario: Scenario) -> float:
+    """Gap kept between a robot and walls, beyond its radius: 1e-3 of the region.
+
+    Steps stop this far short of contact, so robots never touch a wall, and
+    targets are chosen with the same margin so they stay reachable.
+    """
+    return 1e-3 * scenario.environment.size
+
+
+def choose_targets(
+    scenario: Scenario,
+    partition,
+    positions: np.ndarray,
+    previous: np.ndarray,
+    rows: Sequence[int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's target and whether it is a substitute for the centroid.
+
+    Parameters
+    ----------
+    scenario
+        Its robots' radii, environment and obstacle strategy are used.
+    partition
+        The cells at ``positions`` (``centroids``, ``polygons``, ``ranges``).
+    positions, previous
+        ``(n, 2)`` the positions planned with, and those of the previous iteration
+        (the ``paper`` strategy's motion directions).
+    rows
+        Limit the work to these robots (default: all); the partition then needs
+        rows only for them. A distributed agent passes ``rows=(0,)`` with its own
+        one-robot cell, and itself plus its neighbours as ``positions``.
+    """
+    env = scenario.environment
+    radii = scenario.robots.radii + wall_margin(scenario)
+    ranges = partition.ranges
+    targets = partition.centroids.copy()
+    for i in range(len(positions)) if rows is None else rows:
+        c = partition.centroids[i]
+        if scenario.obstacle_strategy == "paper":
+            targets[i] = paper_target(
+                i, positions, previous, c, radii[i], env, strategy_step(scenario)
+            )
+        else:
+            rng = np.inf if ranges is None else ranges[i]
+            targets[i] = project_target(positions[i], c, radii[i], env, partition.polygons[i], rng)
+    substituted = np.hypot(*(targets - partition.centroids).T) > 1e-12
+    return targets, substituted
+
+
+# -- the safe advance ----------------------------------------------------------------
+
+
+def safe_steps(
+    env: Environment,
+    positions: np.ndarray,
+    steps: np.ndarray,
+    radii: np.ndarray,
+    margin: float,
+    polygons: Sequence[np.ndarray] | None = None,
+    ranges: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's ``step`` from ``positions``, shortened to stay in its cell and safe set.
+
+    Parameters
+    ----------
+    env
+        The free space (walls and obstacles).
+    positions, steps, radii
+        ``(n, 2)``, ``(n, 2)``, ``(n,)``: where each robot really is, the step it
+        wants, its radius. Its disc stops ``margin`` short of any wall.
+    polygons, ranges
+        Each robot's convex cell (CCW vertices) and cell range about its position;
+        ``None``: walls only.
+
+    Returns
+    -------
+    steps, cut
+        The allowed steps and whether each was shortened.
+    """
+    out = np.array(steps, float, copy=True)
+    cut = np.zeros(len(out), dtype=bool)
+    for i in range(len(out)):
+        verts = _NO_CELL if polygons is None else polygons[i]
+        rng = np.inf if ranges is None else float(ranges[i])
+        out[i], cut[i] = safe_step(positions[i], out[i], float(radii[i]), env, verts, rng,
+                                   margin=margin)
+    return out, cut
+
+
+def advance(
+    scenario: Scenario,
+    motion: MotionState,
+    targets: np.ndarray,
+    partition,
+    radii: np.ndarray,
+) -> tuple[MotionState, np.ndarray]:
+    """One control step for every robot, each clipped to its cell and safe set.
+
+    The controller's step toward ``targets`` (:func:`~buvc.controllers.desired_steps`)
+    is shortened by :func:`safe_steps` to the cells of ``partition``; a shortened
+    robot brakes (its velocity becomes what the shortened step achieved).
+
+    Returns
+    -------
+    motion, cut
+        The new state and whether each robot's step was shortened.
+    """
+    ctrl = scenario.controller
+    steps, vel, headings = desired_steps(ctrl, motion, targets)
+    allowed, cut = safe_steps(scenario.environment, motion.positions, steps, radii,
+                              wall_margin(scenario), partition.polygons, partition.ranges)
+    new_v = vel.copy()
+    new_v[cut] = allowed[cut] / ctrl.dt
+    return MotionState(motion.positions + allowed, new_v, headings), cut
+
+
+# -- the stop rule -------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Sample:
+    """What the stop rule reads from one recorded iteration.
+
+    Attributes
+    ----------
+    iteration
+        Index of the recorded row (0: the start).
+    cost
+        The coverage cost F summed over the cells.
+    errors, target_errors
+        ``(m,)`` distances of the robots present to their cells' centroids and to the
+        targets they pursue.
+    moved
+        Largest displacement of a robot present in this and the previous row
+        (``inf`` at the first row).
+    """
+
+    iteration: int
+    cost: float
+    errors: np.ndarray
+    target_errors: np.ndarray
+    moved: float = np.inf
+
+
+@dataclass(frozen=True)
+class StopState:
+    """The stop rule between iterations.
+
+    ``stable`` counts the consecutive iterations judged low by the rule's predicate,
+    ``still`` those in which no robot moved; ``cost`` is the previous iteration's.
+    """
+
+    stable: int = 0
+    still: int = 0
+    cost: float | None = None
+    converged: bool = False
+    stalled: bool = False
+    done: bool = False
+
+
+def _target_rule(settings: StopSettings, state: StopState, sample: Sample) -> bool:
+    """The mean distance to the pursued targets is below tolerance and the cost has
+    stopped falling (a fall of at most ``COST_SETTLED`` of it)."""
+    settled = state.cost is None or state.cost - sample.cost <= COST_SETTLED * abs(sample.cost)
+    return bool(sample.target_errors.mean() < settings.tolerance and settled)
+
+
+#: Stop-rule predicates by name: ``(settings, state, sample) -> low this iteration``.
+CONVERGENCE: dict[str, Callable[[StopSettings, StopState, Sample], bool]] = {
+    "target": _target_rule,
+}
+
+
+def update_stop(state: StopState, settings: StopSettings, sample: Sample,
+                hold: bool = False) -> StopState:
+    """The stop rule after one recorded iteration.
+
+    Converged: the rule's predicate held for ``STABLE_ITERATIONS`` iterations in a row
+    (not declared while ``hold``, e.g. just after a robot joined or left). Stopped
+    otherwise at ``settings.max_iterations``, or stalled after ``STALL_ITERATIONS``
+    iterations without motion.
+
+    Examples
+    --------
+    >>> s = StopState()
+    >>> for k in range(3):
+    ...     s = update_stop(s, StopSettings(), Sample(k, 1.0, np.zeros(2), np.zeros(2), 0.1))
+    >>> s.converged, s.done
+    (True, True)
+    """
+    if state.done:
+        return state
+    still = state.still + 1 if sample.moved < STILL else 0
+    rule = CONVERGENCE[getattr(settings, "rule", "target")]
+    stable = state.stable + 1 if rule(settings, state, sample) else 0
+    converged = stable >= STABLE_ITERATIONS and not hold
+    stalled = not converged and still >= STALL_ITERATIONS
+    done = converged or stalled or sample.iteration >= settings.max_iterations
+    return StopState(stable, still, float(sample.cost), converged, stalled, done)
+
+
+# -- the record ----------------------------------------------------------------------
+
+_SERIES = ("positions", "headings", "targets", "centroids", "costs", "errors",
+           "target_errors", "areas", "masses", "pair_gaps", "clearances", "clipped",
+           "substituted", "coverage_costs")
+
+
+class Recorder:
+    """The series of one run, one row per iteration (a driver's only mutable record).
+
+    Parameters
+    ----------
+    scenario
+        The experiment (cells settings and environment for the metrics).
+    engine
+        The grid engine (for the whole-space coverage cost).
+    n
+        Columns: robots ever in the run (default: the scenario's team).
+    masked
+        Rows may leave robots out (absent robots are NaN, ``alive`` records who is
+        present); :meth:`result` is then a :class:`~buvc.result.SwarmResult`.
+    """
+
+    def __init__(self, scenario: Scenario, engine, n: int | None = None,
+                 masked: bool = False) -> None:
+        self.scenario = scenario
+        self.engine = engine
+        self.n = scenario.robots.n if n is None else int(n)
+        self.masked = bool(masked)
+        self.rows: dict[str, list] = {k: [] for k in _SERIES}
+        self.alive: list[np.ndarray] = []
+        self.partitions: list = []
+        self.partition_iterations: list[int] = []
+        self.partition_ids: list[tuple[int, ...]] = []
+        self._last: tuple | None = None
+
+    @property
+    def iterations(self) -> int:
+        """Index of the last recorded row (-1 before the first)."""
+        return len(self.rows["costs"]) - 1
+
+    def record(
+        self,
+        robots: Robots,
+        headings: np.ndarray,
+        targets: np.ndarray,
+        partition,
+        clipped: int,
+        alive: np.ndarray | None = None,
+    ) -> Sample:
+        """Append one iteration and return what the stop rule needs.
+
+        Parameters
+        ----------
+        robots
+            The robots present, at their *true* positions (every metric is measured
+            there), in column order.
+        headings, targets
+            ``(m,)`` and ``(m, 2)`` of the robots present.
+        partition
+            Their cells this iteration (rows in the same order).
+        clipped
+            How many steps were shortened on the way to this iteration.
+        alive
+            ``(n,)`` mask of the columns present (required when ``masked``).
+        """
+        rows = self.rows
+        p = robots.positions
+        if self.masked:
+            live = np.flatnonzero(alive)
+
+            def pad(values, shape=()):
+                out = np.full((self.n, *shape), np.nan)
+                out[live] = values
+                return out
+        else:
+            live = None
+
+            def pad(values, shape=()):
+                return values
+
+        terr = np.hypot(*(p - targets).T)
+        moved = np.inf
+        if rows["positions"]:
+            before = rows["positions"][-1]
+            if self.masked:
+                both = live[~np.isnan(before[live, 0])]
+                moved = float(np.hypot(*(p[np.searchsorted(live, both)] - before[both]).T)
+                              .max(initial=0.0))
+            else:
+                moved = float(np.hypot(*(p - before).T).max())
+        rows["positions"].append(pad(p.copy(), (2,)))
+        rows["headings"].append(pad(np.array(headings, float), ()))
+        rows["targets"].append(pad(np.array(targets, float), (2,)))
+        rows["centroids"].append(pad(partition.centroids, (2,)))
+        rows["costs"].append(partition.cost)
+        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells))
+        rows["errors"].append(pad(partition.position_errors))
+        rows["target_errors"].append(pad(terr))
+        rows["areas"].append(pad(partition.areas))
+        rows["masses"].append(pad(partition.masses))
+        rows["pair_gaps"].append(min_pair_gap(p, robots.radii))
+        rows["clearances"].append(float(clearances(p, robots.radii,
+                                                   self.scenario.environment).min()))
+        rows["clipped"].append(int(clipped))
+        subst = np.hypot(*(targets - partition.centroids).T) > 1e-12
+        if self.masked:
+            full = np.zeros(self.n, dtype=bool)
+            full[live] = subst
+            subst = full
+            self.alive.append(np.asarray(alive, bool).copy())
+        rows["substituted"].append(subst)
+        k = self.iterations
+        ids = tuple(int(i) for i in live) if live is not None else ()
+        self._last = (partition, k, ids)
+        if self.n <= KEEP_ALL_PARTITIONS or k == 0:
+            self._keep(*self._last)
+        return Sample(k, partition.cost, partition.position_errors, terr, moved)
+
+    def _keep(self, partition, k: int, ids: tuple[int, ...]) -> None:
+        if self.partition_iterations and self.partition_iterations[-1] == k:
+            return
+        self.partitions.append(partition)
+        self.partition_iterations.append(k)
+        self.partition_ids.append(ids)
+
+    def keep_last(self) -> None:
+        """Keep the last recorded partition (at the end of a run) if not kept yet."""
+        if self._last is not None:
+            self._keep(*self._last)
+
+    def result(self, stop: StopState, iterations: int, seconds: float,
+               scenario: Scenario | None = None, **extra) -> RunResult:
+        """The run as a :class:`~buvc.result.RunResult` (a
+        :class:`~buvc.result.SwarmResult` when ``masked``; ``extra`` are its further
+        fields, e.g. ``events``)."""
+        arr = {k: np.array(v) for k, v in self.rows.items()}
+        fields = dict(
+            scenario=self.scenario if scenario is None else scenario,
+            converged=stop.converged, stalled=stop.stalled, iterations=int(iterations),
+            partitions=tuple(self.partitions),
+            partition_iterations=tuple(self.partition_iterations),
+            seconds=seconds, engine=self.engine, **arr,
+        )
+        if not self.masked:
+            return RunResult(**fields, **extra)
+        return SwarmResult(**fields, alive=np.array(self.alive),
+                           partition_ids=tuple(self.partition_ids), **extra)
