@@ -274,6 +274,20 @@ def _where(p) -> str:
     return f"({p[0]:g}, {p[1]:g})"
 
 
+def map_environment(ctx: Ctx, value: Any, key: str, positions: np.ndarray) -> Environment:
+    """The free space of a nav2 map file (path relative to the scenario) holding the robots."""
+    from .errors import MapError
+    from .maps import map_environment as environment_of
+    from .maps import read_map
+
+    name = string(ctx, value, key)
+    path = Path(name) if Path(name).is_absolute() else (ctx.base_dir or Path.cwd()) / name
+    try:
+        return environment_of(read_map(path), positions)
+    except MapError as e:
+        raise ctx.error(key, f"map {name}: {e.message}") from None
+
+
 def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[str]) -> None:
     """Each robot's disc lies in the free space, and no two robots overlap."""
     pts = robots.positions

@@ -305,9 +305,9 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     description = ""
     if "description" in raw:
         description = ck.string(ctx, raw["description"], "description", allow_empty=True)
-    region = _region(ctx, raw["domain"])
-    env = Environment(region, _obstacles(ctx, raw.get("obstacles"), region))
     robots, keys = _robots(ctx, raw["robots"])
+    region, walls = _domain(ctx, raw["domain"], robots.positions)
+    env = Environment(region, walls + _obstacles(ctx, raw.get("obstacles"), region))
     ck.check_placement(ctx, env, robots, keys)
     grid = ck.mapping(ctx, raw.get("grid", {}), "grid", ("resolution",))
     resolution = 0.005
@@ -350,8 +350,17 @@ def check_resolution(resolution: float, environment: Environment, *, ctx: ck.Ctx
     return h
 
 
+def _domain(ctx: ck.Ctx, raw, positions) -> tuple[Polygon, tuple]:
+    """The region and, for a ``map`` domain, the obstacles the map holds."""
+    if isinstance(raw, Mapping) and "map" in raw:
+        ck.mapping(ctx, raw, "domain", ("map",))
+        env = ck.map_environment(ctx, raw["map"], "domain.map", positions)
+        return env.region, env.obstacles
+    return _region(ctx, raw), ()
+
+
 def _region(ctx: ck.Ctx, raw) -> Polygon:
-    d = ck.mapping(ctx, raw, "domain", ("rectangle", "polygon", "holes"))
+    d = ck.mapping(ctx, raw, "domain", ("rectangle", "polygon", "holes", "map"))
     kind = ck.exactly_one(ctx, d, "domain", ("rectangle", "polygon"))
     if kind == "rectangle":
         ext = Polygon.rectangle(*ck.rectangle(ctx, d["rectangle"], "domain.rectangle")).exterior

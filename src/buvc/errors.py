@@ -32,3 +32,23 @@ class ScenarioError(BuvcError, ValueError):
     def __str__(self) -> str:
         where = ": ".join(p for p in (self.source, self.key) if p)
         return f"{where}: {self.message}" if where else self.message
+
+
+class MapError(BuvcError, ValueError):
+    """A map file (nav2 map_server YAML and image) is invalid or unusable.
+
+    Parameters
+    ----------
+    message
+        What is wrong.
+    path
+        The file concerned, if known.
+    """
+
+    def __init__(self, message: str, path=None):
+        self.message = message
+        self.path = None if path is None else str(path)
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.message}" if self.path else self.message

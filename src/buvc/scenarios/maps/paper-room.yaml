@@ -1,0 +1,7 @@
+image: paper-room.pgm
+mode: trinary
+resolution: 0.050
+origin: [-0.250, -0.250, 0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
