@@ -26,6 +26,9 @@ from buvc.scenario import CellSettings
 
 BOX = Environment(Polygon.rectangle(0, 0, 5, 5))
 UNIT = ConstantDensity()
+# Neighbouring cells share edges equal only to the last bits, on which GEOS's floating
+# overlay can fail (issue 16): the tests' overlays snap-round, as the engine's do.
+SNAP = ExactEngine(BOX, UNIT).grid_size
 FEW = settings(max_examples=40, deadline=None)
 
 
@@ -75,7 +78,7 @@ def test_voronoi_kind_matches_scipy(team):
     for i in range(team.n):
         for j in range(team.n):
             if i != j:
-                shared = ref[i].intersection(ref[j]).length
+                shared = shapely.intersection(ref[i], ref[j], grid_size=SNAP).length
                 if shared > 1e-6:
                     assert j in part.neighbors[i]
                 if j in part.neighbors[i]:
@@ -92,7 +95,7 @@ def test_cells_are_disjoint_and_neighbours_keep_their_distance(team, kind):
         assert shapely.Point(team.positions[i]).distance(part.geometries[i]) < 1e-9
         for j in range(i + 1, team.n):
             gi, gj = part.geometries[i], part.geometries[j]
-            assert gi.intersection(gj).area < 1e-12
+            assert shapely.intersection(gi, gj, grid_size=SNAP).area < 1e-12
             assert shapely.distance(gi, gj) >= r[i] + r[j] - 1e-9
 
 
@@ -118,9 +121,9 @@ def test_raising_own_uncertainty_never_shrinks_the_cell(team, data):
     lam = np.array(team.uncertainties)
     lam[i] = data.draw(st.floats(lam[i], 1.0))
     eng = ExactEngine(BOX, UNIT)
-    before = eng.cell(team, i, CellSettings("buvc")).geometry
-    after = eng.cell(Robots(team.positions, team.radii, lam), i, CellSettings("buvc")).geometry
-    assert before.difference(after).area < 1e-12
+    before = eng.cell(team, i, CellSettings("buvc")).geometries[0]
+    after = eng.cell(Robots(team.positions, team.radii, lam), i, CellSettings("buvc")).geometries[0]
+    assert shapely.difference(before, after, grid_size=SNAP).area < 1e-12
     assert after.area >= before.area - 1e-12
 
 
@@ -177,7 +180,8 @@ def test_voronoi_cells_tile_the_free_space(team):
     env = world_with_everything()
     part = ExactEngine(env, UNIT).partition(team, CellSettings("voronoi"))
     assert part.areas.sum() == pytest.approx(env.free_area, rel=1e-12)
-    assert shapely.union_all(part.geometries).area == pytest.approx(env.free_area, rel=1e-12)
+    assert shapely.union_all(part.geometries, grid_size=SNAP).area == pytest.approx(
+        env.free_area, rel=1e-12)
 
 
 def test_cells_meeting_at_a_point_are_not_neighbours():
@@ -207,7 +211,7 @@ def test_engine_is_a_frozen_value():
     with pytest.raises(AttributeError):
         eng.density = GaussianDensity()
     cell = eng.cell(Robots.make([[1.0, 1.0]]), 0, CellSettings())
-    assert cell.area == pytest.approx(25.0) and cell.neighbors == ()
+    assert cell.areas[0] == pytest.approx(25.0) and cell.neighbors == ((),)
 
 
 def test_coincident_or_overlapping_robots_do_not_crash():
@@ -408,3 +412,32 @@ def test_robot_inside_an_obstacle_sees_nothing():
         Robots.make([[2.0, 2.1], [4.0, 4.0]]), CellSettings("voronoi", visibility=True)
     )
     assert part.areas[0] == 0.0 and part.areas[1] > 0.0
+
+
+def test_nearly_coincident_edges_issue_16():
+    # The shared edge's end points differ in the last bit (x = 1.0000000000000002 and
+    # 0.9999999999999998); GEOS 3.14's floating overlay then found an intersection of
+    # area 8 and a union of area 17. The cells are cut by the project's own clipping.
+    team = Robots([[2.0, 1.5], [2.5, 1.0]], [0.0, 0.0], [0.0, 0.0])
+    for env in (BOX, Environment(BOX.region, (Circle((4.0, 4.0), 0.5),))):
+        eng = ExactEngine(env, UNIT)
+        part = eng.partition(team, CellSettings("buffered"))  # self-checked
+        a, b = part.geometries
+        assert shapely.intersection(a, b, grid_size=eng.grid_size).area < 1e-12
+        union = shapely.union(a, b, grid_size=eng.grid_size).area
+        assert union == pytest.approx(eng.free_geometry.area, abs=1e-9)
+    np.testing.assert_allclose(ExactEngine(BOX, UNIT).partition(
+        team, CellSettings("buffered")).areas, [17.0, 8.0], rtol=1e-12)
+
+
+def test_the_self_check_names_the_robots_whose_cells_overlap():
+    from buvc.errors import PartitionError
+    from buvc.partition_check import check_cells
+
+    left, right = shapely.box(0, 0, 3, 5), shapely.box(2, 0, 5, 5)
+    with pytest.raises(PartitionError, match="robots 0 and 1 overlap") as err:
+        check_cells([left, right], np.array([15.0, 15.0]), shapely.box(0, 0, 5, 5), 1e-9, SNAP)
+    assert err.value.robots == (0, 1)
+    with pytest.raises(PartitionError, match="outside the free space: \\[1\\]"):
+        check_cells([shapely.box(0, 0, 1, 1), shapely.box(5, 5, 6, 6)], np.array([1.0, 1.0]),
+                    shapely.box(0, 0, 5, 5), 1e-9, SNAP)

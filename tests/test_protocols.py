@@ -104,3 +104,32 @@ def test_the_transport_check_names_a_broken_rule():
     bus = InMemoryBus()
     with pytest.raises(ContractError, match="its own message"):
         check_transport(Echoing(bus.endpoint("a")), bus.endpoint("b"), timeout=1.0)
+
+
+@pytest.mark.parametrize("kind, rc, visibility", [
+    ("voronoi", None, False), ("buvc", 2.0, False), ("buffered", None, True)])
+def test_both_engines_keep_the_contract_and_mean_the_same(kind, rc, visibility):
+    from buvc.cells import convex_cells
+    from buvc.engine import check_engine
+    from buvc.metrics import coverage_cost
+    from buvc.scenario import CellSettings
+
+    sc = buvc.load("paper-6", ["grid.resolution=0.02"])
+    cells = CellSettings(kind, communication_range=rc, visibility=visibility)
+    team = sc.robots
+    grid = check_engine(make_engine(sc, "grid"), team, cells)
+    exact = check_engine(make_engine(sc, "exact"), team, cells)
+    assert [tuple(x) for x in grid.neighbors] == [tuple(x) for x in exact.neighbors]
+    np.testing.assert_array_equal(grid.ranges, exact.ranges)
+    ref = convex_cells(team.positions, cells.effective_radii(team),
+                       cells.effective_uncertainties(team), sc.environment.bounds, rc)
+    for i in range(team.n):  # the same convex cell, without the range disc, in both
+        np.testing.assert_allclose(_area(grid.polygons[i]), _area(ref.polygon(i)), rtol=1e-12)
+        np.testing.assert_allclose(_area(exact.polygons[i]), _area(ref.polygon(i)), rtol=1e-9)
+    g, e = (coverage_cost(make_engine(sc, k), team, cells) for k in ("grid", "exact"))
+    assert g == pytest.approx(e, rel=0.01)
+
+
+def _area(v) -> float:
+    x, y = np.asarray(v, float).T
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))

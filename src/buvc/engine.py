@@ -91,9 +91,7 @@ def compute_partition(
     """The cells of ``robots`` (default: the scenario's) in the scenario's world."""
     eng = make_engine(scenario, engine, resolution)
     team = scenario.robots if robots is None else robots
-    if engine == "grid":
-        return eng.partition(team, scenario.cells, labels=labels)
-    return eng.partition(team, scenario.cells)
+    return eng.partition(team, scenario.cells, labels=labels)
 
 
 def check_engine(engine: Engine, robots: Robots, cells: CellSettings, rtol: float = 1e-9
@@ -105,7 +103,8 @@ def check_engine(engine: Engine, robots: Robots, cells: CellSettings, rtol: floa
     has its robot as centroid; ``polygons`` are counter-clockwise convex vertex arrays
     (the pre-obstacle cell, without the range disc) that contain their robot when it
     is not overlapping anyone; ``ranges`` are ``cells.ranges`` (``inf`` when
-    unlimited); ``neighbors`` are sorted indices of other robots; :meth:`Engine.cell` equals the matching row (``rtol``); the coverage cost is finite.
+    unlimited); ``neighbors`` are sorted indices of other robots; :meth:`Engine.cell`
+    equals the matching row (``rtol``); the coverage cost is finite.
 
     Raises
     ------

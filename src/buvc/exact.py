@@ -2,19 +2,22 @@
 
 An independent computation of the cells of docs/method.md used to cross-check the grid
 engine. A cell is built straight from the formula: the region's bounding box
-clipped by one half-plane per neighbour (exact arithmetic on the vertices,
-tracking which robot made each edge), intersected with the free space F and
-the cell-range disk, minus the invisible set (:mod:`buvc.visibility_exact`).
+clipped by one half-plane per neighbour (tracking which robot made each edge),
+clipped by the cell-range disc, intersected with the free space F, minus the
+invisible set (:mod:`buvc.visibility_exact`).
+
+Robustness (docs/method.md, "Cells, weights and buffers"): neighbouring cells
+share edges that agree only to the last bits, on which GEOS's overlay is known
+to fail. Convex cells are therefore clipped by half-planes with the project's
+own clipping routine (no overlay), and every overlay that remains (with F, with
+the shadows) snap-rounds to ``grid_size``: ``GRID_SCALE * L`` (``L`` the
+region's size) rounded down to a power of ten. Every partition passes
+:func:`buvc.partition_check.check_cells`.
 
 Circles (obstacles and the range disk) become regular ``4 quad_segs``-gons
 whose circumradius is enlarged so that their area equals the circle's; the
 remaining error is that of the chord slivers cut by a cell boundary,
-``~ r^2 (pi / 2 quad_segs)^3`` per cut.
-
-Integrals are exact to rounding for polynomial densities (constant, linear
-where it is not clipped, linear clipped at its zero line, which is a polygon
-cut; bilinear pieces of an :class:`~buvc.density.ArrayDensity`) and adaptive
-(:func:`buvc.quadrature.integrate_adaptive`) for the others.
+``~ r^2 (pi / 2 quad_segs)^3`` per cut. Integrals: :mod:`buvc.polygon_integrals`.
 """
 
 from __future__ import annotations
@@ -24,20 +27,21 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from .density import ArrayDensity, LinearDensity
+from .cells import clip_polygons
 from .environment import Circle, Environment
 from .geometry import point_segment_distance
 from .partition import Partition
-from .quadrature import (
-    integrate_adaptive,
-    integrate_triangles,
-    refine_to_edge,
-    triangle_areas,
-    triangle_rule,
-)
+from .partition_check import check_cells, separated_pairs
+from .polygon_integrals import cell_integrals, polygonal, triangulate
 from .robots import Robots
 from .scenario import CellSettings
 from .visibility_exact import boundary_segments, visible_part
+
+__all__ = ["ExactEngine", "clip_by_polygon", "clip_convex", "convex_cell", "pair_halfplanes",
+           "round_polygon", "triangulate", "GRID_SCALE"]
+
+GRID_SCALE = 1e-12  # snap-rounding grid of the overlays, relative to the region's size
+CHECK_SCALE = 1e-7  # self-check tolerance on areas, relative to the region's size squared
 
 BOX = -1  # label of an edge of the bounding box
 
@@ -73,33 +77,50 @@ def clip_convex(
     """Clip a convex polygon by the half-plane ``normal . q <= offset``.
 
     ``labels[k]`` names the constraint of the edge from vertex ``k`` to
-    ``k + 1``; the new edge along the clipping line gets ``label``.
+    ``k + 1``; the new edge along the clipping line gets ``label``. One polygon
+    through the project's clipping routine (:func:`buvc.cells.clip_polygons`): no
+    polygon overlay, so nearly coincident edges cannot confuse it.
     """
-    s = vertices @ np.asarray(normal, float) - offset
-    if np.all(s <= 0.0):
-        return vertices, labels
-    if np.all(s > 0.0):
+    v = np.asarray(vertices, float)
+    if len(v) < 3:
         return np.empty((0, 2)), np.empty(0, int)
-    out_v, out_l = [], []
-    k = len(vertices)
-    for a in range(k):
-        b = (a + 1) % k
-        if s[a] <= 0.0:
-            out_v.append(vertices[a])
-            if s[b] <= 0.0:
-                out_l.append(labels[a])
-            elif s[a] == 0.0:  # the edge leaves from a vertex on the line
-                out_l.append(label)
-            else:
-                out_l.append(labels[a])
-                t = s[a] / (s[a] - s[b])
-                out_v.append(vertices[a] + t * (vertices[b] - vertices[a]))
-                out_l.append(label)
-        elif s[b] < 0.0:  # (an entry exactly at b is b itself, added next)
-            t = s[a] / (s[a] - s[b])
-            out_v.append(vertices[a] + t * (vertices[b] - vertices[a]))
-            out_l.append(labels[a])
-    return np.array(out_v), np.array(out_l, int)
+    out, count, src = clip_polygons(
+        v[None], np.array([len(v)]), np.asarray(labels, np.int64)[None],
+        np.asarray(normal, float)[None], np.array([float(offset)]), np.array([True]),
+        np.array([label], np.int64),
+    )
+    v, lab = out[0, : count[0]], src[0, : count[0]]
+    # A vertex on the line comes out twice: drop the zero-length edge between the copies.
+    keep = np.any(np.roll(v, -1, axis=0) != v, axis=1)
+    if keep.sum() < 3:
+        return np.empty((0, 2)), np.empty(0, int)
+    return v[keep], lab[keep]
+
+
+def clip_by_polygon(subject: np.ndarray, convex: np.ndarray) -> np.ndarray:
+    """``subject ∩ convex`` for two convex CCW vertex arrays, by half-plane clipping.
+
+    Examples
+    --------
+    >>> square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], float)
+    >>> float(shapely.Polygon(clip_by_polygon(square, square + 1)).area)
+    1.0
+    """
+    v = np.asarray(subject, float)
+    c = np.asarray(convex, float)
+    if len(v) < 3 or len(c) < 3:
+        return np.empty((0, 2))
+    edge = np.roll(c, -1, axis=0) - c
+    normal = np.column_stack([edge[:, 1], -edge[:, 0]])  # outward for CCW
+    offset = np.einsum("ij,ij->i", normal, c)
+    # A half-plane that every vertex already satisfies holds the whole (convex) subject.
+    cuts = np.flatnonzero((v @ normal.T - offset[None]).max(axis=0) > 0.0)
+    labels = np.full(len(v), BOX)
+    for k in cuts:
+        v, labels = clip_convex(v, labels, normal[k], offset[k], BOX)
+        if len(v) == 0:
+            break
+    return v
 
 
 def convex_cell(
@@ -142,144 +163,13 @@ def round_polygon(center, radius: float, quad_segs: int):
     return Circle(tuple(center), radius * scale).to_shapely(quad_segs)
 
 
-# --------------------------------------------------------------------------- integrals
-
-
-def triangulate(geometry) -> np.ndarray:
-    """The polygons of a geometry as ``(t, 3, 2)`` triangles (constrained Delaunay)."""
-    parts = shapely.get_parts(np.atleast_1d(geometry))
-    found = []
-    while len(parts):
-        tid = shapely.get_type_id(parts)
-        found.append(parts[tid == 3])
-        parts = shapely.get_parts(parts[(tid == 6) | (tid == 7)])
-    polys = np.concatenate(found) if found else np.empty(0, object)
-    polys = polys[~shapely.is_empty(polys)]
-    if len(polys) == 0:
-        return np.empty((0, 3, 2))
-    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(polys))
-    return shapely.get_coordinates(tris).reshape(-1, 4, 2)[:, :3].copy()
-
-
-def polygonal(geometry):
-    """The polygons of a geometry as one Polygon or MultiPolygon (lines and points dropped)."""
-    if geometry.geom_type in ("Polygon", "MultiPolygon"):
-        return geometry
-    parts = shapely.get_parts(geometry)
-    polys = []
-    for g in parts:
-        if g.geom_type == "Polygon" and not g.is_empty:
-            polys.append(g)
-        elif g.geom_type in ("MultiPolygon", "GeometryCollection"):
-            polys.extend(shapely.get_parts(polygonal(g)))
-    if not polys:
-        return shapely.Polygon()
-    return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
-
-
-def _halfplane_polygon(bounds, normal, offset: float):
-    """The box ``bounds`` (slightly enlarged) cut by ``normal . q <= offset``."""
-    xmin, ymin, xmax, ymax = bounds
-    pad = 1e-6 * max(xmax - xmin, ymax - ymin, 1.0)
-    box = (xmin - pad, ymin - pad, xmax + pad, ymax + pad)
-    v, _ = convex_cell(box, np.zeros(2), np.asarray(normal, float)[None], np.array([offset]),
-                       np.array([0]))
-    return shapely.Polygon(v) if len(v) else shapely.Polygon()
-
-
-def _grid_pieces(geometry, density: ArrayDensity) -> np.ndarray:
-    """Triangles of ``geometry`` cut along the sample lines of an array density.
-
-    Between the lines through consecutive sample centres the bilinear
-    interpolant is a polynomial of degree 2 (outside them, constant along one
-    axis), so each piece is integrated exactly.
-    """
-    ny, nx = density.values.shape
-    xmin, ymin, xmax, ymax = density.bounds
-    gx0, gy0, gx1, gy1 = geometry.bounds
-
-    def edges(lo, hi, n, a, b):
-        c = lo + (np.arange(n) + 0.5) * (hi - lo) / n
-        return np.concatenate([[a], c[(c > a) & (c < b)], [b]])
-
-    xe = edges(xmin, xmax, nx, gx0, gx1)
-    ye = edges(ymin, ymax, ny, gy0, gy1)
-    x0, y0 = (g.ravel() for g in np.meshgrid(xe[:-1], ye[:-1]))
-    x1, y1 = (g.ravel() for g in np.meshgrid(xe[1:], ye[1:]))
-    boxes = shapely.box(x0, y0, x1, y1)
-    shapely.prepare(geometry)
-    inside = shapely.contains_properly(geometry, boxes)
-    lo = np.stack([x0, y0], axis=1)[inside]
-    hi = np.stack([x1, y1], axis=1)[inside]
-    lohi = np.stack([hi[:, 0], lo[:, 1]], axis=1)
-    hilo = np.stack([lo[:, 0], hi[:, 1]], axis=1)
-    full = np.concatenate([np.stack([lo, lohi, hi], 1), np.stack([lo, hi, hilo], 1)])
-    rest = boxes[~inside]
-    rest = rest[shapely.intersects(geometry, rest)]
-    shapely.destroy_prepared(geometry)
-    cut = triangulate(shapely.intersection(rest, geometry)) if len(rest) else np.empty((0, 3, 2))
-    return np.concatenate([full, cut])
-
-
-def cell_integrals(geometry, p, density, rtol: float = 1e-9, length_scale: float = 1.0):
-    """Area, mass, centroid and cost of one cell.
-
-    Parameters
-    ----------
-    geometry
-        The cell (shapely).
-    p
-        The robot's position (the cost is ``int rho |q - p|^2``).
-    density
-        A :mod:`buvc.density` value (or any ``rho(x, y)`` callable).
-    rtol
-        Relative tolerance of the adaptive quadrature (non-polynomial densities).
-    length_scale
-        Pre-refinement edge length when the density has no ``length_scale``.
-
-    Returns
-    -------
-    ``(area, mass, centroid (2,), cost)``; the centroid is ``p`` when the mass is 0.
-    """
-    p = np.asarray(p, float)
-    tri = triangulate(geometry)
-    area = float(triangle_areas(tri).sum())
-    if len(tri) == 0:
-        return 0.0, 0.0, p.copy(), 0.0
-
-    def f(x, y):
-        rho = density(x, y)
-        dx, dy = x - p[0], y - p[1]
-        return np.stack([rho, dx * rho, dy * rho, (dx * dx + dy * dy) * rho])
-
-    degree = getattr(density, "polynomial_degree", None)
-    if isinstance(density, LinearDensity) and not density.is_positive_on(geometry.bounds):
-        g = -np.asarray(density.gradient, float)
-        if np.any(g != 0.0):
-            keep = _halfplane_polygon(geometry.bounds, g, float(density.offset))
-            tri = triangulate(shapely.intersection(geometry, keep))
-        elif density.offset <= 0.0:
-            tri = tri[:0]
-    if isinstance(density, ArrayDensity):
-        tri, degree = _grid_pieces(geometry, density), 2
-    if degree is not None:
-        vals = integrate_triangles(tri, f, triangle_rule(degree + 2)).sum(axis=1)
-    else:
-        h = float(getattr(density, "length_scale", length_scale))
-        vals = integrate_adaptive(refine_to_edge(tri, h), f, rtol=rtol)
-    mass = float(vals[0])
-    centroid = p + vals[1:3] / mass if mass > 0.0 else p.copy()
-    return area, mass, centroid, float(vals[3])
-
-
 # --------------------------------------------------------------------------- engine
 
 
 @dataclass(frozen=True)
-class ExactCell:
-    """One robot's exact cell and its integrals."""
+class _Cell:
+    """One robot's exact cell and its integrals (a row of a partition)."""
 
-    index: int
     geometry: object
     polygon: np.ndarray
     neighbors: tuple[int, ...]
@@ -319,6 +209,7 @@ class ExactEngine:
     quad_segs: int = 128
     rtol: float = 1e-9
     _free: object = field(init=False, repr=False)
+    _box_is_free: bool = field(init=False, repr=False)
     _segments: tuple = field(init=False, repr=False)
     _eps: float = field(init=False, repr=False)
 
@@ -331,9 +222,11 @@ class ExactEngine:
             for o in env.obstacles
         ]
         if obst:
-            free = shapely.difference(free, shapely.union_all(obst))
+            free = shapely.difference(free, shapely.union_all(obst, grid_size=self.grid_size),
+                                      grid_size=self.grid_size)
         shapely.prepare(free)
         object.__setattr__(self, "_free", free)
+        object.__setattr__(self, "_box_is_free", env.region.is_rectangle and not obst)
         object.__setattr__(self, "_segments", boundary_segments(env))
         object.__setattr__(self, "_eps", 1e-12 * max(env.size, 1.0))
 
@@ -342,6 +235,20 @@ class ExactEngine:
         """F with circles as area-preserving polygons."""
         return self._free
 
+    @property
+    def grid_size(self) -> float:
+        """The snap-rounding grid of every polygon overlay.
+
+        ``GRID_SCALE`` times the region's size, rounded down to a power of ten so that
+        coordinates written with a few decimals (the region, the obstacles) stay put.
+        """
+        return float(10.0 ** np.floor(np.log10(GRID_SCALE * self.environment.size)))
+
+    @property
+    def tolerance(self) -> float:
+        """Area tolerance of the self-check: ``CHECK_SCALE`` times the size squared."""
+        return CHECK_SCALE * self.environment.size ** 2
+
     def _candidates(self, robots: Robots, i: int, cells: CellSettings) -> np.ndarray:
         d = np.hypot(*(robots.positions - robots.positions[i]).T)
         ok = d > 0.0
@@ -349,52 +256,78 @@ class ExactEngine:
             ok &= d <= cells.communication_range
         return np.flatnonzero(ok)
 
-    def cell(self, robots: Robots, i: int, cells: CellSettings) -> ExactCell:
-        """Robot ``i``'s cell with its integrals.
+    def _in_free(self, verts: np.ndarray):
+        """The convex polygon ``verts`` intersected with F."""
+        geom = shapely.Polygon(verts) if len(verts) >= 3 else shapely.Polygon()
+        if self._box_is_free or geom.is_empty:
+            return geom  # inside the bounding box, which is F: no overlay
+        return shapely.intersection(geom, self._free, grid_size=self.grid_size)
 
-        ``neighbors`` are the robots whose half-plane makes an edge of the
-        convex cell (bounding box and half-planes) that reaches into the range
-        disc when there is one; ``polygon`` is that convex cell cut by the
-        range disc's polygon.
-        """
+    def _integrals(self, geom, p) -> tuple[float, float, np.ndarray, float]:
+        return cell_integrals(geom, p, self.density, self.rtol, self.environment.size / 4.0,
+                              grid_size=self.grid_size)
+
+    def _cell(self, robots: Robots, i: int, cells: CellSettings, ranges) -> _Cell:
         p = robots.positions[i]
         js = self._candidates(robots, i, cells)
         radii = cells.effective_radii(robots)
         lams = cells.effective_uncertainties(robots)
         normals, offsets = pair_halfplanes(robots.positions, radii, lams, i, js)
         verts, labels = convex_cell(self.environment.bounds, p, normals, offsets, js, self._eps)
-        ranges = cells.ranges(robots)
         made = labels != BOX
+        ranged = verts
         if ranges is not None and len(verts):
             # An edge of the cell only if it reaches into the range disc.
             made &= point_segment_distance(p, verts, np.roll(verts, -1, axis=0))[0] < ranges[i]
+            disc = _ccw_vertices(round_polygon(p, float(ranges[i]), self.quad_segs))
+            ranged = clip_by_polygon(disc, verts)
         neighbors = tuple(sorted({int(j) for j in labels[made]}))
-        geom = shapely.Polygon(verts) if len(verts) else shapely.Polygon()
-        if ranges is not None and not geom.is_empty:
-            geom = shapely.intersection(geom, round_polygon(p, float(ranges[i]), self.quad_segs))
-            polygon = _ccw_vertices(geom)
-        else:
-            polygon = verts
-        if not geom.is_empty:
-            geom = shapely.intersection(geom, self._free)
+        geom = self._in_free(ranged)
         if cells.visibility and not geom.is_empty:
             if self.environment.contains(p[:1], p[1:])[0]:
                 env = self.environment
-                geom = visible_part(geom, p, self._segments, env.circles)
+                geom = visible_part(geom, p, self._segments, env.circles,
+                                    grid_size=self.grid_size)
             else:
                 geom = shapely.Polygon()
         geom = polygonal(geom)
-        area, mass, centroid, cost = cell_integrals(
-            geom, p, self.density, self.rtol, self.environment.size / 4.0
-        )
-        return ExactCell(i, geom, polygon, neighbors, area, mass, centroid, cost)
+        area, mass, centroid, cost = self._integrals(geom, p)
+        return _Cell(geom, verts, neighbors, area, mass, centroid, cost)
 
-    def partition(self, robots: Robots, cells: CellSettings) -> Partition:
-        """Every robot's cell (:class:`~buvc.partition.Partition` with ``engine="exact"``)."""
-        out = [self.cell(robots, i, cells) for i in range(robots.n)]
+    def cell(self, robots: Robots, i: int, cells: CellSettings) -> Partition:
+        """Robot ``i``'s cell only, as a one-row :class:`~buvc.partition.Partition`.
+
+        ``neighbors`` are the robots whose half-plane makes an edge of the convex
+        cell (bounding box and half-planes) that reaches into the range disc when
+        there is one; ``polygons`` holds that convex cell (without the disc).
+        """
+        ranges = cells.ranges(robots)
+        return self._partition(robots, [self._cell(robots, i, cells, ranges)], [i], ranges)
+
+    def partition(self, robots: Robots, cells: CellSettings, labels: bool = False) -> Partition:
+        """Every robot's cell (``engine="exact"``), self-checked (:mod:`~.partition_check`).
+
+        ``labels`` is accepted for the :class:`~buvc.engine.Engine` protocol; this
+        engine draws no raster (the partition's ``labels`` stay ``None``).
+
+        Raises
+        ------
+        buvc.errors.PartitionError
+            If two cells overlap, or the cells and the buffers do not add up to the
+            free area, by more than :attr:`tolerance`.
+        """
+        ranges = cells.ranges(robots)
+        out = [self._cell(robots, i, cells, ranges) for i in range(robots.n)]
+        part = self._partition(robots, out, list(range(robots.n)), ranges)
+        check_cells(part.geometries or (), part.areas, self._free, self.tolerance,
+                    self.grid_size, separated_pairs(robots, cells))
+        return part
+
+    def _partition(self, robots: Robots, out: list[_Cell], rows: list[int], ranges) -> Partition:
+        rng = np.full(robots.n, np.inf) if ranges is None else np.asarray(ranges, float)
         return Partition(
             engine="exact",
-            positions=np.array(robots.positions, float),
+            positions=np.array(robots.positions[rows], float).reshape(-1, 2),
             areas=np.array([c.area for c in out], float),
             masses=np.array([c.mass for c in out], float),
             centroids=np.array([c.centroid for c in out], float).reshape(-1, 2),
@@ -402,7 +335,33 @@ class ExactEngine:
             neighbors=tuple(c.neighbors for c in out),
             polygons=tuple(c.polygon for c in out),
             geometries=tuple(c.geometry for c in out),
+            ranges=rng[rows],
         )
+
+    def coverage_cost(self, robots: Robots, cells: CellSettings) -> float:
+        """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) by quadrature.
+
+        Each robot's plain Voronoi cell in F charges ``|q - p_i|^2``; with cell ranges,
+        its part beyond ``rho_i`` (outside the disc polygon) is charged ``rho_i^2``.
+        """
+        ranges = cells.ranges(robots)
+        p = robots.positions
+        zero = np.zeros(robots.n)
+        total = 0.0
+        for i in range(robots.n):
+            js = np.flatnonzero(np.hypot(*(p - p[i]).T) > 0.0)
+            normals, offsets = pair_halfplanes(p, zero, zero, i, js)
+            verts, _ = convex_cell(self.environment.bounds, p[i], normals, offsets, js,
+                                   self._eps)
+            _, mass, _, cost = self._integrals(self._in_free(verts), p[i])
+            if ranges is None:
+                total += cost
+                continue
+            disc = _ccw_vertices(round_polygon(p[i], float(ranges[i]), self.quad_segs))
+            near = self._in_free(clip_by_polygon(disc, verts))
+            _, near_mass, _, near_cost = self._integrals(near, p[i])
+            total += near_cost + float(ranges[i]) ** 2 * (mass - near_mass)
+        return float(total)
 
 
 def _ccw_vertices(geom) -> np.ndarray:

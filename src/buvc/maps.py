@@ -279,7 +279,7 @@ def _read_with_pillow(raw: bytes, path: Path) -> tuple[np.ndarray, np.ndarray | 
     from PIL import Image, UnidentifiedImageError
 
     try:
-        img = Image.open(io.BytesIO(raw))
+        img: Image.Image = Image.open(io.BytesIO(raw))
         img.load()
     except (UnidentifiedImageError, OSError, ValueError) as e:
         raise MapError(f"cannot read the image (PGM or PNG expected): {e}", path) from None

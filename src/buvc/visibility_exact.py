@@ -105,6 +105,7 @@ def visible_part(
     segments: tuple[np.ndarray, np.ndarray],
     circles: tuple[np.ndarray, np.ndarray],
     rel_tol: float = 1e-12,
+    grid_size: float | None = None,
 ):
     """``geometry`` minus the points invisible from ``p``.
 
@@ -121,6 +122,9 @@ def visible_part(
         ``(centres (c, 2), radii (c,))`` disc obstacles.
     rel_tol
         Relative tolerance for "``p`` lies on an edge's line or a circle".
+    grid_size
+        Snap-rounding grid of the union and difference (``None``: GEOS's floating
+        overlay, which nearly coincident edges can break).
     """
     if geometry.is_empty:
         return geometry
@@ -167,4 +171,5 @@ def visible_part(
 
     if not shadows:
         return geometry
-    return shapely.difference(geometry, shapely.union_all(shadows))
+    hidden = shapely.union_all(shadows, grid_size=grid_size)
+    return shapely.difference(geometry, hidden, grid_size=grid_size)
