@@ -5,10 +5,7 @@ cannot be reached along a straight, safe path.
   among the points it reaches by a straight segment inside its safe set
   ``F eroded by r_i`` (a star-shaped set seen from ``p_i``). Equal to the
   centroid whenever that is reachable.
-* ``paper``: the virtual centroid of Algorithm 1, lines 7-11: a step ``delta``
-  along the projection of the previous motion on the obstacle boundary, or
-  along the nearest robot's motion when the robot moved straight at the
-  obstacle.
+* ``paper``: the virtual centroid of Algorithm 1 (:mod:`buvc.virtual_centroid`).
 """
 
 from __future__ import annotations
@@ -16,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from .environment import Environment
-from .geometry import point_segment_distance
 from .motion import ray_cast
+from .virtual_centroid import virtual_centroid
 
 DIRECTIONS = 256
 
@@ -69,26 +66,6 @@ def project_target(p, c, radius, env: Environment, vertices, cell_range=np.inf) 
     return q
 
 
-def nearest_boundary(p, env: Environment) -> tuple[np.ndarray, float]:
-    """The closest point of the free space's boundary to ``p`` and its distance."""
-    p = np.asarray(p, float)
-    best, point = np.inf, p.copy()
-    a, b = env.segments
-    if len(a):
-        d = point_segment_distance(p[None], a, b)[0]
-        k = int(np.argmin(d))
-        ab = b[k] - a[k]
-        t = np.clip((p - a[k]) @ ab / max(ab @ ab, 1e-300), 0, 1)
-        best, point = float(d[k]), a[k] + t * ab
-    centres, radii = env.circles
-    for c, r in zip(centres, radii, strict=True):
-        off = p - c
-        dist = float(np.hypot(*off))
-        if abs(dist - r) < best and dist > 0:
-            best, point = abs(dist - r), c + off / dist * r
-    return point, best
-
-
 def paper_target(
     i: int,
     positions: np.ndarray,
@@ -98,36 +75,5 @@ def paper_target(
     env: Environment,
     delta: float,
 ) -> np.ndarray:
-    """Algorithm 1's virtual centroid for robot ``i`` (lines 7-11).
-
-    Used only when the centroid is not reachable straight and safely. The
-    robot steps ``delta`` along the obstacle's tangent, in the sense of its own
-    previous motion; when that motion was perpendicular to the boundary (or
-    zero), in the sense of the nearest robot's previous motion; and, if that
-    too gives nothing, in the sense that brings it closer to the centroid.
-    """
-    p = positions[i]
-    if reachable(p, centroid, radius, env):
-        return np.asarray(centroid, float).copy()
-    point, dist = nearest_boundary(p, env)
-    normal = (p - point) / max(dist, 1e-12)
-    tangent = np.array([-normal[1], normal[0]])
-
-    def along(motion):
-        m = float(np.hypot(*motion))
-        if m < 1e-9:
-            return None
-        cos_t = float(motion @ tangent) / m
-        # "Perpendicular to the boundary": less than ~5 degrees off the normal.
-        return None if abs(cos_t) < 0.087 else np.sign(cos_t) * tangent
-
-    direction = along(positions[i] - previous[i])
-    if direction is None and len(positions) > 1:
-        d = np.hypot(*(positions - p).T)
-        d[i] = np.inf
-        j = int(np.argmin(d))
-        direction = along(positions[j] - previous[j])
-    if direction is None:
-        s = np.sign(float((centroid - p) @ tangent)) or 1.0
-        direction = s * tangent
-    return p + delta * direction
+    """Algorithm 1's target for robot ``i``: see :mod:`buvc.virtual_centroid`."""
+    return virtual_centroid(i, positions, previous, centroid, radius, env, delta).target

@@ -1,0 +1,57 @@
+"""Variants of the paper's scenarios that exercise its claims.
+
+Table 1 gives all nine robots the same uncertainty (lambda = 0.5), so paper-2..6
+cannot show the claim "a more uncertain robot gets a larger cell". The
+``-lambda`` variants give the nine robots distinct uncertainties
+``DISTINCT_LAMBDAS`` (in Table 1's order) and change nothing else.
+
+What the claim means at convergence: under a constant density a larger
+lambda goes with a larger area; under a non-uniform density the cells also
+shrink where the density is high, so the ordering holds for the cell's mass
+(its share of the density), not necessarily for its area.
+:func:`rank_correlation` measures both.
+
+Examples
+--------
+>>> sc = load("paper-2-lambda")
+>>> sc.name, sc.robots.uncertainties.tolist()[:3]
+('paper-2-lambda', [0.1, 0.2, 0.3])
+>>> round(rank_correlation([0.1, 0.2, 0.3], [1.0, 3.0, 2.0]), 2)
+0.5
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import config
+from .robots import Robots
+from .scenario import Scenario
+
+DISTINCT_LAMBDAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+LAMBDA_BASES = ("paper-2", "paper-3", "paper-4", "paper-5", "paper-6")
+SUFFIX = "-lambda"
+LAMBDA_VARIANTS = tuple(b + SUFFIX for b in LAMBDA_BASES)
+
+
+def load(name: str, overrides: Sequence[str] = ()) -> Scenario:
+    """A built-in scenario, a scenario file, or one of ``LAMBDA_VARIANTS``."""
+    if name not in LAMBDA_VARIANTS:
+        return config.load(name, list(overrides))
+    base = config.load(name[: -len(SUFFIX)], list(overrides))
+    team = base.robots
+    lams = np.resize(np.array(DISTINCT_LAMBDAS), team.n)
+    return base.replace(
+        name=name,
+        robots=Robots(team.positions, team.radii, lams),
+        description=f"{base.description}; distinct lambda 0.1 .. 0.9",
+    )
+
+
+def rank_correlation(x, y) -> float:
+    """Spearman's rank correlation of ``x`` and ``y`` (ties share their mean rank)."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(np.asarray(x, float), np.asarray(y, float))[0])
