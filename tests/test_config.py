@@ -60,22 +60,23 @@ def test_paper_scenarios_use_table_1(name):
     np.testing.assert_allclose(sc.robots.uncertainties, 0.5)
     assert sc.environment.bounds == (0, 0, 5, 5)
     assert sc.resolution == 0.005
-    assert sc.controller == ControllerSettings("double_integrator", kp=1, kd=1, dt=0.1,
+    assert sc.controller == ControllerSettings("double_integrator", kp=1, kd=0.95, dt=0.25,
                                                max_speed=1.0)
-    limits = {"paper-3": 2000, "paper-4": 1000, "paper-5": 1000, "paper-6": 1000}
-    assert sc.stop == StopSettings(tolerance=5e-3, max_iterations=limits.get(name, 500))
+    assert sc.stop == StopSettings(tolerance=5e-3, max_iterations=1000)
 
 
 def test_paper_scenarios_differ_as_the_paper_says():
     s = {n: config.load(n) for n in PAPER}
     assert s["paper-1"].cells == CellSettings(kind="voronoi")
     assert s["paper-2"].cells == CellSettings(kind="buvc")
-    ranged = CellSettings(kind="buvc", communication_range=2.0, cell_range=1.0)
+    # Limited range, cells capped at the safe default r_c/2 - r_i = 0.8.
+    ranged = CellSettings(kind="buvc", communication_range=2.0)
     for n in PAPER[2:4]:
         assert s[n].cells == ranged
+        np.testing.assert_allclose(s[n].cells.ranges(s[n].robots), 0.8)
     for n in PAPER[4:]:  # with obstacles, the invisible set is removed (paper Sec. 4.2)
-        assert s[n].cells == CellSettings(kind="buvc", communication_range=2.0, cell_range=1.0,
-                                          visibility=True)
+        assert s[n].cells == CellSettings(kind="buvc", communication_range=2.0, visibility=True)
+        assert s[n].obstacle_strategy == "paper"  # Algorithm 1
     for n in PAPER[:3]:
         assert isinstance(s[n].density, ConstantDensity)
     for n in PAPER[3:]:

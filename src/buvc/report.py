@@ -7,8 +7,14 @@ from dataclasses import dataclass
 
 PAPER_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4", "paper-5", "paper-6")
 TURTLEBOT_SCENARIOS = ("turtlebot-cvt", "turtlebot-buvc", "turtlebot-buvc-obstacle")
-OBSTACLE_SCENARIOS = ("paper-5", "paper-6", "turtlebot-buvc-obstacle", "u-turn", "hole-detour")
+OBSTACLE_SCENARIOS = (
+    "paper-5", "paper-6", "paper-wall", "turtlebot-buvc-obstacle", "u-turn", "hole-detour",
+)
 DETOUR_SCENARIOS = ("u-turn", "hole-detour")
+WALL_SCENARIO = "paper-wall"  # centroids behind an obstacle: Algorithm 1 at work
+
+# Sec. 7: the TurtleBot3 runs' time to the final allocation, in seconds.
+PAPER_TURTLEBOT_SECONDS = {"turtlebot-buvc": 26.0, "turtlebot-buvc-obstacle": 41.0}
 
 # Table 2 of Cao et al. (2023): iterations, cost and mean position error "when stable".
 PAPER_TABLE2 = {
@@ -30,32 +36,112 @@ class Row:
     summary: dict
     figure: str | None = None
     animation: str | None = None
+    dt: float | None = None  # the controller's time step: seconds = iterations x dt
+    extra: dict | None = None  # per-run numbers some tables need (masses, hidden area, ...)
 
 
 def _fmt(x, spec=".4g") -> str:
     return "—" if x is None else format(x, spec)
 
 
+def _seconds(r: Row) -> float | None:
+    return None if r.dt is None else r.summary["iterations"] * r.dt
+
+
 def table2(rows: Sequence[Row]) -> str:
-    """Markdown: the paper's Table 2 columns beside ours, plus our safety columns."""
+    """Markdown: the paper's Table 2 columns beside ours, plus our safety columns.
+
+    The cost column is the whole-space cost (every free point charged to its
+    nearest robot), which follows the paper's trend; the cost over the cells,
+    which falls with the cell range, is kept beside it.
+    """
     head = (
-        "| scenario | iterations (paper) | iterations (ours) | cost (paper) | cost (ours) "
-        "| whole-space cost (ours) | mean error (paper) | mean error (ours) | converged "
-        "| min pair gap | min clearance |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|:---:|---:|---:|"
+        "| scenario | iterations (paper) | iterations (ours) | seconds (ours) | ratio "
+        "| cost (paper) | cost (ours, whole space) | cost over cells (ours) "
+        "| mean error (paper) | mean error (ours) | converged | min pair gap | min clearance |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|---:|---:|"
     )
     lines = [head]
     for r in rows:
         s = r.summary
         it, cost, err = PAPER_TABLE2.get(r.scenario, (None, None, None))
+        ratio = None if it is None else s["iterations"] / it
         lines.append(
-            f"| {r.scenario} | {_fmt(it, 'd')} | {s['iterations']} | {_fmt(cost)} "
-            f"| {s['cost']:.4g} | {_fmt(s.get('coverage_cost'))} | {_fmt(err)} "
-            f"| {s['mean_position_error']:.2g} "
+            f"| {r.scenario} | {_fmt(it, 'd')} | {s['iterations']} | {_fmt(_seconds(r), '.1f')} "
+            f"| {_fmt(ratio, '.2f')} | {_fmt(cost)} | {_fmt(s.get('coverage_cost'))} "
+            f"| {s['cost']:.4g} | {_fmt(err)} | {s['mean_position_error']:.2g} "
             f"| {'yes' if s['converged'] else 'no'} | {_fmt(s['min_pair_gap'], '.3f')} "
             f"| {_fmt(s['min_obstacle_clearance'], '.3f')} |"
         )
     return "\n".join(lines)
+
+
+def turtlebot_table(rows: Sequence[Row]) -> str:
+    """Markdown: the simulated TurtleBot3 runs in seconds beside the paper's 26 s and 41 s."""
+    lines = [
+        "| scenario | seconds (paper) | iterations (ours) | seconds (ours) | converged "
+        "| min pair gap | min clearance |",
+        "|---|---:|---:|---:|:---:|---:|---:|",
+    ]
+    for r in rows:
+        s = r.summary
+        lines.append(
+            f"| {r.scenario} | {_fmt(PAPER_TURTLEBOT_SECONDS.get(r.scenario), '.0f')} "
+            f"| {s['iterations']} | {_fmt(_seconds(r), '.1f')} "
+            f"| {'yes' if s['converged'] else 'no'} | {_fmt(s['min_pair_gap'], '.3f')} "
+            f"| {_fmt(s['min_obstacle_clearance'], '.3f')} |"
+        )
+    return "\n".join(lines)
+
+
+def lambda_table(rows: Sequence[Row]) -> str:
+    """Markdown: the distinct-lambda variants, areas and masses against lambda.
+
+    ``rho`` is Spearman's rank correlation with lambda (1: the same order).
+    """
+    lines = [
+        "| variant | density | iterations | seconds | rho(lambda, area) | rho(lambda, mass) "
+        "| areas, lambda = 0.1 .. 0.9 | masses, lambda = 0.1 .. 0.9 |",
+        "|---|---|---:|---:|---:|---:|---|---|",
+    ]
+    for r in rows:
+        x = r.extra or {}
+        lines.append(
+            f"| {r.scenario} | {x.get('density', '—')} | {r.summary['iterations']} "
+            f"| {_fmt(_seconds(r), '.1f')} | {_fmt(x.get('rho_area'), '.2f')} "
+            f"| {_fmt(x.get('rho_mass'), '.2f')} "
+            f"| {' '.join(format(a, '.2f') for a in x.get('areas_by_lambda', []))} "
+            f"| {' '.join(format(m, '.3f') for m in x.get('masses_by_lambda', []))} |"
+        )
+    return "\n".join(lines)
+
+
+LAMBDA_NOTE = """\
+Table 1 gives every robot lambda = 0.5, so the claim "more uncertainty, larger
+cell" cannot show in paper-2..6 themselves. These variants give the nine robots
+lambda = 0.1, 0.2, ..., 0.9 in Table 1's order and change nothing else. Under the
+constant density (paper-2, paper-3) the converged areas follow lambda; under the
+Gaussian density (paper-4..6) the masses (each cell's share of the density)
+follow it, but the areas need not: a cell near the density's peak is small
+however uncertain its robot. The order is a rank correlation, not strict: the
+buffer moves toward the more certain of two neighbours, but where a robot ends
+also depends on its place among the others.
+"""
+
+
+def wall_section(row: Row) -> str:
+    """Markdown: what Algorithm 1 did where centroids fall behind the obstacle."""
+    s, x = row.summary, row.extra or {}
+    return "\n".join([
+        f"`{row.scenario}` ({'converged' if s['converged'] else 'not converged'} after "
+        f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a wall across the "
+        "middle, the density behind it, cells of Sec. 4.1 (hidden points kept). "
+        f"Virtual centroids were used in {s.get('substituted_steps', 0)} robot-steps by "
+        f"{x.get('robots_substituted', '—')} robots; the hidden area (cell points in S_i) "
+        f"is {_fmt(x.get('hidden_area_start'), '.3f')} at the start and "
+        f"{_fmt(x.get('hidden_area_end'), '.3f')} at the end; min clearance "
+        f"{_fmt(s['min_obstacle_clearance'], '.3f')}.",
+    ])
 
 
 def strategy_table(pairs: Sequence[tuple[Row, Row]]) -> str:
@@ -98,6 +184,8 @@ def report_markdown(
     pairs: Sequence[tuple[Row, Row]],
     seconds: float,
     turtlebot: Sequence[Row] = (),
+    lambdas: Sequence[Row] = (),
+    wall: Row | None = None,
 ) -> str:
     """The whole ``report.md``."""
     parts = [
@@ -111,16 +199,30 @@ def report_markdown(
         table2(rows),
         "",
         DIFFERENCES,
-        "`whole-space cost` charges every free point to its nearest robot at the squared "
-        "distance capped at the cell range (it falls in every run; the cost over the cells "
-        "need not when the range is limited). "
+        "`seconds` is iterations x dt; `ratio` our iterations over the paper's. "
+        "`cost (ours, whole space)` charges every free point to its nearest robot at the "
+        "squared distance capped at the cell range (it falls in every run, and rises from "
+        "scenario 1 to 2 and 3 as the paper's does); `cost over cells` is Eq. 2 summed over "
+        "the cells, which the cell range caps, so it need not fall. "
         "Safety columns: `min pair gap` is the smallest |p_i - p_j| - r_i - r_j over all pairs "
         "and iterations (>= 0: no two robots ever touch); `min clearance` the smallest "
         "distance from a robot to an obstacle or the region's edge minus its radius.",
         "",
     ]
     if turtlebot:
-        parts += ["## TurtleBot3 experiment (paper Sec. 7), simulated", "", table2(turtlebot), ""]
+        parts += ["## TurtleBot3 experiment (paper Sec. 7), simulated", "",
+                  turtlebot_table(turtlebot), "",
+                  "The paper's robots reach their final allocation after 26 s (Sec. 7.2) and "
+                  "41 s (Sec. 7.3); ours are simulated unicycles at the Burger's limits "
+                  "(0.22 m/s, 2.84 rad/s), seconds = iterations x dt.", ""]
+    if lambdas:
+        parts += ["## More uncertainty, larger cell: distinct lambda", "",
+                  lambda_table(lambdas), "", LAMBDA_NOTE]
+    if wall is not None:
+        parts += ["## Centroids behind an obstacle: Algorithm 1 at work", "",
+                  wall_section(wall), ""]
+        if wall.figure:
+            parts += [f"![{wall.scenario}]({wall.figure})", ""]
     if pairs:
         parts += [
             "## Obstacle strategies: `paper` (Algorithm 1) against `project`",

@@ -33,17 +33,39 @@ def register(subparsers) -> None:
 
 def _one(job: tuple[str, str, str, bool, bool]) -> dict:
     """Run one scenario with one strategy and write its files (a worker process)."""
-    from .. import config
+    import numpy as np
+
+    from ..report import WALL_SCENARIO
     from ..sim import run as simulate
+    from ..variants import LAMBDA_VARIANTS, load, rank_correlation
+    from ..virtual_centroid import hidden_areas
 
     name, strategy, out, figures, animations = job
-    scenario = config.load(name, [f"obstacle_strategy={strategy}"])
+    scenario = load(name, [f"obstacle_strategy={strategy}"])
     result = simulate(scenario)
     folder = Path(out) / (name if strategy == "project" else f"{name}-{strategy}")
     result.save(folder)
     summary = result.summary()
     summary["substituted_steps"] = int(result.substituted.sum())
-    entry = {"scenario": name, "strategy": strategy, "summary": summary}
+    entry = {"scenario": name, "strategy": strategy, "summary": summary,
+             "dt": scenario.controller.dt}
+    if name in LAMBDA_VARIANTS:
+        lam = scenario.robots.uncertainties
+        order = np.argsort(lam, kind="stable")
+        area, mass = result.areas[-1], result.masses[-1]
+        entry["extra"] = {
+            "density": type(scenario.density).__name__.removesuffix("Density").lower(),
+            "rho_area": rank_correlation(lam, area), "rho_mass": rank_correlation(lam, mass),
+            "areas_by_lambda": area[order].tolist(), "masses_by_lambda": mass[order].tolist(),
+        }
+    if name == WALL_SCENARIO:
+        start = hidden_areas(result.engine, scenario.robots, scenario.cells)
+        end = hidden_areas(result.engine, scenario.robots.with_positions(result.positions[-1]),
+                           scenario.cells)
+        entry["extra"] = {
+            "robots_substituted": int(result.substituted.any(axis=0).sum()),
+            "hidden_area_start": float(start.sum()), "hidden_area_end": float(end.sum()),
+        }
     if figures:
         result.plot(folder / "figure.png")
         entry["figure"] = str((folder / "figure.png").relative_to(out))
@@ -60,12 +82,15 @@ def run(args: argparse.Namespace) -> int:
         OBSTACLE_SCENARIOS,
         PAPER_SCENARIOS,
         TURTLEBOT_SCENARIOS,
+        WALL_SCENARIO,
         Row,
         report_markdown,
     )
+    from ..variants import LAMBDA_VARIANTS, load
     from . import UsageError
 
-    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + DETOUR_SCENARIOS)
+    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + LAMBDA_VARIANTS + (WALL_SCENARIO,)
+                 + DETOUR_SCENARIOS)
     if args.only:
         unknown = sorted(set(args.only) - set(names))
         if unknown:
@@ -75,9 +100,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
-    jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
-             figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
-    jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
+    # Figures for the paper's runs and the wall (its `paper` run), not for the variants.
+    drawn = set(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
+    anim = figures and not args.no_animations
+    jobs = [(n, "project", str(out), figures and n in drawn, anim and n in drawn) for n in names]
+    jobs += [(n, "paper", str(out), figures and n == WALL_SCENARIO, False)
+             for n in names if n in OBSTACLE_SCENARIOS]
     from ..progress import Progress
 
     t0 = time.perf_counter()
@@ -95,11 +123,15 @@ def run(args: argparse.Namespace) -> int:
                       f"converged {s['converged']}", flush=True)
     seconds = time.perf_counter() - t0
     rows = {(e["scenario"], e["strategy"]): Row(**e) for e in entries}
-    main = [rows[(n, "project")] for n in names if n in PAPER_SCENARIOS]
+    # Table 2 shows each scenario run with its own obstacle strategy (its file's default).
+    main = [rows.get((n, load(n).obstacle_strategy), rows[(n, "project")])
+            for n in names if n in PAPER_SCENARIOS]
     bots = [rows[(n, "project")] for n in names if n in TURTLEBOT_SCENARIOS]
+    lambdas = [rows[(n, "project")] for n in names if n in LAMBDA_VARIANTS]
+    wall = rows.get((WALL_SCENARIO, "paper"))
     pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in names if n in OBSTACLE_SCENARIOS]
     report = out / "report.md"
-    report.write_text(report_markdown(main, pairs, seconds, bots))
+    report.write_text(report_markdown(main, pairs, seconds, bots, lambdas, wall))
     (out / "summary.json").write_text(json.dumps(entries, indent=1))
     if args.json:
         print(json.dumps(entries))

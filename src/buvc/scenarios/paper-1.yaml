@@ -5,10 +5,15 @@
 #   - units: the paper's 1000 x 1000 MATLAB area is mapped to a 5 x 5 region, so
 #     that Table 1's coordinates (all in [0, 5]) fit; grid resolution 0.005 keeps
 #     the 1000 x 1000 discretisation;
-#   - controller: double integrator (Eqs. 12-13) with K_p = K_d = 1, dt = 0.1,
-#     speed limited to 1.0 (the paper gives no gains, step or limit);
-#   - stop: mean position error below 5e-3 (1e-3 of the region size), at most
-#     500 iterations (the paper reports 119-267 iterations to "stable");
+#   - controller: double integrator (Eqs. 12-13) with K_p = 1, K_d = 0.95,
+#     dt = 0.25, speed limited to 1.0 (the paper gives no gains, step or limit).
+#     dt and K_d are chosen to match Table 2: a sweep over dt, K_d and the stop
+#     rule (README, "Reproducing the paper") puts all six iteration counts within
+#     x1.5 of the paper's; K_d = 0.95 centres paper-4 (the slowest in the paper)
+#     and paper-6 in that band (K_d = 1 leaves paper-6 at its edge, 176 for 119);
+#   - stop: mean distance to the pursued target below 5e-3 (1e-3 of the region
+#     size) for 3 iterations while the cost has stopped falling (docs/method.md,
+#     "Stop rule"), at most 1000 iterations (the paper: 119-267 to "stable");
 #   - obstacle_strategy: project (the library's safe default; `paper` is Algorithm 1);
 #   - density: constant 1.0 (any constant gives the same cells and centroids);
 #   - cells: plain Voronoi cells ignore r and lambda; the robots still have r = 0.2
@@ -39,10 +44,10 @@ grid:
 controller:
   type: double_integrator                       # paper Eqs. 12-13
   kp: 1.0
-  kd: 1.0
-  dt: 0.1
+  kd: 0.95
+  dt: 0.25
   max_speed: 1.0
 obstacle_strategy: project
 stop:
   tolerance: 5.0e-3                             # mean position error, = 1e-3 x region size 5
-  max_iterations: 500
+  max_iterations: 1000

@@ -5,19 +5,25 @@
 #   - units: the paper's 1000 x 1000 MATLAB area is mapped to a 5 x 5 region, so
 #     that Table 1's coordinates (all in [0, 5]) fit; grid resolution 0.005 keeps
 #     the 1000 x 1000 discretisation;
-#   - controller: double integrator (Eqs. 12-13) with K_p = K_d = 1, dt = 0.1,
-#     speed limited to 1.0 (the paper gives no gains, step or limit);
-#   - stop: mean position error below 5e-3 (1e-3 of the region size), at most
-#     1000 iterations (the paper reports 119-267 iterations to "stable"; the
-#     limited range slows it: about 400-750 iterations with K_p = K_d = 1);
-#   - obstacle_strategy: project (the library's safe default; `paper` is Algorithm 1);
+#   - controller: double integrator (Eqs. 12-13) with K_p = 1, K_d = 0.95,
+#     dt = 0.25, speed limited to 1.0 (the paper gives no gains, step or limit).
+#     dt and K_d are chosen to match Table 2: a sweep over dt, K_d and the stop
+#     rule (README, "Reproducing the paper") puts all six iteration counts within
+#     x1.5 of the paper's; K_d = 0.95 centres paper-4 (the slowest in the paper)
+#     and paper-6 in that band (K_d = 1 leaves paper-6 at its edge, 176 for 119);
+#   - stop: mean distance to the pursued target below 5e-3 (1e-3 of the region
+#     size) for 3 iterations while the cost has stopped falling (docs/method.md,
+#     "Stop rule"), at most 1000 iterations (the paper: 119-267 to "stable");
+#   - obstacle_strategy: paper (Algorithm 1, the paper's own; no centroid here ever
+#     leaves straight reach, so `project` gives the same run);
 #   - obstacle: the paper shows a block in the upper-right corner without
 #     coordinates; this file uses the rectangle [3.8, 3.8, 5, 5];
 #   - Gaussian density (Eq. 24): centre (3.5, 3.5), a = b = delta = 1 (the paper
 #     prints no values; this project's choice, a peak in the upper right);
-#   - communication range r_c = 2.0 (not stated in the paper) and, as the paper
-#     says, cells limited to 0.5 r_c = 1.0 (the provably safe default would be
-#     r_c/2 - r = 0.8);
+#   - communication range r_c = 2.0 (not stated in the paper); cells limited to
+#     the provably safe default r_c/2 - r_i = 0.8, not the paper's 0.5 r_c = 1.0
+#     (with 1.0 a pair's half-plane appears inside the range disc at once when it
+#     comes within r_c, and the cells flicker: see README);
 #   - note: all lambda_i are equal (Table 1), so these BUVCs coincide with
 #     buffered Voronoi cells; the buffer between two robots is r_i + r_j = 0.4 wide.
 
@@ -44,17 +50,16 @@ robots:
 cells:
   kind: buvc
   communication_range: 2.0
-  cell_range: 1.0                               # 0.5 x communication range, as the paper
   visibility: true                              # invisible set S_i removed (paper Sec. 4.2)
 grid:
   resolution: 0.005                             # 1000 x 1000 grid, as the paper's MATLAB area
 controller:
   type: double_integrator                       # paper Eqs. 12-13
   kp: 1.0
-  kd: 1.0
-  dt: 0.1
+  kd: 0.95
+  dt: 0.25
   max_speed: 1.0
-obstacle_strategy: project
+obstacle_strategy: paper
 stop:
   tolerance: 5.0e-3                             # mean position error, = 1e-3 x region size 5
   max_iterations: 1000

@@ -10,7 +10,7 @@
 #   - cells: BUVC of Sec. 4.1 (cell = convex cell minus the obstacle, hidden points
 #     kept, so that a centroid can be hidden), all-to-all communication;
 #   - obstacle_strategy: paper (Algorithm 1), step delta = 5 % of the region (0.25);
-#   - controller and stop: as paper-1..6 (double integrator, K_p = K_d = 1,
+#   - controller and stop: as paper-1..6 (double integrator, K_p = 1, K_d = 0.95,
 #     dt = 0.25, speed <= 1; mean target error below 5e-3).
 name: paper-wall
 description: "Table 1's robots, a wall across the middle, the density behind it: centroids fall behind the wall"
@@ -40,7 +40,7 @@ grid:
 controller:
   type: double_integrator
   kp: 1.0
-  kd: 1.0
+  kd: 0.95
   dt: 0.25
   max_speed: 1.0
 obstacle_strategy: paper

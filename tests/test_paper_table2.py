@@ -1,0 +1,59 @@
+"""The paper's Table 2 iteration counts with the built-in settings, and the claim
+"more uncertainty, larger cell" on the distinct-lambda variants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import buvc
+from buvc.density import ConstantDensity
+from buvc.report import PAPER_SCENARIOS, PAPER_TABLE2
+from buvc.sim import run
+from buvc.variants import DISTINCT_LAMBDAS, LAMBDA_VARIANTS, load, rank_correlation
+
+FACTOR = 1.5
+
+
+@pytest.fixture(scope="module", params=PAPER_SCENARIOS)
+def paper_run(request):
+    return request.param, run(buvc.load(request.param))
+
+
+def test_iterations_within_a_factor_of_table_2(paper_run):
+    name, result = paper_run
+    paper = PAPER_TABLE2[name][0]
+    assert result.converged, name
+    assert paper / FACTOR <= result.iterations <= paper * FACTOR, (name, result.iterations, paper)
+    # Safe all the way.
+    assert result.pair_gaps.min() >= 0 and result.clearances.min() >= 0
+
+
+@pytest.fixture(scope="module", params=LAMBDA_VARIANTS)
+def lambda_run(request):
+    return request.param, run(load(request.param))
+
+
+def test_variants_give_distinct_lambdas():
+    for name in LAMBDA_VARIANTS:
+        sc = load(name)
+        base = buvc.load(name.removesuffix("-lambda"))
+        assert sc.robots.uncertainties.tolist() == list(DISTINCT_LAMBDAS)
+        np.testing.assert_array_equal(sc.robots.positions, base.robots.positions)
+        assert type(sc.density) is type(base.density) and sc.cells == base.cells
+
+
+def test_more_uncertainty_larger_share(lambda_run):
+    """Constant density: areas follow lambda; Gaussian: masses do (areas need not)."""
+    name, result = lambda_run
+    assert result.converged, name
+    lam = result.scenario.robots.uncertainties
+    area, mass = result.areas[-1], result.masses[-1]
+    if isinstance(result.scenario.density, ConstantDensity):
+        assert rank_correlation(lam, area) >= 0.85, (name, area)
+    else:
+        assert rank_correlation(lam, mass) >= 0.75, (name, mass)
+    # The more uncertain third of the team holds more than the more certain third.
+    share = area if isinstance(result.scenario.density, ConstantDensity) else mass
+    order = np.argsort(lam)
+    assert share[order[-3:]].sum() > 1.5 * share[order[:3]].sum(), (name, share[order])
