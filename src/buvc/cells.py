@@ -269,7 +269,7 @@ def convex_cells(
     radii,
     lambdas,
     bounds,
-    communication_range: float | None = None,
+    communication_range: float | np.ndarray | None = None,
     ranges: np.ndarray | None = None,
     who: np.ndarray | None = None,
     tree: cKDTree | None = None,
@@ -283,7 +283,8 @@ def convex_cells(
     bounds
         ``(xmin, ymin, xmax, ymax)`` of the region.
     communication_range
-        Neighbours are the robots within this distance (``None``: all).
+        Neighbours are the robots within this distance (``None``: all); per robot
+        ``(n,)``, the robots within ``min(r_c,i, r_c,j)``.
     ranges
         Per-robot cell range radius (``None``: unlimited).
     who
@@ -307,13 +308,18 @@ def convex_cells(
         tree = cKDTree(positions)
     r_max = float(radii.max(initial=0.0))
     l_max = float(lambdas.max(initial=0.0))
-    rc = np.inf if communication_range is None else float(communication_range)
-    nb, exhaustive, delaunay = _initial_neighbours(positions, who, tree, rc)
+    # Per-robot ranges r_c,i: neighbours are the pairs within min(r_c,i, r_c,j);
+    # the searches below use the largest range and _heard drops the rest.
+    link = None if communication_range is None else np.broadcast_to(
+        np.asarray(communication_range, float), (n,))
+    per_robot = link is not None and np.ptp(link) > 0
+    rc = np.inf if link is None else float(link.max())
+    nb, exhaustive, delaunay = _initial_neighbours(positions, who, tree, link if per_robot else rc)
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
-    exhaustive |= uniform and delaunay and not np.isfinite(rc)
+    exhaustive |= uniform and delaunay and not np.isfinite(rc) and not per_robot
     if not exhaustive and nb.shape[1] > FIRST and not kernels.available():
         # The nearest few cut most; the certificate below brings in the rest.
         nb = nb[:, :FIRST]
@@ -340,8 +346,18 @@ def convex_cells(
         if not len(todo):
             break
         used = np.concatenate([used, table], axis=1)
+        if per_robot:
+            table = _heard(table, positions, who[todo], link)
         cc = _reclip(cc, todo, positions, radii, lambdas, who, table)
     return cc
+
+
+def _heard(table, positions, rows, link):
+    """``table`` (robot indices, -1 padded) less the robots out of mutual range of
+    ``rows``: ``|p_i - p_j| > min(r_c,i, r_c,j)``."""
+    j = np.maximum(table, 0)
+    d = np.hypot(*(positions[j] - positions[rows][:, None]).transpose(2, 0, 1))
+    return np.where((table >= 0) & (d <= np.minimum(link[rows][:, None], link[j])), table, -1)
 
 
 def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, bool]:
@@ -377,6 +393,8 @@ def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, boo
         nb = nb.reshape(m, -1)
         nb = np.where((nb == who[:, None]) | (nb >= n), -1, nb)
     dist = np.hypot(*(positions[np.maximum(nb, 0)] - positions[who][:, None]).transpose(2, 0, 1))
+    if np.ndim(rc):  # per-robot ranges: the pair's smaller one
+        rc = np.minimum(rc[who][:, None], rc[np.maximum(nb, 0)])
     bad = (nb < 0) | (dist > rc)
     dist = np.where(bad, np.inf, dist)
     order = np.argsort(dist, axis=1, kind="stable")

@@ -431,10 +431,12 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
 
 def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
-    defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults", ("radius", "uncertainty"))
+    defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults",
+                          ("radius", "uncertainty", "communication_range"))
     r0 = ck.number(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
     lam0 = ck.number(ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty",
                      ge=0, le=1)
+    rc0 = _range(ctx, defaults.get("communication_range"), "robots.defaults.communication_range")
     kind = ck.exactly_one(ctx, d, "robots", ("positions", "list"))
     items = ck.sequence(ctx, d[kind], f"robots.{kind}")
     if not items:
@@ -442,14 +444,29 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     keys = [f"robots.{kind}[{i}]" for i in range(len(items))]
     if kind == "positions":
         pos = [ck.point(ctx, p, k) for p, k in zip(items, keys, strict=True)]
-        return Robots.make(pos, r0, lam0), keys
-    pos, radii, lams = [], [], []
+        team = Robots.make(pos, r0, lam0)
+        return (team if rc0 is None else Robots(team.positions, team.radii,
+                                                 team.uncertainties, rc0)), keys
+    pos, radii, lams, rcs = [], [], [], []
     for item, k in zip(items, keys, strict=True):
-        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty"), required=("position",))
+        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty", "communication_range"),
+                       required=("position",))
         pos.append(ck.point(ctx, m["position"], f"{k}.position"))
         radii.append(ck.number(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
         lams.append(ck.number(ctx, m.get("uncertainty", lam0), f"{k}.uncertainty", ge=0, le=1))
-    return Robots(np.array(pos), np.array(radii), np.array(lams)), keys
+        rcs.append(_range(ctx, m.get("communication_range"), f"{k}.communication_range"))
+    # Per-robot ranges r_c,i (docs/method.md, Range): a robot without one takes the
+    # default, else (NaN here) the cells' communication_range, else unlimited.
+    rc: np.ndarray | None = None
+    if rc0 is not None or any(x is not None for x in rcs):
+        fill = np.nan if rc0 is None else rc0
+        rc = np.array([fill if x is None else x for x in rcs], float)
+    return Robots(np.array(pos), np.array(radii), np.array(lams), rc), keys
+
+
+def _range(ctx: ck.Ctx, value, key: str) -> float | None:
+    """A per-robot communication range: ``None`` (not given) or a number > 0."""
+    return None if value is None else ck.number(ctx, value, key, gt=0)
 
 
 def _cells(ctx: ck.Ctx, raw) -> CellSettings:

@@ -345,8 +345,10 @@ class ExactEngine:
     def _candidates(self, robots: Robots, i: int, cells: CellSettings) -> np.ndarray:
         d = np.hypot(*(robots.positions - robots.positions[i]).T)
         ok = d > 0.0
-        if cells.communication_range is not None:
-            ok &= d <= cells.communication_range
+        link = cells.link_ranges(robots)
+        if link is not None:  # neighbours hear each other: |p_i - p_j| <= min(r_c,i, r_c,j)
+            rc = np.broadcast_to(np.asarray(link, float), d.shape)
+            ok &= d <= np.minimum(rc, rc[i])
         return np.flatnonzero(ok)
 
     def cell(self, robots: Robots, i: int, cells: CellSettings) -> ExactCell:

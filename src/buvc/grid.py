@@ -111,7 +111,7 @@ class GridEngine:
             cells.effective_radii(robots),
             cells.effective_uncertainties(robots),
             self.environment.bounds,
-            cells.communication_range,
+            cells.link_ranges(robots),
             cells.ranges(robots),
             who=who,
         )

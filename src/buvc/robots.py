@@ -19,6 +19,10 @@ class Robots:
         ``(n,)`` radii ``r_i >= 0``.
     uncertainties
         ``(n,)`` positioning-uncertainty factors ``lambda_i`` in ``[0, 1]``.
+    communication_ranges
+        ``(n,)`` per-robot communication ranges ``r_c,i`` (``inf``: unlimited; NaN:
+        the cells' ``communication_range``), or ``None``: that one range for all
+        (docs/method.md, Range).
 
     Examples
     --------
@@ -30,6 +34,7 @@ class Robots:
     positions: np.ndarray
     radii: np.ndarray
     uncertainties: np.ndarray
+    communication_ranges: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = np.array(self.positions, dtype=float).reshape(-1, 2)
@@ -37,6 +42,10 @@ class Robots:
         lam = np.broadcast_to(np.asarray(self.uncertainties, dtype=float), (len(p),)).copy()
         for a in (p, r, lam):
             a.setflags(write=False)
+        if self.communication_ranges is not None:
+            rc = np.broadcast_to(np.asarray(self.communication_ranges, float), (len(p),)).copy()
+            rc.setflags(write=False)
+            object.__setattr__(self, "communication_ranges", rc)
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "radii", r)
         object.__setattr__(self, "uncertainties", lam)
@@ -52,8 +61,10 @@ class Robots:
 
     def with_positions(self, positions: np.ndarray) -> Robots:
         """The same robots at new positions."""
-        return Robots(positions, self.radii, self.uncertainties)
+        return Robots(positions, self.radii, self.uncertainties, self.communication_ranges)
 
     def subset(self, index) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""
-        return Robots(self.positions[index], self.radii[index], self.uncertainties[index])
+        rc = self.communication_ranges
+        return Robots(self.positions[index], self.radii[index], self.uncertainties[index],
+                      None if rc is None else rc[index])

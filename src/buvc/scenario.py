@@ -41,13 +41,35 @@ class CellSettings:
         """Uncertainties used in the cell formula (zero unless ``buvc``)."""
         return np.asarray(robots.uncertainties) if self.kind == "buvc" else np.zeros(robots.n)
 
+    def link_ranges(self, robots: Robots) -> float | np.ndarray | None:
+        """The communication range: per robot ``(n,)`` when the robots carry their
+        own ``r_c,i``, else the one ``communication_range`` (``None``: all-to-all).
+
+        Robots ``i`` and ``j`` are neighbours iff ``|p_i - p_j| <= min(r_c,i, r_c,j)``:
+        each must hear the other (docs/method.md, Range).
+        """
+        rc = robots.communication_ranges
+        if rc is None:
+            return self.communication_range
+        fill = np.inf if self.communication_range is None else float(self.communication_range)
+        return np.where(np.isnan(rc), fill, rc)
+
     def ranges(self, robots: Robots) -> np.ndarray | None:
-        """Per-robot cell range rho_i, or ``None`` when cells are unlimited."""
+        """Per-robot cell range rho_i, or ``None`` when cells are unlimited.
+
+        The safe default is ``r_c/2 - r_i``; with per-robot ranges ``r_c`` is the
+        team's smallest, so that ``rho_i + rho_j <= min(r_c,i, r_c,j) - r_i - r_j``
+        for every pair (docs/method.md, Range).
+        """
         if self.cell_range is not None:
             return np.full(robots.n, float(self.cell_range))
-        if self.communication_range is None:
+        rc = self.link_ranges(robots)
+        if rc is None:
             return None
-        return np.maximum(self.communication_range / 2.0 - np.asarray(robots.radii), 0.0)
+        smallest = float(np.min(rc))
+        if not np.isfinite(smallest):
+            return None
+        return np.maximum(smallest / 2.0 - np.asarray(robots.radii), 0.0)
 
 
 @dataclass(frozen=True)
