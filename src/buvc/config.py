@@ -45,6 +45,7 @@ from .scenario import (
     CELL_KINDS,
     CONTROLLER_TYPES,
     OBSTACLE_STRATEGIES,
+    STOP_RULES,
     CellSettings,
     ControllerSettings,
     Scenario,
@@ -509,8 +510,10 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
 
 
 def _stop(ctx: ck.Ctx, raw) -> StopSettings:
-    d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations"))
+    d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations", "rule"))
     kw: dict[str, Any] = {}
+    if "rule" in d:
+        kw["rule"] = ck.choice(ctx, d["rule"], "stop.rule", STOP_RULES, "stop rule")
     if "tolerance" in d:
         kw["tolerance"] = ck.number(ctx, d["tolerance"], "stop.tolerance", gt=0)
     if "max_iterations" in d:

@@ -17,6 +17,7 @@ from .robots import Robots
 CELL_KINDS = ("voronoi", "buffered", "buvc")
 CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
 OBSTACLE_STRATEGIES = ("paper", "project")
+STOP_RULES = ("target", "paper")
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,17 @@ class ControllerSettings:
 
 @dataclass(frozen=True)
 class StopSettings:
+    """When a run has converged (docs/method.md, Stop rule).
+
+    ``rule="target"``: the mean distance to the pursued targets stays below
+    ``tolerance`` for a few iterations while the cost has stopped falling.
+    ``rule="paper"``: Algorithm 1's loop test, every robot's distance to its
+    true centroid below ``tolerance`` while the cost has stopped falling.
+    """
+
     tolerance: float = 1.0e-3
     max_iterations: int = 500
+    rule: str = "target"
 
 
 @dataclass(frozen=True)
