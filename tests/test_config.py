@@ -47,8 +47,8 @@ def bad(overrides: dict, key: str | None, *words: str) -> None:
 
 
 def test_builtin_names_are_the_paper_and_turtlebot_scenarios():
-    assert config.builtin_names() == sorted(PAPER + TURTLEBOT + ["hole-detour", "u-turn", "paper-wall",
-                                                                 "turtlebot-room"])
+    assert config.builtin_names() == sorted(PAPER + TURTLEBOT + ["hole-detour", "u-turn",
+                                                                 "paper-wall", "turtlebot-room"])
 
 
 @pytest.mark.parametrize("name", PAPER)

@@ -57,3 +57,27 @@ def test_more_uncertainty_larger_share(lambda_run):
     share = area if isinstance(result.scenario.density, ConstantDensity) else mass
     order = np.argsort(lam)
     assert share[order[-3:]].sum() > 1.5 * share[order[:3]].sum(), (name, share[order])
+
+
+def test_paper_stop_rule_waits_for_every_robot():
+    from buvc.core import Sample, StopState, update_stop
+    from buvc.scenario import StopSettings
+
+    # Mean 0.0034 < 5e-3, but one robot 0.01 from its centroid.
+    errors = np.array([0.0, 0.0, 0.01])
+    for rule, converged in (("target", True), ("paper", False)):
+        s, settings = StopState(), StopSettings(tolerance=5e-3, rule=rule)
+        for k in range(3):
+            s = update_stop(s, settings, Sample(k, 1.0, errors, errors, 0.1))
+        assert s.converged is converged, rule
+
+
+def test_paper_stop_rule_in_a_run():
+    sc = buvc.load("paper-2", ["stop.rule=paper", "grid.resolution=0.02"])
+    result = run(sc)
+    assert result.converged
+    tol = sc.stop.tolerance
+    assert np.all(result.errors[-3:] < tol)  # every robot, the last three iterations
+    assert not np.all(result.errors[-4] < tol) or result.iterations < 3
+    with pytest.raises(buvc.ScenarioError, match="stop.rule"):
+        buvc.load("paper-2", ["stop.rule=fastest"])

@@ -266,9 +266,17 @@ def _target_rule(settings: StopSettings, state: StopState, sample: Sample) -> bo
     return bool(sample.target_errors.mean() < settings.tolerance and settled)
 
 
+def _paper_rule(settings: StopSettings, state: StopState, sample: Sample) -> bool:
+    """Algorithm 1's loop test: every robot's distance to its true centroid is below
+    tolerance (and, its ``min F``, the cost has stopped falling)."""
+    settled = state.cost is None or state.cost - sample.cost <= COST_SETTLED * abs(sample.cost)
+    return bool(sample.errors.max(initial=0.0) < settings.tolerance and settled)
+
+
 #: Stop-rule predicates by name: ``(settings, state, sample) -> low this iteration``.
 CONVERGENCE: dict[str, Callable[[StopSettings, StopState, Sample], bool]] = {
     "target": _target_rule,
+    "paper": _paper_rule,
 }
 
 
