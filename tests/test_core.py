@@ -62,11 +62,9 @@ def test_a_rule_variant_is_a_predicate():
 
     core.CONVERGENCE["test-every-centroid"] = every_centroid
     try:
-        class Settings(StopSettings):
-            rule = "test-every-centroid"
-
+        settings = StopSettings(rule="test-every-centroid")
         s = [core.Sample(k, 1.0, np.array([0.0, 0.5]), np.zeros(2), 1.0) for k in range(10)]
-        assert not _run_rule(s, Settings()).done  # the mean-target rule would converge
+        assert not _run_rule(s, settings).done  # the mean-target rule would converge
         assert _run_rule(s).converged
     finally:
         del core.CONVERGENCE["test-every-centroid"]
