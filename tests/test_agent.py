@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import buvc
+from buvc.cli._options import parse_delay, parse_join, parse_kill
 from buvc.comms.messages import Pose, RobotState
 from buvc.controllers import MotionState
 from buvc.core import advance, choose_targets
@@ -17,9 +18,7 @@ from buvc.runtime.agent import (
     agent_step,
     announce,
     merge,
-    parse_delay,
 )
-from buvc.runtime.swarm import parse_join, parse_kill
 
 
 @pytest.fixture(scope="module")

@@ -29,19 +29,20 @@ from .scenario import CellSettings
 def separated_pairs(robots: Robots, cells: CellSettings) -> np.ndarray:
     """``(n, n)``: whether the cells of robots ``i`` and ``j`` must be disjoint.
 
-    They must when ``|p_i - p_j| >= r_i + r_j > 0`` or the robots are apart with point
-    radii, and they are neighbours (within the communication range) or their range
-    discs do not meet (``rho_i + rho_j <= |p_i - p_j|``); see docs/method.md,
-    "Safety argument".
+    They must when the robots are apart (``|p_i - p_j| >= r_i + r_j``, and not at the
+    same point) and either hear each other (within both communication ranges) or have
+    range discs that do not meet (``rho_i + rho_j <= |p_i - p_j|``); see
+    docs/method.md, "Safety argument".
     """
     p = robots.positions
     d = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))
     r = np.asarray(cells.effective_radii(robots), float)
     apart = (d >= r[:, None] + r[None]) & (d > 0)
-    rc = np.inf if cells.communication_range is None else float(cells.communication_range)
+    link = cells.link_ranges(robots)  # neighbours hear each other: d <= min(r_c,i, r_c,j)
+    rc = np.broadcast_to(np.inf if link is None else np.asarray(link, float), (robots.n,))
     ranges = cells.ranges(robots)
     rho = np.full(robots.n, np.inf) if ranges is None else np.asarray(ranges, float)
-    out = apart & ((d <= rc) | (rho[:, None] + rho[None] <= d))
+    out = apart & ((d <= np.minimum(rc[:, None], rc[None])) | (rho[:, None] + rho[None] <= d))
     np.fill_diagonal(out, False)
     return out
 

@@ -49,8 +49,9 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
     from ..engine import make_engine
-    from ..runtime.agent import AgentSettings, AgentState, FaultyLink, parse_delay, serve
+    from ..runtime.agent import AgentSettings, AgentState, FaultyLink, serve
     from ..runtime.inmemory import default_listen_steps
+    from ._options import parse_delay
 
     scenario = load_scenario(args)
     if args.id < 0:

@@ -52,8 +52,8 @@ def register(subparsers) -> None:
 
 def plan_from_args(args: argparse.Namespace):
     """Validate the arguments and build the :class:`~buvc.runtime.swarm.SwarmPlan`."""
-    from ..runtime.agent import parse_delay
-    from ..runtime.swarm import SwarmPlan, parse_join, parse_kill
+    from ..runtime.swarm import SwarmPlan
+    from ._options import parse_delay, parse_join, parse_kill
 
     scenario = load_scenario(args)
     try:

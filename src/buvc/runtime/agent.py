@@ -36,7 +36,7 @@ from __future__ import annotations
 import heapq
 import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -434,21 +434,3 @@ def serve(
                                           settings)
         transport.publish(command)
         answer, last_seq = (mine, command), pose.seq
-
-
-def parse_delay(text: str | float | Mapping | None) -> tuple[float, float]:
-    """``"S"`` or ``"LO:HI"`` (seconds) as a ``(lo, hi)`` range.
-
-    >>> parse_delay("0.1:0.3")
-    (0.1, 0.3)
-    """
-    if text is None:
-        return (0.0, 0.0)
-    parts = str(text).split(":")
-    try:
-        lo, hi = (float(parts[0]), float(parts[-1])) if len(parts) <= 2 else (None, None)
-    except ValueError:
-        lo = hi = None
-    if lo is None or hi is None or not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-        raise ValueError(f"a delay is S or LO:HI seconds with 0 <= LO <= HI, got {text!r}")
-    return (lo, hi)

@@ -1,6 +1,7 @@
 """Process orchestration for ``buvc swarm``: one world process and one agent process per
 robot, over Cyclone DDS, and a clean stop of every process it started. Also the world
-process's lock-step loop (:func:`serve_world`) and the ``--kill``/``--join`` parsers.
+process's lock-step loop (:func:`serve_world`). The command lines are parsed in
+:mod:`buvc.cli` (``swarm``, ``agent``, and :mod:`buvc.cli._world` for the world process).
 
 The children are ordinary commands, so the same run can be spread over machines by
 hand (``python -m buvc.runtime.world`` on the operator's laptop, ``buvc agent --id I``
@@ -17,7 +18,6 @@ it exits by itself if ``buvc swarm`` is killed outright).
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -29,39 +29,6 @@ from dataclasses import dataclass, field
 
 from ..comms.messages import ALL_ROBOTS, Command, Control
 from ..errors import BuvcError
-
-
-def parse_kill(text: str) -> tuple[int, float]:
-    """``"I@T"``: robot ``I`` crashes at time ``T`` seconds (world clock).
-
-    >>> parse_kill("3@2.5")
-    (3, 2.5)
-    """
-    who, sep, when = str(text).partition("@")
-    try:
-        i, t = int(who), float(when)
-    except ValueError:
-        i, t = -1, -1.0
-    if not sep or i < 0 or not (math.isfinite(t) and t >= 0):
-        raise ValueError(f"a kill is I@T (robot id >= 0, time >= 0 s), got {text!r}")
-    return i, t
-
-
-def parse_join(text: str) -> tuple[tuple[float, float], float]:
-    """``"X,Y@T"``: a new robot appears at ``(X, Y)`` at time ``T`` seconds.
-
-    >>> parse_join("1.5,2@3")
-    ((1.5, 2.0), 3.0)
-    """
-    where, sep, when = str(text).partition("@")
-    try:
-        x, y = (float(v) for v in where.split(","))
-        t = float(when)
-    except ValueError:
-        x = y = t = math.nan
-    if not sep or not all(math.isfinite(v) for v in (x, y, t)) or t < 0:
-        raise ValueError(f"a join is X,Y@T (a point, time >= 0 s), got {text!r}")
-    return (x, y), t
 
 
 def step_of(t: float, dt: float) -> int:
@@ -308,12 +275,3 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
             progress(world)
     transport.publish(Control("kill", ALL_ROBOTS, world.time))
     return True
-
-
-def progress_printer(every: int = 50):
-    """A ``progress`` callback for :func:`serve_world`: a line on stderr every ``every`` steps."""
-    def show(world) -> None:
-        if world.step % every == 0 or world.done:
-            print(f"buvc world: k={world.step} robots={len(world.live)} "
-                  f"target error={world.target_error:.4g}", file=sys.stderr, flush=True)
-    return show

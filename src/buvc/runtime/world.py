@@ -21,15 +21,12 @@ a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots ar
 the series and ``null`` in ``metrics.json``).
 
 ``python -m buvc.runtime.world SCENARIO --domain D ...`` runs a world over Cyclone DDS
-(``buvc swarm`` starts it; the loop is :func:`buvc.runtime.swarm.serve_world`).
+(``buvc swarm`` starts it; the loop is :func:`buvc.runtime.swarm.serve_world`, the
+command line :mod:`buvc.cli._world`).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -41,13 +38,13 @@ from ..controllers import MotionState, desired_steps
 from ..core import Recorder, StopState, safe_steps, update_stop
 from ..engine import make_engine
 from ..metrics import clearances
-from ..result import SwarmResult, nan_to_none
+from ..result import SwarmResult
 from ..robots import Robots
 from ..scenario import Scenario
 from .agent import TIMEOUT_STEPS, robot_parameters
-from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
+from .swarm import step_of
 
-__all__ = ["SwarmResult", "World", "main"]
+__all__ = ["SwarmResult", "World"]
 
 
 @dataclass(frozen=True)
@@ -271,63 +268,7 @@ class World:
         return result
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m buvc.runtime.world``: a world process over Cyclone DDS.
+if __name__ == "__main__":  # ``python -m buvc.runtime.world``: parsed in buvc.cli._world
+    from ..cli._world import main
 
-    Prints the run's summary as one JSON line on stdout; bad arguments give one error
-    line on stderr and exit status 2; agents not discovered in time give status 1.
-    """
-    from ..config import load
-    from ..errors import BuvcError
-
-    parser = argparse.ArgumentParser(prog="python -m buvc.runtime.world",
-                                     description="The world of a distributed buvc run.")
-    parser.add_argument("scenario")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--domain", type=int, required=True)
-    parser.add_argument("--config", default="local")
-    parser.add_argument("--namespace", default="buvc")
-    parser.add_argument("--agents", type=int, default=None,
-                        help="agent processes to wait for (default: robots + joins)")
-    parser.add_argument("--kill", action="append", default=[], type=parse_kill)
-    parser.add_argument("--join", action="append", default=[], type=parse_join)
-    for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
-                                ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0),
-                                ("--join-lead", int, 0)):
-        parser.add_argument(flag, type=kind, default=default)
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--quiet", action="store_true")
-    parser.add_argument("--orphan-exit", action="store_true")
-    try:
-        args = parser.parse_args(argv)
-        scenario = load(args.scenario, args.overrides)
-        from ..comms.dds import DdsTransport
-
-        transport = DdsTransport(args.domain, args.config or None,
-                                 topics=("control", "pose", "cmd"),
-                                 namespace=args.namespace, name="buvc-world")
-    except SystemExit as e:
-        return int(e.code or 0)
-    except (BuvcError, OSError, ValueError) as e:
-        print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
-                  join_lead=args.join_lead)
-    parent = os.getppid() if args.orphan_exit else None
-    with transport:
-        ok = serve_world(world, transport, args.kill, agents=args.agents,
-                   cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
-                   progress=None if args.quiet else progress_printer(), parent_pid=parent)
-    if not ok:
-        print("buvc world: error: agents not discovered within "
-              f"{args.startup_timeout:g} s", file=sys.stderr)
-        return 1
-    result = world.result()
-    if args.out:
-        result.save(args.out)
-    print(json.dumps(nan_to_none(result.summary())), flush=True)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())
