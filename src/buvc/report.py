@@ -203,9 +203,10 @@ def report_markdown(
         DIFFERENCES,
         "`seconds` is iterations x dt; `ratio` our iterations over the paper's. "
         "`cost (ours, whole space)` charges every free point to its nearest robot at the "
-        "squared distance capped at the cell range (it falls in every run, and rises from "
-        "scenario 1 to 2 and 3 as the paper's does); `cost over cells` is Eq. 2 summed over "
-        "the cells, which the cell range caps, so it need not fall. "
+        "squared distance capped at the cell range (it falls in every run and, like the "
+        "paper's, rises from scenario 1 to 2, where the cost over the cells halves); "
+        "`cost over cells` is Eq. 2 summed over the cells, which buffers and the cell range "
+        "shrink, so it need not fall. "
         "Safety columns: `min pair gap` is the smallest |p_i - p_j| - r_i - r_j over all pairs "
         "and iterations (>= 0: no two robots ever touch); `min clearance` the smallest "
         "distance from a robot to an obstacle or the region's edge minus its radius.",

@@ -43,7 +43,8 @@ def _one(job: tuple[str, str, str, bool, bool]) -> dict:
     name, strategy, out, figures, animations = job
     scenario = load(name, [f"obstacle_strategy={strategy}"])
     result = simulate(scenario)
-    folder = Path(out) / (name if strategy == "project" else f"{name}-{strategy}")
+    own = load(name).obstacle_strategy  # its file's default: the plain folder name
+    folder = Path(out) / (name if strategy == own else f"{name}-{strategy}")
     result.save(folder)
     summary = result.summary()
     summary["substituted_steps"] = int(result.substituted.sum())
@@ -100,11 +101,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
-    # Figures for the paper's runs and the wall (its `paper` run), not for the variants.
+    # Figures for the paper's runs and the wall, not for the variants nor the detours.
     drawn = set(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
     anim = figures and not args.no_animations
-    jobs = [(n, "project", str(out), figures and n in drawn, anim and n in drawn) for n in names]
-    jobs += [(n, "paper", str(out), figures and n == WALL_SCENARIO, False)
+    drawn.add(WALL_SCENARIO)
+    # Each scenario with its own obstacle strategy (its file's default), drawn; the
+    # obstacle scenarios once more with the other strategy, for the comparison.
+    own = {n: load(n).obstacle_strategy for n in names}
+    jobs = [(n, own[n], str(out), figures and n in drawn, anim and n in drawn) for n in names]
+    jobs += [(n, "project" if own[n] == "paper" else "paper", str(out), False, False)
              for n in names if n in OBSTACLE_SCENARIOS]
     from ..progress import Progress
 
@@ -123,12 +128,10 @@ def run(args: argparse.Namespace) -> int:
                       f"converged {s['converged']}", flush=True)
     seconds = time.perf_counter() - t0
     rows = {(e["scenario"], e["strategy"]): Row(**e) for e in entries}
-    # Table 2 shows each scenario run with its own obstacle strategy (its file's default).
-    main = [rows.get((n, load(n).obstacle_strategy), rows[(n, "project")])
-            for n in names if n in PAPER_SCENARIOS]
-    bots = [rows[(n, "project")] for n in names if n in TURTLEBOT_SCENARIOS]
-    lambdas = [rows[(n, "project")] for n in names if n in LAMBDA_VARIANTS]
-    wall = rows.get((WALL_SCENARIO, "paper"))
+    main = [rows[(n, own[n])] for n in names if n in PAPER_SCENARIOS]
+    bots = [rows[(n, own[n])] for n in names if n in TURTLEBOT_SCENARIOS]
+    lambdas = [rows[(n, own[n])] for n in names if n in LAMBDA_VARIANTS]
+    wall = rows.get((WALL_SCENARIO, own.get(WALL_SCENARIO, "paper")))
     pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in names if n in OBSTACLE_SCENARIOS]
     report = out / "report.md"
     report.write_text(report_markdown(main, pairs, seconds, bots, lambdas, wall))
