@@ -455,8 +455,8 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     if kind == "positions":
         pos = [ck.point(ctx, p, k) for p, k in zip(items, keys, strict=True)]
         team = Robots.make(pos, r0, lam0)
-        return (team if rc0 is None else Robots(team.positions, team.radii,
-                                                 team.uncertainties, rc0)), keys
+        return (team if rc0 is None else Robots(team.positions, team.radii, team.uncertainties,
+                                                 np.full(team.n, rc0))), keys
     pos, radii, lams, rcs = [], [], [], []
     for item, k in zip(items, keys, strict=True):
         m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty", "communication_range"),
