@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 from buvc import kernels
-from buvc.cells import _clip_team, boundary_offset, convex_cells, pair_weight
+from buvc.cells import boundary_offset, box_cells, clip_cells, convex_cells, pair_weight
 from buvc.density import ConstantDensity, GaussianDensity, LinearDensity
 from buvc.environment import Environment, Polygon
 from buvc.grid import GridEngine
@@ -185,7 +185,7 @@ def test_neighbour_search_matches_all_pairs_for_many_robots(rc, compiled, monkey
         near = [j for j in range(400) if j != i and (rc is None or np.hypot(*(p[j] - p[i])) <= rc)]
         others = np.array([near])
         ref = convex_cells(p, r, lam, (0, 0, 100, 100), rc, who=np.array([i]))
-        v, c, _ = _clip_team(p, r, lam, (0, 0, 100, 100), np.array([i]), others)
+        v, c, _ = clip_cells(p, r, lam, np.array([i]), others, *box_cells((0, 0, 100, 100), 1))
         a = shapely.Polygon(v[0, : c[0]])
         assert a.symmetric_difference(shapely.Polygon(fast.polygon(i))).area < 1e-9
         assert a.symmetric_difference(shapely.Polygon(ref.polygon(0))).area < 1e-9

@@ -13,9 +13,9 @@ from helpers import WORLDS, random_team
 BUILTINS = buvc.builtin_names()
 
 
-def _check_safe(result, h=0.0):
-    assert np.all(result.pair_gaps >= -1e-9 - h), result.pair_gaps.min()
-    assert np.all(result.clearances >= -1e-9), result.clearances.min()
+def _check_safe(result, h=0.0, what=""):
+    assert np.all(result.pair_gaps >= -1e-9 - h), (what, result.pair_gaps.min())
+    assert np.all(result.clearances >= -1e-9), (what, result.clearances.min())
 
 
 @pytest.mark.parametrize("name", BUILTINS)
@@ -93,7 +93,8 @@ def test_two_hundred_random_starts_stay_safe(world):
         rc = (None, 1.5)[seed % 2]
         sc = _random_scenario(world, seed, kinds[seed % 2], ctrls[seed % 4], rc)
         result = run(sc)
-        _check_safe(result)
+        _check_safe(result, what=f"unsafe at seed {seed} ({sc.name}, {sc.cells.kind}, "
+                    f"{sc.controller.type}, {sc.obstacle_strategy}, r_c={rc})")
 
 
 @pytest.mark.parametrize("strategy", ["paper", "project"])

@@ -19,6 +19,7 @@ with more neighbours.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -242,26 +243,78 @@ def clip_polygons(vertices, counts, sources, a, b, valid, source):
     return out_v[:, :width], new_counts, out_s[:, :width]
 
 
-def _clip_team(positions, radii, lambdas, bounds, who, nbrs):
-    """Convex cells of robots ``who`` from neighbour table ``nbrs`` (``(m, k)``, -1 pads)."""
-    m = len(who)
+def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
+    """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
+
+    The one clipping routine (the compiled kernel when available, else
+    :func:`clip_polygons` one column at a time): polygon ``r`` is cut by the
+    half-plane of robot ``who[r]`` from each neighbour ``table[r, k]`` (-1: none),
+    in column order, with the half-planes of :func:`halfplanes` for these
+    ``radii`` and ``lambdas``.
+
+    Returns new ``(vertices, counts, sources)``, trimmed to the widest polygon.
+    """
+    who = np.asarray(who, dtype=np.int64)
+    table = np.asarray(table, dtype=np.int64).reshape(len(who), -1)
+    if not table.shape[1]:
+        return vertices, counts, sources
+    if kernels.available():
+        return kernels.clip_cells(positions, radii, lambdas, who, table, vertices, sources,
+                                  counts)
+    a, b, valid = halfplanes(
+        positions, radii, lambdas, np.repeat(who[:, None], table.shape[1], 1), table
+    )
+    v, cnt, src = vertices, counts, sources
+    for k in range(table.shape[1]):
+        v, cnt, src = clip_polygons(v, cnt, src, a[:, k], b[:, k], valid[:, k], table[:, k])
+    return v, cnt, src
+
+
+def box_cells(bounds, m: int):
+    """``m`` copies of the region's bounding box as padded polygons ``(v, counts, sources)``."""
     xmin, ymin, xmax, ymax = bounds
     box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
     v = np.broadcast_to(box, (m, 4, 2)).copy()
-    counts = np.full(m, 4, dtype=np.int64)
-    src = np.full((m, 4), BOX, dtype=np.int64)
-    if nbrs.shape[1] and kernels.available():
-        return kernels.clip_cells(positions, radii, lambdas, who, nbrs, v, src, counts)
-    if nbrs.shape[1]:
-        a, b, valid = halfplanes(
-            positions, radii, lambdas, np.repeat(who[:, None], nbrs.shape[1], 1), nbrs
-        )
-        # Nearest neighbours first: they cut the most, keeping polygons small.
-        for k in range(nbrs.shape[1]):
-            v, counts, src = clip_polygons(
-                v, counts, src, a[:, k], b[:, k], valid[:, k], nbrs[:, k]
-            )
-    return v, counts, src
+    return v, np.full(m, 4, dtype=np.int64), np.full((m, 4), BOX, dtype=np.int64)
+
+
+class CellPolygons(Sequence):
+    """The cells of a :class:`ConvexCells` as a read-only sequence of ``(k, 2)`` CCW
+    vertex arrays (a partition's ``polygons``), keeping the padded arrays for
+    vectorised use (:func:`padded`)."""
+
+    def __init__(self, cells: ConvexCells) -> None:
+        self.cells = cells
+
+    def __len__(self) -> int:
+        return self.cells.n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        return self.cells.polygon(i)
+
+
+def padded(polygons) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (n, M, 2), counts (n,))`` of a sequence of convex polygons.
+
+    Examples
+    --------
+    >>> v, c = padded([np.zeros((3, 2)), np.ones((4, 2))])
+    >>> v.shape, c.tolist()
+    ((2, 4, 2), [3, 4])
+    """
+    if isinstance(polygons, CellPolygons):
+        return polygons.cells.vertices, polygons.cells.counts
+    counts = np.array([len(q) for q in polygons], dtype=np.int64)
+    v = np.zeros((len(counts), int(counts.max(initial=0)), 2))
+    for i, q in enumerate(polygons):
+        v[i, : counts[i]] = q
+    return v, counts
 
 
 def convex_cells(
@@ -317,7 +370,7 @@ def convex_cells(
     if not exhaustive and nb.shape[1] > FIRST and not kernels.available():
         # The nearest few cut most; the certificate below brings in the rest.
         nb = nb[:, :FIRST]
-    v, c, s = _clip_team(positions, radii, lambdas, bounds, who, nb)
+    v, c, s = clip_cells(positions, radii, lambdas, who, nb, *box_cells(bounds, len(who)))
     cc = ConvexCells(positions[who], v, c, s, rng[who])
     if exhaustive:
         return cc
@@ -386,19 +439,8 @@ def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, boo
 
 def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
     """Clip the cells ``rows`` further by the neighbours in ``table``."""
-    sel = who[rows]
-    if kernels.available():
-        v, c, s = kernels.clip_cells(
-            positions, radii, lambdas, sel, table, cc.vertices[rows], cc.sources[rows],
-            cc.counts[rows],
-        )
-        return _merge(cc, rows, v, c, s)
-    a, b, valid = halfplanes(
-        positions, radii, lambdas, np.repeat(sel[:, None], table.shape[1], 1), table
-    )
-    v, c, s = cc.vertices[rows], cc.counts[rows], cc.sources[rows]
-    for k in range(table.shape[1]):
-        v, c, s = clip_polygons(v, c, s, a[:, k], b[:, k], valid[:, k], table[:, k])
+    v, c, s = clip_cells(positions, radii, lambdas, who[rows], table, cc.vertices[rows],
+                         cc.counts[rows], cc.sources[rows])
     return _merge(cc, rows, v, c, s)
 
 

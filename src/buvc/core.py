@@ -72,23 +72,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cells import padded
 from .controllers import MotionState, desired_steps
 from .environment import Environment
 from .metrics import clearances, coverage_cost, min_pair_gap
-from .motion import safe_step
+from .motion import safe_steps as motion_safe_steps
 from .result import RunResult, SwarmResult
 from .robots import Robots
 from .scenario import Scenario, StopSettings
-from .strategies import paper_target, project_target
+from .strategies import obstacle_targets, reachable_all
 
 STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
 COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
 STALL_ITERATIONS = 25  # no robot moving for this long ends a run
 STILL = 1e-9  # a robot that moved less than this did not move
 KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
-
-_NO_CELL = np.zeros((0, 2))
-
 
 # -- targets -------------------------------------------------------------------------
 
@@ -131,20 +129,22 @@ def choose_targets(
         rows only for them. A distributed agent passes ``rows=(0,)`` with its own
         one-robot cell, and itself plus its neighbours as ``positions``.
     """
-    env = scenario.environment
     radii = scenario.robots.radii + wall_margin(scenario)
-    ranges = partition.ranges
-    targets = partition.centroids.copy()
-    for i in range(len(positions)) if rows is None else rows:
-        c = partition.centroids[i]
-        if scenario.obstacle_strategy == "paper":
-            targets[i] = paper_target(
-                i, positions, previous, c, radii[i], env, strategy_step(scenario)
-            )
-        else:
-            rng = np.inf if ranges is None else ranges[i]
-            targets[i] = project_target(positions[i], c, radii[i], env, partition.polygons[i], rng)
-    substituted = np.hypot(*(targets - partition.centroids).T) > 1e-12
+    centroids = partition.centroids
+    targets = centroids.copy()
+    sel = np.arange(len(positions)) if rows is None else np.asarray(rows, dtype=np.int64)
+    ok = reachable_all(positions[sel], centroids[sel], radii[sel], scenario.environment)
+    todo = sel[~ok]
+    if len(todo):
+        # Only the robots whose centroid is out of straight, safe reach need a strategy.
+        vertices, counts = padded(partition.polygons)
+        ranges = np.full(len(centroids), np.inf) if partition.ranges is None \
+            else np.asarray(partition.ranges, float)
+        targets[todo] = obstacle_targets(
+            scenario.obstacle_strategy, todo, positions, previous, centroids, radii,
+            scenario.environment, (vertices[todo], counts[todo], ranges[todo]),
+            strategy_step(scenario))
+    substituted = np.hypot(*(targets - centroids).T) > 1e-12
     return targets, substituted
 
 
@@ -159,6 +159,7 @@ def safe_steps(
     margin: float,
     polygons: Sequence[np.ndarray] | None = None,
     ranges: np.ndarray | None = None,
+    centres: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's ``step`` from ``positions``, shortened to stay in its cell and safe set.
 
@@ -169,23 +170,22 @@ def safe_steps(
     positions, steps, radii
         ``(n, 2)``, ``(n, 2)``, ``(n,)``: where each robot really is, the step it
         wants, its radius. Its disc stops ``margin`` short of any wall.
-    polygons, ranges
-        Each robot's convex cell (CCW vertices) and cell range about its position;
-        ``None``: walls only.
+    polygons, ranges, centres
+        Each robot's convex cell (CCW vertices) and cell range about ``centres``
+        (default: ``positions``; a driver planning on estimated positions passes the
+        cells' generators); ``None``: walls only.
 
     Returns
     -------
     steps, cut
-        The allowed steps and whether each was shortened.
+        The allowed steps and whether each was shortened (all robots at once:
+        :func:`buvc.motion.safe_steps`).
     """
-    out = np.array(steps, float, copy=True)
-    cut = np.zeros(len(out), dtype=bool)
-    for i in range(len(out)):
-        verts = _NO_CELL if polygons is None else polygons[i]
-        rng = np.inf if ranges is None else float(ranges[i])
-        out[i], cut[i] = safe_step(positions[i], out[i], float(radii[i]), env, verts, rng,
-                                   margin=margin)
-    return out, cut
+    vertices = counts = None
+    if polygons is not None:
+        vertices, counts = padded(polygons)
+    return motion_safe_steps(positions, steps, radii, env.walls, vertices, counts, ranges,
+                             centres, margin=margin)
 
 
 def advance(
@@ -209,7 +209,8 @@ def advance(
     ctrl = scenario.controller
     steps, vel, headings = desired_steps(ctrl, motion, targets)
     allowed, cut = safe_steps(scenario.environment, motion.positions, steps, radii,
-                              wall_margin(scenario), partition.polygons, partition.ranges)
+                              wall_margin(scenario), partition.polygons, partition.ranges,
+                              partition.positions)
     new_v = vel.copy()
     new_v[cut] = allowed[cut] / ctrl.dt
     return MotionState(motion.positions + allowed, new_v, headings), cut

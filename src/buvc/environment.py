@@ -151,6 +151,13 @@ class Environment:
         return np.concatenate(starts), np.concatenate(ends)
 
     @cached_property
+    def walls(self):
+        """The boundary prepared for ray casts (:class:`buvc.motion.Walls`), built once."""
+        from .motion import Walls
+
+        return Walls.of(self)
+
+    @cached_property
     def _region_prepared(self):
         g = self.region.to_shapely()
         shapely.prepare(g)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .cells import ConvexCells, convex_cells
+from .cells import CellPolygons, ConvexCells, convex_cells
 from .environment import Environment
 from .partition import Partition
 from .robots import Robots
@@ -142,7 +142,7 @@ class GridEngine:
             centroids=centroids,
             costs=costs,
             neighbors=_Lazy(cc.n, cc.neighbors),
-            polygons=_Lazy(cc.n, cc.polygon),
+            polygons=CellPolygons(cc),
             labels=lab,
             extent=self.extent,
             ranges=cc.ranges,

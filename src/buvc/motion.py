@@ -1,141 +1,260 @@
-"""Safe motion: how far a robot may go along a straight step.
+"""Safe motion: how far each robot may go along a straight step, for all robots at once.
 
 Two limits, both exact:
 
 * its own convex cell (half-planes of the current partition and the range
-  disc), so that the paper's safety theorem holds along the whole path;
+  disc), so that the paper's safety theorem holds along the whole path
+  (docs/method.md, "Safety argument");
 * its safe set F eroded by its radius: the first contact of the robot's disc
   with an obstacle or the region's edge, found by casting the step against
   each boundary edge's capsule and each circle obstacle grown by the radius.
+
+Everything is vectorised over robots (and directions): ``(m, k, s)`` arrays for
+``m`` robots, ``k`` directions each and ``s`` boundary elements, in blocks of
+about :data:`BLOCK` numbers. The boundary's normals, tangents and lengths depend
+only on the world and are computed once (:class:`Walls`, cached on the
+environment as ``environment.walls``). Dot products are written out per
+component, so a robot's result does not depend on how many robots are in the
+call: an agent computing its own step gets the simulation's step bit for bit.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .environment import Environment
+BLOCK = 1 << 20  # numbers per temporary array in the ray casts
 
 
-def ray_cast(
-    p: np.ndarray,
-    directions: np.ndarray,
-    radius: float,
-    env: Environment,
-) -> np.ndarray:
-    """Distance a disc of ``radius`` at ``p`` travels along each unit direction
-    before it touches the boundary of the free space (``inf`` if never).
+@dataclass(frozen=True, eq=False)
+class Walls:
+    """The boundary of the free space, prepared for ray casts (one per world).
+
+    Attributes
+    ----------
+    a, b
+        ``(s, 2)`` straight boundary edges (region rings and polygon obstacles).
+    tangent, normal, length, ok
+        Per edge: unit tangent, unit normal, length, and whether it has one.
+    centres, radii
+        ``(c, 2)`` and ``(c,)`` circle obstacles.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    tangent: np.ndarray
+    normal: np.ndarray
+    length: np.ndarray
+    ok: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+
+    @classmethod
+    def of(cls, env) -> Walls:
+        """The walls of an :class:`~buvc.environment.Environment`."""
+        a, b = env.segments
+        centres, radii = env.circles
+        ab = b - a
+        length = np.hypot(ab[:, 0], ab[:, 1])
+        ok = length > 0
+        tang = ab / np.where(ok, length, 1.0)[:, None]
+        normal = np.column_stack([-tang[:, 1], tang[:, 0]])
+        return cls(a, b, tang, normal, length, ok, centres, radii)
+
+
+def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
+    """Distance each robot's disc travels along each of its unit directions before it
+    touches the boundary of the free space (``inf`` if never).
 
     Parameters
     ----------
     p
-        ``(2,)`` start; assumed to have clearance ``>= radius`` (up to rounding).
-    directions
-        ``(k, 2)`` unit vectors.
+        ``(m, 2)`` starts; assumed to have clearance ``>= radius`` (up to rounding).
+    u
+        ``(m, k, 2)`` unit directions.
+    radius
+        ``(m,)`` disc radii.
+
+    Returns
+    -------
+    ``(m, k)`` distances.
+
+    Examples
+    --------
+    >>> from buvc.environment import Environment, Polygon
+    >>> walls = Walls.of(Environment(Polygon.rectangle(0, 0, 4, 2)))
+    >>> cast(np.array([[1.0, 1.0]]), np.array([[[1.0, 0.0], [0.0, -1.0]]]),
+    ...      np.array([0.5]), walls).tolist()
+    [[2.5, 0.5]]
     """
-    p = np.asarray(p, float)
-    u = np.asarray(directions, float).reshape(-1, 2)
-    best = np.full(len(u), np.inf)
-    a, b = env.segments
-    if len(a):
-        best = np.minimum(best, _hit_capsules(p, u, a, b, radius))
-        best = np.minimum(best, _hit_discs(p, u, a, radius))
-    centres, radii = env.circles
-    if len(radii):
-        best = np.minimum(best, _hit_discs(p, u, centres, radii + radius))
+    p = np.asarray(p, float).reshape(-1, 2)
+    u = np.asarray(u, float)
+    if not len(p):
+        return np.zeros((0, u.shape[1] if u.ndim == 3 else 0))
+    u = u.reshape(len(p), -1, 2)
+    radius = np.broadcast_to(np.asarray(radius, float), (len(p),))
+    m, k = u.shape[:2]
+    best = np.full((m, k), np.inf)
+    s = len(walls.a) * 2 + len(walls.radii)
+    if s == 0 or m == 0:
+        return best
+    rows = max(1, BLOCK // max(k * s, 1))
+    for lo in range(0, m, rows):
+        sl = slice(lo, lo + rows)
+        pp, uu, rr = p[sl], u[sl], radius[sl]
+        out = best[sl]
+        if len(walls.a):
+            np.minimum(out, _hit_capsules(pp, uu, rr, walls), out=out)
+            np.minimum(out, _hit_discs(pp, uu, walls.a, rr[:, None]), out=out)
+        if len(walls.radii):
+            np.minimum(out, _hit_discs(pp, uu, walls.centres, walls.radii[None] + rr[:, None]),
+                       out=out)
     return best
 
 
 def _hit_discs(p, u, centres, radii) -> np.ndarray:
-    """First ``t >= 0`` at which ``p + t u`` enters each disc, minimised over discs."""
-    radii = np.broadcast_to(np.asarray(radii, float), (len(centres),))
-    w = p[None, :] - centres  # (s, 2)
-    bq = u @ w.T  # (k, s)  u . (p - c)
-    cq = np.einsum("ij,ij->i", w, w) - radii**2  # (s,)
-    disc = bq * bq - cq[None, :]
+    """First ``t >= 0`` at which ``p + t u`` enters each disc, minimised over discs.
+
+    ``radii`` is ``(m, s)``: per robot and disc.
+    """
+    wx = p[:, 0, None] - centres[None, :, 0]  # (m, s)
+    wy = p[:, 1, None] - centres[None, :, 1]
+    bq = u[..., 0, None] * wx[:, None] + u[..., 1, None] * wy[:, None]  # (m, k, s)
+    cq = (wx * wx + wy * wy - radii * radii)[:, None]
+    disc = bq * bq - cq
     root = -bq - np.sqrt(np.maximum(disc, 0.0))
     # Only approaching hits count; a start on the rim moving outward is free.
     hit = (disc > 0) & (bq < 0) & (root >= -1e-12)
-    inside = (cq[None, :] < 0) & (bq < 0)
     t = np.where(hit, np.maximum(root, 0.0), np.inf)
-    t = np.where(inside, 0.0, t)
-    return t.min(axis=1, initial=np.inf)
+    t = np.where((cq < 0) & (bq < 0), 0.0, t)
+    return t.min(axis=2, initial=np.inf)
 
 
-def _hit_capsules(p, u, a, b, r) -> np.ndarray:
+def _hit_capsules(p, u, r, walls: Walls) -> np.ndarray:
     """First contact with the flat sides of each segment's capsule."""
-    ab = b - a
-    length = np.hypot(ab[:, 0], ab[:, 1])
-    ok = length > 0
-    tang = ab / np.where(ok, length, 1.0)[:, None]
-    normal = np.column_stack([-tang[:, 1], tang[:, 0]])
-    dist0 = np.einsum("ij,ij->i", p[None, :] - a, normal)
-    speed = u @ normal.T  # (k, s) rate of change of the signed distance
-    side = np.sign(dist0)[None, :]
+    a, n, tang = walls.a, walls.normal, walls.tangent
+    dx = p[:, 0, None] - a[None, :, 0]  # (m, s)
+    dy = p[:, 1, None] - a[None, :, 1]
+    dist0 = dx * n[None, :, 0] + dy * n[None, :, 1]
+    speed = u[..., 0, None] * n[None, None, :, 0] + u[..., 1, None] * n[None, None, :, 1]
     # Move toward the segment's line: touch when |signed distance| = r.
-    approaching = speed * side < 0
-    # Already touching (within rounding) and approaching: no motion at all.
-    with np.errstate(over="ignore"):
-        t = (np.abs(dist0)[None, :] - r) / np.where(approaching, np.abs(speed), 1.0)
+    approaching = speed * np.sign(dist0)[:, None] < 0
+    with np.errstate(over="ignore", invalid="ignore"):
+        t = (np.abs(dist0) - r[:, None])[:, None] / np.where(approaching, np.abs(speed), 1.0)
     t = np.maximum(t, 0.0)
-    q = p[None, None, :] + t[..., None] * u[:, None, :]
-    s = np.einsum("ksj,sj->ks", q - a[None], tang) / np.where(ok, length, 1.0)[None, :]
-    valid = approaching & ok[None, :] & (s >= 0) & (s <= 1)
-    return np.where(valid, t, np.inf).min(axis=1, initial=np.inf)
+    qx = dx[:, None] + t * u[..., 0, None]  # q - a
+    qy = dy[:, None] + t * u[..., 1, None]
+    along = (qx * tang[None, None, :, 0] + qy * tang[None, None, :, 1]) / np.where(
+        walls.ok, walls.length, 1.0)
+    valid = approaching & walls.ok & (along >= 0) & (along <= 1)
+    return np.where(valid, t, np.inf).min(axis=2, initial=np.inf)
 
 
-def cell_limit(p, step, vertices, cell_range: float, centre) -> float:
-    """Largest fraction ``t`` in ``[0, 1]`` of ``step`` that keeps ``p + t step``
-    in the convex polygon ``vertices`` (CCW) and within ``cell_range`` of ``centre``.
+def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.ndarray:
+    """Largest fraction ``t`` in ``[0, 1]`` of each step that keeps ``p + t step`` in the
+    robot's convex polygon and within its range of its centre.
+
+    Parameters
+    ----------
+    p, steps
+        ``(m, 2)``.
+    vertices, counts
+        ``(m, M, 2)`` padded CCW polygons and their vertex counts; a polygon of fewer
+        than three vertices sets no limit.
+    ranges, centres
+        ``(m,)`` range radii (``inf``: none) about ``(m, 2)`` centres (default ``p``).
     """
-    p = np.asarray(p, float)
-    step = np.asarray(step, float)
-    t = 1.0
-    k = len(vertices)
-    if k >= 3:
-        a = vertices
-        d = np.roll(vertices, -1, axis=0) - a
-        normal = np.column_stack([d[:, 1], -d[:, 0]])  # outward for CCW
-        slack = np.einsum("ij,ij->i", a - p[None], normal)  # >= 0 inside
-        rate = normal @ step
-        with np.errstate(over="ignore"):
+    p = np.asarray(p, float).reshape(-1, 2)
+    steps = np.asarray(steps, float).reshape(-1, 2)
+    m = len(p)
+    t = np.ones(m)
+    width = vertices.shape[1]
+    if width:
+        idx = np.arange(width)[None, :]
+        live = idx < counts[:, None]
+        nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+        vn = np.take_along_axis(vertices, nxt[..., None], axis=1)
+        nx = vn[..., 1] - vertices[..., 1]  # outward normal of a CCW edge
+        ny = vertices[..., 0] - vn[..., 0]
+        slack = (vertices[..., 0] - p[:, 0, None]) * nx + (vertices[..., 1] - p[:, 1, None]) * ny
+        rate = nx * steps[:, 0, None] + ny * steps[:, 1, None]
+        with np.errstate(over="ignore", invalid="ignore"):
             lim = np.maximum(slack, 0.0) / np.where(rate > 0, rate, 1.0)
-        lim = np.where(rate > 1e-15, lim, 1.0)
-        t = min(t, float(lim.min()))
-    if np.isfinite(cell_range):
-        w = p - np.asarray(centre, float)
-        aa = float(step @ step)
-        if aa > 0:
-            bb = float(w @ step)
-            cc = float(w @ w) - cell_range**2
+        lim = np.where((rate > 1e-15) & live, lim, 1.0)
+        t = np.where(counts >= 3, np.minimum(t, lim.min(axis=1)), t)
+    if ranges is not None:
+        ranges = np.broadcast_to(np.asarray(ranges, float), (m,))
+        fin = np.isfinite(ranges)
+        if fin.any():
+            c = p if centres is None else np.asarray(centres, float).reshape(-1, 2)
+            wx, wy = p[:, 0] - c[:, 0], p[:, 1] - c[:, 1]
+            aa = steps[:, 0] * steps[:, 0] + steps[:, 1] * steps[:, 1]
+            bb = wx * steps[:, 0] + wy * steps[:, 1]
+            cc = wx * wx + wy * wy - np.where(fin, ranges, 0.0) ** 2
             disc = bb * bb - aa * cc
-            if disc > 0:
-                t = min(t, max((-bb + np.sqrt(disc)) / aa, 0.0))
-            else:
-                t = 0.0
-    return max(t, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                root = np.maximum((-bb + np.sqrt(np.maximum(disc, 0.0))) / aa, 0.0)
+            lim = np.where(disc > 0, root, 0.0)
+            t = np.where(fin & (aa > 0), np.minimum(t, lim), t)
+    return np.maximum(t, 0.0)
 
 
-def safe_step(
-    p: np.ndarray,
-    step: np.ndarray,
-    radius: float,
-    env: Environment,
-    vertices: np.ndarray,
-    cell_range: float = np.inf,
-    margin: float = 1e-9,
-) -> tuple[np.ndarray, bool]:
-    """The part of ``step`` from ``p`` that stays in the cell and the safe set.
+def safe_steps(p, steps, radii, walls: Walls, vertices=None, counts=None, ranges=None,
+               centres=None, margin: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """The part of each ``step`` from ``p`` that stays in the robot's cell and safe set.
 
-    The robot's disc stops ``margin`` short of any wall. Returns the allowed
-    step and whether it was shortened.
+    Each robot's disc stops ``margin`` short of any wall. Without ``vertices`` only
+    the walls (and ``ranges``, if given) limit the steps. Returns the allowed steps
+    and whether each was shortened.
+
+    Examples
+    --------
+    >>> from buvc.environment import Environment, Polygon
+    >>> walls = Walls.of(Environment(Polygon.rectangle(0, 0, 4, 2)))
+    >>> out, cut = safe_steps(np.array([[1.0, 1.0], [2.0, 1.0]]),
+    ...                       np.array([[0.0, -2.0], [0.1, 0.0]]), np.array([0.5, 0.5]),
+    ...                       walls, margin=0.0)
+    >>> out.tolist(), cut.tolist()
+    ([[0.0, -0.5], [0.1, 0.0]], [True, False])
     """
-    step = np.asarray(step, float)
-    length = float(np.hypot(*step))
-    if length == 0.0:
-        return step, False
-    t = cell_limit(p, step, vertices, cell_range, p)
-    reach = float(ray_cast(p, (step / length)[None], radius + margin, env)[0])
-    t = min(t, reach / length)
-    if t >= 1.0:
-        return step, False
-    return step * max(t, 0.0), True
+    p = np.asarray(p, float).reshape(-1, 2)
+    steps = np.asarray(steps, float).reshape(-1, 2)
+    radii = np.broadcast_to(np.asarray(radii, float), (len(p),))
+    length = np.hypot(steps[:, 0], steps[:, 1])
+    go = np.flatnonzero(length > 0)
+    t = np.ones(len(p))
+    if len(go):
+        rng = None if ranges is None else np.broadcast_to(np.asarray(ranges, float),
+                                                          (len(p),))[go]
+        cen = None if centres is None else np.asarray(centres, float).reshape(-1, 2)[go]
+        if vertices is not None:
+            t[go] = cell_limits(p[go], steps[go], vertices[go], counts[go], rng, cen)
+        elif ranges is not None:
+            t[go] = cell_limits(p[go], steps[go], np.zeros((len(go), 0, 2)),
+                                np.zeros(len(go), np.int64), rng, cen)
+        unit = steps[go] / length[go, None]
+        reach = cast(p[go], unit[:, None], radii[go] + margin, walls)[:, 0]
+        t[go] = np.minimum(t[go], reach / length[go])
+    cut = t < 1.0
+    out = np.where(cut[:, None], steps * np.maximum(t, 0.0)[:, None], steps)
+    return out, cut
+
+
+# -- one robot ----------------------------------------------------------------------
+
+
+def ray_cast(p, directions, radius: float, env) -> np.ndarray:
+    """:func:`cast` for one robot at ``p`` along ``(k, 2)`` unit ``directions``."""
+    u = np.asarray(directions, float).reshape(1, -1, 2)
+    return cast(np.asarray(p, float)[None], u, np.array([float(radius)]), env.walls)[0]
+
+
+def safe_step(p, step, radius: float, env, vertices, cell_range: float = np.inf,
+              margin: float = 1e-9) -> tuple[np.ndarray, bool]:
+    """:func:`safe_steps` for one robot (its cell ``vertices`` CCW, range about ``p``)."""
+    v = np.asarray(vertices, float).reshape(1, -1, 2)
+    out, cut = safe_steps(np.asarray(p, float)[None], np.asarray(step, float)[None],
+                          np.array([float(radius)]), env.walls, v, np.array([v.shape[1]]),
+                          np.array([float(cell_range)]), margin=margin)
+    return out[0], bool(cut[0])

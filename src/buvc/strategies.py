@@ -17,31 +17,94 @@ import numpy as np
 
 from .environment import Environment
 from .geometry import point_segment_distance
-from .motion import ray_cast
+from .motion import cast
 
 DIRECTIONS = 256
 
 
+def reachable_all(p, c, radii, env: Environment) -> np.ndarray:
+    """Whether each straight segment ``p_i -> c_i`` keeps robot ``i`` clear of the boundary.
+
+    ``p`` and ``c`` are ``(m, 2)``, ``radii`` ``(m,)``; one ray cast for all robots.
+    """
+    p = np.asarray(p, float).reshape(-1, 2)
+    d = np.asarray(c, float).reshape(-1, 2) - p
+    length = np.hypot(d[:, 0], d[:, 1])
+    far = length >= 1e-12
+    out = np.ones(len(p), dtype=bool)
+    if far.any():
+        u = d[far] / length[far, None]
+        reach = cast(p[far], u[:, None], np.broadcast_to(radii, (len(p),))[far], env.walls)
+        out[far] = reach[:, 0] >= length[far]
+    return out
+
+
 def reachable(p, c, radius: float, env: Environment) -> bool:
     """Whether the straight segment ``p -> c`` keeps the robot clear of the boundary."""
-    d = np.asarray(c, float) - np.asarray(p, float)
-    length = float(np.hypot(*d))
-    if length < 1e-12:
-        return True
-    return bool(ray_cast(p, (d / length)[None], radius, env)[0] >= length)
+    return bool(reachable_all(np.asarray(p, float)[None], np.asarray(c, float)[None],
+                              np.array([float(radius)]), env)[0])
 
 
-def _cell_reach(p, u, vertices, cell_range) -> np.ndarray:
-    """Distance from ``p`` to the convex cell's boundary along unit directions ``u``."""
-    out = np.full(len(u), cell_range if np.isfinite(cell_range) else np.inf)
-    if len(vertices) >= 3:
-        d = np.roll(vertices, -1, axis=0) - vertices
-        normal = np.column_stack([d[:, 1], -d[:, 0]])
-        slack = np.maximum(np.einsum("ij,ij->i", vertices - p[None], normal), 0.0)
-        rate = u @ normal.T
-        t = np.where(rate > 1e-15, slack[None] / np.where(rate > 0, rate, 1.0), np.inf)
-        out = np.minimum(out, t.min(axis=1))
+def _cell_reach(p, u, vertices, counts, ranges) -> np.ndarray:
+    """Distance from each ``p_i`` to its convex cell's boundary along unit directions
+    ``u`` ``(m, k, 2)`` (the range disc about ``p_i`` included)."""
+    out = np.broadcast_to(np.where(np.isfinite(ranges), ranges, np.inf)[:, None],
+                          u.shape[:2]).copy()
+    width = vertices.shape[1]
+    if width:
+        idx = np.arange(width)[None, :]
+        live = (idx < counts[:, None]) & (counts[:, None] >= 3)
+        nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
+        vn = np.take_along_axis(vertices, nxt[..., None], axis=1)
+        nx = vn[..., 1] - vertices[..., 1]
+        ny = vertices[..., 0] - vn[..., 0]
+        slack = (vertices[..., 0] - p[:, 0, None]) * nx + (vertices[..., 1] - p[:, 1, None]) * ny
+        slack = np.maximum(slack, 0.0)[:, None]  # (m, 1, M)
+        rate = u[..., 0, None] * nx[:, None] + u[..., 1, None] * ny[:, None]  # (m, k, M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where((rate > 1e-15) & live[:, None], slack / np.where(rate > 0, rate, 1.0),
+                         np.inf)
+        out = np.minimum(out, t.min(axis=2))
     return out
+
+
+def project_targets(p, c, radii, env: Environment, vertices, counts, ranges) -> np.ndarray:
+    """For each robot, the closest point to ``c_i`` that ``p_i`` reaches straight and
+    safely in its convex cell (``vertices``/``counts`` padded, ``ranges`` about ``p_i``).
+
+    A search over :data:`DIRECTIONS` directions round ``p_i``, refined three times
+    around the best one, for all robots at once. Call it for robots whose centroid is
+    not reachable (:func:`reachable_all`); it does not test that itself.
+    """
+    p = np.asarray(p, float).reshape(-1, 2)
+    c = np.asarray(c, float).reshape(-1, 2)
+    m = len(p)
+    if not m:
+        return np.zeros((0, 2))
+    radii = np.broadcast_to(np.asarray(radii, float), (m,))
+    ranges = np.broadcast_to(np.asarray(ranges, float), (m,))
+    rows = np.arange(m)[:, None]
+    cx, cy = c[:, 0, None], c[:, 1, None]
+
+    def best_on(angles):
+        u = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (m, k, 2)
+        reach = np.minimum(_cell_reach(p, u, vertices, counts, ranges),
+                           cast(p, u, radii, env.walls))
+        t = np.clip(u[..., 0] * (cx - p[:, 0, None]) + u[..., 1] * (cy - p[:, 1, None]),
+                    0.0, reach)
+        qx = p[:, 0, None] + t * u[..., 0]
+        qy = p[:, 1, None] + t * u[..., 1]
+        k = np.argmin(np.hypot(qx - cx, qy - cy), axis=1)[:, None]
+        return angles[rows, k][:, 0], np.column_stack([qx[rows, k][:, 0], qy[rows, k][:, 0]])
+
+    toward = np.arctan2(c[:, 1] - p[:, 1], c[:, 0] - p[:, 0])
+    angles = toward[:, None] + np.linspace(-np.pi, np.pi, DIRECTIONS, endpoint=False)[None]
+    theta, q = best_on(angles)
+    width = 2 * np.pi / DIRECTIONS
+    for _ in range(3):  # refine around the best direction
+        theta, q = best_on(theta[:, None] + np.linspace(-width, width, 33)[None])
+        width /= 16
+    return q
 
 
 def project_target(p, c, radius, env: Environment, vertices, cell_range=np.inf) -> np.ndarray:
@@ -50,23 +113,38 @@ def project_target(p, c, radius, env: Environment, vertices, cell_range=np.inf) 
     c = np.asarray(c, float)
     if reachable(p, c, radius, env):
         return c.copy()
+    v = np.asarray(vertices, float).reshape(1, -1, 2)
+    return project_targets(p[None], c[None], np.array([float(radius)]), env, v,
+                           np.array([v.shape[1]]), np.array([float(cell_range)]))[0]
 
-    def best_on(angles):
-        u = np.column_stack([np.cos(angles), np.sin(angles)])
-        reach = np.minimum(_cell_reach(p, u, vertices, cell_range), ray_cast(p, u, radius, env))
-        t = np.clip(u @ (c - p), 0.0, reach)
-        q = p[None] + t[:, None] * u
-        k = int(np.argmin(np.hypot(*(q - c[None]).T)))
-        return angles[k], q[k]
 
-    toward = np.arctan2(c[1] - p[1], c[0] - p[0])
-    angles = toward + np.linspace(-np.pi, np.pi, DIRECTIONS, endpoint=False)
-    theta, q = best_on(angles)
-    width = 2 * np.pi / DIRECTIONS
-    for _ in range(3):  # refine around the best direction
-        theta, q = best_on(theta + np.linspace(-width, width, 33))
-        width /= 16
-    return q
+def obstacle_targets(
+    strategy: str,
+    rows: np.ndarray,
+    positions: np.ndarray,
+    previous: np.ndarray,
+    centroids: np.ndarray,
+    radii: np.ndarray,
+    env: Environment,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray],
+    delta: float,
+) -> np.ndarray:
+    """The obstacle strategy's targets for the robots ``rows``, whose centroids are not
+    reachable: ``(len(rows), 2)``.
+
+    ``project`` runs for all of them at once; ``paper`` (Algorithm 1) robot by robot.
+    ``cells`` is ``(vertices, counts, ranges)`` of the rows' convex cells (padded, rows
+    in the order of ``rows``); ``centroids`` and ``radii`` are indexed like ``positions``.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    if not len(rows):
+        return np.zeros((0, 2))
+    if strategy == "paper":
+        return np.array([paper_target(int(i), positions, previous, centroids[i], radii[i], env,
+                                      delta) for i in rows], float).reshape(-1, 2)
+    vertices, counts, ranges = cells
+    return project_targets(positions[rows], centroids[rows], radii[rows], env, vertices, counts,
+                           ranges)
 
 
 def nearest_boundary(p, env: Environment) -> tuple[np.ndarray, float]:

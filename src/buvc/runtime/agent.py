@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..cells import BOX, clip_polygons, halfplanes
+from ..cells import BOX, clip_cells
 from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
 from ..core import advance, choose_targets
@@ -177,13 +177,10 @@ def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale:
     """
     radii = np.array(cells.effective_radii(robots), float)
     radii[stale] += grow
-    lambdas = cells.effective_uncertainties(robots)
-    cols = np.array([stale])
-    a, b, valid = halfplanes(robots.positions, radii, lambdas, np.zeros_like(cols), cols)
-    v, count = polygon[None].astype(float), np.array([len(polygon)])
-    src = np.full((1, len(polygon)), BOX, dtype=np.int64)
-    for k in range(len(stale)):
-        v, count, src = clip_polygons(v, count, src, a[:, k], b[:, k], valid[:, k], cols[:, k])
+    lambdas = np.asarray(cells.effective_uncertainties(robots), float)
+    v, count, _ = clip_cells(robots.positions, radii, lambdas, np.array([0]), np.array([stale]),
+                             polygon[None].astype(float), np.array([len(polygon)]),
+                             np.full((1, len(polygon)), BOX, dtype=np.int64))
     return v[0, : count[0]]
 
 
