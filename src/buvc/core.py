@@ -77,6 +77,7 @@ from .controllers import MotionState, desired_steps
 from .environment import Environment
 from .metrics import clearances, coverage_cost, min_pair_gap
 from .motion import safe_steps as motion_safe_steps
+from .motion import walls_of
 from .result import RunResult, SwarmResult
 from .robots import Robots
 from .scenario import Scenario, StopSettings
@@ -184,7 +185,7 @@ def safe_steps(
     vertices = counts = None
     if polygons is not None:
         vertices, counts = padded(polygons)
-    return motion_safe_steps(positions, steps, radii, env.walls, vertices, counts, ranges,
+    return motion_safe_steps(positions, steps, radii, walls_of(env), vertices, counts, ranges,
                              centres, margin=margin)
 
 
@@ -267,9 +268,17 @@ def _target_rule(settings: StopSettings, state: StopState, sample: Sample) -> bo
     return bool(sample.target_errors.mean() < settings.tolerance and settled)
 
 
+def _paper_rule(settings: StopSettings, state: StopState, sample: Sample) -> bool:
+    """Algorithm 1's loop test: every robot's distance to its true centroid is below
+    tolerance (and, its ``min F``, the cost has stopped falling)."""
+    settled = state.cost is None or state.cost - sample.cost <= COST_SETTLED * abs(sample.cost)
+    return bool(sample.errors.max(initial=0.0) < settings.tolerance and settled)
+
+
 #: Stop-rule predicates by name: ``(settings, state, sample) -> low this iteration``.
 CONVERGENCE: dict[str, Callable[[StopSettings, StopState, Sample], bool]] = {
     "target": _target_rule,
+    "paper": _paper_rule,
 }
 
 

@@ -63,6 +63,13 @@ class Walls:
         return cls(a, b, tang, normal, length, ok, centres, radii)
 
 
+def walls_of(env) -> Walls:
+    """The :class:`Walls` of ``env``: its cached ones, or built from anything with the
+    ``segments`` and ``circles`` of an :class:`~buvc.environment.Environment`."""
+    walls = getattr(env, "walls", None)
+    return walls if isinstance(walls, Walls) else Walls.of(env)
+
+
 def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
     """Distance each robot's disc travels along each of its unit directions before it
     touches the boundary of the free space (``inf`` if never).
@@ -247,7 +254,7 @@ def safe_steps(p, steps, radii, walls: Walls, vertices=None, counts=None, ranges
 def ray_cast(p, directions, radius: float, env) -> np.ndarray:
     """:func:`cast` for one robot at ``p`` along ``(k, 2)`` unit ``directions``."""
     u = np.asarray(directions, float).reshape(1, -1, 2)
-    return cast(np.asarray(p, float)[None], u, np.array([float(radius)]), env.walls)[0]
+    return cast(np.asarray(p, float)[None], u, np.array([float(radius)]), walls_of(env))[0]
 
 
 def safe_step(p, step, radius: float, env, vertices, cell_range: float = np.inf,
@@ -255,6 +262,6 @@ def safe_step(p, step, radius: float, env, vertices, cell_range: float = np.inf,
     """:func:`safe_steps` for one robot (its cell ``vertices`` CCW, range about ``p``)."""
     v = np.asarray(vertices, float).reshape(1, -1, 2)
     out, cut = safe_steps(np.asarray(p, float)[None], np.asarray(step, float)[None],
-                          np.array([float(radius)]), env.walls, v, np.array([v.shape[1]]),
+                          np.array([float(radius)]), walls_of(env), v, np.array([v.shape[1]]),
                           np.array([float(cell_range)]), margin=margin)
     return out[0], bool(cut[0])
