@@ -116,6 +116,59 @@ def test_plot_run_eight_panels(tmp_path, result):
     assert "k = 5" in axes["b"].get_title()  # a quarter of 20 iterations
 
 
+def stop_rule_iteration(result) -> int | None:
+    """The stop rule written out again: mean distance to target below tolerance while the
+    cost has stopped falling, for STABLE_ITERATIONS iterations in a row."""
+    tol = result.scenario.stop.tolerance
+    mean = result.target_errors.mean(axis=1)
+    cost = result.costs
+    stable = 0
+    for k in range(len(mean)):
+        settled = k == 0 or cost[k - 1] - cost[k] <= buvc.sim.COST_SETTLED * abs(cost[k])
+        stable = stable + 1 if mean[k] < tol and settled else 0
+        if stable >= buvc.sim.STABLE_ITERATIONS:
+            return k
+    return None
+
+
+def test_panel_f_draws_what_the_stop_rule_tests():
+    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05",
+                                                  "stop.tolerance=0.02"]))
+    assert r.converged and stop_rule_iteration(r) == r.iterations
+    _, axes = viz.plot_run(r, dpi=40)
+    [mean] = [ln for ln in axes["f"].lines if "stop rule" in ln.get_label()]
+    np.testing.assert_array_equal(mean.get_ydata(), np.maximum(r.target_errors.mean(axis=1),
+                                                               viz.figure.ERROR_FLOOR))
+    assert mean.get_ydata()[-1] < r.scenario.stop.tolerance  # the curve ends below the line
+    [tol] = [ln for ln in axes["f"].lines if ln.get_label().startswith("tolerance")]
+    assert tol.get_ydata()[0] == r.scenario.stop.tolerance
+    assert "converged after" in fig_title(axes)
+
+
+def fig_title(axes) -> str:
+    return axes["a"].figure.figure.get_suptitle()  # the panels sit in a subfigure
+
+
+def test_a_run_cut_off_says_how_far_and_what_to_raise(tmp_path, result):
+    assert not result.converged and stop_rule_iteration(result) is None
+    note = result.outcome()
+    assert "stop.max_iterations = 20" in note and "raise stop.max_iterations" in note
+    assert f"{result.stop_errors[-1]:.3g}" in note
+    _, axes = viz.plot_run(result, dpi=40)
+    assert "NOT converged" in fig_title(axes) and "stop.max_iterations" in fig_title(axes)
+    result.save(tmp_path)
+    assert note in (tmp_path / "summary.md").read_text()
+
+
+def test_legend_lists_hidden_areas_only_when_there_are_some():
+    sc = buvc.config.load("paper-6", ["grid.resolution=0.02"])  # visibility on
+    fig, art = viz.plot_cells(buvc.engine.compute_partition(sc), sc)
+    assert not art["invisible_mask"].any()
+    labels = [h.get_label() for h in art["legend"].legend_handles]
+    assert not any(lab.startswith("not visible") for lab in labels)
+    assert "visibility on: no cell point hidden here" in labels
+
+
 def test_plot_run_tall_layout_and_chosen_intermediate(tmp_path, result):
     out = tmp_path / "tall.png"
     fig, axes = result.plot(out, intermediate=7, layout="4x2", dpi=50)
@@ -150,18 +203,19 @@ def test_animate_gif_frames_size_and_content(tmp_path, result):
     out = result.animate(tmp_path / "run.gif", max_frames=6)
     im = Image.open(out)
     assert im.format == "GIF"
-    assert im.size == (400, 400)
+    # as documented in animate_run: FIGSIZE * DPI pixels, frames by frame_indices, the bytes
+    assert im.size == (960, 640) == tuple(int(v * animation.DPI) for v in animation.FIGSIZE)
     assert im.n_frames == len(animation.frame_indices(result.iterations, max_frames=6))
     im.seek(im.n_frames // 2)
     assert grey_std(im.convert("RGB")) > MIN_STD
-    assert out.stat().st_size < 3_000_000
+    assert out.stat().st_size < im.n_frames * animation.BYTES_PER_FRAME
 
 
 def test_identical_runs_give_identical_bytes(tmp_path):
     a, b = short_run(), short_run()
     for tag, r in (("a", a), ("b", b)):
         viz.plot_run(r, tmp_path / f"{tag}.png", dpi=40)
-        viz.animate_run(r, tmp_path / f"{tag}.gif", max_frames=4)
+        viz.animate_run(r, tmp_path / f"{tag}.gif", max_frames=3, dpi=30)
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
     assert b"Software" not in (tmp_path / "a.png").read_bytes()
@@ -183,7 +237,7 @@ def test_mp4_pipes_raw_frames_to_ffmpeg(tmp_path, result, monkeypatch):
     monkeypatch.setattr(animation, "find_ffmpeg", lambda: str(fake))
     out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=3, dpi=40)
     frames = len(animation.frame_indices(result.iterations, max_frames=3))
-    assert out.stat().st_size == frames * 200 * 200 * 3
+    assert out.stat().st_size == frames * 480 * 320 * 3
 
 
 @pytest.mark.skipif(animation.find_ffmpeg() is None, reason="no ffmpeg (imageio-ffmpeg)")
@@ -200,7 +254,7 @@ def test_mp4_with_real_ffmpeg(tmp_path, result):
          "-pix_fmt", "rgb24", "-"], capture_output=True, timeout=60,
     ).stdout
     frames = len(animation.frame_indices(result.iterations, max_frames=5))
-    assert len(decoded) == frames * 200 * 200 * 3
+    assert len(decoded) == frames * 480 * 320 * 3
 
 
 def test_no_global_matplotlib_state(result):

@@ -134,11 +134,41 @@ def report_markdown(
             "same run.",
             "",
         ]
-    parts += ["## Figures", ""]
-    for r in [*rows, *turtlebot]:
-        if r.figure:
-            parts += [f"### {r.scenario}", "", f"![{r.scenario}]({r.figure})", ""]
-            if r.animation:
-                parts += [f"Animation: [{r.animation}]({r.animation})", ""]
+    parts += figures_markdown([*rows, *turtlebot], pairs)
     parts += [f"_All runs took {seconds:.0f} s in total._", ""]
     return "\n".join(parts)
+
+
+FIGURES_NOTE = """\
+Each figure: (a)-(c) the cells at the start, at about a quarter of the run and at
+the end (dark blue: buffer, no cell; hatched: hidden from the robot behind an
+obstacle, where visibility is on), (d) the density, (e) the cost, (f) what the
+stop rule tests (the mean distance to the pursued targets, black, against the
+tolerance; each robot's distance faint), (g) the final areas, (h) the pair
+distances against r_i + r_j. With a limited range, ticks along the bottom of (e)
+and (f) mark the iterations where a pair crossed r_c and the cells switched.
+"""
+
+
+def figures_markdown(rows: Sequence[Row], pairs: Sequence[tuple[Row, Row]] = ()) -> list[str]:
+    """The report's figure section: every run's figure, the detour scenarios under both
+    obstacle strategies side by side; nothing at all (no heading) without figures."""
+    shown = [r for r in rows if r.figure]
+    both = [(a, b) for a, b in pairs if a.figure and b.figure]
+    if not shown and not both:
+        return []
+    parts = ["## Figures", "", FIGURES_NOTE]
+    for r in shown:
+        parts += [f"### {r.scenario}", "", f"![{r.scenario}]({r.figure})", ""]
+        if r.animation:
+            parts += [f"Animation (cells beside the cost and the stop rule): "
+                      f"[{r.animation}]({r.animation})", ""]
+    for a, b in both:
+        parts += [f"### {a.scenario}: `{a.strategy}` against `{b.strategy}`", "",
+                  f"`{a.strategy}` strategy:", "", f"![{a.scenario} {a.strategy}]({a.figure})",
+                  "", f"`{b.strategy}` strategy:", "", f"![{b.scenario} {b.strategy}]({b.figure})",
+                  ""]
+        for r in (a, b):
+            if r.animation:
+                parts += [f"Animation ({r.strategy}): [{r.animation}]({r.animation})", ""]
+    return parts

@@ -74,6 +74,46 @@ class RunResult:
         return self.errors.mean(axis=1)
 
     @property
+    def stop_errors(self) -> np.ndarray:
+        """``(K,)`` what the stop rule tests: the mean distance to the pursued targets.
+
+        A run converges when this stays below ``stop.tolerance`` (while the cost
+        has stopped falling) for ``buvc.sim.STABLE_ITERATIONS`` iterations.
+        """
+        return self.target_errors.mean(axis=1)
+
+    def outcome(self) -> str:
+        """One line: why the run ended; for a run cut off, how far it was and what to raise.
+
+        Examples
+        --------
+        >>> import buvc
+        >>> r = buvc.run(buvc.load("paper-2", ["stop.max_iterations=3", "grid.resolution=0.05"]))
+        >>> r.outcome()[:58]
+        'not converged: stopped at its limit stop.max_iterations = '
+        """
+        from .sim import STABLE_ITERATIONS, STALL_ITERATIONS
+
+        tol = self.scenario.stop.tolerance
+        err = self.stop_errors
+        last = float(err[-1])
+        if self.converged:
+            return (f"converged: mean distance to target {last:.3g} < tolerance {tol:g} "
+                    f"for {STABLE_ITERATIONS} iterations")
+        best = int(np.argmin(err))
+        where = (f"the mean distance to target is {last:.3g} ({last / tol:.3g} x the tolerance "
+                 f"{tol:g}; lowest {float(err[best]):.3g} at k = {best})")
+        if self.stalled:
+            return f"stalled: no robot moved for {STALL_ITERATIONS} iterations; {where}"
+        note = (f"not converged: stopped at its limit stop.max_iterations = "
+                f"{self.scenario.stop.max_iterations}; "
+                f"{where}")
+        if last < tol:
+            note += "; the error is below tolerance but the cost is still falling"
+        return (note + "; raise stop.max_iterations (buvc run --max-iterations N) or "
+                "stop.tolerance")
+
+    @property
     def final_positions(self) -> np.ndarray:
         return self.positions[-1]
 
@@ -99,6 +139,7 @@ class RunResult:
             "obstacle_strategy": self.scenario.obstacle_strategy,
             "cell_kind": self.scenario.cells.kind,
             "seconds": round(self.seconds, 3),
+            "outcome": self.outcome(),
             **({} if self.coverage_costs is None else
                {"coverage_cost": float(self.coverage_costs[-1])}),
         }
@@ -154,6 +195,11 @@ def _finite(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
+def _show(x: float | None) -> str:
+    """A metric for people: 4 significant digits, "none" for no value (no pair, no wall)."""
+    return "none" if x is None else f"{x:.4g}"
+
+
 def summary_markdown(result: RunResult) -> str:
     """A short human-readable report of one run."""
     s = result.summary()
@@ -164,12 +210,12 @@ def summary_markdown(result: RunResult) -> str:
         f"- cells: {sc.cells.kind}, communication range {sc.cells.communication_range}, "
         f"cell range {sc.cells.cell_range}, visibility {sc.cells.visibility}",
         f"- controller: {sc.controller.type}, obstacle strategy: {sc.obstacle_strategy}",
-        f"- converged: {s['converged']} after {s['iterations']} iterations"
-        + (" (stalled)" if s["stalled"] else ""),
+        f"- converged: {s['converged']} after {s['iterations']} iterations",
+        f"- {s['outcome']}",
         f"- final cost F: {s['cost']:.6g}",
         f"- mean position error: {s['mean_position_error']:.3g}",
-        f"- smallest pair gap |p_i - p_j| - r_i - r_j: {s['min_pair_gap']}",
-        f"- smallest obstacle/edge clearance: {s['min_obstacle_clearance']}",
+        f"- smallest pair gap |p_i - p_j| - r_i - r_j: {_show(s['min_pair_gap'])}",
+        f"- smallest obstacle/edge clearance: {_show(s['min_obstacle_clearance'])}",
         f"- steps shortened for safety: {s['clipped_steps']}",
         "",
         "| robot | radius | lambda | final x | final y | area |",

@@ -75,9 +75,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
-    jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
-             figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
-    jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
+    animations = figures and not args.no_animations
+    jobs = [(n, "project", str(out), figures, animations) for n in names]
+    # The detour scenarios are the clearest pictures of the two strategies: draw both.
+    jobs += [(n, "paper", str(out), figures and n in DETOUR_SCENARIOS,
+              animations and n in DETOUR_SCENARIOS) for n in names if n in OBSTACLE_SCENARIOS]
     from ..progress import Progress
 
     t0 = time.perf_counter()

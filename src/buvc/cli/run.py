@@ -122,6 +122,8 @@ def format_summary(s: dict) -> str:
         if isinstance(value, float):
             value = f"{value:.6g}"
         lines.append(f"{key + ':':<24}{value}")
+    if s.get("outcome") and not s.get("converged"):
+        lines.append(s["outcome"])  # how far a cut-off run was, and which setting to raise
     return "\n".join(lines)
 
 

@@ -21,9 +21,15 @@ import numpy as np
 from ..errors import BuvcError
 from . import style
 from .cells import draw_cells, grid_engine, legend_handles
+from .figure import ERROR_FLOOR
 
-FIGSIZE = (5.0, 5.0)
+FIGSIZE = (12.0, 8.0)
 DPI = 80
+"""Frames are ``FIGSIZE * DPI`` = 960 x 640 pixels; the map is about 560 px square."""
+
+BYTES_PER_FRAME = 60_000
+"""Upper bound of a GIF's size per frame at the defaults (the built-ins: 25-40 kB)."""
+
 PALETTE_COLORS = 128
 HOLD_LAST_SECONDS = 1.5
 """The last frame stays this long before the GIF loops."""
@@ -64,6 +70,52 @@ def frame_indices(iterations: int, stride: int | None = None,
     return out
 
 
+def _series_axes(fig, spec, result):
+    """The cost and stop-rule panels beside the map: the whole run faint, a cursor at k."""
+    sc = result.scenario
+    k = np.arange(len(result.costs))
+    cost_ax = fig.add_subplot(spec[0])
+    err_ax = fig.add_subplot(spec[1], sharex=cost_ax)
+    cost_ax.plot(k, result.costs, color="0.75", linewidth=1.0)
+    (cost_now,) = cost_ax.plot([], [], color="black", linewidth=1.5,
+                               label="F over the cells (Eq. 2)")
+    lines = {"cost": cost_now}
+    whole = result.coverage_costs
+    if whole is not None and not np.allclose(whole, result.costs):
+        cost_ax.plot(k, whole, color="0.8", linewidth=1.0, linestyle="--")
+        (lines["whole"],) = cost_ax.plot([], [], color="tab:blue", linewidth=1.3,
+                                         linestyle="--", label="whole free space")
+    cost_ax.set_title("coverage cost")
+    cost_ax.legend(loc="upper right", framealpha=0.85)
+    err = np.maximum(result.stop_errors, ERROR_FLOOR)
+    err_ax.plot(k, err, color="0.75", linewidth=1.0)
+    (lines["error"],) = err_ax.plot([], [], color="black", linewidth=1.5,
+                                    label="mean distance to target")
+    tol = sc.stop.tolerance
+    err_ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
+                   label=f"stop below {tol:g}")
+    err_ax.set_yscale("log")
+    err_ax.set_title("the stop rule: mean distance to target")
+    err_ax.set_xlabel("iteration k")
+    err_ax.legend(loc="upper right", framealpha=0.85)
+    for ax in (cost_ax, err_ax):
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(0, max(k[-1], 1))
+        lines[f"cursor-{id(ax)}"] = ax.axvline(0, color="tab:purple", linewidth=1.0)
+    return lines
+
+
+def _update_series(lines, result, k: int) -> None:
+    upto = np.arange(k + 1)
+    lines["cost"].set_data(upto, result.costs[: k + 1])
+    if "whole" in lines:
+        lines["whole"].set_data(upto, result.coverage_costs[: k + 1])
+    lines["error"].set_data(upto, np.maximum(result.stop_errors[: k + 1], ERROR_FLOOR))
+    for key, line in lines.items():
+        if key.startswith("cursor"):
+            line.set_xdata([k, k])
+
+
 def _render_frames(result, indices, engine, figsize, dpi):
     """Yield each frame as an ``(h, w, 3)`` uint8 array."""
     import matplotlib
@@ -72,11 +124,13 @@ def _render_frames(result, indices, engine, figsize, dpi):
     n = sc.robots.n
     with matplotlib.rc_context(style.rc()):
         fig = style.new_figure(figsize, dpi)
-        ax = fig.add_subplot()
+        spec = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
+        ax = fig.add_subplot(spec[:, 0])
+        lines = _series_axes(fig, [spec[0, 1], spec[1, 1]], result)
         fig.legend(handles=legend_handles(sc, trajectories=True), loc="outside lower center",
-                   ncols=3, frameon=False, fontsize=6.5, handlelength=1.5, columnspacing=1.0)
-        width_px = figsize[0] * dpi
-        step = max(1, int(max(engine.nx, engine.ny) / (0.9 * width_px)))
+                   ncols=4, frameon=False, fontsize=9, handlelength=1.5, columnspacing=1.2)
+        width_px = figsize[0] * dpi * 0.55
+        step = max(1, int(max(engine.nx, engine.ny) / (1.5 * width_px)))
         art = None
         for count, k in enumerate(indices):
             if art is not None:
@@ -84,12 +138,12 @@ def _render_frames(result, indices, engine, figsize, dpi):
                     artist.remove()
             trails = [result.positions[: k + 1, i] for i in range(n)]
             art = draw_cells(ax, sc, engine, result.positions[k], result.centroids[k], trails,
-                             world=art is None, raster_step=step)
-            ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=9)
+                             world=art is None, raster_step=step, label_size=9,
+                             smooth=True)
+            ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=11)
+            _update_series(lines, result, k)
             if count == 0:
-                ax.tick_params(labelsize=6.5)
                 ax.set_xlabel("")
-                ax.set_ylabel("")
             fig.canvas.draw()
             if count == 0:
                 # Freeze the layout found for the first frame: no jitter between frames.

@@ -138,14 +138,16 @@ def frame_axes(ax, environment) -> None:
 
 def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=None,
                numbers: bool | None = None, *, world: bool = True,
-               raster_step: int = 1) -> dict:
+               raster_step: int = 1, label_size: float = 7.5, smooth: bool = False) -> dict:
     """Draw cells, world, robots, uncertainty rings, centroids and trails on ``ax``.
 
     The building block of :func:`plot_cells`, :func:`buvc.viz.plot_run` and
     :func:`buvc.viz.animate_run`; returns the artists (see :func:`plot_cells`),
     with ``"dynamic"`` listing those that depend on the positions (an
     animation removes them and draws the next frame with ``world=False``).
-    ``raster_step`` (odd) shows every k-th grid point only, for small images.
+    ``raster_step`` (odd) shows every k-th grid point only, for small images;
+    ``smooth`` resamples the raster anti-aliased; ``label_size`` is the robots'
+    numbers' font size.
     """
     from matplotlib.patches import Circle
 
@@ -161,8 +163,10 @@ def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=Non
         rgba = rgba[step // 2::step, step // 2::step]
         x0, y0, span = engine.x0, engine.y0, step * engine.h
         extent = (x0, x0 + rgba.shape[1] * span, y0, y0 + rgba.shape[0] * span)
-    art["cells"] = ax.imshow(rgba, origin="lower", extent=extent, interpolation="nearest",
-                             zorder=0)
+    # ``smooth``: anti-aliased resampling, so cell edges are not stair-stepped when the
+    # raster has more points than the image has pixels.
+    art["cells"] = ax.imshow(rgba, origin="lower", extent=extent, zorder=0,
+                             interpolation="antialiased" if smooth else "nearest")
     dynamic = [art["cells"]]
     if world:
         art.update(draw_world(ax, env))
@@ -211,10 +215,16 @@ def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=Non
         import matplotlib.patheffects as pe
 
         halo = [pe.withStroke(linewidth=2.0, foreground="white")]
+        rings = np.array([style.uncertainty_radius(float(team.radii[i]),
+                                                   float(team.uncertainties[i]), env.size)
+                          if scenario.cells.kind == "buvc" else float(team.radii[i])
+                          for i in range(n)])
+        anchors, dirs = label_places(positions, rings, centroids, env.size)
         for i in range(n):
-            off = max(float(team.radii[i]), 0.01 * env.size) * 0.8
-            txt = ax.text(positions[i, 0] + off, positions[i, 1] + off, str(i), fontsize=7,
-                          color="black", zorder=8, path_effects=halo)
+            ha = "left" if dirs[i, 0] > 0.3 else ("right" if dirs[i, 0] < -0.3 else "center")
+            va = "bottom" if dirs[i, 1] > 0.3 else ("top" if dirs[i, 1] < -0.3 else "center")
+            txt = ax.text(anchors[i, 0], anchors[i, 1], str(i), fontsize=label_size,
+                          color="black", zorder=8, path_effects=halo, ha=ha, va=va)
             art["numbers"].append(txt)
     dynamic += [*art["trajectories"], *art["starts"], *art["uncertainty"], *art["robots"],
                 art["robot_markers"], *art["numbers"]]
@@ -224,7 +234,59 @@ def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=Non
     return art
 
 
-def legend_handles(scenario, trajectories: bool = False) -> list:
+_DIRECTIONS = np.array([[np.cos(a), np.sin(a)] for a in np.deg2rad(
+    [45, 135, -45, -135, 90, 0, 180, -90])])
+"""Where a robot's number may go, in order of preference (upper right first)."""
+
+
+def label_places(positions, rings, centroids, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Anchors for the robots' numbers, each just outside its ring and clear of the others.
+
+    Greedy: robot by robot, the direction (of eight) whose anchor is farthest
+    from every other robot's ring, every centroid cross and every number
+    already placed; the first direction wins ties.
+
+    Returns
+    -------
+    anchors, directions
+        ``(n, 2)`` each: where the text goes and the unit direction from the
+        robot (for the text's alignment).
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0.0], [0.5, 0.5]])
+    >>> _, d = label_places(p, np.array([0.2, 0.2]), None, 5.0)
+    >>> d.round(2).tolist()  # robot 0's upper right is robot 1: it goes lower right
+    [[0.71, -0.71], [0.71, 0.71]]
+    """
+    p = np.asarray(positions, float).reshape(-1, 2)
+    n = len(p)
+    rings = np.asarray(rings, float)
+    pad = 0.012 * size
+    text = 0.025 * size  # about the half-size of a number, in data units
+    crosses = np.zeros((0, 2)) if centroids is None else np.asarray(centroids, float)
+    anchors = np.zeros((n, 2))
+    dirs = np.zeros((n, 2))
+    for i in range(n):
+        cand = p[i] + _DIRECTIONS * (rings[i] + pad + 0.5 * text)
+        others = np.delete(np.arange(n), i)
+        score = np.full(len(cand), np.inf)
+        if len(others):
+            d = np.hypot(*(cand[:, None] - p[None, others]).transpose(2, 0, 1))
+            score = np.minimum(score, (d - rings[others][None]).min(axis=1))
+        if len(crosses):
+            d = np.hypot(*(cand[:, None] - crosses[None]).transpose(2, 0, 1))
+            score = np.minimum(score, d.min(axis=1) - 0.5 * text)
+        if i:
+            d = np.hypot(*(cand[:, None] - anchors[None, :i]).transpose(2, 0, 1))
+            score = np.minimum(score, d.min(axis=1) - text)
+        best = int(np.argmax(np.minimum(score, text)))  # clear by a label's size is enough
+        anchors[i] = cand[best] - _DIRECTIONS[best] * 0.5 * text
+        dirs[i] = _DIRECTIONS[best]
+    return anchors, dirs
+
+
+def legend_handles(scenario, trajectories: bool = False, hidden: bool | None = None) -> list:
     """Legend entries for a cell panel of ``scenario`` (only what it shows)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -237,10 +299,14 @@ def legend_handles(scenario, trajectories: bool = False) -> list:
     env = scenario.environment
     if env.obstacles or env.region.holes:
         handles.append(Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"))
-    if scenario.cells.visibility:
+    if scenario.cells.visibility and hidden is not False:
         handles.append(Patch(facecolor=style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5),
                              edgecolor=style.INVISIBLE_STRIPE, hatch="////",
                              label="not visible (shadowed)"))
+    elif scenario.cells.visibility:
+        # Say so, rather than list a hatching nobody can find (paper-5, paper-6).
+        handles.append(Patch(facecolor="none", edgecolor="none",
+                             label="visibility on: no cell point hidden here"))
     handles.append(Line2D([], [], linestyle="none", marker="o", markersize=8,
                           color=style.ROBOT, markeredgecolor="white",
                           label="robot (true radius r)"))
@@ -325,7 +391,9 @@ def plot_cells(partition, scenario, path: str | Path | None = None, ax=None, eng
         art["legend"] = None
         if legend:
             art["legend"] = ax.legend(
-                handles=legend_handles(scenario, bool(trajectories)), loc="upper left",
+                handles=legend_handles(scenario, bool(trajectories),
+                                       hidden=bool(art["invisible_mask"].any())),
+                loc="upper left",
                 bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
             )
         if path is not None:

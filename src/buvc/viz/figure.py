@@ -26,6 +26,14 @@ TICK_LABELS_UP_TO = 16
 ERROR_FLOOR = 1e-6
 """Position errors are drawn no lower than this on the log axis."""
 
+PAIRS_FOR_SWITCHES = 200
+"""Neighbour-set switches are marked in (e) and (f) for teams up to this size."""
+
+SWITCH_COLOR = "tab:purple"
+
+FLICKER_SHARE = 0.2
+"""Panel (e) explains the flicker when the cells switch in more than this share of iterations."""
+
 
 def default_intermediate(iterations: int) -> int:
     """The iteration of panel (b): about a quarter of the run.
@@ -49,9 +57,57 @@ def _title(result, width: int) -> str:
     bits.append(f"{sc.controller.type.replace('_', ' ')} controller")
     if sc.environment.obstacles or sc.environment.region.holes:
         bits.append(f"obstacles: {sc.obstacle_strategy} strategy")
-    state = "converged" if result.converged else ("stalled" if result.stalled else "stopped")
-    bits.append(f"{state} after {result.iterations} iterations")
+    if result.converged:
+        bits.append(f"converged after {result.iterations} iterations")
+    elif result.stalled:
+        bits.append(f"stalled after {result.iterations} iterations")
+    else:
+        bits.append(f"NOT converged: stopped at stop.max_iterations = {result.iterations}, "
+                    f"mean distance to target {float(result.stop_errors[-1]):.2g} "
+                    f"(tolerance {sc.stop.tolerance:g})")
     return "\n".join(textwrap.wrap(f"{sc.name}: " + ", ".join(bits), width))
+
+
+def neighbour_switches(scenario, positions) -> np.ndarray | None:
+    """``(K,)`` bool: the set of linked pairs (``|p_i - p_j| <= r_c``) changed since k - 1.
+
+    ``None`` when the range is unlimited or the team too large to list pairs.
+    With a limited range, a pair crossing ``r_c`` adds or removes a half-plane
+    at once: the cells, centroids and cost jump (the flicker of paper-3).
+
+    Examples
+    --------
+    >>> import buvc.config
+    >>> sc = buvc.config.load("paper-3")
+    >>> p = np.repeat(sc.robots.positions[None], 3, axis=0)
+    >>> p[2, 0] = (9.0, 9.0)
+    >>> neighbour_switches(sc, p).tolist()
+    [False, False, True]
+    """
+    cells = scenario.cells
+    n = scenario.robots.n
+    rc = (cells.link_ranges(scenario.robots) if hasattr(cells, "link_ranges")
+          else cells.communication_range)
+    if rc is None or n < 2 or n > PAIRS_FOR_SWITCHES:
+        return None
+    rc = np.broadcast_to(np.asarray(rc, float), (n,))
+    i, j = np.triu_indices(n, 1)
+    limit = np.minimum(rc[i], rc[j])
+    if not np.isfinite(limit).any():
+        return None
+    p = np.asarray(positions, float)
+    linked = np.hypot(*(p[:, i] - p[:, j]).transpose(2, 0, 1)) <= limit
+    return np.r_[False, np.any(linked[1:] != linked[:-1], axis=1)]
+
+
+def _switch_rug(ax, switches) -> None:
+    """Ticks along the bottom of a time panel where a pair crossed r_c."""
+    if switches is None or not switches.any():
+        return
+    ks = np.flatnonzero(switches)
+    ax.vlines(ks, 0.0, 0.04, transform=ax.get_xaxis_transform(), color=SWITCH_COLOR,
+              linewidth=0.6, zorder=3,
+              label=f"a pair crosses $r_c$: cells switch ({len(ks)}×, last k = {ks[-1]})")
 
 
 def _cells_panel(ax, result, engine, k: int, label: str, trails: bool) -> dict:
@@ -75,7 +131,7 @@ def _density_panel(ax, result, engine) -> None:
     ax.set_title(f"(d) density ρ (constant {top:g})" if low == top else "(d) density ρ")
 
 
-def _cost_panel(ax, result) -> None:
+def _cost_panel(ax, result, switches=None) -> None:
     k = np.arange(len(result.costs))
     ax.plot(k, result.costs, color="black", linewidth=1.4, label="F over the cells (Eq. 2)")
     whole = getattr(result, "coverage_costs", None)
@@ -83,6 +139,14 @@ def _cost_panel(ax, result) -> None:
         # With buffers or a range the cells leave points out; this one charges every point.
         ax.plot(k, whole, color="tab:blue", linestyle="--", linewidth=1.2,
                 label="whole free space (nearest robot, capped at range)")
+    _switch_rug(ax, switches)
+    if switches is not None and switches.mean() > FLICKER_SHARE:
+        ax.text(0.97, 0.45, f"pairs sit at $r_c$ (see h): the cells switch in\n"
+                f"{int(switches.sum())} of {len(switches) - 1} steps, so F over the cells "
+                "and\nthe errors jump; the whole-space cost is flat",
+                transform=ax.transAxes, ha="right", va="center", fontsize="small",
+                bbox={"facecolor": "white", "edgecolor": SWITCH_COLOR, "alpha": 0.9})
+    if len(ax.get_legend_handles_labels()[0]) > 1:
         ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
     ax.set_xlabel("iteration k")
     ax.set_ylabel("cost")
@@ -91,21 +155,37 @@ def _cost_panel(ax, result) -> None:
     ax.set_xlim(0, max(k[-1], 1))
 
 
-def _error_panel(ax, result) -> None:
-    k = np.arange(len(result.errors))
+def _error_panel(ax, result, switches=None) -> None:
+    """What the stop rule tests: the mean distance to the pursued targets, and the tolerance."""
+    from ..sim import STABLE_ITERATIONS
+
+    k = np.arange(len(result.target_errors))
     colors = style.robot_colors(result.scenario.robots.n)
-    err = np.maximum(result.errors, ERROR_FLOOR)
-    for i in range(err.shape[1]):
-        ax.plot(k, err[:, i], color=colors[i], linewidth=1.0, alpha=0.9)
+    each = np.maximum(result.target_errors, ERROR_FLOOR)
+    for i in range(each.shape[1]):
+        ax.plot(k, each[:, i], color=colors[i], linewidth=0.7, alpha=0.35)
+    ax.plot([], [], color="0.6", linewidth=0.7, label=r"each robot $|p_i - t_i|$")
+    mean = np.maximum(result.stop_errors, ERROR_FLOOR)
+    ax.plot(k, mean, color="black", linewidth=1.6, label="mean: what the stop rule tests")
     tol = result.scenario.stop.tolerance
-    ax.axhline(tol, color="0.3", linestyle="--", linewidth=0.9, label=f"tolerance {tol:g}")
+    ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
+               label=f"tolerance {tol:g}")
+    if result.converged:
+        ax.axvspan(k[-1] - STABLE_ITERATIONS + 1 - 0.5, k[-1] + 0.5, color="tab:green",
+                   alpha=0.25, linewidth=0,
+                   label=f"below it {STABLE_ITERATIONS} iterations: converged")
+    else:
+        why = "stalled" if result.stalled else "iteration limit reached"
+        ax.plot([k[-1]], [mean[-1]], "o", color=style.SAFETY, markersize=5,
+                label=f"{why}: mean {float(result.stop_errors[-1]):.2g}")
+    _switch_rug(ax, switches)
     ax.set_yscale("log")
     ax.set_xlabel("iteration k")
-    ax.set_ylabel("position error $|p_i - c_i|$")
-    ax.set_title("(f) position error of each robot")
+    ax.set_ylabel(r"distance to target $|p_i - t_i|$")
+    ax.set_title("(f) distance to target (the stop rule)")
     ax.grid(True, which="major", alpha=0.3)
     ax.set_xlim(0, max(k[-1], 1))
-    ax.legend(loc="upper right", frameon=False)
+    ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
 
 
 def _area_panel(ax, result) -> None:
@@ -159,7 +239,12 @@ def _pairs_panel(ax, result) -> None:
     lab = ", ".join(f"{s:g}" for s in shown)
     ax.plot([], [], color=style.SAFETY, linestyle="--", linewidth=1.0,
             label=f"safety $r_i + r_j$ = {lab}")
-    ax.set_ylim(0.0, 1.4 * float(d.max()))  # headroom keeps the legend off the curves
+    rc = result.scenario.cells.communication_range
+    top = float(d.max())
+    if rc is not None and rc < 1.3 * top:
+        ax.axhline(rc, color=SWITCH_COLOR, linestyle=":", linewidth=1.1,
+                   label=f"communication range $r_c$ = {rc:g}")
+    ax.set_ylim(0.0, 1.4 * top)  # headroom keeps the legend off the curves
     ax.set_ylabel(r"distance $|p_i - p_j|$")
     ax.set_title("(h) distances between robots")
     ax.legend(loc="upper right", frameon=True, framealpha=0.85, ncols=1)
@@ -216,17 +301,19 @@ def plot_run(result, path: str | Path | None = None, intermediate: int | None = 
         maps, plots = fig.subfigures(2, 1, height_ratios=(1.08, 1.0) if wide else (1.05, 1.0))
         axes = maps.subplot_mosaic("abcd" if wide else "ab;cd")
         axes.update(plots.subplot_mosaic("efgh" if wide else "ef;gh"))
-        _cells_panel(axes["a"], result, eng, 0, "a", trails=False)
+        drawn = [_cells_panel(axes["a"], result, eng, 0, "a", trails=False),
+                 _cells_panel(axes["b"], result, eng, mid, "b", trails=True),
+                 _cells_panel(axes["c"], result, eng, last, "c", trails=True)]
         axes["a"].set_title("(a) initial cells, k = 0")
-        _cells_panel(axes["b"], result, eng, mid, "b", trails=True)
-        _cells_panel(axes["c"], result, eng, last, "c", trails=True)
         axes["c"].set_title(f"(c) final cells, k = {last}")
         _density_panel(axes["d"], result, eng)
-        _cost_panel(axes["e"], result)
-        _error_panel(axes["f"], result)
+        switches = neighbour_switches(result.scenario, result.positions)
+        _cost_panel(axes["e"], result, switches)
+        _error_panel(axes["f"], result, switches)
         _area_panel(axes["g"], result)
         _pairs_panel(axes["h"], result)
-        maps.legend(handles=legend_handles(result.scenario, trajectories=True),
+        hidden = any(bool(a["invisible_mask"].any()) for a in drawn)
+        maps.legend(handles=legend_handles(result.scenario, trajectories=True, hidden=hidden),
                     loc="outside lower center", ncols=8 if wide else 4, frameon=False)
         fig.suptitle(_title(result, 160 if wide else 80))
         if path is not None:
