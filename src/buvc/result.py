@@ -78,12 +78,24 @@ class RunResult:
 
     @property
     def stop_errors(self) -> np.ndarray:
-        """``(K,)`` what the stop rule tests: the mean distance to the pursued targets.
+        """``(K,)`` the series the stop rule tests against ``stop.tolerance``.
 
-        A run converges when this stays below ``stop.tolerance`` (while the cost
-        has stopped falling) for ``buvc.sim.STABLE_ITERATIONS`` iterations.
+        A run converges when it stays below the tolerance (while the cost has
+        stopped falling) for ``buvc.sim.STABLE_ITERATIONS`` iterations. See
+        :meth:`stop_series` for its name.
         """
-        return self.target_errors.mean(axis=1)
+        return self.stop_series()[0]
+
+    def stop_series(self) -> tuple[np.ndarray, str]:
+        """The stop rule's series and its name, by ``stop.rule``.
+
+        The default rule tests the mean distance to the pursued targets; the
+        ``paper`` rule (Algorithm 1's loop test) every robot's distance to its
+        centroid, so the largest of them.
+        """
+        if getattr(self.scenario.stop, "rule", None) == "paper":
+            return self.errors.max(axis=1), "largest distance to centroid"
+        return self.target_errors.mean(axis=1), "mean distance to target"
 
     def outcome(self) -> str:
         """One line: why the run ended; for a run cut off, how far it was and what to raise.
@@ -98,13 +110,13 @@ class RunResult:
         from .sim import STABLE_ITERATIONS, STALL_ITERATIONS
 
         tol = self.scenario.stop.tolerance
-        err = self.stop_errors
+        err, what = self.stop_series()
         last = float(err[-1])
         if self.converged:
-            return (f"converged: mean distance to target {last:.3g} < tolerance {tol:g} "
+            return (f"converged: {what} {last:.3g} < tolerance {tol:g} "
                     f"for {STABLE_ITERATIONS} iterations")
         best = int(np.argmin(err))
-        where = (f"the mean distance to target is {last:.3g} ({last / tol:.3g} x the tolerance "
+        where = (f"the {what} is {last:.3g} ({last / tol:.3g} x the tolerance "
                  f"{tol:g}; lowest {float(err[best]):.3g} at k = {best})")
         if self.stalled:
             return f"stalled: no robot moved for {STALL_ITERATIONS} iterations; {where}"

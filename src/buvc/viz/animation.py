@@ -87,15 +87,14 @@ def _series_axes(fig, spec, result):
                                          linestyle="--", label="whole free space")
     cost_ax.set_title("coverage cost")
     cost_ax.legend(loc="upper right", framealpha=0.85)
-    err = np.maximum(result.stop_errors, ERROR_FLOOR)
-    err_ax.plot(k, err, color="0.75", linewidth=1.0)
-    (lines["error"],) = err_ax.plot([], [], color="black", linewidth=1.5,
-                                    label="mean distance to target")
+    series, what = result.stop_series()
+    err_ax.plot(k, np.maximum(series, ERROR_FLOOR), color="0.75", linewidth=1.0)
+    (lines["error"],) = err_ax.plot([], [], color="black", linewidth=1.5, label=what)
     tol = sc.stop.tolerance
     err_ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
                    label=f"stop below {tol:g}")
     err_ax.set_yscale("log")
-    err_ax.set_title("the stop rule: mean distance to target")
+    err_ax.set_title(f"the stop rule: {what}")
     err_ax.set_xlabel("iteration k")
     err_ax.legend(loc="upper right", framealpha=0.85)
     for ax in (cost_ax, err_ax):

@@ -254,10 +254,10 @@ def label_places(positions, rings, centroids, size: float) -> tuple[np.ndarray, 
 
     Examples
     --------
-    >>> p = np.array([[0.0, 0.0], [0.5, 0.5]])
+    >>> p = np.array([[0.0, 0.0], [0.4, 0.4]])
     >>> _, d = label_places(p, np.array([0.2, 0.2]), None, 5.0)
-    >>> d.round(2).tolist()  # robot 0's upper right is robot 1: it goes lower right
-    [[0.71, -0.71], [0.71, 0.71]]
+    >>> d.round(2).tolist()  # robot 0's upper right is robot 1: it goes upper left
+    [[-0.71, 0.71], [0.71, 0.71]]
     """
     p = np.asarray(positions, float).reshape(-1, 2)
     n = len(p)

@@ -62,8 +62,9 @@ def _title(result, width: int) -> str:
     elif result.stalled:
         bits.append(f"stalled after {result.iterations} iterations")
     else:
+        series, what = result.stop_series()
         bits.append(f"NOT converged: stopped at stop.max_iterations = {result.iterations}, "
-                    f"mean distance to target {float(result.stop_errors[-1]):.2g} "
+                    f"{what} {float(series[-1]):.2g} "
                     f"(tolerance {sc.stop.tolerance:g})")
     return "\n".join(textwrap.wrap(f"{sc.name}: " + ", ".join(bits), width))
 
@@ -165,8 +166,9 @@ def _error_panel(ax, result, switches=None) -> None:
     for i in range(each.shape[1]):
         ax.plot(k, each[:, i], color=colors[i], linewidth=0.7, alpha=0.35)
     ax.plot([], [], color="0.6", linewidth=0.7, label=r"each robot $|p_i - t_i|$")
-    mean = np.maximum(result.stop_errors, ERROR_FLOOR)
-    ax.plot(k, mean, color="black", linewidth=1.6, label="mean: what the stop rule tests")
+    series, what = result.stop_series()
+    mean = np.maximum(series, ERROR_FLOOR)
+    ax.plot(k, mean, color="black", linewidth=1.6, label=f"{what}: what the stop rule tests")
     tol = result.scenario.stop.tolerance
     ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
                label=f"tolerance {tol:g}")
@@ -177,7 +179,7 @@ def _error_panel(ax, result, switches=None) -> None:
     else:
         why = "stalled" if result.stalled else "iteration limit reached"
         ax.plot([k[-1]], [mean[-1]], "o", color=style.SAFETY, markersize=5,
-                label=f"{why}: mean {float(result.stop_errors[-1]):.2g}")
+                label=f"{why}: {float(series[-1]):.2g}")
     _switch_rug(ax, switches)
     ax.set_yscale("log")
     ax.set_xlabel("iteration k")
