@@ -297,3 +297,14 @@ def test_plotting_does_not_load_pyplot():
                           timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "clean"
+
+
+def test_panel_f_follows_the_paper_stop_rule():
+    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05", "stop.rule=paper",
+                                                  "stop.max_iterations=4"]))
+    series, what = r.stop_series()
+    np.testing.assert_array_equal(series, r.errors.max(axis=1))  # every robot within tol
+    _, axes = viz.plot_run(r, dpi=30)
+    [line] = [ln for ln in axes["f"].lines if "stop rule" in ln.get_label()]
+    assert line.get_label().startswith(what)
+    np.testing.assert_array_equal(line.get_ydata(), np.maximum(series, viz.figure.ERROR_FLOOR))
