@@ -82,11 +82,15 @@ class TopicQos:
         ``KeepLast`` history depth of the reader and the writer (``>= 1``).
     max_blocking_ms
         How long a reliable ``publish`` may block when the writer's history is full.
+    transient_local
+        Transient-local durability (a writer keeps its last ``depth`` samples for readers
+        that join later, as ROS 2's ``map`` and ``amcl_pose``) instead of volatile.
     """
 
     reliable: bool = False
     depth: int = 64
     max_blocking_ms: float = 100.0
+    transient_local: bool = False
 
     def __post_init__(self) -> None:
         if int(self.depth) != self.depth or self.depth < 1:
@@ -99,7 +103,8 @@ class TopicQos:
             if self.reliable
             else Policy.Reliability.BestEffort,
             Policy.History.KeepLast(int(self.depth)),
-            Policy.Durability.Volatile,
+            (Policy.Durability.TransientLocal if self.transient_local
+             else Policy.Durability.Volatile),
             # XCDR1 ("plain CDR"), the representation ROS 2's rmw_cyclonedds_cpp uses.
             Policy.DataRepresentation(use_cdrv0_representation=True),
         ]
@@ -170,6 +175,24 @@ def _check_domain_id(domain_id: int) -> int:
     if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
         raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
     return int(domain_id)
+
+
+def open_domain(domain_id: int, xml: str | None) -> Domain | None:
+    """Create this process's domain ``domain_id`` with configuration ``xml``.
+
+    Returns ``None`` if ``xml`` is ``None`` or the domain is already open in this process
+    (the first configuration then stays in force). Shared by every DDS participant of
+    buvc (this transport and the ROS 2 nodes of :mod:`buvc.ros2`).
+    """
+    _check_domain_id(domain_id)
+    if xml is None:
+        return None
+    try:
+        return Domain(domain_id, xml)
+    except DDSException as exc:
+        if exc.code == DDSException.DDS_RETCODE_PRECONDITION_NOT_MET:
+            return None
+        raise
 
 
 class DdsTransport:
@@ -258,15 +281,7 @@ class DdsTransport:
             self._conditions.append(condition)
 
     def _open_domain(self, xml: str | None) -> Domain | None:
-        """Create this process's domain with ``xml``; ``None`` if it already exists."""
-        if xml is None:
-            return None
-        try:
-            return Domain(self._domain_id, xml)
-        except DDSException as exc:
-            if exc.code == DDSException.DDS_RETCODE_PRECONDITION_NOT_MET:
-                return None
-            raise
+        return open_domain(self._domain_id, xml)
 
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"

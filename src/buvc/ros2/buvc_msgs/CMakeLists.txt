@@ -1,0 +1,16 @@
+cmake_minimum_required(VERSION 3.8)
+project(buvc_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/RobotState.msg"
+  "msg/Pose.msg"
+  "msg/Command.msg"
+  "msg/Control.msg"
+  "msg/Metrics.msg"
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

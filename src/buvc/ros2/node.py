@@ -1,0 +1,192 @@
+"""A ROS 2 node without ROS: one Cyclone DDS participant with typed ROS 2 topics.
+
+:class:`RosNode` opens its domain exactly as :class:`buvc.comms.dds.DdsTransport` does
+(:func:`buvc.comms.dds.open_domain`, the same ``local``/``robots`` configurations) and
+creates, per :class:`~buvc.ros2.topics.RosTopic`, a writer or a reader of the struct
+that :func:`~buvc.ros2.msgdefs.idl_type` builds from the topic's ROS 2 definition, on the
+DDS topic ``rt/<ns>/<name>``. Those are the names, types, representation (XCDR1) and QoS
+a ROS 2 node using ``rmw_cyclonedds_cpp`` puts on the wire.
+
+Examples
+--------
+>>> from buvc.ros2.topics import ODOM
+>>> with RosNode(pid_domain_id()) as node:  # doctest: +SKIP
+...     out = node.writer(ODOM, "tb3_0")
+...     out.write(out.type())
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from types import TracebackType
+from typing import Any, Self
+
+from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.internal import InvalidSample
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from ..comms.dds import _check_domain_id, config_xml, open_domain, pid_domain_id
+from .msgdefs import idl_type
+from .topics import RosTopic, dds_topic
+
+__all__ = ["RosNode", "Publisher", "Subscription", "pid_domain_id"]
+
+_TAKE_BATCH = 256
+
+
+class Publisher:
+    """A writer of one ROS 2 topic (made by :meth:`RosNode.writer`)."""
+
+    def __init__(self, writer: DataWriter, topic: RosTopic, name: str) -> None:
+        self._writer = writer
+        self.topic = topic
+        self.name = name
+        self.type = idl_type(topic.typename)
+        self.published = 0
+
+    def write(self, sample: Any) -> None:
+        """Publish ``sample`` (an instance of :attr:`type`)."""
+        self._writer.write(sample)
+        self.published += 1
+
+    def matched(self) -> int:
+        """The number of remote readers matched."""
+        return len(self._writer.get_matched_subscriptions())
+
+    def flush(self, timeout: float = 0.5) -> None:
+        """Wait up to ``timeout`` s for the matched readers to acknowledge (reliable only)."""
+        if self.topic.qos.reliable and self.matched():
+            try:
+                self._writer.wait_for_acks(duration(seconds=timeout))
+            except Exception:  # noqa: BLE001 - a reader that left; nothing more to do
+                pass
+
+
+class Subscription:
+    """A reader of one ROS 2 topic (made by :meth:`RosNode.reader`)."""
+
+    def __init__(self, reader: DataReader, topic: RosTopic, name: str) -> None:
+        self._reader = reader
+        self.topic = topic
+        self.name = name
+        self.type = idl_type(topic.typename)
+        self.received = 0
+
+    def take(self) -> list[Any]:
+        """Every sample received since the last call, oldest first; never blocks."""
+        out = []
+        while True:
+            batch = self._reader.take(N=_TAKE_BATCH)
+            out.extend(s for s in batch if not isinstance(s, InvalidSample))
+            if len(batch) < _TAKE_BATCH:
+                break
+        self.received += len(out)
+        return out
+
+    def matched(self) -> int:
+        """The number of remote writers matched."""
+        return len(self._reader.get_matched_publications())
+
+
+class RosNode:
+    """One DDS participant holding ROS 2 publishers and subscriptions.
+
+    Parameters
+    ----------
+    domain_id
+        ``ROS_DOMAIN_ID`` (0..232).
+    config
+        As for :class:`~buvc.comms.dds.DdsTransport`: ``"local"`` (loopback only),
+        ``"robots"``, a path, XML text, or ``None`` (Cyclone defaults / ``CYCLONEDDS_URI``).
+    name
+        Participant name shown by DDS tools.
+    """
+
+    def __init__(self, domain_id: int = 0, config: str | os.PathLike[str] | None = "local",
+                 name: str | None = None) -> None:
+        self._domain_id = _check_domain_id(domain_id)
+        self._domain = open_domain(self._domain_id, config_xml(config))
+        self._participant: DomainParticipant | None = DomainParticipant(
+            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-ros-{os.getpid()}")))
+        if self._domain is None:
+            self._domain = self._participant.get_parent()
+        self._topics: dict[str, Topic] = {}
+        self._publishers: list[Publisher] = []
+        self._subscriptions: list[Subscription] = []
+        self._waitset: WaitSet | None = WaitSet(self._participant)
+        self._conditions: list[ReadCondition] = []
+
+    @property
+    def domain_id(self) -> int:
+        return self._domain_id
+
+    def _topic(self, topic: RosTopic, namespace: str) -> tuple[Topic, str]:
+        if self._participant is None:
+            raise RuntimeError("ROS node is closed")
+        name = dds_topic(topic.name, namespace)
+        if name not in self._topics:
+            self._topics[name] = Topic(self._participant, name, idl_type(topic.typename))
+        return self._topics[name], name
+
+    def writer(self, topic: RosTopic, namespace: str = "") -> Publisher:
+        """A publisher of ``topic`` under ``namespace`` (ROS topic ``/<ns>/<name>``)."""
+        dds, name = self._topic(topic, namespace)
+        pub = Publisher(DataWriter(self._participant, dds, qos=topic.qos.qos()), topic, name)
+        self._publishers.append(pub)
+        return pub
+
+    def reader(self, topic: RosTopic, namespace: str = "") -> Subscription:
+        """A subscription to ``topic`` under ``namespace``."""
+        dds, name = self._topic(topic, namespace)
+        reader = DataReader(self._participant, dds, qos=topic.qos.qos())
+        condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
+        assert self._waitset is not None
+        self._waitset.attach(condition)
+        self._conditions.append(condition)
+        sub = Subscription(reader, topic, name)
+        self._subscriptions.append(sub)
+        return sub
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` s until a subscription has data; ``True`` if one has."""
+        if self._waitset is None or not self._conditions:
+            time.sleep(max(timeout, 0.0))
+            return False
+        return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+
+    def wait_matched(self, endpoints: list[Publisher | Subscription], count: int = 1,
+                     timeout: float = 10.0) -> bool:
+        """Wait until each endpoint has ``count`` remote peers; ``False`` on timeout."""
+        deadline = time.monotonic() + timeout
+        while not all(e.matched() >= count for e in endpoints):
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def close(self, ack_timeout: float = 0.5) -> None:
+        """Flush reliable writers (up to ``ack_timeout`` s) and delete the participant."""
+        if self._participant is None:
+            return
+        for pub in self._publishers:
+            pub.flush(ack_timeout)
+        self._conditions = []
+        self._waitset = None
+        self._publishers = []
+        self._subscriptions = []
+        self._topics = {}
+        self._participant = None
+        self._domain = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()

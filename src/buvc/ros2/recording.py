@@ -1,0 +1,192 @@
+"""MCAP recording with ROS 2 schemas: what ``--record FILE.mcap`` writes.
+
+An MCAP file of profile ``ros2`` whose schemas are ``ros2msg`` texts
+(:func:`~buvc.ros2.msgdefs.schema_text`) and whose messages are the CDR bytes a ROS 2
+node would send (the same :func:`~buvc.ros2.msgdefs.idl_type` structs as on the wire),
+so Foxglove and ``ros2 bag`` read it. Topics:
+
+=====================  ======================================  ==========================
+``/map``               ``nav_msgs/msg/OccupancyGrid``          once, at the start
+``/buvc/poses``        ``geometry_msgs/msg/PoseArray``         every iteration (map frame)
+``/buvc/cells``        ``visualization_msgs/msg/MarkerArray``  iterations with cells kept
+``/buvc/cmd``          ``buvc_msgs/msg/Command``               every iteration, per robot
+``/<ns>/cmd_vel``      ``Twist`` / ``TwistStamped``            ``buvc ros``: as sent
+``/<ns>/odom`` ...     as received                             ``buvc ros``: as received
+``/buvc/metrics``      ``buvc_msgs/msg/Metrics``               every iteration
+=====================  ======================================  ==========================
+
+and ``metrics.json`` (the run's :meth:`~buvc.result.RunResult.metrics`) as an attachment.
+:func:`record_result` writes a finished ``buvc run`` / ``buvc swarm`` result after the
+run, so a run without ``--record`` does no recording work at all.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+import numpy as np
+
+from . import msgs
+from .msgdefs import schema_text
+
+_NS = 10**9
+
+
+class McapRecorder:
+    """An MCAP file being written; one channel per (topic, type), made on first use.
+
+    Parameters
+    ----------
+    path
+        The file; written to ``path.partial`` and renamed on :meth:`close`, so a crashed
+        run never leaves a truncated file under the final name.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self._tmp = self.path.with_name(self.path.name + ".partial")
+        self._file = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="buvc")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple[str, str], int] = {}
+        self._seq: dict[int, int] = {}
+        self.counts: dict[str, int] = {}
+
+    def _channel(self, topic: str, typename: str) -> int:
+        key = (topic, typename)
+        if key not in self._channels:
+            if typename not in self._schemas:
+                self._schemas[typename] = self._writer.register_schema(
+                    name=typename, encoding="ros2msg", data=schema_text(typename).encode())
+            self._channels[key] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
+        return self._channels[key]
+
+    def write(self, topic: str, typename: str, sample: Any, t: float) -> None:
+        """Record ``sample`` (a struct of ``typename``) on ``topic`` at time ``t`` (s)."""
+        channel = self._channel(topic, typename)
+        seq = self._seq.get(channel, 0)
+        self._seq[channel] = seq + 1
+        ns = int(round(t * _NS))
+        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns,
+                                 data=sample.serialize(), sequence=seq)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def attach(self, name: str, data: bytes, media_type: str, t: float) -> None:
+        """Store a file (e.g. ``metrics.json``) in the recording."""
+        ns = int(round(t * _NS))
+        self._writer.add_attachment(create_time=ns, log_time=ns, name=name,
+                                    media_type=media_type, data=data)
+
+    def close(self) -> None:
+        """Finish the file (summary, index) and move it to its final name. Idempotent."""
+        if self._file.closed:
+            return
+        self._writer.finish()
+        self._file.close()
+        self._tmp.replace(self.path)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def environment_grid(env: Any, resolution: float | None = None) -> tuple[np.ndarray, float,
+                                                                          tuple[float, float,
+                                                                                float]]:
+    """An occupancy grid of an environment: ``(data, resolution, origin)``.
+
+    Cells whose centre is free are 0, the others 100, row 0 at the region's lower edge
+    (``nav_msgs/OccupancyGrid`` layout). ``resolution`` defaults to 1/200 of the region.
+    """
+    xmin, ymin, xmax, ymax = env.bounds
+    res = float(resolution or env.size / 200.0)
+    w, h = max(1, math.ceil((xmax - xmin) / res)), max(1, math.ceil((ymax - ymin) / res))
+    xs = xmin + (np.arange(w) + 0.5) * res
+    ys = ymin + (np.arange(h) + 0.5) * res
+    gx, gy = np.meshgrid(xs, ys)
+    free = np.asarray(env.contains(gx.ravel(), gy.ravel()), dtype=bool).reshape(h, w)
+    return np.where(free, 0, 100).astype(np.int8), res, (xmin, ymin, 0.0)
+
+
+def write_map(rec: McapRecorder, scenario: Any, t: float = 0.0) -> None:
+    """Record the scenario's map once: the shipped occupancy grid, or the rasterised region."""
+    grid = getattr(scenario, "map", None)
+    if grid is not None and hasattr(grid, "data"):
+        data, res, origin = grid.data, grid.resolution, tuple(grid.origin)
+    else:
+        data, res, origin = environment_grid(scenario.environment)
+    rec.write("/map", "nav_msgs/msg/OccupancyGrid", msgs.occupancy_grid(t, data, res, origin), t)
+
+
+def metrics_msg(t: float, iteration: int, **values: float) -> Any:
+    """A ``buvc_msgs/msg/Metrics`` sample (NaN for a value not known)."""
+    fields = {k: (float(v) if v is not None and math.isfinite(float(v)) else math.nan)
+              for k, v in values.items() if k != "clipped"}
+    return msgs.new("buvc_msgs/msg/Metrics", stamp=float(t), iteration=int(iteration),
+                    clipped=int(values.get("clipped", 0) or 0), **fields)
+
+
+def write_iteration(rec: McapRecorder, t: float, k: int, positions: np.ndarray,
+                    headings: np.ndarray, targets: np.ndarray, velocities: np.ndarray,
+                    cells: Any = None) -> None:
+    """Record one iteration's poses, commands and (if given) cells."""
+    rec.write("/buvc/poses", "geometry_msgs/msg/PoseArray",
+              msgs.pose_array(t, [(p[0], p[1], h) for p, h in zip(positions, headings,
+                                                                    strict=True)]), t)
+    for i, (target, vel) in enumerate(zip(targets, velocities, strict=True)):
+        rec.write("/buvc/cmd", "buvc_msgs/msg/Command", msgs.new(
+            "buvc_msgs/msg/Command", id=i, target=[float(v) for v in target],
+            velocity=[float(v) for v in vel], stamp=float(t), seq=k), t)
+    if cells is not None:
+        rec.write("/buvc/cells", "visualization_msgs/msg/MarkerArray",
+                  msgs.cell_markers(t, cells, targets), t)
+
+
+def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
+    """Write a finished run (:class:`~buvc.result.RunResult`) as an MCAP file.
+
+    Time is the simulated time (iteration ``k`` at ``k * dt``). Returns the message count
+    per topic.
+    """
+    sc = result.scenario
+    dt = float(sc.controller.dt)
+    kept = dict(zip(result.partition_iterations, result.partitions, strict=True))
+    positions = np.asarray(result.positions, dtype=float)
+    k_last = len(positions) - 1
+    with McapRecorder(path) as rec:
+        write_map(rec, sc, 0.0)
+        for k in range(len(positions)):
+            t = k * dt
+            nxt = positions[min(k + 1, k_last)]
+            part = kept.get(k)
+            write_iteration(rec, t, k, positions[k], result.headings[k], result.targets[k],
+                            (nxt - positions[k]) / dt,
+                            None if part is None else list(part.polygons) or None)
+            rec.write("/buvc/metrics", "buvc_msgs/msg/Metrics", metrics_msg(
+                t, k, cost=result.costs[k], mean_position_error=result.mean_errors[k],
+                min_pair_gap=result.pair_gaps[k], min_obstacle_clearance=result.clearances[k],
+                coverage_cost=(math.nan if result.coverage_costs is None
+                               else result.coverage_costs[k]),
+                clipped=result.clipped[k]), t)
+        rec.attach("metrics.json", json.dumps(result.metrics()).encode(), "application/json",
+                   k_last * dt)
+        counts = dict(rec.counts)
+    return counts
+
+
+def wall_time() -> float:
+    """Seconds since the epoch (the stamps of live recordings)."""
+    return time.time()
