@@ -45,3 +45,30 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
     return value
+
+
+def add_record_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--record FILE.mcap`` (an MCAP file with ROS 2 schemas, docs/robots.md)."""
+    parser.add_argument("--record", metavar="FILE.mcap",
+                        help="record poses, commands, cells, the map and the metrics as MCAP "
+                        "(ROS 2 schemas: Foxglove, ros2 bag)")
+
+
+def check_record_path(path: str | None):
+    """``--record``'s path, checked before the run: its folder must exist; needs ``mcap``."""
+    from pathlib import Path
+
+    from . import UsageError
+
+    if path is None:
+        return None
+    out = Path(path)
+    if not out.parent.is_dir():
+        raise UsageError(f"--record: folder {str(out.parent)!r} does not exist")
+    if out.is_dir():
+        raise UsageError(f"--record: {path!r} is a folder")
+    try:
+        import mcap.writer  # noqa: F401
+    except ImportError:
+        raise UsageError("--record needs the mcap package (pip install buvc[ros])") from None
+    return out

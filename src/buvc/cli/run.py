@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from ..scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
-from ._common import add_scenario_arguments, load_scenario
+from ._common import add_record_argument, add_scenario_arguments, check_record_path, load_scenario
 
 
 def register(subparsers) -> None:
@@ -24,6 +24,7 @@ def register(subparsers) -> None:
     p.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper style)")
     p.add_argument("--animate", nargs="?", const="gif", choices=("gif", "mp4"),
                    help="write DIR/animation.gif (or .mp4 with ffmpeg)")
+    add_record_argument(p)
     p.set_defaults(run=run)
 
 
@@ -80,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     args.overrides = apply_run_arguments(args)
     scenario = load_scenario(args)
+    record = check_record_path(args.record)
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):
         out = Path("buvc-out") / scenario.name
@@ -90,6 +92,11 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     written = write_outputs(result, out, args.plot, args.animate) if out else []
+    if record is not None:
+        from ..ros2.recording import record_result
+
+        record_result(record, result)  # after the run: no cost without --record
+        written.append(record)
     if args.json:
         print(json.dumps(result.summary()))
     else:

@@ -9,7 +9,12 @@ import os
 from pathlib import Path
 
 from . import UsageError
-from ._common import add_scenario_arguments, load_scenario
+from ._common import (
+    add_record_argument,
+    add_scenario_arguments,
+    check_record_path,
+    load_scenario,
+)
 from .run import format_summary
 
 
@@ -47,6 +52,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_record_argument(p)
     p.set_defaults(run=run)
 
 
@@ -56,6 +62,7 @@ def plan_from_args(args: argparse.Namespace):
     from ..runtime.swarm import SwarmPlan, parse_join, parse_kill
 
     scenario = load_scenario(args)
+    record = check_record_path(args.record)
     try:
         kills = tuple(parse_kill(k) for k in args.kill)
         joins = tuple(parse_join(j) for j in args.join)
@@ -100,6 +107,7 @@ def plan_from_args(args: argparse.Namespace):
         drop=args.drop, delay=delay, noise=args.noise, seed=args.seed,
         out=str(Path(args.out).resolve()) if args.out else None, quiet=args.quiet or args.json,
         join_lead=lead,
+        record=str(record.resolve()) if record else None,
     )
 
 

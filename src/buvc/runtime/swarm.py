@@ -121,6 +121,7 @@ class SwarmPlan:
     out: str | None = None
     quiet: bool = False
     join_lead: int = 0
+    record: str | None = None
     python: str = field(default=sys.executable)
 
     @property
@@ -148,6 +149,8 @@ class SwarmPlan:
             argv += ["--join-lead", str(self.join_lead)]
         if self.out:
             argv += ["--out", str(self.out)]
+        if self.record:
+            argv += ["--record", str(self.record)]
         if self.quiet:
             argv.append("--quiet")
         return argv

@@ -418,6 +418,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 ("--join-lead", int, 0)):
         parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
+    parser.add_argument("--record", default=None, help="write the run as MCAP (ROS 2 schemas)")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--orphan-exit", action="store_true")
     try:
@@ -447,6 +448,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = world.result()
     if args.out:
         result.save(args.out)
+    if args.record:
+        from ..ros2.recording import record_result
+
+        record_result(args.record, result)
     print(json.dumps(_nan_to_none(result.summary())), flush=True)
     return 0
 

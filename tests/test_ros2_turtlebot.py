@@ -1,0 +1,151 @@
+"""The simulated TurtleBot3: the model's limits and drift, and a real process over DDS."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from buvc.cli import main
+from buvc.ros2 import frames
+from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, Burger, clip_command
+
+finite = st.floats(-10, 10, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(finite, finite), min_size=1, max_size=30), st.integers(0, 2**16))
+def test_model_keeps_the_burger_limits(commands, seed):
+    bot = Burger.at((1.0, 2.0, 0.5), seed=seed)
+    for v, w in commands:
+        before = bot
+        bot = bot.step(0.05, v, w, commanded=True)
+        assert abs(bot.v) <= MAX_SPEED + 1e-12 and abs(bot.w) <= MAX_TURN_RATE + 1e-12
+        assert abs(bot.v - before.v) <= 1.0 * 0.05 + 1e-12  # acceleration limit
+        assert math.dist(bot.true[:2], before.true[:2]) <= MAX_SPEED * 0.05 * 1.2
+
+
+def test_model_stops_when_commands_stop():
+    bot = Burger.at((0.0, 0.0, 0.0), seed=0)
+    for _ in range(40):
+        bot = bot.step(0.05, 0.2, 0.5, commanded=True)
+    assert bot.v > 0.15
+    for _ in range(40):  # 2 s without a command: past the timeout, braking
+        bot = bot.step(0.05)
+    assert bot.v == 0.0 and bot.w == 0.0
+    x = bot.true
+    assert bot.step(0.05).true == x
+
+
+def test_odometry_drifts_from_the_truth_and_is_seeded():
+    def drive(seed):
+        bot = Burger.at((0.0, 0.0, 0.0), seed=seed)
+        for _ in range(200):
+            bot = bot.step(0.05, 0.2, 0.3, commanded=True)
+        return bot
+
+    a, b = drive(1), drive(1)
+    assert a.true == b.true and a.odom == b.odom
+    assert 1e-4 < math.dist(a.true[:2], frames.odom_to_map((0, 0, 0), a.odom)[:2]) < 0.5
+    assert drive(2).true != a.true
+
+
+def test_clip_command_rejects_non_finite():
+    assert clip_command(float("nan"), float("inf")) == (0.0, 0.0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.tuples(finite, finite, st.floats(-7, 7)), st.tuples(finite, finite, st.floats(-7, 7)))
+def test_frames_round_trip(start, pose):
+    back = frames.map_to_odom(start, frames.odom_to_map(start, pose))
+    assert np.allclose(back[:2], pose[:2], atol=1e-9)
+    assert abs(frames.wrap(back[2] - pose[2])) < 1e-9
+
+
+def test_odom_frame_is_the_start_pose_rotated():
+    start = (2.0, 1.0, math.pi / 2)
+    # one metre forward in odom (the robot's power-up heading) is +y in the map
+    assert np.allclose(frames.odom_to_map(start, (1.0, 0.0, 0.0)), (2.0, 2.0, math.pi / 2))
+    assert np.allclose(frames.odom_to_map(start, (0.0, 1.0, 0.0)), (1.0, 1.0, math.pi / 2))
+
+
+def test_uncertainty_from_covariance_is_monotone_and_bounded():
+    sig = [0.0, 0.01, 0.05, 0.1, 0.5]
+    lam = [frames.uncertainty_from_covariance([s * s] + [0.0] * 6 + [s * s] + [0.0] * 28)
+           for s in sig]
+    assert lam == sorted(lam) and lam[0] == 0.0 and lam[-1] == 1.0
+    assert frames.uncertainty_from_covariance([float("nan")] * 36) == 1.0
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["turtlebot"], "--namespace"),
+    (["turtlebot", "--namespace", "9x"], "namespace"),
+    (["turtlebot", "--namespace", "tb", "--pose", "1,nan"], "--pose"),
+    (["turtlebot", "--namespace", "tb", "--domain", "400"], "--domain"),
+])
+def test_bad_arguments(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err
+
+
+@pytest.mark.dds
+def test_turtlebot_process_speaks_ros2(tmp_path):
+    """cmd_vel (reliable Twist) drives it; odom comes as nav_msgs/Odometry in frame odom."""
+    from buvc.ros2 import msgs
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import CMD_VEL, ODOM
+
+    domain = frames_domain()
+    truth = tmp_path / "truth.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "buvc", "turtlebot", "--namespace", "tb3_7", "--pose",
+         "1,1,1.5707963", "--local", "--domain", str(domain), "--max-time", "30",
+         "--truth", str(truth)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with RosNode(domain) as node:
+            cmd = node.writer(CMD_VEL, "tb3_7")
+            odom = node.reader(ODOM, "tb3_7")
+            assert node.wait_matched([cmd, odom], timeout=15)
+            t0 = time.monotonic()
+            got = []
+            while time.monotonic() - t0 < 2.0:
+                cmd.write(msgs.twist(0.1, 0.0))
+                time.sleep(0.05)
+                got += odom.take()
+            moving = got[-1]
+            assert moving.header.frame_id == "odom" and moving.child_frame_id == "base_footprint"
+            assert 0.1 < moving.pose.pose.position.x < 0.25 and moving.twist.twist.linear.x > 0.09
+            time.sleep(1.5)  # no commands: it stops by itself
+            odom.take()
+            time.sleep(0.2)
+            still = odom.take()
+            assert len(still) >= 3 and still[-1].twist.twist.linear.x == 0.0
+            rate = len(still) / 0.2
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert 15 < rate < 60
+    summary = json.loads(truth.read_text())
+    assert summary["last_command"] == [0.1, 0.0] and summary["commands"] > 20
+    x, y, th = summary["trajectory"][-1][1:]
+    assert abs(x - 1.0) < 0.05 and 1.1 < y < 1.3 and abs(th - math.pi / 2) < 0.1
+
+
+def frames_domain() -> int:
+    """A DDS domain for this test process (xdist-safe)."""
+    from buvc.comms.dds import pid_domain_id
+
+    return pid_domain_id(os.getpid() + 17)
