@@ -129,8 +129,9 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
     """Run one simulated TurtleBot3 over DDS until ``max_time`` or ``should_stop()``.
 
     Returns a summary: the true trajectory ``[[t, x, y, heading], ...]`` (every step of
-    ``1 / ODOM_RATE`` s), the commands received and the last one; also written as JSON to
-    ``truth`` if given.
+    ``1 / ODOM_RATE`` s; ``t`` wall-clock seconds since the epoch, so that trajectories of
+    several processes line up), the commands received and the last one; also written as
+    JSON to ``truth`` if given.
     """
     from . import msgs
     from .node import RosNode
@@ -157,8 +158,8 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
                 commands += len(cmds)
                 last = msgs.unicycle_of(cmds[-1])
             bot = bot.step(dt, *last, commanded=bool(cmds)) if cmds else bot.step(dt)
-            trajectory.append([k * dt, *bot.true])
             stamp = time.time()
+            trajectory.append([stamp, *bot.true])
             odom_out.write(msgs.odometry(stamp, *bot.odom, bot.v, bot.w,
                                          pose_cov=msgs.covariance(1e-4, 1e-4, 1e-3)))
             if amcl_out is not None and k % 6 == 0:  # 5 Hz

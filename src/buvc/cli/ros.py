@@ -1,0 +1,172 @@
+"""``buvc ros SCENARIO --robots NS,...``: the paper's control terminal over ROS 2 topics."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import time
+from pathlib import Path
+
+from . import UsageError
+from ._common import add_record_argument, add_scenario_arguments, check_record_path, load_scenario
+from .run import format_summary
+from .turtlebot import domain_from_args
+
+
+def register(subparsers) -> None:
+    """Add the ``ros`` command."""
+    p = subparsers.add_parser(
+        "ros", help="drive real (or simulated) TurtleBot3s over ROS 2 topics",
+        description="Subscribe each robot's pose (/NS/odom or /NS/amcl_pose), run the same "
+        "iteration as `buvc run` (cells, targets, safe steps, stop rule) at --rate, and "
+        "publish unicycle commands within the TurtleBot3 Burger's limits on /NS/cmd_vel, "
+        "plus the cells (/buvc/cells, MarkerArray) and poses (/buvc/poses, PoseArray). "
+        "Robot i of the scenario is namespace NS_i. Every robot is sent zero velocity on "
+        "convergence, Ctrl-C, --max-time or any error. See docs/robots.md.",
+    )
+    add_scenario_arguments(p)
+    p.add_argument("--robots", required=True, metavar="NS[,NS...]",
+                   help="the robots' ROS namespaces, in scenario order (e.g. tb3_0,tb3_1)")
+    p.add_argument("--pose", choices=("odom", "amcl"), default="odom",
+                   help="pose source: /NS/odom placed at the scenario start (default), or "
+                   "/NS/amcl_pose in the map frame with lambda from its covariance")
+    p.add_argument("--stamped", action="store_true",
+                   help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)")
+    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+                   help="control rate (default 10 Hz)")
+    p.add_argument("--max-time", type=float, default=None, metavar="S",
+                   help="stop (all robots to zero) after S seconds")
+    p.add_argument("--headings", default=None, metavar="H0,H1,...",
+                   help="the robots' start headings in the map frame, rad (default 0)")
+    p.add_argument("--pose-timeout", type=float, default=1.0, metavar="S",
+                   help="a robot not heard for S s is sent zero and avoided (default 1)")
+    p.add_argument("--startup-timeout", type=float, default=30.0, metavar="S",
+                   help="wait at most S s for every robot's first pose (default 30)")
+    p.add_argument("--local", action="store_true", help="loopback only")
+    p.add_argument("--config", default=None, metavar="robots|PATH",
+                   help="Cyclone DDS configuration when not --local (default: Cyclone's)")
+    p.add_argument("--domain", type=int, default=None, metavar="D",
+                   help="DDS domain id (default: ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
+    add_record_argument(p)
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(run=run)
+
+
+def _positive(value: float | None, flag: str) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UsageError(f"{flag}: must be a finite number > 0, got {value}")
+
+
+def settings_from_args(args: argparse.Namespace, n: int):
+    """The :class:`~buvc.ros2.bridge.BridgeSettings` of the arguments."""
+    from ..ros2.bridge import BridgeError, BridgeSettings
+    from ..ros2.topics import NamespaceError, check_namespace
+
+    for value, flag in ((args.rate, "--rate"), (args.max_time, "--max-time"),
+                        (args.pose_timeout, "--pose-timeout"),
+                        (args.startup_timeout, "--startup-timeout")):
+        _positive(value, flag)
+    try:
+        names = tuple(check_namespace(ns) for ns in args.robots.split(","))
+    except NamespaceError as e:
+        raise UsageError(f"--robots: {e}") from None
+    if any(not ns for ns in names):
+        raise UsageError("--robots: empty namespace")
+    if len(names) != n:
+        raise UsageError(f"--robots: {len(names)} namespaces for the scenario's {n} robots")
+    try:
+        return BridgeSettings(names, pose=args.pose, stamped=args.stamped, rate=args.rate,
+                              max_time=args.max_time, pose_timeout=args.pose_timeout,
+                              startup_timeout=args.startup_timeout)
+    except BridgeError as e:
+        raise UsageError(str(e)) from None
+
+
+def _headings(text: str | None, n: int) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--headings: expected {n} numbers, got {text!r}") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise UsageError(f"--headings: expected {n} finite numbers, got {text!r}")
+    return values
+
+
+class _Terminated(Exception):
+    """SIGTERM: stop as for Ctrl-C."""
+
+
+def run(args: argparse.Namespace) -> int:
+    from cyclonedds.core import DDSException
+
+    from ..ros2.bridge import Bridge
+    from ..ros2.node import RosNode
+    from ..ros2.recording import McapRecorder
+
+    scenario = load_scenario(args)
+    settings = settings_from_args(args, scenario.robots.n)
+    headings = _headings(args.headings, scenario.robots.n)
+    record = check_record_path(args.record)
+    domain = domain_from_args(args)
+    out = Path(args.out) if args.out else None
+
+    def _term(signum, frame):
+        raise _Terminated
+
+    signal.signal(signal.SIGTERM, _term)
+    recorder = McapRecorder(record) if record is not None else None
+    status, reason, result, bridge = 0, "converged", None, None
+    try:
+        with RosNode(domain, "local" if args.local else args.config, name="buvc-ros") as node:
+            bridge = Bridge(scenario, settings, node, recorder=recorder)
+            if headings is not None:
+                bridge.starts = [(x, y, h) for (x, y, _), h in zip(bridge.starts, headings,
+                                                                    strict=True)]
+            try:
+                result = bridge.run()
+            except (KeyboardInterrupt, _Terminated):
+                reason, status = "interrupted", 130
+    except DDSException as e:
+        raise UsageError(f"DDS: {e}") from None
+    finally:
+        if recorder is not None:
+            if result is not None:
+                recorder.attach("metrics.json", json.dumps(_metrics(result, bridge)).encode(),
+                                "application/json", time.time())
+            recorder.close()
+    if result is not None and not result.converged:
+        reason = "max-time" if bridge.events else "iteration limit or stalled"
+    if result is None:
+        return status
+    summary = {**result.summary(), "robots": list(settings.namespaces), "stop": reason,
+               "rejected_poses": bridge.rejected, "seconds": round(bridge.times[-1], 3)}
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(_metrics(result, bridge)))
+        from ..result import summary_markdown
+
+        (out / "summary.md").write_text(summary_markdown(result))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(format_summary(summary))
+        if out is not None:
+            print(f"wrote {out / 'metrics.json'}")
+        if record is not None:
+            print(f"wrote {record}")
+    return status
+
+
+def _metrics(result, bridge) -> dict:
+    """``metrics.json``: the ``buvc run`` layout plus the wall-clock time of each iteration."""
+    m = result.metrics()
+    m["series"]["time"] = [round(t, 4) for t in bridge.times]
+    m["ros"] = {"robots": list(bridge.settings.namespaces), "pose": bridge.settings.pose,
+                "rate": bridge.settings.rate, "rejected_poses": bridge.rejected,
+                "events": bridge.events}
+    return m

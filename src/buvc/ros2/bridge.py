@@ -1,0 +1,336 @@
+"""The control terminal of ``buvc ros``: the paper's Sec. 7 loop over ROS 2 topics.
+
+Every period (``--rate``) the bridge
+
+1. takes the robots' poses: ``/<ns>/odom`` (placed in the map frame at the robot's
+   scenario start, :mod:`~buvc.ros2.frames`) or ``/<ns>/amcl_pose`` (map frame; λ_i
+   from its covariance); a non-finite pose is rejected and counted;
+2. runs the iteration of :mod:`buvc.core` on them, as ``buvc run`` does: the cells
+   (the scenario's engine), :func:`~buvc.core.choose_targets`,
+   :meth:`~buvc.core.Recorder.record`, :func:`~buvc.core.update_stop` and
+   :func:`~buvc.core.advance` (the controller's step, shortened to the robot's cell and
+   safe set), planned over the period actually measured between iterations;
+3. turns each robot's safe step into a unicycle command within the Burger's limits
+   (:func:`unicycle_command`) and publishes it on ``/<ns>/cmd_vel``;
+4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
+
+A robot whose pose has not come for ``pose_timeout`` seconds is sent zero and stays in
+the partition at its last pose with its radius grown by ``MAX_SPEED`` times its silence,
+so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
+Convergence is not declared while a robot is silent. On convergence, the iteration
+limit, ``max_time``, Ctrl-C or any error every robot is sent zero velocity before the
+bridge returns (:meth:`Bridge.stop_all`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import core
+from ..controllers import MotionState
+from ..errors import BuvcError
+from ..robots import Robots
+from ..scenario import Scenario
+from . import msgs
+from .frames import SIGMA_FULL, odom_to_map, uncertainty_from_covariance, wrap
+from .node import RosNode
+from .recording import McapRecorder, metrics_msg, write_map
+from .topics import AMCL_POSE, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
+from .turtlebot import MAX_SPEED, clip_command
+
+
+class BridgeError(BuvcError):
+    """The bridge cannot run (robots not heard at start-up, bad settings)."""
+
+
+@dataclass(frozen=True)
+class BridgeSettings:
+    """How ``buvc ros`` talks to the robots (see the command's help)."""
+
+    namespaces: tuple[str, ...]
+    pose: str = "odom"
+    stamped: bool = False
+    rate: float = 10.0
+    max_time: float | None = None
+    pose_timeout: float = 1.0
+    startup_timeout: float = 30.0
+    sigma_full: float = SIGMA_FULL
+
+    def __post_init__(self) -> None:
+        if self.pose not in ("odom", "amcl"):
+            raise BridgeError(f"--pose must be odom or amcl, got {self.pose!r}")
+        if len(set(self.namespaces)) != len(self.namespaces):
+            raise BridgeError(f"--robots: namespaces repeat: {','.join(self.namespaces)}")
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise BridgeError(f"--rate must be a finite number > 0, got {self.rate}")
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """One robot's latest pose in the map frame, and when it came (monotonic s)."""
+
+    x: float
+    y: float
+    heading: float
+    speed: float
+    uncertainty: float
+    received: float
+
+
+def read_pose(sample, source: str, start: Sequence[float], uncertainty: float,
+              received: float, sigma_full: float = SIGMA_FULL) -> PoseEstimate | None:
+    """The map-frame estimate carried by an ``Odometry`` or ``PoseWithCovarianceStamped``.
+
+    ``None`` if any value is not finite (the sample is rejected). With ``odom`` the
+    pose is placed at ``start`` (:func:`~buvc.ros2.frames.odom_to_map`) and the
+    scenario's ``uncertainty`` kept; with ``amcl`` it is already in the map frame and
+    λ comes from the covariance (:func:`~buvc.ros2.frames.uncertainty_from_covariance`).
+    """
+    x, y, th = msgs.planar(sample.pose.pose)
+    if source == "odom":
+        speed = sample.twist.twist.linear.x
+        lam = uncertainty
+        x, y, th = odom_to_map(start, (x, y, th))
+    else:
+        speed = 0.0
+        cov = list(sample.pose.covariance)
+        if not all(math.isfinite(c) for c in cov):
+            return None
+        lam = uncertainty_from_covariance(cov, sigma_full)
+    if not all(math.isfinite(v) for v in (x, y, th, speed)):
+        return None
+    return PoseEstimate(x, y, th, speed, lam, received)
+
+
+def unicycle_command(step: Sequence[float], heading: float, new_heading: float, dt: float,
+                     turn_in_place: bool) -> tuple[float, float]:
+    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the Burger's limits.
+
+    With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
+    along the mean of ``heading`` and ``new_heading``: ``v`` is its length over ``dt`` and
+    ``w`` the heading change over ``dt``. For point-mass controllers the robot turns
+    toward the step and drives only the part of it along its heading.
+
+    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False)
+    >>> round(v, 6), w
+    (0.11, 0.0)
+    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True)[1]  # a quarter turn: the rate limit
+    2.84
+    """
+    sx, sy = float(step[0]), float(step[1])
+    length = math.hypot(sx, sy)
+    if not turn_in_place:
+        mid = heading + wrap(new_heading - heading) / 2
+        v = (sx * math.cos(mid) + sy * math.sin(mid)) / dt
+        return clip_command(max(v, 0.0), wrap(new_heading - heading) / dt)
+    if length < 1e-12:
+        return (0.0, 0.0)
+    err = wrap(math.atan2(sy, sx) - heading)
+    return clip_command(length / dt * max(math.cos(err), 0.0), err / dt)
+
+
+class Bridge:
+    """The control terminal: a :class:`RosNode` and the core's iteration.
+
+    Parameters
+    ----------
+    scenario
+        The experiment; robot ``i`` is ``settings.namespaces[i]``.
+    settings
+        Topics, rates and timeouts.
+    node
+        The DDS participant (the caller opens and closes it).
+    engine
+        The partition engine (default: the scenario's grid engine).
+    recorder
+        An open :class:`~buvc.ros2.recording.McapRecorder`, or ``None``.
+    """
+
+    def __init__(self, scenario: Scenario, settings: BridgeSettings, node: RosNode,
+                 engine=None, recorder: McapRecorder | None = None) -> None:
+        from ..engine import make_engine
+
+        n = scenario.robots.n
+        if len(settings.namespaces) != n:
+            raise BridgeError(f"--robots: {len(settings.namespaces)} namespaces for the "
+                              f"{n} robots of scenario {scenario.name!r}")
+        self.scenario = scenario
+        self.settings = settings
+        self.engine = make_engine(scenario, "grid") if engine is None else engine
+        self.record = recorder
+        self.starts = [(float(p[0]), float(p[1]), float(h)) for p, h in
+                       zip(scenario.robots.positions, _start_headings(scenario), strict=True)]
+        source = ODOM if settings.pose == "odom" else AMCL_POSE
+        cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
+        self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
+        self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
+        self.cells_out = node.writer(CELLS)
+        self.poses_out = node.writer(POSES)
+        self.node = node
+        self.poses: list[PoseEstimate | None] = [None] * n
+        self.rejected = 0
+        self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
+        self.times: list[float] = []
+        self.events: list[str] = []
+
+    # -- pose input ----------------------------------------------------------------
+
+    def poll_poses(self) -> None:
+        """Take every pose that came; keep each robot's newest valid one."""
+        now = time.monotonic()
+        lam = self.scenario.robots.uncertainties
+        for i, sub in enumerate(self.pose_in):
+            for sample in sub.take():
+                est = read_pose(sample, self.settings.pose, self.starts[i], float(lam[i]),
+                                now, self.settings.sigma_full)
+                if est is None:
+                    self.rejected += 1
+                    continue
+                self.poses[i] = est
+                if self.record is not None:
+                    topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
+                    self.record.write(topic, sub.topic.typename, sample, time.time())
+
+    def wait_for_robots(self, should_stop: Callable[[], bool]) -> None:
+        """Block until every robot's pose has come once (``startup_timeout``)."""
+        deadline = time.monotonic() + self.settings.startup_timeout
+        while any(p is None for p in self.poses):
+            if should_stop():
+                raise KeyboardInterrupt
+            if time.monotonic() >= deadline:
+                missing = [ns for ns, p in zip(self.settings.namespaces, self.poses, strict=True)
+                           if p is None]
+                raise BridgeError(f"no pose from {', '.join(missing)} within "
+                                  f"{self.settings.startup_timeout:g} s (topic "
+                                  f"{self.pose_in[0].topic.name}, domain {self.node.domain_id})")
+            self.node.wait(0.05)
+            self.poll_poses()
+
+    # -- command output ------------------------------------------------------------
+
+    def send(self, i: int, v: float, w: float) -> None:
+        """Publish ``(v, w)`` to robot ``i`` (clipped to the Burger's limits)."""
+        v, w = clip_command(v, w)
+        t = time.time()
+        msg = msgs.twist_stamped(t, v, w) if self.settings.stamped else msgs.twist(v, w)
+        self.cmd_out[i].write(msg)
+        self.last_commands[i] = (v, w)
+        if self.record is not None:
+            topic = f"/{self.settings.namespaces[i]}/cmd_vel"
+            self.record.write(topic, self.cmd_out[i].topic.typename, msg, t)
+
+    def stop_all(self, ack_timeout: float = 1.0) -> None:
+        """Send every robot zero velocity and wait for the acknowledgements."""
+        for i in range(len(self.cmd_out)):
+            try:
+                self.send(i, 0.0, 0.0)
+            except Exception:  # noqa: BLE001 - keep stopping the others
+                pass
+        for pub in self.cmd_out:
+            pub.flush(ack_timeout)
+
+    # -- the loop ------------------------------------------------------------------
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False):
+        """Drive the robots until the stop rule, ``max_time`` or ``should_stop()``.
+
+        Returns the run's :class:`~buvc.result.RunResult` (poses as measured). Every
+        robot is sent zero velocity on the way out, whatever the reason.
+        """
+        try:
+            return self._loop(should_stop)
+        finally:
+            self.stop_all()
+
+    def _loop(self, should_stop: Callable[[], bool]):
+        sc = self.scenario
+        st = self.settings
+        period = 1.0 / st.rate
+        base_radii = sc.robots.radii.astype(float)
+        turn_in_place = sc.controller.type != "unicycle"
+        self.wait_for_robots(should_stop)
+        if self.record is not None:
+            write_map(self.record, sc, time.time())
+        rec = core.Recorder(sc, self.engine)
+        stop = core.StopState()
+        previous = None
+        clipped = 0
+        t0 = time.monotonic()
+        tick = t0
+        dt = period
+        while True:
+            self.poll_poses()
+            now = time.monotonic()
+            est = [p for p in self.poses if p is not None]
+            silent = np.array([now - p.received > st.pose_timeout for p in est])
+            positions = np.array([[p.x, p.y] for p in est])
+            headings = np.array([p.heading for p in est])
+            radii = base_radii + np.where(
+                silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
+            lambdas = np.where(silent, 1.0, [p.uncertainty for p in est])
+            robots = Robots(positions, radii, lambdas)
+            plan = sc.replace(robots=robots,
+                              controller=dataclasses.replace(sc.controller, dt=dt))
+            part = self.engine.partition(robots, sc.cells)
+            targets, _ = core.choose_targets(plan, part, positions,
+                                             positions if previous is None else previous)
+            sample = rec.record(robots, headings, targets, part, clipped)
+            self.times.append(now - t0)
+            stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
+            self._publish_view(part, targets, sample, rec)
+            timed_out = st.max_time is not None and now - t0 >= st.max_time
+            if stop.done or timed_out or should_stop():
+                if timed_out:
+                    self.events.append(f"k={sample.iteration}: --max-time {st.max_time:g} s")
+                break
+            velocities = np.column_stack([[p.speed * math.cos(p.heading) for p in est],
+                                          [p.speed * math.sin(p.heading) for p in est]])
+            motion = MotionState(positions, velocities, headings)
+            new, cut = core.advance(plan, motion, targets, part, radii)
+            clipped = int(cut.sum())
+            steps = new.positions - positions
+            for i in range(len(est)):
+                if silent[i]:
+                    self.send(i, 0.0, 0.0)
+                    continue
+                self.send(i, *unicycle_command(steps[i], headings[i], new.headings[i], dt,
+                                               turn_in_place))
+            previous = positions
+            # Plan the next step over the period the robots will really drive it.
+            tick = max(tick + period, time.monotonic())
+            time.sleep(max(0.0, tick - time.monotonic()))
+            dt = max(period, time.monotonic() - now)
+        rec.keep_last()
+        return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
+
+    def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
+        t = time.time()
+        cells = msgs.cell_markers(t, list(part.polygons) or [None] * len(targets), targets)
+        poses = msgs.pose_array(t, [(p.x, p.y, p.heading) for p in self.poses if p])
+        self.cells_out.write(cells)
+        self.poses_out.write(poses)
+        if self.record is not None:
+            self.record.write("/buvc/cells", CELLS.typename, cells, t)
+            self.record.write("/buvc/poses", POSES.typename, poses, t)
+            self.record.write("/buvc/metrics", "buvc_msgs/msg/Metrics", metrics_msg(
+                t, sample.iteration, cost=sample.cost,
+                mean_position_error=float(np.mean(sample.errors)),
+                min_pair_gap=rec.rows["pair_gaps"][-1],
+                min_obstacle_clearance=rec.rows["clearances"][-1],
+                coverage_cost=rec.rows["coverage_costs"][-1], clipped=rec.rows["clipped"][-1]), t)
+
+
+def _start_headings(scenario: Scenario) -> np.ndarray:
+    """Each robot's map-frame heading at start (0 unless the scenario gives one)."""
+    h = getattr(scenario.robots, "headings", None)
+    return np.zeros(scenario.robots.n) if h is None else np.asarray(h, dtype=float)
+
+
+__all__ = ["Bridge", "BridgeError", "BridgeSettings", "PoseEstimate", "read_pose",
+           "unicycle_command"]

@@ -1,0 +1,161 @@
+"""``buvc ros``: the unicycle command mapping, the pose readers, argument errors, and the
+paper's experiment end to end over real Cyclone DDS: four simulated TurtleBot3s."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from buvc.cli import main
+from buvc.ros2 import msgs
+from buvc.ros2.bridge import read_pose, unicycle_command
+from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, _advance
+
+
+def test_unicycle_command_reproduces_the_cores_unicycle_step():
+    """Driving (v, w) for dt from the old pose lands where the core's step said."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        h = rng.uniform(-math.pi, math.pi)
+        turn = rng.uniform(-0.25, 0.25)
+        speed = rng.uniform(0, 0.2)
+        mid = h + turn / 2
+        step = speed * 0.1 * np.array([math.cos(mid), math.sin(mid)])
+        v, w = unicycle_command(step, h, h + turn, 0.1, turn_in_place=False)
+        assert 0 <= v <= MAX_SPEED and abs(w) <= MAX_TURN_RATE
+        x, y, th = _advance((0.0, 0.0, h), v, w, 0.1)
+        # the arc and the chord along the mean heading differ by O(turn^2) of the step
+        assert math.dist((x, y), step) <= 0.02 * speed * 0.1 + 1e-12
+        assert abs(math.remainder(th - (h + turn), 2 * math.pi)) < 1e-9
+
+
+def test_unicycle_command_for_point_mass_steps_turns_first():
+    v, w = unicycle_command((0.0, 0.01), 0.0, 0.0, 0.1, turn_in_place=True)
+    assert v < 1e-9 and w == MAX_TURN_RATE
+    v, w = unicycle_command((-0.01, 0.0), 0.0, 0.0, 0.1, turn_in_place=True)
+    assert v == 0.0  # never backwards
+    assert unicycle_command((0.0, 0.0), 1.0, 1.0, 0.1, turn_in_place=True) == (0.0, 0.0)
+
+
+def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
+    odom = msgs.odometry(1.0, 1.0, 0.0, 0.0, 0.1, 0.0)
+    est = read_pose(odom, "odom", (2.0, 3.0, math.pi / 2), 0.4, 5.0)
+    assert np.allclose([est.x, est.y, est.heading], [2.0, 4.0, math.pi / 2])
+    assert est.uncertainty == 0.4 and est.received == 5.0
+    bad = msgs.odometry(1.0, float("nan"), 0.0, 0.0, 0.1, 0.0)
+    assert read_pose(bad, "odom", (0, 0, 0), 0.4, 5.0) is None
+    amcl = msgs.pose_with_covariance_stamped(1.0, 1.5, 2.5, 0.3, msgs.covariance(0.0025, 1e-4, 0))
+    est = read_pose(amcl, "amcl", (9.0, 9.0, 1.0), 0.4, 5.0)
+    assert np.allclose([est.x, est.y, est.heading], [1.5, 2.5, 0.3])
+    assert est.uncertainty == pytest.approx(0.5)  # sigma 0.05 m of SIGMA_FULL 0.1 m
+    amcl.pose.covariance[7] = float("inf")
+    assert read_pose(amcl, "amcl", (0, 0, 0), 0.4, 5.0) is None
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["ros", "turtlebot-room"], "--robots"),
+    (["ros", "turtlebot-room", "--robots", "a,b"], "2 namespaces"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,9d"], "--robots"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,a"], "repeat"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--rate", "0"], "--rate"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--headings", "0,1"], "--headings"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
+])
+def test_bad_arguments(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err
+
+
+def test_robots_not_heard_is_an_error_and_ends(capsys):
+    from buvc.comms.dds import pid_domain_id
+
+    argv = ["ros", "turtlebot-room", "--robots", "a,b,c,d", "--local", "--domain",
+            str(pid_domain_id(os.getpid() + 53)), "--startup-timeout", "0.5"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "no pose from a, b, c, d" in err and err.count("\n") == 1
+
+
+def _true_safety(trajectories, radius, env):
+    """Smallest pair gap and wall clearance over the common time span (true poses)."""
+    start = max(t[0, 0] for t in trajectories)
+    end = min(t[-1, 0] for t in trajectories)
+    grid = np.arange(start, end, 1 / 60)
+    pts = np.stack([np.column_stack([np.interp(grid, t[:, 0], t[:, 1]),
+                                     np.interp(grid, t[:, 0], t[:, 2])]) for t in trajectories])
+    gap = min(float(np.hypot(*(pts[i] - pts[j]).T).min()) - 2 * radius
+              for i, j in itertools.combinations(range(len(pts)), 2))
+    clear = float(env.clearance(pts.reshape(-1, 2)).min()) - radius
+    return gap, clear, end - start
+
+
+@pytest.mark.dds
+def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from buvc.comms.dds import pid_domain_id
+    from buvc.config import load
+
+    scenario = load("turtlebot-room")
+    domain = pid_domain_id(os.getpid() + 71)
+    names = [f"tb3_{i}" for i in range(4)]
+    python = [sys.executable, "-m", "buvc"]
+    bots = [subprocess.Popen(
+        [*python, "turtlebot", "--namespace", ns, "--pose", f"{p[0]!r},{p[1]!r},0", "--local",
+         "--domain", str(domain), "--seed", str(i), "--max-time", "240",
+         "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True) for i, (ns, p) in
+        enumerate(zip(names, scenario.robots.positions, strict=True))]
+    record = tmp_path / "ros.mcap"
+    try:
+        ros = subprocess.run(
+            [*python, "ros", "turtlebot-room", "--robots", ",".join(names), "--local",
+             "--domain", str(domain), "--max-time", "150", "--json", "--record", str(record),
+             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.02"],
+            capture_output=True, text=True, timeout=200)
+        time.sleep(0.3)  # the last zero command reaches the robots' logs
+    finally:
+        for b in bots:
+            if b.poll() is None:
+                b.send_signal(signal.SIGTERM)
+        ends = [b.communicate(timeout=20) for b in bots]
+    assert ros.returncode == 0, ros.stderr
+    assert [b.returncode for b in bots] == [0, 0, 0, 0], [e[1] for e in ends]
+    summary = json.loads(ros.stdout)
+    assert summary["converged"] and summary["stop"] == "converged", summary
+    assert summary["rejected_poses"] == 0
+    truths = [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in names]
+    assert all(t["last_command"] == [0.0, 0.0] for t in truths)
+    trajectories = [np.array(t["trajectory"]) for t in truths]
+    gap, clear, span = _true_safety(trajectories, 0.15, scenario.environment)
+    assert gap > 0 and clear > 0 and span > 5.0
+    # the robots really went somewhere: the final true poses match the bridge's view
+    final = np.array([t[-1, 1:3] for t in trajectories])
+    assert np.abs(final - np.array(summary["final_positions"])).max() < 0.1
+    assert np.hypot(*(final - scenario.robots.positions).T).min() > 0.5
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert len(metrics["series"]["time"]) == summary["iterations"] + 1
+    with open(record, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        seen = Counter((ch.topic, schema.name) for schema, ch, _, _ in
+                       reader.iter_decoded_messages())
+    k = summary["iterations"] + 1
+    assert seen[("/map", "nav_msgs/msg/OccupancyGrid")] == 1
+    assert seen[("/buvc/cells", "visualization_msgs/msg/MarkerArray")] == k
+    assert seen[("/buvc/poses", "geometry_msgs/msg/PoseArray")] == k
+    assert seen[("/buvc/metrics", "buvc_msgs/msg/Metrics")] == k
+    for ns in names:
+        assert seen[(f"/{ns}/cmd_vel", "geometry_msgs/msg/Twist")] >= k
+        assert seen[(f"/{ns}/odom", "nav_msgs/msg/Odometry")] > k
