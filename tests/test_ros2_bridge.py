@@ -113,8 +113,8 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     names = [f"tb3_{i}" for i in range(4)]
     python = [sys.executable, "-m", "buvc"]
     bots = [subprocess.Popen(
-        [*python, "turtlebot", "--namespace", ns, "--pose", f"{p[0]!r},{p[1]!r},0", "--local",
-         "--domain", str(domain), "--seed", str(i), "--max-time", "240",
+        [*python, "turtlebot", "--namespace", ns, "--pose", f"{p[0]:.6f},{p[1]:.6f},0",
+         "--local", "--domain", str(domain), "--seed", str(i), "--max-time", "240",
          "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True) for i, (ns, p) in
         enumerate(zip(names, scenario.robots.positions, strict=True))]
@@ -141,9 +141,12 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     trajectories = [np.array(t["trajectory"]) for t in truths]
     gap, clear, span = _true_safety(trajectories, 0.15, scenario.environment)
     assert gap > 0 and clear > 0 and span > 5.0
-    # the robots really went somewhere: the final true poses match the bridge's view
+    # the robots really went somewhere, and their odometry drifted within the bound the
+    # bridge plans with (0.01 m + 5 % of the distance driven)
     final = np.array([t[-1, 1:3] for t in trajectories])
-    assert np.abs(final - np.array(summary["final_positions"])).max() < 0.1
+    driven = np.array([np.hypot(*np.diff(t[:, 1:3], axis=0).T).sum() for t in trajectories])
+    drift = np.hypot(*(final - np.array(summary["final_positions"])).T)
+    assert np.all(drift <= 0.01 + 0.05 * driven), (drift, driven)
     assert np.hypot(*(final - scenario.robots.positions).T).min() > 0.5
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert len(metrics["series"]["time"]) == summary["iterations"] + 1

@@ -42,6 +42,9 @@ def register(subparsers) -> None:
                    help="the robots' start headings in the map frame, rad (default 0)")
     p.add_argument("--pose-timeout", type=float, default=1.0, metavar="S",
                    help="a robot not heard for S s is sent zero and avoided (default 1)")
+    p.add_argument("--odom-drift", type=float, default=None, metavar="F",
+                   help="odometry error bound as a fraction of the distance driven (default "
+                   "0.05): each robot is planned with its radius grown by 0.01 m + F * path")
     p.add_argument("--startup-timeout", type=float, default=30.0, metavar="S",
                    help="wait at most S s for every robot's first pose (default 30)")
     p.add_argument("--local", action="store_true", help="loopback only")
@@ -73,14 +76,18 @@ def settings_from_args(args: argparse.Namespace, n: int):
         names = tuple(check_namespace(ns) for ns in args.robots.split(","))
     except NamespaceError as e:
         raise UsageError(f"--robots: {e}") from None
+    if args.odom_drift is not None and not (math.isfinite(args.odom_drift)
+                                            and 0 <= args.odom_drift <= 1):
+        raise UsageError(f"--odom-drift: must be in [0, 1], got {args.odom_drift}")
     if any(not ns for ns in names):
         raise UsageError("--robots: empty namespace")
     if len(names) != n:
         raise UsageError(f"--robots: {len(names)} namespaces for the scenario's {n} robots")
     try:
+        extra = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
         return BridgeSettings(names, pose=args.pose, stamped=args.stamped, rate=args.rate,
                               max_time=args.max_time, pose_timeout=args.pose_timeout,
-                              startup_timeout=args.startup_timeout)
+                              startup_timeout=args.startup_timeout, **extra)
     except BridgeError as e:
         raise UsageError(str(e)) from None
 

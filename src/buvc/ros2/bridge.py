@@ -14,6 +14,12 @@ Every period (``--rate``) the bridge
    (:func:`unicycle_command`) and publishes it on ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
+Each robot is planned with its radius grown by a bound on its pose error: 0.01 m plus
+``odom_drift`` (5 %) of the distance it has driven for odometry, 0.01 m plus three
+standard deviations of the covariance for AMCL. Keeping the grown disc of the estimate
+clear keeps the true disc clear while the real error stays within the bound; the
+metrics are recorded with the real radii at the measured poses.
+
 A robot whose pose has not come for ``pose_timeout`` seconds is sent zero and stays in
 the partition at its last pose with its radius grown by ``MAX_SPEED`` times its silence,
 so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
@@ -38,11 +44,18 @@ from ..errors import BuvcError
 from ..robots import Robots
 from ..scenario import Scenario
 from . import msgs
-from .frames import SIGMA_FULL, odom_to_map, uncertainty_from_covariance, wrap
+from .frames import SIGMA_FULL, odom_to_map, position_sigma, uncertainty_from_covariance, wrap
 from .node import RosNode
 from .recording import McapRecorder, metrics_msg, write_map
 from .topics import AMCL_POSE, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
 from .turtlebot import MAX_SPEED, clip_command
+
+#: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
+ODOM_DRIFT = 0.05
+#: Smallest position error assumed for any pose source (m).
+POSE_ERROR = 0.01
+#: AMCL error bound in standard deviations of its position covariance.
+AMCL_SIGMAS = 3.0
 
 
 class BridgeError(BuvcError):
@@ -61,6 +74,8 @@ class BridgeSettings:
     pose_timeout: float = 1.0
     startup_timeout: float = 30.0
     sigma_full: float = SIGMA_FULL
+    odom_drift: float = ODOM_DRIFT
+    pose_error: float = POSE_ERROR
 
     def __post_init__(self) -> None:
         if self.pose not in ("odom", "amcl"):
@@ -81,6 +96,7 @@ class PoseEstimate:
     speed: float
     uncertainty: float
     received: float
+    error: float = POSE_ERROR
 
 
 def read_pose(sample, source: str, start: Sequence[float], uncertainty: float,
@@ -103,9 +119,11 @@ def read_pose(sample, source: str, start: Sequence[float], uncertainty: float,
         if not all(math.isfinite(c) for c in cov):
             return None
         lam = uncertainty_from_covariance(cov, sigma_full)
+        error = POSE_ERROR + AMCL_SIGMAS * position_sigma(cov)
     if not all(math.isfinite(v) for v in (x, y, th, speed)):
         return None
-    return PoseEstimate(x, y, th, speed, lam, received)
+    return PoseEstimate(x, y, th, speed, lam, received,
+                        error if source == "amcl" else POSE_ERROR)
 
 
 def unicycle_command(step: Sequence[float], heading: float, new_heading: float, dt: float,
@@ -174,6 +192,7 @@ class Bridge:
         self.poses_out = node.writer(POSES)
         self.node = node
         self.poses: list[PoseEstimate | None] = [None] * n
+        self.driven = np.zeros(n)  # odometry path length per robot (m)
         self.rejected = 0
         self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
         self.times: list[float] = []
@@ -192,6 +211,13 @@ class Bridge:
                 if est is None:
                     self.rejected += 1
                     continue
+                last = self.poses[i]
+                if self.settings.pose == "odom":
+                    if last is not None:
+                        self.driven[i] += math.hypot(est.x - last.x, est.y - last.y)
+                    est = dataclasses.replace(
+                        est, error=self.settings.pose_error
+                        + self.settings.odom_drift * float(self.driven[i]))
                 self.poses[i] = est
                 if self.record is not None:
                     topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
@@ -271,7 +297,9 @@ class Bridge:
             silent = np.array([now - p.received > st.pose_timeout for p in est])
             positions = np.array([[p.x, p.y] for p in est])
             headings = np.array([p.heading for p in est])
-            radii = base_radii + np.where(
+            # Plan with each disc grown by its pose error bound (and, for a silent robot,
+            # by how far it may have gone since), so the true discs keep clear.
+            radii = base_radii + np.array([p.error for p in est]) + np.where(
                 silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
             lambdas = np.where(silent, 1.0, [p.uncertainty for p in est])
             robots = Robots(positions, radii, lambdas)
@@ -280,7 +308,9 @@ class Bridge:
             part = self.engine.partition(robots, sc.cells)
             targets, _ = core.choose_targets(plan, part, positions,
                                              positions if previous is None else previous)
-            sample = rec.record(robots, headings, targets, part, clipped)
+            # metrics with the real radii, at the measured poses
+            sample = rec.record(Robots(positions, base_radii, lambdas), headings, targets, part,
+                                clipped)
             self.times.append(now - t0)
             stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
             self._publish_view(part, targets, sample, rec)
