@@ -162,3 +162,73 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     for ns in names:
         assert seen[(f"/{ns}/cmd_vel", "geometry_msgs/msg/Twist")] >= k
         assert seen[(f"/{ns}/odom", "nav_msgs/msg/Odometry")] > k
+
+
+TWO = """\
+name: two-room
+domain: {rectangle: [0, 0, 4, 4]}
+density: {constant: 1.0}
+robots:
+  defaults: {radius: 0.15, uncertainty: 0.5}
+  positions: [[0.5, 0.5], [0.5, 1.2]]
+cells: {kind: buvc}
+grid: {resolution: 0.04}
+controller: {type: unicycle, k: 1.0, dt: 0.1, max_speed: 0.22, max_turn_rate: 2.84}
+stop: {tolerance: 0.001, max_iterations: 5000}
+"""
+
+
+@pytest.mark.dds
+def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
+    """--pose amcl --stamped; a robot that goes silent is reported and avoided; Ctrl-C
+    (SIGINT) stops the run with every robot's last command zero and exit status 130."""
+    from buvc.comms.dds import pid_domain_id
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import POSES
+
+    scenario = tmp_path / "two.yaml"
+    scenario.write_text(TWO)
+    domain = pid_domain_id(os.getpid() + 89)
+    python = [sys.executable, "-m", "buvc"]
+    bots = [subprocess.Popen(
+        [*python, "turtlebot", "--namespace", ns, "--pose", pose, "--local", "--domain",
+         str(domain), "--stamped", "--amcl", "--max-time", "60",
+         "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True) for ns, pose in (("a", "0.5,0.5,0"),
+                                                            ("b", "0.5,1.2,0"))]
+    ros = subprocess.Popen(
+        [*python, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
+         "--local", "--domain", str(domain), "--json", "--pose-timeout", "0.5",
+         "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    try:
+        metrics = tmp_path / "out" / "metrics.json"
+        with RosNode(domain) as node:  # the terminal is running once it publishes poses
+            view = node.reader(POSES)
+            deadline = time.monotonic() + 60
+            while not view.take() and time.monotonic() < deadline and ros.poll() is None:
+                node.wait(0.2)
+        time.sleep(2.0)
+        bots[1].send_signal(signal.SIGTERM)  # robot b goes silent
+        bots[1].communicate(timeout=20)
+        time.sleep(1.5)
+        ros.send_signal(signal.SIGINT)
+        out, err = ros.communicate(timeout=30)
+        time.sleep(0.3)
+    finally:
+        for b in bots:
+            if b.poll() is None:
+                b.send_signal(signal.SIGTERM)
+            b.communicate(timeout=20)
+        if ros.poll() is None:
+            ros.kill()
+    assert ros.returncode == 130, err
+    summary = json.loads(out)
+    assert summary["stop"] == "interrupted" and not summary["converged"]
+    assert any("b silent" in e for e in summary["events"]), summary["events"]
+    a = json.loads((tmp_path / "a.json").read_text())
+    assert a["last_command"] == [0.0, 0.0] and a["commands"] > 10
+    assert metrics.exists()
+    traj = np.array(a["trajectory"])
+    assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1
+

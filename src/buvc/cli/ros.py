@@ -104,10 +104,6 @@ def _headings(text: str | None, n: int) -> list[float] | None:
     return values
 
 
-class _Terminated(Exception):
-    """SIGTERM: stop as for Ctrl-C."""
-
-
 def run(args: argparse.Namespace) -> int:
     from cyclonedds.core import DDSException
 
@@ -122,12 +118,15 @@ def run(args: argparse.Namespace) -> int:
     domain = domain_from_args(args)
     out = Path(args.out) if args.out else None
 
-    def _term(signum, frame):
-        raise _Terminated
+    stop = {"now": False}
 
-    signal.signal(signal.SIGTERM, _term)
+    def _stop(signum, frame) -> None:
+        stop["now"] = True  # the loop ends at its next iteration, robots to zero
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
     recorder = McapRecorder(record) if record is not None else None
-    status, reason, result, bridge = 0, "converged", None, None
+    result, bridge = None, None
     try:
         with RosNode(domain, "local" if args.local else args.config, name="buvc-ros") as node:
             bridge = Bridge(scenario, settings, node, recorder=recorder)
@@ -135,9 +134,9 @@ def run(args: argparse.Namespace) -> int:
                 bridge.starts = [(x, y, h) for (x, y, _), h in zip(bridge.starts, headings,
                                                                     strict=True)]
             try:
-                result = bridge.run()
-            except (KeyboardInterrupt, _Terminated):
-                reason, status = "interrupted", 130
+                result = bridge.run(lambda: stop["now"])
+            except KeyboardInterrupt:  # interrupted while waiting for the robots
+                return 130
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
@@ -146,12 +145,10 @@ def run(args: argparse.Namespace) -> int:
                 recorder.attach("metrics.json", json.dumps(_metrics(result, bridge)).encode(),
                                 "application/json", time.time())
             recorder.close()
-    if result is not None and not result.converged:
-        reason = "max-time" if bridge.events else "iteration limit or stalled"
-    if result is None:
-        return status
-    summary = {**result.summary(), "robots": list(settings.namespaces), "stop": reason,
-               "rejected_poses": bridge.rejected, "seconds": round(bridge.times[-1], 3)}
+    status = 130 if bridge.reason == "interrupted" else 0
+    summary = {**result.summary(), "robots": list(settings.namespaces), "stop": bridge.reason,
+               "rejected_poses": bridge.rejected, "events": bridge.events,
+               "seconds": round(bridge.times[-1], 3)}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(_metrics(result, bridge)))

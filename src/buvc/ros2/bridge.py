@@ -197,6 +197,8 @@ class Bridge:
         self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
         self.times: list[float] = []
         self.events: list[str] = []
+        self.reason = "not started"
+        self._silent = np.zeros(n, dtype=bool)
 
     # -- pose input ----------------------------------------------------------------
 
@@ -295,6 +297,7 @@ class Bridge:
             now = time.monotonic()
             est = [p for p in self.poses if p is not None]
             silent = np.array([now - p.received > st.pose_timeout for p in est])
+            self._note_silence(silent, rec.iterations + 1)
             positions = np.array([[p.x, p.y] for p in est])
             headings = np.array([p.heading for p in est])
             # Plan with each disc grown by its pose error bound (and, for a silent robot,
@@ -316,8 +319,9 @@ class Bridge:
             self._publish_view(part, targets, sample, rec)
             timed_out = st.max_time is not None and now - t0 >= st.max_time
             if stop.done or timed_out or should_stop():
-                if timed_out:
-                    self.events.append(f"k={sample.iteration}: --max-time {st.max_time:g} s")
+                self.reason = ("converged" if stop.converged else "stalled" if stop.stalled
+                               else "iteration limit" if stop.done else
+                               "max-time" if timed_out else "interrupted")
                 break
             velocities = np.column_stack([[p.speed * math.cos(p.heading) for p in est],
                                           [p.speed * math.sin(p.heading) for p in est]])
@@ -338,6 +342,12 @@ class Bridge:
             dt = max(period, time.monotonic() - now)
         rec.keep_last()
         return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
+
+    def _note_silence(self, silent: np.ndarray, k: int) -> None:
+        for i in np.flatnonzero(silent != self._silent):
+            what = "silent: sent zero, avoided as a grown obstacle" if silent[i] else "heard again"
+            self.events.append(f"k={k}: {self.settings.namespaces[i]} {what}")
+        self._silent = silent.copy()
 
     def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
         t = time.time()
