@@ -43,6 +43,9 @@ def register(subparsers) -> None:
                    help="exit after S seconds without a pose (default 300)")
     p.add_argument("--orphan-exit", action="store_true", help="exit when the parent dies")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    from .ros import add_robot_agent_arguments
+
+    add_robot_agent_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -55,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args)
     if args.id < 0:
         raise UsageError(f"agent: argument --id: must be >= 0, got {args.id}")
+    if args.ros is not None:  # on a robot: its own odom/amcl and cmd_vel topics
+        from .ros import run_robot_agent
+
+        return run_robot_agent(args, scenario)
     if not 0.0 <= args.drop <= 1.0:
         raise UsageError(f"agent: argument --drop: must be in [0, 1], got {args.drop}")
     try:

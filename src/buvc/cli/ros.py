@@ -174,3 +174,68 @@ def _metrics(result, bridge) -> dict:
                 "rate": bridge.settings.rate, "rejected_poses": bridge.rejected,
                 "events": bridge.events}
     return m
+
+
+# -- buvc agent --ros NS: one robot's decentralised agent on its own topics -------------
+
+
+def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
+    """``buvc agent``'s options for running on a robot's own ROS 2 topics."""
+    g = p.add_argument_group("on a robot (docs/robots.md)")
+    g.add_argument("--ros", metavar="NS", default=None,
+                   help="run on ROS namespace NS: pose from /NS/odom or /NS/amcl_pose, "
+                   "commands on /NS/cmd_vel, neighbours over the state topic")
+    g.add_argument("--pose", choices=("odom", "amcl"), default="odom",
+                   help="pose source with --ros (default odom)")
+    g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    g.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+                   help="control rate with --ros (default 10)")
+    g.add_argument("--heading", type=float, default=0.0, metavar="RAD",
+                   help="start heading in the map frame with --ros (default 0)")
+    g.add_argument("--max-time", type=float, default=None, metavar="S",
+                   help="with --ros: stop (robot to zero) after S seconds")
+
+
+def run_robot_agent(args: argparse.Namespace, scenario) -> int:
+    """``buvc agent --ros NS``: until Ctrl-C/SIGTERM or --max-time; prints a JSON line."""
+    from cyclonedds.core import DDSException
+
+    from ..comms.dds import DdsTransport
+    from ..ros2.bridge import BridgeError, BridgeSettings
+    from ..ros2.node import RosNode
+    from ..ros2.robot_agent import serve_robot
+    from ..ros2.topics import NamespaceError, check_namespace
+
+    if args.id >= scenario.robots.n:
+        raise UsageError(f"agent: --id {args.id}: the scenario has {scenario.robots.n} robots")
+    for value, flag in ((args.rate, "--rate"), (args.max_time, "--max-time")):
+        _positive(value, flag)
+    try:
+        ns = check_namespace(args.ros)
+        settings = BridgeSettings((ns,), pose=args.pose, stamped=args.stamped,
+                                  rate=args.rate, max_time=args.max_time)
+    except (NamespaceError, BridgeError) as e:
+        raise UsageError(f"agent: --ros: {e}") from None
+    if not ns:
+        raise UsageError("agent: --ros: empty namespace")
+    domain = domain_from_args(args)
+    stop = {"now": False}
+
+    def _stop(signum, frame) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    p = scenario.robots.positions[args.id]
+    config = args.config or None
+    try:
+        with RosNode(domain, config, name=f"buvc-agent-{ns}") as node, \
+                DdsTransport(domain, config, topics=("state",), namespace=args.namespace,
+                             name=f"buvc-agent-{args.id}") as transport:
+            summary = serve_robot(scenario, args.id, ns, node, transport, settings,
+                                  should_stop=lambda: stop["now"],
+                                  start=(float(p[0]), float(p[1]), args.heading))
+    except (DDSException, FileNotFoundError, ValueError) as e:
+        raise UsageError(f"agent: {e}") from None
+    print(json.dumps(summary), flush=True)
+    return 0
