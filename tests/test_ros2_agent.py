@@ -49,7 +49,8 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             for ns, pose in (("a", "0.5,0.5,0"), ("b", "0.5,1.2,0"))]
     agents = [subprocess.Popen([*python, "agent", str(scenario), "--id", str(i), "--ros", ns,
-                                "--domain", domain, "--max-time", "7", "--quiet"],
+                                "--domain", domain, "--max-time", "7", "--quiet",
+                                "--namespace", f"buvc_agent_test_{os.getpid()}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
               for i, ns in enumerate("ab")]
     try:

@@ -110,7 +110,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
 
     scenario = load("turtlebot-room")
     domain = pid_domain_id(os.getpid() + 71)
-    names = [f"tb3_{i}" for i in range(4)]
+    names = [f"tb3_{os.getpid()}_{i}" for i in range(4)]  # unique even if a domain is shared
     python = [sys.executable, "-m", "buvc"]
     bots = [subprocess.Popen(
         [*python, "turtlebot", "--namespace", ns, "--pose", f"{p[0]:.6f},{p[1]:.6f},0",
@@ -196,6 +196,7 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
          "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True) for ns, pose in (("a", "0.5,0.5,0"),
                                                             ("b", "0.5,1.2,0"))]
+    # (domain from the pid: another test run on this machine will not share it)
     ros = subprocess.Popen(
         [*python, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
          "--local", "--domain", str(domain), "--json", "--pose-timeout", "0.5",

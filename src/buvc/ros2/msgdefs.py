@@ -260,12 +260,12 @@ def idl_type(typename: str) -> type:
             else:
                 namespace[f.name] = dataclasses.field(default_factory=base)
         elif f.size < 0:
-            annotations[f.name] = t.sequence[base]
+            annotations[f.name] = t.sequence[base]  # type: ignore[misc]
             namespace[f.name] = dataclasses.field(default_factory=list)
         else:
-            annotations[f.name] = t.array[base, f.size]
+            annotations[f.name] = t.array[base, f.size]  # type: ignore[misc]
             zero = None if not f.primitive else _scalar_default(f.type, None)
-            namespace[f.name] = dataclasses.field(default_factory=lambda n=f.size, b=base, z=zero: (
+            namespace[f.name] = dataclasses.field(default_factory=lambda n=f.size, b=base, z=zero: (  # type: ignore[misc]
                 [z] * n if z is not None else [b() for _ in range(n)]))
     namespace["__annotations__"] = annotations
     name = dds_typename(typename)

@@ -80,7 +80,7 @@ class Subscription:
 
     def take(self) -> list[Any]:
         """Every sample received since the last call, oldest first; never blocks."""
-        out = []
+        out: list[Any] = []
         while True:
             batch = self._reader.take(N=_TAKE_BATCH)
             out.extend(s for s in batch if not isinstance(s, InvalidSample))
@@ -111,7 +111,7 @@ class RosNode:
     def __init__(self, domain_id: int = 0, config: str | os.PathLike[str] | None = "local",
                  name: str | None = None) -> None:
         self._domain_id = _check_domain_id(domain_id)
-        self._domain = open_domain(self._domain_id, config_xml(config))
+        self._domain: Any = open_domain(self._domain_id, config_xml(config))
         self._participant: DomainParticipant | None = DomainParticipant(
             self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-ros-{os.getpid()}")))
         if self._domain is None:
@@ -126,25 +126,29 @@ class RosNode:
     def domain_id(self) -> int:
         return self._domain_id
 
-    def _topic(self, topic: RosTopic, namespace: str) -> tuple[Topic, str]:
+    def _open(self) -> DomainParticipant:
         if self._participant is None:
             raise RuntimeError("ROS node is closed")
+        return self._participant
+
+    def _topic(self, topic: RosTopic, namespace: str) -> tuple[Topic, str]:
+        participant = self._open()
         name = dds_topic(topic.name, namespace)
         if name not in self._topics:
-            self._topics[name] = Topic(self._participant, name, idl_type(topic.typename))
+            self._topics[name] = Topic(participant, name, idl_type(topic.typename))
         return self._topics[name], name
 
     def writer(self, topic: RosTopic, namespace: str = "") -> Publisher:
         """A publisher of ``topic`` under ``namespace`` (ROS topic ``/<ns>/<name>``)."""
         dds, name = self._topic(topic, namespace)
-        pub = Publisher(DataWriter(self._participant, dds, qos=topic.qos.qos()), topic, name)
+        pub = Publisher(DataWriter(self._open(), dds, qos=topic.qos.qos()), topic, name)
         self._publishers.append(pub)
         return pub
 
     def reader(self, topic: RosTopic, namespace: str = "") -> Subscription:
         """A subscription to ``topic`` under ``namespace``."""
         dds, name = self._topic(topic, namespace)
-        reader = DataReader(self._participant, dds, qos=topic.qos.qos())
+        reader = DataReader(self._open(), dds, qos=topic.qos.qos())
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         assert self._waitset is not None
         self._waitset.attach(condition)

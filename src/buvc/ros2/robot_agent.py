@@ -81,7 +81,8 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
     # listen 1 s before moving, so the neighbours are known first
     agent = AgentSettings(max_speed=scenario.controller.max_speed,
                           listen_steps=math.ceil(1.0 / period))
-    est, driven, rejected, steps, heard = None, 0.0, 0, 0, set()
+    est, driven, rejected, steps = None, 0.0, 0, 0
+    heard: set[int] = set()
     last = (0.0, 0.0)
     t0 = time.monotonic()
     dt = period
