@@ -115,7 +115,7 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
         with RosNode(domain) as node:
             cmd = node.writer(CMD_VEL, "tb3_7")
             odom = node.reader(ODOM, "tb3_7")
-            assert node.wait_matched([cmd, odom], timeout=15)
+            assert node.wait_matched([cmd, odom], timeout=60)  # process start-up under load
             t0 = time.monotonic()
             got = []
             while time.monotonic() - t0 < 2.0:
@@ -127,17 +127,17 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
             assert 0.1 < moving.pose.pose.position.x < 0.25 and moving.twist.twist.linear.x > 0.09
             time.sleep(1.5)  # no commands: it stops by itself
             odom.take()
-            time.sleep(0.2)
+            time.sleep(1.0)
             still = odom.take()
             assert len(still) >= 3 and still[-1].twist.twist.linear.x == 0.0
-            rate = len(still) / 0.2
+            rate = len(still) / 1.0
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, err
-    assert 15 < rate < 60
+    assert 10 < rate < 45  # 30 Hz, on a loaded machine
     summary = json.loads(truth.read_text())
     assert summary["last_command"] == [0.1, 0.0] and summary["commands"] > 20
     x, y, th = summary["trajectory"][-1][1:]

@@ -10,7 +10,10 @@ Every period (``--rate``) the bridge
    :meth:`~buvc.core.Recorder.record`, :func:`~buvc.core.update_stop` and
    :func:`~buvc.core.advance` (the controller's step, shortened to the robot's cell and
    safe set), planned over the period actually measured between iterations;
-3. turns each robot's safe step into a unicycle command within the Burger's limits
+3. checks that step once more as if driven for a whole *horizon* (a command lasts until
+   the next arrives: at least 0.5 s, 1.5 times the longest recent period, at most
+   ``pose_timeout``), shortening it with :func:`~buvc.core.safe_steps` where needed, and
+   turns each robot's safe step into a unicycle command within the Burger's limits
    (:func:`unicycle_command`) and publishes it on ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
@@ -56,6 +59,8 @@ ODOM_DRIFT = 0.05
 POSE_ERROR = 0.01
 #: AMCL error bound in standard deviations of its position covariance.
 AMCL_SIGMAS = 3.0
+#: The least time a command is assumed to last before the next one arrives (s).
+LATENCY = 0.5
 
 
 class BridgeError(BuvcError):
@@ -76,6 +81,7 @@ class BridgeSettings:
     sigma_full: float = SIGMA_FULL
     odom_drift: float = ODOM_DRIFT
     pose_error: float = POSE_ERROR
+    latency: float = LATENCY
 
     def __post_init__(self) -> None:
         if self.pose not in ("odom", "amcl"):
@@ -198,6 +204,7 @@ class Bridge:
         self.times: list[float] = []
         self.events: list[str] = []
         self.reason = "not started"
+        self._gaps: list[float] = []
         self._silent = np.zeros(n, dtype=bool)
 
     # -- pose input ----------------------------------------------------------------
@@ -327,8 +334,14 @@ class Bridge:
                                           [p.speed * math.sin(p.heading) for p in est]])
             motion = MotionState(positions, velocities, headings)
             new, cut = core.advance(plan, motion, targets, part, radii)
-            clipped = int(cut.sum())
             steps = new.positions - positions
+            # A command lasts until the next one comes, which may be late: the step must
+            # stay safe if driven for the whole horizon, not just one period.
+            grow = self.horizon(dt) / dt
+            longer, late = core.safe_steps(sc.environment, positions, steps * grow, radii,
+                                           core.wall_margin(sc), part.polygons, part.ranges)
+            steps = np.where(late[:, None], longer / grow, steps)
+            clipped = int((cut | late).sum())
             for i in range(len(est)):
                 if silent[i]:
                     self.send(i, 0.0, 0.0)
@@ -340,8 +353,15 @@ class Bridge:
             tick = max(tick + period, time.monotonic())
             time.sleep(max(0.0, tick - time.monotonic()))
             dt = max(period, time.monotonic() - now)
+            self._gaps.append(dt)
         rec.keep_last()
         return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
+
+    def horizon(self, dt: float) -> float:
+        """How long a command may have to last: at least ``settings.latency``, and 1.5
+        times the longest of the last 20 periods, at most ``pose_timeout`` (>= ``dt``)."""
+        recent = max(self._gaps[-20:], default=dt)
+        return max(dt, min(max(self.settings.latency, 1.5 * recent), self.settings.pose_timeout))
 
     def _note_silence(self, silent: np.ndarray, k: int) -> None:
         for i in np.flatnonzero(silent != self._silent):

@@ -46,7 +46,7 @@ def command_of(velocity, target, position, heading: float, dt: float,
 
     >>> command_of((0.1, 0.0), (1.0, 0.0), (0.0, 0.0), 0.0, 0.1, 2.84)
     (0.1, 0.0)
-    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, 2.84)
+    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, 2.84)  # turn in place
     (0.0, 2.84)
     """
     vx, vy = float(velocity[0]), float(velocity[1])
@@ -57,9 +57,8 @@ def command_of(velocity, target, position, heading: float, dt: float,
     d = (float(target[0]) - position[0], float(target[1]) - position[1])
     if math.hypot(*d) < 1e-9:
         return (0.0, 0.0)
-    turn = max(-max_turn_rate * dt, min(max_turn_rate * dt, wrap(math.atan2(d[1], d[0])
-                                                                  - heading)))
-    return clip_command(0.0, turn / dt)
+    rate = wrap(math.atan2(d[1], d[0]) - heading) / dt
+    return clip_command(0.0, max(-max_turn_rate, min(max_turn_rate, rate)))
 
 
 def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode, transport,
