@@ -101,15 +101,17 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
-    # Figures for the paper's runs and the wall, not for the variants nor the detours.
-    drawn = set(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
+    # Figures for the paper's runs, the wall and the detours, not for the variants.
+    drawn = set(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + DETOUR_SCENARIOS)
     anim = figures and not args.no_animations
     drawn.add(WALL_SCENARIO)
     # Each scenario with its own obstacle strategy (its file's default), drawn; the
-    # obstacle scenarios once more with the other strategy, for the comparison.
+    # obstacle scenarios once more with the other strategy, for the comparison (drawn
+    # for the detours, the clearest pictures of the two strategies).
     own = {n: load(n).obstacle_strategy for n in names}
     jobs = [(n, own[n], str(out), figures and n in drawn, anim and n in drawn) for n in names]
-    jobs += [(n, "project" if own[n] == "paper" else "paper", str(out), False, False)
+    jobs += [(n, "project" if own[n] == "paper" else "paper", str(out),
+              figures and n in DETOUR_SCENARIOS, anim and n in DETOUR_SCENARIOS)
              for n in names if n in OBSTACLE_SCENARIOS]
     from ..progress import Progress
 
