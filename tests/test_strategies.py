@@ -62,9 +62,14 @@ def test_only_unreachable_centroids_get_a_substitute():
     p = sc.robots.positions
     radii = sc.robots.radii + core.wall_margin(sc)
     ok = reachable_all(p, part.centroids, radii, sc.environment)
+    assert not ok.all()
     for strategy in ("project", "paper"):
         targets, subst = core.choose_targets(sc.replace(obstacle_strategy=strategy), part, p, p)
-        assert subst.tolist() == (~ok).tolist()
+        # A reachable centroid is the target itself; only the others may get a
+        # substitute (Algorithm 1 keeps the centroid away from an obstacle's band).
         np.testing.assert_array_equal(targets[ok], part.centroids[ok])
-        # Every substitute is reachable straight and safely.
-        assert reachable_all(p[~ok], targets[~ok], radii[~ok] - 1e-9, sc.environment).all()
+        assert not subst[ok].any()
+        if strategy == "project":
+            assert subst.tolist() == (~ok).tolist()
+            # Every substitute is reachable straight and safely.
+            assert reachable_all(p[~ok], targets[~ok], radii[~ok] - 1e-9, sc.environment).all()

@@ -68,6 +68,10 @@ class ConvexCells:
         half-plane made it, or ``BOX``.
     ranges
         ``(n,)`` cell-range radius, ``inf`` when unlimited.
+    delaunay
+        The Delaunay neighbour table (nearest first, -1 padded) the cells started
+        from, when every robot's cell was built without a communication range; other
+        cells of the same positions can reuse it (``convex_cells(delaunay=...)``).
     """
 
     positions: np.ndarray
@@ -75,6 +79,7 @@ class ConvexCells:
     counts: np.ndarray
     sources: np.ndarray
     ranges: np.ndarray
+    delaunay: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -326,6 +331,7 @@ def convex_cells(
     ranges: np.ndarray | None = None,
     who: np.ndarray | None = None,
     tree: cKDTree | None = None,
+    delaunay: np.ndarray | None = None,
 ) -> ConvexCells:
     """Every (or every selected) robot's convex pre-obstacle cell.
 
@@ -344,6 +350,10 @@ def convex_cells(
         Indices of the robots to build (default all); the result's rows follow it.
     tree
         A KD-tree over ``positions`` to reuse.
+    delaunay
+        The Delaunay neighbour table of these positions to reuse (a
+        :attr:`ConvexCells.delaunay`; only without a communication range and for all
+        robots: otherwise it is ignored).
 
     Examples
     --------
@@ -367,17 +377,23 @@ def convex_cells(
         np.asarray(communication_range, float), (n,))
     per_robot = link is not None and np.ptp(link) > 0
     rc = np.inf if link is None else float(link.max())
-    nb, exhaustive, delaunay = _initial_neighbours(positions, who, tree, link if per_robot else rc)
+    every = len(who) == n and bool(np.all(who == np.arange(n)))
+    if delaunay is not None and every and link is None:
+        nb, exhaustive, from_delaunay = np.asarray(delaunay, dtype=np.int64), False, True
+    else:
+        nb, exhaustive, from_delaunay = _initial_neighbours(positions, who, tree,
+                                                            link if per_robot else rc)
+    table = nb if from_delaunay and every and link is None else None
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
-    exhaustive |= uniform and delaunay and not np.isfinite(rc) and not per_robot
+    exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and not per_robot
     if not exhaustive and nb.shape[1] > FIRST and not kernels.available():
         # The nearest few cut most; the certificate below brings in the rest.
         nb = nb[:, :FIRST]
     v, c, s = clip_cells(positions, radii, lambdas, who, nb, *box_cells(bounds, len(who)))
-    cc = ConvexCells(positions[who], v, c, s, rng[who])
+    cc = ConvexCells(positions[who], v, c, s, rng[who], table)
     if exhaustive:
         return cc
     l_i = lambdas[who]
@@ -475,4 +491,4 @@ def _merge(cc, rows, v, c, s) -> ConvexCells:
     srcs[rows, : s.shape[1]] = s
     counts = cc.counts.copy()
     counts[rows] = c
-    return ConvexCells(cc.positions, verts, counts, srcs, cc.ranges)
+    return ConvexCells(cc.positions, verts, counts, srcs, cc.ranges, cc.delaunay)

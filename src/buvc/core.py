@@ -406,7 +406,8 @@ class Recorder:
         rows["targets"].append(pad(np.array(targets, float), (2,)))
         rows["centroids"].append(pad(partition.centroids, (2,)))
         rows["costs"].append(partition.cost)
-        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells))
+        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells,
+                                                  partition))
         rows["errors"].append(pad(partition.position_errors))
         rows["target_errors"].append(pad(terr))
         rows["areas"].append(pad(partition.areas))

@@ -40,7 +40,7 @@ def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np
     return env.clearance(positions) - np.asarray(radii, float)
 
 
-def coverage_cost(engine, robots, cells) -> float:
+def coverage_cost(engine, robots, cells, partition=None) -> float:
     """The team's locational cost over the *whole* free space.
 
     Every free point is charged to its nearest robot, at ``|q - p_i|^2`` capped
@@ -48,17 +48,36 @@ def coverage_cost(engine, robots, cells) -> float:
     Cortes, Martinez and Bullo 2005); without a range it is the plain Voronoi
     cost. Unlike the cost summed over BUVC cells (which leave out buffers and
     points beyond every range), it cannot fall by covering less.
+
+    It costs one Voronoi partition (grid prefix sums over each cell's rows, no
+    pass over the whole grid); the range-capped part reuses the same cells. When
+    ``partition`` (the grid engine's, at ``robots``' positions) already is that
+    Voronoi partition -- plain Voronoi cells, all-to-all, no range, no visibility --
+    its cost is the answer and nothing is recomputed.
     """
-    from .cells import convex_cells
+    from dataclasses import replace
+
+    from .cells import CellPolygons, convex_cells
     from .grid import cell_integrals
 
     ranges = cells.ranges(robots)
-    bounds = engine.environment.bounds
     p = robots.positions
-    whole, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
+    if (partition is not None and getattr(partition, "engine", None) == "grid"
+            and cells.kind == "voronoi" and cells.communication_range is None
+            and ranges is None and not cells.visibility
+            and np.array_equal(partition.positions, p)):
+        return partition.cost
+    # The partition's Delaunay triangulation, when it has one of these positions.
+    table = None
+    if partition is not None and isinstance(partition.polygons, CellPolygons) \
+            and np.array_equal(partition.positions, p):
+        table = partition.polygons.cells.delaunay
+    voronoi = convex_cells(p, 0.0, 0.0, engine.environment.bounds, delaunay=table)
+    whole, _ = engine.integrate(voronoi, False, False)
     _, mass, _, cost = cell_integrals(whole, p, engine.h)
     if ranges is None:
         return float(cost.sum())
-    near, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
+    # The same Voronoi polygons: a cell range only limits the integration.
+    near, _ = engine.integrate(replace(voronoi, ranges=np.asarray(ranges, float)), False, False)
     _, near_mass, _, near_cost = cell_integrals(near, p, engine.h)
     return float((near_cost + ranges**2 * (mass - near_mass)).sum())
