@@ -159,6 +159,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
     else:
         print(format_summary(summary))
+        print(f"{'stop:':<24}{summary['stop']}")
+        print(f"{'robots:':<24}{','.join(summary['robots'])}")
+        for event in summary["events"]:
+            print(f"event: {event}")
         if out is not None:
             print(f"wrote {out / 'metrics.json'}")
         if record is not None:
