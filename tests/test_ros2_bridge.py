@@ -184,7 +184,7 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     (SIGINT) stops the run with every robot's last command zero and exit status 130."""
     from buvc.comms.dds import pid_domain_id
     from buvc.ros2.node import RosNode
-    from buvc.ros2.topics import POSES
+    from buvc.ros2.topics import BUVC_MAP, POSES
 
     scenario = tmp_path / "two.yaml"
     scenario.write_text(TWO)
@@ -209,6 +209,9 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
             deadline = time.monotonic() + 60
             while not view.take() and time.monotonic() < deadline and ros.poll() is None:
                 node.wait(0.2)
+            late = node.reader(BUVC_MAP)  # joins after it was sent: transient local
+            node.wait(5.0)
+            grids = late.take()
         time.sleep(2.0)
         bots[1].send_signal(signal.SIGTERM)  # robot b goes silent
         bots[1].communicate(timeout=20)
@@ -224,6 +227,8 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
         if ros.poll() is None:
             ros.kill()
     assert ros.returncode == 130, err
+    assert len(grids) == 1 and grids[0].header.frame_id == "map"
+    assert grids[0].info.width * grids[0].info.height == len(grids[0].data) > 0
     summary = json.loads(out)
     assert summary["stop"] == "interrupted" and not summary["converged"]
     assert any("b silent" in e for e in summary["events"]), summary["events"]

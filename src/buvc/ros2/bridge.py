@@ -49,8 +49,8 @@ from ..scenario import Scenario
 from . import msgs
 from .frames import SIGMA_FULL, odom_to_map, position_sigma, uncertainty_from_covariance, wrap
 from .node import RosNode
-from .recording import McapRecorder, metrics_msg, write_map
-from .topics import AMCL_POSE, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
+from .recording import McapRecorder, map_msg, metrics_msg, write_map
+from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
 from .turtlebot import MAX_SPEED, clip_command
 
 #: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
@@ -196,6 +196,7 @@ class Bridge:
         self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
         self.cells_out = node.writer(CELLS)
         self.poses_out = node.writer(POSES)
+        self.map_out = node.writer(BUVC_MAP)
         self.node = node
         self.poses: list[PoseEstimate | None] = [None] * n
         self.driven = np.zeros(n)  # odometry path length per robot (m)
@@ -290,8 +291,11 @@ class Bridge:
         base_radii = sc.robots.radii.astype(float)
         turn_in_place = sc.controller.type != "unicycle"
         self.wait_for_robots(should_stop)
+        grid = map_msg(sc, time.time())
+        self.map_out.write(grid)  # latched: RViz gets it whenever it joins
         if self.record is not None:
-            write_map(self.record, sc, time.time())
+            write_map(self.record, sc, grid.header.stamp.sec + grid.header.stamp.nanosec * 1e-9,
+                      grid)
         rec = core.Recorder(sc, self.engine)
         stop = core.StopState()
         previous = None

@@ -121,14 +121,16 @@ def environment_grid(env: Any, resolution: float | None = None) -> tuple[np.ndar
     return np.where(free, 0, 100).astype(np.int8), res, (xmin, ymin, 0.0)
 
 
-def write_map(rec: McapRecorder, scenario: Any, t: float = 0.0) -> None:
-    """Record the scenario's map once: the shipped occupancy grid, or the rasterised region."""
-    grid = getattr(scenario, "map", None)
-    if grid is not None and hasattr(grid, "data"):
-        data, res, origin = grid.data, grid.resolution, tuple(grid.origin)
-    else:
-        data, res, origin = environment_grid(scenario.environment)
-    rec.write("/map", "nav_msgs/msg/OccupancyGrid", msgs.occupancy_grid(t, data, res, origin), t)
+def map_msg(scenario: Any, t: float = 0.0) -> Any:
+    """The scenario's free space as a ``nav_msgs/OccupancyGrid`` (:func:`environment_grid`)."""
+    data, res, origin = environment_grid(scenario.environment)
+    return msgs.occupancy_grid(t, data, res, origin)
+
+
+def write_map(rec: McapRecorder, scenario: Any, t: float = 0.0, grid: Any = None) -> None:
+    """Record the scenario's map once (``grid``: an ``OccupancyGrid`` already made)."""
+    rec.write("/map", "nav_msgs/msg/OccupancyGrid", map_msg(scenario, t) if grid is None
+              else grid, t)
 
 
 def metrics_msg(t: float, iteration: int, **values: float) -> Any:

@@ -12,6 +12,8 @@ topic              type                                        QoS (as the robot
                                                                last 1 (nav2 map_server)
 ``buvc/cells``     ``visualization_msgs/msg/MarkerArray``      reliable, volatile, last 10
 ``buvc/poses``     ``geometry_msgs/msg/PoseArray``             reliable, volatile, last 10
+``buvc/map``       ``nav_msgs/msg/OccupancyGrid``              as ``map`` (the scenario's
+                                                               free space, once)
 =================  ==========================================  ===========================
 
 The first two are what ``turtlebot3_node`` creates (``rclcpp::QoS(KeepLast(10))``, i.e.
@@ -57,6 +59,8 @@ CMD_VEL_STAMPED = RosTopic("cmd_vel", "geometry_msgs/msg/TwistStamped", DEFAULT)
 AMCL_POSE = RosTopic("amcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", LATCHED)
 MAP = RosTopic("map", "nav_msgs/msg/OccupancyGrid", LATCHED)
 CELLS = RosTopic("buvc/cells", "visualization_msgs/msg/MarkerArray", DEFAULT)
+#: The scenario's free space as ``buvc ros`` publishes it (not ``/map``: nav2's own).
+BUVC_MAP = RosTopic("buvc/map", "nav_msgs/msg/OccupancyGrid", LATCHED)
 POSES = RosTopic("buvc/poses", "geometry_msgs/msg/PoseArray", DEFAULT)
 
 
