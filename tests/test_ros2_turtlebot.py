@@ -116,6 +116,7 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
             cmd = node.writer(CMD_VEL, "tb3_7")
             odom = node.reader(ODOM, "tb3_7")
             assert node.wait_matched([cmd, odom], timeout=60)  # process start-up under load
+            ros_default = _ros_default_reader(node, "rt/tb3_7/odom")
             t0 = time.monotonic()
             got = []
             while time.monotonic() - t0 < 2.0:
@@ -131,6 +132,8 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
             still = odom.take()
             assert len(still) >= 3 and still[-1].twist.twist.linear.x == 0.0
             rate = len(still) / 1.0
+            # a reader with ROS 2's default QoS, made without buvc's TopicQos, matches too
+            assert len(ros_default.take(N=1000)) == 10  # its whole keep-last-10 history
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=10)
     finally:
@@ -149,3 +152,19 @@ def frames_domain() -> int:
     from buvc.comms.dds import pid_domain_id
 
     return pid_domain_id(os.getpid() + 17)
+
+
+def _ros_default_reader(node, topic_name):
+    """A DataReader with rmw_qos_profile_default (reliable, keep last 10, volatile), XCDR1."""
+    from cyclonedds.qos import Policy, Qos
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from buvc.ros2.msgdefs import idl_type
+
+    qos = Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10),
+              Policy.Durability.Volatile,
+              Policy.DataRepresentation(use_cdrv0_representation=True))
+    participant = node._open()
+    topic = Topic(participant, topic_name, idl_type("nav_msgs/msg/Odometry"))
+    return DataReader(participant, topic, qos=qos)
