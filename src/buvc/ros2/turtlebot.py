@@ -96,12 +96,12 @@ class Burger:
     command: tuple[float, float] = (0.0, 0.0)
     idle: float = math.inf
     slip: float = 0.02
-    bias: float = 0.002
+    bias: float = 0.0005
     rng: np.random.Generator = field(default_factory=np.random.default_rng, compare=False)
 
     @classmethod
     def at(cls, pose: tuple[float, float, float], seed: int | None = 0, slip: float = 0.02,
-           bias: float = 0.002) -> Burger:
+           bias: float = 0.0005) -> Burger:
         """A robot at rest at map pose ``pose``, its odometry at the origin."""
         return cls(tuple(float(p) for p in pose), slip=slip, bias=bias,  # type: ignore[arg-type]
                    rng=np.random.default_rng(seed))
