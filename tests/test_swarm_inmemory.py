@@ -142,7 +142,9 @@ def test_a_joiner_among_moving_robots_is_announced_before_it_enters(paper6):
                        joins=[((1.0, 2.5), 5.0)], engine=eng)
     assert any("robot 9 joined" in e for e in run.events)
     assert np.all(run.pair_gaps >= 0), run.pair_gaps.min()
-    assert np.isnan(run.positions[:50, 9]).all()  # announced from step 45, enters at 50
+    enters = round(5.0 / sc.controller.dt)  # the join's step: announced join_lead before
+    assert np.isnan(run.positions[:enters, 9]).all()
+    assert not np.isnan(run.positions[enters:, 9]).any()
 
 
 def test_inmemory_runs_are_reproducible_and_noise_is_safe():
