@@ -51,8 +51,12 @@ class Engine(Protocol):
         """
         ...
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings) -> float:
-        """The whole-space coverage cost (see :func:`buvc.metrics.coverage_cost`)."""
+    def coverage_cost(self, robots: Robots, cells: CellSettings,
+                      partition: Partition | None = None) -> float:
+        """The whole-space coverage cost (see :func:`buvc.metrics.coverage_cost`).
+
+        ``partition``, this engine's partition at ``robots``' positions, may be reused.
+        """
         ...
 
 

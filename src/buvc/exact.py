@@ -340,11 +340,13 @@ class ExactEngine:
             ranges=rng[rows],
         )
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings) -> float:
+    def coverage_cost(self, robots: Robots, cells: CellSettings,
+                      partition: Partition | None = None) -> float:
         """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) by quadrature.
 
         Each robot's plain Voronoi cell in F charges ``|q - p_i|^2``; with cell ranges,
         its part beyond ``rho_i`` (outside the disc polygon) is charged ``rho_i^2``.
+        ``partition`` is accepted for the :class:`~buvc.engine.Engine` protocol (unused).
         """
         ranges = cells.ranges(robots)
         p = robots.positions

@@ -15,13 +15,13 @@ their own cell's points against those elements.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from . import kernels
-from .cells import ConvexCells, convex_cells
+from .cells import CellPolygons, ConvexCells, convex_cells
 from .environment import Environment
 from .partition import Partition
 from .robots import Robots
@@ -143,26 +143,41 @@ class GridEngine:
             centroids=centroids,
             costs=costs,
             neighbors=_Lazy(cc.n, cc.neighbors),
-            polygons=_Lazy(cc.n, cc.polygon),
+            polygons=CellPolygons(cc),
             labels=lab,
             extent=self.extent,
             ranges=cc.ranges,
         )
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings) -> float:
+    def coverage_cost(self, robots: Robots, cells: CellSettings,
+                      partition: Partition | None = None) -> float:
         """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) on the grid.
 
-        Plain Voronoi cells of all robots charge ``|q - p_i|^2``; with cell ranges, the
-        part of a Voronoi cell beyond ``rho_i`` is charged ``rho_i^2`` instead.
+        It costs one Voronoi partition (grid prefix sums over each cell's rows, no
+        pass over the whole grid); the range-capped part reuses the same cells. When
+        ``partition`` (this engine's, at ``robots``' positions) already is that
+        Voronoi partition -- plain Voronoi cells, all-to-all, no range, no visibility --
+        its cost is the answer and nothing is recomputed.
         """
         ranges = cells.ranges(robots)
         p = robots.positions
-        bounds = self.environment.bounds
-        whole, _ = self.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
+        if (partition is not None and getattr(partition, "engine", None) == "grid"
+                and cells.kind == "voronoi" and cells.communication_range is None
+                and ranges is None and not cells.visibility
+                and np.array_equal(partition.positions, p)):
+            return partition.cost
+        # The partition's Delaunay triangulation, when it has one of these positions.
+        table = None
+        if partition is not None and isinstance(partition.polygons, CellPolygons) \
+                and np.array_equal(partition.positions, p):
+            table = partition.polygons.cells.delaunay
+        voronoi = convex_cells(p, 0.0, 0.0, self.environment.bounds, delaunay=table)
+        whole, _ = self.integrate(voronoi, False, False)
         _, mass, _, cost = cell_integrals(whole, p, self.h)
         if ranges is None:
             return float(cost.sum())
-        near, _ = self.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
+        # The same Voronoi polygons: a cell range only limits the integration.
+        near, _ = self.integrate(replace(voronoi, ranges=np.asarray(ranges, float)), False, False)
         _, near_mass, _, near_cost = cell_integrals(near, p, self.h)
         return float((near_cost + ranges**2 * (mass - near_mass)).sum())
 

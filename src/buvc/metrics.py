@@ -11,6 +11,7 @@ from .environment import Environment
 
 if TYPE_CHECKING:
     from .engine import Engine
+    from .partition import Partition
     from .robots import Robots
     from .scenario import CellSettings
 
@@ -47,7 +48,8 @@ def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np
     return env.clearance(positions) - np.asarray(radii, float)
 
 
-def coverage_cost(engine: Engine, robots: Robots, cells: CellSettings) -> float:
+def coverage_cost(engine: Engine, robots: Robots, cells: CellSettings,
+                  partition: Partition | None = None) -> float:
     """The team's locational cost over the *whole* free space, with either engine.
 
     Every free point is charged to its nearest robot, at ``|q - p_i|^2`` capped
@@ -56,6 +58,7 @@ def coverage_cost(engine: Engine, robots: Robots, cells: CellSettings) -> float:
     cost. Unlike the cost summed over BUVC cells (which leave out buffers and
     points beyond every range), it cannot fall by covering less
     (docs/method.md, "Cells, weights and buffers"). Each engine integrates it
-    its own way: :meth:`buvc.engine.Engine.coverage_cost`.
+    its own way (:meth:`buvc.engine.Engine.coverage_cost`); ``partition``, the
+    engine's own partition at ``robots``' positions, lets it reuse work.
     """
-    return float(engine.coverage_cost(robots, cells))
+    return float(engine.coverage_cost(robots, cells, partition))
