@@ -28,12 +28,14 @@ message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import sys
 import time
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cache
 from importlib.resources import files
 from pathlib import Path
 from types import MappingProxyType, TracebackType
@@ -170,6 +172,43 @@ def _check_domain_id(domain_id: int) -> int:
     if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
         raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
     return int(domain_id)
+
+
+class _MatchedStatus(ctypes.Structure):
+    # dds_publication_matched_status_t and dds_subscription_matched_status_t (same layout).
+    _fields_ = [("total_count", ctypes.c_uint32), ("total_count_change", ctypes.c_int32),
+                ("current_count", ctypes.c_uint32), ("current_count_change", ctypes.c_int32),
+                ("last_handle", ctypes.c_int64)]
+
+
+@cache
+def _ddsc() -> ctypes.CDLL:
+    """The Cyclone C library the binding loaded (``cyclonedds.internal.load_cyclonedds``)."""
+    from cyclonedds.internal import load_cyclonedds
+
+    return load_cyclonedds()
+
+
+def matched_count(entity: DataWriter | DataReader) -> int:
+    """Remote endpoints currently matched with a writer (readers) or a reader (writers).
+
+    Reads the C library's ``publication_matched`` / ``subscription_matched`` status, which
+    every Cyclone DDS version has. (The binding's ``get_matched_subscriptions`` is missing
+    in 0.10.2, the version built against Debian's Cyclone with the security plugins, and
+    in 11.0.1 it lists the handles in two calls that race with discovery.)
+
+    Raises
+    ------
+    DDSException
+        If the entity is no longer valid.
+    """
+    status = _MatchedStatus()
+    fn = (_ddsc().dds_get_publication_matched_status if isinstance(entity, DataWriter)
+          else _ddsc().dds_get_subscription_matched_status)
+    ret = fn(ctypes.c_int32(entity._ref), ctypes.byref(status))
+    if ret < 0:
+        raise DDSException(ret, f"reading the matched status of {entity!r}")
+    return int(status.current_count)
 
 
 class DdsTransport:
@@ -351,8 +390,8 @@ class DdsTransport:
         if topic not in self._readers:
             raise ValueError(f"transport has no topic {topic!r}")
         return (
-            len(self._writers[topic].get_matched_subscriptions()),
-            len(self._readers[topic].get_matched_publications()),
+            matched_count(self._writers[topic]),
+            matched_count(self._readers[topic]),
         )
 
     def wait_for_peers(
@@ -382,11 +421,13 @@ class DdsTransport:
             return
         self._closed = True
         for topic, writer in self._writers.items():
-            if self._qos[topic].reliable and writer.get_matched_subscriptions():
-                try:
+            try:
+                if self._qos[topic].reliable and matched_count(writer):
                     writer.wait_for_acks(duration(seconds=ack_timeout))
-                except DDSException:
-                    pass
+            except (DDSException, AttributeError):
+                # cyclonedds 11.0.1's wait_for_acks raises AttributeError on a timeout
+                # (it looks up DDS_RETCODE_TIMEOUT on the wrong class): not our failure.
+                pass
         # Dropping the last references deletes the entities (children first).
         self._waitset = None
         self._conditions = []
