@@ -315,6 +315,29 @@ ROS_TYPES: Mapping[str, str] = MappingProxyType(
 )
 
 
+class MessageError(ValueError):
+    """Bytes or a sample that are not a valid message of their topic."""
+
+
+def decode(topic: str, data: bytes) -> Message:
+    """The message of ``topic`` carried by the CDR bytes ``data`` (a DDS sample's payload).
+
+    Whatever the bytes, this either returns a message or raises :class:`MessageError`
+    (the Cyclone deserializer itself may raise many kinds of error on malformed input).
+
+    Raises
+    ------
+    MessageError
+        If ``data`` does not decode to a valid message.
+    """
+    check_topics((topic,))
+    try:
+        sample = idl_types()[topic].deserialize(bytes(data))
+        return TOPICS[topic].from_idl(sample)
+    except Exception as exc:  # noqa: BLE001 - untrusted input: any failure is a rejection
+        raise MessageError(f"not a {topic} message: {type(exc).__name__}: {exc}") from None
+
+
 def topic_of(msg: object) -> str:
     """The topic name of message ``msg``.
 

@@ -1,0 +1,301 @@
+"""Checks of every received message before it touches an agent's or the world's state.
+
+A message from the network is untrusted: a foreign or faulty participant can send NaN,
+infinity, a position off the map, a robot that does not exist, a radius of 10⁶ or a
+sequence number that makes the real sender look old. Each ``check_*`` function here is
+pure: it returns ``None`` for an acceptable message or the *reason* (a short string,
+one of :data:`REASONS`) it must be dropped. A rejected message changes nothing; the
+caller counts it by reason (:class:`Rejections`), and the counts end up in the JSON
+summary and ``metrics.json`` (``rejected``).
+
+What is checked (:class:`Limits` holds the numbers, built from the scenario by
+:meth:`Limits.from_scenario`):
+
+- every number is finite;
+- positions and targets lie inside the region's bounding box grown by ``margin``;
+- velocities are within the robots' speed limit (``speed_slack`` times
+  ``controller.max_speed``);
+- a known robot's radius and λ are exactly the scenario's; a joiner's are within
+  ``joiner_radius`` / ``joiner_uncertainty`` (default: the team's range);
+- ids are in the roster (the scenario's team plus the announced joiners);
+- stamps are within ``stamp_window`` seconds of the receiver's clock (``now``), and at
+  most ``future`` seconds ahead of it;
+- sequence numbers (:func:`check_seq`, the rule below).
+
+**Sequence rule.** Let ``L`` be the newest accepted ``seq`` of a sender and ``s`` a new
+one, ``d = (s - L) mod 2³²``. ``s`` is accepted if ``1 <= d <= max_jump`` (this
+includes the wrap from 2³² − 1 to 0). A *restart* is also accepted: ``s <= max_jump``
+while ``L > s + max_jump`` (a robot whose counter began again at 0), or any ``s`` once
+nothing was accepted from the sender for ``reset_after`` seconds. Anything else is
+``"seq_old"`` (``d = 0`` or ``d > 2³¹``: a duplicate or older sample) or
+``"seq_jump"`` (a leap forward, e.g. a forger's ``seq + 1000`` or ``2³² − 1``).
+
+Examples
+--------
+>>> from buvc.comms.messages import RobotState
+>>> lim = Limits(bounds=(0.0, 0.0, 2.0, 2.0), max_speed=1.0, radii=(0.1, 0.1),
+...              uncertainties=(0.0, 0.0))
+>>> check_state(RobotState(1, (1.0, 1.0), radius=0.1), lim, now=0.0) is None
+True
+>>> check_state(RobotState(1, (float("nan"), 1.0), radius=0.1), lim, now=0.0)
+'not_finite'
+>>> check_state(RobotState(77, (1.0, 1.0), radius=1e6), lim, now=0.0)
+'unknown_id'
+>>> check_seq(SeqState(), 0, 2**32 - 1, now=0.0, limits=lim)[0]
+>>> seen = SeqState(((0, 10, 0.0),))
+>>> [check_seq(seen, 0, s, now=0.1, limits=lim)[0] for s in (11, 10, 1010, 2**32 - 1)]
+[None, 'seq_old', 'seq_jump', 'seq_old']
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from ..comms.messages import ALL_ROBOTS, CONTROL_KINDS, Command, Control, Pose, RobotState
+
+#: Every reason a message can be rejected for (and ``"decode"``: not a valid sample).
+REASONS = ("decode", "not_finite", "unknown_id", "out_of_bounds", "too_fast", "radius",
+           "uncertainty", "stamp", "seq_old", "seq_jump", "wrong_sender", "bad_control")
+
+_WRAP = 2**32
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What a valid message looks like in one run.
+
+    Parameters
+    ----------
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` of the region.
+    max_speed
+        The robots' speed limit (``controller.max_speed``).
+    radii, uncertainties
+        ``r_i`` and ``λ_i`` of the scenario's team (ids ``0..n-1``).
+    joiners
+        Further ids ``n..n+joiners-1`` that may be announced (joins).
+    joiner_radius, joiner_uncertainty
+        Inclusive ranges allowed for a joiner (default: the team's own range).
+    margin
+        How far outside ``bounds`` a position may be (localisation error, a robot's
+        body); default 10 % of the region's size.
+    speed_slack
+        Factor on ``max_speed`` a reported velocity may reach (rounding, noise).
+    stamp_window
+        Oldest acceptable stamp, in seconds before ``now``.
+    future
+        How far ahead of ``now`` a stamp may be (clock offsets).
+    max_jump, reset_after
+        The sequence rule (see the module docstring); ``reset_after`` in seconds.
+    """
+
+    bounds: tuple[float, float, float, float]
+    max_speed: float
+    radii: tuple[float, ...]
+    uncertainties: tuple[float, ...]
+    joiners: int = 0
+    joiner_radius: tuple[float, float] | None = None
+    joiner_uncertainty: tuple[float, float] | None = None
+    margin: float | None = None
+    speed_slack: float = 1.5
+    stamp_window: float = 10.0
+    future: float = 1.0
+    max_jump: int = 200
+    reset_after: float = 5.0
+
+    @classmethod
+    def from_scenario(cls, scenario, joiners: int = 0, **overrides) -> Limits:
+        """The limits of a run of ``scenario`` with ``joiners`` announced joiners.
+
+        The stamp window is the agents' neighbour timeout twice over (``40 dt``, at
+        least 2 s) and ``reset_after`` the same: a sender silent that long is taken back
+        whatever its sequence number.
+        """
+        team = scenario.robots
+        dt = float(scenario.controller.dt)
+        window = max(40 * dt, 2.0)
+        values = dict(bounds=tuple(float(b) for b in scenario.environment.bounds),
+                      max_speed=float(scenario.controller.max_speed),
+                      radii=tuple(float(r) for r in team.radii),
+                      uncertainties=tuple(float(u) for u in team.uncertainties),
+                      joiners=int(joiners), stamp_window=window, reset_after=window)
+        values.update(overrides)
+        return cls(**values)
+
+    @property
+    def roster(self) -> range:
+        """Every id that may appear: the team, then the joiners."""
+        return range(len(self.radii) + self.joiners)
+
+    def box(self) -> tuple[float, float, float, float]:
+        """``bounds`` grown by the margin."""
+        xmin, ymin, xmax, ymax = self.bounds
+        m = 0.1 * max(xmax - xmin, ymax - ymin) if self.margin is None else self.margin
+        return (xmin - m, ymin - m, xmax + m, ymax + m)
+
+
+@dataclass(frozen=True)
+class SeqState:
+    """Per sender: ``(id, newest accepted seq, receiver's time of it)``, sorted by id."""
+
+    senders: tuple[tuple[int, int, float], ...] = ()
+
+    def get(self, sender: int) -> tuple[int, float] | None:
+        for i, s, t in self.senders:
+            if i == sender:
+                return s, t
+        return None
+
+    def with_(self, sender: int, seq: int, now: float) -> SeqState:
+        rest = [e for e in self.senders if e[0] != sender]
+        return SeqState(tuple(sorted([*rest, (sender, seq, now)])))
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _inside(p: tuple[float, float], limits: Limits) -> bool:
+    xmin, ymin, xmax, ymax = limits.box()
+    return xmin <= p[0] <= xmax and ymin <= p[1] <= ymax
+
+
+def _speed_ok(v: tuple[float, float], limits: Limits) -> bool:
+    return math.hypot(*v) <= limits.speed_slack * limits.max_speed + 1e-9
+
+
+def _stamp_ok(stamp: float, now: float, limits: Limits) -> bool:
+    return now - limits.stamp_window <= stamp <= now + limits.future
+
+
+def check_state(msg: RobotState, limits: Limits, now: float) -> str | None:
+    """Why a neighbour's :class:`RobotState` must be dropped, or ``None``."""
+    if not _finite(*msg.position, *msg.velocity, msg.radius, msg.uncertainty, msg.stamp):
+        return "not_finite"
+    if msg.id not in limits.roster:
+        return "unknown_id"
+    n = len(limits.radii)
+    if msg.id < n:
+        if msg.radius != limits.radii[msg.id]:
+            return "radius"
+        if msg.uncertainty != limits.uncertainties[msg.id]:
+            return "uncertainty"
+    else:
+        r_lo, r_hi = limits.joiner_radius or (min(limits.radii), max(limits.radii))
+        u_lo, u_hi = limits.joiner_uncertainty or (min(limits.uncertainties),
+                                                   max(limits.uncertainties))
+        if not r_lo <= msg.radius <= r_hi:
+            return "radius"
+        if not u_lo <= msg.uncertainty <= u_hi:
+            return "uncertainty"
+    if not _inside(msg.position, limits):
+        return "out_of_bounds"
+    if not _speed_ok(msg.velocity, limits):
+        return "too_fast"
+    if not _stamp_ok(msg.stamp, now, limits):
+        return "stamp"
+    return None
+
+
+def check_pose(msg: Pose, limits: Limits, now: float | None = None) -> str | None:
+    """Why a :class:`Pose` must be dropped, or ``None`` (``now=None``: no stamp check,
+    for an agent that has no clock of its own before its first pose)."""
+    if not _finite(*msg.position, *msg.velocity, msg.heading, msg.stamp):
+        return "not_finite"
+    if msg.id not in limits.roster:
+        return "unknown_id"
+    if not _inside(msg.position, limits):
+        return "out_of_bounds"
+    if not _speed_ok(msg.velocity, limits):
+        return "too_fast"
+    if now is not None and not _stamp_ok(msg.stamp, now, limits):
+        return "stamp"
+    return None
+
+
+def check_command(msg: Command, limits: Limits, now: float) -> str | None:
+    """Why a :class:`Command` must be dropped, or ``None``.
+
+    A command faster than ``speed_slack * max_speed`` is rejected here; the actuator
+    guard (:mod:`buvc.runtime.guard`) clips whatever passes to the exact limits.
+    """
+    if not _finite(*msg.target, *msg.velocity, msg.stamp):
+        return "not_finite"
+    if msg.id not in limits.roster:
+        return "unknown_id"
+    if not _inside(msg.target, limits):
+        return "out_of_bounds"
+    if not _speed_ok(msg.velocity, limits):
+        return "too_fast"
+    if not _stamp_ok(msg.stamp, now, limits):
+        return "stamp"
+    return None
+
+
+def check_control(msg: Control, limits: Limits, now: float | None = None) -> str | None:
+    """Why a :class:`Control` must be dropped, or ``None`` (its sender is checked by the
+    transport: :attr:`buvc.comms.dds.DdsTransport.trusted_controls`)."""
+    if msg.kind not in CONTROL_KINDS or not math.isfinite(msg.stamp):
+        return "bad_control"
+    if msg.id != ALL_ROBOTS and msg.id not in limits.roster:
+        return "unknown_id"
+    if now is not None and not _stamp_ok(msg.stamp, now, limits):
+        return "stamp"
+    return None
+
+
+def check_seq(state: SeqState, sender: int, seq: int, now: float,
+              limits: Limits) -> tuple[str | None, SeqState]:
+    """Apply the sequence rule; returns ``(reason or None, updated state)``.
+
+    The state changes only when the message is accepted.
+    """
+    last = state.get(sender)
+    if last is not None:
+        prev, when = last
+        d = (seq - prev) % _WRAP
+        restart = (seq <= limits.max_jump and prev > seq + limits.max_jump) or \
+            now - when >= limits.reset_after
+        if not (1 <= d <= limits.max_jump or restart):
+            return ("seq_old" if d == 0 or d > _WRAP // 2 else "seq_jump"), state
+    return None, state.with_(sender, seq, now)
+
+
+def check(msg, limits: Limits, now: float) -> str | None:
+    """Dispatch to the check of ``msg``'s type."""
+    if isinstance(msg, RobotState):
+        return check_state(msg, limits, now)
+    if isinstance(msg, Pose):
+        return check_pose(msg, limits, now)
+    if isinstance(msg, Command):
+        return check_command(msg, limits, now)
+    if isinstance(msg, Control):
+        return check_control(msg, limits, now)
+    return "decode"
+
+
+class Rejections(Counter):
+    """Rejected messages counted by reason (a :class:`collections.Counter`).
+
+    >>> r = Rejections()
+    >>> r.add("stamp"); r.add(None); r.add("stamp")
+    >>> r.as_dict()
+    {'stamp': 2}
+    """
+
+    def add(self, reason: str | None, count: int = 1) -> None:
+        """Count one rejection for ``reason`` (``None``: accepted, nothing counted)."""
+        if reason is not None and count:
+            self[reason] += count
+
+    def merge(self, other: Mapping[str, int] | Iterable[tuple[str, int]]) -> None:
+        items = other.items() if isinstance(other, Mapping) else other
+        for k, v in items:
+            self.add(k, int(v))
+
+    def as_dict(self) -> dict[str, int]:
+        """The counts as a plain ``dict`` sorted by reason (for JSON)."""
+        return {k: int(v) for k, v in sorted(self.items()) if v}
