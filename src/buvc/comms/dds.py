@@ -28,14 +28,12 @@ message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
 import sys
 import time
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from functools import cache
 from importlib.resources import files
 from pathlib import Path
 from types import MappingProxyType, TracebackType
@@ -50,14 +48,23 @@ from cyclonedds.core import (
     WaitSet,
 )
 from cyclonedds.domain import Domain, DomainParticipant
-from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from .messages import TOPICS, Control, Message, check_topics, dds_topic_name, idl_types, topic_of
+from ._cyclone import matched_count, take_raw, writer_user_data
+from .messages import (
+    Control,
+    Message,
+    MessageError,
+    check_topics,
+    dds_topic_name,
+    decode,
+    idl_types,
+    topic_of,
+)
 from .transport import TransportClosedError
 
 #: Built-in configurations, by name (files next to this module).
@@ -69,6 +76,10 @@ CONFIGS: Mapping[str, str] = MappingProxyType(
 MAX_DOMAIN_ID = 232
 
 _TAKE_BATCH = 256
+
+# A configuration with nothing but a domain, to which <Security> is added (Cyclone's
+# defaults otherwise).
+_EMPTY_CONFIG = '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"></Domain></CycloneDDS>'
 
 
 @dataclass(frozen=True)
@@ -94,8 +105,9 @@ class TopicQos:
         if int(self.depth) != self.depth or self.depth < 1:
             raise ValueError(f"depth must be an integer >= 1, got {self.depth!r}")
 
-    def qos(self, *, ignore_local: bool = True) -> Qos:
-        """The Cyclone :class:`~cyclonedds.qos.Qos` for a reader or writer of the topic."""
+    def qos(self, *, ignore_local: bool = True, extra: Iterable[Any] = ()) -> Qos:
+        """The Cyclone :class:`~cyclonedds.qos.Qos` for a reader or writer of the topic
+        (plus the ``extra`` policies)."""
         policies: list[Any] = [
             Policy.Reliability.Reliable(duration(milliseconds=self.max_blocking_ms))
             if self.reliable
@@ -107,7 +119,7 @@ class TopicQos:
         ]
         if ignore_local:
             policies.append(Policy.IgnoreLocal.Participant)
-        return Qos(*policies)
+        return Qos(*policies, *extra)
 
 
 #: The default QoS of each topic (see the module docstring for why).
@@ -174,43 +186,6 @@ def _check_domain_id(domain_id: int) -> int:
     return int(domain_id)
 
 
-class _MatchedStatus(ctypes.Structure):
-    # dds_publication_matched_status_t and dds_subscription_matched_status_t (same layout).
-    _fields_ = [("total_count", ctypes.c_uint32), ("total_count_change", ctypes.c_int32),
-                ("current_count", ctypes.c_uint32), ("current_count_change", ctypes.c_int32),
-                ("last_handle", ctypes.c_int64)]
-
-
-@cache
-def _ddsc() -> ctypes.CDLL:
-    """The Cyclone C library the binding loaded (``cyclonedds.internal.load_cyclonedds``)."""
-    from cyclonedds.internal import load_cyclonedds
-
-    return load_cyclonedds()
-
-
-def matched_count(entity: DataWriter | DataReader) -> int:
-    """Remote endpoints currently matched with a writer (readers) or a reader (writers).
-
-    Reads the C library's ``publication_matched`` / ``subscription_matched`` status, which
-    every Cyclone DDS version has. (The binding's ``get_matched_subscriptions`` is missing
-    in 0.10.2, the version built against Debian's Cyclone with the security plugins, and
-    in 11.0.1 it lists the handles in two calls that race with discovery.)
-
-    Raises
-    ------
-    DDSException
-        If the entity is no longer valid.
-    """
-    status = _MatchedStatus()
-    fn = (_ddsc().dds_get_publication_matched_status if isinstance(entity, DataWriter)
-          else _ddsc().dds_get_subscription_matched_status)
-    ret = fn(ctypes.c_int32(entity._ref), ctypes.byref(status))
-    if ret < 0:
-        raise DDSException(ret, f"reading the matched status of {entity!r}")
-    return int(status.current_count)
-
-
 class DdsTransport:
     """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
 
@@ -255,6 +230,10 @@ class DdsTransport:
         namespace: str = "buvc",
         qos: Mapping[str, TopicQos] | None = None,
         name: str | None = None,
+        secure: str | os.PathLike[str] | None = None,
+        robot_id: int | None = None,
+        roster: Iterable[int] = (),
+        session: bytes | None = None,
     ) -> None:
         self._domain_id = _check_domain_id(domain_id)
         self._topics = check_topics(topics)
@@ -262,8 +241,21 @@ class DdsTransport:
         check_topics(overrides)
         self._qos = {t: overrides.get(t, DEFAULT_QOS[t]) for t in self._topics}
         self._closed = False
-        self._rejected = 0
-        self._domain = self._open_domain(config_xml(config))
+        self._rejections: dict[str, int] = {}
+        self._session = session
+        self._trusted: dict[int, bool] = {}
+        self._secure = secure is not None
+        xml = config_xml(config)
+        if secure is not None:
+            from .security import MAX_SECURE_DOMAIN, WORLD, robot_enclave, with_security
+
+            if self._domain_id > MAX_SECURE_DOMAIN:
+                raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], "
+                                 f"got {self._domain_id}")
+            enclave = WORLD if robot_id is None else robot_enclave(robot_id)
+            xml = with_security(xml or _EMPTY_CONFIG, secure, enclave)
+        self._domain = self._open_domain(xml)
+        user = [Policy.Userdata(session)] if session else []
         self._participant = DomainParticipant(
             self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"))
         )
@@ -279,22 +271,58 @@ class DdsTransport:
                     stacklevel=2,
                 )
         types = idl_types()
-        self._dds_topics: dict[str, Topic] = {}
-        self._writers: dict[str, DataWriter] = {}
-        self._readers: dict[str, DataReader] = {}
+        # Endpoints by (topic, robot id): the id is None on the shared topics; a secure
+        # transport has one topic per robot (see buvc.comms.security).
+        self._dds_topics: dict[tuple[str, int | None], Topic] = {}
+        self._writers: dict[tuple[str, int | None], DataWriter] = {}
+        self._readers: dict[tuple[str, int | None], DataReader] = {}
         self._waitset = WaitSet(self._participant)
         self._conditions = []
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
-        for topic in self._topics:
-            dds_topic = Topic(self._participant, dds_topic_name(topic, namespace), types[topic])
-            self._dds_topics[topic] = dds_topic
+        ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
+        for topic, rid, write, read in self._endpoints(robot_id, ids):
+            if self._secure:
+                from .security import secure_topic_name
+
+                topic_name = secure_topic_name(topic, rid, namespace)
+            else:
+                topic_name = dds_topic_name(topic, namespace)
+            dds_topic = Topic(self._participant, topic_name, types[topic])
+            self._dds_topics[(topic, rid)] = dds_topic
             topic_qos = self._qos[topic].qos()
-            self._writers[topic] = DataWriter(self._participant, dds_topic, qos=topic_qos)
-            reader = DataReader(self._participant, dds_topic, qos=topic_qos)
-            self._readers[topic] = reader
-            condition = ReadCondition(reader, mask)
-            self._waitset.attach(condition)
-            self._conditions.append(condition)
+            if write:
+                wqos = self._qos[topic].qos(extra=user) if topic == "control" else topic_qos
+                self._writers[(topic, rid)] = DataWriter(self._participant, dds_topic, qos=wqos)
+            if read:
+                reader = DataReader(self._participant, dds_topic, qos=topic_qos)
+                self._readers[(topic, rid)] = reader
+                condition = ReadCondition(reader, mask)
+                self._waitset.attach(condition)
+                self._conditions.append(condition)
+
+    def _endpoints(self, robot_id: int | None, ids: list[int]):
+        """``(topic, robot id or None, write?, read?)`` of each topic endpoint to create.
+
+        Shared topics: a reader and a writer per topic. Secure: what the permissions of
+        ``buvc.comms.security`` grant (the world: poses and controls out, commands and
+        states in; robot ``i``: its state and commands out, its pose, the others' states
+        and the controls in).
+        """
+        for topic in self._topics:
+            if not self._secure:
+                yield topic, None, True, True
+            elif topic == "control":
+                yield topic, None, robot_id is None, robot_id is not None
+            elif robot_id is None:
+                for i in ids:
+                    yield topic, i, topic == "pose", topic != "pose"
+            elif topic == "pose":
+                yield topic, robot_id, False, True
+            elif topic == "cmd":
+                yield topic, robot_id, True, False
+            else:
+                for i in ids:
+                    yield topic, i, i == robot_id, i != robot_id
 
     def _open_domain(self, xml: str | None) -> Domain | None:
         """Create this process's domain with ``xml``; ``None`` if it already exists."""
@@ -331,8 +359,23 @@ class DdsTransport:
 
     @property
     def rejected(self) -> int:
-        """Samples received but discarded because they were not valid messages."""
-        return self._rejected
+        """Samples received but discarded (see :attr:`rejections`)."""
+        return sum(self._rejections.values())
+
+    @property
+    def rejections(self) -> dict[str, int]:
+        """Discarded samples by reason: ``decode`` (not a valid message of its topic),
+        ``wrong_sender`` (a control from a writer without this run's session, or, secure,
+        a message whose id is not its topic's robot)."""
+        return dict(sorted(self._rejections.items()))
+
+    @property
+    def secure(self) -> bool:
+        """Whether this participant uses DDS Security (per-robot topics)."""
+        return self._secure
+
+    def _reject(self, reason: str) -> None:
+        self._rejections[reason] = self._rejections.get(reason, 0) + 1
 
     def publish(self, msg: Message) -> None:
         """Write ``msg`` on its topic (it reaches the *matched* readers only).
@@ -342,39 +385,70 @@ class DdsTransport:
         TypeError
             If ``msg`` is not a runtime message.
         ValueError
-            If its topic is not one of this transport's topics.
+            If its topic is not one of this transport's topics (secure: if this
+            participant may not publish that robot's topic).
         TransportClosedError
             If the transport is closed.
         """
         self._check_open()
         topic = topic_of(msg)
-        if topic not in self._writers:
-            raise ValueError(f"transport has no topic {topic!r} (it has {list(self._topics)})")
-        self._writers[topic].write(msg.to_idl())
+        key = (topic, msg.id if self._secure and topic != "control" else None)
+        if key not in self._writers:
+            what = f"robot {key[1]}'s {topic!r}" if key[1] is not None else f"no topic {topic!r}"
+            raise ValueError(f"transport may not publish {what} (topics {list(self._topics)})")
+        self._writers[key].write(msg.to_idl())
 
     def poll(self) -> list[Message]:
         """Take every sample received since the last call; never blocks.
 
         Messages are grouped by topic, in :data:`~.messages.TOPICS` order (``control``
-        first), and within a topic in reception order. Samples that do not convert to a
-        valid message (e.g. from a foreign publisher) are counted in :attr:`rejected`.
+        first), and within a topic in reception order. Samples that do not decode to a
+        valid message, controls from another session and (secure) messages on another
+        robot's topic are dropped and counted in :attr:`rejections`.
         """
         self._check_open()
         out: list[Message] = []
-        for topic, reader in self._readers.items():
-            convert = TOPICS[topic].from_idl
+        for (topic, rid), reader in self._readers.items():
             while True:
-                batch = reader.take(N=_TAKE_BATCH)
-                for sample in batch:
-                    if isinstance(sample, InvalidSample):
+                try:
+                    batch = take_raw(reader, _TAKE_BATCH)
+                except Exception:  # noqa: BLE001 - a middleware failure must not kill us
+                    self._reject("take_failed")
+                    break
+                if isinstance(batch, int):
+                    self._reject("take_failed")
+                    break
+                for data, info in batch:
+                    if not info.valid_data:
                         continue  # an instance-state notice (a writer left), not data
                     try:
-                        out.append(convert(sample))
-                    except (TypeError, ValueError):
-                        self._rejected += 1
+                        msg = decode(topic, data)
+                    except MessageError:
+                        self._reject("decode")
+                        continue
+                    if (rid is not None and msg.id != rid) or (
+                            topic == "control" and not self._trusted_writer(reader, info)):
+                        self._reject("wrong_sender")
+                        continue
+                    out.append(msg)
                 if len(batch) < _TAKE_BATCH:
                     break
         return out
+
+    def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
+        """Whether a control sample comes from a writer of this run's session."""
+        if self._session is None:
+            return True
+        handle = int(info.publication_handle)
+        if handle not in self._trusted:
+            try:
+                data = writer_user_data(reader, handle)
+            except Exception:  # noqa: BLE001 - unknown: not trusted
+                data = None
+            if data is None:
+                return False  # not matched (yet): ask again next time
+            self._trusted[handle] = data == self._session
+        return self._trusted[handle]
 
     def wait(self, timeout: float) -> bool:
         """Block up to ``timeout`` seconds until something can be polled; ``True`` if so."""
@@ -387,11 +461,11 @@ class DdsTransport:
     def matched(self, topic: str) -> tuple[int, int]:
         """``(remote readers matching our writer, remote writers matching our reader)``."""
         self._check_open()
-        if topic not in self._readers:
+        if topic not in self._topics:
             raise ValueError(f"transport has no topic {topic!r}")
         return (
-            matched_count(self._writers[topic]),
-            matched_count(self._readers[topic]),
+            sum(matched_count(w) for (t, _), w in self._writers.items() if t == topic),
+            sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
         )
 
     def wait_for_peers(
@@ -420,7 +494,7 @@ class DdsTransport:
         if self._closed:
             return
         self._closed = True
-        for topic, writer in self._writers.items():
+        for (topic, _), writer in self._writers.items():
             try:
                 if self._qos[topic].reliable and matched_count(writer):
                     writer.wait_for_acks(duration(seconds=ack_timeout))
