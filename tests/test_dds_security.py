@@ -1,0 +1,129 @@
+"""DDS Security over real Cyclone DDS on loopback: who can read and who can inject.
+
+The secure participants run under ``$BUVC_SECURE_PYTHON``: a Python whose ``cyclonedds``
+binding is built against a Cyclone DDS with the security plugins (Debian's
+``libddsc0debian``; ``.ci/run`` builds it, see docs/dds.md). Without it these tests are
+skipped, except under CI, where they fail.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from buvc.comms.dds import pid_domain_id
+from buvc.comms.security import (
+    MAX_SECURE_DOMAIN,
+    SecurityError,
+    enclave_dir,
+    make_keystore,
+    permissions_xml,
+    with_security,
+)
+
+SECURE_PYTHON = os.environ.get("BUVC_SECURE_PYTHON")
+PROBE = str(Path(__file__).with_name("dds_probe.py"))
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+needs_secure = pytest.mark.skipif(
+    not SECURE_PYTHON and not os.environ.get("CI"),
+    reason="BUVC_SECURE_PYTHON (a cyclonedds with the security plugins) is not set")
+
+
+def _domain(offset: int) -> int:
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    base = pid_domain_id(low=120, high=MAX_SECURE_DOMAIN - 8)
+    return base + offset + (4 if worker.endswith("1") else 0) % 8
+
+
+def _start(python: str, spec: dict) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.Popen([python, PROBE, json.dumps(spec)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, env=env)
+
+
+def _result(p: subprocess.Popen) -> dict:
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 0, out
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def keystores(tmp_path_factory):
+    team = tmp_path_factory.mktemp("keys")
+    other = tmp_path_factory.mktemp("other-keys")
+    assert make_keystore(team, 2) == ["world", "robot_0", "robot_1"]
+    make_keystore(other, 2)  # same names, another CA
+    return team, other
+
+
+def test_keystore_layout_is_sroS2s_and_signed_by_the_ca(keystores):
+    team, _ = keystores
+    from cryptography import x509
+    from cryptography.hazmat.primitives.asymmetric import ec
+
+    ca = x509.load_pem_x509_certificate((team / "public/ca.cert.pem").read_bytes())
+    for name in ("world", "robot_0", "robot_1"):
+        d = enclave_dir(team, name)
+        cert = x509.load_pem_x509_certificate((d / "cert.pem").read_bytes())
+        assert cert.subject.rfc4514_string() == f"CN=/buvc/{name}"
+        cert.verify_directly_issued_by(ca)  # raises if not signed by the team CA
+        assert isinstance(ca.public_key(), ec.EllipticCurvePublicKey)
+        assert (d / "key.pem").stat().st_mode & 0o077 == 0
+        assert "<default>DENY</default>" in (d / "permissions.xml").read_text()
+    # openssl, an independent implementation, verifies the S/MIME signatures.
+    d = enclave_dir(team, "robot_0")
+    for doc in ("governance.p7s", "permissions.p7s"):
+        run = subprocess.run(["openssl", "smime", "-verify", "-in", str(d / doc), "-CAfile",
+                              str(team / "public/ca.cert.pem"), "-text"],
+                             capture_output=True, text=True)
+        assert run.returncode == 0 and "Verification successful" in run.stderr
+    assert 'rt/*/robot_0/cmd' in permissions_xml("robot_0")
+    assert 'rt/*/robot_1/cmd' not in permissions_xml("robot_0")
+
+
+def test_incomplete_keystore_is_one_clear_error(tmp_path):
+    with pytest.raises(SecurityError, match="lacks"):
+        enclave_dir(tmp_path, "robot_0")
+    with pytest.raises(SecurityError):
+        with_security("<CycloneDDS/>", tmp_path, "world")
+
+
+@needs_secure
+@pytest.mark.dds
+def test_only_the_team_can_read_and_write_and_a_robot_only_its_own_topics(keystores):
+    assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (see .ci/run)"
+    team, other = keystores
+    dom, ns = _domain(0), f"sec{os.getpid()}"
+    cmd0, pose0 = f"rt/{ns}/robot_0/cmd", f"rt/{ns}/robot_0/pose"
+    good = {"id": 0, "target": [1.0, 1.0], "velocity": [0.1, 0.0], "stamp": 1.0, "seq": 1}
+    forged = {**good, "velocity": [3.0, 0.0], "stamp": 666.0}
+    pose = {"id": 0, "position": [1.0, 1.0], "heading": 0.0, "stamp": 2.0, "seq": 1,
+            "velocity": [0.0, 0.0]}
+    base = {"domain": dom, "seconds": 6.0}
+    procs = {
+        "world": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "world",
+                                        "listen": [cmd0], "send": [[pose0, "pose", pose]]}),
+        "robot_0": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "robot_0",
+                                          "listen": [pose0], "send": [[cmd0, "cmd", good]]}),
+        # robot_1's identity tries to command robot 0 and to read robot 0's poses.
+        "robot_1": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "robot_1",
+                                          "listen": [pose0], "send": [[cmd0, "cmd", forged]]}),
+        # No credentials at all (the PyPI binding) and an identity of another CA.
+        "plain": _start(sys.executable, {**base, "listen": [cmd0, pose0],
+                                         "send": [[cmd0, "cmd", forged]]}),
+        "other_ca": _start(SECURE_PYTHON, {**base, "keystore": str(other), "enclave": "robot_0",
+                                           "listen": [cmd0, pose0],
+                                           "send": [[cmd0, "cmd", forged]]}),
+    }
+    res = {name: _result(p) for name, p in procs.items()}
+    assert res["world"]["received"][cmd0].get("1.0", 0) > 10       # the team talks
+    assert res["robot_0"]["received"][pose0].get("2.0", 0) > 10
+    assert "666.0" not in res["world"]["received"][cmd0]             # nobody else injects
+    assert res["robot_1"]["created"] == {f"read {pose0}": False, f"write {cmd0}": False}
+    for rogue in ("plain", "other_ca"):                              # ... nor reads
+        assert res[rogue]["received"].get(cmd0, {}) == {}
+        assert res[rogue]["received"].get(pose0, {}) == {}
