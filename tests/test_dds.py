@@ -143,7 +143,7 @@ def test_config_arguments(tmp_path: Path):
 
 def test_pid_domain_ids_are_valid():
     ids = {pid_domain_id(p) for p in range(1000, 1500)}
-    assert min(ids) >= 120 and max(ids) <= 232 and len(ids) == 113
+    assert min(ids) >= 120 and max(ids) <= 231 and len(ids) == 112
 
 
 def test_qos_choices():

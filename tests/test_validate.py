@@ -127,7 +127,7 @@ def test_seq_state_changes_only_on_acceptance(events):
         if reason is None:
             assert new.get(0) == (seq, t)
         else:
-            assert reason in ("seq_old", "seq_jump") and new is state
+            assert reason in ("seq_old", "seq_jump", "duplicate") and new is state
         state = new
 
 

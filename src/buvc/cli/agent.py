@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -22,7 +23,7 @@ def register(subparsers) -> None:
     add_scenario_arguments(p)
     p.add_argument("--id", type=int, required=True, metavar="I", help="this robot's id")
     p.add_argument("--domain", type=int, default=None, metavar="D",
-                   help="DDS domain id 0..232 (default: $ROS_DOMAIN_ID or 0)")
+                   help="DDS domain id 0..231 (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--config", default="local", metavar="local|robots|PATH",
                    help="Cyclone DDS configuration (default local; '' for Cyclone's defaults)")
     p.add_argument("--namespace", default="buvc", help="topic namespace (default buvc)")
@@ -40,57 +41,122 @@ def register(subparsers) -> None:
     p.add_argument("--state-wait", type=float, default=0.2, metavar="S",
                    help="wall-clock wait for neighbours' states each step (default 0.2)")
     p.add_argument("--idle-timeout", type=float, default=300.0, metavar="S",
-                   help="exit after S seconds without a pose (default 300)")
+                   help="exit after S seconds without any pose (default 300)")
+    p.add_argument("--world-timeout", type=float, default=5.0, metavar="S",
+                   help="exit S seconds after the last pose: the world is gone (default 5)")
+    p.add_argument("--roster", type=int, default=None, metavar="N",
+                   help="robots in the run, joiners included (default: the scenario's team)")
+    p.add_argument("--secure", default=None, metavar="DIR",
+                   help="use DDS Security with the keystore DIR (made by `buvc keys`)")
     p.add_argument("--orphan-exit", action="store_true", help="exit when the parent dies")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(run=run)
 
 
+def _check(name: str, value: float | None, lo: float, hi: float = math.inf,
+           open_lo: bool = False) -> None:
+    """Reject a numeric option like a scenario value: finite and within [lo, hi]."""
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value > lo if open_lo else value >= lo) and value <= hi
+    if not ok:
+        bound = f"> {lo:g}" if open_lo else f">= {lo:g}"
+        rng = f"{bound} and <= {hi:g}" if math.isfinite(hi) else bound
+        raise UsageError(f"agent: argument --{name}: must be a finite number {rng}, "
+                         f"got {value}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
     from ..engine import make_engine
-    from ..runtime.agent import AgentSettings, AgentState, FaultyLink, parse_delay, serve
+    from ..runtime.agent import AgentSettings, AgentState, FaultyLink, parse_delay
+    from ..runtime.agent_loop import AgentReport, serve
     from ..runtime.inmemory import default_listen_steps
+    from ..runtime.validate import Limits
 
     scenario = load_scenario(args)
-    if args.id < 0:
-        raise UsageError(f"agent: argument --id: must be >= 0, got {args.id}")
-    if not 0.0 <= args.drop <= 1.0:
-        raise UsageError(f"agent: argument --drop: must be in [0, 1], got {args.drop}")
+    team = scenario.robots.n
+    roster = team if args.roster is None else args.roster
+    if roster < team:
+        raise UsageError(f"agent: argument --roster: must be >= the team's {team} robots, "
+                         f"got {roster}")
+    if not 0 <= args.id < roster:
+        raise UsageError(f"agent: argument --id: must be in 0..{roster - 1}, got {args.id}")
+    _check("drop", args.drop, 0.0, 1.0)
+    _check("radius", args.radius, 0.0, open_lo=True)
+    _check("uncertainty", args.uncertainty, 0.0, 1.0)
+    _check("noise", args.noise, 0.0)
+    _check("timeout", args.timeout, 0.0, open_lo=True)
+    _check("state-wait", args.state_wait, 0.0, 60.0)
+    _check("idle-timeout", args.idle_timeout, 0.0, open_lo=True)
+    _check("world-timeout", args.world_timeout, 0.0, open_lo=True)
+    if args.id < team:
+        for name, given, declared in (("radius", args.radius, scenario.robots.radii[args.id]),
+                                      ("uncertainty", args.uncertainty,
+                                       scenario.robots.uncertainties[args.id])):
+            if given is not None and given != float(declared):
+                raise UsageError(f"agent: argument --{name}: robot {args.id} is declared with "
+                                 f"{float(declared):g} by the scenario (its neighbours would "
+                                 f"reject {given:g}); an override is only for joiners")
     try:
         delay = parse_delay(args.delay)
     except ValueError as e:
         raise UsageError(f"agent: argument --delay: {e}") from None
-    domain = args.domain if args.domain is not None else int(os.environ.get("ROS_DOMAIN_ID", 0))
-    transport = _transport(domain, args.config or None, args.namespace, args.id)
+    domain = args.domain if args.domain is not None else _env_domain()
+    session = os.environ.get("BUVC_SESSION")
+    transport = _transport(domain, args.config or None, args.namespace, args.id,
+                           secure=args.secure, roster=range(roster),
+                           session=session.encode() if session else None)
     engine = make_engine(scenario, "grid")
     state = AgentState.initial(scenario, args.id, args.radius, args.uncertainty)
     listen = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
     settings = AgentSettings(timeout=args.timeout, listen_steps=listen, noise=args.noise)
     link = FaultyLink(args.drop, delay, seed=args.seed)
     parent = os.getppid() if args.orphan_exit else None
+    limits = Limits.from_scenario(scenario, joiners=roster - team)
+    report = AgentReport()
     with transport:
         if not args.quiet:
             print(f"buvc agent {args.id}: domain {domain}, namespace {args.namespace}",
                   file=sys.stderr, flush=True)
-        why = serve(transport, scenario, engine, state, settings, link,
-                    state_wait=args.state_wait, idle_timeout=args.idle_timeout,
-                    parent_pid=parent)
+        try:
+            serve(transport, scenario, engine, state, settings, link,
+                  state_wait=args.state_wait, idle_timeout=args.idle_timeout,
+                  parent_pid=parent, limits=limits, world_timeout=args.world_timeout,
+                  report=report)
+        except KeyboardInterrupt:
+            report.why = "interrupted"
+    out = report.as_dict(args.id)
+    out["rejected"] = {**out["rejected"], **{f"transport_{k}": v
+                                              for k, v in transport.rejections.items()}}
+    print(json.dumps(out), flush=True)
     if not args.quiet:
-        print(f"buvc agent {args.id}: stopped ({why})", file=sys.stderr)
+        print(f"buvc agent {args.id}: stopped ({report.why})", file=sys.stderr)
     return 0
 
 
-def _transport(domain: int, config, namespace: str, robot_id: int):
+def _env_domain() -> int:
+    text = os.environ.get("ROS_DOMAIN_ID", "0")
+    try:
+        return int(text)
+    except ValueError:
+        raise UsageError(f"agent: ROS_DOMAIN_ID must be an integer, got {text!r}") from None
+
+
+def _transport(domain: int, config, namespace: str, robot_id: int, *, secure=None,
+               roster=(), session=None):
     """A DDS transport, with DDS problems turned into one-line usage errors."""
     try:
         from cyclonedds.core import DDSException
 
         from ..comms.dds import DdsTransport
+        from ..errors import BuvcError
     except ImportError as e:
         raise UsageError(f"agent: Cyclone DDS is not available ({e}); "
                          "pip install buvc[dds]") from None
     try:
-        return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}")
-    except (FileNotFoundError, ValueError, DDSException) as e:
+        return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}",
+                            secure=secure, robot_id=robot_id if secure else None,
+                            roster=roster, session=session)
+    except (FileNotFoundError, ValueError, DDSException, BuvcError) as e:
         raise UsageError(f"agent: {e}") from None

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import secrets
 from pathlib import Path
 
 from . import UsageError
@@ -28,7 +29,7 @@ def register(subparsers) -> None:
     p.add_argument("--config", default=None, metavar="robots|PATH",
                    help="Cyclone DDS configuration when not --local (default: Cyclone's)")
     p.add_argument("--domain", type=int, default=None, metavar="D",
-                   help="DDS domain id 0..232 (default: derived from this process id)")
+                   help="DDS domain id 0..231 (default: derived from this process id)")
     p.add_argument("--namespace", default=None,
                    help="topic namespace (default buvc_<pid> with --local, else buvc)")
     p.add_argument("--drop", type=float, default=0.0, metavar="P",
@@ -44,6 +45,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated faults")
     p.add_argument("--timeout", type=float, default=600.0, metavar="S",
                    help="wall-clock limit of the run (default 600 s)")
+    p.add_argument("--secure", metavar="KEYS",
+                   help="DDS Security with the keystore KEYS (made by `buvc keys KEYS --robots N`)")
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -88,6 +91,22 @@ def plan_from_args(args: argparse.Namespace):
     if not 0 <= domain <= MAX_DOMAIN_ID:
         raise UsageError(f"swarm: argument --domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")
     namespace = args.namespace or (f"buvc_{os.getpid()}" if args.local else "buvc")
+    secure = None
+    if args.secure:
+        from ..comms.security import (
+            MAX_SECURE_DOMAIN,
+            WORLD,
+            enclave_dir,
+            plugin_dir,
+            robot_enclave,
+        )
+
+        if domain > MAX_SECURE_DOMAIN:
+            raise UsageError(f"swarm: argument --domain: a secure domain is 0..{MAX_SECURE_DOMAIN}")
+        for name in (WORLD, *(robot_enclave(i) for i in range(scenario.robots.n + len(joins)))):
+            enclave_dir(args.secure, name)  # SecurityError: one line, exit 2
+        plugin_dir()
+        secure = str(Path(args.secure).resolve())
     from ..runtime.inmemory import default_listen_steps
 
     lead = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
@@ -99,7 +118,7 @@ def plan_from_args(args: argparse.Namespace):
         kills=kills, joins=joins, domain=domain, config=config, namespace=namespace,
         drop=args.drop, delay=delay, noise=args.noise, seed=args.seed,
         out=str(Path(args.out).resolve()) if args.out else None, quiet=args.quiet or args.json,
-        join_lead=lead,
+        join_lead=lead, secure=secure, session=secrets.token_hex(16),
     )
 
 

@@ -13,9 +13,10 @@
     announcements (SPDP) to the peer 127.0.0.1 on the well-known ports of participant
     indices 0..MaxAutoParticipantIndex (RTPS port mapping: 7400 + 250*domain + 10 + 2*index).
   - ParticipantIndex "auto": each process takes the first free index, so at most
-    MaxAutoParticipantIndex + 1 processes per domain can run on this machine (41 here:
-    a world, up to ~38 agents and a couple of tools).
-  - Domain ids up to 232 keep every port below 65536 with these settings.
+    MaxAutoParticipantIndex + 1 processes per domain can run on this machine (120 here:
+    a world, up to ~115 agents and a few tools). 119 is the largest index whose ports
+    (10 + 2*119 + 1 = 249) stay inside the domain's block of 250 ports.
+  - Domain ids up to 231 keep every port below 65536 with these settings.
 -->
 <CycloneDDS xmlns="https://cdds.io/config"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
@@ -29,7 +30,7 @@
     </General>
     <Discovery>
       <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>40</MaxAutoParticipantIndex>
+      <MaxAutoParticipantIndex>119</MaxAutoParticipantIndex>
       <Peers>
         <Peer address="127.0.0.1"/>
       </Peers>

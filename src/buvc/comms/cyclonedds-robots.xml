@@ -22,7 +22,7 @@
   3. <MaxAutoParticipantIndex>: the most DDS processes one machine runs in this domain
      minus one (a robot typically runs 1 buvc agent + a few ROS 2 nodes). Unicast discovery
      sends a packet to every (peer, index) pair, so keep it small on Wi-Fi.
-  4. Pick a ROS_DOMAIN_ID / domain id (0..232) not used by anybody else on the network.
+  4. Pick a ROS_DOMAIN_ID / domain id (0..231) not used by anybody else on the network.
 
   Everything outside the team's peer list is never contacted; traffic goes only to the
   listed addresses.

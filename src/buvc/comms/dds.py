@@ -72,8 +72,9 @@ CONFIGS: Mapping[str, str] = MappingProxyType(
     {"local": "cyclonedds-local.xml", "robots": "cyclonedds-robots.xml"}
 )
 
-#: Largest domain id whose RTPS ports (7400 + 250 * id + ...) fit below 65536.
-MAX_DOMAIN_ID = 232
+#: Largest domain id whose RTPS ports (7400 + 250 * id + 11 + 2 * index, participant
+#: indices up to 119 as in cyclonedds-local.xml) fit below 65536.
+MAX_DOMAIN_ID = 231
 
 _TAKE_BATCH = 256
 
@@ -192,7 +193,7 @@ class DdsTransport:
     Parameters
     ----------
     domain_id
-        DDS domain (ROS 2's ``ROS_DOMAIN_ID``), 0..232. Processes only talk within a domain.
+        DDS domain (ROS 2's ``ROS_DOMAIN_ID``), 0..231. Processes only talk within a domain.
     config
         ``"local"`` (default: loopback only, unicast discovery), ``"robots"``, a path to a
         Cyclone XML file, an XML string, or ``None`` (Cyclone defaults / ``CYCLONEDDS_URI``).
@@ -563,7 +564,7 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("echo", help="send back every message received (for tests)")
-    cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..232)")
+    cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..231)")
     cmd.add_argument("--config", default="local", help="local | robots | PATH (default local)")
     cmd.add_argument("--namespace", default="buvc")
     cmd.add_argument("--count", type=int, default=None, help="stop after N messages")

@@ -104,6 +104,11 @@ class SwarmPlan:
         Folder for ``metrics.json`` and ``summary.md``; no progress lines.
     join_lead
         Steps a joiner is announced before it enters (see :class:`~.world.World`).
+    secure
+        A keystore (``buvc keys``): every process uses DDS Security with its enclave.
+    session
+        A random token given to the children (in the environment, ``BUVC_SESSION``):
+        agents obey only controls from a writer carrying it, i.e. from this run's world.
     """
 
     scenario: str
@@ -121,6 +126,8 @@ class SwarmPlan:
     out: str | None = None
     quiet: bool = False
     join_lead: int = 0
+    secure: str | None = None
+    session: str | None = None
     python: str = field(default=sys.executable)
 
     @property
@@ -131,6 +138,8 @@ class SwarmPlan:
     def _common(self) -> list[str]:
         argv = [self.scenario, "--domain", str(self.domain), "--namespace", self.namespace,
                 "--config", "" if self.config is None else str(self.config)]
+        if self.secure:
+            argv += ["--secure", str(self.secure)]
         for o in self.overrides:
             argv += ["--set", o]
         return argv
@@ -158,7 +167,15 @@ class SwarmPlan:
         return [self.python, "-m", "buvc", "agent", "--id", str(robot_id), *self._common(),
                 "--drop", repr(self.drop), "--delay", f"{lo!r}:{hi!r}",
                 "--seed", str(self.seed * 1000 + robot_id), "--noise", repr(self.noise),
-                "--idle-timeout", "600", "--orphan-exit", "--quiet"]
+                "--roster", str(self.agents), "--idle-timeout", "600", "--orphan-exit",
+                "--quiet"]
+
+    def env(self) -> dict[str, str]:
+        """The children's environment (with the session token)."""
+        env = dict(os.environ)
+        if self.session:
+            env["BUVC_SESSION"] = self.session
+        return env
 
 
 def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> None:
@@ -221,13 +238,14 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
     procs: list[subprocess.Popen] = [] if started is None else started
     restore = _on_sigterm()
     try:
+        env = plan.env()
         world = subprocess.Popen(plan.world_argv(), stdout=subprocess.PIPE, text=True,
-                                 start_new_session=True)
+                                 start_new_session=True, env=env)
         procs.append(world)
         agents = []
         for i in range(plan.agents):
-            agents.append(subprocess.Popen(plan.agent_argv(i), stdout=subprocess.DEVNULL,
-                                           start_new_session=True))
+            agents.append(subprocess.Popen(plan.agent_argv(i), stdout=subprocess.PIPE,
+                                           text=True, start_new_session=True, env=env))
             procs.append(agents[-1])
         try:
             out, _ = world.communicate(timeout=timeout)
@@ -239,10 +257,45 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
         if not lines:
             raise SwarmError("swarm: the world process printed no summary")
         wait_all(agents, 5.0)  # they were sent Control("kill") at the end
-        return json.loads(lines[-1])
+        summary = json.loads(lines[-1])
+        summary["agents_rejected"] = _agent_rejections(agents)
+        if plan.out:
+            _add_to_metrics(plan.out, summary["agents_rejected"])
+        return summary
     finally:
         stop_processes(procs)
         restore()
+
+
+def _agent_rejections(agents: Sequence[subprocess.Popen]) -> dict[str, int]:
+    """The agents' rejected messages by reason, summed (from their last JSON line)."""
+    total: dict[str, int] = {}
+    for p in agents:
+        if p.poll() is None or p.stdout is None:
+            continue
+        try:
+            lines = [ln for ln in p.stdout.read().splitlines() if ln.startswith("{")]
+            counts = json.loads(lines[-1]).get("rejected", {}) if lines else {}
+        except (OSError, ValueError):
+            continue
+        for k, v in counts.items():
+            total[k] = total.get(k, 0) + int(v)
+    return dict(sorted(total.items()))
+
+
+def _add_to_metrics(out: str, counts: dict[str, int]) -> None:
+    """Add the agents' rejections to ``metrics.json`` (written by the world)."""
+    path = os.path.join(out, "metrics.json")
+    try:
+        with open(path, encoding="utf-8") as f:
+            metrics = json.load(f)
+    except (OSError, ValueError):
+        return
+    metrics.setdefault("summary", {})["agents_rejected"] = counts
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(metrics, f)
+    os.replace(tmp, path)
 
 
 def _on_sigterm():
@@ -269,15 +322,32 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
     Each step: send ``Control("kill")`` to robots whose crash is due, publish the poses,
     and wait until every live robot's command for this step has arrived or
     ``cmd_timeout`` seconds have passed (poses are re-sent every ``resend`` s to robots
-    that have not answered, since poses and commands are best effort). At the end it
-    sends ``Control("kill")`` to every agent. Returns ``False`` if the agents were not
-    all discovered within ``startup_timeout`` (then nothing ran).
+    that have not answered, since poses and commands are best effort). Every command is
+    checked first (:func:`buvc.runtime.validate.check_command`): a rejected one is
+    counted in ``world.rejected`` and the robot waits for a valid one. A failing DDS call
+    is counted (``dds_error``) and the step goes on. At the end it sends
+    ``Control("kill")`` to every agent. Returns ``False`` if the agents were not all
+    discovered within ``startup_timeout`` (then nothing ran).
     """
+    from cyclonedds.core import DDSException
+
+    from .validate import Limits, check_command
+
     dt = world.scenario.controller.dt
+    limits = Limits.from_scenario(world.scenario, joiners=world.n - world.scenario.robots.n)
+    rejected = world.rejected
     due = {}
     for i, t in kills:
         due.setdefault(step_of(t, dt), []).append(int(i))
     count = world.n if agents is None else agents
+
+    def call(fn, *args):
+        try:
+            return fn(*args)
+        except DDSException:
+            rejected.add("dds_error")
+            return None
+
     if count and not transport.wait_for_peers(count, timeout=startup_timeout,
                                               topics=("pose", "cmd")):
         return False
@@ -286,27 +356,36 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
             break
         world.begin_step()
         for i in due.get(world.step, ()):
-            transport.publish(Control("kill", i, world.time))
+            call(transport.publish, Control("kill", i, world.time))
             world.events.append(f"k={world.step}: robot {i} sent kill")
         poses = {p.id: p for p in world.poses()}
         for p in poses.values():
-            transport.publish(p)
+            call(transport.publish, p)
         got: dict[int, Command] = {}
         start = time.monotonic()
         resend_at = start + resend
         while len(got) < len(poses) and (now := time.monotonic()) < start + cmd_timeout:
-            if transport.wait(max(min(resend_at, start + cmd_timeout) - now, 0.0)):
-                for msg in transport.poll():
-                    if isinstance(msg, Command) and msg.seq == world.step and msg.id in poses:
+            if call(transport.wait, max(min(resend_at, start + cmd_timeout) - now, 0.0)):
+                for msg in call(transport.poll) or ():
+                    if not isinstance(msg, Command):
+                        continue
+                    if msg.id not in poses or msg.id in got:
+                        continue  # not expected now, or answered already
+                    if msg.seq != world.step:  # late answers are normal; never replayed
+                        rejected.add("seq_jump" if msg.seq > world.step else None)
+                        continue
+                    reason = check_command(msg, limits, world.time)
+                    rejected.add(reason)
+                    if reason is None:
                         got[msg.id] = msg
             if time.monotonic() >= resend_at:
                 for i in set(poses) - set(got):
-                    transport.publish(poses[i])
+                    call(transport.publish, poses[i])
                 resend_at += resend
         world.finish_step(got)
         if progress is not None:
             progress(world)
-    transport.publish(Control("kill", ALL_ROBOTS, world.time))
+    call(transport.publish, Control("kill", ALL_ROBOTS, world.time))
     return True
 
 

@@ -27,7 +27,8 @@ one, ``d = (s - L) mod 2³²``. ``s`` is accepted if ``1 <= d <= max_jump`` (thi
 includes the wrap from 2³² − 1 to 0). A *restart* is also accepted: ``s <= max_jump``
 while ``L > s + max_jump`` (a robot whose counter began again at 0), or any ``s`` once
 nothing was accepted from the sender for ``reset_after`` seconds. Anything else is
-``"seq_old"`` (``d = 0`` or ``d > 2³¹``: a duplicate or older sample) or
+``"duplicate"`` (``d = 0``: dropped but not counted as a rejection), ``"seq_old"``
+(``d > 2³¹``: an older sample) or
 ``"seq_jump"`` (a leap forward, e.g. a forger's ``seq + 1000`` or ``2³² − 1``).
 
 Examples
@@ -44,7 +45,7 @@ True
 >>> check_seq(SeqState(), 0, 2**32 - 1, now=0.0, limits=lim)[0]
 >>> seen = SeqState(((0, 10, 0.0),))
 >>> [check_seq(seen, 0, s, now=0.1, limits=lim)[0] for s in (11, 10, 1010, 2**32 - 1)]
-[None, 'seq_old', 'seq_jump', 'seq_old']
+[None, 'duplicate', 'seq_jump', 'seq_old']
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ from ..comms.messages import ALL_ROBOTS, CONTROL_KINDS, Command, Control, Pose, 
 
 #: Every reason a message can be rejected for (and ``"decode"``: not a valid sample).
 REASONS = ("decode", "not_finite", "unknown_id", "out_of_bounds", "too_fast", "radius",
-           "uncertainty", "stamp", "seq_old", "seq_jump", "wrong_sender", "bad_control")
+           "uncertainty", "stamp", "seq_old", "seq_jump", "wrong_sender", "bad_control",
+           "dds_error")
 
 _WRAP = 2**32
 
@@ -171,8 +173,18 @@ def _stamp_ok(stamp: float, now: float, limits: Limits) -> bool:
     return now - limits.stamp_window <= stamp <= now + limits.future
 
 
-def check_state(msg: RobotState, limits: Limits, now: float) -> str | None:
-    """Why a neighbour's :class:`RobotState` must be dropped, or ``None``."""
+def _step_ok(seq: int, stamp: float, step_dt: float | None) -> bool:
+    # In a world-driven run seq is the world's step and stamp its time, seq * dt.
+    return step_dt is None or abs(seq * step_dt - stamp) <= 0.5 * step_dt
+
+
+def check_state(msg: RobotState, limits: Limits, now: float,
+                step_dt: float | None = None) -> str | None:
+    """Why a neighbour's :class:`RobotState` must be dropped, or ``None``.
+
+    ``step_dt``: the run is driven by a world whose step ``k`` is at time ``k dt``, so a
+    state's ``seq`` and ``stamp`` must agree (``"seq_jump"`` otherwise).
+    """
     if not _finite(*msg.position, *msg.velocity, msg.radius, msg.uncertainty, msg.stamp):
         return "not_finite"
     if msg.id not in limits.roster:
@@ -197,12 +209,16 @@ def check_state(msg: RobotState, limits: Limits, now: float) -> str | None:
         return "too_fast"
     if not _stamp_ok(msg.stamp, now, limits):
         return "stamp"
+    if not _step_ok(msg.seq, msg.stamp, step_dt):
+        return "seq_jump"
     return None
 
 
-def check_pose(msg: Pose, limits: Limits, now: float | None = None) -> str | None:
+def check_pose(msg: Pose, limits: Limits, now: float | None = None,
+               step_dt: float | None = None) -> str | None:
     """Why a :class:`Pose` must be dropped, or ``None`` (``now=None``: no stamp check,
-    for an agent that has no clock of its own before its first pose)."""
+    for an agent that has no clock of its own before its first pose; ``step_dt``: as
+    for :func:`check_state`)."""
     if not _finite(*msg.position, *msg.velocity, msg.heading, msg.stamp):
         return "not_finite"
     if msg.id not in limits.roster:
@@ -213,6 +229,8 @@ def check_pose(msg: Pose, limits: Limits, now: float | None = None) -> str | Non
         return "too_fast"
     if now is not None and not _stamp_ok(msg.stamp, now, limits):
         return "stamp"
+    if not _step_ok(msg.seq, msg.stamp, step_dt):
+        return "seq_jump"
     return None
 
 
@@ -260,7 +278,9 @@ def check_seq(state: SeqState, sender: int, seq: int, now: float,
         restart = (seq <= limits.max_jump and prev > seq + limits.max_jump) or \
             now - when >= limits.reset_after
         if not (1 <= d <= limits.max_jump or restart):
-            return ("seq_old" if d == 0 or d > _WRAP // 2 else "seq_jump"), state
+            if d == 0:
+                return "duplicate", state
+            return ("seq_old" if d > _WRAP // 2 else "seq_jump"), state
     return None, state.with_(sender, seq, now)
 
 
@@ -287,8 +307,9 @@ class Rejections(Counter):
     """
 
     def add(self, reason: str | None, count: int = 1) -> None:
-        """Count one rejection for ``reason`` (``None``: accepted, nothing counted)."""
-        if reason is not None and count:
+        """Count one rejection for ``reason`` (``None``: accepted; ``"duplicate"``, a
+        sample seen already, e.g. re-sent with a late step: dropped, not counted)."""
+        if reason is not None and reason != "duplicate" and count:
             self[reason] += count
 
     def merge(self, other: Mapping[str, int] | Iterable[tuple[str, int]]) -> None:

@@ -48,6 +48,7 @@ from ..scenario import Scenario
 from ..sim import COST_SETTLED, KEEP_ALL_PARTITIONS, STABLE_ITERATIONS, STALL_ITERATIONS
 from .agent import TIMEOUT_STEPS, robot_parameters
 from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
+from .validate import Rejections
 
 _NO_CELL = np.zeros((0, 2))
 
@@ -192,6 +193,8 @@ class World:
         self._part_iters: list[int] = []
         self._part_ids: list[tuple[int, ...]] = []
         self.events: list[str] = []
+        #: Received messages dropped by validation, by reason (buvc.runtime.validate).
+        self.rejected = Rejections()
         self.step = 0
         self._stable = self._still = self._clipped = 0
         self.converged = self.stalled = self.done = False
@@ -420,14 +423,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default=None)
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--orphan-exit", action="store_true")
+    parser.add_argument("--secure", default=None, metavar="KEYS")
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
         from ..comms.dds import DdsTransport
 
+        session = os.environ.get("BUVC_SESSION")
+        roster = range(scenario.robots.n + len(args.join))
         transport = DdsTransport(args.domain, args.config or None,
                                  topics=("control", "pose", "cmd"),
-                                 namespace=args.namespace, name="buvc-world")
+                                 namespace=args.namespace, name="buvc-world",
+                                 secure=args.secure, roster=roster,
+                                 session=session.encode() if session else None)
     except SystemExit as e:
         return int(e.code or 0)
     except (BuvcError, OSError, ValueError) as e:

@@ -1,0 +1,182 @@
+"""One agent process's loop over a transport (``buvc agent``): receive, validate, step, send.
+
+:func:`serve` answers the world's pose for each step with a command (lock-step: the
+world waits for every live agent). Everything received is first checked by
+:mod:`buvc.runtime.validate`; a rejected message changes nothing and is counted by
+reason (:class:`AgentReport`). Controls are obeyed only when valid (and, over DDS, only
+from the run's own world: the transport checks the sender).
+
+An agent whose world is gone exits by itself: after ``world_timeout`` seconds (wall
+clock) without a pose *once it has had one*, or ``idle_timeout`` seconds without any
+pose at all (an agent started before its world).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+from ..comms.messages import Command, Control, Pose, RobotState
+from ..scenario import Scenario
+from .agent import AgentSettings, AgentState, FaultyLink, agent_step, announce, expected_ids
+from .validate import (
+    Limits,
+    Rejections,
+    SeqState,
+    check_control,
+    check_pose,
+    check_seq,
+    check_state,
+)
+
+
+@dataclass
+class AgentReport:
+    """What an agent process did (printed as JSON by ``buvc agent`` when it stops).
+
+    Attributes
+    ----------
+    why
+        ``"kill"``, ``"stop"``, ``"world_gone"``, ``"idle"`` or ``"orphan"``.
+    steps
+        Commands computed.
+    rejected
+        Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
+    """
+
+    why: str = ""
+    steps: int = 0
+    rejected: Rejections = field(default_factory=Rejections)
+
+    def as_dict(self, robot_id: int) -> dict:
+        return {"id": int(robot_id), "stopped": self.why, "steps": self.steps,
+                "rejected": self.rejected.as_dict()}
+
+
+def serve(
+    transport,
+    scenario: Scenario,
+    engine,
+    state: AgentState,
+    settings: AgentSettings | None = None,
+    link: FaultyLink | None = None,
+    state_wait: float = 0.2,
+    idle_timeout: float = 120.0,
+    parent_pid: int | None = None,
+    *,
+    limits: Limits | None = None,
+    world_timeout: float = 5.0,
+    report: AgentReport | None = None,
+) -> str:
+    """Run one agent over a transport until told to stop; returns why it stopped.
+
+    A repeated pose (the world re-sends when a command is late) gets the same command
+    again. Before computing, the agent waits up to ``state_wait`` seconds (wall clock)
+    for this step's state from each neighbour it expects; on its first step it listens
+    that long in any case.
+
+    Parameters
+    ----------
+    limits
+        What a valid message is (default: :meth:`Limits.from_scenario`, no joiners).
+    world_timeout
+        Exit (``"world_gone"``) after this many seconds without a pose, once poses came.
+    report
+        Filled in with the counts (rejections by reason, steps, why it stopped).
+
+    Returns
+    -------
+    str
+        ``"kill"`` (a valid ``Control("kill")`` for it or all), ``"world_gone"``,
+        ``"idle"`` (no pose at all for ``idle_timeout`` s), or ``"orphan"`` (the
+        parent process ``parent_pid`` died).
+    """
+    settings = AgentSettings() if settings is None else settings
+    link = FaultyLink() if link is None else link
+    limits = Limits.from_scenario(scenario) if limits is None else limits
+    report = AgentReport() if report is None else report
+    rejected = report.rejected
+    me = state.id
+    last_seq = -1
+    answer: tuple[RobotState, Command] | None = None
+    pending: Pose | None = None
+    clock: float | None = None  # world time of the newest accepted pose
+    seen = SeqState()       # neighbours' states (times: world clock)
+    world_seq = SeqState()  # our poses (times: this process's monotonic clock)
+    dt = float(scenario.controller.dt)
+    started = heard = time.monotonic()
+
+    def drain() -> str | None:
+        nonlocal pending, seen, world_seq
+        for msg in transport.poll():
+            if isinstance(msg, Control):
+                reason = check_control(msg, limits)
+                rejected.add(reason)
+                if reason is None and msg.applies_to(me) and msg.kind == "kill":
+                    return "kill"
+            elif isinstance(msg, Pose):
+                if msg.id != me:
+                    continue  # another robot's pose on a shared topic: not for us
+                reason = check_pose(msg, limits, clock, step_dt=dt)
+                if reason is None and msg.seq != last_seq:  # a re-sent pose is fine
+                    reason, world_seq = check_seq(world_seq, me, msg.seq, time.monotonic(),
+                                                  limits)
+                rejected.add(reason)
+                if reason is None and (pending is None or _newer(msg.seq, pending.seq)):
+                    pending = msg
+            elif isinstance(msg, RobotState) and msg.id != me:
+                now = msg.stamp if clock is None else clock  # no clock before a pose
+                reason = check_state(msg, limits, now, step_dt=dt)
+                if reason is None:
+                    reason, seen = check_seq(seen, msg.id, msg.seq, now, limits)
+                rejected.add(reason)
+                if reason is None:
+                    link.receive(msg)
+        return None
+
+    while True:
+        if parent_pid is not None and os.getppid() != parent_pid:
+            return _stop(report, "orphan")
+        idle = time.monotonic() - heard
+        if clock is not None and idle > world_timeout:
+            return _stop(report, "world_gone")
+        if clock is None and time.monotonic() - started > idle_timeout:
+            return _stop(report, "idle")
+        transport.wait(0.1)
+        if (why := drain()) is not None:
+            return _stop(report, why)
+        if pending is None:
+            continue
+        pose, pending = pending, None
+        heard = time.monotonic()
+        clock = pose.stamp
+        if pose.seq == last_seq and answer is not None:
+            for msg in answer:
+                transport.publish(msg)
+            continue
+        mine = announce(state, pose)
+        transport.publish(mine)
+        expected = expected_ids(state, pose, scenario, settings)
+        deadline = time.monotonic() + state_wait
+        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
+                (left := deadline - time.monotonic()) > 0:
+            transport.wait(left)
+            if (why := drain()) is not None:
+                return _stop(report, why)
+        states = link.release(pose.stamp)
+        state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
+                                          settings)
+        transport.publish(command)
+        report.steps += 1
+        answer, last_seq = (mine, command), pose.seq
+
+
+def _newer(a: int, b: int) -> bool:
+    """Whether sequence number ``a`` is after ``b`` (modulo 2³²)."""
+    return 0 < (a - b) % 2**32 < 2**31
+
+
+def _stop(report: AgentReport, why: str) -> str:
+    report.why = why
+    return why
