@@ -7,6 +7,8 @@
 - ``listen``: DDS topic names to read; the samples received are counted by ``stamp``
   (each sender in a test uses its own stamp);
 - ``send``: ``[[dds_topic, message_topic, {fields}], ...]`` written every 50 ms;
+- ``race``: ``[[pose_topic, cmd_topic, {fields}], ...]``: answer every pose of robot
+  ``fields["id"]`` at once with a command of these fields (racing the real agent);
 - ``interval``: seconds between writes (default 0.05).
 
 It prints one JSON line: ``{"created": {...}, "received": {...}, "sent": N}`` where
@@ -60,23 +62,37 @@ def main(spec: dict) -> dict:
             continue
         sample = types[kind](**{k: v for k, v in fields.items()})
         writers.append((w, sample, TOPICS[kind]))
+    racers = []
+    for pose_name, cmd_name, fields in spec.get("race", []):
+        pose_reader = DataReader(participant, topic_of(pose_name, "pose"),
+                                 qos=DEFAULT_QOS["pose"].qos())
+        w = DataWriter(participant, topic_of(cmd_name, "cmd"), qos=DEFAULT_QOS["cmd"].qos())
+        racers.append((pose_reader, w, fields))
     received: dict[str, dict[str, int]] = {name: {} for name in readers}
     sent = 0
     end = time.monotonic() + min(float(spec.get("seconds", 3.0)), 30.0)
     interval = float(spec.get("interval", 0.05))
+    next_send = time.monotonic()
     while time.monotonic() < end:
-        for w, sample, _ in writers:
-            try:
-                w.write(sample)
-                sent += 1
-            except DDSException:
-                pass
+        if time.monotonic() >= next_send:
+            next_send += interval
+            for w, sample, _ in writers:
+                try:
+                    w.write(sample)
+                    sent += 1
+                except DDSException:
+                    pass
+        for pose_reader, w, fields in racers:
+            for s in pose_reader.take(N=256):
+                if not isinstance(s, InvalidSample) and s.id == fields["id"]:
+                    w.write(types["cmd"](**{**fields, "seq": s.seq, "stamp": s.stamp}))
+                    sent += 1
         for name, r in readers.items():
             for s in r.take(N=256):
                 if not isinstance(s, InvalidSample):  # count by stamp: who sent it
                     key = repr(s.stamp)
                     received[name][key] = received[name].get(key, 0) + 1
-        time.sleep(interval)
+        time.sleep(0.005)
     del domain
     return {"created": created, "received": received, "sent": sent}
 

@@ -63,7 +63,8 @@ def test_far_and_old_neighbours_are_left_out(paper6):
     new, _, _ = agent_step(me, Pose(0, (1.0, 1.0), stamp=5.0, seq=50), [near, far, old], 5.0,
                            sc, eng, AgentSettings(timeout=2.0))
     assert new.known == (1,)
-    assert [n.state.id for n in new.neighbours] == [1, 2]  # the old one is forgotten
+    # The old one is no coverage neighbour any more, but is remembered (as an obstacle).
+    assert [n.state.id for n in new.neighbours] == [1, 2, 3]
 
 
 def _box_scenario(**controller):

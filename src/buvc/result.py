@@ -168,12 +168,22 @@ class SwarmResult(RunResult):
         Message statistics of the agents' link (in-memory runs), or ``None``.
     partition_ids
         The robot ids of each of :attr:`partitions` (their rows).
+    rejected
+        Received messages the world dropped, by reason (``buvc.runtime.validate``).
+    guarded
+        Commands the world's actuator guard changed, by reason (``buvc.runtime.guard``).
+    alive_at_end
+        The robots in the world when the run ended (the summary's ``alive``; default:
+        those of the last recorded row).
     """
 
     alive: np.ndarray | None = None
     events: tuple[str, ...] = ()
     messages: Mapping | None = None
     partition_ids: tuple[tuple[int, ...], ...] = ()
+    rejected: Mapping | None = None
+    guarded: Mapping | None = None
+    alive_at_end: tuple[int, ...] | None = None
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -196,9 +206,12 @@ class SwarmResult(RunResult):
         s = super().summary()
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
+        s["alive"] = (list(self.alive_at_end) if self.alive_at_end is not None
+                      else [int(i) for i in np.flatnonzero(self.alive[-1])])
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
+        s["rejected"] = dict(self.rejected or {})
+        s["guarded"] = dict(self.guarded or {})
         return s
 
     def metrics(self) -> dict:

@@ -29,6 +29,14 @@ place the neighbour can be. The *target* comes from the nominal cell (true radii
 the last known positions): inflating it would move the centroid with every lost
 message, and a team would never settle. With fresh information both cells coincide
 and the agent computes exactly what the centralized simulation computes.
+
+**Silent robots.** The agent knows the team's roster from the scenario. A robot it has
+never heard from is where it started, grown by ``v_max t``. A robot silent for longer
+than the timeout is no longer a coverage neighbour (its region is re-covered), but it
+is never forgotten: its body at its last known position stays an obstacle of the safety
+cell, since a crashed robot still stands where it stopped. (A robot that is alive but
+unheard for longer than the timeout may have moved on; the world's actuator guard,
+:mod:`buvc.runtime.guard`, is the last line against contact then.)
 """
 
 from __future__ import annotations
@@ -104,6 +112,9 @@ class AgentState:
     area, clipped, known
         Diagnostics of the last step: own cell's area, whether the step was shortened
         (or held) for safety, and the ids used in the cell.
+    roster
+        ``(id, x, y, r, lambda)`` of the scenario's team at the start: a robot never
+        heard from is assumed there, grown by what it can have moved since.
     """
 
     id: int
@@ -115,6 +126,7 @@ class AgentState:
     area: float = 0.0
     clipped: bool = False
     known: tuple[int, ...] = ()
+    roster: tuple[tuple[int, float, float, float, float], ...] = ()
 
     @classmethod
     def initial(
@@ -126,8 +138,12 @@ class AgentState:
     ) -> AgentState:
         """A fresh agent for robot ``robot_id`` (radius and lambda from the scenario)."""
         r, lam = robot_parameters(scenario, robot_id)
+        team = scenario.robots
+        roster = tuple((i, float(team.positions[i, 0]), float(team.positions[i, 1]),
+                        float(team.radii[i]), float(team.uncertainties[i]))
+                       for i in range(team.n))
         return cls(int(robot_id), r if radius is None else float(radius),
-                   lam if uncertainty is None else float(uncertainty))
+                   lam if uncertainty is None else float(uncertainty), roster=roster)
 
 
 def robot_parameters(scenario: Scenario, robot_id: int) -> tuple[float, float]:
@@ -187,6 +203,19 @@ def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale:
     return v[0, : count[0]]
 
 
+def _closest_in(polygon: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """``targets`` (one row) moved to the closest point of ``polygon`` if outside it."""
+    import shapely
+    from shapely.ops import nearest_points
+
+    poly = shapely.Polygon(polygon)
+    point = shapely.Point(targets[0])
+    if not poly.is_valid or poly.covers(point):
+        return targets
+    near = nearest_points(poly, point)[0]
+    return np.array([[near.x, near.y]])
+
+
 def agent_step(
     state: AgentState,
     own_pose: Pose,
@@ -238,15 +267,26 @@ def agent_step(
     mine = announce(state, own_pose)
     table = merge(state.neighbours, neighbour_states, state.id)
     limit = timeout_of(settings, scenario)
-    table = tuple(n for n in table if now - n.state.stamp <= limit)
+    heard = {n.state.id for n in table}
+    # Robots of the roster never heard from are where they started, grown by what they
+    # can have moved since (their "state" is the start, at time 0).
+    unheard = tuple(Neighbour(RobotState(i, (x, y), radius=r, uncertainty=lam))
+                    for i, x, y, r, lam in state.roster if i != state.id and i not in heard)
     v_max = ctrl.max_speed if settings.max_speed is None else settings.max_speed
     rc = np.inf if cells.communication_range is None else float(cells.communication_range)
-    chosen, grow = [], []
-    for n in table:
+    chosen, grow, silent = [], [], []
+    for n in (*table, *unheard):
         s = n.state
+        near = np.hypot(s.position[0] - p[0], s.position[1] - p[1])
+        if now - s.stamp > limit:
+            # Silent beyond the timeout: no longer a coverage neighbour, but its body is
+            # still an obstacle (a crashed robot stands where it stopped).
+            if near <= rc + s.radius + state.radius:
+                silent.append(s)
+            continue
         extra = v_max * max(now - s.stamp, 0.0)
         extra += settings.noise * (state.uncertainty + s.uncertainty)
-        if np.hypot(s.position[0] - p[0], s.position[1] - p[1]) <= rc + extra:
+        if near <= rc + extra:
             chosen.append(n)
             grow.append(extra)
     positions = np.array([p, *(n.state.position for n in chosen)], float).reshape(-1, 2)
@@ -262,11 +302,25 @@ def agent_step(
     local = scenario.replace(robots=robots)
     targets, _ = choose_targets(local, part, positions, previous, rows=(0,))
     stale = [k for k, g in enumerate(grow, start=1) if g > 0]
+    if silent:  # the obstacles join as extra rows, grown by the positioning noise only
+        k0 = len(positions)
+        obstacles = Robots(np.vstack([positions, [s.position for s in silent]]),
+                           np.concatenate([radii, [s.radius for s in silent]]),
+                           np.concatenate([lambdas, [s.uncertainty for s in silent]]))
+        stale += list(range(k0, k0 + len(silent)))
+        grow = [*grow, *(settings.noise * (state.uncertainty + s.uncertainty) for s in silent)]
+    else:
+        obstacles = robots
     if stale:
-        safe_part = replace(part, polygons=(_grown_cell(part.polygons[0], robots, cells, stale,
-                                                        np.array(grow)[np.array(stale) - 1]),))
+        rows = np.array(stale)
+        safe_part = replace(part, polygons=(_grown_cell(part.polygons[0], obstacles, cells, stale,
+                                                        np.array(grow)[rows - 1]),))
     else:
         safe_part = part
+    if silent and len(safe_part.polygons[0]) >= 3:
+        # A target behind a silent robot's body cannot be reached: aim at the closest
+        # point of the safety cell instead (so the robot settles beside the obstacle).
+        targets = _closest_in(safe_part.polygons[0], targets)
     motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
                          np.array([own_pose.heading], float))
     listening = state.steps < settings.listen_steps

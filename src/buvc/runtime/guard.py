@@ -86,8 +86,13 @@ def min_distance(p: np.ndarray, s: np.ndarray, q: np.ndarray, u: np.ndarray) -> 
     return np.hypot(*(d0 + t[:, None] * dv).T)
 
 
-def _limit_motion(vel, prev, headings, limits: ActuatorLimits, why: dict[str, int]):
-    vel = np.array(vel, float, copy=True)
+def limit_motion(velocities: np.ndarray, limits: ActuatorLimits, why: dict[str, int], *,
+                 previous: np.ndarray | None = None,
+                 headings: np.ndarray | None = None) -> np.ndarray:
+    """``velocities`` made finite and within the turn-rate, acceleration and speed limits
+    (each change counted in ``why``); contacts are :func:`separate`'s."""
+    vel = np.array(velocities, float, copy=True)
+    prev, headings = previous, headings
     bad = ~np.isfinite(vel).all(axis=1)
     vel[bad] = 0.0
     _count(why, "not_finite", bad)
@@ -137,45 +142,21 @@ def _touching(pos, steps, radii, rows):
     return list(zip(a[bad].tolist(), b[bad].tolist(), strict=True))
 
 
-def guard_velocities(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray,
-                     limits: ActuatorLimits, *, previous: np.ndarray | None = None,
-                     headings: np.ndarray | None = None,
-                     holding: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, int]]:
-    """The velocities to execute for one step of every live robot, and why any changed.
-
-    Parameters
-    ----------
-    velocities
-        ``(n, 2)`` commanded velocities (any values, NaN included).
-    positions, radii
-        True positions and radii of the same ``n`` robots.
-    limits
-        The physical limits.
-    previous
-        ``(n, 2)`` velocities of the previous step (for the acceleration limit).
-    headings
-        ``(n,)`` headings (for the turn-rate limit of unicycles).
-    holding
-        ``(n,)`` robots that hold still this step anyway (no command): they are
-        obstacles here and never counted as clipped.
-
-    Returns
-    -------
-    velocities, reasons
-        The safe velocities and ``{reason: robots changed}``.
-    """
-    why: dict[str, int] = {}
+def separate(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray, dt: float,
+             why: dict[str, int], *, holding: np.ndarray | None = None) -> np.ndarray:
+    """``velocities`` shortened (pairwise, by bisection) so that no two robots touch
+    during the step; ``holding`` robots (obstacles, wrecks) do not move at all."""
     pos = np.asarray(positions, float)
     radii = np.asarray(radii, float)
-    vel = _limit_motion(velocities, previous, headings, limits, why)
+    vel = np.array(velocities, float, copy=True)
     if holding is not None:
         vel[np.asarray(holding, bool)] = 0.0
-    steps = vel * limits.dt
+    steps = vel * dt
     rows = np.flatnonzero(np.hypot(*steps.T) > 0)
-    movers = np.arange(len(pos))
+    everyone = np.arange(len(pos))
     shortened = np.zeros(len(pos), bool)
     for _ in range(len(pos) + 1):
-        pairs = _touching(pos, steps, radii, movers)
+        pairs = _touching(pos, steps, radii, everyone)
         if not pairs:
             break
         for a, b in pairs:
@@ -190,8 +171,42 @@ def guard_velocities(velocities: np.ndarray, positions: np.ndarray, radii: np.nd
             shortened[[a, b]] = True
     else:  # pragma: no cover - every round shrinks; all-zero steps never touch
         steps[:] = 0.0
-    _count(why, "contact", shortened & (np.isin(np.arange(len(pos)), rows)))
-    return np.where(shortened[:, None], steps / limits.dt, vel), why
+        shortened[:] = True
+    _count(why, "contact", shortened & np.isin(everyone, rows))
+    return np.where(shortened[:, None], steps / dt, vel)
+
+
+def guard_velocities(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray,
+                     limits: ActuatorLimits, *, previous: np.ndarray | None = None,
+                     headings: np.ndarray | None = None,
+                     holding: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, int]]:
+    """The velocities to execute for one step of every robot, and why any changed
+    (:func:`limit_motion` then :func:`separate`).
+
+    Parameters
+    ----------
+    velocities
+        ``(n, 2)`` commanded velocities (any values, NaN included).
+    positions, radii
+        True positions and radii of the same ``n`` robots.
+    limits
+        The physical limits.
+    previous
+        ``(n, 2)`` velocities of the previous step (for the acceleration limit).
+    headings
+        ``(n,)`` headings (for the turn-rate limit of unicycles).
+    holding
+        ``(n,)`` robots that hold still this step anyway (no command, or a wreck): they
+        are obstacles here.
+
+    Returns
+    -------
+    velocities, reasons
+        The safe velocities and ``{reason: robots changed}``.
+    """
+    why: dict[str, int] = {}
+    vel = limit_motion(velocities, limits, why, previous=previous, headings=headings)
+    return separate(vel, positions, radii, limits.dt, why, holding=holding), why
 
 
 def _scaled(steps: np.ndarray, pair: tuple[int, int], factor: float) -> np.ndarray:

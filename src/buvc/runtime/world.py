@@ -38,17 +38,26 @@ import numpy as np
 
 from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
-from ..core import Recorder, StopState, safe_steps, update_stop
+from ..core import Recorder, StopState, choose_targets, safe_steps, update_stop
 from ..engine import make_engine
 from ..metrics import clearances
 from ..result import SwarmResult, nan_to_none
 from ..robots import Robots
 from ..scenario import Scenario
 from .agent import TIMEOUT_STEPS, robot_parameters
+from .guard import ActuatorLimits, limit_motion, separate
 from .swarm import parse_join, parse_kill, progress_printer, serve_world, step_of
 from .validate import Rejections
 
 __all__ = ["SwarmResult", "World", "main"]
+
+
+def _gap_to(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarray) -> float:
+    """Smallest gap between the discs ``(p, r)`` and the discs ``(q, s)``."""
+    if not len(p) or not len(q):
+        return float("inf")
+    d = np.hypot(*(p[:, None, :] - q[None, :, :]).transpose(2, 0, 1))
+    return float((d - r[:, None] - s[None, :]).min())
 
 
 @dataclass(frozen=True)
@@ -122,6 +131,15 @@ class World:
         self.events: list[str] = []
         #: Received messages dropped by validation, by reason (buvc.runtime.validate).
         self.rejected = Rejections()
+        #: Commands the actuator guard changed, by reason (buvc.runtime.guard).
+        self.guarded = Rejections()
+        self._limits = ActuatorLimits.from_controller(scenario.controller)
+        self._before = self._pos.copy()  # positions at the previous step
+        # How far the world's own targets may be from the team's when it converges: ten
+        # tolerances (the agents' targets also keep clear of wrecks, which the world's
+        # partition leaves out), plus R_u * lambda (noisy poses move the agents' targets).
+        self._true_tolerance = 10 * scenario.stop.tolerance + self._noise * float(
+            np.max(self.uncertainties, initial=0.0))
         self.step = 0
         self._clipped = 0
         self._t0 = time.perf_counter()
@@ -222,13 +240,36 @@ class World:
         part = self.engine.partition(robots, self.scenario.cells)
         sample = self._rec.record(robots, self._head[live], self._target[live], part,
                                   self._clipped, alive=self._alive)
-        hold = self.step < self._changed + self._holdoff
+        # Wrecks (removed robots) are still bodies: the true gap counts them.
+        wrecks = self.wrecks
+        if wrecks:
+            gap = _gap_to(self._pos[live], self.radii[live], self._pos[wrecks],
+                          self.radii[wrecks])
+            rows = self._rec.rows["pair_gaps"]
+            rows[-1] = min(rows[-1], gap)
+        # Convergence is judged against the targets the world itself computes from the
+        # true positions, not only the ones the agents command: a team misled (a
+        # phantom, total loss) may well reach its own targets and stand still.
+        hold = self.step < self._changed + self._holdoff or \
+            self._true_error(robots, part, live) >= self._true_tolerance
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
             self._rec.keep_last()
             return True
         self._advance(live, cmds)
         return False
+
+    def _true_error(self, robots: Robots, part, live: list[int]) -> float:
+        """Mean distance of the live robots to the targets of the world's own partition."""
+        local = self.scenario.replace(robots=robots)
+        previous = self._before[live]
+        targets, _ = choose_targets(local, part, self._pos[live], previous)
+        return float(np.hypot(*(self._pos[live] - targets).T).mean())
+
+    @property
+    def wrecks(self) -> list[int]:
+        """Ids of the removed robots: their bodies stay where they stopped."""
+        return [int(i) for i in np.flatnonzero(self._entered & ~self._alive)]
 
     def _advance(self, live: list[int], cmds: Mapping[int, Command]) -> None:
         ctrl = self.scenario.controller
@@ -241,6 +282,11 @@ class World:
         for k, i in enumerate(live):
             if has[k]:
                 vel[k] = cmds[i].velocity
+        # The actuator guard (buvc.runtime.guard): finite, within the limits ...
+        why: dict[str, int] = {}
+        unicycle = ctrl.type == "unicycle"
+        vel[has] = limit_motion(vel[has], self._limits, why, previous=self._vel[idx][has],
+                                headings=self._head[idx][has] if unicycle else None)
         steps = vel * ctrl.dt
         # Obstacle safety from the true position; only robots a step away from the
         # boundary can touch it (the ray cast is the expensive part).
@@ -250,6 +296,16 @@ class World:
         steps[near], wall[near] = safe_steps(env, self._pos[idx[near]], steps[near],
                                              self.radii[idx[near]], margin=0.0)
         vel[wall] = steps[wall] / ctrl.dt
+        self._before = self._pos.copy()
+        # ... and no contact with another robot or a wreck, whatever was commanded.
+        wrecks = np.array(self.wrecks, dtype=int)
+        every = np.concatenate([idx, wrecks])
+        moving = np.concatenate([vel, np.zeros((len(wrecks), 2))])
+        holding = np.concatenate([~has, np.ones(len(wrecks), bool)])
+        vel = separate(moving, self._pos[every], self.radii[every], ctrl.dt, why,
+                       holding=holding)[: len(idx)]
+        steps = vel * ctrl.dt
+        self.guarded.merge(why)
         off = np.hypot(*(steps - want).T) > 1e-9 * np.hypot(*want.T) + 1e-15
         self._clipped = int(np.count_nonzero(has & (wall | off)))
         self._pos[idx] += steps
@@ -269,7 +325,10 @@ class World:
         team = Robots(self._start, self.radii, self.uncertainties)
         return self._rec.result(self._stop, self.step, time.perf_counter() - self._t0,
                                 scenario=self.scenario.replace(robots=team),
-                                events=tuple(self.events), messages=messages)
+                                events=tuple(self.events), messages=messages,
+                                rejected=self.rejected.as_dict(),
+                                guarded=self.guarded.as_dict(),
+                                alive_at_end=tuple(self.live))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -278,6 +337,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Prints the run's summary as one JSON line on stdout; bad arguments give one error
     line on stderr and exit status 2; agents not discovered in time give status 1.
     """
+    from cyclonedds.core import DDSException
+
     from ..config import load
     from ..errors import BuvcError
 
@@ -303,6 +364,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
+        _check_args(args, scenario)
         from ..comms.dds import DdsTransport
 
         session = os.environ.get("BUVC_SESSION")
@@ -314,25 +376,61 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  session=session.encode() if session else None)
     except SystemExit as e:
         return int(e.code or 0)
-    except (BuvcError, OSError, ValueError) as e:
+    except (BuvcError, OSError, ValueError, DDSException) as e:
         print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
                   join_lead=args.join_lead)
     parent = os.getppid() if args.orphan_exit else None
+    ok, failure = True, None
     with transport:
-        ok = serve_world(world, transport, args.kill, agents=args.agents,
-                   cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
-                   progress=None if args.quiet else progress_printer(), parent_pid=parent)
+        try:
+            ok = serve_world(world, transport, args.kill, agents=args.agents,
+                             cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
+                             progress=None if args.quiet else progress_printer(),
+                             parent_pid=parent)
+        except KeyboardInterrupt:
+            failure = "interrupted"
+        except Exception as e:  # noqa: BLE001 - the run so far is still written below
+            failure = f"{type(e).__name__}: {e}"
+        world.rejected.merge(transport.rejections)
     if not ok:
         print("buvc world: error: agents not discovered within "
               f"{args.startup_timeout:g} s", file=sys.stderr)
         return 1
+    if failure:
+        world.events.append(f"k={world.step}: the world stopped early ({failure})")
     result = world.result()
     if args.out:
         result.save(args.out)
     print(json.dumps(nan_to_none(result.summary())), flush=True)
+    if failure:
+        print(f"buvc world: error: {' '.join(failure.split())}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _check_args(args, scenario) -> None:
+    """Every option checked like a scenario value (ValueError: one line, exit 2)."""
+    import math
+
+    for name, value, lo, strict in (("noise", args.noise, 0.0, False),
+                                    ("cmd-timeout", args.cmd_timeout, 0.0, True),
+                                    ("startup-timeout", args.startup_timeout, 0.0, True)):
+        if not math.isfinite(value) or value < lo or (strict and value == lo):
+            raise ValueError(f"argument --{name}: must be a finite number "
+                             f"{'>' if strict else '>='} {lo:g}, got {value}")
+    if args.join_lead < 0:
+        raise ValueError(f"argument --join-lead: must be >= 0, got {args.join_lead}")
+    total = scenario.robots.n + len(args.join)
+    if args.agents is not None and not 1 <= args.agents <= total:
+        raise ValueError(f"argument --agents: must be in 1..{total}, got {args.agents}")
+    for i, _ in args.kill:
+        if i >= total:
+            raise ValueError(f"argument --kill: no robot {i} (robots are 0..{total - 1})")
+    for (x, y), _ in args.join:
+        if not scenario.environment.contains([x], [y])[0]:
+            raise ValueError(f"argument --join: ({x:g}, {y:g}) is not in the free space")
 
 
 if __name__ == "__main__":
