@@ -4,8 +4,10 @@ The keystore follows the layout of ROS 2's SROS2 (``ros2 security create_keystor
 so a ROS 2 node can use the same files (``ROS_SECURITY_KEYSTORE=DIR``,
 ``ROS_SECURITY_ENCLAVE=/buvc/robot_0``; see ``docs/dds.md``)::
 
-    DIR/public/ca.cert.pem                 the team CA (identity CA = permissions CA)
+    DIR/public/ca.cert.pem                 the team CA (identity CA = permissions CA;
+                                           also as identity_ca/permissions_ca.cert.pem)
     DIR/private/ca.key.pem                 its key (keep it off the robots)
+    DIR/enclaves/governance.p7s (+ .xml)   the signed governance
     DIR/enclaves/buvc/<name>/cert.pem      the enclave's X.509 identity, signed by the CA
     DIR/enclaves/buvc/<name>/key.pem       its private key
     DIR/enclaves/buvc/<name>/governance.p7s, permissions.p7s (+ .xml)   signed by the CA
@@ -223,11 +225,14 @@ def make_keystore(directory: str | os.PathLike[str], robots: int,
         ca_cert = _cert(ca_name, ca_key, ca_name, ca_key, ca=True)
         _write(ca_key_path, _pem(ca_key), private=True)
         _write(ca_cert_path, _pem(ca_cert))
-    for link in ("identity_ca.cert.pem", "permissions_ca.cert.pem"):
-        _write(root / "public" / link, _pem(ca_cert))
+    for link in ("identity_ca", "permissions_ca"):  # SROS2's names for the same CA
+        _write(root / "public" / f"{link}.cert.pem", _pem(ca_cert))
+        _write(root / "private" / f"{link}.key.pem", _pem(ca_key), private=True)
     governance = governance_xml()
-    _write(root / "public/governance.xml", governance.encode())
     signed_gov = _sign(governance, ca_cert, ca_key)
+    (root / "enclaves").mkdir(exist_ok=True)
+    _write(root / "enclaves/governance.xml", governance.encode())
+    _write(root / "enclaves/governance.p7s", signed_gov)
     names = [WORLD, *(robot_enclave(i) for i in range(int(robots)))]
     for name in names:
         d = root / "enclaves" / "buvc" / name

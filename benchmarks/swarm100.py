@@ -1,0 +1,79 @@
+"""A swarm of N agent processes (default 100) plus a world over Cyclone DDS on loopback.
+
+Writes a scenario with N robots on a squeezed grid in a square room (side
+``sqrt(N) * spacing``),
+single-integrator robots, BUVC cells (unlimited range), a coarse grid; runs
+``buvc swarm SCENARIO --local --json`` and prints the summary's key figures, the wall
+time and the machine's load (``uptime``) before and after.
+
+Usage::
+
+    python benchmarks/swarm100.py [--robots 100] [--spacing 1.0] [--grid 0.05] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def scenario(n: int, spacing: float, grid: float) -> dict:
+    """N robots on a grid squeezed to 70 % toward a corner of the room (they spread out)."""
+    side = math.ceil(math.sqrt(n))
+    room = side * spacing
+    positions = [[0.7 * ((k % side) + 0.5) * spacing, 0.7 * ((k // side) + 0.5) * spacing]
+                 for k in range(n)]
+    return {
+        "name": f"swarm-{n}", "domain": {"rectangle": [0, 0, room, room]},
+        "robots": {"defaults": {"radius": 0.1, "uncertainty": 0.2}, "positions": positions},
+        "cells": {"kind": "buvc"},
+        "grid": {"resolution": grid},
+        "controller": {"type": "single_integrator", "dt": 0.1, "max_speed": 1.0},
+        "stop": {"tolerance": 0.02, "max_iterations": 600},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", type=int, default=100)
+    p.add_argument("--spacing", type=float, default=1.0)
+    p.add_argument("--grid", type=float, default=0.05)
+    p.add_argument("--timeout", type=float, default=1500.0)
+    p.add_argument("--out", default=None)
+    args = p.parse_args(argv)
+    import yaml
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "swarm.yaml"
+        path.write_text(yaml.safe_dump(scenario(args.robots, args.spacing, args.grid)))
+        load = os.getloadavg()
+        start = time.perf_counter()
+        cmd = [sys.executable, "-m", "buvc", "swarm", str(path), "--local", "--json",
+               "--timeout", str(args.timeout)]
+        if args.out:
+            cmd += ["--out", args.out]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    if run.returncode != 0:
+        print(run.stderr[-3000:], file=sys.stderr)
+        return run.returncode
+    s = json.loads(run.stdout.strip().splitlines()[-1])
+    print(json.dumps({
+        "robots": args.robots, "converged": s["converged"], "stalled": s["stalled"],
+        "iterations": s["iterations"], "alive": len(s["alive"]),
+        "min_pair_gap": s["min_pair_gap"], "rejected": s["rejected"],
+        "agents_rejected": s["agents_rejected"], "guarded": s["guarded"],
+        "wall_seconds": round(wall, 1), "load_before": load, "load_after": os.getloadavg(),
+    }, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
