@@ -50,6 +50,9 @@ def register(subparsers) -> None:
                    help="use DDS Security with the keystore DIR (made by `buvc keys`)")
     p.add_argument("--orphan-exit", action="store_true", help="exit when the parent dies")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    from .ros import add_robot_agent_arguments
+
+    add_robot_agent_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -98,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"agent: argument --{name}: robot {args.id} is declared with "
                                  f"{float(declared):g} by the scenario (its neighbours would "
                                  f"reject {given:g}); an override is only for joiners")
+    if args.ros is not None:  # on a robot: its own odom/amcl and cmd_vel topics
+        from .ros import run_robot_agent
+
+        return run_robot_agent(args, scenario)
     try:
         delay = parse_delay(args.delay)
     except ValueError as e:

@@ -128,6 +128,7 @@ class SwarmPlan:
     join_lead: int = 0
     secure: str | None = None
     session: str | None = None
+    record: str | None = None
     python: str = field(default=sys.executable)
 
     @property
@@ -157,6 +158,8 @@ class SwarmPlan:
             argv += ["--join-lead", str(self.join_lead)]
         if self.out:
             argv += ["--out", str(self.out)]
+        if self.record:
+            argv += ["--record", str(self.record)]
         if self.quiet:
             argv.append("--quiet")
         return argv
