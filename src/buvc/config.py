@@ -40,6 +40,8 @@ from .density import (
 )
 from .environment import Circle, Environment, Polygon
 from .errors import ScenarioError
+from .localization import MODELS as LOCALIZATION_MODELS
+from .localization import LocalizationSettings
 from .robots import Robots
 from .scenario import (
     CELL_KINDS,
@@ -55,7 +57,8 @@ OVERRIDE = "<override>"
 """The ``source`` of errors caused by a ``--set`` override."""
 
 TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "robots",
-            "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop")
+            "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop",
+            "localization")
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 _OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
@@ -328,6 +331,7 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
         obstacle_step=(None if raw.get("obstacle_step") is None else
                        ck.number(ctx, raw["obstacle_step"], "obstacle_step", gt=0)),
         stop=_stop(ctx, raw.get("stop", {})),
+        localization=_localization(ctx, raw.get("localization", {})),
         seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0),
         source=ctx.path,
     )
@@ -490,6 +494,28 @@ def _stop(ctx: ck.Ctx, raw) -> StopSettings:
     if "max_iterations" in d:
         kw["max_iterations"] = ck.integer(ctx, d["max_iterations"], "stop.max_iterations", ge=1)
     return StopSettings(**kw)
+
+
+def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
+    keys = ("model", "bound", "sigma", "scale_by_uncertainty", "delta", "drift", "period", "seed")
+    d = ck.mapping(ctx, raw, "localization", keys)
+    kw: dict[str, Any] = {}
+    if "model" in d:
+        kw["model"] = ck.choice(ctx, d["model"], "localization.model", LOCALIZATION_MODELS,
+                                "localization model")
+    for k in ("bound", "sigma", "drift"):
+        if k in d:
+            kw[k] = ck.number(ctx, d[k], f"localization.{k}", ge=0)
+    if "delta" in d:
+        kw["delta"] = ck.number(ctx, d["delta"], "localization.delta", gt=0, le=0.5)
+    if "period" in d:
+        kw["period"] = ck.integer(ctx, d["period"], "localization.period", ge=1)
+    if "scale_by_uncertainty" in d:
+        kw["scale_by_uncertainty"] = ck.boolean(ctx, d["scale_by_uncertainty"],
+                                                "localization.scale_by_uncertainty")
+    if d.get("seed") is not None:
+        kw["seed"] = ck.integer(ctx, d["seed"], "localization.seed", ge=0)
+    return LocalizationSettings(**kw)
 
 
 __all__ = ["OVERRIDE", "apply_overrides", "build", "builtin_description", "builtin_names",

@@ -41,6 +41,9 @@ class RunResult:
     coverage_costs
         ``(K,)`` the team's cost over the whole free space (nearest robot,
         capped at the cell range): see :func:`buvc.metrics.coverage_cost`.
+    localization_errors
+        ``(K, n)`` distance from each robot's estimate to its true position
+        (zero for exact localisation). Positions, gaps and clearances are true.
     targets, centroids
         ``(K, n, 2)``.
     """
@@ -67,6 +70,7 @@ class RunResult:
     seconds: float
     engine: object = None
     coverage_costs: np.ndarray | None = None
+    localization_errors: np.ndarray | None = None
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -101,7 +105,17 @@ class RunResult:
             "seconds": round(self.seconds, 3),
             **({} if self.coverage_costs is None else
                {"coverage_cost": float(self.coverage_costs[-1])}),
+            **self._localization_summary(),
         }
+
+    def _localization_summary(self) -> dict:
+        loc = self.scenario.localization
+        if loc.model == "exact" or self.localization_errors is None:
+            return {}
+        e = self.localization_errors
+        return {"localization": loc.model,
+                "max_localization_error": _finite(np.nanmax(e)) if e.size else 0.0,
+                "mean_localization_error": _finite(np.nanmean(e)) if e.size else 0.0}
 
     def metrics(self) -> dict:
         """Every series and the trajectories (``metrics.json``)."""
@@ -122,6 +136,8 @@ class RunResult:
                 "substituted": self.substituted.astype(int).tolist(),
                 **({} if self.coverage_costs is None else
                    {"coverage_cost": self.coverage_costs.tolist()}),
+                **({} if not self._localization_summary() else
+                   {"localization_error": self.localization_errors.tolist()}),
             },
             "trajectories": self.positions.tolist(),
             "headings": self.headings.tolist(),

@@ -12,34 +12,57 @@ import numpy as np
 
 from .density import ConstantDensity, Density
 from .environment import Environment
+from .localization import LocalizationSettings, robust_margins
 from .robots import Robots
 
-CELL_KINDS = ("voronoi", "buffered", "buvc")
+CELL_KINDS = ("voronoi", "buffered", "buvc", "robust")
 CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
 OBSTACLE_STRATEGIES = ("paper", "project")
 
 
 @dataclass(frozen=True)
 class CellSettings:
-    """How cells are built (DESIGN.md section 1).
+    """How cells are built (docs/method.md, "Cells, weights and buffers").
 
     ``communication_range=None`` means all-to-all. ``cell_range=None`` means the
     safe default ``r_c / 2 - r_i`` when a communication range is set, and no
-    range disk otherwise.
+    range disk otherwise. ``localization`` is the scenario's error model (the
+    :class:`Scenario` keeps it in step); only the ``robust`` kind uses it, to
+    grow every radius by the robot's error margin.
     """
 
     kind: str = "buvc"
     communication_range: float | None = None
     cell_range: float | None = None
     visibility: bool = False
+    localization: LocalizationSettings = field(default_factory=LocalizationSettings)
 
     def effective_radii(self, robots: Robots) -> np.ndarray:
-        """Radii used in the cell formula (zero for plain Voronoi cells)."""
-        return np.zeros(robots.n) if self.kind == "voronoi" else np.asarray(robots.radii)
+        """Radii used in the cell formula (zero for plain Voronoi cells).
+
+        ``robust``: ``r_i`` plus the pair margin of
+        :func:`buvc.localization.robust_margins`.
+        """
+        if self.kind == "voronoi":
+            return np.zeros(robots.n)
+        if self.kind == "robust":
+            return np.asarray(robots.radii) + self._margins(robots)[0]
+        return np.asarray(robots.radii)
+
+    def safety_radii(self, robots: Robots) -> np.ndarray:
+        """Radii that steps and targets keep from walls (``robust``: plus the wall margin)."""
+        if self.kind == "robust":
+            return np.asarray(robots.radii) + self._margins(robots)[1]
+        return np.asarray(robots.radii)
+
+    def _margins(self, robots: Robots) -> tuple[np.ndarray, np.ndarray]:
+        return robust_margins(self.localization, robots.uncertainties)
 
     def effective_uncertainties(self, robots: Robots) -> np.ndarray:
-        """Uncertainties used in the cell formula (zero unless ``buvc``)."""
-        return np.asarray(robots.uncertainties) if self.kind == "buvc" else np.zeros(robots.n)
+        """Uncertainties used in the cell formula (zero unless ``buvc`` or ``robust``)."""
+        if self.kind in ("buvc", "robust"):
+            return np.asarray(robots.uncertainties)
+        return np.zeros(robots.n)
 
     def ranges(self, robots: Robots) -> np.ndarray | None:
         """Per-robot cell range rho_i, or ``None`` when cells are unlimited."""
@@ -47,7 +70,8 @@ class CellSettings:
             return np.full(robots.n, float(self.cell_range))
         if self.communication_range is None:
             return None
-        return np.maximum(self.communication_range / 2.0 - np.asarray(robots.radii), 0.0)
+        radii = self.effective_radii(robots) if self.kind == "robust" else robots.radii
+        return np.maximum(self.communication_range / 2.0 - np.asarray(radii), 0.0)
 
 
 @dataclass(frozen=True)
@@ -85,6 +109,12 @@ class Scenario:
     stop: StopSettings = field(default_factory=StopSettings)
     seed: int = 0
     source: str | None = None
+    localization: LocalizationSettings = field(default_factory=LocalizationSettings)
+
+    def __post_init__(self) -> None:
+        # The cells carry the error model the robust kind needs: keep them in step.
+        if self.cells.localization != self.localization:
+            object.__setattr__(self, "cells", replace(self.cells, localization=self.localization))
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (see :func:`dataclasses.replace`)."""

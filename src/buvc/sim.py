@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from . import localization
 from .controllers import MotionState, desired_steps
 from .engine import make_engine
 from .metrics import clearances, coverage_cost, min_pair_gap
@@ -53,7 +54,7 @@ def choose_targets(
     own one-robot cell, and itself plus its neighbours as ``positions``).
     """
     env = scenario.environment
-    radii = scenario.robots.radii + wall_margin(scenario)
+    radii = scenario.cells.safety_radii(scenario.robots) + wall_margin(scenario)
     ranges = partition.ranges
     targets = partition.centroids.copy()
     for i in range(len(positions)) if rows is None else rows:
@@ -82,7 +83,8 @@ def run(
     scenario
         The experiment (see :func:`buvc.load`).
     seed
-        Recorded for reproducibility; the run itself is deterministic.
+        Replaces the scenario's seed; it seeds the localisation noise (the run
+        is deterministic for a given seed).
     engine
         A prebuilt grid engine for the scenario's world (saves the set-up).
     progress
@@ -107,18 +109,25 @@ def run(
     previous = state.positions.copy()
     series: dict[str, list] = {k: [] for k in (
         "positions", "headings", "targets", "centroids", "costs", "errors", "target_errors",
-        "areas", "masses", "gaps", "clear", "clipped", "subst", "coverage")}
+        "areas", "masses", "gaps", "clear", "clipped", "subst", "coverage", "loc_errors")}
+    # Robots plan on estimates (true position + localisation error); safety
+    # metrics and the motion itself use the true positions.
+    loc = scenario.localization
+    noise_rng = localization.generator(loc, scenario.seed)
+    fix = localization.start(loc, team.uncertainties, noise_rng)
     partitions, part_iters = [], []
     stable = still = 0
     converged = stalled = False
     clipped = 0
     k = 0
     while True:
-        robots = team.with_positions(state.positions)
+        estimate = state.positions + fix.errors
+        robots = team.with_positions(estimate)
         part = eng.partition(robots, scenario.cells)
-        targets, subst = choose_targets(scenario, part, state.positions, previous)
-        terr = np.hypot(*(state.positions - targets).T)
+        targets, subst = choose_targets(scenario, part, estimate, previous)
+        terr = np.hypot(*(estimate - targets).T)
         _record(series, state, targets, part, terr, subst, clipped, team, env)
+        series["loc_errors"].append(np.hypot(*fix.errors.T))
         series["coverage"].append(coverage_cost(eng, robots, scenario.cells))
         if n <= KEEP_ALL_PARTITIONS or k == 0:
             partitions.append(part)
@@ -135,10 +144,15 @@ def run(
         if k >= scenario.stop.max_iterations or still >= STALL_ITERATIONS:
             stalled = still >= STALL_ITERATIONS
             break
-        state, clipped = _advance(scenario, state, targets, part, robots)
+        planned, clipped = _advance(
+            scenario, MotionState(estimate, state.velocities, state.headings), targets, part,
+            robots)
+        # The step planned from the estimate is what the true robot does.
+        state = MotionState(planned.positions - fix.errors, planned.velocities, planned.headings)
         moved = np.hypot(*(state.positions - series["positions"][-1]).T).max()
         still = still + 1 if moved < 1e-9 else 0
-        previous = series["positions"][-1]
+        previous = estimate
+        fix = localization.advance(loc, team.uncertainties, fix, noise_rng)
         k += 1
     if part_iters[-1] != k:
         partitions.append(part)
@@ -167,6 +181,7 @@ def run(
         seconds=time.perf_counter() - t0,
         engine=eng,
         coverage_costs=arr["coverage"],
+        localization_errors=arr["loc_errors"],
     )
 
 
@@ -194,10 +209,15 @@ def _advance(scenario: Scenario, state: MotionState, targets, part, robots: Robo
     new_p = state.positions.copy()
     new_v = vel.copy()
     clipped = 0
+    radii = scenario.cells.safety_radii(robots)
+    hold = _outside_cells(scenario, state.positions, part, radii)
     for i in range(robots.n):
         rng = np.inf if ranges is None else float(ranges[i])
+        if hold[i]:
+            steps[i] = 0.0
+            new_v[i] = 0.0
         step, cut = safe_step(
-            state.positions[i], steps[i], float(robots.radii[i]), scenario.environment,
+            state.positions[i], steps[i], float(radii[i]), scenario.environment,
             part.polygons[i], rng, margin=wall_margin(scenario),
         )
         new_p[i] = state.positions[i] + step
@@ -206,3 +226,36 @@ def _advance(scenario: Scenario, state: MotionState, targets, part, robots: Robo
             # Brake: the velocity is what the shortened step achieved.
             new_v[i] = step / ctrl.dt
     return MotionState(new_p, new_v, headings), clipped
+
+
+def _outside_cells(scenario: Scenario, positions, part, radii) -> np.ndarray:
+    """Robust cells only: robots whose estimate is outside their own cell or safe set.
+
+    Such a robot holds still (docs/method.md, "Localisation error and robust
+    cells"): a step from outside the cell would not keep the buffer.
+    """
+    n = len(positions)
+    if scenario.cells.kind != "robust":
+        return np.zeros(n, dtype=bool)
+    env = scenario.environment
+    out = clearances(positions, radii, env) < wall_margin(scenario)
+    for i in range(n):
+        out[i] |= not inside_convex(positions[i], part.polygons[i])
+    return out
+
+
+def inside_convex(p, vertices, tol: float = 1e-12) -> bool:
+    """Whether ``p`` lies in the convex CCW polygon ``vertices`` (``False`` if empty).
+
+    Examples
+    --------
+    >>> square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    >>> inside_convex([0.5, 0.5], square), inside_convex([1.5, 0.5], square)
+    (True, False)
+    """
+    v = np.asarray(vertices, float).reshape(-1, 2)
+    if len(v) < 3:
+        return False
+    d = np.roll(v, -1, axis=0) - v
+    w = np.asarray(p, float)[None, :] - v
+    return bool((d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0] >= -tol).all())
