@@ -159,3 +159,24 @@ def test_property_bounded_error_true_discs_never_overlap(seed, n, bound):
     ang = rng.random(n) * 2 * np.pi
     err = (e * np.sqrt(rng.random(n)))[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
     _robust_pairs_clear(pos, err, radii, lam, bound)
+
+
+def test_world_and_agents_use_the_scenario_section():
+    """The distributed run (world + one agent per robot, in memory) plans on the same
+    estimates: the world publishes noisy poses, records their errors and true gaps."""
+    from buvc.runtime.inmemory import run_inmemory
+
+    over = ["grid.resolution=0.1", "stop.max_iterations=12", "localization.model=uniform",
+            "localization.bound=0.3", "cells.kind=robust"]
+    sc = buvc.load("paper-2", over)
+    res = run_inmemory(sc, seed=3)
+    e = res.localization_errors
+    assert e.shape == (13, 9) and 0 < np.nanmax(e) <= 0.15 + 1e-12
+    assert res.pair_gaps.min() >= 0 and res.clearances.min() >= 0
+    # The world's --noise R_u is localization: {model: uniform, bound: R_u}.
+    from buvc.runtime.world import World
+
+    plain = buvc.load("paper-2", over[:2])
+    world = World(plain, noise=0.3)
+    assert world.scenario.localization == loc.LocalizationSettings(model="uniform", bound=0.3)
+    assert World(plain).scenario.localization.model == "exact"

@@ -48,17 +48,20 @@ def same_rows(a, b):
         assert {k: x[k] for k in ROW_KEYS} == {k: y[k] for k in ROW_KEYS}
 
 
-def test_robust_cells_1000_trials_no_true_contact_buvc_touches():
-    """The goal in CI size: 1,000 seeded trials of bounded error, robust cells, no true
-    contact; the same trials with plain BUVC cells do touch."""
+@pytest.mark.parametrize("half", [0, 1])
+def test_robust_cells_1000_trials_no_true_contact_buvc_touches(half):
+    """The goal in CI size: 1,000 seeded trials (two halves, one per xdist worker) of
+    bounded error with robust cells and no true contact; the same starts and draws
+    with plain BUVC cells do touch."""
     sc = tiny()
     eng = make_engine(sc)
-    rows = [mc.trial(sc, s, eng) for s in range(1000)]
+    seeds = range(500 * half, 500 * half + 500)
+    rows = [mc.trial(sc, s, eng) for s in seeds]
     assert sum(r["contact"] for r in rows) == 0
     assert min(r["min_pair_gap"] for r in rows) >= -mc.CONTACT_TOL
     assert min(r["min_clearance"] for r in rows) >= -mc.CONTACT_TOL
     plain = tiny("buvc")
-    touched = sum(mc.trial(plain, s, eng)["contact"] for s in range(50))
+    touched = sum(mc.trial(plain, s, eng)["contact"] for s in seeds[:25])
     assert touched > 0
 
 

@@ -45,8 +45,9 @@ START_STREAM = 0x57A7  # random starts use their own stream of the trial's seed
 START_TRIES = 2000  # candidate points per robot near the starts (100 at a time)
 FLUSH_ROWS = 64  # a part file is written after this many rows ...
 FLUSH_SECONDS = 2.0  # ... or this long after the previous one
-COLUMNS = ("seed", "converged", "stalled", "iterations", "seconds", "min_pair_gap",
-           "min_clearance", "contacts", "contact", "cost", "coverage_cost",
+SETTLED = 0.02  # settled: the coverage cost stays within 2 % of its final value
+COLUMNS = ("seed", "converged", "stalled", "iterations", "settle_iterations", "seconds",
+           "min_pair_gap", "min_clearance", "contacts", "contact", "cost", "coverage_cost",
            "mean_position_error", "max_localization_error")
 
 
@@ -105,6 +106,9 @@ def trial(scenario: Scenario, seed: int, engine=None) -> dict:
 
     ``contacts`` counts the recorded iterations with a true pair gap or a true
     clearance below ``-CONTACT_TOL``; ``contact`` is whether there was any.
+    ``settle_iterations`` is the first iteration from which the whole-space
+    coverage cost stays within :data:`SETTLED` of its final value (with noise,
+    runs rarely meet the stop rule's tolerance, so this is their "iterations").
     """
     from .sim import run
 
@@ -122,6 +126,7 @@ def trial(scenario: Scenario, seed: int, engine=None) -> dict:
         "converged": bool(res.converged),
         "stalled": bool(res.stalled),
         "iterations": int(res.iterations),
+        "settle_iterations": settle_iterations(cov),
         "seconds": time.perf_counter() - t0,
         "min_pair_gap": float(np.min(res.pair_gaps)) if team.n > 1 else float("inf"),
         "min_clearance": float(np.min(res.clearances)),
@@ -132,6 +137,21 @@ def trial(scenario: Scenario, seed: int, engine=None) -> dict:
         "mean_position_error": float(res.mean_errors[-1]),
         "max_localization_error": float(loc.max()) if loc is not None and loc.size else 0.0,
     }
+
+
+def settle_iterations(costs) -> int:
+    """First index from which ``costs`` stay within :data:`SETTLED` of the last one.
+
+    Examples
+    --------
+    >>> settle_iterations([10.0, 5.0, 3.0, 3.05, 3.0])
+    2
+    """
+    c = np.asarray(costs, float)
+    if not c.size:
+        return 0
+    off = np.abs(c - c[-1]) > SETTLED * abs(c[-1])
+    return int(np.flatnonzero(off)[-1] + 1) if off.any() else 0
 
 
 def campaign_config(scenario: Scenario, overrides: Iterable[str] = ()) -> dict:
@@ -255,7 +275,8 @@ def _schema():
     import pyarrow as pa
 
     types = {"seed": pa.int64(), "converged": pa.bool_(), "stalled": pa.bool_(),
-             "iterations": pa.int64(), "contacts": pa.int64(), "contact": pa.bool_()}
+             "iterations": pa.int64(), "settle_iterations": pa.int64(),
+             "contacts": pa.int64(), "contact": pa.bool_()}
     return pa.schema([(c, types.get(c, pa.float64())) for c in COLUMNS])
 
 
@@ -446,8 +467,13 @@ def aggregate(rows: Iterable[dict]) -> dict:
     n = len(rows)
     k = sum(bool(r["contact"]) for r in rows)
     it = np.array([r["iterations"] for r in rows], float)
-    q = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
-    names = ("min", "p05", "p25", "median", "p75", "p95", "max")
+
+    def quantiles(values):
+        v = np.asarray(values, float)
+        q = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
+        names = ("min", "p05", "p25", "median", "p75", "p95", "max")
+        return ({m: float(x) for m, x in zip(names, np.quantile(v, q), strict=True)}
+                if v.size else None)
 
     def stat(key, fn):
         v = np.array([r[key] for r in rows], float)
@@ -463,8 +489,8 @@ def aggregate(rows: Iterable[dict]) -> dict:
         "contact_rate_95_method": "clopper-pearson",
         "contact_iterations": int(sum(int(r["contacts"]) for r in rows)),
         "converged": int(sum(bool(r["converged"]) for r in rows)),
-        "iterations": ({m: float(v) for m, v in zip(names, np.quantile(it, q), strict=True)}
-                       if n else None),
+        "iterations": quantiles(it),
+        "settle_iterations": quantiles([r["settle_iterations"] for r in rows]),
         "min_pair_gap": stat("min_pair_gap", np.min),
         "min_clearance": stat("min_clearance", np.min),
         "cost": stat("cost", np.mean),

@@ -44,7 +44,7 @@ import numpy as np
 from ..cells import BOX, clip_polygons, halfplanes
 from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
-from ..core import advance, choose_targets
+from ..core import advance, choose_targets, outside_own_cells
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
 
@@ -270,13 +270,16 @@ def agent_step(
     motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
                          np.array([own_pose.heading], float))
     listening = state.steps < settings.listen_steps
-    if listening or len(safe_part.polygons[0]) < 3:
+    # Robust cells: an estimate outside its own cell (or too near a wall) holds still.
+    radii = cells.safety_radii(robots)[:1]
+    held = bool(outside_own_cells(local, p[None], safe_part, radii)[0])
+    if listening or held or len(safe_part.polygons[0]) < 3:
         # Listening, or an empty safety cell (the robot overlaps an inflated neighbour):
         # no motion is known to be safe, so hold still.
         want = desired_steps(ctrl, motion, targets)[0][0]
         step, velocity, cut = np.zeros(2), np.zeros(2), bool(np.any(want != 0))
     else:
-        moved, shortened = advance(local, motion, targets, safe_part, robots.radii[:1])
+        moved, shortened = advance(local, motion, targets, safe_part, radii)
         cut = bool(shortened[0])
         step = moved.positions[0] - p
         exact = not cut and ctrl.type in ("single_integrator", "double_integrator")

@@ -36,10 +36,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import localization
 from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
 from ..core import Recorder, StopState, safe_steps, update_stop
 from ..engine import make_engine
+from ..localization import LocalizationSettings
 from ..metrics import clearances
 from ..result import SwarmResult, nan_to_none
 from ..robots import Robots
@@ -70,10 +72,12 @@ class World:
         ``[((x, y), t), ...]``: robot ``n + j`` appears at ``(x, y)`` at time ``t`` s
         (postponed while the spot is not clear of robots and obstacles).
     noise
-        ``R_u``: each published position is off by a uniform point of the disc of
-        radius ``lambda_i R_u`` (0: exact poses).
+        ``R_u``: a shortcut for the scenario section ``localization: {model: uniform,
+        bound: R_u}`` (each published position is off by a uniform point of the disc
+        of radius ``lambda_i R_u``); 0 keeps the scenario's own ``localization``
+        (:mod:`buvc.localization`; default exact poses).
     seed
-        Seed of the noise.
+        Seed of the noise (``localization.seed`` wins when set).
     missing_limit
         Consecutive steps without a command after which a robot is removed.
     join_lead
@@ -91,6 +95,9 @@ class World:
                  joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
                  seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
                  holdoff: int = TIMEOUT_STEPS) -> None:
+        if noise > 0:
+            scenario = scenario.replace(localization=LocalizationSettings(
+                model="uniform", bound=float(noise)))
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         team = scenario.robots
@@ -110,8 +117,10 @@ class World:
         self._entered = self._alive.copy()
         self._missing = np.zeros(n, dtype=int)
         self._target = np.full((n, 2), np.nan)
-        self._noise = float(noise)
-        self._rng = np.random.default_rng(seed)
+        # Published poses are estimates: true position + the localisation error.
+        self._loc = scenario.localization
+        self._rng = localization.generator(self._loc, seed)
+        self._fix = localization.start(self._loc, self.uncertainties, self._rng)
         self._missing_limit = int(missing_limit)
         self._holdoff = int(holdoff)
         self._join_lead = int(join_lead)
@@ -186,11 +195,7 @@ class World:
         """The measured pose of every live robot (and announced joiner) for this step."""
         out = []
         for i in self.expected:
-            p = self._pos[i]
-            if self._noise > 0:
-                a = self._rng.uniform(0, 2 * np.pi)
-                rad = self._noise * self.uncertainties[i] * np.sqrt(self._rng.uniform())
-                p = p + rad * np.array([np.cos(a), np.sin(a)])
+            p = self._pos[i] + self._fix.errors[i]
             out.append(Pose(i, tuple(p), float(self._head[i]), self.time, self.step,
                             tuple(self._vel[i])))
         return out
@@ -218,13 +223,15 @@ class World:
         robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
         part = self.engine.partition(robots, self.scenario.cells)
         sample = self._rec.record(robots, self._head[live], self._target[live], part,
-                                  self._clipped, alive=self._alive)
+                                  self._clipped, alive=self._alive,
+                                  localization_errors=np.hypot(*self._fix.errors[live].T))
         hold = self.step < self._changed + self._holdoff
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
             self._rec.keep_last()
             return True
         self._advance(live, cmds)
+        self._fix = localization.advance(self._loc, self.uncertainties, self._fix, self._rng)
         return False
 
     def _advance(self, live: list[int], cmds: Mapping[int, Command]) -> None:
