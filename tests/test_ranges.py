@@ -107,3 +107,19 @@ def test_scenario_key_and_run(tmp_path):
     with pytest.raises(buvc.ScenarioError, match="communication_range"):
         buvc.load({"domain": {"rectangle": [0, 0, 5, 5]},
                    "robots": {"list": [{"position": [1, 1], "communication_range": -1}]}})
+
+
+def test_the_distributed_runtime_refuses_per_robot_ranges(tmp_path):
+    from buvc.runtime.world import World
+
+    sc = buvc.load({"domain": {"rectangle": [0, 0, 5, 5]}, "grid": {"resolution": 0.1},
+                    "robots": {"defaults": {"communication_range": 2.0},
+                               "positions": [[1, 1], [3, 3]]}})
+    with pytest.raises(buvc.ScenarioError, match="per-robot ranges"):
+        World(sc)
+    path = tmp_path / "ranges.yaml"
+    path.write_text("domain: {rectangle: [0, 0, 5, 5]}\ngrid: {resolution: 0.1}\n"
+                    "robots: {defaults: {communication_range: 2.0}, positions: [[1, 1], [3, 3]]}\n")
+    from buvc.cli import main
+
+    assert main(["swarm", str(path), "--local"]) == 2

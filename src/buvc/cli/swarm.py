@@ -54,8 +54,10 @@ def plan_from_args(args: argparse.Namespace):
     """Validate the arguments and build the :class:`~buvc.runtime.swarm.SwarmPlan`."""
     from ..runtime.agent import parse_delay
     from ..runtime.swarm import SwarmPlan, parse_join, parse_kill
+    from ..runtime.world import require_one_range
 
     scenario = load_scenario(args)
+    require_one_range(scenario)
     try:
         kills = tuple(parse_kill(k) for k in args.kill)
         joins = tuple(parse_join(j) for j in args.join)

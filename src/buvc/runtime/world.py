@@ -40,6 +40,7 @@ from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
 from ..core import Recorder, StopState, safe_steps, update_stop
 from ..engine import make_engine
+from ..errors import ScenarioError
 from ..metrics import clearances
 from ..result import SwarmResult, nan_to_none
 from ..robots import Robots
@@ -55,6 +56,15 @@ class _Join:
     id: int
     position: tuple[float, float]
     step: int
+
+
+def require_one_range(scenario: Scenario) -> None:
+    """Refuse per-robot communication ranges: agents announce no range of their
+    own, so each would assume the cells' one (docs/method.md, Range)."""
+    if scenario.robots.communication_ranges is not None:
+        raise ScenarioError("per-robot ranges are not supported by the distributed "
+                            "runtime; use one cells.communication_range",
+                            scenario.source, "robots.communication_range")
 
 
 class World:
@@ -91,6 +101,7 @@ class World:
                  joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
                  seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
                  holdoff: int = TIMEOUT_STEPS) -> None:
+        require_one_range(scenario)
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         team = scenario.robots
