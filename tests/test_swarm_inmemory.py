@@ -7,6 +7,7 @@ Iteration counts are printed (``pytest -s``) for the record.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -137,7 +138,11 @@ def test_a_joiner_among_moving_robots_is_announced_before_it_enters(paper6):
     # join_lead=0 these seeds overlap by 0.2 to 46 mm); announced join_lead steps before
     # it enters, its spot is kept clear.
     sc, eng, _, _ = paper6
-    sc = sc.replace(stop=buvc.StopSettings(sc.stop.tolerance, max_iterations=70))
+    # dt = 0.1 s, K_d = 1 (paper-6's settings when these seeds were chosen): the join at
+    # 5 s is step 50.
+    ctrl = dataclasses.replace(sc.controller, dt=0.1, kd=1.0)
+    sc = sc.replace(controller=ctrl,
+                    stop=buvc.StopSettings(sc.stop.tolerance, max_iterations=70))
     run = run_inmemory(sc, drop=0.3, delay=(0, 3), seed=1, kills=[(4, 3.0)],
                        joins=[((1.0, 2.5), 5.0)], engine=eng)
     assert any("robot 9 joined" in e for e in run.events)
