@@ -49,10 +49,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..cells import BOX, clip_polygons, halfplanes
+from ..cells import BOX, clip_cells
 from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
-from ..core import advance, choose_targets
+from ..core import advance, choose_targets, outside_own_cells
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
 
@@ -193,13 +193,10 @@ def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale:
     """
     radii = np.array(cells.effective_radii(robots), float)
     radii[stale] += grow
-    lambdas = cells.effective_uncertainties(robots)
-    cols = np.array([stale])
-    a, b, valid = halfplanes(robots.positions, radii, lambdas, np.zeros_like(cols), cols)
-    v, count = polygon[None].astype(float), np.array([len(polygon)])
-    src = np.full((1, len(polygon)), BOX, dtype=np.int64)
-    for k in range(len(stale)):
-        v, count, src = clip_polygons(v, count, src, a[:, k], b[:, k], valid[:, k], cols[:, k])
+    lambdas = np.asarray(cells.effective_uncertainties(robots), float)
+    v, count, _ = clip_cells(robots.positions, radii, lambdas, np.array([0]), np.array([stale]),
+                             polygon[None].astype(float), np.array([len(polygon)]),
+                             np.full((1, len(polygon)), BOX, dtype=np.int64))
     return v[0, : count[0]]
 
 
@@ -324,13 +321,16 @@ def agent_step(
     motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
                          np.array([own_pose.heading], float))
     listening = state.steps < settings.listen_steps
-    if listening or len(safe_part.polygons[0]) < 3:
+    # Robust cells: an estimate outside its own cell (or too near a wall) holds still.
+    radii = cells.safety_radii(robots)[:1]
+    held = bool(outside_own_cells(local, p[None], safe_part, radii)[0])
+    if listening or held or len(safe_part.polygons[0]) < 3:
         # Listening, or an empty safety cell (the robot overlaps an inflated neighbour):
         # no motion is known to be safe, so hold still.
         want = desired_steps(ctrl, motion, targets)[0][0]
         step, velocity, cut = np.zeros(2), np.zeros(2), bool(np.any(want != 0))
     else:
-        moved, shortened = advance(local, motion, targets, safe_part, robots.radii[:1])
+        moved, shortened = advance(local, motion, targets, safe_part, radii)
         cut = bool(shortened[0])
         step = moved.positions[0] - p
         exact = not cut and ctrl.type in ("single_integrator", "double_integrator")

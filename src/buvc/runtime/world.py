@@ -36,10 +36,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import localization
 from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
 from ..core import Recorder, StopState, choose_targets, safe_steps, update_stop
 from ..engine import make_engine
+from ..errors import ScenarioError
+from ..localization import LocalizationSettings
 from ..metrics import clearances
 from ..result import SwarmResult, nan_to_none
 from ..robots import Robots
@@ -67,6 +70,15 @@ class _Join:
     step: int
 
 
+def require_one_range(scenario: Scenario) -> None:
+    """Refuse per-robot communication ranges: agents announce no range of their
+    own, so each would assume the cells' one (docs/method.md, Range)."""
+    if scenario.robots.communication_ranges is not None:
+        raise ScenarioError("per-robot ranges are not supported by the distributed "
+                            "runtime; use one cells.communication_range",
+                            scenario.source, "robots.communication_range")
+
+
 class World:
     """The simulated robots of a distributed run (one instance per run).
 
@@ -80,10 +92,12 @@ class World:
         ``[((x, y), t), ...]``: robot ``n + j`` appears at ``(x, y)`` at time ``t`` s
         (postponed while the spot is not clear of robots and obstacles).
     noise
-        ``R_u``: each published position is off by a uniform point of the disc of
-        radius ``lambda_i R_u`` (0: exact poses).
+        ``R_u``: a shortcut for the scenario section ``localization: {model: uniform,
+        bound: R_u}`` (each published position is off by a uniform point of the disc
+        of radius ``lambda_i R_u``); 0 keeps the scenario's own ``localization``
+        (:mod:`buvc.localization`; default exact poses).
     seed
-        Seed of the noise.
+        Seed of the noise (``localization.seed`` wins when set).
     missing_limit
         Consecutive steps without a command after which a robot is removed.
     join_lead
@@ -101,6 +115,10 @@ class World:
                  joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
                  seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
                  holdoff: int = TIMEOUT_STEPS) -> None:
+        require_one_range(scenario)
+        if noise > 0:
+            scenario = scenario.replace(localization=LocalizationSettings(
+                model="uniform", bound=float(noise)))
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         team = scenario.robots
@@ -120,8 +138,10 @@ class World:
         self._entered = self._alive.copy()
         self._missing = np.zeros(n, dtype=int)
         self._target = np.full((n, 2), np.nan)
-        self._noise = float(noise)
-        self._rng = np.random.default_rng(seed)
+        # Published poses are estimates: true position + the localisation error.
+        self._loc = scenario.localization
+        self._rng = localization.generator(self._loc, seed)
+        self._fix = localization.start(self._loc, self.uncertainties, self._rng)
         self._missing_limit = int(missing_limit)
         self._holdoff = int(holdoff)
         self._join_lead = int(join_lead)
@@ -137,8 +157,10 @@ class World:
         self._before = self._pos.copy()  # positions at the previous step
         # How far the world's own targets may be from the team's when it converges: ten
         # tolerances (the agents' targets also keep clear of wrecks, which the world's
-        # partition leaves out), plus R_u * lambda (noisy poses move the agents' targets).
-        self._true_tolerance = 10 * scenario.stop.tolerance + self._noise * float(
+        # partition leaves out), plus the localisation error's size (noisy poses move the
+        # agents' targets): its bound, or 3 sigma, times lambda.
+        size = max(float(self._loc.bound), 3.0 * float(self._loc.sigma))
+        self._true_tolerance = 10 * scenario.stop.tolerance + size * float(
             np.max(self.uncertainties, initial=0.0))
         self.step = 0
         self._clipped = 0
@@ -207,11 +229,7 @@ class World:
         """The measured pose of every live robot (and announced joiner) for this step."""
         out = []
         for i in self.expected:
-            p = self._pos[i]
-            if self._noise > 0:
-                a = self._rng.uniform(0, 2 * np.pi)
-                rad = self._noise * self.uncertainties[i] * np.sqrt(self._rng.uniform())
-                p = p + rad * np.array([np.cos(a), np.sin(a)])
+            p = self._pos[i] + self._fix.errors[i]
             out.append(Pose(i, tuple(p), float(self._head[i]), self.time, self.step,
                             tuple(self._vel[i])))
         return out
@@ -239,7 +257,8 @@ class World:
         robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
         part = self.engine.partition(robots, self.scenario.cells)
         sample = self._rec.record(robots, self._head[live], self._target[live], part,
-                                  self._clipped, alive=self._alive)
+                                  self._clipped, alive=self._alive,
+                                  localization_errors=np.hypot(*self._fix.errors[live].T))
         # Wrecks (removed robots) are still bodies: the true gap counts them.
         wrecks = self.wrecks
         if wrecks:
@@ -257,6 +276,7 @@ class World:
             self._rec.keep_last()
             return True
         self._advance(live, cmds)
+        self._fix = localization.advance(self._loc, self.uncertainties, self._fix, self._rng)
         return False
 
     def _true_error(self, robots: Robots, part, live: list[int]) -> float:
