@@ -12,7 +12,8 @@ import buvc
 from buvc.comms.transport import InMemoryBus, Transport, check_transport
 from buvc.engine import make_engine
 from buvc.errors import ContractError
-from buvc.runtime.agent import AgentState, serve
+from buvc.runtime.agent import AgentState
+from buvc.runtime.agent_loop import serve
 from buvc.runtime.swarm import serve_world
 from buvc.runtime.world import World
 

@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("echo", help="send back every message received (for tests)")
-    cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..232)")
+    cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..231)")
     cmd.add_argument("--config", default="local", help="local | robots | PATH (default local)")
     cmd.add_argument("--namespace", default="buvc")
     cmd.add_argument("--count", type=int, default=None, help="stop after N messages")

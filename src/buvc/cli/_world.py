@@ -32,6 +32,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Prints the run's summary as one JSON line on stdout; bad arguments give one error
     line on stderr and exit status 2; agents not discovered in time give status 1.
     """
+    from cyclonedds.core import DDSException
+
     from ..config import load
     from ..errors import BuvcError
     from ..result import nan_to_none
@@ -57,31 +59,46 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--record", default=None, help="write the run as MCAP (ROS 2 schemas)")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--orphan-exit", action="store_true")
+    parser.add_argument("--secure", default=None, metavar="KEYS")
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
+        _check_args(args, scenario)
         from ..comms.dds import DdsTransport
 
+        session = os.environ.get("BUVC_SESSION")
+        roster = range(scenario.robots.n + len(args.join))
         transport = DdsTransport(args.domain, args.config or None,
                                  topics=("control", "pose", "cmd"),
-                                 namespace=args.namespace, name="buvc-world")
+                                 namespace=args.namespace, name="buvc-world",
+                                 secure=args.secure, roster=roster,
+                                 session=session.encode() if session else None)
     except SystemExit as e:
         return int(e.code or 0)
-    except (BuvcError, OSError, ValueError) as e:
+    except (BuvcError, OSError, ValueError, DDSException) as e:
         print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
                   join_lead=args.join_lead)
     parent = os.getppid() if args.orphan_exit else None
+    ok, failure = True, None
     with transport:
-        ok = serve_world(world, transport, args.kill, agents=args.agents,
-                         cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
-                         progress=None if args.quiet else progress_printer(),
-                         parent_pid=parent)
+        try:
+            ok = serve_world(world, transport, args.kill, agents=args.agents,
+                             cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
+                             progress=None if args.quiet else progress_printer(),
+                             parent_pid=parent)
+        except KeyboardInterrupt:
+            failure = "interrupted"
+        except Exception as e:  # noqa: BLE001 - the run so far is still written below
+            failure = f"{type(e).__name__}: {e}"
+        world.rejected.merge(transport.rejections)
     if not ok:
         print("buvc world: error: agents not discovered within "
               f"{args.startup_timeout:g} s", file=sys.stderr)
         return 1
+    if failure:
+        world.events.append(f"k={world.step}: the world stopped early ({failure})")
     result = world.result()
     if args.out:
         result.save(args.out)
@@ -90,4 +107,30 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         record_result(args.record, result)
     print(json.dumps(nan_to_none(result.summary())), flush=True)
+    if failure:
+        print(f"buvc world: error: {' '.join(failure.split())}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _check_args(args, scenario) -> None:
+    """Every option checked like a scenario value (ValueError: one line, exit 2)."""
+    import math
+
+    for name, value, lo, strict in (("noise", args.noise, 0.0, False),
+                                    ("cmd-timeout", args.cmd_timeout, 0.0, True),
+                                    ("startup-timeout", args.startup_timeout, 0.0, True)):
+        if not math.isfinite(value) or value < lo or (strict and value == lo):
+            raise ValueError(f"argument --{name}: must be a finite number "
+                             f"{'>' if strict else '>='} {lo:g}, got {value}")
+    if args.join_lead < 0:
+        raise ValueError(f"argument --join-lead: must be >= 0, got {args.join_lead}")
+    total = scenario.robots.n + len(args.join)
+    if args.agents is not None and not 1 <= args.agents <= total:
+        raise ValueError(f"argument --agents: must be in 1..{total}, got {args.agents}")
+    for i, _ in args.kill:
+        if i >= total:
+            raise ValueError(f"argument --kill: no robot {i} (robots are 0..{total - 1})")
+    for (x, y), _ in args.join:
+        if not scenario.environment.contains([x], [y])[0]:
+            raise ValueError(f"argument --join: ({x:g}, {y:g}) is not in the free space")

@@ -77,6 +77,11 @@ class Transport(Protocol):
         """Block up to ``timeout`` seconds until something can be polled; ``True`` if so."""
         ...
 
+    @property
+    def rejections(self) -> dict[str, int]:
+        """Received samples discarded (not valid messages, wrong sender), by reason."""
+        ...
+
     def wait_for_peers(
         self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
     ) -> bool:
@@ -318,6 +323,11 @@ class InMemoryEndpoint:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    @property
+    def rejections(self) -> dict[str, int]:
+        """Always empty: the bus carries message objects, nothing undecodable or foreign."""
+        return {}
 
     def publish(self, msg: Message) -> None:
         """Hand ``msg`` to the bus, which schedules (or drops) one copy per receiver.

@@ -33,18 +33,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import localization
 from ..comms.messages import Command, Pose
 from ..controllers import MotionState, desired_steps
-from ..core import Recorder, StopState, safe_steps, update_stop
+from ..core import Recorder, StopState, choose_targets, safe_steps, update_stop
 from ..engine import make_engine
+from ..errors import ScenarioError
+from ..localization import LocalizationSettings
 from ..metrics import clearances
 from ..result import SwarmResult
 from ..robots import Robots
 from ..scenario import Scenario
 from .agent import TIMEOUT_STEPS, robot_parameters
+from .guard import ActuatorLimits, limit_motion, separate
 from .swarm import step_of
+from .validate import Rejections
 
 __all__ = ["SwarmResult", "World"]
+
+
+def _gap_to(p: np.ndarray, r: np.ndarray, q: np.ndarray, s: np.ndarray) -> float:
+    """Smallest gap between the discs ``(p, r)`` and the discs ``(q, s)``."""
+    if not len(p) or not len(q):
+        return float("inf")
+    d = np.hypot(*(p[:, None, :] - q[None, :, :]).transpose(2, 0, 1))
+    return float((d - r[:, None] - s[None, :]).min())
 
 
 @dataclass(frozen=True)
@@ -52,6 +65,15 @@ class _Join:
     id: int
     position: tuple[float, float]
     step: int
+
+
+def require_one_range(scenario: Scenario) -> None:
+    """Refuse per-robot communication ranges: agents announce no range of their
+    own, so each would assume the cells' one (docs/method.md, Range)."""
+    if scenario.robots.communication_ranges is not None:
+        raise ScenarioError("per-robot ranges are not supported by the distributed "
+                            "runtime; use one cells.communication_range",
+                            scenario.source, "robots.communication_range")
 
 
 class World:
@@ -67,10 +89,12 @@ class World:
         ``[((x, y), t), ...]``: robot ``n + j`` appears at ``(x, y)`` at time ``t`` s
         (postponed while the spot is not clear of robots and obstacles).
     noise
-        ``R_u``: each published position is off by a uniform point of the disc of
-        radius ``lambda_i R_u`` (0: exact poses).
+        ``R_u``: a shortcut for the scenario section ``localization: {model: uniform,
+        bound: R_u}`` (each published position is off by a uniform point of the disc
+        of radius ``lambda_i R_u``); 0 keeps the scenario's own ``localization``
+        (:mod:`buvc.localization`; default exact poses).
     seed
-        Seed of the noise.
+        Seed of the noise (``localization.seed`` wins when set).
     missing_limit
         Consecutive steps without a command after which a robot is removed.
     join_lead
@@ -88,6 +112,10 @@ class World:
                  joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
                  seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
                  holdoff: int = TIMEOUT_STEPS) -> None:
+        require_one_range(scenario)
+        if noise > 0:
+            scenario = scenario.replace(localization=LocalizationSettings(
+                model="uniform", bound=float(noise)))
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         team = scenario.robots
@@ -107,8 +135,10 @@ class World:
         self._entered = self._alive.copy()
         self._missing = np.zeros(n, dtype=int)
         self._target = np.full((n, 2), np.nan)
-        self._noise = float(noise)
-        self._rng = np.random.default_rng(seed)
+        # Published poses are estimates: true position + the localisation error.
+        self._loc = scenario.localization
+        self._rng = localization.generator(self._loc, seed)
+        self._fix = localization.start(self._loc, self.uncertainties, self._rng)
         self._missing_limit = int(missing_limit)
         self._holdoff = int(holdoff)
         self._join_lead = int(join_lead)
@@ -116,6 +146,19 @@ class World:
         self._rec = Recorder(scenario, self.engine, n, masked=True)
         self._stop = StopState()
         self.events: list[str] = []
+        #: Received messages dropped by validation, by reason (buvc.runtime.validate).
+        self.rejected = Rejections()
+        #: Commands the actuator guard changed, by reason (buvc.runtime.guard).
+        self.guarded = Rejections()
+        self._limits = ActuatorLimits.from_controller(scenario.controller)
+        self._before = self._pos.copy()  # positions at the previous step
+        # How far the world's own targets may be from the team's when it converges: ten
+        # tolerances (the agents' targets also keep clear of wrecks, which the world's
+        # partition leaves out), plus the localisation error's size (noisy poses move the
+        # agents' targets): its bound, or 3 sigma, times lambda.
+        size = max(float(self._loc.bound), 3.0 * float(self._loc.sigma))
+        self._true_tolerance = 10 * scenario.stop.tolerance + size * float(
+            np.max(self.uncertainties, initial=0.0))
         self.step = 0
         self._clipped = 0
         self._t0 = time.perf_counter()
@@ -183,11 +226,7 @@ class World:
         """The measured pose of every live robot (and announced joiner) for this step."""
         out = []
         for i in self.expected:
-            p = self._pos[i]
-            if self._noise > 0:
-                a = self._rng.uniform(0, 2 * np.pi)
-                rad = self._noise * self.uncertainties[i] * np.sqrt(self._rng.uniform())
-                p = p + rad * np.array([np.cos(a), np.sin(a)])
+            p = self._pos[i] + self._fix.errors[i]
             out.append(Pose(i, tuple(p), float(self._head[i]), self.time, self.step,
                             tuple(self._vel[i])))
         return out
@@ -215,14 +254,39 @@ class World:
         robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
         part = self.engine.partition(robots, self.scenario.cells)
         sample = self._rec.record(robots, self._head[live], self._target[live], part,
-                                  self._clipped, alive=self._alive)
-        hold = self.step < self._changed + self._holdoff
+                                  self._clipped, alive=self._alive,
+                                  localization_errors=np.hypot(*self._fix.errors[live].T))
+        # Wrecks (removed robots) are still bodies: the true gap counts them.
+        wrecks = self.wrecks
+        if wrecks:
+            gap = _gap_to(self._pos[live], self.radii[live], self._pos[wrecks],
+                          self.radii[wrecks])
+            rows = self._rec.rows["pair_gaps"]
+            rows[-1] = min(rows[-1], gap)
+        # Convergence is judged against the targets the world itself computes from the
+        # true positions, not only the ones the agents command: a team misled (a
+        # phantom, total loss) may well reach its own targets and stand still.
+        hold = self.step < self._changed + self._holdoff or \
+            self._true_error(robots, part, live) >= self._true_tolerance
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
             self._rec.keep_last()
             return True
         self._advance(live, cmds)
+        self._fix = localization.advance(self._loc, self.uncertainties, self._fix, self._rng)
         return False
+
+    def _true_error(self, robots: Robots, part, live: list[int]) -> float:
+        """Mean distance of the live robots to the targets of the world's own partition."""
+        local = self.scenario.replace(robots=robots)
+        previous = self._before[live]
+        targets, _ = choose_targets(local, part, self._pos[live], previous)
+        return float(np.hypot(*(self._pos[live] - targets).T).mean())
+
+    @property
+    def wrecks(self) -> list[int]:
+        """Ids of the removed robots: their bodies stay where they stopped."""
+        return [int(i) for i in np.flatnonzero(self._entered & ~self._alive)]
 
     def _advance(self, live: list[int], cmds: Mapping[int, Command]) -> None:
         ctrl = self.scenario.controller
@@ -235,6 +299,11 @@ class World:
         for k, i in enumerate(live):
             if has[k]:
                 vel[k] = cmds[i].velocity
+        # The actuator guard (buvc.runtime.guard): finite, within the limits ...
+        why: dict[str, int] = {}
+        unicycle = ctrl.type == "unicycle"
+        vel[has] = limit_motion(vel[has], self._limits, why, previous=self._vel[idx][has],
+                                headings=self._head[idx][has] if unicycle else None)
         steps = vel * ctrl.dt
         # Obstacle safety from the true position; only robots a step away from the
         # boundary can touch it (the ray cast is the expensive part).
@@ -244,6 +313,16 @@ class World:
         steps[near], wall[near] = safe_steps(env, self._pos[idx[near]], steps[near],
                                              self.radii[idx[near]], margin=0.0)
         vel[wall] = steps[wall] / ctrl.dt
+        self._before = self._pos.copy()
+        # ... and no contact with another robot or a wreck, whatever was commanded.
+        wrecks = np.array(self.wrecks, dtype=int)
+        every = np.concatenate([idx, wrecks])
+        moving = np.concatenate([vel, np.zeros((len(wrecks), 2))])
+        holding = np.concatenate([~has, np.ones(len(wrecks), bool)])
+        vel = separate(moving, self._pos[every], self.radii[every], ctrl.dt, why,
+                       holding=holding)[: len(idx)]
+        steps = vel * ctrl.dt
+        self.guarded.merge(why)
         off = np.hypot(*(steps - want).T) > 1e-9 * np.hypot(*want.T) + 1e-15
         self._clipped = int(np.count_nonzero(has & (wall | off)))
         self._pos[idx] += steps
@@ -263,7 +342,10 @@ class World:
         team = Robots(self._start, self.radii, self.uncertainties)
         result = self._rec.result(self._stop, self.step, time.perf_counter() - self._t0,
                                   scenario=self.scenario.replace(robots=team),
-                                  events=tuple(self.events), messages=messages)
+                                  events=tuple(self.events), messages=messages,
+                                  rejected=self.rejected.as_dict(),
+                                  guarded=self.guarded.as_dict(),
+                                  alive_at_end=tuple(self.live))
         assert isinstance(result, SwarmResult)  # the record is masked
         return result
 
