@@ -254,8 +254,8 @@ def agent_step(
     >>> a0, a1 = AgentState.initial(sc, 0), AgentState.initial(sc, 1)
     >>> p0, p1 = Pose(0, (0.4, 1.0)), Pose(1, (1.0, 0.5))
     >>> s0, cmd, _ = agent_step(a0, p0, [announce(a1, p1)], 0.0, sc, eng)
-    >>> s0.known, cmd.seq
-    ((1,), 0)
+    >>> s0.known, cmd.seq  # robot 1 heard; robot 2, in range, not yet: at its start
+    ((1, 2), 0)
     """
     settings = AgentSettings() if settings is None else settings
     ctrl = scenario.controller
