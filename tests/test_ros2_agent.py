@@ -64,6 +64,7 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     assert [b.returncode for b in bots] == [0, 0]
     summaries = [json.loads(out) for out, _ in ends]
     assert summaries[0]["neighbours_heard"] == [1] and summaries[1]["neighbours_heard"] == [0]
+    assert all(s["rejected_states"] == {} for s in summaries)  # grown radii are accepted
     truths = [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in "ab"]
     assert all(t["last_command"] == [0.0, 0.0] for t in truths)
     a, b = (np.array(t["trajectory"]) for t in truths)

@@ -135,7 +135,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     assert [b.returncode for b in bots] == [0, 0, 0, 0], [e[1] for e in ends]
     summary = json.loads(ros.stdout)
     assert summary["converged"] and summary["stop"] == "converged", summary
-    assert summary["rejected_poses"] == 0
+    assert summary["rejected_poses"] == 0 and "not_finite" not in summary["guard"]
     truths = [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in names]
     assert all(t["last_command"] == [0.0, 0.0] for t in truths)
     trajectories = [np.array(t["trajectory"]) for t in truths]

@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
             recorder.close()
     status = 130 if bridge.reason == "interrupted" else 0
     summary = {**result.summary(), "robots": list(settings.namespaces), "stop": bridge.reason,
-               "rejected_poses": bridge.rejected, "events": bridge.events,
+               "rejected_poses": bridge.rejected, "guard": bridge.guard, "events": bridge.events,
                "seconds": round(bridge.times[-1], 3)}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

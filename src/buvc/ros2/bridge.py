@@ -12,7 +12,9 @@ Every period (``--rate``) the bridge
    safe set), planned over the period actually measured between iterations;
 3. checks that step once more as if driven for a whole *horizon* (a command lasts until
    the next arrives: at least 0.5 s, 1.5 times the longest recent period, at most
-   ``pose_timeout``), shortening it with :func:`~buvc.core.safe_steps` where needed, and
+   ``pose_timeout``), shortening it with :func:`~buvc.core.safe_steps` where needed, then
+   passes it through the world's actuator guard (:func:`buvc.runtime.guard.guard_velocities`:
+   speed, non-finite values, no pair touching over the horizon), and
    turns each robot's safe step into a unicycle command within the Burger's limits
    (:func:`unicycle_command`) and publishes it on ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
@@ -45,6 +47,7 @@ from .. import core
 from ..controllers import MotionState
 from ..errors import BuvcError
 from ..robots import Robots
+from ..runtime.guard import ActuatorLimits, guard_velocities
 from ..scenario import Scenario
 from . import msgs
 from .frames import SIGMA_FULL, odom_to_map, position_sigma, uncertainty_from_covariance, wrap
@@ -205,6 +208,7 @@ class Bridge:
         self.times: list[float] = []
         self.events: list[str] = []
         self.reason = "not started"
+        self.guard: dict[str, int] = {}  # actuator-guard changes by reason
         self._gaps: list[float] = []
         self._silent = np.zeros(n, dtype=bool)
 
@@ -345,7 +349,15 @@ class Bridge:
             longer, late = core.safe_steps(sc.environment, positions, steps * grow, radii,
                                            core.wall_margin(sc), part.polygons, part.ranges)
             steps = np.where(late[:, None], longer / grow, steps)
-            clipped = int((cut | late).sum())
+            # The world's actuator guard as the last line: speed, non-finite values, and
+            # no two robots touching if both drive straight for the whole horizon.
+            vel, why = guard_velocities(steps / dt, positions, radii,
+                                        ActuatorLimits(MAX_SPEED, dt * grow), holding=silent)
+            guarded = np.hypot(*(vel * dt - steps).T) > 1e-12
+            steps = np.where(guarded[:, None], vel * dt, steps)
+            for reason, count in why.items():
+                self.guard[reason] = self.guard.get(reason, 0) + count
+            clipped = int((cut | late | guarded).sum())
             for i in range(len(est)):
                 if silent[i]:
                     self.send(i, 0.0, 0.0)

@@ -8,7 +8,9 @@ own pose and velocity topics instead of a world process:
   read as by ``buvc ros`` (:func:`~buvc.ros2.bridge.read_pose`);
 - its neighbours over the project's ``state`` topic (``rt/buvc/state``, best effort),
   stamped with wall-clock time, so the robots' clocks must agree (NTP) to within a
-  fraction of the neighbour timeout;
+  fraction of the neighbour timeout, and checked by the world's validation
+  (:func:`buvc.runtime.validate.check_state`; a radius grown by up to ``MAX_GROWTH``
+  is accepted);
 - its command on ``/<ns>/cmd_vel`` (:func:`~buvc.ros2.bridge.unicycle_command`).
 
 The radius it announces is its own grown by its pose-error bound (as ``buvc ros`` plans
@@ -26,6 +28,7 @@ from dataclasses import replace
 
 from ..comms.messages import Pose, RobotState
 from ..runtime.agent import AgentSettings, AgentState, agent_step
+from ..runtime.validate import Limits, Rejections, check_state
 from ..scenario import Scenario
 from . import msgs
 from .bridge import POSE_ERROR, BridgeSettings, read_pose
@@ -33,6 +36,9 @@ from .frames import wrap
 from .node import RosNode
 from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
 from .turtlebot import clip_command
+
+#: The most a neighbour may grow its announced radius by (its pose-error bound, m).
+MAX_GROWTH = 0.5
 
 
 def command_of(velocity, target, position, heading: float, dt: float,
@@ -86,6 +92,22 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
     t0 = time.monotonic()
     dt = period
 
+    limits = Limits.from_scenario(scenario)
+    rejections = Rejections()
+
+    def accept(msg: RobotState, wall: float) -> bool:
+        """The world's validation of a neighbour's state (the message itself is used as
+        sent): its radius may be its own grown by its pose-error bound (at most
+        ``MAX_GROWTH``), its λ any in [0, 1] (AMCL's, from the covariance)."""
+        checked = msg
+        if 0 <= msg.id < len(limits.radii):
+            nominal = limits.radii[msg.id]
+            if nominal <= msg.radius <= nominal + MAX_GROWTH:
+                checked = replace(msg, radius=nominal, uncertainty=limits.uncertainties[msg.id])
+        why = check_state(checked, limits, wall)
+        rejections.add(why)
+        return why is None
+
     def send(v: float, w: float) -> None:
         nonlocal last
         v, w = clip_command(v, w)
@@ -107,7 +129,8 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
                     driven += math.hypot(new.x - est.x, new.y - est.y)
                     new = replace(new, error=POSE_ERROR + settings.odom_drift * driven)
                 est = new
-            neighbours = [m for m in transport.poll() if isinstance(m, RobotState)]
+            neighbours = [m for m in transport.poll() if isinstance(m, RobotState)
+                          and accept(m, time.time())]
             heard.update(m.id for m in neighbours if m.id != robot_id)
             if est is None or now - est.received > settings.pose_timeout:
                 send(0.0, 0.0)  # no pose, no plan
@@ -131,6 +154,7 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
         send(0.0, 0.0)
         cmd_out.flush(1.0)
     return {"id": robot_id, "namespace": namespace, "steps": steps, "rejected_poses": rejected,
+            "rejected_states": rejections.as_dict(),
             "neighbours_heard": sorted(heard), "last_command": list(last),
             "position": None if est is None else [est.x, est.y],
             "seconds": round(time.monotonic() - t0, 3), "area": state.area,
