@@ -140,7 +140,10 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     assert all(t["last_command"] == [0.0, 0.0] for t in truths)
     trajectories = [np.array(t["trajectory"]) for t in truths]
     gap, clear, span = _true_safety(trajectories, 0.15, scenario.environment)
-    assert gap > 0 and clear > 0 and span > 5.0
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert gap > 0 and clear > 0 and span > 5.0, (
+        gap, clear, [float(scenario.environment.clearance(t[:, 1:3]).min()) - 0.15
+                     for t in trajectories], summary, np.diff(metrics["series"]["time"]).max())
     # the robots really went somewhere, and their odometry drifted within the bound the
     # bridge plans with (0.01 m + 5 % of the distance driven)
     final = np.array([t[-1, 1:3] for t in trajectories])
@@ -148,7 +151,6 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     drift = np.hypot(*(final - np.array(summary["final_positions"])).T)
     assert np.all(drift <= 0.01 + 0.05 * driven), (drift, driven)
     assert np.hypot(*(final - scenario.robots.positions).T).min() > 0.5
-    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert len(metrics["series"]["time"]) == summary["iterations"] + 1
     with open(record, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])

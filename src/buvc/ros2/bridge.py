@@ -12,11 +12,12 @@ Every period (``--rate``) the bridge
    safe set), planned over the period actually measured between iterations;
 3. checks that step once more as if driven for a whole *horizon* (a command lasts until
    the next arrives: at least 0.5 s, 1.5 times the longest recent period, at most
-   ``pose_timeout``), shortening it with :func:`~buvc.core.safe_steps` where needed, then
-   passes it through the world's actuator guard (:func:`buvc.runtime.guard.guard_velocities`:
-   speed, non-finite values, no pair touching over the horizon), and
-   turns each robot's safe step into a unicycle command within the Burger's limits
-   (:func:`unicycle_command`) and publishes it on ``/<ns>/cmd_vel``;
+   ``pose_timeout``, plus 0.25 s for the robot's speed to follow), shortening it with
+   :func:`~buvc.core.safe_steps` where needed, then passes it through the world's
+   actuator guard (:func:`buvc.runtime.guard.guard_velocities`: speed, non-finite
+   values, no pair touching over the horizon), turns each robot's safe step into a
+   unicycle command within the Burger's limits (:func:`unicycle_command`) and
+   publishes it on ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
 Each robot is planned with its radius grown by a bound on its pose error: 0.01 m plus
@@ -64,6 +65,9 @@ POSE_ERROR = 0.01
 AMCL_SIGMAS = 3.0
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
+#: Time added to the horizon for the robot's speed to follow a command: a speed change
+#: of up to MAX_SPEED at the Burger's (modelled) 1 m/s² takes 0.22 s (s).
+BRAKING = 0.25
 
 
 class BridgeError(BuvcError):
@@ -375,9 +379,12 @@ class Bridge:
 
     def horizon(self, dt: float) -> float:
         """How long a command may have to last: at least ``settings.latency``, and 1.5
-        times the longest of the last 20 periods, at most ``pose_timeout`` (>= ``dt``)."""
+        times the longest of the last 20 periods, at most ``pose_timeout`` (>= ``dt``);
+        plus ``BRAKING``, for the robot's speed to follow (the Burger cannot change it at
+        once, and keeps going while it brakes)."""
         recent = max(self._gaps[-20:], default=dt)
-        return max(dt, min(max(self.settings.latency, 1.5 * recent), self.settings.pose_timeout))
+        wait = max(dt, min(max(self.settings.latency, 1.5 * recent), self.settings.pose_timeout))
+        return wait + BRAKING
 
     def _note_silence(self, silent: np.ndarray, k: int) -> None:
         for i in np.flatnonzero(silent != self._silent):
