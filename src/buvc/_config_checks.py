@@ -23,6 +23,15 @@ from .robots import Robots
 
 MAX_GRID_POINTS = 10**8
 """Largest grid a scenario may ask for (10,000 x 10,000 points)."""
+MAX_NUMBER = 1e100
+"""Largest magnitude of any number in a scenario: products of a few stay finite."""
+MAX_COORDINATE = 1e9
+"""Largest magnitude of a coordinate or length (UTM eastings/northings are < 1e7 m)."""
+MIN_RELATIVE_SIZE = 1e-8
+"""Smallest region size relative to its coordinates' magnitude (float64 keeps ~1e-16)."""
+MIN_DENSITY, MAX_DENSITY = 1e-100, 1e100
+"""Range the largest density value over the region must fall in."""
+MAX_SEED = 2**63 - 1
 
 _TOL = 1e-9
 
@@ -99,11 +108,20 @@ def _show(value: Any) -> str:
 
 
 def number(ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float | None = None,
-           le: float | None = None) -> float:
-    """A finite float, optionally bounded (``> gt``, ``>= ge``, ``<= le``)."""
+           le: float | None = None, limit: float = MAX_NUMBER) -> float:
+    """A finite float, optionally bounded (``> gt``, ``>= ge``, ``<= le``).
+
+    Magnitudes above ``limit`` are refused too, so that sums and products of a
+    few scenario values cannot overflow.
+    """
     if not is_number(value):
         raise ctx.error(key, f"must be a number, got {type_name(value)} {_show(value)}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v) and isinstance(value, int | np.integer):
+        raise ctx.error(key, f"is too large (at most {limit:g} in magnitude)")
     if not math.isfinite(v):
         raise ctx.error(key, f"must be a finite number, got {v}")
     if gt is not None and not v > gt:
@@ -113,16 +131,30 @@ def number(ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float
     if le is not None and not v <= le:
         raise ctx.error(key, f"must be in [{ge:g}, {le:g}], got {v:g}" if ge is not None
                         else f"must be <= {le:g}, got {v:g}")
+    if abs(v) > limit:
+        raise ctx.error(key, f"{v:g} is too large (at most {limit:g} in magnitude)")
     return v
 
 
-def integer(ctx: Ctx, value: Any, key: str, *, ge: int | None = None) -> int:
-    """An integer (integral floats such as ``1e3`` accepted), optionally ``>= ge``."""
-    if not is_number(value) or not float(value).is_integer():
+def length(ctx: Ctx, value: Any, key: str, *, gt: float | None = None,
+           ge: float | None = None) -> float:
+    """A distance (radius, range, spacing): a number of at most :data:`MAX_COORDINATE`."""
+    return number(ctx, value, key, gt=gt, ge=ge, limit=MAX_COORDINATE)
+
+
+def integer(ctx: Ctx, value: Any, key: str, *, ge: int | None = None,
+            le: int | None = None) -> int:
+    """An integer (integral floats such as ``1e3`` accepted), optionally in ``[ge, le]``."""
+    if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
+        v = int(value)
+    elif is_number(value) and float(value).is_integer():
+        v = int(value)
+    else:
         raise ctx.error(key, f"must be an integer, got {type_name(value)} {_show(value)}")
-    v = int(value)
     if ge is not None and v < ge:
-        raise ctx.error(key, f"must be >= {ge}, got {v}")
+        raise ctx.error(key, f"must be >= {ge}, got {_show(v)}")
+    if le is not None and v > le:
+        raise ctx.error(key, f"must be <= {le}, got {_show(v)}")
     return v
 
 
@@ -197,7 +229,8 @@ def point(ctx: Ctx, value: Any, key: str) -> tuple[float, float]:
         value = value.tolist()
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise ctx.error(key, f"must be a point [x, y], got {type_name(value)} {_show(value)}")
-    return (number(ctx, value[0], f"{key}[0]"), number(ctx, value[1], f"{key}[1]"))
+    return (number(ctx, value[0], f"{key}[0]", limit=MAX_COORDINATE),
+            number(ctx, value[1], f"{key}[1]", limit=MAX_COORDINATE))
 
 
 def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, float]:
@@ -207,7 +240,8 @@ def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, floa
     if not isinstance(value, list | tuple) or len(value) != 4:
         raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax], got {type_name(value)} "
                              f"{_show(value)}")
-    x0, y0, x1, y1 = (number(ctx, v, f"{key}[{i}]") for i, v in enumerate(value))
+    x0, y0, x1, y1 = (number(ctx, v, f"{key}[{i}]", limit=MAX_COORDINATE)
+                      for i, v in enumerate(value))
     if not (x0 < x1 and y0 < y1):
         raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax] with xmin < xmax and "
                              f"ymin < ymax, got {[x0, y0, x1, y1]}")
@@ -270,6 +304,40 @@ def density_array(ctx: Ctx, value: Any, key: str) -> np.ndarray:
     return arr
 
 
+def extent(ctx: Ctx, bounds: Sequence[float], key: str) -> None:
+    """The region is large enough, relative to its coordinates, for float64 geometry."""
+    xmin, ymin, xmax, ymax = bounds
+    size = min(xmax - xmin, ymax - ymin)
+    scale = max(1.0, *(abs(float(b)) for b in bounds))
+    if size < MIN_RELATIVE_SIZE * scale:
+        raise ctx.error(key, f"the region ({xmax - xmin:g} x {ymax - ymin:g}) is too small for "
+                             f"coordinates of magnitude {scale:g} (at least {MIN_RELATIVE_SIZE:g} "
+                             "of it)")
+
+
+def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], key: str) -> None:
+    """The density's largest value over the region is finite and neither over- nor underflows.
+
+    Samples a 65 x 65 lattice over the region's bounding box plus ``probes``
+    (e.g. the points of the region closest to each Gaussian's centre).
+    """
+    xmin, ymin, xmax, ymax = region.bounds
+    gx, gy = np.meshgrid(np.linspace(xmin, xmax, 65), np.linspace(ymin, ymax, 65))
+    xs = np.concatenate([gx.ravel(), [p[0] for p in probes]])
+    ys = np.concatenate([gy.ravel(), [p[1] for p in probes]])
+    inside = shapely.intersects_xy(region, xs, ys)
+    with np.errstate(all="ignore"):
+        values = np.asarray(density(xs[inside], ys[inside]), float)
+    top = float(values.max()) if values.size else 0.0
+    if not np.all(np.isfinite(values)) or top > MAX_DENSITY:
+        raise ctx.error(key, f"the density is too large on the region (up to {top:g}; at most "
+                             f"{MAX_DENSITY:g})")
+    if top < MIN_DENSITY:
+        raise ctx.error(key, f"the density is zero or underflows on the whole region (at most "
+                             f"{top:g} there, needs {MIN_DENSITY:g}): is its centre far "
+                             "outside the region?")
+
+
 def _where(p) -> str:
     return f"({p[0]:g}, {p[1]:g})"
 
@@ -315,21 +383,47 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
 
 
 def _first_overlap(pts: np.ndarray, radii: np.ndarray) -> tuple[int, int, float] | None:
-    """The first pair ``(i, j, distance)``, ``i < j``, closer than ``r_i + r_j`` or coincident."""
-    n = len(pts)
-    if n > 2000:
-        from scipy.spatial import cKDTree
+    """The first pair ``(i, j, distance)``, ``i < j``, closer than ``r_i + r_j`` or coincident.
 
-        cand = np.array(sorted(cKDTree(pts).query_pairs(max(2 * radii.max(), _TOL))), int)
-        cand = cand.reshape(-1, 2)
-    else:
+    Memory stays O(n) for any placement: big teams are searched with a k-d
+    tree, nearest neighbours first (which finds coincident robots without
+    listing the n^2 pairs of a pile), then in chunks of bounded size.
+    """
+    n = len(pts)
+    if n <= 2000:
         ii, jj = np.triu_indices(n, 1)
-        cand = np.column_stack([ii, jj])
-    if not len(cand):
+        return _overlapping(pts, radii, ii, jj)
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pts)
+    dist, idx = tree.query(pts, k=2)
+    found = _overlapping(pts, radii, np.arange(n), idx[:, 1])
+    if found is not None or radii.max() <= 0:
+        return found
+    reach = radii + radii.max()
+    counts = tree.query_ball_point(pts, reach, return_length=True)
+    start = 0
+    while start < n:  # chunks of about a million candidate pairs
+        stop = start + max(1, int(np.searchsorted(np.cumsum(counts[start:]), 10**6)))
+        lists = tree.query_ball_point(pts[start:stop], reach[start:stop])
+        ii = np.repeat(np.arange(start, stop), [len(c) for c in lists])
+        jj = np.fromiter((j for c in lists for j in c), int, len(ii))
+        found = _overlapping(pts, radii, ii, jj)
+        if found is not None:
+            return found
+        start = stop
+    return None
+
+
+def _overlapping(pts, radii, ii, jj) -> tuple[int, int, float] | None:
+    """The first candidate pair (ordered ``i < j``) that overlaps or coincides."""
+    keep = ii != jj
+    ii, jj = np.minimum(ii, jj)[keep], np.maximum(ii, jj)[keep]
+    if not len(ii):
         return None
-    d = np.hypot(*(pts[cand[:, 0]] - pts[cand[:, 1]]).T)
-    bad = (d < radii[cand[:, 0]] + radii[cand[:, 1]] - _TOL) | (d <= _TOL)
-    if not np.any(bad):
+    d = np.hypot(*(pts[ii] - pts[jj]).T)
+    bad = np.flatnonzero((d < radii[ii] + radii[jj] - _TOL) | (d <= _TOL))
+    if not len(bad):
         return None
-    i, j = cand[np.flatnonzero(bad)[0]]
-    return int(i), int(j), float(d[np.flatnonzero(bad)[0]])
+    k = bad[np.lexsort((jj[bad], ii[bad]))[0]]
+    return int(ii[k]), int(jj[k]), float(d[k])

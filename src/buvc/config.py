@@ -58,12 +58,83 @@ TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "ro
             "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop")
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
+MAX_ITERATIONS = 10**8
 _OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
 _INDEX = re.compile(r"\[(\d+)\]")
 
 
-class _Loader(yaml.SafeLoader):
-    """Safe YAML that also reads ``1e-3`` as a float and rejects duplicate keys."""
+MAX_YAML_DEPTH = 64
+"""Deepest nesting of YAML lists and mappings accepted (a scenario needs about 6)."""
+MAX_ALIAS_NODES = 1_000_000
+"""Most values YAML aliases may add by repetition (guards against alias bombs)."""
+MAX_INT_DIGITS = 30
+"""Longest integer literal read from YAML (a seed fits in 20 digits)."""
+
+
+try:  # libyaml's event parser is 5x faster; composing stays in Python (checked below)
+    from yaml._yaml import CParser as _Parser
+
+    def _init_parser(loader, stream) -> None:
+        _Parser.__init__(loader, stream)
+except ImportError:  # pragma: no cover - PyYAML built without libyaml
+    from yaml.parser import Parser as _Parser
+    from yaml.reader import Reader
+    from yaml.scanner import Scanner
+
+    class _Parser(Reader, Scanner, _Parser):  # type: ignore[no-redef]
+        pass
+
+    def _init_parser(loader, stream) -> None:
+        Reader.__init__(loader, stream)
+        Scanner.__init__(loader)
+        yaml.parser.Parser.__init__(loader)
+
+
+class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.resolver.Resolver,
+              _Parser):
+    """Safe YAML that reads ``1e-3`` as a float and rejects duplicate keys.
+
+    It also refuses, while composing and before anything is built, nesting
+    deeper than :data:`MAX_YAML_DEPTH`, an alias inside its own anchor and
+    integers longer than :data:`MAX_INT_DIGITS` digits.
+    """
+
+    def __init__(self, stream):
+        _init_parser(self, stream)
+        yaml.constructor.SafeConstructor.__init__(self)
+        yaml.resolver.Resolver.__init__(self)
+        yaml.composer.Composer.__init__(self)
+        self._depth = 0
+        self._open: list[str] = []
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) and event.anchor in self._open:
+            raise yaml.composer.ComposerError(
+                None, None, f"the alias *{event.anchor} refers to a value that contains "
+                "itself", event.start_mark)
+        if self._depth >= MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"lists and mappings nested more than {MAX_YAML_DEPTH} deep",
+                event.start_mark)
+        anchor = getattr(event, "anchor", None) if not isinstance(event, yaml.AliasEvent) else None
+        self._depth += 1
+        if anchor is not None:
+            self._open.append(anchor)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+            if anchor is not None:
+                self._open.pop()
+
+    def construct_yaml_int(self, node):
+        digits = sum(ch.isdigit() for ch in str(node.value))
+        if digits > MAX_INT_DIGITS:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer of {digits} digits (at most {MAX_INT_DIGITS})",
+                node.start_mark)
+        return super().construct_yaml_int(node)
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -77,6 +148,7 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
@@ -121,35 +193,94 @@ def builtin_description(name: str) -> str:
 
 def _parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
     """Parse YAML text, returning the data and a ``key path -> line`` index."""
-    loader = _Loader(text)
+    loader = None
     try:
+        loader = _Loader(text)
         node = loader.get_single_node()
+        if node is not None:
+            _check_expansion(node)
         data = loader.construct_document(node) if node is not None else None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        where = " at line {}, column {}".format(*_place(text, mark)) if mark else ""
         problem = " ".join(str(e.problem or e.context or "syntax error").split())
         raise ScenarioError(f"invalid YAML{where}: {problem}", source=source) from None
+    except yaml.reader.ReaderError as e:
+        line = text.count("\n", 0, max(e.position, 0)) + 1
+        char = e.character if isinstance(e.character, int) else ord(str(e.character)[:1] or " ")
+        raise ScenarioError(f"invalid YAML at line {line}: unacceptable character #x{char:04x} "
+                            "(only printable text is allowed)", source=source) from None
     except yaml.YAMLError as e:
         raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", source=source) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     lines: dict[str, int] = {}
-    _index_lines(node, "", lines)
+    _index_lines(node, lines)
     return data, lines
 
 
-def _index_lines(node, path: str, out: dict[str, int]) -> None:
+def _place(text: str, mark) -> tuple[int, int]:
+    """A mark's 1-based line and column, clamped to the text (libyaml marks end of input
+    one line past the last)."""
+    rows = text.split("\n")
+    if text.endswith("\n"):
+        rows.pop()
+    if mark.line < len(rows) or not rows:
+        return mark.line + 1, mark.column + 1
+    return len(rows), len(rows[-1]) + 1
+
+
+def _children(node) -> list:
     if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            if isinstance(k, yaml.ScalarNode):
-                p = f"{path}.{k.value}" if path else str(k.value)
-                out[p] = k.start_mark.line + 1
-                _index_lines(v, p, out)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            out[f"{path}[{i}]"] = v.start_mark.line + 1
-            _index_lines(v, f"{path}[{i}]", out)
+        return [n for kv in node.value for n in kv]
+    return list(node.value) if isinstance(node, yaml.SequenceNode) else []
+
+
+def _check_expansion(root) -> None:
+    """Refuse YAML whose aliases repeat more than :data:`MAX_ALIAS_NODES` values.
+
+    Counts the values of the expanded document without expanding it (each
+    distinct node once, bottom-up), so a few hundred bytes of nested aliases
+    are refused at once instead of exhausting memory when read.
+    """
+    size: dict[int, int] = {}
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in size:
+            continue
+        kids = _children(node)
+        if done:
+            size[id(node)] = 1 + sum(size[id(k)] for k in kids)
+        else:
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in size)
+    if size[id(root)] - len(size) > MAX_ALIAS_NODES:
+        raise yaml.composer.ComposerError(
+            None, None, f"aliases expand the document to {size[id(root)]:.3g} values (at most "
+            f"{MAX_ALIAS_NODES:.0e} repeated values are allowed)", root.start_mark)
+
+
+def _index_lines(root, out: dict[str, int]) -> None:
+    """Record the line of every key path, visiting each (possibly aliased) node once."""
+    seen: set[int] = set()
+    stack = [(root, "")]
+    while stack:
+        node, path = stack.pop()
+        if node is None or id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                if isinstance(k, yaml.ScalarNode):
+                    p = f"{path}.{k.value}" if path else str(k.value)
+                    out.setdefault(p, k.start_mark.line + 1)
+                    stack.append((v, p))
+        elif isinstance(node, yaml.SequenceNode):
+            for i, v in enumerate(node.value):
+                out.setdefault(f"{path}[{i}]", v.start_mark.line + 1)
+                stack.append((v, f"{path}[{i}]"))
 
 
 def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
@@ -312,23 +443,26 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     grid = ck.mapping(ctx, raw.get("grid", {}), "grid", ("resolution",))
     resolution = 0.005
     if grid.get("resolution") is not None:
-        resolution = ck.number(ctx, grid["resolution"], "grid.resolution", gt=0)
+        resolution = ck.length(ctx, grid["resolution"], "grid.resolution", gt=0)
     check_resolution(resolution, env, ctx=ctx)
+    density = _density(ctx, raw.get("density"), env.bounds)
+    ck.density_scale(ctx, density, region.to_shapely(), _density_probes(density, region),
+                     "density")
     return Scenario(
         name=name,
         description=description,
         environment=env,
         robots=robots,
-        density=_density(ctx, raw.get("density"), env.bounds),
+        density=density,
         cells=_cells(ctx, raw.get("cells", {})),
         resolution=resolution,
         controller=_controller(ctx, raw.get("controller", {})),
         obstacle_strategy=ck.choice(ctx, raw.get("obstacle_strategy", "project"),
                                     "obstacle_strategy", OBSTACLE_STRATEGIES, "strategy"),
         obstacle_step=(None if raw.get("obstacle_step") is None else
-                       ck.number(ctx, raw["obstacle_step"], "obstacle_step", gt=0)),
+                       ck.length(ctx, raw["obstacle_step"], "obstacle_step", gt=0)),
         stop=_stop(ctx, raw.get("stop", {})),
-        seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0),
+        seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0, le=ck.MAX_SEED),
         source=ctx.path,
     )
 
@@ -337,7 +471,7 @@ def check_resolution(resolution: float, environment: Environment, *, ctx: ck.Ctx
                      key: str = "grid.resolution") -> float:
     """Check a grid spacing is positive, finite and gives a grid of sensible size."""
     ctx = ctx or ck.Ctx()
-    h = ck.number(ctx, resolution, key, gt=0)
+    h = ck.length(ctx, resolution, key, gt=0)
     xmin, ymin, xmax, ymax = environment.bounds
     if h >= environment.size:
         raise ctx.error(key, f"resolution {h:g} is not smaller than the region "
@@ -365,6 +499,7 @@ def _region(ctx: ck.Ctx, raw) -> Polygon:
             raise ctx.error(f"domain.holes[{i}]", "the hole is not inside the region's outline")
         holes.append(ring)
     region = Polygon(ext, tuple(holes))
+    ck.extent(ctx, region.to_shapely().bounds, "domain")
     ck.valid(ctx, region.to_shapely(), "domain.holes", "the holes")
     return region
 
@@ -380,7 +515,7 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
         if kind == "circle":
             c = ck.mapping(ctx, d[kind], key, ("center", "radius"), required=("center", "radius"))
             shape = Circle(ck.point(ctx, c["center"], f"{key}.center"),
-                           ck.number(ctx, c["radius"], f"{key}.radius", gt=0))
+                           ck.length(ctx, c["radius"], f"{key}.radius", gt=0))
         elif kind == "rectangle":
             shape = Polygon.rectangle(*ck.rectangle(ctx, d[kind], key))
         else:
@@ -429,10 +564,25 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
     return ArrayDensity(ck.density_array(ctx, v, key), tuple(bounds))
 
 
+def _density_probes(density: Density, region: Polygon) -> list[tuple[float, float]]:
+    """Points of the region closest to each Gaussian centre (where the density peaks)."""
+    import shapely.ops
+
+    centres = ([density.center] if isinstance(density, GaussianDensity) else
+               [c.center for c in density.components] if isinstance(density, MixtureDensity)
+               else [])
+    geom = region.to_shapely()
+    out = []
+    for c in centres:
+        near = shapely.ops.nearest_points(geom, shapely.Point(c))[0]
+        out.append((near.x, near.y))
+    return out
+
+
 def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
     defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults", ("radius", "uncertainty"))
-    r0 = ck.number(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
+    r0 = ck.length(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
     lam0 = ck.number(ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty",
                      ge=0, le=1)
     kind = ck.exactly_one(ctx, d, "robots", ("positions", "list"))
@@ -447,7 +597,7 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     for item, k in zip(items, keys, strict=True):
         m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty"), required=("position",))
         pos.append(ck.point(ctx, m["position"], f"{k}.position"))
-        radii.append(ck.number(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
+        radii.append(ck.length(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
         lams.append(ck.number(ctx, m.get("uncertainty", lam0), f"{k}.uncertainty", ge=0, le=1))
     return Robots(np.array(pos), np.array(radii), np.array(lams)), keys
 
@@ -460,7 +610,7 @@ def _cells(ctx: ck.Ctx, raw) -> CellSettings:
         kw["kind"] = ck.choice(ctx, d["kind"], "cells.kind", CELL_KINDS, "cell kind")
     for k in ("communication_range", "cell_range"):
         if d.get(k) is not None:
-            kw[k] = ck.number(ctx, d[k], f"cells.{k}", gt=0)
+            kw[k] = ck.length(ctx, d[k], f"cells.{k}", gt=0)
     if "visibility" in d:
         kw["visibility"] = ck.boolean(ctx, d["visibility"], "cells.visibility")
     return CellSettings(**kw)
@@ -488,7 +638,8 @@ def _stop(ctx: ck.Ctx, raw) -> StopSettings:
     if "tolerance" in d:
         kw["tolerance"] = ck.number(ctx, d["tolerance"], "stop.tolerance", gt=0)
     if "max_iterations" in d:
-        kw["max_iterations"] = ck.integer(ctx, d["max_iterations"], "stop.max_iterations", ge=1)
+        kw["max_iterations"] = ck.integer(ctx, d["max_iterations"], "stop.max_iterations", ge=1,
+                                          le=MAX_ITERATIONS)
     return StopSettings(**kw)
 
 

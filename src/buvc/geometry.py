@@ -32,8 +32,18 @@ def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> 
 
 
 def polygon_edges(ring: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end points of the edges of a closed ring given without repetition."""
+    """Start and end points of the edges of a ring, closed or not.
+
+    A repeated first vertex is dropped only when it is exactly equal: a
+    tolerance would merge real vertices at large coordinates (UTM, ~1e6 m).
+
+    Examples
+    --------
+    >>> a, b = polygon_edges(np.array([[5e5, 4e6], [5e5 + 1, 4e6], [5e5 + 1e-3, 4e6 + 1e-3]]))
+    >>> len(a), b[-1].tolist()
+    (3, [500000.0, 4000000.0])
+    """
     ring = np.asarray(ring, float)
-    if len(ring) > 1 and np.allclose(ring[0], ring[-1]):
+    if len(ring) > 1 and np.array_equal(ring[0], ring[-1]):
         ring = ring[:-1]
     return ring, np.roll(ring, -1, axis=0)
