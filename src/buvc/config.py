@@ -476,7 +476,7 @@ def check_resolution(resolution: float, environment: Environment, *, ctx: ck.Ctx
     if h >= environment.size:
         raise ctx.error(key, f"resolution {h:g} is not smaller than the region "
                              f"({xmax - xmin:g} x {ymax - ymin:g})")
-    points = math.ceil((xmax - xmin) / h) * math.ceil((ymax - ymin) / h)
+    points = float(np.ceil((xmax - xmin) / h)) * float(np.ceil((ymax - ymin) / h))  # may be inf
     if points > ck.MAX_GRID_POINTS:
         raise ctx.error(key, f"resolution {h:g} gives {points:.3g} grid points over the "
                              f"{xmax - xmin:g} x {ymax - ymin:g} region; at most "

@@ -52,3 +52,11 @@ class MapError(BuvcError, ValueError):
 
     def __str__(self) -> str:
         return f"{self.path}: {self.message}" if self.path else self.message
+
+
+class OutputError(BuvcError):
+    """An output file or folder cannot be written (checked before a run starts)."""
+
+
+class ResourceError(BuvcError):
+    """A computation would need more memory (or work) than this machine can give."""

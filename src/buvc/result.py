@@ -129,11 +129,13 @@ class RunResult:
         }
 
     def save(self, out: str | Path) -> Path:
-        """Write ``metrics.json`` and ``summary.md`` into folder ``out``."""
+        """Write ``metrics.json`` and ``summary.md`` into folder ``out``, each atomically."""
+        from .outputs import write_text
+
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps(self.metrics()))
-        (out / "summary.md").write_text(summary_markdown(self))
+        write_text(out / "metrics.json", json.dumps(self.metrics()))
+        write_text(out / "summary.md", summary_markdown(self))
         return out
 
     def plot(self, path: str | Path | None = None, **kwargs):

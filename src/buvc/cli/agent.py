@@ -89,7 +89,7 @@ def _transport(domain: int, config, namespace: str, robot_id: int):
         from ..comms.dds import DdsTransport
     except ImportError as e:
         raise UsageError(f"agent: Cyclone DDS is not available ({e}); "
-                         "pip install buvc[dds]") from None
+                         "pip install 'buvc[dds]'") from None
     try:
         return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}")
     except (FileNotFoundError, ValueError, DDSException) as e:

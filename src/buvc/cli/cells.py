@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from ..engine import ENGINES, compute_partition
@@ -34,9 +35,16 @@ def run(args: argparse.Namespace) -> int:
     """Compute and print the partition; return the exit status."""
     from ..config import check_resolution
 
+    from ..preflight import check_exact, check_grid
+
     scenario = load_scenario(args)
     if args.resolution is not None:
         check_resolution(args.resolution, scenario.environment, key="--resolution")
+    if args.engine == "grid":
+        check_grid(scenario, args.resolution,
+                   key="grid.resolution" if args.resolution is None else "--resolution")
+    else:
+        check_exact(scenario)
     plot = _plot_function(args.plot) if args.plot else None
     partition = compute_partition(scenario, args.engine, args.resolution,
                                   labels=bool(args.plot) and args.engine == "grid")
@@ -45,7 +53,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_table(partition, scenario))
     if plot is not None:
-        plot(partition, scenario, args.plot)
+        from ..outputs import atomic_path
+
+        with atomic_path(args.plot) as tmp:
+            plot(partition, scenario, tmp)
         if not args.json:
             print(f"wrote {args.plot}")
     return 0
@@ -53,9 +64,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _plot_function(path: str):
     """``buvc.viz.plot_cells``, imported lazily; a clean error when it is missing."""
-    parent = Path(path).expanduser().resolve().parent
+    target = Path(path).expanduser().resolve()
+    parent = target.parent
     if not parent.is_dir():
         raise UsageError(f"cells: argument --plot: no such directory: {parent}")
+    if target.is_dir():
+        raise UsageError(f"cells: argument --plot: {path} is a folder, not an image file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"cells: argument --plot: cannot write into {parent}")
     try:
         from .. import viz
     except ImportError as e:

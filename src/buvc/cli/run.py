@@ -24,7 +24,14 @@ def register(subparsers) -> None:
     p.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper style)")
     p.add_argument("--animate", nargs="?", const="gif", choices=("gif", "mp4"),
                    help="write DIR/animation.gif (or .mp4 with ffmpeg)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the files of an earlier run in DIR (default: refuse)")
     p.set_defaults(run=run)
+
+
+RUN_FILES = ("metrics.json", "summary.md", "figure.png", "animation.gif", "animation.mp4")
+"""Every file ``buvc run`` may write into its folder (an earlier run's are replaced
+or removed together under ``--force``)."""
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -75,21 +82,38 @@ def make_progress(label: str, total: int, quiet: bool):
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run, print the summary, write the files; return the exit status."""
+    """Run, print the summary, write the files; return the exit status.
+
+    Everything that could fail afterwards is checked first: the scenario, the
+    memory the grid needs, the plotting libraries and the output folder
+    (created, written to, and free of an earlier run's files unless ``--force``).
+    """
+    from ..outputs import prepare_folder, safe_name
+    from ..preflight import check_run
     from ..sim import run as simulate
 
     args.overrides = apply_run_arguments(args)
     scenario = load_scenario(args)
+    engine = check_run(scenario)
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):
-        out = Path("buvc-out") / scenario.name
+        out = Path("buvc-out") / safe_name(scenario.name)
+    if args.plot or args.animate:
+        check_plotting(args.animate)
+    files = run_files(args.plot, args.animate)
+    if out is not None:
+        prepare_folder(out, RUN_FILES, force=args.force)
     progress = make_progress(scenario.name, scenario.stop.max_iterations, args.quiet)
     try:
-        result = simulate(scenario, progress=progress)
+        result = simulate(scenario, engine=engine, progress=progress)
     finally:
         if progress is not None:
             progress.close()
     written = write_outputs(result, out, args.plot, args.animate) if out else []
+    if out is not None:
+        from ..outputs import remove_stale
+
+        remove_stale(out, set(RUN_FILES) - set(files))
     if args.json:
         print(json.dumps(result.summary()))
     else:
@@ -99,16 +123,44 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_files(plot: bool, animate: str | None) -> list[str]:
+    """The names :func:`write_outputs` writes."""
+    return ["metrics.json", "summary.md", *(["figure.png"] if plot else []),
+            *([f"animation.{animate}"] if animate else [])]
+
+
+def check_plotting(animate: str | None = None) -> None:
+    """Refuse ``--plot`` / ``--animate`` before a run when their libraries are missing."""
+    from ..errors import BuvcError
+
+    try:
+        import matplotlib  # noqa: F401
+        import PIL  # noqa: F401
+    except ImportError as e:
+        raise BuvcError(f"plotting needs matplotlib and pillow (missing {e.name}): "
+                        "pip install 'buvc[plot]'") from None
+    if animate == "mp4":
+        from ..viz.animation import find_ffmpeg
+
+        if find_ffmpeg() is None:
+            raise BuvcError("--animate mp4 needs ffmpeg on the PATH (or pip install "
+                            "imageio-ffmpeg); install it or use --animate gif")
+
+
 def write_outputs(result, out: Path, plot: bool, animate: str | None) -> list[Path]:
-    """Save metrics, summary and the requested figures; return the paths written."""
+    """Save metrics, summary and the requested figures, each atomically; return the paths."""
+    from ..outputs import atomic_path
+
     result.save(out)
     written = [out / "metrics.json", out / "summary.md"]
     if plot:
-        result.plot(out / "figure.png")
+        with atomic_path(out / "figure.png") as tmp:
+            result.plot(tmp)
         written.append(out / "figure.png")
     if animate:
         path = out / f"animation.{animate}"
-        result.animate(path)
+        with atomic_path(path) as tmp:
+            result.animate(tmp)
         written.append(path)
     return written
 

@@ -80,7 +80,7 @@ def plan_from_args(args: argparse.Namespace):
 
         config_xml(config)
     except ImportError as e:
-        raise UsageError(f"swarm: Cyclone DDS is not available ({e}); pip install buvc[dds]") \
+        raise UsageError(f"swarm: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'") \
             from None
     except (FileNotFoundError, ValueError) as e:
         raise UsageError(f"swarm: argument --config: {e}") from None

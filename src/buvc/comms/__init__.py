@@ -3,7 +3,7 @@
 - :mod:`buvc.comms.messages`: the four message types and their ROS 2 IDL mapping;
 - :mod:`buvc.comms.transport`: the :class:`Transport` protocol and the deterministic
   :class:`InMemoryBus`;
-- :mod:`buvc.comms.dds`: :class:`DdsTransport` over Cyclone DDS (``pip install buvc[dds]``).
+- :mod:`buvc.comms.dds`: :class:`DdsTransport` over Cyclone DDS (``pip install 'buvc[dds]'``).
 
 The DDS names are imported lazily, so ``import buvc.comms`` works without ``cyclonedds``.
 This layer has no dependency on the geometry code.

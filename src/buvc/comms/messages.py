@@ -371,7 +371,7 @@ def idl_types() -> Mapping[str, type]:
     Raises
     ------
     ImportError
-        If ``cyclonedds`` is not installed (``pip install buvc[dds]``).
+        If ``cyclonedds`` is not installed (``pip install 'buvc[dds]'``).
     """
     from dataclasses import dataclass as idl_dataclass
 

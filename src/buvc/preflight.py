@@ -1,0 +1,168 @@
+"""Resource checks before long work: memory for grids and quadrature, the density's mass.
+
+A scenario that would exhaust memory is refused with a clear
+:class:`buvc.errors.ResourceError` naming a setting that fits, before any
+array is allocated. The budget is the memory this process may still use:
+the smaller of the system's available memory and the process limits
+(``ulimit -v``), or ``BUVC_MEMORY_LIMIT`` (bytes, or with a K/M/G suffix)
+when set.
+
+Examples
+--------
+>>> import buvc.config
+>>> sc = buvc.config.load("paper-1")
+>>> round(grid_bytes(sc.environment, 0.005) / 2**20)
+46
+>>> check_grid(sc, 5e-4, budget=2**30)
+Traceback (most recent call last):
+...
+buvc.errors.ResourceError: grid.resolution 0.0005 needs about 4.5 GB ... use 0.0016 or coarser
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+
+import numpy as np
+
+from .environment import Environment
+from .errors import ResourceError
+from .scenario import Scenario
+
+GRID_BYTES_PER_POINT = 48
+"""Grid engine: free mask, float32 density and five float64 prefix sums per point
+(measured: 46-48 bytes over 6e6-2.5e7 points), plus the set-up's row blocks."""
+GRID_BLOCK_ROWS = 128
+EXACT_BYTES_PER_TRIANGLE = 2048
+"""Exact engine's adaptive quadrature: corners plus both rules' points and values."""
+_BASE_BYTES = 64 * 2**20  # the interpreter, numpy, shapely
+
+
+def _parse_size(text: str) -> int:
+    text = text.strip().upper().removesuffix("B")
+    scale = {"K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}.get(text[-1:], 1)
+    return int(float(text[:-1] if scale > 1 else text) * scale)
+
+
+def memory_budget() -> int:
+    """Bytes this process may still allocate (see the module's docstring)."""
+    env = os.environ.get("BUVC_MEMORY_LIMIT")
+    if env:
+        try:
+            return _parse_size(env)
+        except ValueError:
+            raise ResourceError(f"BUVC_MEMORY_LIMIT={env!r}: expected bytes, e.g. 2G") from None
+    limits = []
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    limits.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    for which in ("RLIMIT_AS", "RLIMIT_DATA"):
+        soft = resource.getrlimit(getattr(resource, which))[0]
+        if soft != resource.RLIM_INFINITY:
+            limits.append(soft - _used_bytes())
+    return max(min(limits), 0) if limits else 2**62
+
+
+def _used_bytes() -> int:
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            return int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        return _BASE_BYTES
+
+
+def _show(nbytes: float) -> str:
+    for unit, scale in (("GB", 2**30), ("MB", 2**20)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.2g} {unit}"
+    return f"{nbytes / 2**10:.2g} KB"
+
+
+def grid_bytes(environment: Environment, resolution: float) -> float:
+    """Estimated peak bytes of a grid engine at ``resolution`` over ``environment``."""
+    xmin, ymin, xmax, ymax = environment.bounds
+    nx = math.ceil((xmax - xmin) / resolution)
+    ny = math.ceil((ymax - ymin) / resolution)
+    block = 12 * 8 * nx * min(ny, GRID_BLOCK_ROWS)  # meshgrid, mask, density, products
+    return float(nx) * ny * GRID_BYTES_PER_POINT + block
+
+
+def _nice_up(x: float) -> float:
+    """The smallest of 1, 1.2, 1.6, 2, 2.5, 3, 4, 5, 6, 8 (x 10^k) at least ``x``."""
+    k = math.floor(math.log10(x))
+    for m in (1, 1.2, 1.6, 2, 2.5, 3, 4, 5, 6, 8, 10):
+        if m * 10**k >= x * (1 - 1e-12):
+            return m * 10**k
+    return 10.0 ** (k + 1)  # pragma: no cover
+
+
+def check_grid(scenario: Scenario, resolution: float | None = None, *,
+               key: str = "grid.resolution", budget: int | None = None) -> None:
+    """Refuse a grid that would not fit in memory, naming a resolution that fits."""
+    h = scenario.resolution if resolution is None else float(resolution)
+    budget = memory_budget() if budget is None else budget
+    need = grid_bytes(scenario.environment, h)
+    if need <= budget:
+        return
+    fit = _nice_up(h * math.sqrt(need / max(budget, 1.0)))
+    while grid_bytes(scenario.environment, fit) > budget and fit < scenario.environment.size:
+        fit = _nice_up(fit * 1.01)
+    raise ResourceError(f"{key} {h:g} needs about {_show(need)} for the grid, more than the "
+                        f"{_show(budget)} available; use {fit:.2g} or coarser")
+
+
+def check_exact(scenario: Scenario, *, budget: int | None = None) -> None:
+    """Refuse the exact engine when its quadrature would not fit in memory.
+
+    Non-polynomial densities are integrated on triangles first refined to the
+    density's length scale ``s``: about ``4 A / s^2`` of them over area ``A``.
+    """
+    s = getattr(scenario.density, "length_scale", None)
+    if s is None or getattr(scenario.density, "polynomial_degree", None) is not None:
+        return
+    budget = memory_budget() if budget is None else budget
+    area = scenario.environment.region.to_shapely().area
+    triangles = 4.0 * area / max(float(s), 1e-300) ** 2
+    need = triangles * EXACT_BYTES_PER_TRIANGLE
+    if need > budget:
+        raise ResourceError(f"the exact engine would integrate the density (length scale {s:.3g}) "
+                            f"on about {triangles:.2g} triangles, {_show(need)}, more than the "
+                            f"{_show(budget)} available; use --engine grid")
+
+
+def check_mass(engine) -> None:
+    """The density has a positive, finite mass on the grid's free points."""
+    rows = engine.prefix.reshape(engine.ny, engine.nx + 1, 5)[:, -1, 1]
+    with np.errstate(all="ignore"):
+        mass = float(rows.sum()) * engine.h * engine.h
+    if not np.isfinite(mass):
+        raise ResourceError("the density's mass over the free space overflows; scale the "
+                            "density down")
+    if mass <= 0.0:
+        raise ResourceError("the density is zero at every free grid point (it underflows, or "
+                            "its peaks lie inside obstacles or between grid points); use a "
+                            "finer grid.resolution or a wider density")
+
+
+def check_run(scenario: Scenario):
+    """Check a run's memory and density, then build its grid engine (returned)."""
+    from .engine import make_engine
+
+    check_grid(scenario)
+    try:
+        engine = make_engine(scenario, "grid")
+    except MemoryError:
+        raise ResourceError("out of memory building the grid; use a coarser "
+                            "grid.resolution") from None
+    check_mass(engine)
+    return engine
+
+
+__all__ = ["check_exact", "check_grid", "check_mass", "check_run", "grid_bytes",
+           "memory_budget"]
