@@ -338,6 +338,34 @@ def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], 
                              "outside the region?")
 
 
+def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
+    """Refuse settings under which robots out of communication range can collide.
+
+    Two robots farther apart than the communication range ``r_c`` do not see
+    each other; in one step each moves at most ``min(rho_i, max_speed dt)``
+    (its cell range, and every controller's speed cap). They stay apart if
+    these reaches plus both radii are at most ``r_c`` (docs/method.md, Safety
+    argument). The safe default ``rho_i = r_c / 2 - r_i`` always satisfies it;
+    the paper's ``r_c / 2`` does only with a small enough step.
+    """
+    rc = cells.communication_range
+    ranges = cells.ranges(robots)
+    if rc is None or ranges is None or robots.n < 2:
+        return
+    step = controller.max_speed * controller.dt
+    reach = np.minimum(ranges, step) + robots.radii
+    if np.sort(reach)[-2:].sum() <= rc * (1 + 1e-12):
+        return
+    r = float(robots.radii.max())
+    raise ctx.error(
+        "cells.cell_range",
+        f"unsafe: robots just beyond the communication range {rc:g} can collide, because "
+        f"each may move min(cell range {float(ranges.max()):g}, max_speed x dt = {step:g}) "
+        f"toward the other in one step; use cells.cell_range <= {rc / 2 - r:g} (r_c/2 - r, "
+        f"the default) or controller.max_speed <= {(rc / 2 - r) / controller.dt:g}",
+        related=("controller.max_speed", "controller.dt", "controller", "cells"))
+
+
 def _where(p) -> str:
     return f"({p[0]:g}, {p[1]:g})"
 

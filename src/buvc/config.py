@@ -448,15 +448,18 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     density = _density(ctx, raw.get("density"), env.bounds)
     ck.density_scale(ctx, density, region.to_shapely(), _density_probes(density, region),
                      "density")
+    cells = _cells(ctx, raw.get("cells", {}))
+    controller = _controller(ctx, raw.get("controller", {}))
+    ck.check_reach(ctx, cells, controller, robots)
     return Scenario(
         name=name,
         description=description,
         environment=env,
         robots=robots,
         density=density,
-        cells=_cells(ctx, raw.get("cells", {})),
+        cells=cells,
         resolution=resolution,
-        controller=_controller(ctx, raw.get("controller", {})),
+        controller=controller,
         obstacle_strategy=ck.choice(ctx, raw.get("obstacle_strategy", "project"),
                                     "obstacle_strategy", OBSTACLE_STRATEGIES, "strategy"),
         obstacle_step=(None if raw.get("obstacle_step") is None else

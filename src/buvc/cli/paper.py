@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
+import signal
+import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 DEFAULT_OUT = "paper-out"
@@ -28,42 +31,102 @@ def register(subparsers) -> None:
                    help="runs in parallel (default 2)")
     p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--force", action="store_true",
+                   help="replace an earlier report in DIR (runs not repeated are kept)")
     p.set_defaults(run=run)
 
 
+def _folder_name(name: str, strategy: str) -> str:
+    return name if strategy == "project" else f"{name}-{strategy}"
+
+
 def _one(job: tuple[str, str, str, bool, bool]) -> dict:
-    """Run one scenario with one strategy and write its files (a worker process)."""
+    """Run one scenario with one strategy and write its folder (a worker process).
+
+    The files are written into a hidden temporary folder that then replaces
+    the run's folder, so a folder is always one whole run (or absent).
+    """
+    import shutil
+    import tempfile
+
     from .. import config
     from ..sim import run as simulate
 
     name, strategy, out, figures, animations = job
     scenario = config.load(name, [f"obstacle_strategy={strategy}"])
     result = simulate(scenario)
-    folder = Path(out) / (name if strategy == "project" else f"{name}-{strategy}")
+    final = Path(out) / _folder_name(name, strategy)
+    folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=out))
     result.save(folder)
     summary = result.summary()
     summary["substituted_steps"] = int(result.substituted.sum())
     entry = {"scenario": name, "strategy": strategy, "summary": summary}
     if figures:
         result.plot(folder / "figure.png")
-        entry["figure"] = str((folder / "figure.png").relative_to(out))
+        entry["figure"] = f"{final.name}/figure.png"
         if animations:
             result.animate(folder / "animation.gif")
-            entry["animation"] = str((folder / "animation.gif").relative_to(out))
+            entry["animation"] = f"{final.name}/animation.gif"
+    mask = os.umask(0o022)
+    os.umask(mask)
+    folder.chmod(0o777 & ~mask)
+    trash = None
+    if final.exists():
+        trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".old", dir=out))
+        final.rename(trash / "run")
+    folder.rename(final)
+    if trash is not None:
+        shutil.rmtree(trash, ignore_errors=True)
     return entry
 
 
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group: only the parent handles it, and
+    # stops the workers with SIGTERM (default action: end at once).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _earlier_entries(out: Path) -> list[dict]:
+    """Entries of an earlier report in ``out`` whose run folders are still there."""
+    try:
+        entries = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(entries, list):
+        return []
+    return [e for e in entries if isinstance(e, dict) and isinstance(e.get("summary"), dict)
+            and {"scenario", "strategy"} <= e.keys()
+            and (out / _folder_name(e["scenario"], e["strategy"]) / "metrics.json").is_file()]
+
+
+def _remove_partial(out: Path) -> None:
+    """Remove the temporary folders of runs that were stopped."""
+    import shutil
+
+    for tmp in out.glob(".*.tmp"):
+        shutil.rmtree(tmp, ignore_errors=True)
+    for old in out.glob(".*.old"):
+        final = out / old.name[1:].rsplit(".", 2)[0]
+        if (old / "run").is_dir() and not final.exists():  # stopped between the renames
+            (old / "run").rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run everything, write the report; return the exit status."""
-    from ..report import (
-        DETOUR_SCENARIOS,
-        OBSTACLE_SCENARIOS,
-        PAPER_SCENARIOS,
-        TURTLEBOT_SCENARIOS,
-        Row,
-        report_markdown,
-    )
-    from . import UsageError
+    """Run everything, write the report; return the exit status.
+
+    The output folder is checked before any run (see :mod:`buvc.outputs`): an
+    earlier report there is refused unless ``--force``; with ``--force`` the
+    runs not repeated now (``--only``) stay in the report. On Ctrl-C or
+    SIGTERM the workers are stopped at once and the report lists the runs
+    that finished.
+    """
+    from ..outputs import prepare_folder
+    from ..report import DETOUR_SCENARIOS, OBSTACLE_SCENARIOS, PAPER_SCENARIOS, \
+        TURTLEBOT_SCENARIOS
+    from . import Interrupted, UsageError
+    from .run import check_plotting
 
     names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + DETOUR_SCENARIOS)
     if args.only:
@@ -72,37 +135,83 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"paper: --only: unknown scenario {unknown[0]!r}; "
                              f"choose from {', '.join(names)}")
         names = [n for n in names if n in args.only]
+    if args.jobs < 1:
+        raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     figures = not args.no_figures
     jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
              figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
     jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
+    folders = [_folder_name(j[0], j[1]) for j in jobs]
+    prepare_folder(out, ["report.md", "summary.json", *folders], force=args.force)
+    if figures:
+        check_plotting()
+    redo = {(j[0], j[1]) for j in jobs}
+    earlier = [e for e in _earlier_entries(out) if (e["scenario"], e["strategy"]) not in redo]
     from ..progress import Progress
 
     t0 = time.perf_counter()
-    entries = []
+    entries: list[dict] = []
+    stopped: Interrupted | None = None
     # A bar over the runs on stderr (a terminal only); one line per run on stdout.
     bar = Progress(len(jobs), "buvc paper", enabled=None if not args.quiet else False)
-    with bar, ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        for k, entry in enumerate(pool.map(_one, jobs), 1):
-            entries.append(entry)
-            s = entry["summary"]
-            bar(k, s["cost"], s["mean_position_error"])
-            if not args.quiet and not args.json:
-                print(f"[{k}/{len(jobs)}] {entry['scenario']} ({entry['strategy']}): "
-                      f"{s['iterations']} iterations, cost {s['cost']:.4g}, "
-                      f"converged {s['converged']}", flush=True)
+    pool = multiprocessing.get_context("fork").Pool(min(args.jobs, len(jobs)) or 1,
+                                                    initializer=_worker_init)
+    try:
+        with bar:
+            for k, entry in enumerate(pool.imap_unordered(_one, jobs), 1):
+                entries.append(entry)
+                s = entry["summary"]
+                bar(k, s["cost"], s["mean_position_error"])
+                if not args.quiet and not args.json:
+                    print(f"[{k}/{len(jobs)}] {entry['scenario']} ({entry['strategy']}): "
+                          f"{s['iterations']} iterations, cost {s['cost']:.4g}, "
+                          f"converged {s['converged']}", flush=True)
+    except Interrupted as e:
+        stopped = e
+    finally:
+        pool.terminate()
+        pool.join()
+        _remove_partial(out)
     seconds = time.perf_counter() - t0
-    rows = {(e["scenario"], e["strategy"]): Row(**e) for e in entries}
-    main = [rows[(n, "project")] for n in names if n in PAPER_SCENARIOS]
-    bots = [rows[(n, "project")] for n in names if n in TURTLEBOT_SCENARIOS]
-    pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in names if n in OBSTACLE_SCENARIOS]
-    report = out / "report.md"
-    report.write_text(report_markdown(main, pairs, seconds, bots))
-    (out / "summary.json").write_text(json.dumps(entries, indent=1))
+    order = {(j[0], j[1]): i for i, j in enumerate(jobs)}
+    entries.sort(key=lambda e: order[(e["scenario"], e["strategy"])])
+    report = _write_report(out, earlier + entries, seconds,
+                           None if stopped is None else (len(entries), len(jobs)))
+    if stopped is not None:
+        where = f"; {report} lists them" if report else ""
+        print(f"buvc: interrupted: {len(entries)} of {len(jobs)} runs finished{where}",
+              file=sys.stderr)
+        return 128 + stopped.signum
     if args.json:
         print(json.dumps(entries))
     elif not args.quiet:
         print(f"wrote {report} ({seconds:.0f} s)")
     return 0
+
+
+def _write_report(out: Path, entries: list[dict], seconds: float,
+                  partial: tuple[int, int] | None) -> Path | None:
+    """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
+    from ..outputs import write_text
+    from ..report import OBSTACLE_SCENARIOS, PAPER_SCENARIOS, TURTLEBOT_SCENARIOS, Row, \
+        report_markdown
+
+    if not entries:
+        return None
+    fields = ("scenario", "strategy", "summary", "figure", "animation")
+    rows = {(e["scenario"], e["strategy"]): Row(**{k: e[k] for k in fields if k in e})
+            for e in entries}
+    main = [rows[(n, "project")] for n in PAPER_SCENARIOS if (n, "project") in rows]
+    bots = [rows[(n, "project")] for n in TURTLEBOT_SCENARIOS if (n, "project") in rows]
+    pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in OBSTACLE_SCENARIOS
+             if (n, "paper") in rows and (n, "project") in rows]
+    text = report_markdown(main, pairs, seconds, bots)
+    if partial is not None:
+        head, _, rest = text.partition("\n")
+        text = (f"{head}\n\n> **Interrupted**: {partial[0]} of {partial[1]} runs finished; "
+                f"this report shows those (and earlier runs kept in this folder).\n{rest}")
+    report = out / "report.md"
+    write_text(report, text)
+    write_text(out / "summary.json", json.dumps(entries, indent=1))
+    return report

@@ -89,12 +89,12 @@ def run(args: argparse.Namespace) -> int:
     (created, written to, and free of an earlier run's files unless ``--force``).
     """
     from ..outputs import prepare_folder, safe_name
-    from ..preflight import check_run
+    from ..preflight import check_grid, check_run
     from ..sim import run as simulate
 
     args.overrides = apply_run_arguments(args)
     scenario = load_scenario(args)
-    engine = check_run(scenario)
+    check_grid(scenario)
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):
         out = Path("buvc-out") / safe_name(scenario.name)
@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     files = run_files(args.plot, args.animate)
     if out is not None:
         prepare_folder(out, RUN_FILES, force=args.force)
+    engine = check_run(scenario)
     progress = make_progress(scenario.name, scenario.stop.max_iterations, args.quiet)
     try:
         result = simulate(scenario, engine=engine, progress=progress)
