@@ -437,6 +437,13 @@ def _first_overlap(pts: np.ndarray, radii: np.ndarray) -> tuple[int, int, float]
         return _overlapping(pts, radii, ii, jj)
     from scipy.spatial import cKDTree
 
+    # Exact duplicates first: a k-d tree cannot split a pile of equal points.
+    _, first, inverse = np.unique(pts, axis=0, return_index=True, return_inverse=True)
+    twin = np.flatnonzero(first[inverse.ravel()] != np.arange(n))
+    if len(twin):
+        j = int(twin[0])
+        i = int(first[inverse.ravel()[j]])
+        return i, j, 0.0
     tree = cKDTree(pts)
     dist, idx = tree.query(pts, k=2)
     found = _overlapping(pts, radii, np.arange(n), idx[:, 1])

@@ -17,7 +17,6 @@ Examples
 from __future__ import annotations
 
 import copy
-import math
 import re
 from collections.abc import Hashable, Mapping
 from dataclasses import replace

@@ -34,7 +34,6 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Compute and print the partition; return the exit status."""
     from ..config import check_resolution
-
     from ..preflight import check_exact, check_grid
 
     scenario = load_scenario(args)

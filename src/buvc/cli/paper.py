@@ -123,8 +123,7 @@ def run(args: argparse.Namespace) -> int:
     that finished.
     """
     from ..outputs import prepare_folder
-    from ..report import DETOUR_SCENARIOS, OBSTACLE_SCENARIOS, PAPER_SCENARIOS, \
-        TURTLEBOT_SCENARIOS
+    from ..report import DETOUR_SCENARIOS, OBSTACLE_SCENARIOS, PAPER_SCENARIOS, TURTLEBOT_SCENARIOS
     from . import Interrupted, UsageError
     from .run import check_plotting
 
@@ -194,8 +193,13 @@ def _write_report(out: Path, entries: list[dict], seconds: float,
                   partial: tuple[int, int] | None) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     from ..outputs import write_text
-    from ..report import OBSTACLE_SCENARIOS, PAPER_SCENARIOS, TURTLEBOT_SCENARIOS, Row, \
-        report_markdown
+    from ..report import (
+        OBSTACLE_SCENARIOS,
+        PAPER_SCENARIOS,
+        TURTLEBOT_SCENARIOS,
+        Row,
+        report_markdown,
+    )
 
     if not entries:
         return None
