@@ -227,7 +227,10 @@ def test_plot_is_forwarded_to_viz(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr("buvc.cli.cells.compute_partition", fake_partition)
     out = tmp_path / "c.png"
     assert main(["cells", "paper-2", "--json", "--plot", str(out)]) == 0
-    assert calls == [(9, "paper-2", str(out))]
+    # Drawn into a temporary file beside the target, then moved over it (atomic).
+    ((n, name, path),) = calls
+    assert (n, name) == (9, "paper-2") and path.parent == out.parent and path.suffix == ".png"
+    assert out.exists() and not path.exists()
     json.loads(capsys.readouterr().out)
 
 

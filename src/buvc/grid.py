@@ -65,6 +65,9 @@ class GridEngine:
         ny = max(int(np.ceil((ymax - ymin) / h - 1e-9)), 1)
         xs = xmin + (np.arange(nx) + 0.5) * h
         ys = ymin + (np.arange(ny) + 0.5) * h
+        # Moments about the grid's centre: |q|^2 about a far origin (UTM, 1e6 m)
+        # would cancel catastrophically in the cost (docs/method.md).
+        ox, oy = xmin + nx * h / 2, ymin + ny * h / 2
         free = np.empty((ny, nx), dtype=bool)
         rho = np.empty((ny, nx), dtype=np.float32)  # for plots; sums use the prefix
         prefix = np.zeros((ny, nx + 1, 5))
@@ -76,6 +79,7 @@ class GridEngine:
             free[r0 : r0 + 128] = f
             rho[r0 : r0 + 128] = w
             block = prefix[r0 : r0 + 128, 1:]
+            X, Y = X - ox, Y - oy
             for q, val in enumerate((f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
                 np.cumsum(val, axis=1, out=block[..., q])
         a, b = environment.segments
@@ -98,6 +102,11 @@ class GridEngine:
             centres,
             radii,
         )
+
+    @property
+    def origin(self) -> np.ndarray:
+        """The grid's centre: ``prefix`` holds moments of ``q - origin``."""
+        return np.array([self.x0 + self.nx * self.h / 2, self.y0 + self.ny * self.h / 2])
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
@@ -133,7 +142,7 @@ class GridEngine:
         return self._result(cc, sums, None)
 
     def _result(self, cc: ConvexCells, sums: np.ndarray, lab) -> Partition:
-        areas, masses, centroids, costs = cell_integrals(sums, cc.positions, self.h)
+        areas, masses, centroids, costs = cell_integrals(sums, cc.positions, self.h, self.origin)
         return Partition(
             engine="grid",
             positions=cc.positions,
@@ -250,21 +259,23 @@ class GridEngine:
             _clear_labels(lab, pr, s0[keep], s1[keep])
 
 
-def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float):
+def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float, origin=(0.0, 0.0)):
     """Areas, masses, centroids and costs from per-cell grid sums.
 
-    ``sums`` rows are ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``;
-    the cost about ``p_i`` is ``sum rho |q|^2 - 2 p_i . sum q rho + |p_i|^2 sum rho``.
-    A cell without mass has its generator as centroid.
+    ``sums`` rows are ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``
+    with ``q`` measured from ``origin``; the cost about ``p_i`` is
+    ``sum rho |q|^2 - 2 p_i . sum q rho + |p_i|^2 sum rho`` (``p_i`` from
+    ``origin`` too). A cell without mass has its generator as centroid.
     """
     h2 = h * h
     count, m, sx, sy, s2 = sums.T
-    p = positions
+    o = np.asarray(origin, float)
+    p = positions - o
     safe = m > 0
     cx = np.where(safe, sx / np.where(safe, m, 1.0), p[:, 0])
     cy = np.where(safe, sy / np.where(safe, m, 1.0), p[:, 1])
     cost = h2 * (s2 - 2 * (p[:, 0] * sx + p[:, 1] * sy) + (p * p).sum(axis=1) * m)
-    return count * h2, m * h2, np.column_stack([cx, cy]), np.maximum(cost, 0.0)
+    return count * h2, m * h2, np.column_stack([cx, cy]) + o, np.maximum(cost, 0.0)
 
 
 def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -56,9 +56,9 @@ def coverage_cost(engine, robots, cells) -> float:
     bounds = engine.environment.bounds
     p = robots.positions
     whole, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds), False, False)
-    _, mass, _, cost = cell_integrals(whole, p, engine.h)
+    _, mass, _, cost = cell_integrals(whole, p, engine.h, engine.origin)
     if ranges is None:
         return float(cost.sum())
     near, _ = engine.integrate(convex_cells(p, 0.0, 0.0, bounds, ranges=ranges), False, False)
-    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h)
+    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h, engine.origin)
     return float((near_cost + ranges**2 * (mass - near_mass)).sum())

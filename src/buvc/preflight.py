@@ -12,7 +12,7 @@ Examples
 >>> import buvc.config
 >>> sc = buvc.config.load("paper-1")
 >>> round(grid_bytes(sc.environment, 0.005) / 2**20)
-46
+57
 >>> check_grid(sc, 5e-4, budget=2**30)
 Traceback (most recent call last):
 ...

@@ -99,6 +99,7 @@ def _os_error(e: OSError) -> str:
         return f"{e.filename or ''}: no such file or directory".lstrip(": ")
     where = ": ".join(str(f) for f in (e.filename, e.filename2) if f)
     what = e.strerror or str(e) or type(e).__name__
+    what = what[:1].lower() + what[1:]
     return f"{where}: {what}" if where else what
 
 
