@@ -348,9 +348,13 @@ def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
     argument). The safe default ``rho_i = r_c / 2 - r_i`` always satisfies it;
     the paper's ``r_c / 2`` does only with a small enough step.
     """
-    rc = cells.communication_range
+    links = cells.link_ranges(robots) if hasattr(cells, "link_ranges") else \
+        cells.communication_range
     ranges = cells.ranges(robots)
-    if rc is None or ranges is None or robots.n < 2:
+    if links is None or ranges is None or robots.n < 2:
+        return
+    rc = float(np.min(links))  # the team's smallest range bounds every pair's
+    if not np.isfinite(rc):
         return
     step = controller.max_speed * controller.dt
     reach = np.minimum(ranges, step) + robots.radii

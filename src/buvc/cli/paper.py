@@ -36,8 +36,9 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _folder_name(name: str, strategy: str) -> str:
-    return name if strategy == "project" else f"{name}-{strategy}"
+def _folder_name(name: str, strategy: str, own: str) -> str:
+    """A run's folder: the scenario's name, with the strategy when not the file's own."""
+    return name if strategy == own else f"{name}-{strategy}"
 
 
 def _one(job: tuple[str, str, str, bool, bool]) -> dict:
@@ -49,18 +50,41 @@ def _one(job: tuple[str, str, str, bool, bool]) -> dict:
     import shutil
     import tempfile
 
-    from .. import config
+    import numpy as np
+
+    from ..report import WALL_SCENARIO
     from ..sim import run as simulate
+    from ..variants import LAMBDA_VARIANTS, load, rank_correlation
+    from ..virtual_centroid import hidden_areas
 
     name, strategy, out, figures, animations = job
-    scenario = config.load(name, [f"obstacle_strategy={strategy}"])
+    scenario = load(name, [f"obstacle_strategy={strategy}"])
     result = simulate(scenario)
-    final = Path(out) / _folder_name(name, strategy)
+    own = load(name).obstacle_strategy  # its file's default: the plain folder name
+    final = Path(out) / _folder_name(name, strategy, own)
     folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=out))
     result.save(folder)
     summary = result.summary()
     summary["substituted_steps"] = int(result.substituted.sum())
-    entry = {"scenario": name, "strategy": strategy, "summary": summary}
+    entry = {"scenario": name, "strategy": strategy, "summary": summary,
+             "dt": scenario.controller.dt}
+    if name in LAMBDA_VARIANTS:
+        lam = scenario.robots.uncertainties
+        order = np.argsort(lam, kind="stable")
+        area, mass = result.areas[-1], result.masses[-1]
+        entry["extra"] = {
+            "density": type(scenario.density).__name__.removesuffix("Density").lower(),
+            "rho_area": rank_correlation(lam, area), "rho_mass": rank_correlation(lam, mass),
+            "areas_by_lambda": area[order].tolist(), "masses_by_lambda": mass[order].tolist(),
+        }
+    if name == WALL_SCENARIO:
+        start = hidden_areas(result.engine, scenario.robots, scenario.cells)
+        end = hidden_areas(result.engine, scenario.robots.with_positions(result.positions[-1]),
+                           scenario.cells)
+        entry["extra"] = {
+            "robots_substituted": int(result.substituted.any(axis=0).sum()),
+            "hidden_area_start": float(start.sum()), "hidden_area_end": float(end.sum()),
+        }
     if figures:
         result.plot(folder / "figure.png")
         entry["figure"] = f"{final.name}/figure.png"
@@ -87,7 +111,7 @@ def _worker_init() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _earlier_entries(out: Path) -> list[dict]:
+def _earlier_entries(out: Path, folder_of) -> list[dict]:
     """Entries of an earlier report in ``out`` whose run folders are still there."""
     try:
         entries = json.loads((out / "summary.json").read_text(encoding="utf-8"))
@@ -95,9 +119,18 @@ def _earlier_entries(out: Path) -> list[dict]:
         return []
     if not isinstance(entries, list):
         return []
-    return [e for e in entries if isinstance(e, dict) and isinstance(e.get("summary"), dict)
-            and {"scenario", "strategy"} <= e.keys()
-            and (out / _folder_name(e["scenario"], e["strategy"]) / "metrics.json").is_file()]
+    keep = []
+    for e in entries:
+        if not (isinstance(e, dict) and isinstance(e.get("summary"), dict)
+                and {"scenario", "strategy"} <= e.keys()):
+            continue
+        try:
+            folder = out / folder_of(e["scenario"], e["strategy"])
+        except Exception:  # a scenario this version no longer has
+            continue
+        if (folder / "metrics.json").is_file():
+            keep.append(e)
+    return keep
 
 
 def _remove_partial(out: Path) -> None:
@@ -123,11 +156,19 @@ def run(args: argparse.Namespace) -> int:
     that finished.
     """
     from ..outputs import prepare_folder
-    from ..report import DETOUR_SCENARIOS, OBSTACLE_SCENARIOS, PAPER_SCENARIOS, TURTLEBOT_SCENARIOS
+    from ..report import (
+        DETOUR_SCENARIOS,
+        OBSTACLE_SCENARIOS,
+        PAPER_SCENARIOS,
+        TURTLEBOT_SCENARIOS,
+        WALL_SCENARIO,
+    )
+    from ..variants import LAMBDA_VARIANTS, load
     from . import Interrupted, UsageError
     from .run import check_plotting
 
-    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + DETOUR_SCENARIOS)
+    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + LAMBDA_VARIANTS + (WALL_SCENARIO,)
+                 + DETOUR_SCENARIOS)
     if args.only:
         unknown = sorted(set(args.only) - set(names))
         if unknown:
@@ -138,15 +179,24 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
     out = Path(args.out)
     figures = not args.no_figures
-    jobs = [(n, "project", str(out), figures and n not in DETOUR_SCENARIOS,
-             figures and not args.no_animations and n not in DETOUR_SCENARIOS) for n in names]
-    jobs += [(n, "paper", str(out), False, False) for n in names if n in OBSTACLE_SCENARIOS]
-    folders = [_folder_name(j[0], j[1]) for j in jobs]
+    # Figures for the paper's runs and the wall, not for the variants nor the detours.
+    drawn = set(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS)
+    anim = figures and not args.no_animations
+    drawn.add(WALL_SCENARIO)
+    # Each scenario with its own obstacle strategy (its file's default), drawn; the
+    # obstacle scenarios once more with the other strategy, for the comparison.
+    own = {n: load(n).obstacle_strategy for n in names}
+    jobs = [(n, own[n], str(out), figures and n in drawn, anim and n in drawn) for n in names]
+    jobs += [(n, "project" if own[n] == "paper" else "paper", str(out), False, False)
+             for n in names if n in OBSTACLE_SCENARIOS]
+    folders = [_folder_name(j[0], j[1], own[j[0]]) for j in jobs]
     prepare_folder(out, ["report.md", "summary.json", *folders], force=args.force)
     if figures:
         check_plotting()
     redo = {(j[0], j[1]) for j in jobs}
-    earlier = [e for e in _earlier_entries(out) if (e["scenario"], e["strategy"]) not in redo]
+    earlier = [e for e in _earlier_entries(
+        out, lambda n, s: _folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy))
+        if (e["scenario"], e["strategy"]) not in redo]
     from ..progress import Progress
 
     t0 = time.perf_counter()
@@ -192,25 +242,37 @@ def run(args: argparse.Namespace) -> int:
 def _write_report(out: Path, entries: list[dict], seconds: float,
                   partial: tuple[int, int] | None) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
+    import dataclasses
+
     from ..outputs import write_text
     from ..report import (
         OBSTACLE_SCENARIOS,
         PAPER_SCENARIOS,
         TURTLEBOT_SCENARIOS,
+        WALL_SCENARIO,
         Row,
         report_markdown,
     )
+    from ..variants import LAMBDA_VARIANTS, load
 
     if not entries:
         return None
-    fields = ("scenario", "strategy", "summary", "figure", "animation")
-    rows = {(e["scenario"], e["strategy"]): Row(**{k: e[k] for k in fields if k in e})
+    fields = {f.name for f in dataclasses.fields(Row)}
+    rows = {(e["scenario"], e["strategy"]): Row(**{k: v for k, v in e.items() if k in fields})
             for e in entries}
-    main = [rows[(n, "project")] for n in PAPER_SCENARIOS if (n, "project") in rows]
-    bots = [rows[(n, "project")] for n in TURTLEBOT_SCENARIOS if (n, "project") in rows]
+    present = {e["scenario"] for e in entries}
+    own = {n: load(n).obstacle_strategy for n in present}
+
+    def pick(group):
+        return [rows[(n, own[n])] for n in group if n in own and (n, own[n]) in rows]
+
+    main = pick(PAPER_SCENARIOS)
+    bots = pick(TURTLEBOT_SCENARIOS)
+    lambdas = pick(LAMBDA_VARIANTS)
+    wall = rows.get((WALL_SCENARIO, own.get(WALL_SCENARIO, "paper")))
     pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in OBSTACLE_SCENARIOS
              if (n, "paper") in rows and (n, "project") in rows]
-    text = report_markdown(main, pairs, seconds, bots)
+    text = report_markdown(main, pairs, seconds, bots, lambdas, wall)
     if partial is not None:
         head, _, rest = text.partition("\n")
         text = (f"{head}\n\n> **Interrupted**: {partial[0]} of {partial[1]} runs finished; "
