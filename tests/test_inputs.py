@@ -180,6 +180,12 @@ def test_hostile_yaml_is_one_line(tmp_path, capsys, text, words):
     assert time.perf_counter() - t0 < 5
 
 
+def test_undecodable_file_is_one_line(tmp_path, capsys):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes(BODY.encode() + b"name: caf\xe9\n")
+    fails(capsys, "cells", str(path), words=["cannot read the file", "utf-8"])
+
+
 @pytest.mark.parametrize("override, words", [
     ("domain.rectangle=[-1e308, -1e308, 1e308, 1e308]", ["domain.rectangle[0]", "too large"]),
     ("cells.cell_range=1e308", ["cells.cell_range", "too large"]),
@@ -196,12 +202,13 @@ def test_overflowing_numbers_are_one_line(capsys, override, words):
 
 
 def test_settings_that_break_the_safety_argument_are_refused(capsys):
-    line = fails(capsys, "cells", "paper-3", "--set", "controller.type=lloyd", "--set",
-                 "controller.max_speed=10", words=["unsafe", "cells.cell_range <= 0.8",
-                                                    "controller.max_speed <= 8"])
+    # The paper's cell range r_c / 2 = 1 (radius 0.2, dt 0.1) with long steps.
+    paper = ["cells", "paper-3", "--set", "cells.cell_range=1.0", "--set", "controller.dt=0.1",
+             "--set", "controller.type=lloyd"]
+    line = fails(capsys, *paper, "--set", "controller.max_speed=10",
+                 words=["unsafe", "cells.cell_range <= 0.8", "controller.max_speed <= 8"])
     assert line.startswith("buvc: error: --set: ")
-    assert main(["cells", "paper-3", "--set", "controller.type=lloyd", "--set",
-                 "controller.max_speed=8", "--resolution", "0.1", "--json"]) == 0
+    assert main([*paper, "--set", "controller.max_speed=8", "--resolution", "0.1", "--json"]) == 0
 
 
 # --------------------------------------------------------------------------- processes
@@ -223,14 +230,15 @@ def test_broken_pipe_is_quiet():
     assert proc.returncode == 141 and proc.stderr == ""
 
 
-def _wait_cpu(pid: int, seconds: float) -> None:
+def _wait_cpu(proc, seconds: float) -> None:
     """Wait until a process has used ``seconds`` of CPU (a fair clock on a loaded machine)."""
     tick = os.sysconf("SC_CLK_TCK")
-    while True:
-        fields = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()
+    while proc.poll() is None:
+        fields = Path(f"/proc/{proc.pid}/stat").read_text().split(")")[-1].split()
         if (int(fields[11]) + int(fields[12])) / tick >= seconds:
             return
         time.sleep(0.05)
+    raise AssertionError(f"the command ended before it was interrupted: {proc.communicate()}")
 
 
 def _children(pid: int) -> list[int]:
@@ -251,29 +259,33 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     out = tmp_path / "o"
     assert main(["run", "paper-1", "--out", str(out), *FAST]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    proc = _cli("run", "paper-3", "--out", str(out), "--force", "--quiet")
-    _wait_cpu(proc.pid, 3.0)  # loaded, checked, running (2000 iterations, 1000 x 1000 grid)
+    # A long run: a 2000 x 2000 grid and a tolerance no run reaches.
+    proc = _cli("run", "paper-4", "--out", str(out), "--force", "--quiet", "--set",
+                "grid.resolution=0.0025", "--set", "stop.tolerance=1e-15", "--max-iterations",
+                "100000")
+    _wait_cpu(proc, 3.0)  # loaded, checked, running
     t0 = time.perf_counter()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
     assert time.perf_counter() - t0 < 2.0
-    assert proc.returncode == 128 + sig and err.strip() == "buvc: interrupted", err
+    assert proc.returncode == 128 + sig and err.strip() == "buvc: interrupted", (proc.returncode,
+                                                                                 err)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 def test_interrupted_paper_stops_workers_and_keeps_finished_runs(tmp_path):
     out = tmp_path / "rep"
     proc = _cli("paper", "--out", str(out), "--only", "paper-1", "--only", "paper-2",
-                "--only", "paper-3", "--jobs", "2", "--no-figures")
-    first = proc.stdout.readline()  # a run finished; paper-3 still runs
-    assert first.startswith("[1/3]"), first
+                "--jobs", "1", "--no-figures")
+    first = proc.stdout.readline()  # a run finished; the other one runs
+    assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
     workers = _children(proc.pid)
     assert workers
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert time.perf_counter() - t0 < 2.0
-    assert proc.returncode == 130 and "interrupted: 1 of 3 runs finished" in err, err
+    assert proc.returncode == 130 and "interrupted: 1 of 2 runs finished" in err, err
     assert not any(_alive(w) for w in workers)
     done = first.split()[1]
     assert sorted(p.name for p in out.iterdir()) == sorted([done, "report.md", "summary.json"])
