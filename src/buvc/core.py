@@ -72,23 +72,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cells import padded
 from .controllers import MotionState, desired_steps
 from .environment import Environment
 from .metrics import clearances, coverage_cost, min_pair_gap
-from .motion import safe_step
+from .motion import safe_steps as motion_safe_steps
+from .motion import walls_of
 from .result import RunResult, SwarmResult
 from .robots import Robots
 from .scenario import Scenario, StopSettings
-from .strategies import paper_target, project_target
+from .strategies import obstacle_targets, reachable_all
 
 STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
 COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
 STALL_ITERATIONS = 25  # no robot moving for this long ends a run
 STILL = 1e-9  # a robot that moved less than this did not move
 KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
-
-_NO_CELL = np.zeros((0, 2))
-
 
 # -- targets -------------------------------------------------------------------------
 
@@ -131,20 +130,22 @@ def choose_targets(
         rows only for them. A distributed agent passes ``rows=(0,)`` with its own
         one-robot cell, and itself plus its neighbours as ``positions``.
     """
-    env = scenario.environment
-    radii = scenario.robots.radii + wall_margin(scenario)
-    ranges = partition.ranges
-    targets = partition.centroids.copy()
-    for i in range(len(positions)) if rows is None else rows:
-        c = partition.centroids[i]
-        if scenario.obstacle_strategy == "paper":
-            targets[i] = paper_target(
-                i, positions, previous, c, radii[i], env, strategy_step(scenario)
-            )
-        else:
-            rng = np.inf if ranges is None else ranges[i]
-            targets[i] = project_target(positions[i], c, radii[i], env, partition.polygons[i], rng)
-    substituted = np.hypot(*(targets - partition.centroids).T) > 1e-12
+    radii = scenario.cells.safety_radii(scenario.robots) + wall_margin(scenario)
+    centroids = partition.centroids
+    targets = centroids.copy()
+    sel = np.arange(len(positions)) if rows is None else np.asarray(rows, dtype=np.int64)
+    ok = reachable_all(positions[sel], centroids[sel], radii[sel], scenario.environment)
+    todo = sel[~ok]
+    if len(todo):
+        # Only the robots whose centroid is out of straight, safe reach need a strategy.
+        vertices, counts = padded(partition.polygons)
+        ranges = np.full(len(centroids), np.inf) if partition.ranges is None \
+            else np.asarray(partition.ranges, float)
+        targets[todo] = obstacle_targets(
+            scenario.obstacle_strategy, todo, positions, previous, centroids, radii,
+            scenario.environment, (vertices[todo], counts[todo], ranges[todo]),
+            strategy_step(scenario))
+    substituted = np.hypot(*(targets - centroids).T) > 1e-12
     return targets, substituted
 
 
@@ -159,6 +160,7 @@ def safe_steps(
     margin: float,
     polygons: Sequence[np.ndarray] | None = None,
     ranges: np.ndarray | None = None,
+    centres: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's ``step`` from ``positions``, shortened to stay in its cell and safe set.
 
@@ -169,23 +171,22 @@ def safe_steps(
     positions, steps, radii
         ``(n, 2)``, ``(n, 2)``, ``(n,)``: where each robot really is, the step it
         wants, its radius. Its disc stops ``margin`` short of any wall.
-    polygons, ranges
-        Each robot's convex cell (CCW vertices) and cell range about its position;
-        ``None``: walls only.
+    polygons, ranges, centres
+        Each robot's convex cell (CCW vertices) and cell range about ``centres``
+        (default: ``positions``; a driver planning on estimated positions passes the
+        cells' generators); ``None``: walls only.
 
     Returns
     -------
     steps, cut
-        The allowed steps and whether each was shortened.
+        The allowed steps and whether each was shortened (all robots at once:
+        :func:`buvc.motion.safe_steps`).
     """
-    out = np.array(steps, float, copy=True)
-    cut = np.zeros(len(out), dtype=bool)
-    for i in range(len(out)):
-        verts = _NO_CELL if polygons is None else polygons[i]
-        rng = np.inf if ranges is None else float(ranges[i])
-        out[i], cut[i] = safe_step(positions[i], out[i], float(radii[i]), env, verts, rng,
-                                   margin=margin)
-    return out, cut
+    vertices = counts = None
+    if polygons is not None:
+        vertices, counts = padded(polygons)
+    return motion_safe_steps(positions, steps, radii, walls_of(env), vertices, counts, ranges,
+                             centres, margin=margin)
 
 
 def advance(
@@ -194,12 +195,14 @@ def advance(
     targets: np.ndarray,
     partition,
     radii: np.ndarray,
+    hold: np.ndarray | None = None,
 ) -> tuple[MotionState, np.ndarray]:
     """One control step for every robot, each clipped to its cell and safe set.
 
     The controller's step toward ``targets`` (:func:`~buvc.controllers.desired_steps`)
     is shortened by :func:`safe_steps` to the cells of ``partition``; a shortened
-    robot brakes (its velocity becomes what the shortened step achieved).
+    robot brakes (its velocity becomes what the shortened step achieved). Robots
+    in ``hold`` (a mask, e.g. :func:`outside_own_cells`) stand still.
 
     Returns
     -------
@@ -208,11 +211,50 @@ def advance(
     """
     ctrl = scenario.controller
     steps, vel, headings = desired_steps(ctrl, motion, targets)
+    if hold is not None:
+        steps[hold] = 0.0
+        vel[hold] = 0.0
     allowed, cut = safe_steps(scenario.environment, motion.positions, steps, radii,
-                              wall_margin(scenario), partition.polygons, partition.ranges)
+                              wall_margin(scenario), partition.polygons, partition.ranges,
+                              partition.positions)
     new_v = vel.copy()
     new_v[cut] = allowed[cut] / ctrl.dt
     return MotionState(motion.positions + allowed, new_v, headings), cut
+
+
+def outside_own_cells(scenario: Scenario, positions: np.ndarray, partition,
+                      radii: np.ndarray) -> np.ndarray:
+    """Robust cells only: the robots whose planned-with position lies outside their own
+    convex cell or closer than ``radii`` (plus the wall margin) to a wall.
+
+    With localisation error such a robot must hold still: a step from outside its
+    cell would not keep the buffer (docs/method.md, "Localisation error and robust
+    cells"). For the other kinds, nobody is held.
+    """
+    n = len(positions)
+    if scenario.cells.kind != "robust":
+        return np.zeros(n, dtype=bool)
+    out = clearances(positions, radii, scenario.environment) < wall_margin(scenario)
+    for i in range(n):
+        out[i] |= not inside_convex(positions[i], partition.polygons[i])
+    return out
+
+
+def inside_convex(p, vertices, tol: float = 1e-12) -> bool:
+    """Whether ``p`` lies in the convex CCW polygon ``vertices`` (``False`` if empty).
+
+    Examples
+    --------
+    >>> square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    >>> inside_convex([0.5, 0.5], square), inside_convex([1.5, 0.5], square)
+    (True, False)
+    """
+    v = np.asarray(vertices, float).reshape(-1, 2)
+    if len(v) < 3:
+        return False
+    d = np.roll(v, -1, axis=0) - v
+    w = np.asarray(p, float)[None, :] - v
+    return bool((d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0] >= -tol).all())
 
 
 # -- the stop rule -------------------------------------------------------------------
@@ -357,6 +399,7 @@ class Recorder:
         partition,
         clipped: int,
         alive: np.ndarray | None = None,
+        localization_errors: np.ndarray | None = None,
     ) -> Sample:
         """Append one iteration and return what the stop rule needs.
 
@@ -373,6 +416,9 @@ class Recorder:
             How many steps were shortened on the way to this iteration.
         alive
             ``(n,)`` mask of the columns present (required when ``masked``).
+        localization_errors
+            ``(m,)`` distance of each robot's estimate from its true position, for
+            drivers that plan on estimates (recorded as ``localization_errors``).
         """
         rows = self.rows
         p = robots.positions
@@ -404,7 +450,8 @@ class Recorder:
         rows["targets"].append(pad(np.array(targets, float), (2,)))
         rows["centroids"].append(pad(partition.centroids, (2,)))
         rows["costs"].append(partition.cost)
-        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells))
+        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells,
+                                                  partition))
         rows["errors"].append(pad(partition.position_errors))
         rows["target_errors"].append(pad(terr))
         rows["areas"].append(pad(partition.areas))
@@ -420,6 +467,9 @@ class Recorder:
             subst = full
             self.alive.append(np.asarray(alive, bool).copy())
         rows["substituted"].append(subst)
+        if localization_errors is not None:
+            rows.setdefault("localization_errors", []).append(
+                pad(np.asarray(localization_errors, float)))
         k = self.iterations
         ids = tuple(int(i) for i in live) if live is not None else ()
         self._last = (partition, k, ids)

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from ..scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
-from ._common import add_scenario_arguments, load_scenario
+from ._common import add_record_argument, add_scenario_arguments, check_record_path, load_scenario
 
 
 def register(subparsers) -> None:
@@ -26,6 +26,7 @@ def register(subparsers) -> None:
                    help="write DIR/animation.gif (or .mp4 with ffmpeg)")
     p.add_argument("--force", action="store_true",
                    help="replace the files of an earlier run in DIR (default: refuse)")
+    add_record_argument(p)
     p.set_defaults(run=run)
 
 
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
     args.overrides = apply_run_arguments(args)
     scenario = load_scenario(args)
     check_grid(scenario)
+    record = check_record_path(args.record)
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):
         out = Path("buvc-out") / safe_name(scenario.name)
@@ -115,6 +117,11 @@ def run(args: argparse.Namespace) -> int:
         from ..outputs import remove_stale
 
         remove_stale(out, set(RUN_FILES) - set(files))
+    if record is not None:
+        from ..ros2.recording import record_result
+
+        record_result(record, result)  # after the run: no cost without --record
+        written.append(record)
     if args.json:
         print(json.dumps(result.summary()))
     else:
@@ -175,6 +182,8 @@ def format_summary(s: dict) -> str:
         if isinstance(value, float):
             value = f"{value:.6g}"
         lines.append(f"{key + ':':<24}{value}")
+    if s.get("outcome") and not s.get("converged"):
+        lines.append(s["outcome"])  # how far a cut-off run was, and which setting to raise
     return "\n".join(lines)
 
 
