@@ -54,6 +54,14 @@ class MapError(BuvcError, ValueError):
         return f"{self.path}: {self.message}" if self.path else self.message
 
 
+class OutputError(BuvcError):
+    """An output file or folder cannot be written (checked before a run starts)."""
+
+
+class ResourceError(BuvcError):
+    """A computation would need more memory (or work) than this machine can give."""
+
+
 class ContractError(BuvcError):
     """An engine or a transport does not keep its protocol.
 
