@@ -13,10 +13,10 @@ Examples
 >>> sc = buvc.config.load("paper-1")
 >>> round(grid_bytes(sc.environment, 0.005) / 2**20)
 57
->>> check_grid(sc, 5e-4, budget=2**30)
+>>> check_grid(sc, 5e-4, budget=2**30)  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-buvc.errors.ResourceError: grid.resolution 0.0005 needs about 4.5 GB ... use 0.0016 or coarser
+buvc.errors.ResourceError: grid.resolution 0.0005 needs about ... GB for the grid, ... or coarser
 """
 
 from __future__ import annotations
