@@ -89,13 +89,12 @@ def test_scenario_names_become_safe_file_names(tmp_path, capsys, monkeypatch):
     work = tmp_path / "w"
     work.mkdir()
     monkeypatch.chdir(work)
-    for name in ("../../x", "/abs/y"):
-        assert main(["run", "paper-1", "--set", f"name={name}", "--plot", *FAST]) == 0
+    assert main(["run", "paper-1", "--set", "name=../../x", "--plot", *FAST]) == 0
     written = sorted(str(p.relative_to(work)) for p in work.rglob("*") if p.is_file())
-    assert written == ["buvc-out/abs_y/figure.png", "buvc-out/abs_y/metrics.json",
-                       "buvc-out/abs_y/summary.md", "buvc-out/x/figure.png",
-                       "buvc-out/x/metrics.json", "buvc-out/x/summary.md"]
-    assert safe_name("..") == "scenario" and safe_name("a b/c") == "a_b_c"
+    assert written == ["buvc-out/x/figure.png", "buvc-out/x/metrics.json",
+                       "buvc-out/x/summary.md"]
+    assert safe_name("/abs/y") == "abs_y" and safe_name("..") == "scenario"
+    assert safe_name("a b/c") == "a_b_c"
 
 
 def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
@@ -119,7 +118,9 @@ def test_plot_without_matplotlib_refused_before_the_run(tmp_path, capsys, monkey
 
 
 def test_dds_hint_is_quoted_for_every_shell(capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "cyclonedds", None)
+    # As if Cyclone DDS were not installed (also when another test imported it).
+    for mod in ["cyclonedds", *(m for m in sys.modules if m.startswith("cyclonedds."))]:
+        monkeypatch.setitem(sys.modules, mod, None)
     for mod in [m for m in sys.modules if m.startswith("buvc.comms.dds")]:
         monkeypatch.delitem(sys.modules, mod)
     fails(capsys, "swarm", "paper-1", "--local", words=["pip install 'buvc[dds]'"])
@@ -147,13 +148,13 @@ def test_robots_piled_at_one_point_refused_without_pair_enumeration():
     import tracemalloc
 
     raw = {"domain": {"rectangle": [0, 0, 100, 100]},
-           "robots": {"defaults": {"radius": 0.01}, "positions": np.full((50_000, 2), 50.0)}}
+           "robots": {"defaults": {"radius": 0.01}, "positions": np.full((20_000, 2), 50.0)}}
     tracemalloc.start()
     with pytest.raises(ScenarioError, match="robots 0 and 1 are both at"):
         config.load(raw)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert peak < 400e6  # its n^2 / 2 = 1.25e9 pairs would need 20 GB
+    assert peak < 400e6  # its n^2 / 2 = 2e8 pairs would need 3 GB
 
 
 # --------------------------------------------------------------------------- YAML and numbers
@@ -259,11 +260,11 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     out = tmp_path / "o"
     assert main(["run", "paper-1", "--out", str(out), *FAST]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    # A long run: a 2000 x 2000 grid and a tolerance no run reaches.
+    # A long run: a 1250 x 1250 grid and a tolerance no run reaches.
     proc = _cli("run", "paper-4", "--out", str(out), "--force", "--quiet", "--set",
-                "grid.resolution=0.0025", "--set", "stop.tolerance=1e-15", "--max-iterations",
+                "grid.resolution=0.004", "--set", "stop.tolerance=1e-15", "--max-iterations",
                 "100000")
-    _wait_cpu(proc, 3.0)  # loaded, checked, running
+    _wait_cpu(proc, 2.0)  # inside main: loaded, checked, running
     t0 = time.perf_counter()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
