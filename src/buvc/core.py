@@ -378,18 +378,17 @@ class Recorder:
         """
         rows = self.rows
         p = robots.positions
-        if self.masked:
-            live = np.flatnonzero(alive)
+        if self.masked and alive is None:
+            raise ValueError("a masked Recorder needs the alive mask")
+        mask = np.ones(self.n, bool) if alive is None else np.asarray(alive, bool)
+        live = np.flatnonzero(mask)
 
-            def pad(values, shape=()):
-                out = np.full((self.n, *shape), np.nan)
-                out[live] = values
-                return out
-        else:
-            live = None
-
-            def pad(values, shape=()):
+        def pad(values, shape=()):
+            if not self.masked:
                 return values
+            out = np.full((self.n, *shape), np.nan)
+            out[live] = values
+            return out
 
         terr = np.hypot(*(p - targets).T)
         moved = np.inf
@@ -421,10 +420,10 @@ class Recorder:
             full = np.zeros(self.n, dtype=bool)
             full[live] = subst
             subst = full
-            self.alive.append(np.asarray(alive, bool).copy())
+            self.alive.append(mask.copy())
         rows["substituted"].append(subst)
         k = self.iterations
-        ids = tuple(int(i) for i in live) if live is not None else ()
+        ids = tuple(int(i) for i in live) if self.masked else ()
         self._last = (partition, k, ids)
         if self.n <= KEEP_ALL_PARTITIONS or k == 0:
             self._keep(*self._last)

@@ -249,7 +249,8 @@ class SwarmResult(RunResult):
         s = super().summary()
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = [int(i) for i in np.flatnonzero(self.alive[-1])]
+        alive = np.asarray(self.alive, bool)
+        s["alive"] = [int(i) for i in np.flatnonzero(alive[-1])]
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         return s
@@ -258,7 +259,7 @@ class SwarmResult(RunResult):
         """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
         m = super().metrics()
         m["summary"] = self.summary()
-        m["alive"] = self.alive.astype(int).tolist()
+        m["alive"] = np.asarray(self.alive, bool).astype(int).tolist()
         return nan_to_none(m)
 
 
