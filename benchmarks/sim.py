@@ -172,6 +172,9 @@ def profile(sc: Scenario, eng, k: int, top: int = 15) -> str:
 
 
 def peer_ms(positions: np.ndarray, repeats: int):
+    """The peer's density map and a function timing its Voronoi + centroid step:
+    ``(median wall ms, median CPU ms)``, CPU over all of this process's threads (the
+    peer runs one OpenMP thread per robot)."""
     try:
         import peer_coverage_control as peer
     except Exception:  # noqa: BLE001 - the peer is optional
@@ -179,8 +182,20 @@ def peer_ms(positions: np.ndarray, repeats: int):
     if not peer.available():
         return None, None
     g = gaussians()
-    return peer.peer_density_map(g), \
-        (lambda: peer.time_peer(positions, g, repeats=repeats)["ms_per_step"])
+
+    def timed():
+        wall = peer.time_peer(positions, g, repeats=repeats)["ms_per_step"]
+        system = peer.build_system(positions, g)
+        for _ in range(2):
+            system.GetObjectiveValue()
+        cpu = []
+        for _ in range(repeats):
+            t = time.process_time()
+            system.GetObjectiveValue()
+            cpu.append(time.process_time() - t)
+        return wall, 1e3 * float(np.median(cpu))
+
+    return peer.peer_density_map(g), timed
 
 
 def measure(name: str, k: int, repeats: int) -> dict:
@@ -193,7 +208,8 @@ def measure(name: str, k: int, repeats: int) -> dict:
     setup = time.perf_counter() - t0
     big = sc.robots.n >= 5000
     res = time_case(sc, eng, max(2, k // 3) if big else k, 1 if big else repeats)
-    res |= info | {"case": name, "setup_s": setup, "peer_ms": peer_fn() if peer_fn else None,
+    peer = peer_fn() if peer_fn else (None, None)
+    res |= info | {"case": name, "setup_s": setup, "peer_ms": peer[0], "peer_cpu_ms": peer[1],
                    "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     return res
 
@@ -224,12 +240,13 @@ def main(argv=None) -> int:
                "--iterations", str(args.iterations)]
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
-        peer = r["peer_ms"]
+        peer, peer_cpu = r["peer_ms"], r["peer_cpu_ms"]
         pw, iw = r["partition_wall_ms"], r["iteration_wall_ms"]
         pc, ic = r["partition_cpu_ms"], r["iteration_cpu_ms"]
         print(f"| {name} | {r['n']} | {r['world']} | {pw:.2f} ms | {iw:.2f} ms | {iw / pw:.2f} "
               f"| {pc:.2f} ms | {ic:.2f} ms | {ic / pc:.2f} "
-              + (f"| {peer:.2f} ms | {peer / iw:.1f}× " if peer else "| — | — ")
+              + (f"| {peer:.1f} ms, CPU {peer_cpu:.1f} ms | {peer / iw:.1f}×, CPU "
+                 f"{peer_cpu / ic:.1f}× " if peer else "| — | — ")
               + f"| {r['rss_mb']:.0f} MB |", flush=True)
     for name in [c for c in args.profile.split(",") if c]:
         sc, _ = case(name)
