@@ -130,7 +130,7 @@ def choose_targets(
         rows only for them. A distributed agent passes ``rows=(0,)`` with its own
         one-robot cell, and itself plus its neighbours as ``positions``.
     """
-    radii = scenario.robots.radii + wall_margin(scenario)
+    radii = scenario.cells.safety_radii(scenario.robots) + wall_margin(scenario)
     centroids = partition.centroids
     targets = centroids.copy()
     sel = np.arange(len(positions)) if rows is None else np.asarray(rows, dtype=np.int64)
@@ -195,12 +195,14 @@ def advance(
     targets: np.ndarray,
     partition,
     radii: np.ndarray,
+    hold: np.ndarray | None = None,
 ) -> tuple[MotionState, np.ndarray]:
     """One control step for every robot, each clipped to its cell and safe set.
 
     The controller's step toward ``targets`` (:func:`~buvc.controllers.desired_steps`)
     is shortened by :func:`safe_steps` to the cells of ``partition``; a shortened
-    robot brakes (its velocity becomes what the shortened step achieved).
+    robot brakes (its velocity becomes what the shortened step achieved). Robots
+    in ``hold`` (a mask, e.g. :func:`outside_own_cells`) stand still.
 
     Returns
     -------
@@ -209,12 +211,50 @@ def advance(
     """
     ctrl = scenario.controller
     steps, vel, headings = desired_steps(ctrl, motion, targets)
+    if hold is not None:
+        steps[hold] = 0.0
+        vel[hold] = 0.0
     allowed, cut = safe_steps(scenario.environment, motion.positions, steps, radii,
                               wall_margin(scenario), partition.polygons, partition.ranges,
                               partition.positions)
     new_v = vel.copy()
     new_v[cut] = allowed[cut] / ctrl.dt
     return MotionState(motion.positions + allowed, new_v, headings), cut
+
+
+def outside_own_cells(scenario: Scenario, positions: np.ndarray, partition,
+                      radii: np.ndarray) -> np.ndarray:
+    """Robust cells only: the robots whose planned-with position lies outside their own
+    convex cell or closer than ``radii`` (plus the wall margin) to a wall.
+
+    With localisation error such a robot must hold still: a step from outside its
+    cell would not keep the buffer (docs/method.md, "Localisation error and robust
+    cells"). For the other kinds, nobody is held.
+    """
+    n = len(positions)
+    if scenario.cells.kind != "robust":
+        return np.zeros(n, dtype=bool)
+    out = clearances(positions, radii, scenario.environment) < wall_margin(scenario)
+    for i in range(n):
+        out[i] |= not inside_convex(positions[i], partition.polygons[i])
+    return out
+
+
+def inside_convex(p, vertices, tol: float = 1e-12) -> bool:
+    """Whether ``p`` lies in the convex CCW polygon ``vertices`` (``False`` if empty).
+
+    Examples
+    --------
+    >>> square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    >>> inside_convex([0.5, 0.5], square), inside_convex([1.5, 0.5], square)
+    (True, False)
+    """
+    v = np.asarray(vertices, float).reshape(-1, 2)
+    if len(v) < 3:
+        return False
+    d = np.roll(v, -1, axis=0) - v
+    w = np.asarray(p, float)[None, :] - v
+    return bool((d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0] >= -tol).all())
 
 
 # -- the stop rule -------------------------------------------------------------------
@@ -359,6 +399,7 @@ class Recorder:
         partition,
         clipped: int,
         alive: np.ndarray | None = None,
+        localization_errors: np.ndarray | None = None,
     ) -> Sample:
         """Append one iteration and return what the stop rule needs.
 
@@ -375,6 +416,9 @@ class Recorder:
             How many steps were shortened on the way to this iteration.
         alive
             ``(n,)`` mask of the columns present (required when ``masked``).
+        localization_errors
+            ``(m,)`` distance of each robot's estimate from its true position, for
+            drivers that plan on estimates (recorded as ``localization_errors``).
         """
         rows = self.rows
         p = robots.positions
@@ -422,6 +466,9 @@ class Recorder:
             subst = full
             self.alive.append(mask.copy())
         rows["substituted"].append(subst)
+        if localization_errors is not None:
+            rows.setdefault("localization_errors", []).append(
+                pad(np.asarray(localization_errors, float)))
         k = self.iterations
         ids = tuple(int(i) for i in live) if self.masked else ()
         self._last = (partition, k, ids)
