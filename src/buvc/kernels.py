@@ -49,7 +49,7 @@ def available() -> bool:
 def clip_cells(positions, radii, lambdas, who, nbrs, vertices, sources, counts):
     """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
 
-    Same contract as the numpy loop in :func:`buvc.cells._clip_team`; returns
+    Same contract as the numpy path of :func:`buvc.cells.clip_cells`; returns
     new ``(vertices, counts, sources)`` trimmed to the widest polygon.
     """
     lib = _library()
