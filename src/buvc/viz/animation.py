@@ -5,8 +5,9 @@ one shared 128-colour palette, no dithering, no metadata) or piped as raw RGB
 into ``ffmpeg`` (MP4, bit-exact flags, metadata stripped), so identical runs
 give identical files.
 
-At the defaults (5 x 5 inches at 80 dpi, at most 60 frames) the GIF of a
-300-iteration run of nine robots is about 1-2 MB.
+At the defaults (12 x 8 inches at 80 dpi = 960 x 640 px, at most 60 frames) a
+GIF is at most ``BYTES_PER_FRAME`` a frame: 1.2-2.1 MB for the built-ins
+measured (docs/scenarios.md).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from ..errors import BuvcError
 from . import style
-from .cells import draw_cells, grid_engine, legend_handles
+from .cells import draw_cells, grid_engine, hidden_shown, legend_handles
 from .figure import ERROR_FLOOR
 
 FIGSIZE = (12.0, 8.0)
@@ -28,7 +29,7 @@ DPI = 80
 """Frames are ``FIGSIZE * DPI`` = 960 x 640 pixels; the map is about 560 px square."""
 
 BYTES_PER_FRAME = 60_000
-"""Upper bound of a GIF's size per frame at the defaults (the built-ins: 25-40 kB)."""
+"""Upper bound of a GIF's size per frame at the defaults (built-ins measured 21-36 kB)."""
 
 PALETTE_COLORS = 128
 HOLD_LAST_SECONDS = 1.5
@@ -115,22 +116,29 @@ def _update_series(lines, result, k: int) -> None:
             line.set_xdata([k, k])
 
 
-def _render_frames(result, indices, engine, figsize, dpi):
-    """Yield each frame as an ``(h, w, 3)`` uint8 array."""
+def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
+    """Every frame as an ``(h, w, 3)`` uint8 array."""
     import matplotlib
 
     sc = result.scenario
     n = sc.robots.n
+    frames: list[np.ndarray] = []
     with matplotlib.rc_context(style.rc()):
         fig = style.new_figure(figsize, dpi)
         spec = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
         ax = fig.add_subplot(spec[:, 0])
         lines = _series_axes(fig, [spec[0, 1], spec[1, 1]], result)
-        fig.legend(handles=legend_handles(sc, trajectories=True), loc="outside lower center",
-                   ncols=4, frameon=False, fontsize=9, handlelength=1.5, columnspacing=1.2)
+
+        def legend(hidden: bool | None):
+            return fig.legend(handles=legend_handles(sc, trajectories=True, hidden=hidden),
+                              loc="outside lower center", ncols=4, frameon=False, fontsize=9,
+                              handlelength=1.5, columnspacing=1.2)
+
+        first_legend = legend(True)
         width_px = figsize[0] * dpi * 0.55
         step = max(1, int(max(engine.nx, engine.ny) / (1.5 * width_px)))
         art = None
+        hidden: bool | None = False
         for count, k in enumerate(indices):
             if art is not None:
                 for artist in art["dynamic"]:
@@ -139,6 +147,9 @@ def _render_frames(result, indices, engine, figsize, dpi):
             art = draw_cells(ax, sc, engine, result.positions[k], result.centroids[k], trails,
                              world=art is None, raster_step=step, label_size=9,
                              smooth=True)
+            shown = hidden_shown(art["invisible_mask"], engine, sc.environment)
+            hidden = True if True in (hidden, shown) else (None if None in (hidden, shown)
+                                                              else False)
             ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=11)
             _update_series(lines, result, k)
             if count == 0:
@@ -147,7 +158,22 @@ def _render_frames(result, indices, engine, figsize, dpi):
             if count == 0:
                 # Freeze the layout found for the first frame: no jitter between frames.
                 fig.set_layout_engine("none")
-            yield np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+            frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        if sc.cells.visibility and hidden is not True:
+            # No frame hides anything: say so in the legend rather than list a hatching
+            # nobody can find. The legend sits alone in the bottom margin, so its new
+            # pixels replace the old ones in every frame.
+            box = first_legend.get_window_extent()
+            first_legend.remove()
+            box = type(box).union([box, legend(hidden).get_window_extent()])
+            fig.canvas.draw()
+            image = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+            h = image.shape[0]
+            rows = slice(max(int(h - box.y1) - 2, 0), min(int(h - box.y0) + 2, h))
+            cols = slice(max(int(box.x0) - 2, 0), int(box.x1) + 2)
+            for f in frames:
+                f[rows, cols] = image[rows, cols]
+    return frames
 
 
 def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
@@ -252,7 +278,7 @@ def animate_run(result, path: str | Path, stride: int | None = None, fps: float 
         raise BuvcError(f"fps must be positive, got {fps}")
     eng = grid_engine(result.scenario, engine if engine is not None else result.engine)
     indices = frame_indices(result.iterations, stride, max_frames)
-    frames = list(_render_frames(result, indices, eng, figsize, dpi))
+    frames = _render_frames(result, indices, eng, figsize, dpi)
     path.parent.mkdir(parents=True, exist_ok=True)
     if kind == ".gif":
         _write_gif(frames, path, fps)

@@ -286,7 +286,18 @@ def label_places(positions, rings, centroids, size: float) -> tuple[np.ndarray, 
     return anchors, dirs
 
 
-def legend_handles(scenario, trajectories: bool = False, hidden: bool | None = None) -> list:
+def hidden_shown(invisible: np.ndarray, engine, environment) -> bool | None:
+    """Whether a raster's hidden points show as hatching: ``False`` if there are none,
+    ``None`` if there are some but less than one stripe period squared (too small to
+    see), ``True`` otherwise."""
+    count = int(np.count_nonzero(invisible))
+    if count == 0:
+        return False
+    return True if count * engine.h ** 2 >= (environment.size / 60.0) ** 2 else None
+
+
+def legend_handles(scenario, trajectories: bool = False,
+                   hidden: bool | None | str = True) -> list:
     """Legend entries for a cell panel of ``scenario`` (only what it shows)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -299,14 +310,16 @@ def legend_handles(scenario, trajectories: bool = False, hidden: bool | None = N
     env = scenario.environment
     if env.obstacles or env.region.holes:
         handles.append(Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"))
-    if scenario.cells.visibility and hidden is not False:
+    # ``hidden``: True hatching shown, False nothing hidden, None hidden but too small to
+    # see. Say which, rather than list a hatching nobody can find (paper-5, paper-6).
+    if scenario.cells.visibility and hidden is True:
         handles.append(Patch(facecolor=style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5),
                              edgecolor=style.INVISIBLE_STRIPE, hatch="////",
                              label="not visible (shadowed)"))
     elif scenario.cells.visibility:
-        # Say so, rather than list a hatching nobody can find (paper-5, paper-6).
-        handles.append(Patch(facecolor="none", edgecolor="none",
-                             label="visibility on: no cell point hidden here"))
+        text = ("no cell point hidden here" if hidden is False
+                else "hidden parts too small to show")
+        handles.append(Patch(facecolor="none", edgecolor="none", label=f"visibility on: {text}"))
     handles.append(Line2D([], [], linestyle="none", marker="o", markersize=8,
                           color=style.ROBOT, markeredgecolor="white",
                           label="robot (true radius r)"))
@@ -392,7 +405,8 @@ def plot_cells(partition, scenario, path: str | Path | None = None, ax=None, eng
         if legend:
             art["legend"] = ax.legend(
                 handles=legend_handles(scenario, bool(trajectories),
-                                       hidden=bool(art["invisible_mask"].any())),
+                                       hidden=hidden_shown(art["invisible_mask"], eng,
+                                                           scenario.environment)),
                 loc="upper left",
                 bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
             )

@@ -15,7 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from . import style
-from .cells import draw_cells, draw_world, frame_axes, grid_engine, legend_handles
+from .cells import (
+    draw_cells,
+    draw_world,
+    frame_axes,
+    grid_engine,
+    hidden_shown,
+    legend_handles,
+)
 
 PAIRS_UP_TO = 12
 """Panel (h) draws every pair's distance for teams up to this size, else the gaps."""
@@ -314,7 +321,8 @@ def plot_run(result, path: str | Path | None = None, intermediate: int | None = 
         _error_panel(axes["f"], result, switches)
         _area_panel(axes["g"], result)
         _pairs_panel(axes["h"], result)
-        hidden = any(bool(a["invisible_mask"].any()) for a in drawn)
+        union = np.logical_or.reduce([a["invisible_mask"] for a in drawn])
+        hidden = hidden_shown(union, eng, result.scenario.environment)
         maps.legend(handles=legend_handles(result.scenario, trajectories=True, hidden=hidden),
                     loc="outside lower center", ncols=8 if wide else 4, frameon=False)
         fig.suptitle(_title(result, 160 if wide else 80))
