@@ -13,6 +13,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
+
+from . import localization
 from .controllers import MotionState
 from .core import (
     COST_SETTLED,
@@ -23,6 +26,7 @@ from .core import (
     StopState,
     advance,
     choose_targets,
+    outside_own_cells,
     strategy_step,
     update_stop,
     wall_margin,
@@ -48,7 +52,8 @@ def run(
     scenario
         The experiment (see :func:`buvc.load`).
     seed
-        Recorded for reproducibility; the run itself is deterministic.
+        Replaces the scenario's seed, which seeds the localisation error (the run
+        is deterministic for a given seed).
     engine
         A prebuilt grid engine for the scenario's world (saves the set-up).
     progress
@@ -71,18 +76,33 @@ def run(
     rec = Recorder(scenario, eng)
     stop = StopState()
     clipped = 0
+    # Robots plan on estimates (true position + localisation error): cells, targets
+    # and the safe step; the step is what the true robot then does. Every safety
+    # metric is recorded at the true positions.
+    loc = scenario.localization
+    noise = localization.generator(loc, scenario.seed)
+    fix = localization.start(loc, team.uncertainties, noise)
+    radii = scenario.cells.safety_radii(team)
     while True:
-        robots = team.with_positions(motion.positions)
+        estimate = motion.positions + fix.errors
+        robots = team.with_positions(estimate)
         part = eng.partition(robots, scenario.cells)
-        targets, _ = choose_targets(scenario, part, motion.positions, previous)
-        sample = rec.record(robots, motion.headings, targets, part, clipped)
+        targets, _ = choose_targets(scenario, part, estimate, previous)
+        sample = rec.record(team.with_positions(motion.positions), motion.headings, targets,
+                            part, clipped, localization_errors=np.hypot(*fix.errors.T))
         if progress is not None:
             progress(sample.iteration, part.cost, float(sample.errors.mean()))
         stop = update_stop(stop, scenario.stop, sample)
         if stop.done:
             break
-        previous = motion.positions
-        motion, cut = advance(scenario, motion, targets, part, team.radii)
+        previous = estimate
+        hold = outside_own_cells(scenario, estimate, part, radii)
+        planned, cut = advance(scenario, MotionState(estimate, motion.velocities,
+                                                     motion.headings),
+                               targets, part, radii, hold)
+        motion = MotionState(planned.positions - fix.errors, planned.velocities,
+                             planned.headings)
+        fix = localization.advance(loc, team.uncertainties, fix, noise)
         clipped = int(cut.sum())
     rec.keep_last()
     return rec.result(stop, rec.iterations, time.perf_counter() - t0)
