@@ -204,7 +204,7 @@ def test_animate_gif_frames_size_and_content(tmp_path, result):
     im = Image.open(out)
     assert im.format == "GIF"
     # as documented in animate_run: FIGSIZE * DPI pixels, frames by frame_indices, the bytes
-    assert im.size == (960, 640) == tuple(int(v * animation.DPI) for v in animation.FIGSIZE)
+    assert im.size == (1200, 800) == tuple(int(v * animation.DPI) for v in animation.FIGSIZE)
     assert im.n_frames == len(animation.frame_indices(result.iterations, max_frames=6))
     im.seek(im.n_frames // 2)
     assert grey_std(im.convert("RGB")) > MIN_STD

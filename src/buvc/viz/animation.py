@@ -5,8 +5,8 @@ one shared 128-colour palette, no dithering, no metadata) or piped as raw RGB
 into ``ffmpeg`` (MP4, bit-exact flags, metadata stripped), so identical runs
 give identical files.
 
-At the defaults (12 x 8 inches at 80 dpi = 960 x 640 px, at most 60 frames) a
-GIF is at most ``BYTES_PER_FRAME`` a frame: 1.2-2.1 MB for the built-ins
+At the defaults (12 x 8 inches at 100 dpi = 1200 x 800 px, at most 60 frames) a
+GIF is at most ``BYTES_PER_FRAME`` a frame: 1.6-2.8 MB for the built-ins
 measured (docs/scenarios.md).
 """
 
@@ -25,11 +25,11 @@ from .cells import draw_cells, grid_engine, hidden_shown, legend_handles
 from .figure import ERROR_FLOOR
 
 FIGSIZE = (12.0, 8.0)
-DPI = 80
-"""Frames are ``FIGSIZE * DPI`` = 960 x 640 pixels; the map is about 560 px square."""
+DPI = 100
+"""Frames are ``FIGSIZE * DPI`` = 1200 x 800 pixels; the map is about 700 px square."""
 
-BYTES_PER_FRAME = 60_000
-"""Upper bound of a GIF's size per frame at the defaults (built-ins measured 21-36 kB)."""
+BYTES_PER_FRAME = 90_000
+"""Upper bound of a GIF's size per frame at the defaults (built-ins measured 28-49 kB)."""
 
 PALETTE_COLORS = 128
 HOLD_LAST_SECONDS = 1.5
@@ -239,7 +239,7 @@ def animate_run(result, path: str | Path, stride: int | None = None, fps: float 
     max_frames
         Upper bound of the number of frames (``None``: unbounded).
     figsize, dpi
-        Frame size: ``figsize * dpi`` pixels (default 400 x 400).
+        Frame size: ``figsize * dpi`` pixels (default 1200 x 800).
     engine
         A grid engine of the scenario's world (default ``result.engine``).
 
