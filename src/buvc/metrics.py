@@ -74,10 +74,10 @@ def coverage_cost(engine, robots, cells, partition=None) -> float:
         table = partition.polygons.cells.delaunay
     voronoi = convex_cells(p, 0.0, 0.0, engine.environment.bounds, delaunay=table)
     whole, _ = engine.integrate(voronoi, False, False)
-    _, mass, _, cost = cell_integrals(whole, p, engine.h)
+    _, mass, _, cost = cell_integrals(whole, p, engine.h, engine.origin)
     if ranges is None:
         return float(cost.sum())
     # The same Voronoi polygons: a cell range only limits the integration.
     near, _ = engine.integrate(replace(voronoi, ranges=np.asarray(ranges, float)), False, False)
-    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h)
+    _, near_mass, _, near_cost = cell_integrals(near, p, engine.h, engine.origin)
     return float((near_cost + ranges**2 * (mass - near_mass)).sum())

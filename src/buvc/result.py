@@ -201,11 +201,13 @@ class RunResult:
         }
 
     def save(self, out: str | Path) -> Path:
-        """Write ``metrics.json`` and ``summary.md`` into folder ``out``."""
+        """Write ``metrics.json`` and ``summary.md`` into folder ``out``, each atomically."""
+        from .outputs import write_text
+
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps(self.metrics()))
-        (out / "summary.md").write_text(summary_markdown(self))
+        write_text(out / "metrics.json", json.dumps(self.metrics()))
+        write_text(out / "summary.md", summary_markdown(self))
         return out
 
     def plot(self, path: str | Path | None = None, **kwargs):
@@ -276,7 +278,7 @@ class SwarmResult(RunResult):
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
         s["alive"] = (list(self.alive_at_end) if self.alive_at_end is not None
-                      else [int(i) for i in np.flatnonzero(self.alive[-1])])
+                      else [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])])
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         s["rejected"] = dict(self.rejected or {})
@@ -287,7 +289,7 @@ class SwarmResult(RunResult):
         """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
         m = super().metrics()
         m["summary"] = self.summary()
-        m["alive"] = self.alive.astype(int).tolist()
+        m["alive"] = np.asarray(self.alive, bool).astype(int).tolist()
         return nan_to_none(m)
 
 

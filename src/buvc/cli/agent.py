@@ -160,7 +160,7 @@ def _transport(domain: int, config, namespace: str, robot_id: int, *, secure=Non
         from ..errors import BuvcError
     except ImportError as e:
         raise UsageError(f"agent: Cyclone DDS is not available ({e}); "
-                         "pip install buvc[dds]") from None
+                         "pip install 'buvc[dds]'") from None
     try:
         return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}",
                             secure=secure, robot_id=robot_id if secure else None,
