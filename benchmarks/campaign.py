@@ -10,8 +10,9 @@ and the iterations until that cost settles (within 2 % of its final value).
     python benchmarks/campaign.py --trials 20 --levels 0,0.2,0.4,0.8 --out buvc-out/campaign
 
 writes ``OUT/campaign.json``, ``OUT/campaign.md`` (the table) and ``OUT/campaign.png``
-(the figure); each (scenario, kind, level) keeps its Parquet rows in
-``OUT/<scenario>/<kind>-<level>/`` so a rerun resumes. Too long for ``buvc paper``'s
+(the figure; ``--from A.json B.json`` redraws both from earlier runs together); each
+(scenario, kind, level) keeps its Parquet rows in ``OUT/<scenario>/<kind>-<level>/``
+so a rerun resumes. Too long for ``buvc paper``'s
 default run: the README's figure is one run of this script at the size it names.
 """
 
@@ -41,13 +42,13 @@ def run_campaign(scenarios, levels, trials, *, resolution, iterations, workers=N
                         f"cells.kind={kind}", "localization.model=uniform",
                         f"localization.bound={level}"]
                 sc = buvc.load(name, over)
-                store = mc.TrialStore(out / name / f"{kind}-{level:g}",
+                store = mc.TrialStore(out / sc.name / f"{kind}-{level:g}",
                                       mc.campaign_config(sc, over), resume=True)
                 camp = mc.run_trials(sc, range(trials), workers=workers, scheduler=scheduler,
                                      store=store)
                 store.close()
                 s = camp.summary()
-                cell = {"scenario": name, "kind": kind, "level": level,
+                cell = {"scenario": sc.name, "kind": kind, "level": level,
                         "trials": s["trials"], "contacts": s["contacts"],
                         "contact_rate": s["contact_rate"],
                         "contact_rate_95": s["contact_rate_95"],
@@ -57,7 +58,7 @@ def run_campaign(scenarios, levels, trials, *, resolution, iterations, workers=N
                         "seconds": s["seconds"], "ran": s["ran"],
                         "overhead_share": s["overhead_share"]}
                 cells.append(cell)
-                progress(f"{name:16s} {kind:8s} R_u={level:<5g} contacts {s['contacts']:3d}/"
+                progress(f"{sc.name:16s} {kind:8s} R_u={level:<5g} contacts {s['contacts']:3d}/"
                          f"{s['trials']}  cost {s['coverage_cost']:.4g}  "
                          f"settle {cell['settle_median']:.0f}  ({s['seconds']:.0f} s)")
     return cells
@@ -127,9 +128,17 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address")
     p.add_argument("--out", default="buvc-out/campaign")
+    p.add_argument("--from", dest="sources", nargs="+", metavar="JSON",
+                   help="run nothing: draw the figure and table of earlier campaign.json files")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.sources:
+        cells = [c for f in args.sources for c in json.loads(Path(f).read_text())["cells"]]
+        (out / "campaign.md").write_text(table(cells))
+        figure(cells, out / "campaign.png")
+        print(f"wrote {out / 'campaign.md'}, {out / 'campaign.png'}")
+        return 0
     t0 = time.perf_counter()
     cells = run_campaign(args.scenarios.split(","), [float(x) for x in args.levels.split(",")],
                          args.trials, resolution=args.resolution, iterations=args.iterations,
