@@ -127,3 +127,42 @@ def test_only_the_team_can_read_and_write_and_a_robot_only_its_own_topics(keysto
     for rogue in ("plain", "other_ca"):                              # ... nor reads
         assert res[rogue]["received"].get(cmd0, {}) == {}
         assert res[rogue]["received"].get(pose0, {}) == {}
+
+
+@needs_secure
+@pytest.mark.dds
+@pytest.mark.slow
+def test_a_secure_swarm_converges_and_an_outsider_changes_nothing(keystores, tmp_path):
+    assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (see .ci/run)"
+    keys = tmp_path / "keys"
+    assert make_keystore(keys, 4)[-1] == "robot_3"
+    dom, ns = _domain(1), f"secswarm{os.getpid()}"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    swarm = subprocess.Popen(
+        [SECURE_PYTHON, "-m", "buvc", "swarm", "turtlebot-buvc", "--local", "--secure",
+         str(keys), "--domain", str(dom), "--namespace", ns, "--json", "--timeout", "150",
+         "--set", "grid.resolution=0.02"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env)
+    forged = {"id": 0, "target": [2.5, 2.5], "velocity": [0.2, 0.0], "stamp": 0.0, "seq": 0}
+    topics = [f"rt/{ns}/robot_0/cmd", f"rt/{ns}/robot_0/pose", f"rt/{ns}/robot_1/state"]
+    rogue = _start(sys.executable, {
+        "domain": dom, "seconds": 10.0, "listen": topics,
+        "send": [[f"rt/{ns}/robot_0/cmd", "cmd", forged],
+                 [f"rt/{ns}/control", "control", {"kind": "kill", "id": -1, "stamp": 0.0}]]})
+    try:
+        out, err = swarm.communicate(timeout=170)
+    finally:
+        if swarm.poll() is None:
+            swarm.kill()
+    probe = _result(rogue)
+    assert swarm.returncode == 0, err[-2000:]
+    s = json.loads(out)
+    assert s["converged"] and s["alive"] == [0, 1, 2, 3] and s["min_pair_gap"] >= 0
+    # Nothing of the outsider arrived: its kill and commands would have been refused as
+    # from the wrong sender (session) or clipped by the guard; and it read nothing.
+    assert "wrong_sender" not in s["rejected"], s["rejected"]
+    assert "transport_wrong_sender" not in s["agents_rejected"], s["agents_rejected"]
+    assert s["guarded"] == {}, s["guarded"]
+    assert probe["sent"] > 50 and all(v == {} for v in probe["received"].values())
+    print(f"\nsecure swarm: {s['iterations']} steps, rejected {s['rejected']}, agents "
+          f"{s['agents_rejected']}")

@@ -484,6 +484,14 @@ class DdsTransport:
             sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
         )
 
+    def _peered(self, topic: str, count: int) -> bool:
+        """Whether each direction this transport has on ``topic`` has ``count`` peers (a
+        secure participant may only write, or only read, a topic)."""
+        out, into = self.matched(topic)
+        writes = any(t == topic for t, _ in self._writers)
+        reads = any(t == topic for t, _ in self._readers)
+        return (not writes or out >= count) and (not reads or into >= count)
+
     def wait_for_peers(
         self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
     ) -> bool:
@@ -495,7 +503,7 @@ class DdsTransport:
         chosen = self._topics if topics is None else check_topics(topics)
         deadline = time.monotonic() + timeout
         while True:
-            if all(min(self.matched(t)) >= count for t in chosen):
+            if all(self._peered(t, count) for t in chosen):
                 return True
             if time.monotonic() >= deadline:
                 return False
