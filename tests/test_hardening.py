@@ -43,11 +43,12 @@ def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
     (["--kill", "7@1"], "no robot 7"), (["--join", "9,9@1"], "free space"),
     (["--agents", "0"], "--agents"),
 ])
-def test_world_arguments_are_checked(argv, words):
-    run = subprocess.run([sys.executable, "-m", "buvc.runtime.world", "turtlebot-buvc",
-                          "--domain", "5", *argv], capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": SRC}, timeout=60)
-    assert run.returncode == 2 and words in run.stderr and "Traceback" not in run.stderr
+def test_world_arguments_are_checked(argv, words, capsys):
+    from buvc.runtime.world import main as world_main
+
+    assert world_main(["turtlebot-buvc", "--domain", "5", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("buvc world: error: ") and words in err and "\n" not in err
 
 
 def test_total_loss_never_converges_and_never_touches():
