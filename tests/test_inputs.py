@@ -119,8 +119,13 @@ def test_plot_without_matplotlib_refused_before_the_run(tmp_path, capsys, monkey
 
 
 def test_dds_hint_is_quoted_for_every_shell(capsys, monkeypatch):
+    # Block the submodules too: one already imported in this worker (by another test)
+    # would otherwise be found in sys.modules without its parent.
+    for mod in [m for m in sys.modules if m == "cyclonedds" or m.startswith("cyclonedds.")]:
+        monkeypatch.setitem(sys.modules, mod, None)
     monkeypatch.setitem(sys.modules, "cyclonedds", None)
-    for mod in [m for m in sys.modules if m.startswith("buvc.comms.dds")]:
+    for mod in [m for m in sys.modules
+                if m.startswith("buvc.comms.dds") or m == "buvc.comms._cyclone"]:
         monkeypatch.delitem(sys.modules, mod)
     fails(capsys, "swarm", "paper-1", "--local", words=["pip install 'buvc[dds]'"])
 

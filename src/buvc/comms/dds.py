@@ -453,8 +453,8 @@ class DdsTransport:
 
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
         """Whether a control sample comes from a writer of this run's session."""
-        if self._session is None:
-            return True
+        if self._session is None or self._secure:
+            return True  # secure: the permissions let only the world publish controls
         handle = int(info.publication_handle)
         if handle not in self._trusted:
             try:
