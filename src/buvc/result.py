@@ -278,7 +278,7 @@ class SwarmResult(RunResult):
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
         s["alive"] = (list(self.alive_at_end) if self.alive_at_end is not None
-                      else [int(i) for i in np.flatnonzero(self.alive[-1])])
+                      else [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])])
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         s["rejected"] = dict(self.rejected or {})
@@ -289,7 +289,7 @@ class SwarmResult(RunResult):
         """``metrics.json`` as for ``buvc run`` (absent robots are ``null``), plus ``alive``."""
         m = super().metrics()
         m["summary"] = self.summary()
-        m["alive"] = self.alive.astype(int).tolist()
+        m["alive"] = np.asarray(self.alive, bool).astype(int).tolist()
         return nan_to_none(m)
 
 
