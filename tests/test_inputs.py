@@ -264,7 +264,7 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     proc = _cli("run", "paper-4", "--out", str(out), "--force", "--quiet", "--set",
                 "grid.resolution=0.004", "--set", "stop.tolerance=1e-15", "--max-iterations",
                 "100000")
-    _wait_cpu(proc, 2.0)  # inside main: loaded, checked, running
+    _wait_cpu(proc, 1.2)  # inside main (its handlers installed), loading or running
     t0 = time.perf_counter()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
