@@ -119,9 +119,11 @@ def test_plot_without_matplotlib_refused_before_the_run(tmp_path, capsys, monkey
 
 
 def test_dds_hint_is_quoted_for_every_shell(capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "cyclonedds", None)
-    for mod in [m for m in sys.modules if m.startswith("buvc.comms.dds")]:
+    # Submodules already imported (by any earlier in-process DDS test or module) would be
+    # found in sys.modules without their parent: hide them too.
+    for mod in [m for m in sys.modules if m.startswith(("cyclonedds.", "buvc.comms.dds"))]:
         monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setitem(sys.modules, "cyclonedds", None)
     fails(capsys, "swarm", "paper-1", "--local", words=["pip install 'buvc[dds]'"])
 
 
