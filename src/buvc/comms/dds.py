@@ -452,8 +452,8 @@ class DdsTransport:
 
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
         """Whether a control sample comes from a writer of this run's session."""
-        if self._session is None:
-            return True
+        if self._session is None or self._secure:
+            return True  # secure: the permissions let only the world publish controls
         handle = int(info.publication_handle)
         if handle not in self._trusted:
             try:
@@ -483,6 +483,14 @@ class DdsTransport:
             sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
         )
 
+    def _peered(self, topic: str, count: int) -> bool:
+        """Whether each direction this transport has on ``topic`` has ``count`` peers (a
+        secure participant may only write, or only read, a topic)."""
+        out, into = self.matched(topic)
+        writes = any(t == topic for t, _ in self._writers)
+        reads = any(t == topic for t, _ in self._readers)
+        return (not writes or out >= count) and (not reads or into >= count)
+
     def wait_for_peers(
         self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
     ) -> bool:
@@ -494,7 +502,7 @@ class DdsTransport:
         chosen = self._topics if topics is None else check_topics(topics)
         deadline = time.monotonic() + timeout
         while True:
-            if all(min(self.matched(t)) >= count for t in chosen):
+            if all(self._peered(t, count) for t in chosen):
                 return True
             if time.monotonic() >= deadline:
                 return False
