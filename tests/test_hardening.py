@@ -44,7 +44,7 @@ def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
     (["--agents", "0"], "--agents"),
 ])
 def test_world_arguments_are_checked(argv, words, capsys):
-    from buvc.runtime.world import main as world_main
+    from buvc.cli._world import main as world_main
 
     assert world_main(["turtlebot-buvc", "--domain", "5", *argv]) == 2
     err = capsys.readouterr().err.strip()
