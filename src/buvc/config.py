@@ -207,6 +207,8 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
         mark = e.problem_mark or e.context_mark
         where = " at line {}, column {}".format(*_place(text, mark)) if mark else ""
         problem = " ".join(str(e.problem or e.context or "syntax error").split())
+        if "maximum nesting depth" in problem:  # libyaml >= 0.2.5 stops at 1000 levels itself
+            problem = f"lists and mappings nested more than {MAX_YAML_DEPTH} deep"
         raise ScenarioError(f"invalid YAML{where}: {problem}", source=source) from None
     except yaml.reader.ReaderError as e:
         line = text.count("\n", 0, max(e.position, 0)) + 1
