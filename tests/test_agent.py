@@ -14,11 +14,11 @@ from buvc.core import advance, choose_targets
 from buvc.runtime.agent import (
     AgentSettings,
     AgentState,
-    FaultyLink,
     agent_step,
     announce,
     merge,
 )
+from buvc.runtime.agent_loop import FaultyLink
 
 
 @pytest.fixture(scope="module")

@@ -72,8 +72,8 @@ def _check(name: str, value: float | None, lo: float, hi: float = math.inf,
 def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
     from ..engine import make_engine
-    from ..runtime.agent import AgentSettings, AgentState, FaultyLink
-    from ..runtime.agent_loop import AgentReport, serve
+    from ..runtime.agent import AgentSettings, AgentState
+    from ..runtime.agent_loop import AgentReport, FaultyLink, serve
     from ..runtime.inmemory import default_listen_steps
     from ..runtime.validate import Limits
     from ._options import parse_delay

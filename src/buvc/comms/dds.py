@@ -3,23 +3,9 @@
 Each :class:`DdsTransport` is one DDS participant with a reader and a writer per topic.
 Messages travel as the ROS 2-compatible IDL structs of :mod:`buvc.comms.messages` on
 topics ``rt/<namespace>/<topic>`` (ROS 2 topic ``/<namespace>/<topic>``), so ROS 2 tools
-on the same domain see them (``docs/dds.md``).
-
-Quality of service (:data:`DEFAULT_QOS`, overridable per topic):
-
-- ``state``, ``pose``, ``cmd``: **best effort**. They are periodic samples superseded by
-  the next step's; a retransmitted old state only arrives late and, on Wi-Fi, delays the
-  fresh ones behind it. A lost sample costs one step of staleness, which the runtime
-  tolerates (hold the last command; neighbours' uncertainty buffers).
-- ``control``: **reliable** (``start``/``stop``/``kill`` are rare and must arrive);
-  volatile, so a late joiner is never replayed an old ``kill``.
-- All: ``KeepLast(depth)``. The topics are keyless (as in ROS 2), so one reader's history
-  is shared by *all* writers of a topic: ``depth`` bounds the samples kept between two
-  ``poll()`` calls for the whole team, not per robot.
-
-Configuration is applied with :class:`cyclonedds.domain.Domain` (``config=`` below), never
-through the ``CYCLONEDDS_URI`` environment variable, so it affects only this process's
-domain and is not inherited by child processes.
+on the same domain see them (``docs/dds.md``). The quality of service of each topic is
+:mod:`buvc.comms.dds_qos`; the configurations and domain ids, :mod:`buvc.comms.dds_config`
+(both re-exported here).
 
 Run ``python -m buvc.comms.dds echo --domain 42`` for a process that sends back every
 message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
@@ -31,11 +17,8 @@ import os
 import time
 import warnings
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
-from importlib.resources import files
-from pathlib import Path
-from types import MappingProxyType, TracebackType
-from typing import Any, Self
+from types import MappingProxyType
+from typing import Any
 
 from cyclonedds.core import (
     DDSException,
@@ -45,7 +28,7 @@ from cyclonedds.core import (
     ViewState,
     WaitSet,
 )
-from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
@@ -53,6 +36,16 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from ._cyclone import matched_count, take_raw, writer_user_data
+from .dds_config import (
+    _EMPTY_CONFIG,
+    CONFIGS,
+    MAX_DOMAIN_ID,
+    check_domain_id,
+    config_xml,
+    open_domain,
+    pid_domain_id,
+)
+from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
 from .messages import (
     Control,
     Message,
@@ -63,152 +56,18 @@ from .messages import (
     idl_types,
     topic_of,
 )
-from .transport import TransportClosedError
+from .transport import EndpointBase
 
-#: Built-in configurations, by name (files next to this module).
-CONFIGS: Mapping[str, str] = MappingProxyType(
-    {"local": "cyclonedds-local.xml", "robots": "cyclonedds-robots.xml"}
-)
-
-#: Largest domain id whose RTPS ports (7400 + 250 * id + 11 + 2 * index, participant
-#: indices up to 119 as in cyclonedds-local.xml) fit below 65536.
-MAX_DOMAIN_ID = 231
+__all__ = ["CONFIGS", "DEFAULT_QOS", "MAX_DOMAIN_ID", "DdsTransport", "TopicQos", "check_domain_id",
+           "config_xml", "echo", "open_domain", "pid_domain_id", "team_qos"]
 
 _TAKE_BATCH = 256
 
-# A configuration with nothing but a domain, to which <Security> is added (Cyclone's
-# defaults otherwise).
-_EMPTY_CONFIG = '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"></Domain></CycloneDDS>'
+#: Kept for the ROS 2 nodes (:mod:`buvc.ros2.node`), which validate their domain the same way.
+_check_domain_id = check_domain_id
 
 
-@dataclass(frozen=True)
-class TopicQos:
-    """The QoS of one topic's reader and writer.
-
-    Parameters
-    ----------
-    reliable
-        Reliable (retransmit until acknowledged) or best-effort delivery. Both sides of
-        a topic must agree: a reliable reader does not match a best-effort writer.
-    depth
-        ``KeepLast`` history depth of the reader and the writer (``>= 1``).
-    max_blocking_ms
-        How long a reliable ``publish`` may block when the writer's history is full.
-    transient_local
-        Transient-local durability (a writer keeps its last ``depth`` samples for readers
-        that join later, as ROS 2's ``map`` and ``amcl_pose``) instead of volatile.
-    """
-
-    reliable: bool = False
-    depth: int = 64
-    max_blocking_ms: float = 100.0
-    transient_local: bool = False
-
-    def __post_init__(self) -> None:
-        if int(self.depth) != self.depth or self.depth < 1:
-            raise ValueError(f"depth must be an integer >= 1, got {self.depth!r}")
-
-    def qos(self, *, ignore_local: bool = True, extra: Iterable[Any] = ()) -> Qos:
-        """The Cyclone :class:`~cyclonedds.qos.Qos` for a reader or writer of the topic
-        (plus the ``extra`` policies)."""
-        policies: list[Any] = [
-            Policy.Reliability.Reliable(duration(milliseconds=self.max_blocking_ms))
-            if self.reliable
-            else Policy.Reliability.BestEffort,
-            Policy.History.KeepLast(int(self.depth)),
-            (Policy.Durability.TransientLocal if self.transient_local
-             else Policy.Durability.Volatile),
-            # XCDR1 ("plain CDR"), the representation ROS 2's rmw_cyclonedds_cpp uses.
-            Policy.DataRepresentation(use_cdrv0_representation=True),
-        ]
-        if ignore_local:
-            policies.append(Policy.IgnoreLocal.Participant)
-        return Qos(*policies, *extra)
-
-
-#: The default QoS of each topic (see the module docstring for why).
-DEFAULT_QOS: Mapping[str, TopicQos] = MappingProxyType(
-    {
-        "control": TopicQos(reliable=True, depth=32),
-        "pose": TopicQos(reliable=False, depth=64),
-        "state": TopicQos(reliable=False, depth=64),
-        "cmd": TopicQos(reliable=False, depth=64),
-    }
-)
-
-
-def config_xml(config: str | os.PathLike[str] | None) -> str | None:
-    """The Cyclone configuration text for ``config``.
-
-    Parameters
-    ----------
-    config
-        ``"local"`` or ``"robots"`` (the files shipped with buvc), a path to an XML file,
-        an XML string (starting with ``<``), or ``None`` for Cyclone's own defaults (which
-        honour ``CYCLONEDDS_URI``).
-
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    ValueError
-        If the text is not ASCII (the Cyclone Python binding passes it as ASCII).
-    """
-    if config is None:
-        return None
-    if isinstance(config, str) and config.lstrip().startswith("<"):
-        text = config
-    else:
-        name = CONFIGS.get(str(config))
-        path = Path(str(files(__package__) / name)) if name else Path(config)
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"Cyclone DDS config {str(config)!r} is neither {sorted(CONFIGS)} nor a file"
-            )
-        text = path.read_text(encoding="utf-8")
-    if not text.isascii():
-        raise ValueError("Cyclone DDS configuration must be ASCII (check comments)")
-    return text
-
-
-def pid_domain_id(pid: int | None = None, low: int = 120, high: int = MAX_DOMAIN_ID) -> int:
-    """A domain id in ``[low, high]`` derived from a process id (default: this process).
-
-    Parallel test runs on one machine then use different domains and do not hear each
-    other. The default range stays clear of the low ids people use for ROS 2.
-
-    >>> pid_domain_id(1000, low=120, high=219)
-    120
-    """
-    pid = os.getpid() if pid is None else pid
-    return low + pid % (high - low + 1)
-
-
-def _check_domain_id(domain_id: int) -> int:
-    if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
-        raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
-    return int(domain_id)
-
-
-def open_domain(domain_id: int, xml: str | None) -> Domain | None:
-    """Create this process's domain ``domain_id`` with configuration ``xml``.
-
-    Returns ``None`` if ``xml`` is ``None`` or the domain is already open in this process
-    (the first configuration then stays in force). Shared by every DDS participant of
-    buvc (this transport and the ROS 2 nodes of :mod:`buvc.ros2`).
-    """
-    _check_domain_id(domain_id)
-    if xml is None:
-        return None
-    try:
-        return Domain(domain_id, xml)
-    except DDSException as exc:
-        if exc.code == DDSException.DDS_RETCODE_PRECONDITION_NOT_MET:
-            return None
-        raise
-
-
-class DdsTransport:
+class DdsTransport(EndpointBase):
     """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
 
     Parameters
@@ -257,7 +116,7 @@ class DdsTransport:
         roster: Iterable[int] = (),
         session: bytes | None = None,
     ) -> None:
-        self._domain_id = _check_domain_id(domain_id)
+        self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
         overrides = dict(qos or {})
         check_topics(overrides)
@@ -347,30 +206,20 @@ class DdsTransport:
                 for i in ids:
                     yield topic, i, i == robot_id, i != robot_id
 
-    def _open_domain(self, xml: str | None) -> Domain | None:
+    def _open_domain(self, xml: str | None) -> Any:
         return open_domain(self._domain_id, xml)
 
-    def __repr__(self) -> str:
-        state = "closed" if self._closed else "open"
-        return f"<DdsTransport domain={self._domain_id} topics={list(self._topics)} {state}>"
+    def _describe(self) -> str:
+        return f"domain={self._domain_id}"
 
     @property
     def domain_id(self) -> int:
         return self._domain_id
 
     @property
-    def topics(self) -> tuple[str, ...]:
-        """The topics this transport publishes and receives."""
-        return self._topics
-
-    @property
     def qos(self) -> Mapping[str, TopicQos]:
         """The QoS in force, per topic."""
         return MappingProxyType(self._qos)
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     @property
     def rejected(self) -> int:
@@ -491,23 +340,6 @@ class DdsTransport:
         reads = any(t == topic for t, _ in self._readers)
         return (not writes or out >= count) and (not reads or into >= count)
 
-    def wait_for_peers(
-        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
-    ) -> bool:
-        """Wait until each topic has ``count`` remote readers and ``count`` remote writers.
-
-        DDS discovery takes a moment, and a best-effort sample written before a reader is
-        matched is simply not sent. Call this once at start-up. Returns ``False`` on timeout.
-        """
-        chosen = self._topics if topics is None else check_topics(topics)
-        deadline = time.monotonic() + timeout
-        while True:
-            if all(self._peered(t, count) for t in chosen):
-                return True
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.01)
-
     def close(self, ack_timeout: float = 0.5) -> None:
         """Delete the participant (and the domain, if no other transport uses it).
 
@@ -533,21 +365,6 @@ class DdsTransport:
         self._dds_topics = {}
         self._participant = None
         self._domain = None
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise TransportClosedError(f"DDS transport on domain {self._domain_id} is closed")
 
 
 def echo(

@@ -103,6 +103,89 @@ class Transport(Protocol):
     ) -> None: ...
 
 
+
+class EndpointBase:
+    """What every :class:`Transport` implementation shares: its topics, the closed state,
+    the context manager and :meth:`wait_for_peers`.
+
+    A subclass sets ``_topics`` and ``_closed`` and provides ``_peered(topic, count)``
+    (whether ``count`` other participants are discovered on ``topic``) and
+    ``_describe()`` (its identity in ``repr``); it may replace ``_wait_until`` (the
+    default polls every 10 ms).
+    """
+
+    _topics: tuple[str, ...]
+    _closed: bool
+
+    def _describe(self) -> str:
+        return ""
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"<{type(self).__name__} {self._describe()} topics={list(self._topics)} {state}>"
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics this transport publishes and receives."""
+        return self._topics
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _peered(self, topic: str, count: int) -> bool:
+        raise NotImplementedError
+
+    def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
+        """Block (wall clock) until ``ready()`` holds, at most ``timeout`` s."""
+        deadline = time.monotonic() + max(float(timeout), 0.0)
+        while not ready():
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def wait_for_peers(
+        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
+    ) -> bool:
+        """Block until each of ``topics`` (default: all of this transport's) has ``count``
+        other participants that publish and receive it; ``False`` on timeout.
+
+        DDS discovery takes a moment, and a best-effort sample written before a reader is
+        matched is simply not sent: call this once at start-up. On a bus, an endpoint is
+        discovered as soon as it exists.
+
+        Raises
+        ------
+        ValueError
+            If a topic is not one of this transport's.
+        """
+        self._check_open()
+        chosen = self._topics if topics is None else check_topics(topics)
+        unknown = set(chosen) - set(self._topics)
+        if unknown:
+            raise ValueError(f"{self!r} has no topic {sorted(unknown)[0]!r}")
+        return self._wait_until(lambda: all(self._peered(t, count) for t in chosen), timeout)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise TransportClosedError(f"{self!r} is closed")
+
+
 @dataclass(frozen=True)
 class BusStats:
     """Message counts of an :class:`InMemoryBus` since it was created.
@@ -295,7 +378,7 @@ class InMemoryBus:
             return self._changed.wait_for(ready, max(float(timeout), 0.0))
 
 
-class InMemoryEndpoint:
+class InMemoryEndpoint(EndpointBase):
     """One participant's :class:`Transport` on an :class:`InMemoryBus`.
 
     Made by :meth:`InMemoryBus.endpoint`; not meant to be built directly.
@@ -307,22 +390,12 @@ class InMemoryEndpoint:
         self._topics = topics
         self._closed = False
 
-    def __repr__(self) -> str:
-        state = "closed" if self._closed else "open"
-        return f"<InMemoryEndpoint {self._name!r} topics={list(self._topics)} {state}>"
+    def _describe(self) -> str:
+        return repr(self._name)
 
     @property
     def name(self) -> str:
         return self._name
-
-    @property
-    def topics(self) -> tuple[str, ...]:
-        """The topics this endpoint publishes and receives."""
-        return self._topics
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     @property
     def rejections(self) -> dict[str, int]:
@@ -362,42 +435,17 @@ class InMemoryEndpoint:
         return self._bus._wait_until(lambda: self._closed or self._bus._has_due(self._name),
                                      timeout) and not self._closed
 
-    def wait_for_peers(
-        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
-    ) -> bool:
-        """Block until ``count`` other endpoints of the bus have each of ``topics``.
+    def _peered(self, topic: str, count: int) -> bool:
+        return self._bus._peers(self._name, topic) >= count
 
-        ``topics`` defaults to this endpoint's; on a bus, an endpoint is "discovered" as
-        soon as it exists. Returns ``False`` on timeout.
-        """
-        self._check_open()
-        chosen = self._topics if topics is None else check_topics(topics)
-        unknown = set(chosen) - set(self._topics)
-        if unknown:
-            raise ValueError(f"endpoint {self._name!r} has no topic {sorted(unknown)[0]!r}")
-        return self._bus._wait_until(
-            lambda: all(self._bus._peers(self._name, t) >= count for t in chosen), timeout)
+    def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
+        return self._bus._wait_until(ready, timeout)
 
     def close(self) -> None:
         """Detach from the bus, discarding undelivered copies. Idempotent."""
         if not self._closed:
             self._closed = True
             self._bus._detach(self._name)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise TransportClosedError(f"endpoint {self._name!r} is closed")
 
 
 def check_transport(a: Transport, b: Transport, timeout: float = 10.0) -> None:

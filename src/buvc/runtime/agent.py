@@ -3,7 +3,7 @@
 The decision logic is a pure function, :func:`agent_step`, over a frozen
 :class:`AgentState`; it does no I/O, so the same code runs in the deterministic
 in-memory runner (:mod:`buvc.runtime.inmemory`) and in a real process
-(:func:`serve`, ``buvc agent``) that talks Cyclone DDS.
+(:func:`buvc.runtime.agent_loop.serve`, ``buvc agent``) that talks Cyclone DDS.
 
 Each control step ``k`` the agent
 
@@ -41,16 +41,13 @@ unheard for longer than the timeout may have moved on; the world's actuator guar
 
 from __future__ import annotations
 
-import heapq
-import os
-import time
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..cells import BOX, clip_cells
-from ..comms.messages import Command, Control, Pose, RobotState, Vec2
+from ..comms.messages import Command, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
 from ..core import advance, choose_targets, outside_own_cells
 from ..robots import Robots
@@ -344,147 +341,3 @@ def agent_step(
         known=tuple(n.state.id for n in chosen),
     )
     return new_state, command, mine
-
-
-# -- fault injection on a real link -----------------------------------------------------
-
-
-class FaultyLink:
-    """Received neighbour states, with simulated loss and delay (for ``buvc swarm``).
-
-    On DDS the delay is applied on the receiving side, in the world's clock: a state
-    stamped ``t`` is released to the agent at the first step whose time is at least
-    ``t + d``, ``d`` drawn uniformly from ``delay`` (seconds). A dropped state counts as
-    *arrived* for :meth:`has_all`, so a simulated loss does not also cost a wait.
-
-    Parameters
-    ----------
-    drop
-        Probability that a received state is discarded.
-    delay
-        ``(lo, hi)`` delay range in seconds of world time.
-    seed
-        Seed of the loss and delay decisions.
-    """
-
-    def __init__(self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0),
-                 seed: int | None = None) -> None:
-        self._drop = float(drop)
-        self._delay = (float(delay[0]), float(delay[1]))
-        self._rng = np.random.default_rng(seed)
-        self._heap: list[tuple[float, int, RobotState]] = []
-        self._order = 0
-        self._arrived: dict[int, int] = {}
-
-    def receive(self, msg: RobotState) -> None:
-        """Take one state from the network."""
-        self._arrived[msg.id] = max(self._arrived.get(msg.id, -1), msg.seq)
-        if self._drop > 0 and self._rng.random() < self._drop:
-            return
-        lo, hi = self._delay
-        d = lo if lo == hi else float(self._rng.uniform(lo, hi))
-        heapq.heappush(self._heap, (msg.stamp + d, self._order, msg))
-        self._order += 1
-
-    def has_all(self, ids: Iterable[int], seq: int) -> bool:
-        """Whether a state of step ``seq`` or later has arrived from every robot in ``ids``."""
-        return all(self._arrived.get(i, -1) >= seq for i in ids)
-
-    def release(self, now: float) -> list[RobotState]:
-        """The states due at world time ``now``."""
-        out = []
-        while self._heap and self._heap[0][0] <= now + 1e-9:
-            out.append(heapq.heappop(self._heap)[2])
-        return out
-
-
-def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
-                 settings: AgentSettings) -> list[int]:
-    """Neighbours the agent expects to hear from this step (fresh and in range)."""
-    rc = scenario.cells.communication_range
-    rc = np.inf if rc is None else 1.5 * float(rc)
-    limit = min(timeout_of(settings, scenario), 3 * scenario.controller.dt)
-    out = []
-    for n in state.neighbours:
-        s = n.state
-        if pose.stamp - s.stamp <= limit and np.hypot(
-                s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc:
-            out.append(s.id)
-    return out
-
-
-def serve(
-    transport,
-    scenario: Scenario,
-    engine,
-    state: AgentState,
-    settings: AgentSettings | None = None,
-    link: FaultyLink | None = None,
-    state_wait: float = 0.2,
-    idle_timeout: float = 120.0,
-    parent_pid: int | None = None,
-) -> str:
-    """Run one agent over a transport until told to stop; returns why it stopped.
-
-    The loop answers the world's pose for each step with a command (lock-step: the
-    world waits for every live agent). A repeated pose (the world re-sends when a
-    command is late) gets the same command again. Before computing, the agent waits up
-    to ``state_wait`` seconds (wall clock) for this step's state from each neighbour it
-    expects; on its first step it listens that long in any case.
-
-    Returns
-    -------
-    str
-        ``"kill"`` (a ``Control("kill")`` for it or all), ``"idle"`` (no pose for
-        ``idle_timeout`` s), or ``"orphan"`` (the parent process ``parent_pid`` died).
-    """
-    settings = AgentSettings() if settings is None else settings
-    link = FaultyLink() if link is None else link
-    me = state.id
-    last_seq = -1
-    answer: tuple[RobotState, Command] | None = None
-    pending: Pose | None = None
-    heard = time.monotonic()
-
-    def drain() -> str | None:
-        nonlocal pending
-        for msg in transport.poll():
-            if isinstance(msg, Control) and msg.applies_to(me) and msg.kind == "kill":
-                return "kill"
-            if isinstance(msg, Pose) and msg.id == me and msg.seq >= last_seq:
-                if pending is None or msg.seq >= pending.seq:
-                    pending = msg
-            elif isinstance(msg, RobotState) and msg.id != me:
-                link.receive(msg)
-        return None
-
-    while True:
-        if parent_pid is not None and os.getppid() != parent_pid:
-            return "orphan"
-        if time.monotonic() - heard > idle_timeout:
-            return "idle"
-        transport.wait(0.1)
-        if (why := drain()) is not None:
-            return why
-        if pending is None:
-            continue
-        pose, pending = pending, None
-        heard = time.monotonic()
-        if pose.seq == last_seq and answer is not None:
-            for msg in answer:
-                transport.publish(msg)
-            continue
-        mine = announce(state, pose)
-        transport.publish(mine)
-        expected = expected_ids(state, pose, scenario, settings)
-        deadline = time.monotonic() + state_wait
-        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
-                (left := deadline - time.monotonic()) > 0:
-            transport.wait(left)
-            if (why := drain()) is not None:
-                return why
-        states = link.release(pose.stamp)
-        state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
-                                          settings)
-        transport.publish(command)
-        answer, last_seq = (mine, command), pose.seq

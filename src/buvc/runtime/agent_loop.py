@@ -13,13 +13,17 @@ pose at all (an agent started before its world).
 
 from __future__ import annotations
 
+import heapq
 import os
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from ..comms.messages import Command, Control, Pose, RobotState
 from ..scenario import Scenario
-from .agent import AgentSettings, AgentState, FaultyLink, agent_step, announce, expected_ids
+from .agent import AgentSettings, AgentState, agent_step, announce, timeout_of
 from .validate import (
     Limits,
     Rejections,
@@ -29,6 +33,70 @@ from .validate import (
     check_seq,
     check_state,
 )
+
+
+class FaultyLink:
+    """Received neighbour states, with simulated loss and delay (for ``buvc swarm``).
+
+    On DDS the delay is applied on the receiving side, in the world's clock: a state
+    stamped ``t`` is released to the agent at the first step whose time is at least
+    ``t + d``, ``d`` drawn uniformly from ``delay`` (seconds). A dropped state counts as
+    *arrived* for :meth:`has_all`, so a simulated loss does not also cost a wait.
+
+    Parameters
+    ----------
+    drop
+        Probability that a received state is discarded.
+    delay
+        ``(lo, hi)`` delay range in seconds of world time.
+    seed
+        Seed of the loss and delay decisions.
+    """
+
+    def __init__(self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0),
+                 seed: int | None = None) -> None:
+        self._drop = float(drop)
+        self._delay = (float(delay[0]), float(delay[1]))
+        self._rng = np.random.default_rng(seed)
+        self._heap: list[tuple[float, int, RobotState]] = []
+        self._order = 0
+        self._arrived: dict[int, int] = {}
+
+    def receive(self, msg: RobotState) -> None:
+        """Take one state from the network."""
+        self._arrived[msg.id] = max(self._arrived.get(msg.id, -1), msg.seq)
+        if self._drop > 0 and self._rng.random() < self._drop:
+            return
+        lo, hi = self._delay
+        d = lo if lo == hi else float(self._rng.uniform(lo, hi))
+        heapq.heappush(self._heap, (msg.stamp + d, self._order, msg))
+        self._order += 1
+
+    def has_all(self, ids: Iterable[int], seq: int) -> bool:
+        """Whether a state of step ``seq`` or later has arrived from every robot in ``ids``."""
+        return all(self._arrived.get(i, -1) >= seq for i in ids)
+
+    def release(self, now: float) -> list[RobotState]:
+        """The states due at world time ``now``."""
+        out = []
+        while self._heap and self._heap[0][0] <= now + 1e-9:
+            out.append(heapq.heappop(self._heap)[2])
+        return out
+
+
+def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
+                 settings: AgentSettings) -> list[int]:
+    """Neighbours the agent expects to hear from this step (fresh and in range)."""
+    rc = scenario.cells.communication_range
+    rc = np.inf if rc is None else 1.5 * float(rc)
+    limit = min(timeout_of(settings, scenario), 3 * scenario.controller.dt)
+    out = []
+    for n in state.neighbours:
+        s = n.state
+        if pose.stamp - s.stamp <= limit and np.hypot(
+                s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc:
+            out.append(s.id)
+    return out
 
 
 @dataclass
