@@ -72,3 +72,74 @@ def check_record_path(path: str | None):
     except ImportError:
         raise UsageError("--record needs the mcap package (pip install buvc[ros])") from None
     return out
+
+
+def whole_number(minimum: int):
+    """An ``argparse`` type: an integer ``>= minimum``.
+
+    >>> whole_number(1)("3")
+    3
+    >>> whole_number(0)("-1")
+    Traceback (most recent call last):
+    argparse.ArgumentTypeError: must be >= 0, got -1
+    """
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"whole number >= {minimum}"
+    return parse
+
+
+def add_dds_arguments(parser: argparse.ArgumentParser, domain_default: str) -> None:
+    """Add ``--local``, ``--config`` and ``--domain`` (the DDS network of a command).
+
+    ``domain_default`` completes the help of ``--domain`` ("default: ...").
+    """
+    parser.add_argument("--local", action="store_true",
+                        help="loopback only (the packaged cyclonedds-local.xml)")
+    parser.add_argument("--config", default=None, metavar="robots|PATH",
+                        help="Cyclone DDS configuration when not --local (default: Cyclone's)")
+    parser.add_argument("--domain", type=int, default=None, metavar="D",
+                        help=f"DDS domain id 0..231 (default: {domain_default})")
+
+
+def domain_from_args(args: argparse.Namespace) -> int:
+    """``--domain``, else ``ROS_DOMAIN_ID``, else 0 (ROS 2's default)."""
+    import os
+
+    from ..comms.dds import MAX_DOMAIN_ID
+    from . import UsageError
+
+    raw = args.domain if args.domain is not None else os.environ.get("ROS_DOMAIN_ID", "0")
+    try:
+        domain = int(raw)
+    except ValueError:
+        raise UsageError(f"--domain/ROS_DOMAIN_ID: not an integer: {raw!r}") from None
+    if not 0 <= domain <= MAX_DOMAIN_ID:
+        raise UsageError(f"--domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")
+    return domain
+
+
+def stop_on_signals():
+    """Make SIGINT and SIGTERM ask a long-running loop to stop; return the question.
+
+    The loop polls the returned function and ends at its next iteration (robots
+    are sent zero velocity there), instead of being torn down mid-message.
+    """
+    import signal
+
+    stop = {"now": False}
+
+    def _stop(signum, frame) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    return lambda: stop["now"]

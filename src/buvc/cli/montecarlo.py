@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import add_scenario_arguments, load_scenario
+from ._common import add_scenario_arguments, load_scenario, whole_number
 
 
 def register(subparsers) -> None:
@@ -19,10 +19,11 @@ def register(subparsers) -> None:
         "to DIR/trials.parquet as trials finish.",
     )
     add_scenario_arguments(p)
-    p.add_argument("--trials", type=_count, required=True, metavar="N", help="number of trials")
-    p.add_argument("--seed", type=_seed, default=0, metavar="S",
+    p.add_argument("--trials", type=whole_number(1), required=True, metavar="N",
+                   help="number of trials")
+    p.add_argument("--seed", type=whole_number(0), default=0, metavar="S",
                    help="seed of the first trial (trials use S, S+1, ..., S+N-1; default 0)")
-    p.add_argument("--workers", type=_count, metavar="K",
+    p.add_argument("--workers", type=whole_number(1), metavar="K",
                    help="local worker processes (default: the machine's cores)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the trials on a Dask distributed scheduler (tcp://host:port)")
@@ -33,26 +34,6 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print the aggregate as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
 
 
 def _progress(total: int, label: str, quiet: bool):

@@ -5,14 +5,20 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import time
 from pathlib import Path
 
 from . import UsageError
-from ._common import add_record_argument, add_scenario_arguments, check_record_path, load_scenario
+from ._common import (
+    add_dds_arguments,
+    add_record_argument,
+    add_scenario_arguments,
+    check_record_path,
+    domain_from_args,
+    load_scenario,
+    stop_on_signals,
+)
 from .run import format_summary
-from .turtlebot import domain_from_args
 
 
 def register(subparsers) -> None:
@@ -47,11 +53,7 @@ def register(subparsers) -> None:
                    "0.05): each robot is planned with its radius grown by 0.01 m + F * path")
     p.add_argument("--startup-timeout", type=float, default=30.0, metavar="S",
                    help="wait at most S s for every robot's first pose (default 30)")
-    p.add_argument("--local", action="store_true", help="loopback only")
-    p.add_argument("--config", default=None, metavar="robots|PATH",
-                   help="Cyclone DDS configuration when not --local (default: Cyclone's)")
-    p.add_argument("--domain", type=int, default=None, metavar="D",
-                   help="DDS domain id (default: ROS_DOMAIN_ID, else 0)")
+    add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -118,13 +120,7 @@ def run(args: argparse.Namespace) -> int:
     domain = domain_from_args(args)
     out = Path(args.out) if args.out else None
 
-    stop = {"now": False}
-
-    def _stop(signum, frame) -> None:
-        stop["now"] = True  # the loop ends at its next iteration, robots to zero
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
     recorder = McapRecorder(record) if record is not None else None
     result, bridge = None, None
     try:
@@ -134,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
                 bridge.starts = [(x, y, h) for (x, y, _), h in zip(bridge.starts, headings,
                                                                     strict=True)]
             try:
-                result = bridge.run(lambda: stop["now"])
+                result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
                 return 130
     except DDSException as e:
@@ -223,13 +219,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     if not ns:
         raise UsageError("agent: --ros: empty namespace")
     domain = domain_from_args(args)
-    stop = {"now": False}
-
-    def _stop(signum, frame) -> None:
-        stop["now"] = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    should_stop = stop_on_signals()
     p = scenario.robots.positions[args.id]
     config = args.config or None
     try:
@@ -237,7 +227,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
                 DdsTransport(domain, config, topics=("state",), namespace=args.namespace,
                              name=f"buvc-agent-{args.id}") as transport:
             summary = serve_robot(scenario, args.id, ns, node, transport, settings,
-                                  should_stop=lambda: stop["now"],
+                                  should_stop=should_stop,
                                   start=(float(p[0]), float(p[1]), args.heading))
     except (DDSException, FileNotFoundError, ValueError) as e:
         raise UsageError(f"agent: {e}") from None

@@ -7,7 +7,13 @@ import json
 from pathlib import Path
 
 from ..scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
-from ._common import add_record_argument, add_scenario_arguments, check_record_path, load_scenario
+from ._common import (
+    add_record_argument,
+    add_scenario_arguments,
+    check_record_path,
+    load_scenario,
+    whole_number,
+)
 
 
 def register(subparsers) -> None:
@@ -41,20 +47,10 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=CONTROLLER_TYPES, help="override controller.type")
     p.add_argument("--obstacle-strategy", choices=OBSTACLE_STRATEGIES,
                    help="override obstacle_strategy")
-    p.add_argument("--max-iterations", type=_positive_int, metavar="N",
+    p.add_argument("--max-iterations", type=whole_number(1), metavar="N",
                    help="override stop.max_iterations")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def apply_run_arguments(args: argparse.Namespace) -> list[str]:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from . import UsageError
 from ._common import (
+    add_dds_arguments,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -29,12 +30,7 @@ def register(subparsers) -> None:
         "run's clock (step * dt).",
     )
     add_scenario_arguments(p)
-    p.add_argument("--local", action="store_true",
-                   help="loopback only (the packaged cyclonedds-local.xml)")
-    p.add_argument("--config", default=None, metavar="robots|PATH",
-                   help="Cyclone DDS configuration when not --local (default: Cyclone's)")
-    p.add_argument("--domain", type=int, default=None, metavar="D",
-                   help="DDS domain id 0..231 (default: derived from this process id)")
+    add_dds_arguments(p, "derived from this process id")
     p.add_argument("--namespace", default=None,
                    help="topic namespace (default buvc_<pid> with --local, else buvc)")
     p.add_argument("--drop", type=float, default=0.0, metavar="P",

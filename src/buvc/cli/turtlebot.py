@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import signal
 from pathlib import Path
 
 from . import UsageError
+from ._common import add_dds_arguments, domain_from_args, stop_on_signals
 
 
 def parse_pose(text: str) -> tuple[float, float, float]:
@@ -42,30 +41,12 @@ def register(subparsers) -> None:
     p.add_argument("--amcl-sigma", type=float, default=0.02, metavar="M",
                    help="standard deviation of the simulated AMCL pose (default 0.02 m)")
     p.add_argument("--seed", type=int, default=0, help="seed of the slip and noise")
-    p.add_argument("--local", action="store_true", help="loopback only")
-    p.add_argument("--config", default=None, metavar="robots|PATH",
-                   help="Cyclone DDS configuration when not --local (default: Cyclone's)")
-    p.add_argument("--domain", type=int, default=None, metavar="D",
-                   help="DDS domain id (default: ROS_DOMAIN_ID, else 0)")
+    add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
     p.add_argument("--max-time", type=float, default=None, metavar="S",
                    help="exit after S seconds")
     p.add_argument("--truth", metavar="FILE.json",
                    help="write the true trajectory and the commands received on exit")
     p.set_defaults(run=run)
-
-
-def domain_from_args(args: argparse.Namespace) -> int:
-    """``--domain``, else ``ROS_DOMAIN_ID``, else 0 (ROS 2's default)."""
-    from ..comms.dds import MAX_DOMAIN_ID
-
-    raw = args.domain if args.domain is not None else os.environ.get("ROS_DOMAIN_ID", "0")
-    try:
-        domain = int(raw)
-    except ValueError:
-        raise UsageError(f"--domain/ROS_DOMAIN_ID: not an integer: {raw!r}") from None
-    if not 0 <= domain <= MAX_DOMAIN_ID:
-        raise UsageError(f"--domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")
-    return domain
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,17 +58,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--namespace: must not be empty")
     pose = parse_pose(args.pose)
     domain = domain_from_args(args)
-    stop = {"now": False}
-
-    def _stop(signum, frame) -> None:
-        stop["now"] = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    should_stop = stop_on_signals()
     summary = serve(ns, pose, domain_id=domain, config="local" if args.local else args.config,
                     seed=args.seed, stamped=args.stamped, amcl=args.amcl,
                     amcl_sigma=args.amcl_sigma, max_time=args.max_time,
                     truth=Path(args.truth) if args.truth else None,
-                    should_stop=lambda: stop["now"])
+                    should_stop=should_stop)
     print(json.dumps({k: v for k, v in summary.items() if k != "trajectory"}), flush=True)
     return 0
