@@ -17,15 +17,13 @@ Examples
 from __future__ import annotations
 
 import copy
-import re
-from collections.abc import Hashable, Mapping
+from collections.abc import Mapping
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from . import _config_checks as ck
 from .density import (
@@ -41,7 +39,9 @@ from .environment import Circle, Environment, Polygon
 from .errors import ScenarioError
 from .localization import MODELS as LOCALIZATION_MODELS
 from .localization import LocalizationSettings
+from .overrides import OVERRIDE, apply_overrides, apply_overrides_paths
 from .robots import Robots
+from .safe_yaml import load_text, parse_yaml
 from .scenario import (
     CELL_KINDS,
     CONTROLLER_TYPES,
@@ -53,110 +53,12 @@ from .scenario import (
     StopSettings,
 )
 
-OVERRIDE = "<override>"
-"""The ``source`` of errors caused by a ``--set`` override."""
-
 TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "robots",
             "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop",
             "localization")
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 MAX_ITERATIONS = 10**8
-_OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
-_INDEX = re.compile(r"\[(\d+)\]")
-
-
-MAX_YAML_DEPTH = 64
-"""Deepest nesting of YAML lists and mappings accepted (a scenario needs about 6)."""
-MAX_ALIAS_NODES = 1_000_000
-"""Most values YAML aliases may add by repetition (guards against alias bombs)."""
-MAX_INT_DIGITS = 30
-"""Longest integer literal read from YAML (a seed fits in 20 digits)."""
-
-
-try:  # libyaml's event parser is 5x faster; composing stays in Python (checked below)
-    from yaml._yaml import CParser as _Parser
-
-    def _init_parser(loader, stream) -> None:
-        _Parser.__init__(loader, stream)
-except ImportError:  # pragma: no cover - PyYAML built without libyaml
-    from yaml.parser import Parser as _Parser
-    from yaml.reader import Reader
-    from yaml.scanner import Scanner
-
-    class _Parser(Reader, Scanner, _Parser):  # type: ignore[no-redef]
-        pass
-
-    def _init_parser(loader, stream) -> None:
-        Reader.__init__(loader, stream)
-        Scanner.__init__(loader)
-        yaml.parser.Parser.__init__(loader)
-
-
-class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.resolver.Resolver,
-              _Parser):
-    """Safe YAML that reads ``1e-3`` as a float and rejects duplicate keys.
-
-    It also refuses, while composing and before anything is built, nesting
-    deeper than :data:`MAX_YAML_DEPTH`, an alias inside its own anchor and
-    integers longer than :data:`MAX_INT_DIGITS` digits.
-    """
-
-    def __init__(self, stream):
-        _init_parser(self, stream)
-        yaml.constructor.SafeConstructor.__init__(self)
-        yaml.resolver.Resolver.__init__(self)
-        yaml.composer.Composer.__init__(self)
-        self._depth = 0
-        self._open: list[str] = []
-
-    def compose_node(self, parent, index):
-        event = self.peek_event()
-        if isinstance(event, yaml.AliasEvent) and event.anchor in self._open:
-            raise yaml.composer.ComposerError(
-                None, None, f"the alias *{event.anchor} refers to a value that contains "
-                "itself", event.start_mark)
-        if self._depth >= MAX_YAML_DEPTH:
-            raise yaml.composer.ComposerError(
-                None, None, f"lists and mappings nested more than {MAX_YAML_DEPTH} deep",
-                event.start_mark)
-        anchor = getattr(event, "anchor", None) if not isinstance(event, yaml.AliasEvent) else None
-        self._depth += 1
-        if anchor is not None:
-            self._open.append(anchor)
-        try:
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-            if anchor is not None:
-                self._open.pop()
-
-    def construct_yaml_int(self, node):
-        digits = sum(ch.isdigit() for ch in str(node.value))
-        if digits > MAX_INT_DIGITS:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"an integer of {digits} digits (at most {MAX_INT_DIGITS})",
-                node.start_mark)
-        return super().construct_yaml_int(node)
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if isinstance(key, Hashable) and key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark)
-            if isinstance(key, Hashable):
-                seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
 
 
 # --------------------------------------------------------------------------- built-ins
@@ -187,105 +89,8 @@ def builtin_path(name: str) -> Path:
 
 def builtin_description(name: str) -> str:
     """The ``description:`` line of a built-in scenario ("" if it has none)."""
-    raw = yaml.load(builtin_path(name).read_text(encoding="utf-8"), Loader=_Loader)
+    raw = load_text(builtin_path(name).read_text(encoding="utf-8"))
     return str(raw.get("description", "")) if isinstance(raw, dict) else ""
-
-
-# --------------------------------------------------------------------------- reading
-
-
-def _parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
-    """Parse YAML text, returning the data and a ``key path -> line`` index."""
-    loader = None
-    try:
-        loader = _Loader(text)
-        node = loader.get_single_node()
-        if node is not None:
-            _check_expansion(node)
-        data = loader.construct_document(node) if node is not None else None
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        where = " at line {}, column {}".format(*_place(text, mark)) if mark else ""
-        problem = " ".join(str(e.problem or e.context or "syntax error").split())
-        if "maximum nesting depth" in problem:  # libyaml >= 0.2.5 stops at 1000 levels itself
-            problem = f"lists and mappings nested more than {MAX_YAML_DEPTH} deep"
-        raise ScenarioError(f"invalid YAML{where}: {problem}", source=source) from None
-    except yaml.reader.ReaderError as e:
-        line = text.count("\n", 0, max(e.position, 0)) + 1
-        char = e.character if isinstance(e.character, int) else ord(str(e.character)[:1] or " ")
-        raise ScenarioError(f"invalid YAML at line {line}: unacceptable character #x{char:04x} "
-                            "(only printable text is allowed)", source=source) from None
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", source=source) from None
-    finally:
-        if loader is not None:
-            loader.dispose()
-    lines: dict[str, int] = {}
-    _index_lines(node, lines)
-    return data, lines
-
-
-def _place(text: str, mark) -> tuple[int, int]:
-    """A mark's 1-based line and column, clamped to the text (libyaml marks end of input
-    one line past the last)."""
-    rows = text.split("\n")
-    if text.endswith("\n"):
-        rows.pop()
-    if mark.line < len(rows) or not rows:
-        return mark.line + 1, mark.column + 1
-    return len(rows), len(rows[-1]) + 1
-
-
-def _children(node) -> list:
-    if isinstance(node, yaml.MappingNode):
-        return [n for kv in node.value for n in kv]
-    return list(node.value) if isinstance(node, yaml.SequenceNode) else []
-
-
-def _check_expansion(root) -> None:
-    """Refuse YAML whose aliases repeat more than :data:`MAX_ALIAS_NODES` values.
-
-    Counts the values of the expanded document without expanding it (each
-    distinct node once, bottom-up), so a few hundred bytes of nested aliases
-    are refused at once instead of exhausting memory when read.
-    """
-    size: dict[int, int] = {}
-    stack = [(root, False)]
-    while stack:
-        node, done = stack.pop()
-        if id(node) in size:
-            continue
-        kids = _children(node)
-        if done:
-            size[id(node)] = 1 + sum(size[id(k)] for k in kids)
-        else:
-            stack.append((node, True))
-            stack.extend((k, False) for k in kids if id(k) not in size)
-    if size[id(root)] - len(size) > MAX_ALIAS_NODES:
-        raise yaml.composer.ComposerError(
-            None, None, f"aliases expand the document to {size[id(root)]:.3g} values (at most "
-            f"{MAX_ALIAS_NODES:.0e} repeated values are allowed)", root.start_mark)
-
-
-def _index_lines(root, out: dict[str, int]) -> None:
-    """Record the line of every key path, visiting each (possibly aliased) node once."""
-    seen: set[int] = set()
-    stack = [(root, "")]
-    while stack:
-        node, path = stack.pop()
-        if node is None or id(node) in seen:
-            continue
-        seen.add(id(node))
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                if isinstance(k, yaml.ScalarNode):
-                    p = f"{path}.{k.value}" if path else str(k.value)
-                    out.setdefault(p, k.start_mark.line + 1)
-                    stack.append((v, p))
-        elif isinstance(node, yaml.SequenceNode):
-            for i, v in enumerate(node.value):
-                out.setdefault(f"{path}[{i}]", v.start_mark.line + 1)
-                stack.append((v, f"{path}[{i}]"))
 
 
 def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
@@ -312,7 +117,7 @@ def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"cannot read the file: {e}", source=label) from None
-    raw, lines = _parse_yaml(text, label)
+    raw, lines = parse_yaml(text, label)
     if raw is None:
         raise ScenarioError("the scenario file is empty", source=label)
     if not isinstance(raw, dict):
@@ -320,88 +125,6 @@ def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
                             f"not a {ck.type_name(raw)}", source=label)
     ctx = ck.Ctx(source=label, base_dir=path.resolve().parent, lines=lines, path=str(path))
     return raw, ctx, name
-
-
-# --------------------------------------------------------------------------- overrides
-
-
-def apply_overrides(raw: dict, overrides: list[str] | Mapping[str, Any] | None) -> dict:
-    """A copy of ``raw`` with ``key.path=value`` overrides applied.
-
-    Parameters
-    ----------
-    raw
-        A scenario mapping (as read from YAML); not modified.
-    overrides
-        ``["cells.kind=voronoi", "robots.positions[0]=[1, 2]"]`` (each value
-        parsed as YAML) or ``{"cells.kind": "voronoi"}`` (values used as given).
-        Missing intermediate mappings are created; unknown keys are reported
-        when the result is validated.
-
-    Raises
-    ------
-    ScenarioError
-        With ``source="<override>"`` for a malformed override.
-    """
-    return _apply_overrides(raw, overrides)[0]
-
-
-def _apply_overrides(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
-    out = copy.deepcopy(raw)
-    if not overrides:
-        return out, ()
-    items = overrides.items() if isinstance(overrides, Mapping) else map(_split_override, overrides)
-    paths = []
-    for key, value in items:
-        if not isinstance(key, str) or not _OVERRIDE_KEY.match(key):
-            raise ScenarioError(f"bad override key {key!r}: expected a dotted key path like "
-                                "'cells.kind' or 'robots.positions[0]'", source=OVERRIDE)
-        _set_path(out, key, value)
-        paths.append(key)
-    return out, tuple(paths)
-
-
-def _split_override(text: str) -> tuple[str, Any]:
-    if not isinstance(text, str) or "=" not in text:
-        raise ScenarioError(f"bad override {text!r}: expected KEY=VALUE, e.g. cells.kind=voronoi",
-                            source=OVERRIDE)
-    key, _, value = text.partition("=")
-    key = key.strip()
-    try:
-        parsed, _ = _parse_yaml(value, OVERRIDE)
-    except ScenarioError as e:
-        raise ScenarioError(f"cannot parse the value of {text!r}: {e.message}",
-                            source=OVERRIDE, key=key) from None
-    return key, parsed
-
-
-def _set_path(raw: dict, key: str, value: Any) -> None:
-    node: Any = raw
-    steps: list[str | int] = []
-    for part in key.split("."):
-        name = part.split("[", 1)[0]
-        steps += [name, *(int(i) for i in _INDEX.findall(part))]
-    done = ""
-    for step, nxt in zip(steps, [*steps[1:], None], strict=True):
-        if isinstance(step, str):
-            if not isinstance(node, dict):
-                raise ScenarioError(f"cannot set it: {done or 'the scenario'} is a "
-                                    f"{ck.type_name(node)}, not a mapping", source=OVERRIDE,
-                                    key=key)
-            done = f"{done}.{step}" if done else step
-        else:
-            if not isinstance(node, list) or not -len(node) <= step < len(node):
-                size = f"has {len(node)} items" if isinstance(node, list) else "is not a list"
-                raise ScenarioError(f"no such item: {done} {size}", source=OVERRIDE,
-                                    key=key)
-            done = f"{done}[{step}]"
-        if nxt is None:
-            node[step] = value
-        elif isinstance(step, str) and not isinstance(node.get(step), dict | list):
-            node[step] = {} if isinstance(nxt, str) else node.get(step)
-            node = node[step]
-        else:
-            node = node[step]
 
 
 # --------------------------------------------------------------------------- loading
@@ -429,7 +152,7 @@ def load(source: str | Path | Mapping, overrides: list[str] | Mapping | None = N
         For any invalid value, with ``source`` and ``key`` set.
     """
     raw, ctx, name = _read(source, base_dir)
-    raw, paths = _apply_overrides(raw, overrides)
+    raw, paths = apply_overrides_paths(raw, overrides)
     return build(raw, replace(ctx, overridden=paths), default_name=name)
 
 
