@@ -94,3 +94,130 @@ def test_an_agent_whose_world_is_gone_exits_within_seconds():
             agent.kill()
     report = json.loads(out.strip().splitlines()[-1])
     assert agent.returncode == 0 and report["stopped"] == "world_gone", report
+
+
+ALONE = """\
+name: alone
+domain: {rectangle: [0, 0, 5, 5]}
+robots: {defaults: {radius: 0.15}, positions: [[0.5, 0.5]]}
+cells: {kind: buvc}
+grid: {resolution: 0.1}
+controller: {type: single_integrator, dt: 0.1, max_speed: 1.0}
+"""
+
+
+@pytest.mark.dds
+def test_stop_holds_the_robot_and_start_moves_it_again(tmp_path):
+    # The test is the world: it owns the session token, so its controls are obeyed.
+    from buvc.comms.messages import Command, Control
+
+    scenario = tmp_path / "alone.yaml"
+    scenario.write_text(ALONE)
+    domain, ns, token = pid_domain_id(), f"stop{os.getpid()}", "stop-test-session"
+    agent = subprocess.Popen(
+        [sys.executable, "-m", "buvc", "agent", str(scenario), "--id", "0", "--domain",
+         str(domain), "--namespace", ns, "--quiet", "--world-timeout", "20"],
+        stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": SRC, "BUVC_SESSION": token})
+    speeds: dict[str, list[float]] = {"go": [], "stopped": [], "started": []}
+    try:
+        with DdsTransport(domain, namespace=ns, topics=("control", "pose", "cmd"),
+                          session=token.encode()) as world:
+            assert world.wait_for_peers(1, timeout=30, topics=("pose", "cmd", "control"))
+            k, phase = 0, "go"
+            deadline = time.monotonic() + 40
+            while time.monotonic() < deadline and len(speeds["started"]) < 3:
+                world.publish(Pose(0, (0.5, 0.5), 0.0, round(k * 0.1, 10), k))
+                got = None
+                until = time.monotonic() + 2.0
+                while got is None and time.monotonic() < until:
+                    world.wait(0.1)
+                    got = next((m for m in world.poll() if isinstance(m, Command)
+                                and m.seq == k), None)
+                if got is None:
+                    continue  # lost (best effort): send the pose again
+                speeds[phase].append(float(np.hypot(*got.velocity)))
+                k += 1
+                if phase == "go" and len(speeds["go"]) >= 3:
+                    world.publish(Control("stop", 0, k * 0.1))
+                    phase = "stopping"
+                    speeds["stopping"] = []
+                elif phase == "stopping" and speeds["stopping"][-1] == 0.0:
+                    phase = "stopped"  # the control arrived (reliable, not instantly)
+                elif phase == "stopped" and len(speeds["stopped"]) >= 3:
+                    world.publish(Control("start", 0, k * 0.1))
+                    phase = "restarting"
+                    speeds["restarting"] = []
+                elif phase == "restarting" and speeds["restarting"][-1] > 0.0:
+                    phase = "started"
+            world.publish(Control("kill", 0, k * 0.1))
+            out, _ = agent.communicate(timeout=15)
+    finally:
+        if agent.poll() is None:
+            agent.kill()
+    assert min(speeds["go"]) > 0.1 and len(speeds["started"]) >= 3, speeds
+    assert speeds["stopped"] == [0.0] * len(speeds["stopped"]) and speeds["stopped"]
+    assert min(speeds["started"]) > 0.1
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["stopped"] == "kill" and report["held"] >= 4, report
+
+
+@pytest.mark.dds
+def test_close_survives_a_reader_that_never_acknowledges():
+    # cyclonedds 11.0.1's wait_for_acks raises AttributeError when it times out: a peer
+    # that is stopped (SIGSTOP) never acknowledges the final reliable control.
+    import signal
+
+    from buvc.comms.messages import Control
+
+    domain, ns = pid_domain_id(), f"acks{os.getpid()}"
+    echo = subprocess.Popen([sys.executable, "-m", "buvc.comms.dds", "echo", "--domain",
+                             str(domain), "--namespace", ns, "--lifetime", "30"],
+                            stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": SRC})
+    try:
+        t = DdsTransport(domain, namespace=ns, topics=("control",))
+        assert t.wait_for_peers(1, timeout=30)
+        echo.send_signal(signal.SIGSTOP)
+        for k in range(40):  # more than the history: the writer must wait for acks
+            t.publish(Control("stop", -1, float(k)))
+        started = time.monotonic()
+        t.close(ack_timeout=0.3)  # must neither raise nor hang
+        assert time.monotonic() - started < 3
+        assert t.closed
+    finally:
+        echo.send_signal(signal.SIGCONT)
+        echo.kill()
+        echo.wait(5)
+
+
+@pytest.mark.dds
+def test_an_agent_survives_failing_dds_calls():
+    # Real Cyclone failures: the agent's command writer, state writer and wait set are
+    # deleted underneath it (DDS_RETCODE_BAD_PARAMETER on every later call).
+    import threading
+
+    from buvc.comms._cyclone import _lib
+    from buvc.runtime.agent import AgentState
+    from buvc.runtime.agent_loop import AgentReport, serve
+
+    sc = buvc.load("turtlebot-buvc", ["grid.resolution=0.1"])
+    domain, ns = pid_domain_id(), f"fail{os.getpid()}"
+    with DdsTransport(domain, namespace=ns, topics=("pose", "cmd", "state")) as agent_side, \
+            DdsTransport(domain, namespace=ns, topics=("pose",)) as world:
+        assert world.wait_for_peers(1, timeout=30)
+        for key in (("cmd", None), ("state", None)):
+            _lib().dds_delete(agent_side._writers[key]._ref)
+        _lib().dds_delete(agent_side._waitset._ref)
+        report = AgentReport()
+        why: list[str] = []
+        loop = threading.Thread(target=lambda: why.append(serve(
+            agent_side, sc, buvc.make_engine(sc), AgentState.initial(sc, 0),
+            state_wait=0.05, world_timeout=1.0, report=report)))
+        loop.start()
+        for k in range(10):
+            world.publish(Pose(0, (0.35, 4.65), 0.0, round(k * 0.1, 10), k))
+            time.sleep(0.2)
+        loop.join(timeout=20)
+    assert why == ["world_gone"] and report.steps >= 5, (why, report)
+    assert report.rejected.as_dict().get("dds_error", 0) >= 2 * report.steps

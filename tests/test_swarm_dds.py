@@ -56,6 +56,23 @@ def test_bad_arguments_give_one_line_and_status_2(argv, words, capsys):
     assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err
 
 
+def test_swarm_out_refuses_an_earlier_run_before_any_process_starts(tmp_path, capsys):
+    # The same policy as `buvc run --out` (buvc.outputs): refused before the work, one line.
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    started = time.monotonic()
+    for target, words in ((out, "already holds metrics.json"), (afile, "is a file"),
+                          (afile / "sub", "is a file")):
+        assert main(["swarm", "paper-3", "--local", "--out", str(target)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err, err
+    assert time.monotonic() - started < 10  # nothing was run
+    assert (out / "metrics.json").read_text() == "{}" and afile.read_text() == "x"
+
+
 def _processes_with(marker: str) -> list[int]:
     """Live (non-zombie) processes whose command line contains ``marker``."""
     found = []
@@ -83,7 +100,11 @@ def _swarm(tmp_path: Path, *extra: str) -> tuple[list[str], str]:
 
 @pytest.mark.dds
 def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
-    argv, namespace = _swarm(tmp_path, "--json", "--out", str(tmp_path / "out"))
+    # --out into an earlier run's folder, with --force: its files are replaced or removed.
+    (tmp_path / "out").mkdir()
+    for name in ("metrics.json", "figure.png"):
+        (tmp_path / "out" / name).write_text("earlier run")
+    argv, namespace = _swarm(tmp_path, "--json", "--out", str(tmp_path / "out"), "--force")
     done = subprocess.run(argv, capture_output=True, text=True, timeout=50)
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
@@ -94,6 +115,29 @@ def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
         assert key in summary
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["summary"]["iterations"] == summary["iterations"]
+    assert not (tmp_path / "out" / "figure.png").exists()
+    assert _processes_with(namespace) == []
+
+
+@pytest.mark.dds
+def test_total_loss_over_dds_never_touches_and_never_converges(tmp_path):
+    # --drop 1.0: no agent hears another; robot 3's agent also crashes at t = 1 s. The
+    # team must not move into contact (the wreck counts), must not report "converged",
+    # and the summary tells who is alive at the end and what the guard clipped.
+    argv, namespace = _swarm(tmp_path, "--json", "--drop", "1.0", "--kill", "3@1.0",
+                             "--set", "stop.max_iterations=120", "--out",
+                             str(tmp_path / "out"))
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    s = json.loads(done.stdout)
+    assert not s["converged"] and s["iterations"] <= 120
+    assert s["min_pair_gap"] >= 0, s["min_pair_gap"]
+    assert s["alive"] == [0, 1, 2], s["events"]
+    assert any("robot 3 removed" in e for e in s["events"])
+    for key in ("rejected", "agents_rejected", "guarded", "clipped_steps"):
+        assert key in s
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert m["summary"]["alive"] == [0, 1, 2] and m["summary"]["guarded"] == s["guarded"]
     assert _processes_with(namespace) == []
 
 

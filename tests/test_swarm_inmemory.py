@@ -26,11 +26,33 @@ def paper6():
     return sc, eng, buvc.run(sc, engine=eng), run_inmemory(sc, engine=eng)
 
 
-def _same_run(central, distributed, h):
-    assert distributed.iterations == central.iterations
-    assert distributed.converged == central.converged
-    gap = np.abs(distributed.final_positions - central.final_positions).max()
-    assert gap <= h, f"final positions differ by {gap}"
+def _within_tolerance(sc, eng, run) -> np.ndarray:
+    """Each robot's distance to the target buvc's own partition gives it at the end (an
+    independent computation of the world's per-robot convergence test)."""
+    from buvc.core import choose_targets
+
+    p = run.final_positions
+    robots = buvc.Robots(p, sc.robots.radii, sc.robots.uncertainties)
+    part = eng.partition(robots, sc.cells)
+    targets, _ = choose_targets(sc.replace(robots=robots), part, p, run.positions[-2])
+    return np.hypot(*(p - targets).T)
+
+
+def _same_run(central, distributed, sc, eng, atol):
+    # Step for step the centralized run; the world stops only once *every* robot is
+    # within tolerance of its target (buvc run: the mean), so it may go on a little.
+    m = len(central.positions)
+    assert distributed.iterations >= central.iterations
+    np.testing.assert_allclose(distributed.positions[:m], central.positions, rtol=0, atol=atol)
+    errors = _within_tolerance(sc, eng, distributed)
+    if distributed.converged:
+        assert central.converged
+        assert errors.max() < sc.stop.tolerance, errors
+    elif central.converged:  # out of iterations with a robot still above tolerance
+        assert distributed.iterations == sc.stop.max_iterations
+        assert errors.max() >= sc.stop.tolerance
+    if central.converged:
+        assert central.target_errors[-1].max() > sc.stop.tolerance  # buvc run: the mean only
 
 
 def test_paper3_distributed_equals_centralized():
@@ -39,16 +61,16 @@ def test_paper3_distributed_equals_centralized():
     sc = buvc.load("paper-3", [*COARSE, "stop.max_iterations=250"])
     eng = buvc.make_engine(sc)
     central, distributed = buvc.run(sc, engine=eng), run_inmemory(sc, engine=eng)
-    _same_run(central, distributed, sc.resolution)
-    np.testing.assert_allclose(distributed.positions, central.positions, atol=1e-9)
+    _same_run(central, distributed, sc, eng, atol=0.0)
 
 
 def test_paper6_distributed_equals_centralized(paper6):
-    sc, _, central, distributed = paper6
+    sc, eng, central, distributed = paper6
     assert central.converged
-    _same_run(central, distributed, sc.resolution)
+    _same_run(central, distributed, sc, eng, atol=0.0)  # bit for bit
     print(f"\npaper-6 without faults: {distributed.iterations} iterations "
-          f"(centralized {central.iterations})")
+          f"(centralized {central.iterations}: its mean error was below tolerance, "
+          f"the largest {central.target_errors[-1].max():.4f})")
 
 
 def test_metrics_json_has_the_run_layout(paper6, tmp_path):
@@ -60,8 +82,9 @@ def test_metrics_json_has_the_run_layout(paper6, tmp_path):
     ref = central.metrics()
     assert set(ref) <= set(m) and set(ref["series"]) == set(m["series"])
     assert set(ref["summary"]) <= set(m["summary"])
-    assert m["summary"]["iterations"] == ref["summary"]["iterations"]
-    np.testing.assert_allclose(m["trajectories"], ref["trajectories"], atol=1e-12)
+    assert m["summary"]["iterations"] == distributed.iterations >= ref["summary"]["iterations"]
+    k = len(ref["trajectories"])
+    np.testing.assert_allclose(np.array(m["trajectories"])[:k], ref["trajectories"], atol=1e-12)
     assert (tmp_path / "summary.md").is_file()
 
 
@@ -73,7 +96,9 @@ def test_loss_and_delay_keep_robots_apart_and_still_converge(paper6):
     assert np.all(faulty.clearances >= 0)
     assert faulty.messages["dropped"] > 0.25 * (faulty.messages["dropped"]
                                                 + faulty.messages["delivered"])
-    assert faulty.iterations < 2 * clean.iterations
+    # Every robot (not the mean) within tolerance of its true target takes longer when
+    # a third of the states are lost: each small late move shifts a neighbour's target.
+    assert faulty.iterations < 3 * clean.iterations
     final = np.abs(faulty.final_positions - clean.final_positions).max()
     print(f"\npaper-6, 30 % loss, delay 0-3 steps: {faulty.iterations} iterations "
           f"(no faults: {clean.iterations}); final positions within {final:.3f}")

@@ -53,7 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--join", action="append", default=[], type=parse_join)
     for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
                                 ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0),
-                                ("--join-lead", int, 0)):
+                                ("--join-lead", int, 0), ("--missing-limit", int, 3)):
         parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
     parser.add_argument("--record", default=None, help="write the run as MCAP (ROS 2 schemas)")
@@ -78,8 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (BuvcError, OSError, ValueError, DDSException) as e:
         print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
+    _interrupt_on_sigterm()  # stopped from outside, the world still writes its results
     world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
-                  join_lead=args.join_lead)
+                  join_lead=args.join_lead, missing_limit=args.missing_limit)
     parent = os.getppid() if args.orphan_exit else None
     ok, failure = True, None
     with transport:
@@ -92,6 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             failure = "interrupted"
         except Exception as e:  # noqa: BLE001 - the run so far is still written below
             failure = f"{type(e).__name__}: {e}"
+        if failure:  # the agents are told as at a normal end (else they time out)
+            from ..comms.messages import ALL_ROBOTS, Control
+
+            try:
+                transport.publish(Control("kill", ALL_ROBOTS, world.time))
+            except Exception:  # noqa: BLE001 - best effort; they also time out
+                pass
         world.rejected.merge(transport.rejections)
     if not ok:
         print("buvc world: error: agents not discovered within "
@@ -113,6 +121,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _interrupt_on_sigterm() -> None:
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so the run so far is saved."""
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 def _check_args(args, scenario) -> None:
     """Every option checked like a scenario value (ValueError: one line, exit 2)."""
     import math
@@ -125,6 +143,8 @@ def _check_args(args, scenario) -> None:
                              f"{'>' if strict else '>='} {lo:g}, got {value}")
     if args.join_lead < 0:
         raise ValueError(f"argument --join-lead: must be >= 0, got {args.join_lead}")
+    if args.missing_limit < 1:
+        raise ValueError(f"argument --missing-limit: must be >= 1, got {args.missing_limit}")
     total = scenario.robots.n + len(args.join)
     if args.agents is not None and not 1 <= args.agents <= total:
         raise ValueError(f"argument --agents: must be in 1..{total}, got {args.agents}")

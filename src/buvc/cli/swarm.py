@@ -19,6 +19,9 @@ from ._common import (
 )
 from .run import format_summary
 
+SWARM_FILES = ("metrics.json", "summary.md")
+"""The files the world of ``buvc swarm --out DIR`` writes into ``DIR``."""
+
 
 def register(subparsers) -> None:
     """Add the ``swarm`` command."""
@@ -49,6 +52,8 @@ def register(subparsers) -> None:
     p.add_argument("--secure", metavar="KEYS",
                    help="DDS Security with the keystore KEYS (made by `buvc keys KEYS --robots N`)")
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
+    p.add_argument("--force", action="store_true",
+                   help="replace the files of an earlier run in DIR (default: refuse)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_record_argument(p)
@@ -115,6 +120,14 @@ def plan_from_args(args: argparse.Namespace):
     from ..runtime.inmemory import default_listen_steps
 
     lead = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
+    if not math.isfinite(args.timeout) or args.timeout <= 0:
+        raise UsageError(f"swarm: argument --timeout: must be a finite number > 0, "
+                         f"got {args.timeout}")
+    if args.out:  # as `buvc run --out`: checked (and created) before any process starts
+        from ..outputs import prepare_folder
+        from .run import RUN_FILES
+
+        prepare_folder(args.out, RUN_FILES, force=args.force)
     source = args.scenario
     if Path(source).exists():
         source = str(Path(source).resolve())
@@ -134,6 +147,11 @@ def run(args: argparse.Namespace) -> int:
 
     plan = plan_from_args(args)
     summary = run_swarm(plan, timeout=args.timeout)
+    if plan.out:  # --force: no file of an earlier run stays beside this one's
+        from ..outputs import remove_stale
+        from .run import RUN_FILES
+
+        remove_stale(plan.out, set(RUN_FILES) - set(SWARM_FILES))
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -141,6 +159,6 @@ def run(args: argparse.Namespace) -> int:
     for event in summary.get("events", []):
         print(f"event: {event}")
     if plan.out:
-        for name in ("metrics.json", "summary.md"):
+        for name in SWARM_FILES:
             print(f"wrote {Path(plan.out) / name}")
     return 0

@@ -56,7 +56,7 @@ from .messages import (
     idl_types,
     topic_of,
 )
-from .transport import EndpointBase
+from .transport import EndpointBase, TransportError
 
 __all__ = ["CONFIGS", "DEFAULT_QOS", "MAX_DOMAIN_ID", "DdsTransport", "TopicQos", "check_domain_id",
            "config_xml", "echo", "open_domain", "pid_domain_id", "team_qos"]
@@ -84,7 +84,8 @@ class DdsTransport(EndpointBase):
     namespace
         ROS namespace of the topics: DDS topic ``rt/<namespace>/<topic>``.
     qos
-        Per-topic overrides of :data:`DEFAULT_QOS`.
+        Per-topic overrides of :data:`DEFAULT_QOS` (scaled by :func:`team_qos` for the
+        ``roster``'s size).
     name
         Participant name shown by DDS tools (default ``buvc-<pid>``).
 
@@ -120,7 +121,10 @@ class DdsTransport(EndpointBase):
         self._topics = check_topics(topics)
         overrides = dict(qos or {})
         check_topics(overrides)
-        self._qos = {t: overrides.get(t, DEFAULT_QOS[t]) for t in self._topics}
+        ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
+        # A large team's burst of samples per step must fit in the readers' histories.
+        base = team_qos(len(ids)) if ids else DEFAULT_QOS
+        self._qos = {t: overrides.get(t, base[t]) for t in self._topics}
         self._closed = False
         self._rejections: dict[str, int] = {}
         self._session = session
@@ -161,7 +165,6 @@ class DdsTransport(EndpointBase):
         self._waitset: Any = WaitSet(self._participant)
         self._conditions = []
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
-        ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
         for topic, rid, write, read in self._endpoints(robot_id, ids):
             if self._secure:
                 from .security import secure_topic_name
@@ -253,6 +256,8 @@ class DdsTransport(EndpointBase):
             participant may not publish that robot's topic).
         TransportClosedError
             If the transport is closed.
+        TransportError
+            If Cyclone DDS fails the write.
         """
         self._check_open()
         topic = topic_of(msg)
@@ -260,7 +265,10 @@ class DdsTransport(EndpointBase):
         if key not in self._writers:
             what = f"robot {key[1]}'s {topic!r}" if key[1] is not None else f"no topic {topic!r}"
             raise ValueError(f"transport may not publish {what} (topics {list(self._topics)})")
-        self._writers[key].write(msg.to_idl())
+        try:
+            self._writers[key].write(msg.to_idl())
+        except DDSException as e:
+            raise TransportError(f"DDS write on {topic!r} failed: {e}") from e
 
     def poll(self) -> list[Message]:
         """Take every sample received since the last call; never blocks.
@@ -320,17 +328,23 @@ class DdsTransport(EndpointBase):
         if not self._conditions:
             time.sleep(max(timeout, 0.0))
             return False
-        return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+        try:
+            return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+        except DDSException as e:
+            raise TransportError(f"DDS wait failed: {e}") from e
 
     def matched(self, topic: str) -> tuple[int, int]:
         """``(remote readers matching our writer, remote writers matching our reader)``."""
         self._check_open()
         if topic not in self._topics:
             raise ValueError(f"transport has no topic {topic!r}")
-        return (
-            sum(matched_count(w) for (t, _), w in self._writers.items() if t == topic),
-            sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
-        )
+        try:
+            return (
+                sum(matched_count(w) for (t, _), w in self._writers.items() if t == topic),
+                sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
+            )
+        except DDSException as e:
+            raise TransportError(f"DDS matched status of {topic!r} unavailable: {e}") from e
 
     def _peered(self, topic: str, count: int) -> bool:
         """Whether each direction this transport has on ``topic`` has ``count`` peers (a

@@ -51,6 +51,11 @@ class TransportClosedError(RuntimeError):
     """``publish`` or ``poll`` was called on a closed transport."""
 
 
+class TransportError(RuntimeError):
+    """The middleware failed a call (a DDS return code, or a bug of the binding); the
+    transport itself is still usable, and a caller may count the failure and go on."""
+
+
 @runtime_checkable
 class Transport(Protocol):
     """What the runtime (agents, the world's runner) needs from a message transport.

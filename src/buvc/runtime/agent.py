@@ -180,7 +180,7 @@ def timeout_of(settings: AgentSettings, scenario: Scenario) -> float:
     return TIMEOUT_STEPS * scenario.controller.dt
 
 
-def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int],
+def grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int],
                 grow: np.ndarray) -> np.ndarray:
     """The nominal cell of row 0 cut by the half-planes of the ``stale`` rows with their
     radii grown by ``grow``.
@@ -197,7 +197,7 @@ def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale:
     return v[0, : count[0]]
 
 
-def _closest_in(polygon: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def closest_in(polygon: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """``targets`` (one row) moved to the closest point of ``polygon`` if outside it."""
     import shapely
     from shapely.ops import nearest_points
@@ -307,14 +307,14 @@ def agent_step(
         obstacles = robots
     if stale:
         rows = np.array(stale)
-        safe_part = replace(part, polygons=(_grown_cell(part.polygons[0], obstacles, cells, stale,
+        safe_part = replace(part, polygons=(grown_cell(part.polygons[0], obstacles, cells, stale,
                                                         np.array(grow)[rows - 1]),))
     else:
         safe_part = part
     if silent and len(safe_part.polygons[0]) >= 3:
         # A target behind a silent robot's body cannot be reached: aim at the closest
         # point of the safety cell instead (so the robot settles beside the obstacle).
-        targets = _closest_in(safe_part.polygons[0], targets)
+        targets = closest_in(safe_part.polygons[0], targets)
     motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
                          np.array([own_pose.heading], float))
     listening = state.steps < settings.listen_steps

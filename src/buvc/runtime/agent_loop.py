@@ -4,7 +4,14 @@
 world waits for every live agent). Everything received is first checked by
 :mod:`buvc.runtime.validate`; a rejected message changes nothing and is counted by
 reason (:class:`AgentReport`). Controls are obeyed only when valid (and, over DDS, only
-from the run's own world: the transport checks the sender).
+from the run's own world: the transport checks the sender):
+
+- ``stop``: hold position. The agent still answers every pose, with a command of zero
+  velocity and its own position as target, and still broadcasts its state (a stopped
+  robot stays a known obstacle); the world's actuator guard brakes it within the
+  robot's acceleration limit;
+- ``start``: move again (the next pose is answered with a computed command);
+- ``kill``: exit.
 
 An agent whose world is gone exits by itself: after ``world_timeout`` seconds (wall
 clock) without a pose *once it has had one*, or ``idle_timeout`` seconds without any
@@ -21,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..comms.messages import Command, Control, Pose, RobotState
+from ..comms.messages import Command, Control, Message, Pose, RobotState
+from ..comms.transport import TransportError
 from ..scenario import Scenario
 from .agent import AgentSettings, AgentState, agent_step, announce, timeout_of
 from .validate import (
@@ -106,20 +114,23 @@ class AgentReport:
     Attributes
     ----------
     why
-        ``"kill"``, ``"stop"``, ``"world_gone"``, ``"idle"`` or ``"orphan"``.
+        ``"kill"``, ``"world_gone"``, ``"idle"``, ``"orphan"`` or ``"interrupted"``.
     steps
         Commands computed.
+    held
+        Poses answered with "hold still" because of a ``stop`` control.
     rejected
         Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
     """
 
     why: str = ""
     steps: int = 0
+    held: int = 0
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
         return {"id": int(robot_id), "stopped": self.why, "steps": self.steps,
-                "rejected": self.rejected.as_dict()}
+                "held": self.held, "rejected": self.rejected.as_dict()}
 
 
 def serve(
@@ -174,15 +185,33 @@ def serve(
     world_seq = SeqState()  # our poses (times: this process's monotonic clock)
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
+    stopped = False  # a valid Control("stop") and no "start" since
+
+    # A failing middleware call is counted (dds_error) and the loop goes on: a lost
+    # command or state is what the world and the neighbours already tolerate.
+    def send(msg: Message) -> None:
+        try:
+            transport.publish(msg)
+        except TransportError:
+            rejected.add("dds_error")
+
+    def wait(timeout: float) -> None:
+        try:
+            transport.wait(timeout)
+        except TransportError:
+            rejected.add("dds_error")
+            time.sleep(max(min(timeout, 0.1), 0.0))
 
     def drain() -> str | None:
-        nonlocal pending, seen, world_seq
+        nonlocal pending, seen, world_seq, stopped
         for msg in transport.poll():
             if isinstance(msg, Control):
                 reason = check_control(msg, limits)
                 rejected.add(reason)
-                if reason is None and msg.applies_to(me) and msg.kind == "kill":
-                    return "kill"
+                if reason is None and msg.applies_to(me):
+                    if msg.kind == "kill":
+                        return "kill"
+                    stopped = msg.kind == "stop"
             elif isinstance(msg, Pose):
                 if msg.id != me:
                     continue  # another robot's pose on a shared topic: not for us
@@ -211,7 +240,7 @@ def serve(
             return _stop(report, "world_gone")
         if clock is None and time.monotonic() - started > idle_timeout:
             return _stop(report, "idle")
-        transport.wait(0.1)
+        wait(0.1)
         if (why := drain()) is not None:
             return _stop(report, why)
         if pending is None:
@@ -221,21 +250,24 @@ def serve(
         clock = pose.stamp
         if pose.seq == last_seq and answer is not None:
             for msg in answer:
-                transport.publish(msg)
+                send(msg)
             continue
         mine = announce(state, pose)
-        transport.publish(mine)
+        send(mine)
         expected = expected_ids(state, pose, scenario, settings)
         deadline = time.monotonic() + state_wait
         while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
                 (left := deadline - time.monotonic()) > 0:
-            transport.wait(left)
+            wait(left)
             if (why := drain()) is not None:
                 return _stop(report, why)
         states = link.release(pose.stamp)
         state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
                                           settings)
-        transport.publish(command)
+        if stopped:  # the neighbour table is kept up to date; the robot holds still
+            command = Command(me, pose.position, (0.0, 0.0), stamp=pose.stamp, seq=pose.seq)
+            report.held += 1
+        send(command)
         report.steps += 1
         answer, last_seq = (mine, command), pose.seq
 

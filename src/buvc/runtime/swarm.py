@@ -36,6 +36,47 @@ def step_of(t: float, dt: float) -> int:
     return int(round(float(t) / dt))
 
 
+@dataclass(frozen=True)
+class Timing:
+    """The wall-clock limits of a run over DDS, for a team of a given size.
+
+    All the agents may share one machine (``buvc swarm --local``): a step then costs
+    the CPU time of every agent, so the limits grow with the team. With 100 agents on
+    two cores a step takes about a second and the start (100 Python processes importing
+    numpy and Cyclone DDS) about a minute.
+
+    Attributes
+    ----------
+    cmd_timeout
+        How long the world waits for a step's commands: ``1 + 0.05 n`` s.
+    startup_timeout
+        How long the world waits to discover every agent: ``60 + 2 n`` s.
+    missing_limit
+        Steps without a command after which the world removes a robot: ``3 + n // 25``.
+    world_timeout
+        How long an agent waits for its next pose before it decides that its world is
+        gone: ``cmd_timeout + 4`` s (a step can last ``cmd_timeout``), at least 5 s.
+
+    Examples
+    --------
+    >>> Timing.for_team(4)
+    Timing(cmd_timeout=1.2, startup_timeout=68.0, missing_limit=3, world_timeout=5.2)
+    >>> Timing.for_team(100).missing_limit
+    7
+    """
+
+    cmd_timeout: float
+    startup_timeout: float
+    missing_limit: int
+    world_timeout: float
+
+    @classmethod
+    def for_team(cls, agents: int) -> Timing:
+        n = max(int(agents), 1)
+        cmd = round(1.0 + 0.05 * n, 3)
+        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 25, round(max(5.0, cmd + 4.0), 3))
+
+
 class SwarmError(BuvcError):
     """A swarm run failed (a child exited with an error, or the run timed out)."""
 
@@ -103,6 +144,11 @@ class SwarmPlan:
         """Agent processes: the team plus the joiners."""
         return self.robots + len(self.joins)
 
+    @property
+    def timing(self) -> Timing:
+        """The wall-clock limits for this many agents (:meth:`Timing.for_team`)."""
+        return Timing.for_team(self.agents)
+
     def _common(self) -> list[str]:
         argv = [self.scenario, "--domain", str(self.domain), "--namespace", self.namespace,
                 "--config", "" if self.config is None else str(self.config)]
@@ -116,7 +162,10 @@ class SwarmPlan:
         """The world's command line."""
         argv = [self.python, "-m", "buvc.runtime.world", *self._common(),
                 "--agents", str(self.agents), "--seed", str(self.seed),
-                "--noise", repr(self.noise), "--orphan-exit"]
+                "--noise", repr(self.noise), "--orphan-exit",
+                "--cmd-timeout", repr(self.timing.cmd_timeout),
+                "--startup-timeout", repr(self.timing.startup_timeout),
+                "--missing-limit", str(self.timing.missing_limit)]
         for i, t in self.kills:
             argv += ["--kill", f"{i}@{t!r}"]
         for (x, y), t in self.joins:
@@ -138,7 +187,7 @@ class SwarmPlan:
                 "--drop", repr(self.drop), "--delay", f"{lo!r}:{hi!r}",
                 "--seed", str(self.seed * 1000 + robot_id), "--noise", repr(self.noise),
                 "--roster", str(self.agents), "--idle-timeout", "600", "--orphan-exit",
-                "--quiet"]
+                "--world-timeout", repr(self.timing.world_timeout), "--quiet"]
 
     def env(self) -> dict[str, str]:
         """The children's environment (with the session token)."""
@@ -220,14 +269,22 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
         try:
             out, _ = world.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            raise SwarmError(f"swarm: the run did not finish within {timeout:g} s") from None
+            # Interrupted, the world still writes the run so far (metrics.json) and its
+            # summary before it exits.
+            world.send_signal(signal.SIGINT)
+            try:
+                out, _ = world.communicate(timeout=30.0)
+            except subprocess.TimeoutExpired:
+                out = ""
+            kept = f"; the run so far is in {plan.out}" if plan.out and _summary(out) else ""
+            raise SwarmError(f"swarm: the run did not finish within {timeout:g} s{kept}") \
+                from None
         if world.returncode != 0:
             raise SwarmError(f"swarm: the world process exited with status {world.returncode}")
-        lines = [line for line in out.splitlines() if line.startswith("{")]
-        if not lines:
+        summary = _summary(out)
+        if summary is None:
             raise SwarmError("swarm: the world process printed no summary")
-        wait_all(agents, 5.0)  # they were sent Control("kill") at the end
-        summary = json.loads(lines[-1])
+        wait_all(agents, 5.0 + 0.1 * len(agents))  # they were sent Control("kill") at the end
         summary["agents_rejected"] = _agent_rejections(agents)
         if plan.out:
             _add_to_metrics(plan.out, summary["agents_rejected"])
@@ -235,6 +292,17 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
     finally:
         stop_processes(procs)
         restore()
+
+
+def _summary(out: str) -> dict | None:
+    """The world's summary: its last JSON line on stdout (``None`` if there is none)."""
+    for line in reversed(out.splitlines()):
+        if line.startswith("{"):
+            try:
+                return json.loads(line)
+            except ValueError:
+                return None
+    return None
 
 
 def _agent_rejections(agents: Sequence[subprocess.Popen]) -> dict[str, int]:
@@ -262,10 +330,9 @@ def _add_to_metrics(out: str, counts: dict[str, int]) -> None:
     except (OSError, ValueError):
         return
     metrics.setdefault("summary", {})["agents_rejected"] = counts
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(metrics, f)
-    os.replace(tmp, path)
+    from ..outputs import write_text
+
+    write_text(path, json.dumps(metrics))
 
 
 def _on_sigterm():
@@ -301,6 +368,7 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
     """
     from cyclonedds.core import DDSException
 
+    from ..comms.transport import TransportError
     from .validate import Limits, check_command
 
     dt = world.scenario.controller.dt
@@ -314,12 +382,11 @@ def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
     def call(fn, *args):
         try:
             return fn(*args)
-        except DDSException:
+        except (DDSException, TransportError):
             rejected.add("dds_error")
             return None
 
-    if count and not transport.wait_for_peers(count, timeout=startup_timeout,
-                                              topics=("pose", "cmd")):
+    if count and not call(transport.wait_for_peers, count, startup_timeout, ("pose", "cmd")):
         return False
     while not world.done:
         if parent_pid is not None and os.getppid() != parent_pid:

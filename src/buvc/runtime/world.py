@@ -16,7 +16,14 @@ live robots) and stops with the same rule, both from :mod:`buvc.core`
 (:class:`~buvc.core.Recorder`, :func:`~buvc.core.update_stop`): mean distance to the
 commanded targets below ``stop.tolerance`` with the cost no longer falling
 (``COST_SETTLED``) for ``STABLE_ITERATIONS`` steps, or ``stop.max_iterations``, or no
-motion for ``STALL_ITERATIONS`` steps. The result is a :class:`~buvc.result.SwarmResult`,
+motion for ``STALL_ITERATIONS`` steps. On top of it, convergence is never declared while
+one live robot is farther than its tolerance (:attr:`World.tolerances`) from the target
+the world itself computes for it from the true positions (:attr:`World.true_errors`): a
+team that is misled (a phantom, total loss) may well reach its own targets and stand
+still. Without faults the run is the centralized one step for step, bit for bit; it
+only goes on until *every* robot, not the mean, is within tolerance.
+
+The result is a :class:`~buvc.result.SwarmResult`,
 a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
 the series and ``null`` in ``metrics.json``).
 
@@ -44,7 +51,7 @@ from ..metrics import clearances
 from ..result import SwarmResult
 from ..robots import Robots
 from ..scenario import Scenario
-from .agent import TIMEOUT_STEPS, robot_parameters
+from .agent import TIMEOUT_STEPS, closest_in, grown_cell, robot_parameters
 from .guard import ActuatorLimits, limit_motion, separate
 from .swarm import step_of
 from .validate import Rejections
@@ -152,13 +159,15 @@ class World:
         self.guarded = Rejections()
         self._limits = ActuatorLimits.from_controller(scenario.controller)
         self._before = self._pos.copy()  # positions at the previous step
-        # How far the world's own targets may be from the team's when it converges: ten
-        # tolerances (the agents' targets also keep clear of wrecks, which the world's
-        # partition leaves out), plus the localisation error's size (noisy poses move the
-        # agents' targets): its bound, or 3 sigma, times lambda.
-        size = max(float(self._loc.bound), 3.0 * float(self._loc.sigma))
-        self._true_tolerance = 10 * scenario.stop.tolerance + size * float(
-            np.max(self.uncertainties, initial=0.0))
+        # A robot's tolerance: the stop rule's, plus what positioning noise hides from
+        # the team (its own estimate is off by up to lambda_i * size, and the neighbours'
+        # by up to lambda_max * size, which moves its cell). size: the bound, or 3 sigma.
+        self._noise = max(float(self._loc.bound), 3.0 * float(self._loc.sigma))
+        #: Per robot: how far from the world's own target it may be at convergence.
+        self.tolerances = scenario.stop.tolerance + self._noise * (
+            self.uncertainties + float(np.max(self.uncertainties, initial=0.0)))
+        #: Per robot (NaN if absent): distance to the world's own target, last step.
+        self.true_errors = np.full(n, np.nan)
         self.step = 0
         self._clipped = 0
         self._t0 = time.perf_counter()
@@ -265,9 +274,12 @@ class World:
             rows[-1] = min(rows[-1], gap)
         # Convergence is judged against the targets the world itself computes from the
         # true positions, not only the ones the agents command: a team misled (a
-        # phantom, total loss) may well reach its own targets and stand still.
+        # phantom, total loss) may well reach its own targets and stand still. Every
+        # live robot must be within its own tolerance, not only the mean.
+        self.true_errors[:] = np.nan
+        self.true_errors[live] = self._true_errors(robots, part, live)
         hold = self.step < self._changed + self._holdoff or \
-            self._true_error(robots, part, live) >= self._true_tolerance
+            bool(np.any(self.true_errors[live] >= self.tolerances[live]))
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
             self._rec.keep_last()
@@ -276,12 +288,31 @@ class World:
         self._fix = localization.advance(self._loc, self.uncertainties, self._fix, self._rng)
         return False
 
-    def _true_error(self, robots: Robots, part, live: list[int]) -> float:
-        """Mean distance of the live robots to the targets of the world's own partition."""
+    def _true_errors(self, robots: Robots, part, live: list[int]) -> np.ndarray:
+        """Distance of each live robot to the target of the world's own partition.
+
+        A wreck is an obstacle, as the agents treat a robot silent beyond their timeout:
+        a target behind its body moves to the closest point of the cell cut by it.
+        """
         local = self.scenario.replace(robots=robots)
-        previous = self._before[live]
-        targets, _ = choose_targets(local, part, self._pos[live], previous)
-        return float(np.hypot(*(self._pos[live] - targets).T).mean())
+        targets, _ = choose_targets(local, part, self._pos[live], self._before[live])
+        wrecks = self.wrecks
+        cells = self.scenario.cells
+        rc = np.inf if cells.communication_range is None else float(cells.communication_range)
+        for k, i in enumerate(live if wrecks else ()):
+            d = np.hypot(*(self._pos[wrecks] - self._pos[i]).T)
+            near = [w for w, dw in zip(wrecks, d, strict=True)
+                    if dw <= rc + self.radii[w] + self.radii[i]]
+            if not near or len(part.polygons[k]) < 3:
+                continue
+            rows = [i, *near]
+            grow = self._noise * (self.uncertainties[i] + self.uncertainties[near])
+            poly = grown_cell(part.polygons[k], Robots(self._pos[rows], self.radii[rows],
+                                                       self.uncertainties[rows]),
+                              cells, list(range(1, len(rows))), grow)
+            if len(poly) >= 3:
+                targets[k] = closest_in(poly, targets[k:k + 1])[0]
+        return np.hypot(*(self._pos[live] - targets).T)
 
     @property
     def wrecks(self) -> list[int]:
