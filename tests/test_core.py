@@ -21,10 +21,10 @@ def _sample(k, cost=1.0, err=0.0, moved=1.0, n=3):
 RULE = StopSettings(tolerance=1e-3, max_iterations=100)
 
 
-def _run_rule(samples, settings=RULE, holds=()):
+def _run_rule(samples, settings=RULE, holds=(), rules=core.CONVERGENCE):
     state = core.StopState()
     for s in samples:
-        state = core.update_stop(state, settings, s, hold=s.iteration in holds)
+        state = core.update_stop(state, settings, s, hold=s.iteration in holds, rules=rules)
         if state.done:
             break
     return state
@@ -60,14 +60,13 @@ def test_a_rule_variant_is_a_predicate():
     def every_centroid(settings, state, sample):
         return bool(sample.errors.max() < settings.tolerance)
 
-    core.CONVERGENCE["test-every-centroid"] = every_centroid
-    try:
-        settings = StopSettings(rule="test-every-centroid")
-        s = [core.Sample(k, 1.0, np.array([0.0, 0.5]), np.zeros(2), 1.0) for k in range(10)]
-        assert not _run_rule(s, settings).done  # the mean-target rule would converge
-        assert _run_rule(s).converged
-    finally:
-        del core.CONVERGENCE["test-every-centroid"]
+    rules = {**core.CONVERGENCE, "test-every-centroid": every_centroid}
+    settings = StopSettings(rule="test-every-centroid")
+    s = [core.Sample(k, 1.0, np.array([0.0, 0.5]), np.zeros(2), 1.0) for k in range(10)]
+    assert not _run_rule(s, settings, rules=rules).done  # the mean-target rule would converge
+    assert _run_rule(s).converged
+    with pytest.raises(TypeError):  # the registry itself is read-only
+        core.CONVERGENCE["x"] = every_centroid  # type: ignore[index]
 
 
 @pytest.fixture(scope="module")

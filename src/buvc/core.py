@@ -33,9 +33,8 @@ target into its own velocity command. Absent or silent robots are left out of th
 arrays and marked in ``alive``; a driver that clips commands itself passes its own
 ``clipped`` count to :meth:`Recorder.record`.
 
-A stop-rule variant is a predicate ``(settings, state, sample) -> bool`` ("low this
-iteration") registered in :data:`CONVERGENCE` under the name that
-``StopSettings.rule`` selects (default ``"target"``).
+The stop rule (:class:`StopState`, :func:`update_stop`, its predicates by name in
+:data:`CONVERGENCE`) is :mod:`buvc.stop_rule`, re-exported here.
 
 Examples
 --------
@@ -67,8 +66,7 @@ The whole loop of :func:`buvc.sim.run`, written with the core:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -80,13 +78,16 @@ from .motion import safe_steps as motion_safe_steps
 from .motion import walls_of
 from .result import RunResult, SwarmResult
 from .robots import Robots
-from .scenario import Scenario, StopSettings
+from .scenario import Scenario
+from .stop_rule import CONVERGENCE as CONVERGENCE  # re-exported: drivers use core.*
+from .stop_rule import COST_SETTLED as COST_SETTLED
+from .stop_rule import STABLE_ITERATIONS as STABLE_ITERATIONS
+from .stop_rule import STALL_ITERATIONS as STALL_ITERATIONS
+from .stop_rule import STILL as STILL
+from .stop_rule import Sample, StopState
+from .stop_rule import update_stop as update_stop
 from .strategies import obstacle_targets, reachable_all
 
-STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
-COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
-STALL_ITERATIONS = 25  # no robot moving for this long ends a run
-STILL = 1e-9  # a robot that moved less than this did not move
 KEEP_ALL_PARTITIONS = 64  # keep every iteration's cells for teams up to this size
 
 # -- targets -------------------------------------------------------------------------
@@ -255,99 +256,6 @@ def inside_convex(p, vertices, tol: float = 1e-12) -> bool:
     d = np.roll(v, -1, axis=0) - v
     w = np.asarray(p, float)[None, :] - v
     return bool((d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0] >= -tol).all())
-
-
-# -- the stop rule -------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class Sample:
-    """What the stop rule reads from one recorded iteration.
-
-    Attributes
-    ----------
-    iteration
-        Index of the recorded row (0: the start).
-    cost
-        The coverage cost F summed over the cells.
-    errors, target_errors
-        ``(m,)`` distances of the robots present to their cells' centroids and to the
-        targets they pursue.
-    moved
-        Largest displacement of a robot present in this and the previous row
-        (``inf`` at the first row).
-    """
-
-    iteration: int
-    cost: float
-    errors: np.ndarray
-    target_errors: np.ndarray
-    moved: float = np.inf
-
-
-@dataclass(frozen=True)
-class StopState:
-    """The stop rule between iterations.
-
-    ``stable`` counts the consecutive iterations judged low by the rule's predicate,
-    ``still`` those in which no robot moved; ``cost`` is the previous iteration's.
-    """
-
-    stable: int = 0
-    still: int = 0
-    cost: float | None = None
-    converged: bool = False
-    stalled: bool = False
-    done: bool = False
-
-
-def _target_rule(settings: StopSettings, state: StopState, sample: Sample) -> bool:
-    """The mean distance to the pursued targets is below tolerance and the cost has
-    stopped falling (a fall of at most ``COST_SETTLED`` of it)."""
-    settled = state.cost is None or state.cost - sample.cost <= COST_SETTLED * abs(sample.cost)
-    return bool(sample.target_errors.mean() < settings.tolerance and settled)
-
-
-def _paper_rule(settings: StopSettings, state: StopState, sample: Sample) -> bool:
-    """Algorithm 1's loop test: every robot's distance to its true centroid is below
-    tolerance (and, its ``min F``, the cost has stopped falling)."""
-    settled = state.cost is None or state.cost - sample.cost <= COST_SETTLED * abs(sample.cost)
-    return bool(sample.errors.max(initial=0.0) < settings.tolerance and settled)
-
-
-#: Stop-rule predicates by name: ``(settings, state, sample) -> low this iteration``.
-CONVERGENCE: dict[str, Callable[[StopSettings, StopState, Sample], bool]] = {
-    "target": _target_rule,
-    "paper": _paper_rule,
-}
-
-
-def update_stop(state: StopState, settings: StopSettings, sample: Sample,
-                hold: bool = False) -> StopState:
-    """The stop rule after one recorded iteration.
-
-    Converged: the rule's predicate held for ``STABLE_ITERATIONS`` iterations in a row
-    (not declared while ``hold``, e.g. just after a robot joined or left). Stopped
-    otherwise at ``settings.max_iterations``, or stalled after ``STALL_ITERATIONS``
-    iterations without motion.
-
-    Examples
-    --------
-    >>> s = StopState()
-    >>> for k in range(3):
-    ...     s = update_stop(s, StopSettings(), Sample(k, 1.0, np.zeros(2), np.zeros(2), 0.1))
-    >>> s.converged, s.done
-    (True, True)
-    """
-    if state.done:
-        return state
-    still = state.still + 1 if sample.moved < STILL else 0
-    rule = CONVERGENCE[getattr(settings, "rule", "target")]
-    stable = state.stable + 1 if rule(settings, state, sample) else 0
-    converged = stable >= STABLE_ITERATIONS and not hold
-    stalled = not converged and still >= STALL_ITERATIONS
-    done = converged or stalled or sample.iteration >= settings.max_iterations
-    return StopState(stable, still, float(sample.cost), converged, stalled, done)
 
 
 # -- the record ----------------------------------------------------------------------

@@ -85,7 +85,7 @@ class RunResult:
         """``(K,)`` the series the stop rule tests against ``stop.tolerance``.
 
         A run converges when it stays below the tolerance (while the cost has
-        stopped falling) for ``buvc.sim.STABLE_ITERATIONS`` iterations. See
+        stopped falling) for ``buvc.stop_rule.STABLE_ITERATIONS`` iterations. See
         :meth:`stop_series` for its name.
         """
         return self.stop_series()[0]
@@ -111,7 +111,7 @@ class RunResult:
         >>> r.outcome()[:58]
         'not converged: stopped at its limit stop.max_iterations = '
         """
-        from .sim import STABLE_ITERATIONS, STALL_ITERATIONS
+        from .stop_rule import STABLE_ITERATIONS, STALL_ITERATIONS
 
         tol = self.scenario.stop.tolerance
         err, what = self.stop_series()

@@ -165,7 +165,7 @@ def _cost_panel(ax, result, switches=None) -> None:
 
 def _error_panel(ax, result, switches=None) -> None:
     """What the stop rule tests: the mean distance to the pursued targets, and the tolerance."""
-    from ..sim import STABLE_ITERATIONS
+    from ..stop_rule import STABLE_ITERATIONS
 
     k = np.arange(len(result.target_errors))
     colors = style.robot_colors(result.scenario.robots.n)
