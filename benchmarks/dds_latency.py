@@ -1,7 +1,7 @@
 """Ping-pong latency of :class:`buvc.comms.dds.DdsTransport` between two processes.
 
 This process sends a ``RobotState`` and waits for a second process
-(``python -m buvc.comms.dds echo``) to send it back, ``N`` times, over loopback with the
+(``python -m buvc.cli._dds echo``) to send it back, ``N`` times, over loopback with the
 ``local`` configuration. The one-way latency is estimated as half of each round trip
 (publish → Cyclone → UDP on ``lo`` → Cyclone → Python ``take`` → and back), so it includes
 the Python conversion and the wake-up of a blocked ``wait``, which dominate on loopback.
@@ -48,13 +48,13 @@ def measure(pings: int, warmup: int = 100, reliable: bool = False,
             domain: int | None = None) -> tuple[np.ndarray, int, int]:
     """Round trips with a real echo process on loopback: ``(rtts in s, lost, domain)``.
 
-    Starts ``python -m buvc.comms.dds echo``, waits for discovery, runs
+    Starts ``python -m buvc.cli._dds echo``, waits for discovery, runs
     ``warmup`` unmeasured then ``pings`` measured ping-pongs, and always stops
     the echo process.
     """
     domain = pid_domain_id() if domain is None else domain
     namespace = f"buvc_bench_{os.getpid()}"
-    cmd = [sys.executable, "-m", "buvc.comms.dds", "echo", "--domain", str(domain),
+    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(domain),
            "--namespace", namespace, "--lifetime", "300", "--orphan-exit"]
     qos = None
     if reliable:

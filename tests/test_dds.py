@@ -216,7 +216,7 @@ def _children() -> list[int]:
 @pytest.mark.dds
 def test_two_processes_exchange_robot_states_over_loopback():
     before = set(_children())
-    cmd = [sys.executable, "-m", "buvc.comms.dds", "echo", "--domain", str(DOMAIN),
+    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(DOMAIN),
            "--config", "local", "--namespace", NS, "--lifetime", str(CHILD_TIMEOUT),
            "--orphan-exit"]
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
@@ -255,7 +255,7 @@ def test_two_processes_exchange_robot_states_over_loopback():
 
 @pytest.mark.dds
 def test_echo_exits_by_itself():
-    cmd = [sys.executable, "-m", "buvc.comms.dds", "echo", "--domain", str(DOMAIN),
+    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(DOMAIN),
            "--namespace", NS, "--lifetime", "0.5"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 0, done.stderr
@@ -264,7 +264,7 @@ def test_echo_exits_by_itself():
 
 
 def test_echo_reports_bad_config():
-    cmd = [sys.executable, "-m", "buvc.comms.dds", "echo", "--domain", "1",
+    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", "1",
            "--config", "/nonexistent.xml"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 2

@@ -1,4 +1,4 @@
-"""``python -m buvc.comms.dds echo``: a process that sends back every message it receives.
+"""``python -m buvc.cli._dds echo``: a process that sends back every message it receives.
 
 Used by the DDS tests and ``benchmarks/dds_latency.py``; the transport and
 :func:`~buvc.comms.dds.echo` are :mod:`buvc.comms.dds`, the command line is parsed here.
@@ -13,13 +13,13 @@ from typing import TextIO
 
 
 def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
-    """Entry point of ``python -m buvc.comms.dds``."""
+    """Entry point of ``python -m buvc.cli._dds``."""
     from cyclonedds.core import DDSException
 
     from ..comms import dds
 
     out = sys.stdout if out is None else out
-    parser = argparse.ArgumentParser(prog="python -m buvc.comms.dds", description=dds.__doc__,
+    parser = argparse.ArgumentParser(prog="python -m buvc.cli._dds", description=dds.__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("echo", help="send back every message received (for tests)")
@@ -45,3 +45,7 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
         n = dds.echo(transport, count=args.count, lifetime=args.lifetime, parent_pid=parent)
         print(f"echoed {n}", file=out, flush=True)
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""``python -m buvc.runtime.world``: the world process of a distributed run, over DDS.
+"""``python -m buvc.cli._world``: the world process of a distributed run, over DDS.
 
 Started by ``buvc swarm`` (one per run), or by hand on the operator's machine; see
 :mod:`buvc.runtime.swarm`. The command line is parsed here; the world itself is
@@ -27,7 +27,7 @@ def progress_printer(every: int = 50):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m buvc.runtime.world``: a world process over Cyclone DDS.
+    """``python -m buvc.cli._world``: a world process over Cyclone DDS.
 
     Prints the run's summary as one JSON line on stdout; bad arguments give one error
     line on stderr and exit status 2; agents not discovered in time give status 1.
@@ -40,7 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..runtime.swarm import serve_world
     from ..runtime.world import World
 
-    parser = argparse.ArgumentParser(prog="python -m buvc.runtime.world",
+    parser = argparse.ArgumentParser(prog="python -m buvc.cli._world",
                                      description="The world of a distributed buvc run.")
     parser.add_argument("scenario")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
@@ -134,3 +134,7 @@ def _check_args(args, scenario) -> None:
     for (x, y), _ in args.join:
         if not scenario.environment.contains([x], [y])[0]:
             raise ValueError(f"argument --join: ({x:g}, {y:g}) is not in the free space")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -21,7 +21,7 @@ Configuration is applied with :class:`cyclonedds.domain.Domain` (``config=`` bel
 through the ``CYCLONEDDS_URI`` environment variable, so it affects only this process's
 domain and is not inherited by child processes.
 
-Run ``python -m buvc.comms.dds echo --domain 42`` for a process that sends back every
+Run ``python -m buvc.cli._dds echo --domain 42`` for a process that sends back every
 message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
 """
 
@@ -578,8 +578,3 @@ def echo(
                 return echoed
     return echoed
 
-
-if __name__ == "__main__":  # ``python -m buvc.comms.dds``: parsed in buvc.cli._dds
-    from ..cli._dds import main
-
-    raise SystemExit(main())

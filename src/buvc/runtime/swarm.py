@@ -4,10 +4,10 @@ process's lock-step loop (:func:`serve_world`). The command lines are parsed in
 :mod:`buvc.cli` (``swarm``, ``agent``, and :mod:`buvc.cli._world` for the world process).
 
 The children are ordinary commands, so the same run can be spread over machines by
-hand (``python -m buvc.runtime.world`` on the operator's laptop, ``buvc agent --id I``
+hand (``python -m buvc.cli._world`` on the operator's laptop, ``buvc agent --id I``
 on each robot)::
 
-    python -m buvc.runtime.world SCENARIO --domain D --config C --namespace NS ...
+    python -m buvc.cli._world SCENARIO --domain D --config C --namespace NS ...
     python -m buvc agent --id I SCENARIO --domain D --config C --namespace NS ...
 
 Each child runs in its own session (so a Ctrl-C on the terminal reaches only
@@ -114,7 +114,7 @@ class SwarmPlan:
 
     def world_argv(self) -> list[str]:
         """The world's command line."""
-        argv = [self.python, "-m", "buvc.runtime.world", *self._common(),
+        argv = [self.python, "-m", "buvc.cli._world", *self._common(),
                 "--agents", str(self.agents), "--seed", str(self.seed),
                 "--noise", repr(self.noise), "--orphan-exit"]
         for i, t in self.kills:

@@ -20,7 +20,7 @@ motion for ``STALL_ITERATIONS`` steps. The result is a :class:`~buvc.result.Swar
 a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
 the series and ``null`` in ``metrics.json``).
 
-``python -m buvc.runtime.world SCENARIO --domain D ...`` runs a world over Cyclone DDS
+``python -m buvc.cli._world SCENARIO --domain D ...`` runs a world over Cyclone DDS
 (``buvc swarm`` starts it; the loop is :func:`buvc.runtime.swarm.serve_world`, the
 command line :mod:`buvc.cli._world`).
 """
@@ -349,8 +349,3 @@ class World:
         assert isinstance(result, SwarmResult)  # the record is masked
         return result
 
-
-if __name__ == "__main__":  # ``python -m buvc.runtime.world``: parsed in buvc.cli._world
-    from ..cli._world import main
-
-    raise SystemExit(main())
