@@ -171,7 +171,7 @@ def test_close_survives_a_reader_that_never_acknowledges():
     from buvc.comms.messages import Control
 
     domain, ns = pid_domain_id(), f"acks{os.getpid()}"
-    echo = subprocess.Popen([sys.executable, "-m", "buvc.comms.dds", "echo", "--domain",
+    echo = subprocess.Popen([sys.executable, "-m", "buvc.cli._dds", "echo", "--domain",
                              str(domain), "--namespace", ns, "--lifetime", "30"],
                             stdout=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": SRC})

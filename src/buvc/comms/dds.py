@@ -7,7 +7,7 @@ on the same domain see them (``docs/dds.md``). The quality of service of each to
 :mod:`buvc.comms.dds_qos`; the configurations and domain ids, :mod:`buvc.comms.dds_config`
 (both re-exported here).
 
-Run ``python -m buvc.comms.dds echo --domain 42`` for a process that sends back every
+Run ``python -m buvc.cli._dds echo --domain 42`` for a process that sends back every
 message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
 """
 
@@ -409,8 +409,3 @@ def echo(
                 return echoed
     return echoed
 
-
-if __name__ == "__main__":  # ``python -m buvc.comms.dds``: parsed in buvc.cli._dds
-    from ..cli._dds import main
-
-    raise SystemExit(main())
