@@ -175,7 +175,7 @@ def test_one_robot_cell_equals_its_row_of_the_partition():
 @pytest.mark.parametrize("compiled", [True, False])
 def test_neighbour_search_matches_all_pairs_for_many_robots(rc, compiled, monkeypatch):
     if not compiled:
-        monkeypatch.setattr(kernels, "available", lambda: False)
+        monkeypatch.setattr(kernels, "chosen", kernels.numpy_kernels)
     rng = np.random.default_rng(7)
     p = rng.uniform(0, 100, (400, 2))
     r = rng.uniform(0, 0.3, 400)
@@ -226,14 +226,17 @@ def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
 
 
 @pytest.mark.skipif(not kernels.available(), reason="compiled kernels not built")
-@pytest.mark.parametrize("kind,rc", [("voronoi", None), ("buvc", None), ("buvc", 2.0)])
-def test_compiled_kernels_equal_the_numpy_code(kind, rc, monkeypatch):
-    """The C loops and the numpy code compute the same cells and sums."""
+@pytest.mark.parametrize("kind,rc,vis", [("voronoi", None, False), ("buvc", None, False),
+                                         ("buvc", 2.0, False), ("buvc", None, True),
+                                         ("buvc", 2.0, True)])
+def test_compiled_kernels_equal_the_numpy_code(kind, rc, vis, monkeypatch):
+    """The C loops and the numpy code compute the same cells and sums (shadows too)."""
     eng = ENGINES["obstacles"]
     team = random_team(11, 12, eng.environment, lam_max=1.0)
-    cells = CellSettings(kind=kind, communication_range=rc)
+    cells = CellSettings(kind=kind, communication_range=rc, visibility=vis)
     fast = eng.partition(team, cells)
-    monkeypatch.setattr(kernels, "available", lambda: False)
+    monkeypatch.setattr(kernels, "chosen", kernels.numpy_kernels)
+    assert not kernels.available()
     slow = eng.partition(team, cells)
     np.testing.assert_allclose(fast.areas, slow.areas, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast.masses, slow.masses, rtol=1e-12, atol=1e-12)

@@ -1,14 +1,16 @@
 /*
  * Compiled inner loops of the grid engine (optional; buvc falls back to numpy).
  *
- * Two plain C functions, called through ctypes (see kernels.py):
+ * Plain C functions, called through ctypes (buvc.kernels chooses them or numpy):
  *   buvc_clip_cells  - each robot's convex cell: its box clipped by one BUVC
  *                      half-plane per neighbour (Sutherland-Hodgman);
  *   buvc_row_sums    - each cell's (count, sum rho, sum x rho, sum y rho,
- *                      sum rho |q|^2) from the per-row prefix sums.
- * They follow the numpy code in cells.py and grid.py rule for rule (the same
- * half-plane offsets, the same half-open rows and columns), and the tests
- * compare the two.
+ *                      sum rho |q|^2) from the per-row prefix sums, less the
+ *                      points its robot cannot see (visibility);
+ *   buvc_cut_candidates - the cut certificate's search.
+ * They follow the numpy code in cells.py, grid.py and shadows.py rule for rule
+ * (the same half-plane offsets, the same half-open rows and columns, the same
+ * order of sums), and the tests compare the two. buvc.kernels chooses which runs.
  *
  * The file is also a (trivial) Python extension module so that setuptools
  * builds it and it installs next to the package.
@@ -93,21 +95,82 @@ static int64_t clampi(double x, int64_t lo, int64_t hi)
     return (int64_t)x;
 }
 
+/* min / max that propagate NaN, as numpy's min / max reductions do */
+static double nan_min(double a, double b) { return (isnan(a) || isnan(b)) ? NAN : (b < a ? b : a); }
+static double nan_max(double a, double b) { return (isnan(a) || isnan(b)) ? NAN : (b > a ? b : a); }
+
+/* A column bound from x (numpy: ceil((x - x0) / h - 0.5), nan_to_num, clip to [k0, k1]). */
+static double column(double x, double x0, double h, double k0, double k1)
+{
+    double c = ceil((x - x0) / h - 0.5);
+    if (isnan(c)) c = k0;
+    else if (isinf(c)) c = c > 0 ? k1 : k0;
+    return c < k0 ? k0 : (c > k1 ? k1 : c);
+}
+
+/*
+ * The shadowed part of row interval [k0, k1) at ordinate y (shadows.shadow_pieces):
+ * each blocker's three half-planes a.q <= b meet the row in one column range; the
+ * ranges, sorted by start (stably), are made disjoint by a sweep. Adds the prefix
+ * sums of the pieces, blocker by blocker, to hidden[5].
+ */
+static void row_shadows(int64_t nb, const double *planes, const int64_t *valid, double y,
+                        int64_t k0, int64_t k1, double x0, double h, const double *prow,
+                        double *c0, double *c1, int64_t *order, double *hidden)
+{
+    double kk0 = (double)k0, kk1 = (double)k1;
+    for (int64_t b = 0; b < nb; b++) {
+        const double *pl = planes + 9 * b;
+        double lo = -INFINITY, hi = INFINITY;
+        int none = !valid[b];
+        for (int q = 0; q < 3; q++) {
+            double ax = pl[3 * q], ay = pl[3 * q + 1], rhs = pl[3 * q + 2] - ay * y;
+            if (ax > 0) hi = nan_min(hi, rhs / ax);
+            else if (ax < 0) lo = nan_max(lo, rhs / ax);
+            else if (ax == 0 && rhs < 0) none = 1; /* horizontal: holds for no point */
+        }
+        double a = column(lo, x0, h, kk0, kk1), e = column(hi, x0, h, kk0, kk1);
+        if (none || e <= a) a = e = kk0;
+        c0[b] = a; c1[b] = e;
+        int64_t at = b; /* stable insertion by start */
+        while (at > 0 && (int64_t)c0[order[at - 1]] > (int64_t)a) { order[at] = order[at - 1]; at--; }
+        order[at] = b;
+    }
+    int64_t covered = k0;
+    double row[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int64_t t = 0; t < nb; t++) {
+        int64_t b = order[t], s0 = (int64_t)c0[b], s1 = (int64_t)c1[b];
+        int64_t start = s0 > covered ? s0 : covered, end = s1 > covered ? s1 : covered;
+        const double *p0 = prow + start * 5, *p1 = prow + end * 5;
+        for (int q = 0; q < 5; q++) row[q] += p1[q] - p0[q];
+        if (s1 > covered) covered = s1;
+    }
+    for (int q = 0; q < 5; q++) hidden[q] += row[q];
+}
+
 /*
  * Sums over each cell's grid points: rows [j0, j1) from the polygon's (and the
  * range disc's) y-extent, each row's [k0, k1) from the polygon's rising
  * (right) and falling (left) edges and the disc. prefix is (ny, nx + 1, 5).
+ * With nb > 0 blockers per robot (planes (m, nb, 3, 3), valid (m, nb)), the
+ * points a robot cannot see are left out (grid.row_sums_numpy's order of sums).
  */
 void buvc_row_sums(int64_t m, int64_t cap, const double *v, const int64_t *c,
                    const double *centre, const double *range, double x0, double y0, double h,
-                   int64_t nx, int64_t ny, const double *prefix, double *sums)
+                   int64_t nx, int64_t ny, const double *prefix, int64_t nb,
+                   const double *planes, const int64_t *valid, double *sums)
 {
     double *xl = malloc(sizeof(double) * (ny + 1)), *xr = malloc(sizeof(double) * (ny + 1));
+    double *c0 = malloc(sizeof(double) * (nb + 1)), *c1 = malloc(sizeof(double) * (nb + 1));
+    int64_t *order = malloc(sizeof(int64_t) * (nb + 1));
     for (int64_t r = 0; r < m; r++) {
         double *out = sums + 5 * r;
         for (int q = 0; q < 5; q++) out[q] = 0.0;
         int64_t cnt = c[r];
         if (cnt == 0) continue;
+        int shade = 0;
+        for (int64_t b = 0; b < nb; b++) shade |= valid[r * nb + b] != 0;
+        double hidden[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
         const double *vr = v + r * cap * 2;
         double lo = INFINITY, hi = -INFINITY;
         for (int64_t q = 0; q < cnt; q++) {
@@ -151,12 +214,17 @@ void buvc_row_sums(int64_t m, int64_t cap, const double *v, const int64_t *c,
             int64_t k0 = clampi(ceil((a - x0) / h - 0.5), 0, nx);
             int64_t k1 = clampi(ceil((b - x0) / h - 0.5), 0, nx);
             if (k1 <= k0) continue;
-            const double *p0 = prefix + (j * (nx + 1) + k0) * 5;
-            const double *p1 = prefix + (j * (nx + 1) + k1) * 5;
+            const double *prow = prefix + j * (nx + 1) * 5;
+            const double *p0 = prow + k0 * 5, *p1 = prow + k1 * 5;
             for (int q = 0; q < 5; q++) out[q] += p1[q] - p0[q];
+            if (shade)
+                row_shadows(nb, planes + r * nb * 9, valid + r * nb, y0 + (j + 0.5) * h, k0, k1,
+                            x0, h, prow, c0, c1, order, hidden);
         }
+        if (shade)
+            for (int q = 0; q < 5; q++) out[q] -= hidden[q];
     }
-    free(xl); free(xr);
+    free(xl); free(xr); free(c0); free(c1); free(order);
 }
 
 /*

@@ -28,7 +28,7 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 from . import kernels
 
 BOX = -1  # edge source: the region's bounding box
-FIRST = 6  # neighbours clipped (numpy path) before the certificate asks for more
+FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
 
 
 def pair_weight(pi, pj, ri, rj, li, lj):
@@ -120,8 +120,8 @@ class ConvexCells:
         return lo, hi
 
 
-def _intruders(cc, rows, tree, positions, radii, lambdas, who, used, sigma, r_max, rc,
-               batch: int = 8):
+def intruders(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, tree,
+              batch: int = 8):
     """For each cell in ``rows``, up to ``batch`` unused robots that cut it.
 
     Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
@@ -132,7 +132,9 @@ def _intruders(cc, rows, tree, positions, radii, lambdas, who, used, sigma, r_ma
     robots in those balls, the exact test keeps those that really cut, and the
     caller clips by the nearest of them and asks again until none is left.
 
-    Returns an ``(len(rows), batch)`` table of robot indices, -1 padded.
+    ``tree`` is a KD-tree over ``positions`` (:func:`kd_tree`). Returns an
+    ``(len(rows), batch)`` table of robot indices, -1 padded. This is the numpy
+    cut certificate; :func:`buvc.kernels.chosen` may run the compiled one instead.
     """
     n = len(positions)
     m = len(rows)
@@ -174,6 +176,11 @@ def _intruders(cc, rows, tree, positions, radii, lambdas, who, used, sigma, r_ma
     table = np.full((m, batch), -1, dtype=np.int64)
     table[row_u[keep], rank[keep]] = j_u[keep]
     return table
+
+
+def kd_tree(positions, tree: cKDTree | None = None) -> cKDTree:
+    """``tree``, or a KD-tree over ``positions`` (the numpy certificate's index)."""
+    return cKDTree(positions) if tree is None else tree
 
 
 def _segment_point_distance(a, b, p):
@@ -251,11 +258,10 @@ def clip_polygons(vertices, counts, sources, a, b, valid, source):
 def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
     """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
 
-    The one clipping routine (the compiled kernel when available, else
-    :func:`clip_polygons` one column at a time): polygon ``r`` is cut by the
-    half-plane of robot ``who[r]`` from each neighbour ``table[r, k]`` (-1: none),
-    in column order, with the half-planes of :func:`halfplanes` for these
-    ``radii`` and ``lambdas``.
+    The one clipping routine (:func:`buvc.kernels.chosen` runs it compiled or as
+    :func:`clip_columns`): polygon ``r`` is cut by the half-plane of robot ``who[r]``
+    from each neighbour ``table[r, k]`` (-1: none), in column order, with the
+    half-planes of :func:`halfplanes` for these ``radii`` and ``lambdas``.
 
     Returns new ``(vertices, counts, sources)``, trimmed to the widest polygon.
     """
@@ -263,9 +269,13 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     table = np.asarray(table, dtype=np.int64).reshape(len(who), -1)
     if not table.shape[1]:
         return vertices, counts, sources
-    if kernels.available():
-        return kernels.clip_cells(positions, radii, lambdas, who, table, vertices, sources,
-                                  counts)
+    return kernels.chosen().clip_cells(positions, radii, lambdas, who, table, vertices, counts,
+                                       sources)
+
+
+def clip_columns(positions, radii, lambdas, who, table, vertices, counts, sources):
+    """The numpy :func:`clip_cells`: :func:`clip_polygons` one column of ``table`` at a
+    time (``who`` and ``table`` int64, ``table`` ``(len(who), k)``)."""
     a, b, valid = halfplanes(
         positions, radii, lambdas, np.repeat(who[:, None], table.shape[1], 1), table
     )
@@ -367,8 +377,6 @@ def convex_cells(
     lambdas = np.broadcast_to(np.asarray(lambdas, float), (n,))
     who = np.arange(n) if who is None else np.asarray(who, dtype=np.int64)
     rng = np.full(n, np.inf) if ranges is None else np.asarray(ranges, float)
-    if tree is None and n > 1:
-        tree = cKDTree(positions)
     r_max = float(radii.max(initial=0.0))
     l_max = float(lambdas.max(initial=0.0))
     # Per-robot ranges r_c,i: neighbours are the pairs within min(r_c,i, r_c,j);
@@ -389,9 +397,11 @@ def convex_cells(
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
     exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and not per_robot
-    if not exhaustive and nb.shape[1] > FIRST and not kernels.available():
+    loops = kernels.chosen()
+    first = loops.first_neighbours
+    if not exhaustive and first is not None and nb.shape[1] > first:
         # The nearest few cut most; the certificate below brings in the rest.
-        nb = nb[:, :FIRST]
+        nb = nb[:, :first]
     v, c, s = clip_cells(positions, radii, lambdas, who, nb, *box_cells(bounds, len(who)))
     cc = ConvexCells(positions[who], v, c, s, rng[who], table)
     if exhaustive:
@@ -400,16 +410,10 @@ def convex_cells(
     sigma = 1 + (l_i - l_max) / 2
     todo = np.flatnonzero(c > 0)
     used = np.concatenate([who[todo, None], nb[todo]], axis=1)
-    grid = kernels.bucket_grid(positions) if kernels.available() and len(todo) else None
+    index = loops.neighbour_index(positions, tree) if len(todo) else None
     while len(todo):
-        if grid is not None:
-            table = kernels.cut_candidates(
-                cc, todo, positions, radii, lambdas, who, used, sigma, r_max, rc, grid
-            )
-        else:
-            table = _intruders(
-                cc, todo, tree, positions, radii, lambdas, who, used, sigma, r_max, rc
-            )
+        table = loops.cut_candidates(cc, todo, positions, radii, lambdas, who, used, sigma,
+                                     r_max, rc, index)
         keep = table[:, 0] >= 0
         todo, table, used = todo[keep], table[keep], used[keep]
         if not len(todo):
@@ -458,7 +462,7 @@ def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, boo
         exhaustive = k == n - 1
         if n == 1:
             return np.zeros((m, 0), dtype=np.int64), True, False
-        _, nb = tree.query(positions[who], k=k + 1)
+        _, nb = kd_tree(positions, tree).query(positions[who], k=k + 1)
         nb = nb.reshape(m, -1)
         nb = np.where((nb == who[:, None]) | (nb >= n), -1, nb)
     dist = np.hypot(*(positions[np.maximum(nb, 0)] - positions[who][:, None]).transpose(2, 0, 1))

@@ -53,7 +53,7 @@ class Polygon:
     def rings(self) -> tuple[np.ndarray, ...]:
         return (self.exterior, *self.holes)
 
-    @property
+    @cached_property
     def is_rectangle(self) -> bool:
         e = self.exterior
         if self.holes or len(e) != 4:
@@ -77,6 +77,10 @@ def _open_ring(ring) -> np.ndarray:
 class Environment:
     """A coverage region with static obstacles.
 
+    It is immutable, so what depends only on the world (bounds, boundary edges and
+    circles, the ray-cast walls, the boundary's pieces) is computed on first use and
+    kept: a run never recomputes it per iteration.
+
     Examples
     --------
     >>> env = Environment(Polygon.rectangle(0, 0, 5, 5), (Circle((2.5, 3.0), 0.6),))
@@ -89,7 +93,7 @@ class Environment:
     region: Polygon
     obstacles: tuple[Shape, ...] = field(default=())
 
-    @property
+    @cached_property
     def bounds(self) -> tuple[float, float, float, float]:
         e = self.region.exterior
         return (
@@ -99,7 +103,7 @@ class Environment:
             float(e[:, 1].max()),
         )
 
-    @property
+    @cached_property
     def size(self) -> float:
         """The larger side of the bounding box: the region's length scale."""
         xmin, ymin, xmax, ymax = self.bounds
@@ -113,7 +117,7 @@ class Environment:
             geom = geom.difference(shapely.union_all([o.to_shapely() for o in self.obstacles]))
         return geom
 
-    @property
+    @cached_property
     def free_area(self) -> float:
         """Area of F with circles exact (polygon obstacles assumed disjoint)."""
         area = self.region.to_shapely().area
@@ -124,7 +128,7 @@ class Environment:
             area -= np.pi * c.radius**2
         return float(area)
 
-    @property
+    @cached_property
     def circles_list(self) -> tuple[Circle, ...]:
         return tuple(o for o in self.obstacles if isinstance(o, Circle))
 
@@ -156,6 +160,14 @@ class Environment:
         from .motion import Walls
 
         return Walls.of(self)
+
+    @cached_property
+    def boundary_parts(self):
+        """The connected pieces of the boundary (:func:`buvc.virtual_centroid.boundary_parts`),
+        built once."""
+        from .virtual_centroid import split_boundary
+
+        return split_boundary(self)
 
     @cached_property
     def _region_prepared(self):

@@ -250,46 +250,69 @@ class GridEngine:
         return xl, xr
 
     def integrate(self, cc: ConvexCells, visibility: bool, labels: bool):
-        """Per robot ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``."""
-        shading = visibility and (len(self.seg_a) or len(self.circle_r))
-        if kernels.available() and not labels and not shading:
-            return kernels.row_sums(cc, self), None
-        robot, row, k0, k1 = self.rows(cc)
-        base = row * (self.nx + 1)
-        vals = self.prefix[base + k1] - self.prefix[base + k0]
-        sums = np.zeros((cc.n, 5))
-        _group_sum(sums, robot, vals)
-        lab = np.full((self.ny, self.nx), -1, dtype=np.int32) if labels else None
-        if lab is not None:
-            _fill_labels(lab, robot, row, k0, k1, self.free)
-        if shading:
-            self._subtract_shadows(cc, sums, lab, robot, row, k0, k1)
-        return sums, lab
+        """Per robot ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``, and the
+        ``labels`` raster when asked (``None`` otherwise).
 
-    def _subtract_shadows(self, cc, sums, lab, robot, row, k0, k1) -> None:
-        """Remove from each cell the points its robot cannot see (in place)."""
+        The sums come from :func:`buvc.kernels.chosen` (compiled or
+        :func:`row_sums_numpy`); the raster, for plots, from the numpy rows.
+        """
+        shadows = self.shadows(cc) if visibility else None
+        sums = kernels.chosen().row_sums(self, cc, shadows)
+        return sums, (self.labels(cc, shadows) if labels else None)
+
+    def shadows(self, cc: ConvexCells):
+        """``(planes, valid)`` of the blockers within each cell's reach
+        (:func:`buvc.shadows.shadow_halfplanes`), or ``None`` when none can hide a point."""
+        if not (len(self.seg_a) or len(self.circle_r)):
+            return None
         table = blocker_table(
             cc.positions, cc.radius(), self.seg_a, self.seg_b, self.circle_c, self.circle_r
         )
         if table.shape[1] == 0:
-            return
-        hit = (table >= 0).any(axis=1) & (cc.counts > 0)
-        pair = np.flatnonzero(hit[robot])
-        if not len(pair):
-            return
+            return None
         planes, valid = shadow_halfplanes(
             cc.positions, table, self.seg_a, self.seg_b, self.circle_c, self.circle_r
         )
-        r = robot[pair]
-        y = self.y0 + (row[pair] + 0.5) * self.h
-        s0, s1 = shadow_pieces(y, k0[pair], k1[pair], planes[r], valid[r], self.x0, self.h)
-        base = (row[pair] * (self.nx + 1))[:, None]
-        hidden = (self.prefix[base + s1] - self.prefix[base + s0]).sum(axis=1)
-        _group_sum(sums, r, -hidden)
-        if lab is not None:
+        return planes, valid & (cc.counts > 0)[:, None]
+
+    def labels(self, cc: ConvexCells, shadows=None) -> np.ndarray:
+        """The ``(ny, nx)`` raster of each free grid point's robot (-1: none or hidden)."""
+        robot, row, k0, k1 = self.rows(cc)
+        lab = np.full((self.ny, self.nx), -1, dtype=np.int32)
+        _fill_labels(lab, robot, row, k0, k1, self.free)
+        if shadows is not None:
+            pair, s0, s1 = _hidden_pieces(self, robot, row, k0, k1, shadows)
             keep = s1 > s0
             pr = np.broadcast_to(row[pair][:, None], s0.shape)[keep]
             _clear_labels(lab, pr, s0[keep], s1[keep])
+        return lab
+
+
+def row_sums_numpy(engine: GridEngine, cc: ConvexCells, shadows=None) -> np.ndarray:
+    """The numpy row sums of :class:`buvc.kernels.Kernels`: each cell's rows
+    (:meth:`GridEngine.rows`) from the prefix sums, less its shadows' pieces."""
+    robot, row, k0, k1 = engine.rows(cc)
+    base = row * (engine.nx + 1)
+    vals = engine.prefix[base + k1] - engine.prefix[base + k0]
+    sums = np.zeros((cc.n, 5))
+    _group_sum(sums, robot, vals)
+    if shadows is not None:
+        pair, s0, s1 = _hidden_pieces(engine, robot, row, k0, k1, shadows)
+        base = (row[pair] * (engine.nx + 1))[:, None]
+        hidden = (engine.prefix[base + s1] - engine.prefix[base + s0]).sum(axis=1)
+        _group_sum(sums, robot[pair], -hidden)
+    return sums
+
+
+def _hidden_pieces(engine: GridEngine, robot, row, k0, k1, shadows):
+    """The rows (indices into ``robot``) of robots with a blocker, and each row's
+    disjoint shadowed column ranges (:func:`buvc.shadows.shadow_pieces`)."""
+    planes, valid = shadows
+    pair = np.flatnonzero(valid.any(axis=1)[robot])
+    r = robot[pair]
+    y = engine.y0 + (row[pair] + 0.5) * engine.h
+    s0, s1 = shadow_pieces(y, k0[pair], k1[pair], planes[r], valid[r], engine.x0, engine.h)
+    return pair, s0, s1
 
 
 def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float, origin=(0.0, 0.0)):

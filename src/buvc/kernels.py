@@ -1,16 +1,37 @@
-"""Optional compiled kernels for the grid engine's inner loops.
+"""The grid engine's inner loops, compiled or numpy: the one place that chooses.
 
-``buvc._kernels`` is a small C file built at install time (``setup.py``,
-``optional=True``: without a compiler buvc still installs and uses numpy).
-Its two functions are called through ctypes. Set ``BUVC_NO_KERNELS=1`` to force
-the numpy code, which the tests compare with the kernels.
+Three loops carry a partition's work: clipping each convex cell by its
+neighbours' half-planes, summing each cell's grid rows (less the shadows, with
+visibility), and the cut certificate that finds the robots still cutting a cell.
+Each exists twice with the same contract:
+
+* in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
+  ``optional=True``: without a compiler buvc still installs), called through
+  ctypes;
+* in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
+  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`): the reference
+  the tests compare the C with.
+
+:func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
+they are built and ``BUVC_NO_KERNELS`` is not set, else :data:`NUMPY`. Every caller
+goes through it; nothing else asks whether C is there.
+
+Examples
+--------
+>>> chosen().name in ("c", "numpy")
+True
+>>> numpy_kernels().name, numpy_kernels().first_neighbours
+('numpy', 6)
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -20,10 +41,42 @@ _i64 = ctypes.c_int64
 _f64 = ctypes.c_double
 
 
+@dataclass(frozen=True)
+class Kernels:
+    """One implementation of the inner loops (all functions have one contract).
+
+    Attributes
+    ----------
+    name
+        ``"c"`` or ``"numpy"``.
+    clip_cells
+        ``(positions, radii, lambdas, who, table, vertices, counts, sources) ->
+        (vertices, counts, sources)``: :func:`buvc.cells.clip_cells`.
+    row_sums
+        ``(engine, cells, shadows) -> (m, 5)`` per cell ``(count, sum rho, sum x rho,
+        sum y rho, sum rho |q|^2)`` over its grid rows; ``shadows`` is ``None`` or the
+        ``(planes, valid)`` of :func:`buvc.shadows.shadow_halfplanes`, whose points
+        are left out.
+    neighbour_index
+        ``(positions, tree) -> index``: what ``cut_candidates`` searches.
+    cut_candidates
+        ``(cells, rows, positions, radii, lambdas, who, used, sigma, r_max, rc,
+        index) -> (len(rows), batch)``: :func:`buvc.cells.intruders`.
+    first_neighbours
+        How many of a robot's nearest Delaunay neighbours to clip by before the
+        certificate asks for more (``None``: all of them; cheap in C).
+    """
+
+    name: str
+    clip_cells: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]
+    row_sums: Callable[..., np.ndarray]
+    neighbour_index: Callable[..., Any]
+    cut_candidates: Callable[..., np.ndarray]
+    first_neighbours: int | None
+
+
 @lru_cache(maxsize=1)
 def _library():
-    if os.environ.get("BUVC_NO_KERNELS"):
-        return None
     try:
         from . import _kernels
     except ImportError:
@@ -32,7 +85,7 @@ def _library():
     lib.buvc_clip_cells.argtypes = [_i64, _i64, _i64, _D, _D, _D, _I, _I, _D, _I, _I]
     lib.buvc_clip_cells.restype = None
     lib.buvc_row_sums.argtypes = [_i64, _i64, _D, _I, _D, _D, _f64, _f64, _f64, _i64, _i64,
-                                  _D, _D]
+                                  _D, _i64, _D, _I, _D]
     lib.buvc_row_sums.restype = None
     lib.buvc_cut_candidates.argtypes = [_i64, _I, _i64, _D, _I, _D, _D, _D, _I, _i64, _I, _D,
                                         _f64, _f64, _i64, _i64, _f64, _f64, _f64, _I, _I, _i64,
@@ -41,55 +94,81 @@ def _library():
     return lib
 
 
+@lru_cache(maxsize=1)
+def numpy_kernels() -> Kernels:
+    """The numpy loops (always there)."""
+    from .cells import FIRST, clip_columns, intruders, kd_tree
+    from .grid import row_sums_numpy
+
+    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, FIRST)
+
+
+@lru_cache(maxsize=1)
+def compiled_kernels() -> Kernels | None:
+    """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
+    if _library() is None:
+        return None
+    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, None)
+
+
+@lru_cache(maxsize=1)
+def chosen() -> Kernels:
+    """The loops every caller uses: compiled when built, unless ``BUVC_NO_KERNELS`` is set."""
+    fast = None if os.environ.get("BUVC_NO_KERNELS") else compiled_kernels()
+    return numpy_kernels() if fast is None else fast
+
+
 def available() -> bool:
     """Whether the compiled kernels are in use."""
-    return _library() is not None
+    return chosen().name == "c"
 
 
-def clip_cells(positions, radii, lambdas, who, nbrs, vertices, sources, counts):
-    """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
+def _f(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
-    Same contract as the numpy path of :func:`buvc.cells.clip_cells`; returns
-    new ``(vertices, counts, sources)`` trimmed to the widest polygon.
-    """
+
+def _i(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
+    """The compiled :func:`buvc.cells.clip_columns` (same arguments, same result)."""
     lib = _library()
-    m, k = nbrs.shape
+    m, k = table.shape
     cap = vertices.shape[1] + k + 1
     v = np.zeros((m, cap, 2))
     v[:, : vertices.shape[1]] = vertices
     s = np.full((m, cap), -1, dtype=np.int64)
     s[:, : sources.shape[1]] = sources
-    c = np.ascontiguousarray(counts, dtype=np.int64).copy()
-    lib.buvc_clip_cells(
-        m, k, cap, np.ascontiguousarray(positions, dtype=np.float64),
-        np.ascontiguousarray(radii, dtype=np.float64),
-        np.ascontiguousarray(lambdas, dtype=np.float64),
-        np.ascontiguousarray(who, dtype=np.int64), np.ascontiguousarray(nbrs, dtype=np.int64),
-        v, s, c,
-    )
+    c = _i(counts).copy()
+    lib.buvc_clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table),
+                        v, s, c)
     width = max(int(c.max(initial=0)), 1)
     return v[:, :width], c, s[:, :width]
 
 
-def row_sums(cc, grid) -> np.ndarray:
-    """Per cell ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)`` over its grid rows."""
+def row_sums(grid, cc, shadows=None) -> np.ndarray:
+    """The compiled :func:`buvc.grid.row_sums_numpy` (same arguments, same result)."""
     lib = _library()
     m = cc.n
-    v = np.ascontiguousarray(cc.vertices, dtype=np.float64)
+    v = _f(cc.vertices)
     sums = np.zeros((m, 5))
+    if shadows is None:
+        planes, valid = np.zeros((m, 0, 3, 3)), np.zeros((m, 0), dtype=np.int64)
+    else:
+        planes, valid = shadows
     lib.buvc_row_sums(
-        m, v.shape[1], v, np.ascontiguousarray(cc.counts, dtype=np.int64),
-        np.ascontiguousarray(cc.positions, dtype=np.float64),
-        np.ascontiguousarray(cc.ranges, dtype=np.float64), grid.x0, grid.y0, grid.h,
-        grid.nx, grid.ny, grid.prefix, sums,
+        m, v.shape[1], v, _i(cc.counts), _f(cc.positions), _f(cc.ranges), grid.x0, grid.y0,
+        grid.h, grid.nx, grid.ny, grid.prefix, planes.shape[1], _f(planes), _i(valid), sums,
     )
     return sums
 
 
-def bucket_grid(positions: np.ndarray) -> tuple:
+def bucket_index(positions: np.ndarray, tree=None) -> tuple:
     """Robots sorted into square buckets about one mean spacing wide.
 
-    Returns ``(gx, gy, x0, y0, side, starts, items)`` for :func:`cut_candidates`.
+    Returns ``(gx, gy, x0, y0, side, starts, items)`` for :func:`cut_candidates`
+    (``tree`` is not needed).
     """
     p = np.asarray(positions, dtype=np.float64)
     lo, hi = p.min(axis=0), p.max(axis=0)
@@ -105,21 +184,16 @@ def bucket_grid(positions: np.ndarray) -> tuple:
     return gx, gy, float(lo[0]), float(lo[1]), float(side), starts, items
 
 
-def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, grid,
+def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index,
                    batch: int = 8) -> np.ndarray:
-    """The compiled :func:`buvc.cells._intruders`: an ``(len(rows), batch)`` table."""
+    """The compiled :func:`buvc.cells.intruders` over a :func:`bucket_index`."""
     lib = _library()
-    gx, gy, x0, y0, side, starts, items = grid
+    gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
-    v = np.ascontiguousarray(cc.vertices, dtype=np.float64)
+    v = _f(cc.vertices)
     lib.buvc_cut_candidates(
-        len(rows), np.ascontiguousarray(rows, dtype=np.int64), v.shape[1], v,
-        np.ascontiguousarray(cc.counts, dtype=np.int64),
-        np.ascontiguousarray(positions, dtype=np.float64),
-        np.ascontiguousarray(radii, dtype=np.float64),
-        np.ascontiguousarray(lambdas, dtype=np.float64), np.ascontiguousarray(who, np.int64),
-        used.shape[1], np.ascontiguousarray(used, dtype=np.int64),
-        np.ascontiguousarray(sigma, dtype=np.float64), float(r_max),
+        len(rows), _i(rows), v.shape[1], v, _i(cc.counts), _f(positions), _f(radii),
+        _f(lambdas), _i(who), used.shape[1], _i(used), _f(sigma), float(r_max),
         float(rc) if np.isfinite(rc) else 1e300, gx, gy, x0, y0, side, starts, items, batch,
         table,
     )

@@ -51,7 +51,37 @@ def load(name: str, overrides: Sequence[str] = ()) -> Scenario:
 
 
 def rank_correlation(x, y) -> float:
-    """Spearman's rank correlation of ``x`` and ``y`` (ties share their mean rank)."""
-    from scipy.stats import spearmanr
+    """Spearman's rank correlation of ``x`` and ``y`` (ties share their mean rank).
 
-    return float(spearmanr(np.asarray(x, float), np.asarray(y, float))[0])
+    The Pearson correlation of the ranks, as ``scipy.stats.spearmanr`` computes it
+    (``nan`` when either is constant), without importing ``scipy.stats`` (most of a
+    short run's start-up).
+
+    Examples
+    --------
+    >>> round(rank_correlation([1, 2, 3, 4], [1, 3, 2, 4]), 6)
+    0.8
+    """
+    a, b = mean_ranks(x), mean_ranks(y)
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(np.corrcoef(np.column_stack([a, b]), rowvar=False)[1, 0])
+
+
+def mean_ranks(values) -> np.ndarray:
+    """1-based ranks of ``values``, ties sharing their mean rank.
+
+    Examples
+    --------
+    >>> mean_ranks([3.0, 1.0, 3.0]).tolist()
+    [2.5, 1.0, 2.5]
+    """
+    v = np.asarray(values, float).ravel()
+    order = np.argsort(v, kind="mergesort")
+    s = v[order]
+    first = np.r_[True, s[1:] != s[:-1]]
+    dense = np.cumsum(first)  # 1-based group of each sorted value
+    ends = np.r_[np.flatnonzero(first), len(s)]  # groups' start offsets, then n
+    ranks = np.empty(len(v))
+    ranks[order] = 0.5 * (ends[dense] + ends[dense - 1] + 1)
+    return ranks

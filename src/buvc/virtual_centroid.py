@@ -40,13 +40,14 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import cast
 
 import numpy as np
 
 from .environment import Circle, Environment, Polygon
 from .geometry import point_segment_distance, polygon_edges
-from .motion import ray_cast
+from .motion import Walls, ray_cast
 
 PERPENDICULAR_DEG = 5.0  # a motion this close to the normal has no tangential sense
 
@@ -61,6 +62,11 @@ class BoundaryPart:
 
     segments: tuple[np.ndarray, np.ndarray]
     circles: tuple[np.ndarray, np.ndarray]
+
+    @cached_property
+    def walls(self) -> Walls:
+        """This piece prepared for ray casts, built once."""
+        return Walls.of(self)
 
     def nearest(self, p: np.ndarray) -> tuple[np.ndarray, float]:
         """The point of this piece closest to ``p`` and its distance."""
@@ -91,7 +97,24 @@ class Choice:
 
 
 def boundary_parts(env: Environment) -> tuple[BoundaryPart, ...]:
-    """The pieces of ``env``'s boundary: region rings, polygon rings, then circles."""
+    """The pieces of ``env``'s boundary: region rings, polygon rings, then circles.
+
+    They depend only on the world: an :class:`~buvc.environment.Environment` builds
+    them once (:func:`split_boundary`) and keeps them as ``env.boundary_parts``.
+
+    Examples
+    --------
+    >>> env = Environment(Polygon.rectangle(0, 0, 4, 4), (Circle((2.0, 2.0), 1.0),))
+    >>> parts = boundary_parts(env)
+    >>> len(parts), parts is boundary_parts(env)
+    (2, True)
+    """
+    parts = getattr(env, "boundary_parts", None)
+    return parts if isinstance(parts, tuple) else split_boundary(env)
+
+
+def split_boundary(env) -> tuple[BoundaryPart, ...]:
+    """:func:`boundary_parts` computed afresh (region rings, polygon rings, circles)."""
     empty = np.zeros((0, 2))
     no_circle = (empty, np.zeros(0))
     rings = list(env.region.rings)
