@@ -22,6 +22,9 @@
 #include <stdlib.h>
 
 #define BOX (-1)
+#define ABI 2 /* kernels.ABI: the functions' signatures; a stale build is not used */
+
+int64_t buvc_kernels_abi(void) { return ABI; }
 
 /* Clip polygon (vx, vy, vs)[0..cnt) by a.q <= b; result in (ox, oy, os). */
 static int64_t clip_one(const double *vx, const double *vy, const int64_t *vs, int64_t cnt,

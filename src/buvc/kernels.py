@@ -13,8 +13,10 @@ Each exists twice with the same contract:
   the tests compare the C with.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
-they are built and ``BUVC_NO_KERNELS`` is not set, else :data:`NUMPY`. Every caller
-goes through it; nothing else asks whether C is there.
+they are built (from these sources: a stale in-place build, whose ``ABI`` differs, is
+ignored; rebuild it with ``python setup.py build_ext --inplace``) and
+``BUVC_NO_KERNELS`` is not set, else :func:`numpy_kernels`. Every caller goes through
+it; nothing else asks whether C is there.
 
 Examples
 --------
@@ -35,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+ABI = 2  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 _D = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 _I = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
 _i64 = ctypes.c_int64
@@ -82,6 +85,12 @@ def _library():
     except ImportError:
         return None
     lib = ctypes.CDLL(_kernels.__file__)
+    try:  # a build from older sources (in-place, not rebuilt) has other signatures
+        lib.buvc_kernels_abi.restype = _i64
+        if lib.buvc_kernels_abi() != ABI:
+            return None
+    except AttributeError:
+        return None
     lib.buvc_clip_cells.argtypes = [_i64, _i64, _i64, _D, _D, _D, _I, _I, _D, _I, _I]
     lib.buvc_clip_cells.restype = None
     lib.buvc_row_sums.argtypes = [_i64, _i64, _D, _I, _D, _D, _f64, _f64, _f64, _i64, _i64,
