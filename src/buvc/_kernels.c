@@ -1,7 +1,8 @@
 /*
  * Compiled inner loops of the grid engine (optional; buvc falls back to numpy).
  *
- * Plain C functions, called through ctypes (buvc.kernels chooses them or numpy):
+ * Plain C functions, called from Python as _kernels.<name> (buvc.kernels chooses
+ * them or numpy):
  *   buvc_clip_cells  - each robot's convex cell: its box clipped by one BUVC
  *                      half-plane per neighbour (Sutherland-Hodgman);
  *   buvc_row_sums    - each cell's (count, sum rho, sum x rho, sum y rho,
@@ -9,22 +10,22 @@
  *                      points its robot cannot see (visibility);
  *   buvc_cut_candidates - the cut certificate's search.
  * They follow the numpy code in cells.py, grid.py and shadows.py rule for rule
- * (the same half-plane offsets, the same half-open rows and columns, the same
- * order of sums), and the tests compare the two. buvc.kernels chooses which runs.
+ * (the same half-plane offsets, the same half-open rows and columns; sums agree
+ * to rounding: numpy adds pairwise, these in row order), and the tests compare
+ * the two. buvc.kernels chooses which runs.
  *
- * The file is also a (trivial) Python extension module so that setuptools
- * builds it and it installs next to the package.
+ * The file is a Python extension module: its entry points take positional
+ * arguments, arrays through the buffer protocol (no ctypes marshalling).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define BOX (-1)
-#define ABI 2 /* kernels.ABI: the functions' signatures; a stale build is not used */
-
-int64_t buvc_kernels_abi(void) { return ABI; }
+#define ABI 3 /* kernels.ABI: the functions' signatures; a stale build is not used */
 
 /* Clip polygon (vx, vy, vs)[0..cnt) by a.q <= b; result in (ox, oy, os). */
 static int64_t clip_one(const double *vx, const double *vy, const int64_t *vs, int64_t cnt,
@@ -307,10 +308,100 @@ void buvc_cut_candidates(int64_t nrows, const int64_t *rows, int64_t cap, const 
     free(best_j); free(best_d);
 }
 
-static struct PyModuleDef kernels_module = {
-    PyModuleDef_HEAD_INIT, "_kernels",
-    "Compiled inner loops of the grid engine, called through ctypes (see buvc.kernels).",
-    -1, NULL,
+/* ---- the Python entry points: positional arguments, arrays by the buffer protocol ---- */
+
+typedef struct { Py_buffer b[24]; int n; } Views;
+
+/* The C-contiguous 8-byte buffer of array o (buvc.kernels passes float64 / int64 only). */
+static void *view(PyObject *o, Views *v, int writable)
+{
+    if (v->n >= 24) { PyErr_SetString(PyExc_RuntimeError, "_kernels: too many arrays"); return NULL; }
+    Py_buffer *b = &v->b[v->n];
+    if (PyObject_GetBuffer(o, b, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0)
+        return NULL;
+    v->n++;
+    if (b->itemsize != 8) {
+        PyErr_SetString(PyExc_TypeError, "_kernels: arrays must be float64 or int64");
+        return NULL;
+    }
+    return b->buf;
+}
+
+static void release(Views *v) { for (int i = 0; i < v->n; i++) PyBuffer_Release(&v->b[i]); }
+
+/* Arguments by kind: 'i' int64, 'd' double, 'D' / 'I' float64 / int64 array read,
+ * 'W' an array written. */
+typedef union { int64_t i; double d; void *p; } Arg;
+
+static int parse(PyObject *const *args, Py_ssize_t nargs, const char *kinds, Arg *out, Views *v)
+{
+    Py_ssize_t want = (Py_ssize_t)strlen(kinds);
+    if (nargs != want) {
+        PyErr_Format(PyExc_TypeError, "_kernels: %zd arguments, expected %zd", nargs, want);
+        return -1;
+    }
+    for (Py_ssize_t k = 0; k < nargs; k++) {
+        switch (kinds[k]) {
+        case 'i': out[k].i = PyLong_AsLongLong(args[k]); break;
+        case 'd': out[k].d = PyFloat_AsDouble(args[k]); break;
+        default: out[k].p = view(args[k], v, kinds[k] == 'W'); break;
+        }
+        if (PyErr_Occurred()) return -1;
+    }
+    return 0;
+}
+
+static PyObject *py_clip_cells(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Arg a[11]; Views v = {.n = 0};
+    if (parse(args, nargs, "iiiDDDIIWWW", a, &v) < 0) { release(&v); return NULL; }
+    buvc_clip_cells(a[0].i, a[1].i, a[2].i, a[3].p, a[4].p, a[5].p, a[6].p, a[7].p, a[8].p,
+                    a[9].p, a[10].p);
+    release(&v);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_row_sums(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Arg a[16]; Views v = {.n = 0};
+    if (parse(args, nargs, "iiDIDDdddiiDiDIW", a, &v) < 0) { release(&v); return NULL; }
+    buvc_row_sums(a[0].i, a[1].i, a[2].p, a[3].p, a[4].p, a[5].p, a[6].d, a[7].d, a[8].d,
+                  a[9].i, a[10].i, a[11].p, a[12].i, a[13].p, a[14].p, a[15].p);
+    release(&v);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_cut_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Arg a[23]; Views v = {.n = 0};
+    if (parse(args, nargs, "iIiDIDDDIiIDddiidddIIiW", a, &v) < 0) { release(&v); return NULL; }
+    buvc_cut_candidates(a[0].i, a[1].p, a[2].i, a[3].p, a[4].p, a[5].p, a[6].p, a[7].p,
+                        a[8].p, a[9].i, a[10].p, a[11].p, a[12].d, a[13].d, a[14].i, a[15].i,
+                        a[16].d, a[17].d, a[18].d, a[19].p, a[20].p, a[21].i, a[22].p);
+    release(&v);
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef kernels_methods[] = {
+    {"clip_cells", (PyCFunction)(void (*)(void))py_clip_cells, METH_FASTCALL,
+     "buvc_clip_cells(m, k, cap, pos, rad, lam, who, nb, v, s, c)"},
+    {"row_sums", (PyCFunction)(void (*)(void))py_row_sums, METH_FASTCALL,
+     "buvc_row_sums(m, cap, v, c, centre, range, x0, y0, h, nx, ny, prefix, nb, planes, "
+     "valid, sums)"},
+    {"cut_candidates", (PyCFunction)(void (*)(void))py_cut_candidates, METH_FASTCALL,
+     "buvc_cut_candidates(...), see the C function"},
+    {NULL, NULL, 0, NULL},
 };
 
-PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&kernels_module); }
+static struct PyModuleDef kernels_module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "Compiled inner loops of the grid engine (see buvc.kernels, which chooses them or numpy).",
+    -1, kernels_methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void)
+{
+    PyObject *m = PyModule_Create(&kernels_module);
+    if (m != NULL && PyModule_AddIntConstant(m, "ABI", ABI) < 0) { Py_DECREF(m); return NULL; }
+    return m;
+}

@@ -389,8 +389,8 @@ def convex_cells(
     if delaunay is not None and every and link is None:
         nb, exhaustive, from_delaunay = np.asarray(delaunay, dtype=np.int64), False, True
     else:
-        nb, exhaustive, from_delaunay = _initial_neighbours(positions, who, tree,
-                                                            link if per_robot else rc)
+        nb, exhaustive, from_delaunay = _initial_neighbours(
+            positions, who, tree, link if per_robot else rc, kernels.chosen().all_pairs)
     table = nb if from_delaunay and every and link is None else None
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
@@ -433,19 +433,26 @@ def _heard(table, positions, rows, link):
     return np.where((table >= 0) & (d <= np.minimum(link[rows][:, None], link[j])), table, -1)
 
 
-def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, bool]:
+def _initial_neighbours(positions, who, tree, rc, all_pairs: int = 0
+                        ) -> tuple[np.ndarray, bool, bool]:
     """A first neighbour table for robots ``who``: their Delaunay neighbours.
 
     For plain Voronoi cells these are exactly the robots that bound a cell;
     for buffered and uncertain cells they are a good start that the cut
     certificate completes. Falls back to nearest neighbours when the
     triangulation is degenerate (fewer than three robots, all collinear).
-    Returns the table (-1 padded, nearest first, robots beyond ``rc`` left
-    out), whether it holds every other robot (then no certificate is needed),
-    and whether it came from the triangulation.
+    A team of at most ``all_pairs`` robots takes every other robot instead:
+    exact, and cheaper than a triangulation and a certificate when clipping
+    is compiled. Returns the table (-1 padded, nearest first, robots beyond
+    ``rc`` left out), whether it holds every other robot (then no certificate
+    is needed), and whether it came from the triangulation.
     """
     n, m = len(positions), len(who)
     exhaustive, delaunay = False, True
+    if n <= all_pairs:
+        col = np.arange(n)
+        return _nearest_first(positions, who, np.where(col[None, :] == who[:, None], -1,
+                                                       col[None, :]), rc), True, False
     try:
         if n < 4:
             raise QhullError("too few points")
@@ -465,14 +472,19 @@ def _initial_neighbours(positions, who, tree, rc) -> tuple[np.ndarray, bool, boo
         _, nb = kd_tree(positions, tree).query(positions[who], k=k + 1)
         nb = nb.reshape(m, -1)
         nb = np.where((nb == who[:, None]) | (nb >= n), -1, nb)
+    return _nearest_first(positions, who, nb, rc), exhaustive, delaunay
+
+
+def _nearest_first(positions, who, nb, rc) -> np.ndarray:
+    """The neighbour table ``nb`` sorted nearest first, robots beyond ``rc`` (a number,
+    or per robot the pair's smaller range) replaced by -1 at the end."""
     dist = np.hypot(*(positions[np.maximum(nb, 0)] - positions[who][:, None]).transpose(2, 0, 1))
     if np.ndim(rc):  # per-robot ranges: the pair's smaller one
         rc = np.minimum(rc[who][:, None], rc[np.maximum(nb, 0)])
     bad = (nb < 0) | (dist > rc)
     dist = np.where(bad, np.inf, dist)
     order = np.argsort(dist, axis=1, kind="stable")
-    nb = np.take_along_axis(np.where(bad, -1, nb), order, 1)
-    return nb, exhaustive, delaunay
+    return np.take_along_axis(np.where(bad, -1, nb), order, 1)
 
 
 def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:

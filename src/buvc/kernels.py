@@ -6,8 +6,8 @@ visibility), and the cut certificate that finds the robots still cutting a cell.
 Each exists twice with the same contract:
 
 * in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
-  ``optional=True``: without a compiler buvc still installs), called through
-  ctypes;
+  ``optional=True``: without a compiler buvc still installs), whose entry points
+  take numpy arrays through the buffer protocol;
 * in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
   :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`): the reference
   the tests compare the C with.
@@ -28,7 +28,6 @@ True
 
 from __future__ import annotations
 
-import ctypes
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,11 +36,8 @@ from typing import Any
 
 import numpy as np
 
-ABI = 2  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
-_D = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-_I = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
-_i64 = ctypes.c_int64
-_f64 = ctypes.c_double
+ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
+ABI = 3  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 
 
 @dataclass(frozen=True)
@@ -68,6 +64,9 @@ class Kernels:
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
+    all_pairs
+        Teams of at most this many robots clip every cell by every other robot
+        (exact, no triangulation nor certificate: cheaper in C for small teams).
     """
 
     name: str
@@ -76,6 +75,7 @@ class Kernels:
     neighbour_index: Callable[..., Any]
     cut_candidates: Callable[..., np.ndarray]
     first_neighbours: int | None
+    all_pairs: int = 0
 
 
 @lru_cache(maxsize=1)
@@ -84,23 +84,8 @@ def _library():
         from . import _kernels
     except ImportError:
         return None
-    lib = ctypes.CDLL(_kernels.__file__)
-    try:  # a build from older sources (in-place, not rebuilt) has other signatures
-        lib.buvc_kernels_abi.restype = _i64
-        if lib.buvc_kernels_abi() != ABI:
-            return None
-    except AttributeError:
-        return None
-    lib.buvc_clip_cells.argtypes = [_i64, _i64, _i64, _D, _D, _D, _I, _I, _D, _I, _I]
-    lib.buvc_clip_cells.restype = None
-    lib.buvc_row_sums.argtypes = [_i64, _i64, _D, _I, _D, _D, _f64, _f64, _f64, _i64, _i64,
-                                  _D, _i64, _D, _I, _D]
-    lib.buvc_row_sums.restype = None
-    lib.buvc_cut_candidates.argtypes = [_i64, _I, _i64, _D, _I, _D, _D, _D, _I, _i64, _I, _D,
-                                        _f64, _f64, _i64, _i64, _f64, _f64, _f64, _I, _I, _i64,
-                                        _I]
-    lib.buvc_cut_candidates.restype = None
-    return lib
+    # A build from older sources (in place, not rebuilt) has other signatures.
+    return _kernels if getattr(_kernels, "ABI", None) == ABI else None
 
 
 @lru_cache(maxsize=1)
@@ -117,7 +102,7 @@ def compiled_kernels() -> Kernels | None:
     """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
     if _library() is None:
         return None
-    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, None)
+    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, None, ALL_PAIRS)
 
 
 @lru_cache(maxsize=1)
@@ -150,7 +135,7 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     s = np.full((m, cap), -1, dtype=np.int64)
     s[:, : sources.shape[1]] = sources
     c = _i(counts).copy()
-    lib.buvc_clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table),
+    lib.clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table),
                         v, s, c)
     width = max(int(c.max(initial=0)), 1)
     return v[:, :width], c, s[:, :width]
@@ -166,7 +151,7 @@ def row_sums(grid, cc, shadows=None) -> np.ndarray:
         planes, valid = np.zeros((m, 0, 3, 3)), np.zeros((m, 0), dtype=np.int64)
     else:
         planes, valid = shadows
-    lib.buvc_row_sums(
+    lib.row_sums(
         m, v.shape[1], v, _i(cc.counts), _f(cc.positions), _f(cc.ranges), grid.x0, grid.y0,
         grid.h, grid.nx, grid.ny, grid.prefix, planes.shape[1], _f(planes), _i(valid), sums,
     )
@@ -200,7 +185,7 @@ def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max,
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
     v = _f(cc.vertices)
-    lib.buvc_cut_candidates(
+    lib.cut_candidates(
         len(rows), _i(rows), v.shape[1], v, _i(cc.counts), _f(positions), _f(radii),
         _f(lambdas), _i(who), used.shape[1], _i(used), _f(sigma), float(r_max),
         float(rc) if np.isfinite(rc) else 1e300, gx, gy, x0, y0, side, starts, items, batch,
