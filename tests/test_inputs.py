@@ -138,10 +138,20 @@ def test_grid_too_large_for_memory_names_a_resolution_that_fits(capsys, monkeypa
           words=["grid.resolution 0.0005", "coarser"])
 
 
-def test_narrow_density_refused_for_the_exact_engine(capsys, monkeypatch):
+def test_narrow_density_refused_for_the_exact_engine(capsys, monkeypatch, tmp_path):
     monkeypatch.setenv("BUVC_MEMORY_LIMIT", "2G")
     fails(capsys, "cells", "paper-4", "--engine", "exact", "--set", "density.gaussian.delta=1e8",
           words=["exact engine", "triangles", "--engine grid"])
+    # The engine itself refuses, before any quadrature, wherever it is built.
+    import buvc
+    from buvc.errors import ResourceError
+
+    narrow = buvc.load("paper-4", ["density.gaussian.delta=1e8"])
+    with pytest.raises(ResourceError, match="exact engine"):
+        buvc.make_engine(narrow, "exact")
+    fails(capsys, "montecarlo", "paper-1", "--trials", "2", "--set", "grid.resolution=5e-4",
+          "--out", str(tmp_path / "mc"), words=["grid.resolution 0.0005", "coarser"])
+    assert not (tmp_path / "mc").exists()
 
 
 def test_robots_piled_at_one_point_refused_without_pair_enumeration():
@@ -272,6 +282,28 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     assert proc.returncode == 128 + sig and err.strip() == "buvc: interrupted", (proc.returncode,
                                                                                  err)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
+    """A worker that dies (SIGKILL) ends ``buvc paper`` with one line, not a hang; the
+    finished run is kept and reported."""
+    out = tmp_path / "rep"
+    proc = _cli("paper", "--out", str(out), "--only", "paper-1", "--only", "paper-2",
+                "--jobs", "1", "--no-figures")
+    first = proc.stdout.readline()
+    assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
+    workers = _children(proc.pid)
+    assert workers
+    t0 = time.perf_counter()
+    for w in workers:
+        os.kill(w, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert time.perf_counter() - t0 < 10.0
+    assert proc.returncode == 2 and err.count("\n") == 1, (proc.returncode, err)
+    assert err.startswith("buvc: error: paper: a worker process ended abruptly"), err
+    assert "1 of 2 runs finished" in err
+    done = first.split()[1]
+    assert sorted(p.name for p in out.iterdir()) == sorted([done, "report.md", "summary.json"])
 
 
 def test_interrupted_paper_stops_workers_and_keeps_finished_runs(tmp_path):

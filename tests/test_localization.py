@@ -180,3 +180,47 @@ def test_world_and_agents_use_the_scenario_section():
     world = World(plain, noise=0.3)
     assert world.scenario.localization == loc.LocalizationSettings(model="uniform", bound=0.3)
     assert World(plain).scenario.localization.model == "exact"
+
+
+def _agent_command(sc, noise):
+    """Robot 0's command at the start, having heard every team mate (fresh states)."""
+    from buvc.comms.messages import Pose
+    from buvc.runtime.agent import AgentSettings, AgentState, agent_step, announce
+
+    eng = buvc.make_engine(sc)
+    pos = sc.robots.positions
+    heard = [announce(AgentState.initial(sc, j), Pose(j, tuple(pos[j])))
+             for j in range(1, sc.robots.n)]
+    _, cmd, _ = agent_step(AgentState.initial(sc, 0), Pose(0, tuple(pos[0])), heard, 0.0, sc,
+                           eng, AgentSettings(noise=noise))
+    return np.array(cmd.velocity)
+
+
+CROWD = """\
+name: crowd
+domain: {rectangle: [0.0, 0.0, 2.0, 2.0]}
+density: {gaussian: {center: [1.0, 1.0], delta: 30}}
+robots:
+  defaults: {radius: 0.15, uncertainty: 1.0}
+  positions: [[0.55, 1.0], [1.45, 1.0]]
+grid: {resolution: 0.05}
+controller: {type: lloyd, max_speed: 5.0}
+"""
+
+
+def test_agent_applies_the_noise_margin_once(tmp_path):
+    """``buvc agent --noise R_u`` with robust cells whose own margins already hold the
+    world's noise grows no neighbour again (the step is the one without --noise); with
+    buvc cells the noise margin is applied (the step is cut), with robust cells and a
+    smaller own bound only the difference is."""
+    (tmp_path / "crowd.yaml").write_text(CROWD)
+    crowd = str(tmp_path / "crowd.yaml")
+    over = ["localization.model=uniform", "localization.bound=0.2"]
+    robust = buvc.load(crowd, [*over, "cells.kind=robust"])
+    once = _agent_command(robust, 0.2)
+    assert np.array_equal(once, _agent_command(robust, 0.0))
+    # The robust cell with its margins is the buvc cell whose neighbours grew by them.
+    plain = buvc.load(crowd, [*over, "cells.kind=buvc"])
+    assert not np.allclose(_agent_command(plain, 0.2), _agent_command(plain, 0.0))
+    smaller = buvc.load(crowd, [*over[:-1], "localization.bound=0.1", "cells.kind=robust"])
+    assert not np.allclose(_agent_command(smaller, 0.2), _agent_command(smaller, 0.0))

@@ -41,3 +41,39 @@ def test_paper_command_without_figures(tmp_path, capsys):
     report = (tmp_path / "report.md").read_text()
     assert "## Figures" not in report and "hole-detour" in report
     assert not list(tmp_path.rglob("*.png"))
+
+
+def test_paper_campaign_table_without_figures(tmp_path, capsys):
+    """``buvc paper --only campaign``: every point of the small campaign in the report's
+    table with its trial count and interval, the price of robustness, the large campaign
+    cited as separate; --no-figures keeps the table and draws nothing."""
+    import json
+
+    from buvc.campaign import KINDS, REPORT_LEVELS, REPORT_SCENARIOS
+
+    assert main(["paper", "--only", "campaign", "--campaign-trials", "1", "--no-figures",
+                 "--quiet", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "## Localisation error: true contacts against noise level" in report
+    assert "## Table 2" not in report  # no paper runs asked for
+    cells = json.loads((tmp_path / "campaign" / "campaign.json").read_text())["cells"]
+    assert len(cells) == len(REPORT_SCENARIOS) * len(KINDS) * len(REPORT_LEVELS)
+    assert {(c["scenario"], c["kind"], c["level"]) for c in cells} == {
+        (s, k, lv) for s in REPORT_SCENARIOS for k in KINDS for lv in REPORT_LEVELS}
+    for c in cells:
+        assert c["trials"] == 1 and 0 <= c["contact_rate_95"][0] <= c["contact_rate_95"][1]
+        line = (f"| {c['scenario']} | uniform | {c['kind']} | {c['level']:g} "
+                f"| {c['contacts']} / 1 (")
+        assert line in report
+    assert "robust / buvc" in report and "benchmarks/campaign.py" in report
+    assert "separate run" in report
+    assert not list(tmp_path.rglob("*.png"))
+
+
+def test_paper_campaign_flags_are_checked_first(tmp_path, capsys):
+    assert main(["paper", "--no-campaign", "--campaign-trials", "3",
+                 "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--campaign-trials" in err
+    assert main(["paper", "--campaign-trials", "0", "--out", str(tmp_path / "r")]) == 2
+    assert not (tmp_path / "r").exists()

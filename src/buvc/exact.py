@@ -214,6 +214,9 @@ class ExactEngine:
     _eps: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        from .preflight import check_exact_world
+
+        check_exact_world(self.environment, self.density)  # before any quadrature
         env = self.environment
         free = env.region.to_shapely()
         obst = [

@@ -122,12 +122,19 @@ def check_exact(scenario: Scenario, *, budget: int | None = None) -> None:
 
     Non-polynomial densities are integrated on triangles first refined to the
     density's length scale ``s``: about ``4 A / s^2`` of them over area ``A``.
+    :class:`buvc.exact.ExactEngine` runs this check when it is built, so
+    every command and library call that uses it refuses before the work.
     """
-    s = getattr(scenario.density, "length_scale", None)
-    if s is None or getattr(scenario.density, "polynomial_degree", None) is not None:
+    check_exact_world(scenario.environment, scenario.density, budget=budget)
+
+
+def check_exact_world(environment: Environment, density, *, budget: int | None = None) -> None:
+    """:func:`check_exact` for an environment and a density (no scenario needed)."""
+    s = getattr(density, "length_scale", None)
+    if s is None or getattr(density, "polynomial_degree", None) is not None:
         return
     budget = memory_budget() if budget is None else budget
-    area = scenario.environment.region.to_shapely().area
+    area = environment.region.to_shapely().area
     triangles = 4.0 * area / max(float(s), 1e-300) ** 2
     need = triangles * EXACT_BYTES_PER_TRIANGLE
     if need > budget:
@@ -164,5 +171,5 @@ def check_run(scenario: Scenario):
     return engine
 
 
-__all__ = ["check_exact", "check_grid", "check_mass", "check_run", "grid_bytes",
-           "memory_budget"]
+__all__ = ["check_exact", "check_exact_world", "check_grid", "check_mass", "check_run",
+           "grid_bytes", "memory_budget"]

@@ -181,21 +181,8 @@ their trend between scenarios, not by value.
 """
 
 
-def report_markdown(
-    rows: Sequence[Row],
-    pairs: Sequence[tuple[Row, Row]],
-    seconds: float,
-    turtlebot: Sequence[Row] = (),
-    lambdas: Sequence[Row] = (),
-    wall: Row | None = None,
-) -> str:
-    """The whole ``report.md``."""
-    parts = [
-        "# buvc: the paper's scenarios",
-        "",
-        "Cao et al., *Distributed Weighted Coverage for Multi-Robot Systems in Non-Convex "
-        "Environment*, Appl. Sci. 2023, 13, 8530 — reproduced with `buvc paper`.",
-        "",
+def _table2_section(rows: Sequence[Row]) -> list[str]:
+    return [
         "## Table 2, ours beside the paper's",
         "",
         table2(rows),
@@ -212,6 +199,31 @@ def report_markdown(
         "distance from a robot to an obstacle or the region's edge minus its radius.",
         "",
     ]
+
+
+def report_markdown(
+    rows: Sequence[Row],
+    pairs: Sequence[tuple[Row, Row]],
+    seconds: float,
+    turtlebot: Sequence[Row] = (),
+    lambdas: Sequence[Row] = (),
+    wall: Row | None = None,
+    campaign: tuple[Sequence[dict], str | None, int] | None = None,
+) -> str:
+    """The whole ``report.md``.
+
+    ``campaign``: ``(cells, figure, points planned)`` of the localisation-error
+    campaign (:func:`campaign_section`).
+    """
+    parts = [
+        "# buvc: the paper's scenarios",
+        "",
+        "Cao et al., *Distributed Weighted Coverage for Multi-Robot Systems in Non-Convex "
+        "Environment*, Appl. Sci. 2023, 13, 8530 — reproduced with `buvc paper`.",
+        "",
+    ]
+    if rows:
+        parts += _table2_section(rows)
     if turtlebot:
         parts += ["## TurtleBot3 experiment (paper Sec. 7), simulated", "",
                   turtlebot_table(turtlebot), "",
@@ -239,6 +251,8 @@ def report_markdown(
             "same run.",
             "",
         ]
+    if campaign is not None:
+        parts += campaign_section(*campaign)
     parts += figures_markdown([*rows, *turtlebot], pairs)
     parts += [f"_All runs took {seconds:.0f} s in total._", ""]
     return "\n".join(parts)
@@ -276,4 +290,81 @@ def figures_markdown(rows: Sequence[Row], pairs: Sequence[tuple[Row, Row]] = ())
         for r in (a, b):
             if r.animation:
                 parts += [f"Animation ({r.strategy}): [{r.animation}]({r.animation})", ""]
+    return parts
+
+
+LARGE_CAMPAIGN = """\
+**The large campaign is a separate run, not repeated here.** `benchmarks/campaign.py`
+(in the repository) runs the same comparison with many more trials per point, with the
+`gaussian` (the robust kind's chance constraint) and `drift` models beside `uniform`,
+and on `benchmarks/campaign-crowd.yaml`, a world where a density peak presses the
+robots together (there BUVC's true discs do overlap under noise and robust cells keep
+them apart); its figures are `docs/img/campaign*.png` and its measured rates, trial
+counts and intervals are in README.md, section "Localisation error, robust cells and
+Monte Carlo campaigns". More trials here: `buvc paper --only campaign --campaign-trials N`.
+"""
+
+
+def campaign_section(cells: Sequence[dict], figure: str | None = None,
+                     planned: int | None = None) -> list[str]:
+    """The report's campaign: what was run, the figure, the table, the price of robustness.
+
+    Examples
+    --------
+    >>> cell = {"scenario": "paper-2", "kind": "robust", "level": 0.2, "model": "uniform",
+    ...         "trials": 4, "contacts": 0, "pair_contacts": 0, "wall_contacts": 0,
+    ...         "contact_rate": 0.0, "contact_rate_95": [0.0, 0.6024], "min_pair_gap": 0.01,
+    ...         "min_clearance": 0.02, "coverage_cost": 14.0, "settle_median": 59.0,
+    ...         "iterations": 100, "resolution": 0.1, "trial_seconds": 1.0}
+    >>> text = "\\n".join(campaign_section([cell], "campaign/campaign.png", 1))
+    >>> "0 / 4" in text and "[0.00, 0.60]" in text and "benchmarks/campaign.py" in text
+    True
+    """
+    from .campaign import price, table
+
+    trials = sorted({int(c["trials"]) for c in cells})
+    levels = sorted({float(c["level"]) for c in cells})
+    names = list(dict.fromkeys(c["scenario"] for c in cells))
+    caps = ", ".join(f"{n} {max(int(c['iterations']) for c in cells if c['scenario'] == n)}"
+                     for n in names)
+    total = sum(int(c["trials"]) for c in cells)
+    contacts = sum(int(c["contacts"]) for c in cells)
+    cpu = sum(float(c.get("trial_seconds", 0.0)) for c in cells)
+    parts = [
+        "## Localisation error: true contacts against noise level (a small campaign)", "",
+        f"{'/'.join(map(str, trials))} seeded trials per point (seeds 0, 1, ...; random starts "
+        f"near each scenario's own, the same for every kind and level) of "
+        f"{', '.join(names)}, for each cell kind, under uniform localisation error "
+        f"|e_i| <= lambda_i L with L in {{{', '.join(f'{x:g}' for x in levels)}}}: robots "
+        "plan on estimates, contacts are counted on the true positions (a trial has a "
+        "contact if in any iteration a true pair gap or wall clearance is below zero). "
+        f"Grid {cells[0].get('resolution', 0.1):g}, at most {caps} iterations. "
+        f"{total} trials, {contacts} with a true contact; the trials took {cpu:.0f} s in "
+        "the workers (wall clock, summed).",
+        "",
+    ]
+    if planned is not None and len(cells) < planned:
+        parts += [f"> Only {len(cells)} of the {planned} points finished.", ""]
+    parts += [
+        f"With {'/'.join(map(str, trials))} trials a point's interval is wide: a rate of 0 "
+        "says only that the rate is below the interval's upper end (Clopper-Pearson 95 %). "
+        "These counts are far too small for the safety claim; they show the trend and the "
+        "price of robustness.", "",
+    ]
+    if figure:
+        parts += [f"![campaign]({figure})", ""]
+    parts += [table(cells), ""]
+    rows = price(cells)
+    if rows:
+        parts += ["The price of robustness, robust against buvc cells on the same seeds "
+                  "(whole-space coverage cost at the end; iterations until it settles within "
+                  "2 % of its final value; robots that hold still \"settle\" early):", "",
+                  "| scenario | L | coverage cost, robust / buvc | settle iterations, buvc "
+                  "| settle iterations, robust |", "|---|---:|---:|---:|---:|"]
+        for r in rows:
+            ratio = "—" if r["cost_ratio"] is None else f"{r['cost_ratio']:.2f}"
+            parts.append(f"| {r['scenario']} | {r['level']:g} | {ratio} "
+                         f"| {r['settle_buvc']:.0f} | {r['settle_robust']:.0f} |")
+        parts.append("")
+    parts += [LARGE_CAMPAIGN]
     return parts

@@ -11,7 +11,10 @@ import sys
 import time
 from pathlib import Path
 
+from ._common import whole_number
+
 DEFAULT_OUT = "paper-out"
+CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
 
 
 def register(subparsers) -> None:
@@ -33,6 +36,11 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--force", action="store_true",
                    help="replace an earlier report in DIR (runs not repeated are kept)")
+    p.add_argument("--campaign-trials", type=whole_number(1), metavar="N", default=None,
+                   help="trials per point of the localisation-error campaign (default 4; "
+                   "its figure is skipped with --no-figures, its table kept)")
+    p.add_argument("--no-campaign", action="store_true",
+                   help="skip the localisation-error campaign")
     p.set_defaults(run=run)
 
 
@@ -104,6 +112,13 @@ def _one(job: tuple[str, str, str, bool, bool]) -> dict:
     return entry
 
 
+def _campaign_point(point) -> dict:
+    """One point of the report's campaign (a worker process): its summary."""
+    from ..campaign import run_point
+
+    return {"campaign": run_point(point)}
+
+
 def _worker_init() -> None:
     # Ctrl-C reaches the whole process group: only the parent handles it, and
     # stops the workers with SIGTERM (default action: end at once).
@@ -153,8 +168,10 @@ def run(args: argparse.Namespace) -> int:
     earlier report there is refused unless ``--force``; with ``--force`` the
     runs not repeated now (``--only``) stay in the report. On Ctrl-C or
     SIGTERM the workers are stopped at once and the report lists the runs
-    that finished.
+    that finished; a worker killed from outside ends the command with one
+    error line (the finished runs are kept the same way).
     """
+    from ..campaign import REPORT_TRIALS, report_points
     from ..outputs import prepare_folder
     from ..report import (
         DETOUR_SCENARIOS,
@@ -164,19 +181,24 @@ def run(args: argparse.Namespace) -> int:
         WALL_SCENARIO,
     )
     from ..variants import LAMBDA_VARIANTS, load
-    from . import Interrupted, UsageError
+    from . import UsageError
     from .run import check_plotting
 
     names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + LAMBDA_VARIANTS + (WALL_SCENARIO,)
                  + DETOUR_SCENARIOS)
+    campaign = not args.no_campaign
     if args.only:
-        unknown = sorted(set(args.only) - set(names))
+        unknown = sorted(set(args.only) - set(names) - {CAMPAIGN})
         if unknown:
             raise UsageError(f"paper: --only: unknown scenario {unknown[0]!r}; "
-                             f"choose from {', '.join(names)}")
+                             f"choose from {', '.join(names)}, {CAMPAIGN}")
         names = [n for n in names if n in args.only]
+        campaign = campaign and CAMPAIGN in args.only
     if args.jobs < 1:
         raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
+    if args.campaign_trials is not None and not campaign:
+        raise UsageError("paper: argument --campaign-trials: the campaign is not run "
+                         "(--no-campaign, or --only without campaign)")
     out = Path(args.out)
     figures = not args.no_figures
     # Figures for the paper's runs, the wall and the detours, not for the variants.
@@ -191,48 +213,76 @@ def run(args: argparse.Namespace) -> int:
     jobs += [(n, "project" if own[n] == "paper" else "paper", str(out),
               figures and n in DETOUR_SCENARIOS, anim and n in DETOUR_SCENARIOS)
              for n in names if n in OBSTACLE_SCENARIOS]
+    # The campaign's points come last: short, they fill the pool's tail.
+    points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
     folders = [_folder_name(j[0], j[1], own[j[0]]) for j in jobs]
-    prepare_folder(out, ["report.md", "summary.json", *folders], force=args.force)
+    prepare_folder(out, ["report.md", "summary.json", *folders,
+                         *([CAMPAIGN] if campaign else [])], force=args.force)
     if figures:
         check_plotting()
     redo = {(j[0], j[1]) for j in jobs}
     earlier = [e for e in _earlier_entries(
         out, lambda n, s: _folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy))
         if (e["scenario"], e["strategy"]) not in redo]
+    earlier_campaign = None if campaign else _earlier_campaign(out)
     from ..progress import Progress
 
     t0 = time.perf_counter()
     entries: list[dict] = []
-    stopped: Interrupted | None = None
+    cells: list[dict] = []
+    total = len(jobs) + len(points)
     # A bar over the runs on stderr (a terminal only); one line per run on stdout.
-    bar = Progress(len(jobs), "buvc paper", enabled=None if not args.quiet else False)
-    pool = multiprocessing.get_context("fork").Pool(min(args.jobs, len(jobs)) or 1,
-                                                    initializer=_worker_init)
+    bar = Progress(total, "buvc paper", enabled=None if not args.quiet else False)
+
+    def done(k: int, result: dict) -> None:
+        if "campaign" in result:
+            c = result["campaign"]
+            cells.append(c)
+            bar(k, c["coverage_cost"], 0.0)
+            line = (f"campaign {c['scenario']} {c['kind']} L={c['level']:g}: "
+                    f"{c['contacts']}/{c['trials']} trials with a true contact")
+        else:
+            entries.append(result)
+            s = result["summary"]
+            bar(k, s["cost"], s["mean_position_error"])
+            line = (f"{result['scenario']} ({result['strategy']}): {s['iterations']} "
+                    f"iterations, cost {s['cost']:.4g}, converged {s['converged']}")
+        if not args.quiet and not args.json:
+            print(f"[{k}/{total}] {line}", flush=True)
+
+    work = [(_one, j) for j in jobs] + [(_campaign_point, p) for p in points]
     try:
         with bar:
-            for k, entry in enumerate(pool.imap_unordered(_one, jobs), 1):
-                entries.append(entry)
-                s = entry["summary"]
-                bar(k, s["cost"], s["mean_position_error"])
-                if not args.quiet and not args.json:
-                    print(f"[{k}/{len(jobs)}] {entry['scenario']} ({entry['strategy']}): "
-                          f"{s['iterations']} iterations, cost {s['cost']:.4g}, "
-                          f"converged {s['converged']}", flush=True)
-    except Interrupted as e:
-        stopped = e
+            stopped = _run_pool(work, min(args.jobs, total) or 1, done)
     finally:
-        pool.terminate()
-        pool.join()
         _remove_partial(out)
     seconds = time.perf_counter() - t0
     order = {(j[0], j[1]): i for i, j in enumerate(jobs)}
     entries.sort(key=lambda e: order[(e["scenario"], e["strategy"])])
-    report = _write_report(out, earlier + entries, seconds,
-                           None if stopped is None else (len(entries), len(jobs)))
-    if stopped is not None:
-        where = f"; {report} lists them" if report else ""
-        print(f"buvc: interrupted: {len(entries)} of {len(jobs)} runs finished{where}",
-              file=sys.stderr)
+    where = {p: i for i, p in enumerate(points)}
+    cells.sort(key=lambda c: where.get(_point_of(c, points), len(where)))
+    figure = None
+    if cells:
+        figure = _write_campaign(out, cells, figures, len(points))
+    camp = ((cells, figure, len(points)) if cells else earlier_campaign)
+    partial = None if stopped is None else (len(entries) + len(cells), total)
+    report = _write_report(out, earlier + entries, seconds, partial, camp)
+    if isinstance(stopped, BaseException):
+        from concurrent.futures.process import BrokenProcessPool
+
+        from . import Interrupted
+
+        kept = f"; {report} lists the {len(entries) + len(cells)} finished" if report else ""
+        if isinstance(stopped, BrokenProcessPool):
+            from ..errors import BuvcError
+
+            raise BuvcError(f"paper: a worker process ended abruptly (killed from outside, or "
+                            f"out of memory); {len(entries) + len(cells)} of {total} runs "
+                            f"finished{kept}")
+        assert isinstance(stopped, Interrupted)
+        where_ = f"; {report} lists them" if report else ""
+        print(f"buvc: interrupted: {len(entries) + len(cells)} of {total} runs finished"
+              f"{where_}", file=sys.stderr)
         return 128 + stopped.signum
     if args.json:
         print(json.dumps(entries))
@@ -241,8 +291,97 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_pool(work, workers: int, done):
+    """Run ``work`` (``(function, argument)`` pairs) in ``workers`` processes, calling
+    ``done(k, result)`` as each finishes; return ``None``, or the
+    :class:`~buvc.cli.Interrupted` / ``BrokenProcessPool`` that stopped it.
+
+    :class:`concurrent.futures.ProcessPoolExecutor` notices a worker that dies
+    (``BrokenProcessPool``) where ``multiprocessing.Pool`` would wait for it
+    forever. On an interrupt the workers are ended at once with SIGTERM.
+    """
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool, ProcessPoolExecutor
+
+    from . import Interrupted
+
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_worker_init)
+    stopped: BaseException | None = None
+    pending: set = set()
+    try:
+        pending = {pool.submit(fn, arg) for fn, arg in work}
+        k = 0
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                k += 1
+                done(k, f.result())
+    except (Interrupted, BrokenProcessPool) as e:
+        stopped = e
+    finally:
+        if stopped is not None or pending:
+            # End the workers now (the executor would let each finish its task first).
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                if proc.is_alive():
+                    proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+    return stopped
+
+
+def _point_of(cell: dict, points):
+    from ..campaign import Point
+
+    try:
+        return Point(**{k: cell[k] for k in ("scenario", "kind", "level", "model", "trials",
+                                             "resolution", "iterations", "delta")})
+    except (KeyError, TypeError):
+        return None
+
+
+def _earlier_campaign(out: Path):
+    """``(cells, figure, points)`` of a campaign kept from an earlier report, or ``None``."""
+    try:
+        data = json.loads((out / CAMPAIGN / "campaign.json").read_text(encoding="utf-8"))
+        cells = [c for c in data["cells"] if isinstance(c, dict)]
+        planned = int(data["settings"].get("points", len(cells)))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    figure = f"{CAMPAIGN}/campaign.png" if (out / CAMPAIGN / "campaign.png").is_file() else None
+    return (cells, figure, planned) if cells else None
+
+
+def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -> str | None:
+    """Write the campaign's folder as a whole (temporary folder, then renamed)."""
+    import shutil
+    import tempfile
+
+    from ..campaign import REPORT_LEVELS, REPORT_SCENARIOS, save
+
+    folder = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN}.", suffix=".tmp", dir=out))
+    settings = {"scenarios": list(REPORT_SCENARIOS), "levels": list(REPORT_LEVELS),
+                "points": planned, "finished": len(cells)}
+    try:
+        names = save(folder, cells, settings, figure=figures)
+        mask = os.umask(0o022)
+        os.umask(mask)
+        folder.chmod(0o777 & ~mask)
+        final = out / CAMPAIGN
+        trash = None
+        if final.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN}.", suffix=".old", dir=out))
+            final.rename(trash / "run")
+        folder.rename(final)
+        if trash is not None:
+            shutil.rmtree(trash, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return f"{CAMPAIGN}/{names[0]}" if names else None
+
+
 def _write_report(out: Path, entries: list[dict], seconds: float,
-                  partial: tuple[int, int] | None) -> Path | None:
+                  partial: tuple[int, int] | None, campaign=None) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
 
@@ -257,7 +396,7 @@ def _write_report(out: Path, entries: list[dict], seconds: float,
     )
     from ..variants import LAMBDA_VARIANTS, load
 
-    if not entries:
+    if not entries and not campaign:
         return None
     fields = {f.name for f in dataclasses.fields(Row)}
     rows = {(e["scenario"], e["strategy"]): Row(**{k: v for k, v in e.items() if k in fields})
@@ -274,7 +413,7 @@ def _write_report(out: Path, entries: list[dict], seconds: float,
     wall = rows.get((WALL_SCENARIO, own.get(WALL_SCENARIO, "paper")))
     pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in OBSTACLE_SCENARIOS
              if (n, "paper") in rows and (n, "project") in rows]
-    text = report_markdown(main, pairs, seconds, bots, lambdas, wall)
+    text = report_markdown(main, pairs, seconds, bots, lambdas, wall, campaign=campaign)
     if partial is not None:
         head, _, rest = text.partition("\n")
         text = (f"{head}\n\n> **Interrupted**: {partial[0]} of {partial[1]} runs finished; "

@@ -24,7 +24,8 @@ Each control step ``k`` the agent
 time: ``now - stamp``) may have moved up to ``v_max tau`` since (``v_max`` =
 ``controller.max_speed``). The step is clipped against a *safety cell* in which that
 neighbour's radius is ``r_j + v_max tau`` (plus ``R_u (lambda_i + lambda_j)`` when the
-world adds positioning noise of size ``lambda R_u``), so the cell keeps clear of every
+world adds positioning noise of size ``lambda R_u``, less what ``robust`` cells' buffers
+already hold: :func:`noise_growth`), so the cell keeps clear of every
 place the neighbour can be. The *target* comes from the nominal cell (true radii at
 the last known positions): inflating it would move the centroid with every lost
 message, and a team would never settle. With fresh information both cells coincide
@@ -53,6 +54,7 @@ from ..cells import BOX, clip_cells
 from ..comms.messages import Command, Control, Pose, RobotState, Vec2
 from ..controllers import MotionState, desired_steps
 from ..core import advance, choose_targets, outside_own_cells
+from ..localization import robust_margins
 from ..robots import Robots
 from ..scenario import CellSettings, Scenario
 
@@ -183,6 +185,34 @@ def timeout_of(settings: AgentSettings, scenario: Scenario) -> float:
     return TIMEOUT_STEPS * scenario.controller.dt
 
 
+def noise_growth(settings: AgentSettings, cells: CellSettings, lam_i: float, lam_j: float
+                 ) -> float:
+    """How much a neighbour grows for the world's positioning noise: ``R_u (lambda_i +
+    lambda_j)`` less what the cells' buffer already holds for it.
+
+    ``robust`` cells widen the pair's buffer by their own error margins (from the
+    scenario's ``localization``, :func:`buvc.localization.robust_margins`); growing the
+    neighbour by the whole noise as well would count the same error twice.
+
+    Examples
+    --------
+    >>> from buvc.localization import LocalizationSettings
+    >>> loc = LocalizationSettings(model="uniform", bound=0.1)
+    >>> s = AgentSettings(noise=0.1)
+    >>> round(noise_growth(s, CellSettings(kind="buvc", localization=loc), 0.5, 1.0), 12)
+    0.15
+    >>> noise_growth(s, CellSettings(kind="robust", localization=loc), 0.5, 1.0)
+    0.0
+    """
+    need = settings.noise * (lam_i + lam_j)
+    if need <= 0 or cells.kind != "robust":
+        return need
+    # Bounded models: the pair's margins exactly; Gaussian: those of the pair alone, no
+    # larger than the cell's (its margin grows with the team's largest sigma).
+    pair, _ = robust_margins(cells.localization, [lam_i, lam_j])
+    return max(0.0, need - float(pair.sum()))
+
+
 def _grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int],
                 grow: np.ndarray) -> np.ndarray:
     """The nominal cell of row 0 cut by the half-planes of the ``stale`` rows with their
@@ -282,7 +312,7 @@ def agent_step(
                 silent.append(s)
             continue
         extra = v_max * max(now - s.stamp, 0.0)
-        extra += settings.noise * (state.uncertainty + s.uncertainty)
+        extra += noise_growth(settings, cells, state.uncertainty, s.uncertainty)
         if near <= rc + extra:
             chosen.append(n)
             grow.append(extra)
@@ -305,7 +335,8 @@ def agent_step(
                            np.concatenate([radii, [s.radius for s in silent]]),
                            np.concatenate([lambdas, [s.uncertainty for s in silent]]))
         stale += list(range(k0, k0 + len(silent)))
-        grow = [*grow, *(settings.noise * (state.uncertainty + s.uncertainty) for s in silent)]
+        grow = [*grow, *(noise_growth(settings, cells, state.uncertainty, s.uncertainty)
+                         for s in silent)]
     else:
         obstacles = robots
     if stale:
