@@ -21,12 +21,15 @@ iteration, and each part of it lives here, once:
 6. :meth:`Recorder.result`: the :class:`~buvc.result.RunResult` (or
    :class:`~buvc.result.SwarmResult` when robots may be absent).
 
-The core owns no positions: every function takes them explicitly. A driver that
-*plans* on estimated positions passes those to the engine and to
-:func:`choose_targets`, computes the wanted steps with
-:func:`~buvc.controllers.desired_steps` on them, and hands the *true* positions to
-:func:`safe_steps` (the step is taken from where the robot really is) and to
-:meth:`Recorder.record` (so every safety metric is measured on true positions).
+The core owns no positions: every function takes them explicitly. A driver whose
+robots *plan* on estimated positions (:mod:`buvc.localization`) passes the estimates
+to the engine, to :func:`choose_targets` and to :func:`advance`, so each step is made
+safe against the cell and safe set the robot believes in; the true robot then makes
+the same displacement (a robot cannot clip against a position it does not know).
+That is why only the ``robust`` cell kind, whose buffers and walls are widened by
+the error bounds, keeps the *true* discs apart (docs/method.md, "Localisation error
+and robust cells"). The *true* positions go to :meth:`Recorder.record`, so every
+safety metric is measured on them.
 A driver without physics (a robot bridge reading odometry) calls :func:`advance`
 on the measured poses and turns each robot's safe step (``new - old`` position) or
 target into its own velocity command. Absent or silent robots are left out of the
