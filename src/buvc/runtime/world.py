@@ -51,7 +51,14 @@ from ..metrics import clearances
 from ..result import SwarmResult
 from ..robots import Robots
 from ..scenario import Scenario
-from .agent import TIMEOUT_STEPS, closest_in, grown_cell, robot_parameters
+from .agent import (
+    TIMEOUT_STEPS,
+    AgentSettings,
+    closest_in,
+    grown_cell,
+    noise_growth,
+    robot_parameters,
+)
 from .guard import ActuatorLimits, limit_motion, separate
 from .swarm import step_of
 from .validate import Rejections
@@ -306,7 +313,9 @@ class World:
             if not near or len(part.polygons[k]) < 3:
                 continue
             rows = [i, *near]
-            grow = self._noise * (self.uncertainties[i] + self.uncertainties[near])
+            grow = np.array([noise_growth(AgentSettings(noise=self._noise), cells,
+                                          self.uncertainties[i], self.uncertainties[w])
+                             for w in near])
             poly = grown_cell(part.polygons[k], Robots(self._pos[rows], self.radii[rows],
                                                        self.uncertainties[rows]),
                               cells, list(range(1, len(rows))), grow)
