@@ -71,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         transport = DdsTransport(args.domain, args.config or None,
                                  topics=("control", "pose", "cmd"),
                                  namespace=args.namespace, name="buvc-world",
-                                 secure=args.secure, roster=roster,
+                                 secure=args.secure, roster=roster, role="world",
                                  session=session.encode() if session else None)
     except SystemExit as e:
         return int(e.code or 0)

@@ -164,7 +164,7 @@ def _transport(domain: int, config, namespace: str, robot_id: int, *, secure=Non
                          "pip install 'buvc[dds]'") from None
     try:
         return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}",
-                            secure=secure, robot_id=robot_id if secure else None,
-                            roster=roster, session=session)
+                            secure=secure, robot_id=robot_id, roster=roster,
+                            session=session, role="agent")
     except (FileNotFoundError, ValueError, DDSException, BuvcError) as e:
         raise UsageError(f"agent: {e}") from None

@@ -88,6 +88,17 @@ class DdsTransport(EndpointBase):
         ``roster``'s size).
     name
         Participant name shown by DDS tools (default ``buvc-<pid>``).
+    secure
+        A keystore (``buvc keys``): DDS Security with the enclave of ``robot_id`` (or
+        the world's), on per-robot topics (:mod:`buvc.comms.security`).
+    robot_id, roster
+        This participant's robot (an agent), and the ids of the run's robots.
+    session
+        The run's token, carried by the control writer's USER_DATA; controls are taken
+        only from writers that carry it (``None``: from anyone).
+    role
+        ``"world"``, ``"agent"`` (with ``robot_id``) or ``None``: which endpoints exist
+        (see :meth:`_endpoints`; ``None``: a reader and a writer on every topic).
 
     Examples
     --------
@@ -116,6 +127,7 @@ class DdsTransport(EndpointBase):
         robot_id: int | None = None,
         roster: Iterable[int] = (),
         session: bytes | None = None,
+        role: str | None = None,
     ) -> None:
         self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
@@ -130,6 +142,14 @@ class DdsTransport(EndpointBase):
         self._session = session
         self._trusted: dict[int, bool] = {}
         self._secure = secure is not None
+        if role is None and self._secure:
+            role = "world" if robot_id is None else "agent"
+        if role not in (None, "world", "agent") or (role == "agent" and robot_id is None):
+            raise ValueError(f"role must be None, 'world' or 'agent' (with a robot_id), "
+                             f"got {role!r}")
+        self._role = role
+        # An agent skips the other robots' poses on the shared topic before decoding.
+        self._pose_for = robot_id if role == "agent" and not self._secure else None
         xml = config_xml(config)
         if secure is not None:
             from .security import MAX_SECURE_DOMAIN, WORLD, robot_enclave, with_security
@@ -188,14 +208,21 @@ class DdsTransport(EndpointBase):
     def _endpoints(self, robot_id: int | None, ids: list[int]):
         """``(topic, robot id or None, write?, read?)`` of each topic endpoint to create.
 
-        Shared topics: a reader and a writer per topic. Secure: what the permissions of
-        ``buvc.comms.security`` grant (the world: poses and controls out, commands and
-        states in; robot ``i``: its state and commands out, its pose, the others' states
-        and the controls in).
+        Without a role: a reader and a writer per topic. A ``world`` publishes poses and
+        controls and reads commands and states; an ``agent`` publishes its state and
+        commands and reads poses, states and controls (so a team's samples are not sent
+        to processes that would only drop them). Secure: the same, on the per-robot
+        topics that the permissions of ``buvc.comms.security`` grant (robot ``i``: its
+        own state and commands out, its own pose and the others' states in).
         """
+        world = self._role == "world"
         for topic in self._topics:
-            if not self._secure:
+            if self._role is None:
                 yield topic, None, True, True
+            elif not self._secure:
+                write = (topic in ("pose", "control")) if world else (topic in ("state", "cmd"))
+                read = (topic in ("cmd", "state")) if world else (topic != "cmd")
+                yield topic, None, write, read
             elif topic == "control":
                 yield topic, None, robot_id is None, robot_id is not None
             elif robot_id is None:
@@ -293,6 +320,9 @@ class DdsTransport(EndpointBase):
                 for data, info in batch:
                     if not info.valid_data:
                         continue  # an instance-state notice (a writer left), not data
+                    if topic == "pose" and self._pose_for is not None and \
+                            _cdr_id(data) not in (self._pose_for, None):
+                        continue  # another robot's pose: not for us, not decoded
                     try:
                         msg = decode(topic, data)
                     except MessageError:
@@ -379,6 +409,20 @@ class DdsTransport(EndpointBase):
         self._dds_topics = {}
         self._participant = None
         self._domain = None
+
+
+def _cdr_id(data: bytes) -> int | None:
+    """The leading ``int32 id`` of a plain-CDR sample (``None`` if it is too short): every
+    buvc message but ``Control`` starts with it, after the 4-byte encapsulation header
+    whose second byte tells the byte order.
+
+    >>> from buvc.comms.messages import Pose
+    >>> _cdr_id(Pose(7, (1.0, 2.0)).to_idl().serialize()), _cdr_id(bytes(2))
+    (7, None)
+    """
+    if len(data) < 8:
+        return None
+    return int.from_bytes(data[4:8], "little" if data[1] & 1 else "big", signed=True)
 
 
 def echo(

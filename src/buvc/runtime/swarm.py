@@ -52,7 +52,7 @@ class Timing:
     startup_timeout
         How long the world waits to discover every agent: ``60 + 2 n`` s.
     missing_limit
-        Steps without a command after which the world removes a robot: ``3 + n // 25``.
+        Steps without a command after which the world removes a robot: ``3 + n // 10``.
     world_timeout
         How long an agent waits for its next pose before it decides that its world is
         gone: ``cmd_timeout + 4`` s (a step can last ``cmd_timeout``), at least 5 s.
@@ -62,7 +62,7 @@ class Timing:
     >>> Timing.for_team(4)
     Timing(cmd_timeout=1.2, startup_timeout=68.0, missing_limit=3, world_timeout=5.2)
     >>> Timing.for_team(100).missing_limit
-    7
+    13
     """
 
     cmd_timeout: float
@@ -74,7 +74,7 @@ class Timing:
     def for_team(cls, agents: int) -> Timing:
         n = max(int(agents), 1)
         cmd = round(1.0 + 0.05 * n, 3)
-        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 25, round(max(5.0, cmd + 4.0), 3))
+        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 10, round(max(5.0, cmd + 4.0), 3))
 
 
 class SwarmError(BuvcError):
