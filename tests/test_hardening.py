@@ -77,7 +77,7 @@ def test_an_agent_whose_world_is_gone_exits_within_seconds():
          "--set", "grid.resolution=0.05"],
         stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": SRC})
     try:
-        with DdsTransport(domain, namespace=ns, topics=("pose", "cmd")) as world:
+        with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
             assert world.wait_for_peers(1, timeout=30, topics=("pose",))
             deadline = time.monotonic() + 10
             got = False
@@ -121,9 +121,9 @@ def test_stop_holds_the_robot_and_start_moves_it_again(tmp_path):
         env={**os.environ, "PYTHONPATH": SRC, "BUVC_SESSION": token})
     speeds: dict[str, list[float]] = {"go": [], "stopped": [], "started": []}
     try:
-        with DdsTransport(domain, namespace=ns, topics=("control", "pose", "cmd"),
+        with DdsTransport(domain, namespace=ns, topics=("control", "pose", "cmd"), role="world",
                           session=token.encode()) as world:
-            assert world.wait_for_peers(1, timeout=30, topics=("pose", "cmd", "control"))
+            assert world.wait_for_peers(1, timeout=30)
             k, phase = 0, "go"
             deadline = time.monotonic() + 40
             while time.monotonic() < deadline and len(speeds["started"]) < 3:
