@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import per_robot
+from buvc import kernels
 from buvc.cells import convex_cells
 from buvc.environment import Circle, Environment, Polygon
 from buvc.motion import Walls, cast, cell_limits, safe_step, safe_steps
@@ -104,3 +105,20 @@ def test_one_robot_wrappers_match():
     step, cut = safe_step(np.array([2.5, 1.5]), np.array([0.0, 2.0]), 0.2, env, np.zeros((0, 2)))
     # Straight up into the disc obstacle at (2.5, 3.0) of radius 0.6: stop at y = 2.2.
     assert cut and step[1] == pytest.approx(0.7 - 1e-9, abs=1e-9)
+
+
+@pytest.mark.skipif(kernels.compiled_kernels() is None, reason="compiled kernels not built")
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 8), st.integers(1, 40))
+def test_compiled_ray_casts_equal_the_numpy_ones_exactly(seed, n, k):
+    """Element by element the same operations: the same numbers, also from inside a
+    wall and on a rim (starts anywhere in the box, any radius)."""
+    env = random_world(seed)
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-0.5, 5.5, (n, 2))
+    ang = rng.uniform(0, 2 * np.pi, (n, k))
+    u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    radius = rng.uniform(0.0, 0.5, n)
+    walls = Walls.of(env)
+    fast = kernels.compiled_kernels().cast(p, u, radius, walls)
+    np.testing.assert_array_equal(fast, kernels.numpy_kernels().cast(p, u, radius, walls))

@@ -1,5 +1,6 @@
 /*
- * Compiled inner loops of the grid engine (optional; buvc falls back to numpy).
+ * Compiled inner loops of the grid engine and the safe step (optional; buvc falls
+ * back to numpy).
  *
  * Plain C functions, called from Python as _kernels.<name> (buvc.kernels chooses
  * them or numpy):
@@ -8,7 +9,9 @@
  *   buvc_row_sums    - each cell's (count, sum rho, sum x rho, sum y rho,
  *                      sum rho |q|^2) from the per-row prefix sums, less the
  *                      points its robot cannot see (visibility);
- *   buvc_cut_candidates - the cut certificate's search.
+ *   buvc_cut_candidates - the cut certificate's search;
+ *   buvc_cast        - the safe step's ray casts of every robot's disc against the
+ *                      boundary (motion.cast).
  * They follow the numpy code in cells.py, grid.py and shadows.py rule for rule
  * (the same half-plane offsets, the same half-open rows and columns; sums agree
  * to rounding: numpy adds pairwise, these in row order), and the tests compare
@@ -25,7 +28,7 @@
 #include <string.h>
 
 #define BOX (-1)
-#define ABI 3 /* kernels.ABI: the functions' signatures; a stale build is not used */
+#define ABI 4 /* kernels.ABI: the functions' signatures; a stale build is not used */
 
 /* Clip polygon (vx, vy, vs)[0..cnt) by a.q <= b; result in (ox, oy, os). */
 static int64_t clip_one(const double *vx, const double *vy, const int64_t *vs, int64_t cnt,
@@ -308,6 +311,72 @@ void buvc_cut_candidates(int64_t nrows, const int64_t *rows, int64_t cap, const 
     free(best_j); free(best_d);
 }
 
+/* numpy's maximum / minimum (the first argument when equal; NaN propagates). */
+static double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
+static double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
+
+/* First t >= 0 at which p + t u enters the disc (c, rad): motion._hit_discs, one disc. */
+static double hit_disc(double px, double py, double ux, double uy, double cx, double cy,
+                       double rad)
+{
+    double wx = px - cx, wy = py - cy;
+    double bq = ux * wx + uy * wy;
+    double cq = wx * wx + wy * wy - rad * rad;
+    double disc = bq * bq - cq;
+    double root = -bq - sqrt(np_max(disc, 0.0));
+    double t = (disc > 0 && bq < 0 && root >= -1e-12) ? np_max(root, 0.0) : INFINITY;
+    return (cq < 0 && bq < 0) ? 0.0 : t;
+}
+
+/*
+ * motion.cast: the distance each robot's disc (radius[i]) travels along each of its
+ * k unit directions u[i, d] before it touches a segment's capsule (flat sides, then
+ * the end discs at the segments' starts) or a circle grown by its radius. The same
+ * operations as the numpy code, element by element, so the results are equal.
+ */
+void buvc_cast(int64_t m, int64_t k, int64_t ns, int64_t nc, const double *p, const double *u,
+               const double *radius, const double *a, const double *normal,
+               const double *tangent, const double *length, const int64_t *ok,
+               const double *centres, const double *cradii, double *out)
+{
+    for (int64_t i = 0; i < m; i++) {
+        double px = p[2 * i], py = p[2 * i + 1], r = radius[i];
+        for (int64_t d = 0; d < k; d++) {
+            double ux = u[2 * (i * k + d)], uy = u[2 * (i * k + d) + 1];
+            double best = INFINITY;
+            if (ns > 0) {
+                double caps = INFINITY, ends = INFINITY;
+                for (int64_t e = 0; e < ns; e++) {
+                    double nx = normal[2 * e], ny = normal[2 * e + 1];
+                    double dx = px - a[2 * e], dy = py - a[2 * e + 1];
+                    double dist0 = dx * nx + dy * ny;
+                    double speed = ux * nx + uy * ny;
+                    double sgn = dist0 > 0 ? 1.0 : (dist0 < 0 ? -1.0 : (dist0 == 0 ? 0.0 : dist0));
+                    int approaching = speed * sgn < 0;
+                    double t = (fabs(dist0) - r) / (approaching ? fabs(speed) : 1.0);
+                    t = np_max(t, 0.0);
+                    double qx = dx + t * ux, qy = dy + t * uy;
+                    double along = (qx * tangent[2 * e] + qy * tangent[2 * e + 1])
+                                   / (ok[e] ? length[e] : 1.0);
+                    int valid = approaching && ok[e] && along >= 0 && along <= 1;
+                    caps = np_min(caps, valid ? t : INFINITY);
+                    ends = np_min(ends, hit_disc(px, py, ux, uy, a[2 * e], a[2 * e + 1], r));
+                }
+                best = np_min(best, caps);
+                best = np_min(best, ends);
+            }
+            if (nc > 0) {
+                double circ = INFINITY;
+                for (int64_t e = 0; e < nc; e++)
+                    circ = np_min(circ, hit_disc(px, py, ux, uy, centres[2 * e],
+                                                 centres[2 * e + 1], cradii[e] + r));
+                best = np_min(best, circ);
+            }
+            out[i * k + d] = best;
+        }
+    }
+}
+
 /* ---- the Python entry points: positional arguments, arrays by the buffer protocol ---- */
 
 typedef struct { Py_buffer b[24]; int n; } Views;
@@ -382,7 +451,20 @@ static PyObject *py_cut_candidates(PyObject *self, PyObject *const *args, Py_ssi
     Py_RETURN_NONE;
 }
 
+static PyObject *py_cast(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Arg a[15]; Views v = {.n = 0};
+    if (parse(args, nargs, "iiiiDDDDDDDIDDW", a, &v) < 0) { release(&v); return NULL; }
+    buvc_cast(a[0].i, a[1].i, a[2].i, a[3].i, a[4].p, a[5].p, a[6].p, a[7].p, a[8].p, a[9].p,
+              a[10].p, a[11].p, a[12].p, a[13].p, a[14].p);
+    release(&v);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef kernels_methods[] = {
+    {"cast", (PyCFunction)(void (*)(void))py_cast, METH_FASTCALL,
+     "buvc_cast(m, k, ns, nc, p, u, radius, a, normal, tangent, length, ok, centres, "
+     "radii, out)"},
     {"clip_cells", (PyCFunction)(void (*)(void))py_clip_cells, METH_FASTCALL,
      "buvc_clip_cells(m, k, cap, pos, rad, lam, who, nb, v, s, c)"},
     {"row_sums", (PyCFunction)(void (*)(void))py_row_sums, METH_FASTCALL,

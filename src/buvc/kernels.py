@@ -2,15 +2,16 @@
 
 Three loops carry a partition's work: clipping each convex cell by its
 neighbours' half-planes, summing each cell's grid rows (less the shadows, with
-visibility), and the cut certificate that finds the robots still cutting a cell.
+visibility), and the cut certificate that finds the robots still cutting a cell; a
+fourth, the ray casts of every robot's disc against the boundary, the safe step's.
 Each exists twice with the same contract:
 
 * in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
 * in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
-  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`): the reference
-  the tests compare the C with.
+  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`,
+  :func:`buvc.motion.cast_numpy`): the reference the tests compare the C with.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
 they are built (from these sources: a stale in-place build, whose ``ABI`` differs, is
@@ -37,7 +38,7 @@ from typing import Any
 import numpy as np
 
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
-ABI = 3  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
+ABI = 4  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,9 @@ class Kernels:
     cut_candidates
         ``(cells, rows, positions, radii, lambdas, who, used, sigma, r_max, rc,
         index) -> (len(rows), batch)``: :func:`buvc.cells.intruders`.
+    cast
+        ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
+        (:func:`buvc.motion.cast_numpy`).
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
@@ -74,6 +78,7 @@ class Kernels:
     row_sums: Callable[..., np.ndarray]
     neighbour_index: Callable[..., Any]
     cut_candidates: Callable[..., np.ndarray]
+    cast: Callable[..., np.ndarray]
     first_neighbours: int | None
     all_pairs: int = 0
 
@@ -93,8 +98,9 @@ def numpy_kernels() -> Kernels:
     """The numpy loops (always there)."""
     from .cells import FIRST, clip_columns, intruders, kd_tree
     from .grid import row_sums_numpy
+    from .motion import cast_numpy
 
-    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, FIRST)
+    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy, FIRST)
 
 
 @lru_cache(maxsize=1)
@@ -102,7 +108,8 @@ def compiled_kernels() -> Kernels | None:
     """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
     if _library() is None:
         return None
-    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, None, ALL_PAIRS)
+    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, None,
+                   ALL_PAIRS)
 
 
 @lru_cache(maxsize=1)
@@ -192,3 +199,13 @@ def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max,
         table,
     )
     return table
+
+
+def cast(p, u, radius, walls) -> np.ndarray:
+    """The compiled :func:`buvc.motion.cast_numpy` (same arguments, same result)."""
+    m, k = u.shape[:2]
+    out = np.empty((m, k))
+    _library().cast(m, k, len(walls.a), len(walls.radii), _f(p), _f(u), _f(radius),
+                    _f(walls.a), _f(walls.normal), _f(walls.tangent), _f(walls.length),
+                    _i(walls.ok), _f(walls.centres), _f(walls.radii), out)
+    return out

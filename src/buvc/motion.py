@@ -15,7 +15,9 @@ about :data:`BLOCK` numbers. The boundary's normals, tangents and lengths depend
 only on the world and are computed once (:class:`Walls`, cached on the
 environment as ``environment.walls``). Dot products are written out per
 component, so a robot's result does not depend on how many robots are in the
-call: an agent computing its own step gets the simulation's step bit for bit.
+call: an agent computing its own step gets the simulation's step bit for bit. The
+ray casts run compiled when :func:`buvc.kernels.chosen` says so (the same operations,
+element by element: the same results).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import kernels
 
 BLOCK = 1 << 20  # numbers per temporary array in the ray casts
 
@@ -101,6 +105,13 @@ def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.n
         return np.zeros((0, u.shape[1] if u.ndim == 3 else 0))
     u = u.reshape(len(p), -1, 2)
     radius = np.broadcast_to(np.asarray(radius, float), (len(p),))
+    if not (len(walls.a) or len(walls.radii)):
+        return np.full(u.shape[:2], np.inf)
+    return kernels.chosen().cast(p, u, radius, walls)
+
+
+def cast_numpy(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
+    """The numpy :func:`cast` (``p (m, 2)``, ``u (m, k, 2)``, ``radius (m,)``), in blocks."""
     m, k = u.shape[:2]
     best = np.full((m, k), np.inf)
     s = len(walls.a) * 2 + len(walls.radii)
