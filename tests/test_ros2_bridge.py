@@ -3,18 +3,17 @@ paper's experiment end to end over real Cyclone DDS: four simulated TurtleBot3s.
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 import os
 import signal
 import subprocess
-import sys
 import time
 from collections import Counter
 
 import numpy as np
 import pytest
+from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
 
 from buvc.cli import main
 from buvc.ros2 import msgs
@@ -87,19 +86,6 @@ def test_robots_not_heard_is_an_error_and_ends(capsys):
     assert "no pose from a, b, c, d" in err and err.count("\n") == 1
 
 
-def _true_safety(trajectories, radius, env):
-    """Smallest pair gap and wall clearance over the common time span (true poses)."""
-    start = max(t[0, 0] for t in trajectories)
-    end = min(t[-1, 0] for t in trajectories)
-    grid = np.arange(start, end, 1 / 60)
-    pts = np.stack([np.column_stack([np.interp(grid, t[:, 0], t[:, 1]),
-                                     np.interp(grid, t[:, 0], t[:, 2])]) for t in trajectories])
-    gap = min(float(np.hypot(*(pts[i] - pts[j]).T).min()) - 2 * radius
-              for i, j in itertools.combinations(range(len(pts)), 2))
-    clear = float(env.clearance(pts.reshape(-1, 2)).min()) - radius
-    return gap, clear, end - start
-
-
 @pytest.mark.dds
 def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     from mcap.reader import make_reader
@@ -139,7 +125,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     truths = [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in names]
     assert all(t["last_command"] == [0.0, 0.0] for t in truths)
     trajectories = [np.array(t["trajectory"]) for t in truths]
-    gap, clear, span = _true_safety(trajectories, 0.15, scenario.environment)
+    gap, clear, span = true_safety(trajectories, 0.15, scenario.environment)
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert gap > 0 and clear > 0 and span > 5.0, (
         gap, clear, [float(scenario.environment.clearance(t[:, 1:3]).min()) - 0.15
@@ -164,20 +150,6 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     for ns in names:
         assert seen[(f"/{ns}/cmd_vel", "geometry_msgs/msg/Twist")] >= k
         assert seen[(f"/{ns}/odom", "nav_msgs/msg/Odometry")] > k
-
-
-TWO = """\
-name: two-room
-domain: {rectangle: [0, 0, 4, 4]}
-density: {constant: 1.0}
-robots:
-  defaults: {radius: 0.15, uncertainty: 0.5}
-  positions: [[0.5, 0.5], [0.5, 1.2]]
-cells: {kind: buvc}
-grid: {resolution: 0.04}
-controller: {type: unicycle, k: 1.0, dt: 0.1, max_speed: 0.22, max_turn_rate: 2.84}
-stop: {tolerance: 0.001, max_iterations: 5000}
-"""
 
 
 @pytest.mark.dds

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from collections import Counter
 
 import numpy as np
@@ -42,12 +44,9 @@ def read_mcap(path):
     return messages, attachments, profile
 
 
-def test_run_record_decodes_with_the_expected_topics_types_and_counts(tmp_path, capsys):
-    scenario = tmp_path / "small.yaml"
-    scenario.write_text(SMALL)
-    rec = tmp_path / "run.mcap"
-    assert main(["run", str(scenario), "--json", "--quiet", "--record", str(rec)]) == 0
-    summary = json.loads(capsys.readouterr().out)
+def _check_recording(rec, summary):
+    """The file of a run of SMALL: every topic, type and count, and the values against
+    the run's own summary (decoded from the file's schemas, not buvc's)."""
     k = summary["iterations"] + 1
     messages, attachments, profile = read_mcap(rec)
     assert profile == "ros2"
@@ -87,14 +86,30 @@ def test_run_record_decodes_with_the_expected_topics_types_and_counts(tmp_path, 
     assert json.loads(attachments["metrics.json"])["summary"]["iterations"] == k - 1
 
 
+def test_run_record_decodes_with_the_expected_topics_types_and_counts(tmp_path, capsys):
+    scenario = tmp_path / "small.yaml"
+    scenario.write_text(SMALL)
+    rec = tmp_path / "run.mcap"
+    assert main(["run", str(scenario), "--json", "--quiet", "--record", str(rec)]) == 0
+    _check_recording(rec, json.loads(capsys.readouterr().out))
+
+
+@pytest.mark.dds
+def test_swarm_record_decodes_with_the_expected_topics_types_and_counts(tmp_path):
+    """``buvc swarm --record``: the world process writes the same log from its record."""
+    scenario = tmp_path / "small.yaml"
+    scenario.write_text(SMALL)
+    rec = tmp_path / "swarm.mcap"
+    done = subprocess.run([sys.executable, "-m", "buvc", "swarm", str(scenario), "--local",
+                           "--json", "--record", str(rec)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["iterations"] == 40  # max_iterations: the whole run is in the file
+    _check_recording(rec, summary)
+
+
 def test_record_into_a_missing_folder_is_one_error_line(tmp_path, capsys):
     assert main(["run", "paper-1", "--record", str(tmp_path / "no" / "x.mcap")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("buvc: error: --record") and err.count("\n") == 1
-
-
-def test_swarm_passes_record_to_the_world():
-    from buvc.runtime.swarm import SwarmPlan
-
-    argv = SwarmPlan("s.yaml", robots=2, record="/tmp/x.mcap").world_argv()
-    assert argv[argv.index("--record") + 1] == "/tmp/x.mcap"

@@ -165,6 +165,6 @@ def _ros_default_reader(node, topic_name):
     qos = Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10),
               Policy.Durability.Volatile,
               Policy.DataRepresentation(use_cdrv0_representation=True))
-    participant = node._open()
+    participant = node.participant
     topic = Topic(participant, topic_name, idl_type("nav_msgs/msg/Odometry"))
     return DataReader(participant, topic, qos=qos)

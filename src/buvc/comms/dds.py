@@ -184,10 +184,33 @@ def pid_domain_id(pid: int | None = None, low: int = 120, high: int = MAX_DOMAIN
     return low + pid % (high - low + 1)
 
 
-def _check_domain_id(domain_id: int) -> int:
+def check_domain_id(domain_id: int) -> int:
+    """``domain_id`` as an int, checked to be a DDS domain id (``ValueError`` if not)."""
     if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
         raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
     return int(domain_id)
+
+
+_check_domain_id = check_domain_id  # the former private name
+
+
+def secure_config_xml(xml: str | None, keystore: str | os.PathLike[str], enclave: str,
+                      domain_id: int) -> str:
+    """``xml`` (``None``: Cyclone's defaults) with the DDS Security of ``enclave`` of
+    ``keystore`` (:mod:`buvc.comms.security`), for a participant in ``domain_id``.
+
+    Raises
+    ------
+    ValueError
+        If ``domain_id`` is beyond what the access-control plugin accepts.
+    ~buvc.comms.security.SecurityError
+        If the keystore is incomplete or the security plugins are missing.
+    """
+    from .security import MAX_SECURE_DOMAIN, with_security
+
+    if check_domain_id(domain_id) > MAX_SECURE_DOMAIN:
+        raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], got {domain_id}")
+    return with_security(xml or _EMPTY_CONFIG, keystore, enclave)
 
 
 def open_domain(domain_id: int, xml: str | None) -> Domain | None:
@@ -197,7 +220,7 @@ def open_domain(domain_id: int, xml: str | None) -> Domain | None:
     (the first configuration then stays in force). Shared by every DDS participant of
     buvc (this transport and the ROS 2 nodes of :mod:`buvc.ros2`).
     """
-    _check_domain_id(domain_id)
+    check_domain_id(domain_id)
     if xml is None:
         return None
     try:
@@ -257,7 +280,7 @@ class DdsTransport:
         roster: Iterable[int] = (),
         session: bytes | None = None,
     ) -> None:
-        self._domain_id = _check_domain_id(domain_id)
+        self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
         overrides = dict(qos or {})
         check_topics(overrides)
@@ -269,13 +292,10 @@ class DdsTransport:
         self._secure = secure is not None
         xml = config_xml(config)
         if secure is not None:
-            from .security import MAX_SECURE_DOMAIN, WORLD, robot_enclave, with_security
+            from .security import WORLD, robot_enclave
 
-            if self._domain_id > MAX_SECURE_DOMAIN:
-                raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], "
-                                 f"got {self._domain_id}")
             enclave = WORLD if robot_id is None else robot_enclave(robot_id)
-            xml = with_security(xml or _EMPTY_CONFIG, secure, enclave)
+            xml = secure_config_xml(xml, secure, enclave, self._domain_id)
         # Entity handles; close() drops them (None) so that DDS deletes the entities.
         self._domain: Any = self._open_domain(xml)
         user = [Policy.Userdata(session)] if session else []

@@ -22,7 +22,14 @@ import time
 from types import TracebackType
 from typing import Any, Self
 
-from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.core import (
+    DDSException,
+    InstanceState,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
@@ -31,7 +38,8 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ..comms.dds import _check_domain_id, config_xml, open_domain, pid_domain_id
+from ..comms._cyclone import matched_count
+from ..comms.dds import check_domain_id, config_xml, open_domain, pid_domain_id, secure_config_xml
 from .msgdefs import idl_type
 from .topics import RosTopic, dds_topic
 
@@ -40,14 +48,30 @@ __all__ = ["RosNode", "Publisher", "Subscription", "pid_domain_id"]
 _TAKE_BATCH = 256
 
 
-class Publisher:
-    """A writer of one ROS 2 topic (made by :meth:`RosNode.writer`)."""
+class _Endpoint:
+    """A writer or reader of one ROS 2 topic, with its message type."""
 
-    def __init__(self, writer: DataWriter, topic: RosTopic, name: str) -> None:
-        self._writer = writer
+    def __init__(self, entity: DataWriter | DataReader, topic: RosTopic, name: str) -> None:
+        self._entity = entity
         self.topic = topic
         self.name = name
         self.type = idl_type(topic.typename)
+
+    def matched(self) -> int:
+        """The number of remote endpoints matched (readers of a writer, writers of a reader).
+
+        Read from the C library (:func:`buvc.comms._cyclone.matched_count`): the Python
+        bindings' ``get_matched_*`` are missing (0.10.2) or race with discovery (11.x).
+        """
+        return matched_count(self._entity)
+
+
+class Publisher(_Endpoint):
+    """A writer of one ROS 2 topic (made by :meth:`RosNode.writer`)."""
+
+    def __init__(self, writer: DataWriter, topic: RosTopic, name: str) -> None:
+        super().__init__(writer, topic, name)
+        self._writer = writer
         self.published = 0
 
     def write(self, sample: Any) -> None:
@@ -55,27 +79,23 @@ class Publisher:
         self._writer.write(sample)
         self.published += 1
 
-    def matched(self) -> int:
-        """The number of remote readers matched."""
-        return len(self._writer.get_matched_subscriptions())
-
     def flush(self, timeout: float = 0.5) -> None:
         """Wait up to ``timeout`` s for the matched readers to acknowledge (reliable only)."""
-        if self.topic.qos.reliable and self.matched():
-            try:
+        try:
+            if self.topic.qos.reliable and self.matched():
                 self._writer.wait_for_acks(duration(seconds=timeout))
-            except Exception:  # noqa: BLE001 - a reader that left; nothing more to do
-                pass
+        except (DDSException, AttributeError):
+            # A reader that left, or a timeout: both bindings (0.10.2, 11.0.1) raise
+            # AttributeError on a timeout (DDS_RETCODE_TIMEOUT looked up on Exception).
+            pass
 
 
-class Subscription:
+class Subscription(_Endpoint):
     """A reader of one ROS 2 topic (made by :meth:`RosNode.reader`)."""
 
     def __init__(self, reader: DataReader, topic: RosTopic, name: str) -> None:
+        super().__init__(reader, topic, name)
         self._reader = reader
-        self.topic = topic
-        self.name = name
-        self.type = idl_type(topic.typename)
         self.received = 0
 
     def take(self) -> list[Any]:
@@ -88,10 +108,6 @@ class Subscription:
                 break
         self.received += len(out)
         return out
-
-    def matched(self) -> int:
-        """The number of remote writers matched."""
-        return len(self._reader.get_matched_publications())
 
 
 class RosNode:
@@ -106,12 +122,22 @@ class RosNode:
         ``"robots"``, a path, XML text, or ``None`` (Cyclone defaults / ``CYCLONEDDS_URI``).
     name
         Participant name shown by DDS tools.
+    secure
+        A keystore (``buvc keys``, :mod:`buvc.comms.security`): the participant joins
+        with DDS Security as ``enclave`` (default ``world``, the terminal), and may then
+        only create the endpoints its permissions grant.
+    enclave
+        The keystore's enclave (``world`` or ``robot_<i>``) with ``secure``.
     """
 
     def __init__(self, domain_id: int = 0, config: str | os.PathLike[str] | None = "local",
-                 name: str | None = None) -> None:
-        self._domain_id = _check_domain_id(domain_id)
-        self._domain: Any = open_domain(self._domain_id, config_xml(config))
+                 name: str | None = None, *, secure: str | os.PathLike[str] | None = None,
+                 enclave: str = "world") -> None:
+        self._domain_id = check_domain_id(domain_id)
+        xml = config_xml(config)
+        if secure is not None:
+            xml = secure_config_xml(xml, secure, enclave, self._domain_id)
+        self._domain: Any = open_domain(self._domain_id, xml)
         self._participant: DomainParticipant | None = DomainParticipant(
             self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-ros-{os.getpid()}")))
         if self._domain is None:
@@ -126,13 +152,15 @@ class RosNode:
     def domain_id(self) -> int:
         return self._domain_id
 
-    def _open(self) -> DomainParticipant:
+    @property
+    def participant(self) -> DomainParticipant:
+        """The DDS participant (for endpoints made outside this class); closed: error."""
         if self._participant is None:
             raise RuntimeError("ROS node is closed")
         return self._participant
 
     def _topic(self, topic: RosTopic, namespace: str) -> tuple[Topic, str]:
-        participant = self._open()
+        participant = self.participant
         name = dds_topic(topic.name, namespace)
         if name not in self._topics:
             self._topics[name] = Topic(participant, name, idl_type(topic.typename))
@@ -141,14 +169,14 @@ class RosNode:
     def writer(self, topic: RosTopic, namespace: str = "") -> Publisher:
         """A publisher of ``topic`` under ``namespace`` (ROS topic ``/<ns>/<name>``)."""
         dds, name = self._topic(topic, namespace)
-        pub = Publisher(DataWriter(self._open(), dds, qos=topic.qos.qos()), topic, name)
+        pub = Publisher(DataWriter(self.participant, dds, qos=topic.qos.qos()), topic, name)
         self._publishers.append(pub)
         return pub
 
     def reader(self, topic: RosTopic, namespace: str = "") -> Subscription:
         """A subscription to ``topic`` under ``namespace``."""
         dds, name = self._topic(topic, namespace)
-        reader = DataReader(self._open(), dds, qos=topic.qos.qos())
+        reader = DataReader(self.participant, dds, qos=topic.qos.qos())
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         assert self._waitset is not None
         self._waitset.attach(condition)

@@ -1,0 +1,75 @@
+"""What the ROS 2 end-to-end tests share: a two-robot room, simulated TurtleBot3
+processes, and safety judged by the robots' own true trajectories."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import signal
+import subprocess
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+BUVC = [sys.executable, "-m", "buvc"]
+
+# Two Burgers in a 4 m room, 0.7 m apart (the agent and AMCL tests).
+TWO = """\
+name: two-room
+domain: {rectangle: [0, 0, 4, 4]}
+density: {constant: 1.0}
+robots:
+  defaults: {radius: 0.15, uncertainty: 0.5}
+  positions: [[0.5, 0.5], [0.5, 1.2]]
+cells: {kind: buvc}
+grid: {resolution: 0.04}
+controller: {type: unicycle, k: 1.0, dt: 0.1, max_speed: 0.22, max_turn_rate: 2.84}
+stop: {tolerance: 0.001, max_iterations: 5000}
+"""
+TWO_POSES = ("0.5,0.5,0", "0.5,1.2,0")
+
+
+def two_room(tmp_path: Path) -> Path:
+    """The scenario file of :data:`TWO` in ``tmp_path``."""
+    path = tmp_path / "two.yaml"
+    path.write_text(TWO)
+    return path
+
+
+def turtlebot(ns: str, pose: str, domain: int, tmp_path: Path, *extra: str,
+              python: Sequence[str] = BUVC) -> subprocess.Popen:
+    """A ``buvc turtlebot`` process on loopback writing its truth to ``tmp_path/NS.json``."""
+    return subprocess.Popen(
+        [*python, "turtlebot", "--namespace", ns, "--pose", pose, "--local", "--domain",
+         str(domain), "--truth", str(tmp_path / f"{ns}.json"), *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(processes: Iterable[subprocess.Popen], timeout: float = 20) -> list[tuple[str, str]]:
+    """SIGTERM every process still running, then collect each one's output."""
+    processes = list(processes)
+    for p in processes:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    return [p.communicate(timeout=timeout) for p in processes]
+
+
+def truths(tmp_path: Path, names: Iterable[str]) -> list[dict]:
+    """The ``--truth`` summaries the simulated robots wrote on exit."""
+    return [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in names]
+
+
+def true_safety(trajectories: Sequence[np.ndarray], radius: float, env=None):
+    """Smallest pair gap and wall clearance (``None`` without ``env``) over the common
+    time span of ``[[t, x, y, heading], ...]`` trajectories, and that span (s)."""
+    start = max(t[0, 0] for t in trajectories)
+    end = min(t[-1, 0] for t in trajectories)
+    grid = np.arange(start, end, 1 / 60)
+    pts = np.stack([np.column_stack([np.interp(grid, t[:, 0], t[:, 1]),
+                                     np.interp(grid, t[:, 0], t[:, 2])]) for t in trajectories])
+    gap = min(float(np.hypot(*(pts[i] - pts[j]).T).min()) - 2 * radius
+              for i, j in itertools.combinations(range(len(pts)), 2))
+    clear = None if env is None else float(env.clearance(pts.reshape(-1, 2)).min()) - radius
+    return gap, clear, end - start
