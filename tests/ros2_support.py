@@ -38,12 +38,13 @@ def two_room(tmp_path: Path) -> Path:
     return path
 
 
-def turtlebot(ns: str, pose: str, domain: int, tmp_path: Path, *extra: str,
+def turtlebot(ns: str, domain: int, tmp_path: Path, *extra: str,
               python: Sequence[str] = BUVC) -> subprocess.Popen:
-    """A ``buvc turtlebot`` process on loopback writing its truth to ``tmp_path/NS.json``."""
+    """A ``buvc turtlebot`` process on loopback writing its truth to ``tmp_path/NS.json``
+    (``extra``: its start, ``--pose X,Y,YAW`` or ``--scenario S --id I``, and more)."""
     return subprocess.Popen(
-        [*python, "turtlebot", "--namespace", ns, "--pose", pose, "--local", "--domain",
-         str(domain), "--truth", str(tmp_path / f"{ns}.json"), *extra],
+        [*python, "turtlebot", "--namespace", ns, "--local", "--domain", str(domain),
+         "--truth", str(tmp_path / f"{ns}.json"), *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

@@ -8,9 +8,9 @@ import subprocess
 
 import numpy as np
 import pytest
-from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
 
 from buvc.ros2.robot_agent import command_of
+from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
 
 
 def test_command_of_turns_in_place_toward_the_target_and_never_reverses():
@@ -27,7 +27,7 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
 
     scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 97)
-    bots = [turtlebot(ns, pose, domain, tmp_path, "--max-time", "60")
+    bots = [turtlebot(ns, domain, tmp_path, "--pose", pose, "--max-time", "60")
             for ns, pose in zip("ab", TWO_POSES, strict=True)]
     agents = [subprocess.Popen([*BUVC, "agent", str(scenario), "--id", str(i), "--ros", ns,
                                 "--domain", str(domain), "--max-time", "5", "--quiet",

@@ -13,12 +13,12 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
 
 from buvc.cli import main
 from buvc.ros2 import msgs
 from buvc.ros2.bridge import read_pose, unicycle_command
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, _advance
+from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
 
 
 def test_unicycle_command_reproduces_the_cores_unicycle_step():
@@ -67,7 +67,9 @@ def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
     (["ros", "turtlebot-room", "--robots", "a,b,c,9d"], "--robots"),
     (["ros", "turtlebot-room", "--robots", "a,b,c,a"], "repeat"),
     (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--rate", "0"], "--rate"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--headings", "0,1"], "--headings"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--set", "robots.list[1].heading=7"],
+     "robots.list[1].heading"),
+    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--secure", "/nonexistent"], "--secure"),
     (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
 ])
 def test_bad_arguments(argv, words, capsys):
@@ -86,6 +88,11 @@ def test_robots_not_heard_is_an_error_and_ends(capsys):
     assert "no pose from a, b, c, d" in err and err.count("\n") == 1
 
 
+# Start headings from the scenario (robots[i].heading): the odom frames start turned, so
+# a bridge that placed them wrong would drive the true robots off their estimates.
+HEADINGS = [f"robots.list[{i}].heading={h}" for i, h in enumerate((-0.8, -0.3, -1.3, 0.4))]
+
+
 @pytest.mark.dds
 def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     from mcap.reader import make_reader
@@ -94,37 +101,32 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     from buvc.comms.dds import pid_domain_id
     from buvc.config import load
 
-    scenario = load("turtlebot-room")
+    scenario = load("turtlebot-room", HEADINGS)
+    sets = [arg for h in HEADINGS for arg in ("--set", h)]
     domain = pid_domain_id(os.getpid() + 71)
     names = [f"tb3_{os.getpid()}_{i}" for i in range(4)]  # unique even if a domain is shared
-    python = [sys.executable, "-m", "buvc"]
-    bots = [subprocess.Popen(
-        [*python, "turtlebot", "--namespace", ns, "--pose", f"{p[0]:.6f},{p[1]:.6f},0",
-         "--local", "--domain", str(domain), "--seed", str(i), "--max-time", "240",
-         "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True) for i, (ns, p) in
-        enumerate(zip(names, scenario.robots.positions, strict=True))]
+    bots = [turtlebot(ns, domain, tmp_path, "--scenario", "turtlebot-room", "--id", str(i),
+                      *sets, "--seed", str(i), "--max-time", "240")
+            for i, ns in enumerate(names)]
     record = tmp_path / "ros.mcap"
     try:
         ros = subprocess.run(
-            [*python, "ros", "turtlebot-room", "--robots", ",".join(names), "--local",
+            [*BUVC, "ros", "turtlebot-room", "--robots", ",".join(names), "--local",
              "--domain", str(domain), "--max-time", "150", "--json", "--record", str(record),
-             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.02"],
+             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.02", *sets],
             capture_output=True, text=True, timeout=200)
         time.sleep(0.3)  # the last zero command reaches the robots' logs
     finally:
-        for b in bots:
-            if b.poll() is None:
-                b.send_signal(signal.SIGTERM)
-        ends = [b.communicate(timeout=20) for b in bots]
+        ends = finish(bots)
     assert ros.returncode == 0, ros.stderr
     assert [b.returncode for b in bots] == [0, 0, 0, 0], [e[1] for e in ends]
     summary = json.loads(ros.stdout)
     assert summary["converged"] and summary["stop"] == "converged", summary
     assert summary["rejected_poses"] == 0 and "not_finite" not in summary["guard"]
-    truths = [json.loads((tmp_path / f"{ns}.json").read_text()) for ns in names]
-    assert all(t["last_command"] == [0.0, 0.0] for t in truths)
-    trajectories = [np.array(t["trajectory"]) for t in truths]
+    found = truths(tmp_path, names)
+    assert all(t["last_command"] == [0.0, 0.0] for t in found)
+    trajectories = [np.array(t["trajectory"]) for t in found]
+    assert np.allclose([t[0, 3] for t in trajectories], scenario.robots.headings, atol=0.02)
     gap, clear, span = true_safety(trajectories, 0.15, scenario.environment)
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert gap > 0 and clear > 0 and span > 5.0, (
@@ -138,6 +140,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     assert np.all(drift <= 0.01 + 0.05 * driven), (drift, driven)
     assert np.hypot(*(final - scenario.robots.positions).T).min() > 0.5
     assert len(metrics["series"]["time"]) == summary["iterations"] + 1
+    assert metrics["ros"]["held"] == summary["held"]
     with open(record, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         seen = Counter((ch.topic, schema.name) for schema, ch, _, _ in
@@ -153,6 +156,39 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
 
 
 @pytest.mark.dds
+def test_amcl_pose_too_uncertain_holds(tmp_path):
+    """--pose amcl in-process: a robot whose AMCL covariance grows its disc into the wall
+    is held (zero speed, an event, counted), while a well-localised one drives."""
+    from buvc.comms.dds import pid_domain_id
+    from buvc.config import load
+    from buvc.ros2.bridge import Bridge, BridgeSettings
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import AMCL_POSE, CMD_VEL
+
+    scenario = load(str(two_room(tmp_path)), ["robots.positions=[[0.3, 0.3], [2.5, 2.5]]"])
+    domain = pid_domain_id(os.getpid() + 113)
+    settings = BridgeSettings(("a", "b"), pose="amcl", max_time=1.0, pose_timeout=30.0,
+                              startup_timeout=20.0)
+    with RosNode(domain) as robots, RosNode(domain) as terminal:
+        for ns, (x, y), sigma in (("a", (0.3, 0.3), 0.01), ("b", (2.5, 2.5), 0.5)):
+            # latched (transient local): the bridge gets this one pose when it joins; a
+            # faces its centroid (up the diagonal), so it drives rather than turns
+            robots.writer(AMCL_POSE, ns).write(msgs.pose_with_covariance_stamped(
+                time.time(), x, y, math.pi / 4, msgs.covariance(sigma**2, sigma**2, 0.01)))
+        cmds = {ns: robots.reader(CMD_VEL, ns) for ns in "ab"}
+        bridge = Bridge(scenario, settings, terminal)
+        assert terminal.wait_matched(bridge.cmd_out, timeout=20)
+        bridge.run()
+        robots.wait(0.5)
+        sent = {ns: [msgs.unicycle_of(c) for c in r.take()] for ns, r in cmds.items()}
+    # b: 0.15 m + 0.01 m + 3 x 0.5 m reaches past every wall of the 4 m room
+    assert bridge.held.tolist() == [0, len(bridge.times) - 1] and len(bridge.times) > 3
+    assert any("b held" in e for e in bridge.events)
+    assert sent["b"] and all(v == 0.0 for v, _ in sent["b"])
+    assert max(v for v, _ in sent["a"]) > 0.05 and sent["a"][-1] == (0.0, 0.0), sent["a"]
+
+
+@pytest.mark.dds
 def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     """--pose amcl --stamped; a robot that goes silent is reported and avoided; Ctrl-C
     (SIGINT) stops the run with every robot's last command zero and exit status 130."""
@@ -160,19 +196,13 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     from buvc.ros2.node import RosNode
     from buvc.ros2.topics import BUVC_MAP, POSES
 
-    scenario = tmp_path / "two.yaml"
-    scenario.write_text(TWO)
+    scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 89)
-    python = [sys.executable, "-m", "buvc"]
-    bots = [subprocess.Popen(
-        [*python, "turtlebot", "--namespace", ns, "--pose", pose, "--local", "--domain",
-         str(domain), "--stamped", "--amcl", "--max-time", "60",
-         "--truth", str(tmp_path / f"{ns}.json")], stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True) for ns, pose in (("a", "0.5,0.5,0"),
-                                                            ("b", "0.5,1.2,0"))]
     # (domain from the pid: another test run on this machine will not share it)
+    bots = [turtlebot(ns, domain, tmp_path, "--pose", pose, "--stamped", "--amcl",
+                      "--max-time", "60") for ns, pose in zip("ab", TWO_POSES, strict=True)]
     ros = subprocess.Popen(
-        [*python, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
+        [*BUVC, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
          "--local", "--domain", str(domain), "--json", "--pose-timeout", "0.5",
          "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True)
@@ -186,18 +216,15 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
             late = node.reader(BUVC_MAP)  # joins after it was sent: transient local
             node.wait(5.0)
             grids = late.take()
-        time.sleep(2.0)
+        time.sleep(1.0)
         bots[1].send_signal(signal.SIGTERM)  # robot b goes silent
         bots[1].communicate(timeout=20)
-        time.sleep(1.5)
+        time.sleep(1.0)  # twice the pose timeout
         ros.send_signal(signal.SIGINT)
         out, err = ros.communicate(timeout=30)
         time.sleep(0.3)
     finally:
-        for b in bots:
-            if b.poll() is None:
-                b.send_signal(signal.SIGTERM)
-            b.communicate(timeout=20)
+        finish(bots)
         if ros.poll() is None:
             ros.kill()
     assert ros.returncode == 130, err
@@ -206,9 +233,8 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     summary = json.loads(out)
     assert summary["stop"] == "interrupted" and not summary["converged"]
     assert any("b silent" in e for e in summary["events"]), summary["events"]
-    a = json.loads((tmp_path / "a.json").read_text())
+    a = truths(tmp_path, "a")[0]
     assert a["last_command"] == [0.0, 0.0] and a["commands"] > 10
     assert metrics.exists()
     traj = np.array(a["trajectory"])
     assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1
-

@@ -17,6 +17,7 @@ Examples
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import replace
 from importlib import resources
@@ -324,11 +325,12 @@ def _density_probes(density: Density, region: Polygon) -> list[tuple[float, floa
 def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
     defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults",
-                          ("radius", "uncertainty", "communication_range"))
+                          ("radius", "uncertainty", "communication_range", "heading"))
     r0 = ck.length(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
     lam0 = ck.number(ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty",
                      ge=0, le=1)
     rc0 = _range(ctx, defaults.get("communication_range"), "robots.defaults.communication_range")
+    h0 = _heading(ctx, defaults.get("heading"), "robots.defaults.heading")
     kind = ck.exactly_one(ctx, d, "robots", ("positions", "list"))
     items = ck.sequence(ctx, d[kind], f"robots.{kind}")
     if not items:
@@ -337,23 +339,31 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     if kind == "positions":
         pos = [ck.point(ctx, p, k) for p, k in zip(items, keys, strict=True)]
         team = Robots.make(pos, r0, lam0)
-        return (team if rc0 is None else Robots(team.positions, team.radii, team.uncertainties,
-                                                 np.full(team.n, rc0))), keys
-    pos, radii, lams, rcs = [], [], [], []
+        return Robots(team.positions, team.radii, team.uncertainties,
+                      None if rc0 is None else np.full(team.n, rc0),
+                      None if h0 is None else np.full(team.n, h0)), keys
+    pos, radii, lams, rcs, hs = [], [], [], [], []
     for item, k in zip(items, keys, strict=True):
-        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty", "communication_range"),
-                       required=("position",))
+        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty", "communication_range",
+                                      "heading"), required=("position",))
         pos.append(ck.point(ctx, m["position"], f"{k}.position"))
         radii.append(ck.length(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
         lams.append(ck.number(ctx, m.get("uncertainty", lam0), f"{k}.uncertainty", ge=0, le=1))
         rcs.append(_range(ctx, m.get("communication_range"), f"{k}.communication_range"))
+        hs.append(_heading(ctx, m.get("heading", h0), f"{k}.heading"))
     # Per-robot ranges r_c,i (docs/method.md, Range): a robot without one takes the
     # default, else (NaN here) the cells' communication_range, else unlimited.
     rc: np.ndarray | None = None
     if rc0 is not None or any(x is not None for x in rcs):
         fill = np.nan if rc0 is None else rc0
         rc = np.array([fill if x is None else x for x in rcs], float)
-    return Robots(np.array(pos), np.array(radii), np.array(lams), rc), keys
+    headings = None if all(h is None for h in hs) else np.array([h or 0.0 for h in hs])
+    return Robots(np.array(pos), np.array(radii), np.array(lams), rc, headings), keys
+
+
+def _heading(ctx: ck.Ctx, value, key: str) -> float | None:
+    """A start heading (rad, map frame, from +x counter-clockwise): ``None`` if not given."""
+    return None if value is None else ck.number(ctx, value, key, ge=-math.tau, le=math.tau)
 
 
 def _range(ctx: ck.Ctx, value, key: str) -> float | None:

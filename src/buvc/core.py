@@ -231,11 +231,17 @@ def outside_own_cells(scenario: Scenario, positions: np.ndarray, partition,
     cell would not keep the buffer (docs/method.md, "Localisation error and robust
     cells"). For the other kinds, nobody is held.
     """
-    n = len(positions)
     if scenario.cells.kind != "robust":
-        return np.zeros(n, dtype=bool)
+        return np.zeros(len(positions), dtype=bool)
+    return outside_cells(scenario, positions, partition, radii)
+
+
+def outside_cells(scenario: Scenario, positions: np.ndarray, partition,
+                  radii: np.ndarray) -> np.ndarray:
+    """The hold rule of :func:`outside_own_cells` whatever the cell kind: for planners
+    whose ``radii`` already carry the position-error bounds (``buvc ros``)."""
     out = clearances(positions, radii, scenario.environment) < wall_margin(scenario)
-    for i in range(n):
+    for i in range(len(positions)):
         out[i] |= not inside_convex(positions[i], partition.polygons[i])
     return out
 

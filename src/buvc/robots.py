@@ -23,6 +23,9 @@ class Robots:
         ``(n,)`` per-robot communication ranges ``r_c,i`` (``inf``: unlimited; NaN:
         the cells' ``communication_range``), or ``None``: that one range for all
         (docs/method.md, Range).
+    headings
+        ``(n,)`` start headings in the map frame (rad, counter-clockwise from +x), or
+        ``None``: every robot starts facing +x (:meth:`start_headings`).
 
     Examples
     --------
@@ -35,6 +38,7 @@ class Robots:
     radii: np.ndarray
     uncertainties: np.ndarray
     communication_ranges: np.ndarray | None = None
+    headings: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = np.array(self.positions, dtype=float).reshape(-1, 2)
@@ -46,6 +50,10 @@ class Robots:
             rc = np.broadcast_to(np.asarray(self.communication_ranges, float), (len(p),)).copy()
             rc.setflags(write=False)
             object.__setattr__(self, "communication_ranges", rc)
+        if self.headings is not None:
+            h = np.broadcast_to(np.asarray(self.headings, float), (len(p),)).copy()
+            h.setflags(write=False)
+            object.__setattr__(self, "headings", h)
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "radii", r)
         object.__setattr__(self, "uncertainties", lam)
@@ -61,10 +69,19 @@ class Robots:
 
     def with_positions(self, positions: np.ndarray) -> Robots:
         """The same robots at new positions."""
-        return Robots(positions, self.radii, self.uncertainties, self.communication_ranges)
+        return Robots(positions, self.radii, self.uncertainties, self.communication_ranges,
+                      self.headings)
+
+    def start_headings(self) -> np.ndarray:
+        """The ``(n,)`` start headings (zeros when the scenario gives none).
+
+        >>> Robots.make([[0, 0], [1, 0]]).start_headings()
+        array([0., 0.])
+        """
+        return np.zeros(self.n) if self.headings is None else np.array(self.headings)
 
     def subset(self, index) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""
-        rc = self.communication_ranges
+        rc, h = self.communication_ranges, self.headings
         return Robots(self.positions[index], self.radii[index], self.uncertainties[index],
-                      None if rc is None else rc[index])
+                      None if rc is None else rc[index], None if h is None else h[index])

@@ -71,7 +71,7 @@ def run(
         scenario = scenario.replace(seed=int(seed))
     eng = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots
-    motion = MotionState.at_rest(team.positions)
+    motion = MotionState.at_rest(team.positions, team.start_headings())
     previous = motion.positions.copy()
     rec = Recorder(scenario, eng)
     stop = StopState()

@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     p.add_argument("directory", metavar="DIR", help="the keystore folder")
     p.add_argument("--robots", type=int, required=True, metavar="N",
                    help="robot identities robot_0..robot_{N-1}")
+    p.add_argument("--ros", default=None, metavar="NS[,NS...]",
+                   help="the robots' ROS 2 namespaces (one per robot): robot_i may publish "
+                   "/NS_i/odom and /NS_i/amcl_pose and read /NS_i/cmd_vel (`buvc ros --secure`)")
     p.set_defaults(run=run)
 
 
@@ -29,8 +32,19 @@ def run(args: argparse.Namespace) -> int:
 
     if args.robots < 1 or args.robots > 10000:
         raise UsageError(f"keys: argument --robots: must be in 1..10000, got {args.robots}")
+    spaces: list[str] = []
+    if args.ros is not None:
+        from ..ros2.topics import NamespaceError, check_namespace
+
+        try:
+            spaces = [check_namespace(ns) for ns in args.ros.split(",")]
+        except NamespaceError as e:
+            raise UsageError(f"keys: --ros: {e}") from None
+        if len(spaces) != args.robots or not all(spaces):
+            raise UsageError(f"keys: --ros: expected {args.robots} non-empty namespaces, "
+                             f"got {args.ros!r}")
     try:
-        names = make_keystore(args.directory, args.robots)
+        names = make_keystore(args.directory, args.robots, ros_namespaces=spaces)
     except OSError as e:
         raise UsageError(f"keys: {args.directory}: {e.strerror or e}") from None
     print(f"wrote {args.directory}: CA public/ca.cert.pem, enclaves {', '.join(names)}")

@@ -44,8 +44,6 @@ def register(subparsers) -> None:
                    help="control rate (default 10 Hz)")
     p.add_argument("--max-time", type=float, default=None, metavar="S",
                    help="stop (all robots to zero) after S seconds")
-    p.add_argument("--headings", default=None, metavar="H0,H1,...",
-                   help="the robots' start headings in the map frame, rad (default 0)")
     p.add_argument("--pose-timeout", type=float, default=1.0, metavar="S",
                    help="a robot not heard for S s is sent zero and avoided (default 1)")
     p.add_argument("--odom-drift", type=float, default=None, metavar="F",
@@ -54,6 +52,9 @@ def register(subparsers) -> None:
     p.add_argument("--startup-timeout", type=float, default=30.0, metavar="S",
                    help="wait at most S s for every robot's first pose (default 30)")
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    p.add_argument("--secure", metavar="KEYS", default=None,
+                   help="DDS Security as the keystore's world enclave (`buvc keys KEYS "
+                   "--robots N --ros NS,...`; docs/robots.md)")
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -94,16 +95,18 @@ def settings_from_args(args: argparse.Namespace, n: int):
         raise UsageError(str(e)) from None
 
 
-def _headings(text: str | None, n: int) -> list[float] | None:
-    if text is None:
+def secure_from_args(args: argparse.Namespace, enclave: str = "world") -> str | None:
+    """``--secure KEYS``, checked before any DDS entity exists: the enclave's files, the
+    security plugins and a secure domain id (one error line each)."""
+    if args.secure is None:
         return None
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise UsageError(f"--headings: expected {n} numbers, got {text!r}") from None
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise UsageError(f"--headings: expected {n} finite numbers, got {text!r}")
-    return values
+    from ..comms.security import MAX_SECURE_DOMAIN, enclave_dir, plugin_dir
+
+    enclave_dir(args.secure, enclave)  # SecurityError: one line, exit 2
+    plugin_dir()
+    if domain_from_args(args) > MAX_SECURE_DOMAIN:
+        raise UsageError(f"--domain: a secure domain is 0..{MAX_SECURE_DOMAIN}")
+    return str(Path(args.secure).resolve())
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args)
     settings = settings_from_args(args, scenario.robots.n)
-    headings = _headings(args.headings, scenario.robots.n)
+    secure = secure_from_args(args)
     record = check_record_path(args.record)
     domain = domain_from_args(args)
     out = Path(args.out) if args.out else None
@@ -124,11 +127,9 @@ def run(args: argparse.Namespace) -> int:
     recorder = McapRecorder(record) if record is not None else None
     result, bridge = None, None
     try:
-        with RosNode(domain, "local" if args.local else args.config, name="buvc-ros") as node:
+        with RosNode(domain, "local" if args.local else args.config, name="buvc-ros",
+                     secure=secure) as node:
             bridge = Bridge(scenario, settings, node, recorder=recorder)
-            if headings is not None:
-                bridge.starts = [(x, y, h) for (x, y, _), h in zip(bridge.starts, headings,
-                                                                    strict=True)]
             try:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
@@ -143,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
             recorder.close()
     status = 130 if bridge.reason == "interrupted" else 0
     summary = {**result.summary(), "robots": list(settings.namespaces), "stop": bridge.reason,
-               "rejected_poses": bridge.rejected, "guard": bridge.guard, "events": bridge.events,
+               "rejected_poses": bridge.rejected, "held": bridge.held.tolist(),
+               "guard": bridge.guard, "events": bridge.events,
                "seconds": round(bridge.times[-1], 3)}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -172,6 +174,7 @@ def _metrics(result, bridge) -> dict:
     m["series"]["time"] = [round(t, 4) for t in bridge.times]
     m["ros"] = {"robots": list(bridge.settings.namespaces), "pose": bridge.settings.pose,
                 "rate": bridge.settings.rate, "rejected_poses": bridge.rejected,
+                "held": bridge.held.tolist(),
                 "events": bridge.events}
     return m
 
@@ -190,8 +193,9 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
     g.add_argument("--rate", type=float, default=10.0, metavar="HZ",
                    help="control rate with --ros (default 10)")
-    g.add_argument("--heading", type=float, default=0.0, metavar="RAD",
-                   help="start heading in the map frame with --ros (default 0)")
+    g.add_argument("--heading", type=float, default=None, metavar="RAD",
+                   help="start heading in the map frame with --ros (default: the scenario's "
+                   "robots[i].heading, else 0)")
     g.add_argument("--max-time", type=float, default=None, metavar="S",
                    help="with --ros: stop (robot to zero) after S seconds")
 
@@ -218,9 +222,14 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
         raise UsageError(f"agent: --ros: {e}") from None
     if not ns:
         raise UsageError("agent: --ros: empty namespace")
+    if getattr(args, "secure", None):
+        raise UsageError("agent: --secure with --ros is not supported: the secure state topics "
+                         "are buvc's own (run `buvc ros --secure` on a terminal instead)")
     domain = domain_from_args(args)
     should_stop = stop_on_signals()
     p = scenario.robots.positions[args.id]
+    heading = (float(scenario.robots.start_headings()[args.id]) if args.heading is None
+               else args.heading)
     config = args.config or None
     try:
         with RosNode(domain, config, name=f"buvc-agent-{ns}") as node, \
@@ -228,7 +237,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
                              name=f"buvc-agent-{args.id}") as transport:
             summary = serve_robot(scenario, args.id, ns, node, transport, settings,
                                   should_stop=should_stop,
-                                  start=(float(p[0]), float(p[1]), args.heading))
+                                  start=(float(p[0]), float(p[1]), heading))
     except (DDSException, FileNotFoundError, ValueError) as e:
         raise UsageError(f"agent: {e}") from None
     print(json.dumps(summary), flush=True)

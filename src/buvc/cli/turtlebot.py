@@ -8,7 +8,8 @@ import math
 from pathlib import Path
 
 from . import UsageError
-from ._common import add_dds_arguments, domain_from_args, stop_on_signals
+from ._common import add_dds_arguments, domain_from_args, load_scenario, stop_on_signals
+from .ros import secure_from_args
 
 
 def parse_pose(text: str) -> tuple[float, float, float]:
@@ -32,8 +33,18 @@ def register(subparsers) -> None:
         "when commands stop. Ends on SIGINT/SIGTERM or --max-time.",
     )
     p.add_argument("--namespace", required=True, metavar="NS", help="ROS namespace, e.g. tb3_0")
-    p.add_argument("--pose", default="0,0,0", metavar="X,Y[,YAW]",
+    p.add_argument("--pose", default=None, metavar="X,Y[,YAW]",
                    help="true start pose in the map frame (m, m, rad; default 0,0,0)")
+    p.add_argument("--scenario", default=None, metavar="SCENARIO",
+                   help="instead of --pose: start at robot --id's position and heading in "
+                   "SCENARIO (with its --set overrides)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a value of --scenario (as for `buvc run`)")
+    p.add_argument("--id", type=int, default=0, metavar="I",
+                   help="the robot's index in --scenario, and its enclave robot_I with "
+                   "--secure (default 0)")
+    p.add_argument("--secure", metavar="KEYS", default=None,
+                   help="DDS Security as the keystore's enclave robot_I (`buvc keys`)")
     p.add_argument("--stamped", action="store_true",
                    help="take cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)")
     p.add_argument("--amcl", action="store_true",
@@ -49,20 +60,45 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
+def start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
+    """``--pose``, or robot ``--id``'s start in ``--scenario`` (position and heading)."""
+    if args.id < 0:
+        raise UsageError(f"--id: must be >= 0, got {args.id}")
+    if args.scenario is None:
+        if args.overrides:
+            raise UsageError("--set needs --scenario")
+        return parse_pose(args.pose or "0,0,0")
+    if args.pose is not None:
+        raise UsageError("--pose and --scenario: give one of them")
+    robots = load_scenario(args).robots
+    if args.id >= robots.n:
+        raise UsageError(f"--id {args.id}: the scenario has {robots.n} robots")
+    x, y = robots.positions[args.id]
+    return (float(x), float(y), float(robots.start_headings()[args.id]))
+
+
 def run(args: argparse.Namespace) -> int:
+    from cyclonedds.core import DDSException
+
+    from ..comms.security import robot_enclave
     from ..ros2.topics import check_namespace
     from ..ros2.turtlebot import serve
 
     ns = check_namespace(args.namespace)
     if not ns:
         raise UsageError("--namespace: must not be empty")
-    pose = parse_pose(args.pose)
+    pose = start_pose(args)
     domain = domain_from_args(args)
+    secure = secure_from_args(args, robot_enclave(args.id))
     should_stop = stop_on_signals()
-    summary = serve(ns, pose, domain_id=domain, config="local" if args.local else args.config,
-                    seed=args.seed, stamped=args.stamped, amcl=args.amcl,
-                    amcl_sigma=args.amcl_sigma, max_time=args.max_time,
-                    truth=Path(args.truth) if args.truth else None,
-                    should_stop=should_stop)
+    try:
+        summary = serve(ns, pose, domain_id=domain,
+                        config="local" if args.local else args.config, secure=secure,
+                        enclave=robot_enclave(args.id), seed=args.seed, stamped=args.stamped,
+                        amcl=args.amcl, amcl_sigma=args.amcl_sigma, max_time=args.max_time,
+                        truth=Path(args.truth) if args.truth else None,
+                        should_stop=should_stop)
+    except DDSException as e:  # e.g. a topic the keystore's permissions do not grant
+        raise UsageError(f"DDS: {e}") from None
     print(json.dumps({k: v for k, v in summary.items() if k != "trajectory"}), flush=True)
     return 0

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import datetime
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -161,18 +161,30 @@ def _topics_xml(names: Iterable[str]) -> str:
     return "".join(f"<topic>{escape(t)}</topic>" for t in names)
 
 
-def _rules(enclave: str) -> tuple[list[str], list[str]]:
-    """``(publish, subscribe)`` topic patterns of an enclave (any namespace: ``*``)."""
+def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], list[str]]:
+    """``(publish, subscribe)`` topic patterns of an enclave (any namespace: ``*``).
+
+    The world is also ``buvc ros``, the terminal of ROS 2 robots: it reads every robot's
+    ``odom`` and ``amcl_pose``, sends ``cmd_vel`` and publishes its views. A robot given
+    a ROS namespace may publish that namespace's ``odom`` and ``amcl_pose`` and read its
+    ``cmd_vel``, and nothing of another namespace.
+    """
     if enclave == WORLD:
-        return (["rt/*/robot_*/pose", "rt/*/control"],
-                ["rt/*/robot_*/cmd", "rt/*/robot_*/state", "rt/*/control"])
-    return ([f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd"],
-            ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control"])
+        return (["rt/*/robot_*/pose", "rt/*/control", "rt/*/cmd_vel", "rt/buvc/cells",
+                 "rt/buvc/poses", "rt/buvc/map"],
+                ["rt/*/robot_*/cmd", "rt/*/robot_*/state", "rt/*/control", "rt/*/odom",
+                 "rt/*/amcl_pose"])
+    ros_pub = [] if ros_namespace is None else [f"rt/{ros_namespace}/odom",
+                                                 f"rt/{ros_namespace}/amcl_pose"]
+    ros_sub = [] if ros_namespace is None else [f"rt/{ros_namespace}/cmd_vel"]
+    return ([f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros_pub],
+            ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros_sub])
 
 
-def permissions_xml(enclave: str) -> str:
-    """The permissions document of one enclave (subject ``CN=/buvc/<enclave>``)."""
-    pub, sub = _rules(enclave)
+def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
+    """The permissions document of one enclave (subject ``CN=/buvc/<enclave>``), with the
+    ROS 2 topics of ``ros_namespace`` for a robot (:func:`_rules`)."""
+    pub, sub = _rules(enclave, ros_namespace)
     start = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%S")
     end = (datetime.datetime.now(datetime.UTC) + datetime.timedelta(days=365 * VALID_YEARS)
            ).strftime("%Y-%m-%dT%H:%M:%S")
@@ -196,16 +208,18 @@ def permissions_xml(enclave: str) -> str:
 
 
 def make_keystore(directory: str | os.PathLike[str], robots: int,
-                  ca_name: str = "buvc team CA") -> list[str]:
+                  ca_name: str = "buvc team CA", *,
+                  ros_namespaces: Sequence[str] = ()) -> list[str]:
     """Create a team CA, the ``world`` identity and ``robots`` robot identities.
 
     Returns the enclave names. An existing CA in ``directory`` is reused (so robots can
-    be added later); existing enclaves are overwritten.
+    be added later); existing enclaves are overwritten. ``ros_namespaces`` (one per
+    robot, or none) are the robots' ROS 2 namespaces for ``buvc ros --secure``.
 
     Raises
     ------
     SecurityError
-        If ``robots`` is not an integer >= 1.
+        If ``robots`` is not an integer >= 1, or the namespaces are not one per robot.
     """
     from cryptography import x509
     from cryptography.hazmat.primitives import serialization
@@ -213,6 +227,8 @@ def make_keystore(directory: str | os.PathLike[str], robots: int,
 
     if isinstance(robots, bool) or int(robots) != robots or robots < 1:
         raise SecurityError(f"keys: --robots must be an integer >= 1, got {robots!r}")
+    if ros_namespaces and len(ros_namespaces) != robots:
+        raise SecurityError(f"keys: --ros: {len(ros_namespaces)} namespaces for {robots} robots")
     root = Path(directory)
     (root / "public").mkdir(parents=True, exist_ok=True)
     (root / "private").mkdir(parents=True, exist_ok=True)
@@ -234,7 +250,9 @@ def make_keystore(directory: str | os.PathLike[str], robots: int,
     _write(root / "enclaves/governance.xml", governance.encode())
     _write(root / "enclaves/governance.p7s", signed_gov)
     names = [WORLD, *(robot_enclave(i) for i in range(int(robots)))]
-    for name in names:
+    spaces: list[str | None] = [None]  # the world's
+    spaces += list(ros_namespaces) if ros_namespaces else [None] * int(robots)
+    for name, ros_namespace in zip(names, spaces, strict=True):
         d = root / "enclaves" / "buvc" / name
         d.mkdir(parents=True, exist_ok=True)
         key = ec.generate_private_key(ec.SECP256R1())
@@ -244,7 +262,7 @@ def make_keystore(directory: str | os.PathLike[str], robots: int,
         for link in ("identity_ca.cert.pem", "permissions_ca.cert.pem"):
             _write(d / link, _pem(ca_cert))
         _write(d / "governance.p7s", signed_gov)
-        perms = permissions_xml(name)
+        perms = permissions_xml(name, ros_namespace)
         _write(d / "permissions.xml", perms.encode())
         _write(d / "permissions.p7s", _sign(perms, ca_cert, ca_key))
     return names

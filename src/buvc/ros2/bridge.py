@@ -195,8 +195,8 @@ class Bridge:
         self.settings = settings
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
-        self.starts = [(float(p[0]), float(p[1]), float(h)) for p, h in
-                       zip(scenario.robots.positions, _start_headings(scenario), strict=True)]
+        self.starts = [(float(p[0]), float(p[1]), float(h)) for p, h in zip(
+            scenario.robots.positions, scenario.robots.start_headings(), strict=True)]
         source = ODOM if settings.pose == "odom" else AMCL_POSE
         cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
         self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
@@ -215,6 +215,8 @@ class Bridge:
         self.guard: dict[str, int] = {}  # actuator-guard changes by reason
         self._gaps: list[float] = []
         self._silent = np.zeros(n, dtype=bool)
+        self._held = np.zeros(n, dtype=bool)
+        self.held = np.zeros(n, dtype=int)  # iterations each robot was held
 
     # -- pose input ----------------------------------------------------------------
 
@@ -345,7 +347,11 @@ class Bridge:
             velocities = np.column_stack([[p.speed * math.cos(p.heading) for p in est],
                                           [p.speed * math.sin(p.heading) for p in est]])
             motion = MotionState(positions, velocities, headings)
-            new, cut = core.advance(plan, motion, targets, part, radii)
+            # The hold rule of robust cells (docs/method.md): the radii carry the error
+            # bounds, so an estimate outside its own cell or too near a wall holds.
+            held = core.outside_cells(plan, positions, part, radii) & ~silent
+            self._note_held(held, rec.iterations)
+            new, cut = core.advance(plan, motion, targets, part, radii, hold=held)
             steps = new.positions - positions
             # A command lasts until the next one comes, which may be late: the step must
             # stay safe if driven for the whole horizon, not just one period.
@@ -356,7 +362,8 @@ class Bridge:
             # The world's actuator guard as the last line: speed, non-finite values, and
             # no two robots touching if both drive straight for the whole horizon.
             vel, why = guard_velocities(steps / dt, positions, radii,
-                                        ActuatorLimits(MAX_SPEED, dt * grow), holding=silent)
+                                        ActuatorLimits(MAX_SPEED, dt * grow),
+                                        holding=silent | held)
             guarded = np.hypot(*(vel * dt - steps).T) > 1e-12
             steps = np.where(guarded[:, None], vel * dt, steps)
             for reason, count in why.items():
@@ -392,6 +399,13 @@ class Bridge:
             self.events.append(f"k={k}: {self.settings.namespaces[i]} {what}")
         self._silent = silent.copy()
 
+    def _note_held(self, held: np.ndarray, k: int) -> None:
+        self.held += held
+        for i in np.flatnonzero(held & ~self._held):
+            self.events.append(f"k={k}: {self.settings.namespaces[i]} held: its estimate, "
+                               "grown by its error bound, is outside its cell or near a wall")
+        self._held = held.copy()
+
     def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
         t = time.time()
         cells = msgs.cell_markers(t, list(part.polygons) or [None] * len(targets), targets)
@@ -407,12 +421,6 @@ class Bridge:
                 min_pair_gap=rec.rows["pair_gaps"][-1],
                 min_obstacle_clearance=rec.rows["clearances"][-1],
                 coverage_cost=rec.rows["coverage_costs"][-1], clipped=rec.rows["clipped"][-1]), t)
-
-
-def _start_headings(scenario: Scenario) -> np.ndarray:
-    """Each robot's map-frame heading at start (0 unless the scenario gives one)."""
-    h = getattr(scenario.robots, "headings", None)
-    return np.zeros(scenario.robots.n) if h is None else np.asarray(h, dtype=float)
 
 
 __all__ = ["Bridge", "BridgeError", "BridgeSettings", "PoseEstimate", "read_pose",

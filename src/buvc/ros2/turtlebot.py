@@ -123,7 +123,8 @@ class Burger:
 
 
 def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
-          config: str | None = "local", seed: int = 0, stamped: bool = False,
+          config: str | None = "local", secure: str | None = None, enclave: str = "robot_0",
+          seed: int = 0, stamped: bool = False,
           amcl: bool = False, amcl_sigma: float = 0.02, max_time: float | None = None,
           truth: Path | None = None, should_stop: Callable[[], bool] = lambda: False) -> dict:
     """Run one simulated TurtleBot3 over DDS until ``max_time`` or ``should_stop()``.
@@ -131,7 +132,8 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
     Returns a summary: the true trajectory ``[[t, x, y, heading], ...]`` (every step of
     ``1 / ODOM_RATE`` s; ``t`` wall-clock seconds since the epoch, so that trajectories of
     several processes line up), the commands received and the last one; also written as
-    JSON to ``truth`` if given.
+    JSON to ``truth`` if given. With ``secure`` (a keystore) it joins with DDS Security
+    as ``enclave``.
     """
     from . import msgs
     from .node import RosNode
@@ -143,7 +145,8 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
     commands = 0
     last = (0.0, 0.0)
     dt = 1.0 / ODOM_RATE
-    with RosNode(domain_id, config, name=f"turtlebot-{namespace}") as node:
+    with RosNode(domain_id, config, name=f"turtlebot-{namespace}", secure=secure,
+                 enclave=enclave) as node:
         odom_out = node.writer(ODOM, namespace)
         amcl_out = node.writer(AMCL_POSE, namespace) if amcl else None
         cmd_in = node.reader(CMD_VEL_STAMPED if stamped else CMD_VEL, namespace)

@@ -129,7 +129,7 @@ class World:
         self._start = np.vstack([team.positions, *(np.array([j.position]) for j in self._joins)])
         self._pos = self._start.astype(float).copy()
         self._vel = np.zeros((n, 2))
-        self._head = np.zeros(n)
+        self._head = np.concatenate([team.start_headings(), np.zeros(len(self._joins))])
         self._alive = np.zeros(n, dtype=bool)
         self._alive[: team.n] = True
         self._entered = self._alive.copy()
