@@ -39,13 +39,13 @@ def two_room(tmp_path: Path) -> Path:
 
 
 def turtlebot(ns: str, domain: int, tmp_path: Path, *extra: str,
-              python: Sequence[str] = BUVC) -> subprocess.Popen:
+              python: Sequence[str] = BUVC, env: dict | None = None) -> subprocess.Popen:
     """A ``buvc turtlebot`` process on loopback writing its truth to ``tmp_path/NS.json``
     (``extra``: its start, ``--pose X,Y,YAW`` or ``--scenario S --id I``, and more)."""
     return subprocess.Popen(
         [*python, "turtlebot", "--namespace", ns, "--local", "--domain", str(domain),
          "--truth", str(tmp_path / f"{ns}.json"), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
 def finish(processes: Iterable[subprocess.Popen], timeout: float = 20) -> list[tuple[str, str]]:

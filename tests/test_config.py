@@ -7,6 +7,7 @@ import copy
 import numpy as np
 import pytest
 
+import buvc
 from buvc import config
 from buvc.density import (
     ArrayDensity,
@@ -367,3 +368,20 @@ def test_missing_file_and_directory(tmp_path):
     assert info.value.source == str(tmp_path / "nope.yaml")
     with pytest.raises(ScenarioError, match="directory"):
         config.load(tmp_path)
+
+
+def test_start_headings_from_defaults_and_list_entries():
+    sc = config.load(BASE, ["robots.defaults.heading=0.5"])
+    assert sc.robots.headings.tolist() == [0.5] * 4
+    assert config.load(BASE).robots.headings is None
+    assert config.load(BASE).robots.start_headings().tolist() == [0.0] * 4
+    listed = {"domain": BASE["domain"], "robots": {"list": [
+        {"position": [1, 1], "heading": -1.5}, {"position": [3, 3]}]}}
+    team = config.load(listed).robots
+    assert team.headings.tolist() == [-1.5, 0.0] and team.subset([1]).headings.tolist() == [0.0]
+    with pytest.raises(ScenarioError, match=r"robots.list\[1\].heading"):
+        config.load(listed, ["robots.list[1].heading=7"])
+    # a unicycle run starts turned: the first recorded headings are the scenario's
+    run = buvc.run(config.load(listed, ["controller.type=unicycle", "stop.max_iterations=1",
+                                        "grid.resolution=0.1"]))
+    assert run.headings[0].tolist() == [-1.5, 0.0]

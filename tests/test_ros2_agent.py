@@ -48,4 +48,4 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     a, b = (np.array(t["trajectory"]) for t in found)
     assert true_safety([a, b], 0.15)[0] > 0
     # they spread toward their cells' centroids (x = 2 for both, b up the room)
-    assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4
+    assert a[-1, 1] > 0.9 and b[-1, 1] > 0.9 and b[-1, 2] > 1.5, (a[-1], b[-1])

@@ -91,11 +91,26 @@ def test_uncertainty_from_covariance_is_monotone_and_bounded():
     (["turtlebot", "--namespace", "9x"], "namespace"),
     (["turtlebot", "--namespace", "tb", "--pose", "1,nan"], "--pose"),
     (["turtlebot", "--namespace", "tb", "--domain", "400"], "--domain"),
+    (["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--id", "4"], "--id 4"),
+    (["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--pose", "1,1"],
+     "--pose and --scenario"),
+    (["turtlebot", "--namespace", "tb", "--set", "stop.tolerance=1"], "--set needs"),
+    (["turtlebot", "--namespace", "tb", "--secure", "/nonexistent"], "--secure"),
 ])
 def test_bad_arguments(argv, words, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err
+
+
+def test_start_pose_from_the_scenario():
+    from buvc.cli import build_parser
+    from buvc.cli.turtlebot import start_pose
+
+    args = build_parser().parse_args(["turtlebot", "--namespace", "tb", "--scenario",
+                                      "turtlebot-room", "--id", "2", "--set",
+                                      "robots.list[2].heading=-1.5"])
+    assert start_pose(args) == (0.35, 4.15, -1.5)
 
 
 @pytest.mark.dds
@@ -126,12 +141,12 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
             moving = got[-1]
             assert moving.header.frame_id == "odom" and moving.child_frame_id == "base_footprint"
             assert 0.1 < moving.pose.pose.position.x < 0.25 and moving.twist.twist.linear.x > 0.09
-            time.sleep(1.5)  # no commands: it stops by itself
+            time.sleep(1.0)  # no commands: it stops by itself (0.5 s, then brakes)
             odom.take()
-            time.sleep(1.0)
+            time.sleep(0.5)
             still = odom.take()
             assert len(still) >= 3 and still[-1].twist.twist.linear.x == 0.0
-            rate = len(still) / 1.0
+            rate = len(still) / 0.5
             # a reader with ROS 2's default QoS, made without buvc's TopicQos, matches too
             assert len(ros_default.take(N=1000)) == 10  # its whole keep-last-10 history
         proc.send_signal(signal.SIGTERM)

@@ -348,8 +348,11 @@ class Bridge:
                                           [p.speed * math.sin(p.heading) for p in est]])
             motion = MotionState(positions, velocities, headings)
             # The hold rule of robust cells (docs/method.md): the radii carry the error
-            # bounds, so an estimate outside its own cell or too near a wall holds.
-            held = core.outside_cells(plan, positions, part, radii) & ~silent
+            # bounds, so an estimate outside its own cell or too near a wall holds. Not
+            # for odometry: its bound only grows, so holding could never release a robot
+            # (docs/robots.md, "The hold rule").
+            held = (core.outside_cells(plan, positions, part, radii) & ~silent
+                    if st.pose == "amcl" else np.zeros(len(est), dtype=bool))
             self._note_held(held, rec.iterations)
             new, cut = core.advance(plan, motion, targets, part, radii, hold=held)
             steps = new.positions - positions
