@@ -37,13 +37,13 @@ from cyclonedds.util import duration
 
 from ._cyclone import matched_count, take_raw, writer_user_data
 from .dds_config import (
-    _EMPTY_CONFIG,
     CONFIGS,
     MAX_DOMAIN_ID,
     check_domain_id,
     config_xml,
     open_domain,
     pid_domain_id,
+    secure_config_xml,
 )
 from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
 from .messages import (
@@ -59,13 +59,9 @@ from .messages import (
 from .transport import EndpointBase, TransportError
 
 __all__ = ["CONFIGS", "DEFAULT_QOS", "MAX_DOMAIN_ID", "DdsTransport", "TopicQos", "check_domain_id",
-           "config_xml", "echo", "open_domain", "pid_domain_id", "team_qos"]
+           "config_xml", "echo", "open_domain", "pid_domain_id", "secure_config_xml", "team_qos"]
 
 _TAKE_BATCH = 256
-
-#: Kept for the ROS 2 nodes (:mod:`buvc.ros2.node`), which validate their domain the same way.
-_check_domain_id = check_domain_id
-
 
 class DdsTransport(EndpointBase):
     """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
@@ -152,13 +148,10 @@ class DdsTransport(EndpointBase):
         self._pose_for = robot_id if role == "agent" and not self._secure else None
         xml = config_xml(config)
         if secure is not None:
-            from .security import MAX_SECURE_DOMAIN, WORLD, robot_enclave, with_security
+            from .security import WORLD, robot_enclave
 
-            if self._domain_id > MAX_SECURE_DOMAIN:
-                raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], "
-                                 f"got {self._domain_id}")
             enclave = WORLD if robot_id is None else robot_enclave(robot_id)
-            xml = with_security(xml or _EMPTY_CONFIG, secure, enclave)
+            xml = secure_config_xml(xml, secure, enclave, self._domain_id)
         # Entity handles; close() drops them (None) so that DDS deletes the entities.
         self._domain: Any = self._open_domain(xml)
         user = [Policy.Userdata(session)] if session else []

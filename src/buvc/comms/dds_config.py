@@ -85,6 +85,25 @@ def check_domain_id(domain_id: int) -> int:
     return int(domain_id)
 
 
+def secure_config_xml(xml: str | None, keystore: str | os.PathLike[str], enclave: str,
+                      domain_id: int) -> str:
+    """``xml`` (``None``: Cyclone's defaults) with the DDS Security of ``enclave`` of
+    ``keystore`` (:mod:`buvc.comms.security`), for a participant in ``domain_id``.
+
+    Raises
+    ------
+    ValueError
+        If ``domain_id`` is beyond what the access-control plugin accepts.
+    ~buvc.comms.security.SecurityError
+        If the keystore is incomplete or the security plugins are missing.
+    """
+    from .security import MAX_SECURE_DOMAIN, with_security
+
+    if check_domain_id(domain_id) > MAX_SECURE_DOMAIN:
+        raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], got {domain_id}")
+    return with_security(xml or _EMPTY_CONFIG, keystore, enclave)
+
+
 def open_domain(domain_id: int, xml: str | None) -> Any:
     """Create this process's domain ``domain_id`` with configuration ``xml``.
 
