@@ -19,7 +19,12 @@ Cases (``--cases`` picks some):
   disc obstacles, visibility on, communication range 30.
 
 ``--profile CASE`` prints the top entries of a cProfile of that case's K
-iterations. Run: ``python benchmarks/sim.py [--quick]``.
+iterations. After the table, the paper job: ``buvc paper --no-figures`` in a
+subprocess, its CPU time (the process and its workers) and CPU per iteration
+(``--no-paper`` skips it). Last, every goal of the speed issue with its verdict.
+CPU time is the measure to read on a shared machine (``uptime`` is printed before
+and after). Run: ``python benchmarks/sim.py [--quick]`` (``--quick``: two repeats,
+no n = 10,000; the default run takes about 5 minutes on 2 idle cores).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import pstats
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -214,6 +220,74 @@ def measure(name: str, k: int, repeats: int) -> dict:
     return res
 
 
+PAPER_BASELINE_S = 27.0  # the issue's `buvc paper --no-figures` CPU time before the work
+PAPER_BASELINE_MS = 4.5  # and its CPU per iteration for nine robots
+
+
+def paper_job() -> dict:
+    """CPU seconds (this subprocess and its workers) and iterations of
+    ``buvc paper --no-figures``."""
+    with tempfile.TemporaryDirectory() as out:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "buvc", "paper", "--no-figures", "--out",
+                               out, "--force", "--json", "--quiet"], capture_output=True,
+                              text=True, check=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    entries = json.loads(done.stdout.strip().splitlines()[-1])
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"cpu_s": cpu, "wall_s": wall, "runs": len(entries),
+            "iterations": sum(int(e["summary"]["iterations"]) for e in entries)}
+
+
+def uptime() -> str:
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return "load average: " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def goals(rows: dict, paper: dict | None) -> list[str]:
+    """The speed issue's goals, each with the measured figure (CPU time) and a verdict."""
+    out = []
+
+    def say(text: str, ok: bool) -> None:
+        out.append(f"- {text}: **{'met' if ok else 'not met'}**")
+
+    def ratio(name: str) -> float:
+        r = rows[name]
+        return r["iteration_cpu_ms"] / r["partition_cpu_ms"]
+
+    if "n1000" in rows:
+        say(f"n = 1000 on 2000², BUVC: whole iteration ≤ 2 partitions ({ratio('n1000'):.2f})",
+            ratio("n1000") <= 2)
+    if "lloyd100" in rows and rows["lloyd100"]["peer_cpu_ms"]:
+        r = rows["lloyd100"]
+        x = r["peer_cpu_ms"] / r["iteration_cpu_ms"]
+        say(f"n = 100 on 1024², Lloyd: ≥ 10× coverage-control's Voronoi + centroid step "
+            f"({x:.1f}× in CPU, {r['peer_ms'] / r['iteration_wall_ms']:.1f}× in wall time)",
+            x >= 10)
+    if "n10000" in rows:
+        r = rows["n10000"]
+        say(f"n = 10,000 on 4000²: whole iteration < 300 ms ({r['iteration_cpu_ms']:.0f} ms "
+            f"CPU, {r['iteration_wall_ms']:.0f} ms wall) and memory < 3 GB "
+            f"({r['rss_mb']:.0f} MB)", r["iteration_cpu_ms"] < 300 and r["rss_mb"] < 3072)
+    if "obst300" in rows:
+        say(f"n = 300, 20 obstacles, visibility: whole iteration < 3 partitions "
+            f"({ratio('obst300'):.2f})", ratio("obst300") < 3)
+    if paper:
+        per = 1e3 * paper["cpu_s"] / paper["iterations"]
+        say(f"`buvc paper --no-figures` ≥ 4× less CPU than {PAPER_BASELINE_S:.0f} s "
+            f"({paper['cpu_s']:.1f} s for {paper['runs']} runs, {paper['iterations']} "
+            f"iterations: {PAPER_BASELINE_S / paper['cpu_s']:.1f}×)",
+            paper["cpu_s"] <= PAPER_BASELINE_S / 4)
+        say(f"… and per iteration ≥ 4× less than {PAPER_BASELINE_MS} ms ({per:.2f} ms, "
+            f"start-up, engine set-ups and output included: "
+            f"{PAPER_BASELINE_MS / per:.1f}×)", per <= PAPER_BASELINE_MS / 4)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no n = 10000")
@@ -223,6 +297,7 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", metavar="CASES", default="n1000,obst300",
                     help="print the top of a profile of these cases ('' for none)")
     ap.add_argument("--top", type=int, default=8)
+    ap.add_argument("--no-paper", action="store_true", help="skip the buvc paper job")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     repeats = 2 if args.quick else args.repeats
@@ -230,16 +305,18 @@ def main(argv=None) -> int:
     if args.child:  # one case in a fresh process, so that its peak memory is its own
         print(json.dumps(measure(names[0], args.iterations, repeats)))
         return 0
-    print(f"load average before: {os.getloadavg()[0]:.2f}", flush=True)
+    print(f"before: `{uptime()}`\n", flush=True)
     print("| case | n | world | partition | whole iteration | iteration ÷ partition "
           "| CPU: partition | CPU: iteration | CPU ratio | peer step | peer ÷ iteration "
           "| peak memory |", flush=True)
     print("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|", flush=True)
+    rows: dict[str, dict] = {}
     for name in names:
         cmd = [sys.executable, __file__, "--child", "--cases", name, "--repeats", str(repeats),
                "--iterations", str(args.iterations)]
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
+        rows[name] = r
         peer, peer_cpu = r["peer_ms"], r["peer_cpu_ms"]
         pw, iw = r["partition_wall_ms"], r["iteration_wall_ms"]
         pc, ic = r["partition_cpu_ms"], r["iteration_cpu_ms"]
@@ -250,9 +327,20 @@ def main(argv=None) -> int:
               + f"| {r['rss_mb']:.0f} MB |", flush=True)
     for name in [c for c in args.profile.split(",") if c]:
         sc, _ = case(name)
-        print(f"\nprofile of {args.iterations} iterations of {name} (top {args.top} by own time)")
+        print(f"\nProfile of {args.iterations} iterations of `{name}` (top {args.top} by own "
+              "CPU time):\n\n```")
         print(profile(sc, engine_of(sc), args.iterations, args.top))
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
+        print("```")
+    paper = None
+    if not args.no_paper:
+        paper = paper_job()
+        print(f"\n`buvc paper --no-figures`: {paper['cpu_s']:.1f} s CPU (the process and its "
+              f"workers; {paper['wall_s']:.1f} s wall), {paper['runs']} runs, "
+              f"{paper['iterations']} iterations: "
+              f"{1e3 * paper['cpu_s'] / paper['iterations']:.2f} ms CPU per iteration")
+    print("\nGoals (CPU time):")
+    print("\n".join(goals(rows, paper)))
+    print(f"\nafter: `{uptime()}`")
     return 0
 
 

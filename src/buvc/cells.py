@@ -21,11 +21,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from . import kernels
+from .robots import per_robot
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 BOX = -1  # edge source: the region's bounding box
 FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
@@ -180,7 +184,15 @@ def intruders(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, 
 
 def kd_tree(positions, tree: cKDTree | None = None) -> cKDTree:
     """``tree``, or a KD-tree over ``positions`` (the numpy certificate's index)."""
-    return cKDTree(positions) if tree is None else tree
+    return _spatial().cKDTree(positions) if tree is None else tree
+
+
+def _spatial():
+    """``scipy.spatial``, imported when first needed: it is most of buvc's import time,
+    and small teams with the compiled loops never need it."""
+    import scipy.spatial
+
+    return scipy.spatial
 
 
 def _segment_point_distance(a, b, p):
@@ -373,30 +385,29 @@ def convex_cells(
     """
     positions = np.asarray(positions, float).reshape(-1, 2)
     n = len(positions)
-    radii = np.broadcast_to(np.asarray(radii, float), (n,))
-    lambdas = np.broadcast_to(np.asarray(lambdas, float), (n,))
+    radii = per_robot(radii, n)
+    lambdas = per_robot(lambdas, n)
     who = np.arange(n) if who is None else np.asarray(who, dtype=np.int64)
     rng = np.full(n, np.inf) if ranges is None else np.asarray(ranges, float)
     r_max = float(radii.max(initial=0.0))
     l_max = float(lambdas.max(initial=0.0))
     # Per-robot ranges r_c,i: neighbours are the pairs within min(r_c,i, r_c,j);
     # the searches below use the largest range and _heard drops the rest.
-    link = None if communication_range is None else np.broadcast_to(
-        np.asarray(communication_range, float), (n,))
-    per_robot = link is not None and np.ptp(link) > 0
+    link = None if communication_range is None else per_robot(communication_range, n)
+    uneven = link is not None and np.ptp(link) > 0
     rc = np.inf if link is None else float(link.max())
     every = len(who) == n and bool(np.all(who == np.arange(n)))
     if delaunay is not None and every and link is None:
         nb, exhaustive, from_delaunay = np.asarray(delaunay, dtype=np.int64), False, True
     else:
         nb, exhaustive, from_delaunay = _initial_neighbours(
-            positions, who, tree, link if per_robot else rc, kernels.chosen().all_pairs)
+            positions, who, tree, link if uneven else rc, kernels.chosen().all_pairs)
     table = nb if from_delaunay and every and link is None else None
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
-    exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and not per_robot
+    exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and not uneven
     loops = kernels.chosen()
     first = loops.first_neighbours
     if not exhaustive and first is not None and nb.shape[1] > first:
@@ -419,7 +430,7 @@ def convex_cells(
         if not len(todo):
             break
         used = np.concatenate([used, table], axis=1)
-        if per_robot:
+        if uneven:
             table = _heard(table, positions, who[todo], link)
         cc = _reclip(cc, todo, positions, radii, lambdas, who, table)
     return cc
@@ -453,17 +464,18 @@ def _initial_neighbours(positions, who, tree, rc, all_pairs: int = 0
         col = np.arange(n)
         return _nearest_first(positions, who, np.where(col[None, :] == who[:, None], -1,
                                                        col[None, :]), rc), True, False
+    spatial = _spatial()
     try:
         if n < 4:
-            raise QhullError("too few points")
-        indptr, indices = Delaunay(positions).vertex_neighbor_vertices
+            raise spatial.QhullError("too few points")
+        indptr, indices = spatial.Delaunay(positions).vertex_neighbor_vertices
         deg = np.diff(indptr)[who]
         width = max(int(deg.max(initial=0)), 1)
         col = np.arange(width)[None, :]
         ok = col < deg[:, None]
         flat = indptr[who][:, None] + np.minimum(col, np.maximum(deg[:, None] - 1, 0))
         nb = np.where(ok, indices[flat], -1)
-    except QhullError:
+    except spatial.QhullError:
         delaunay = False
         k = min(n - 1, 10)
         exhaustive = k == n - 1

@@ -79,10 +79,11 @@ class GridEngine:
             w = np.where(f, density(X, Y), 0.0)
             free[r0 : r0 + 128] = f
             rho[r0 : r0 + 128] = w
-            block = prefix[r0 : r0 + 128, 1:]
             X, Y = X - ox, Y - oy
-            for q, val in enumerate((f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
-                np.cumsum(val, axis=1, out=block[..., q])
+            # Contiguous running sums, then one strided copy (the same sums, faster).
+            vals = np.stack([f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y)])
+            np.cumsum(vals, axis=2, out=vals)
+            prefix[r0 : r0 + 128, 1:] = np.moveaxis(vals, 0, -1)
         a, b = environment.segments
         shade = _can_shadow(environment, a, b)
         centres, radii = environment.circles

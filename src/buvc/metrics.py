@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .environment import Environment
 
@@ -32,6 +31,8 @@ def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
     if n <= 64:
         d = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1)) - r[:, None] - r[None]
         return float(d[np.triu_indices(n, 1)].min())
+    from scipy.spatial import cKDTree  # only for large teams: a slow import
+
     tree = cKDTree(p)
     dist, idx = tree.query(p, k=2)
     first = float((dist[:, 1] - r - r[idx[:, 1]]).min())

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .robots import per_robot
 
 BLOCK = 1 << 20  # numbers per temporary array in the ray casts
 
@@ -104,7 +105,7 @@ def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.n
     if not len(p):
         return np.zeros((0, u.shape[1] if u.ndim == 3 else 0))
     u = u.reshape(len(p), -1, 2)
-    radius = np.broadcast_to(np.asarray(radius, float), (len(p),))
+    radius = per_robot(radius, len(p))
     if not (len(walls.a) or len(walls.radii)):
         return np.full(u.shape[:2], np.inf)
     return kernels.chosen().cast(p, u, radius, walls)
@@ -202,7 +203,7 @@ def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.nda
         lim = np.where((rate > 1e-15) & live, lim, 1.0)
         t = np.where(counts >= 3, np.minimum(t, lim.min(axis=1)), t)
     if ranges is not None:
-        ranges = np.broadcast_to(np.asarray(ranges, float), (m,))
+        ranges = per_robot(ranges, m)
         fin = np.isfinite(ranges)
         if fin.any():
             c = p if centres is None else np.asarray(centres, float).reshape(-1, 2)
@@ -238,13 +239,12 @@ def safe_steps(p, steps, radii, walls: Walls, vertices=None, counts=None, ranges
     """
     p = np.asarray(p, float).reshape(-1, 2)
     steps = np.asarray(steps, float).reshape(-1, 2)
-    radii = np.broadcast_to(np.asarray(radii, float), (len(p),))
+    radii = per_robot(radii, len(p))
     length = np.hypot(steps[:, 0], steps[:, 1])
     go = np.flatnonzero(length > 0)
     t = np.ones(len(p))
     if len(go):
-        rng = None if ranges is None else np.broadcast_to(np.asarray(ranges, float),
-                                                          (len(p),))[go]
+        rng = None if ranges is None else per_robot(ranges, len(p))[go]
         cen = None if centres is None else np.asarray(centres, float).reshape(-1, 2)[go]
         if vertices is not None:
             t[go] = cell_limits(p[go], steps[go], vertices[go], counts[go], rng, cen)

@@ -7,6 +7,19 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def per_robot(values, n: int) -> np.ndarray:
+    """``values`` as an ``(n,)`` float array: itself when it already is one, else
+    broadcast (a read-only view). Callers only read it.
+
+    Examples
+    --------
+    >>> per_robot(0.5, 3).tolist()
+    [0.5, 0.5, 0.5]
+    """
+    a = np.asarray(values, dtype=float)
+    return a if a.shape == (n,) else np.broadcast_to(a, (n,))
+
+
 @dataclass(frozen=True)
 class Robots:
     """An immutable team of ``n`` disc robots.
@@ -38,12 +51,12 @@ class Robots:
 
     def __post_init__(self) -> None:
         p = np.array(self.positions, dtype=float).reshape(-1, 2)
-        r = np.broadcast_to(np.asarray(self.radii, dtype=float), (len(p),)).copy()
-        lam = np.broadcast_to(np.asarray(self.uncertainties, dtype=float), (len(p),)).copy()
+        r = per_robot(self.radii, len(p)).copy()
+        lam = per_robot(self.uncertainties, len(p)).copy()
         for a in (p, r, lam):
             a.setflags(write=False)
         if self.communication_ranges is not None:
-            rc = np.broadcast_to(np.asarray(self.communication_ranges, float), (len(p),)).copy()
+            rc = per_robot(self.communication_ranges, len(p)).copy()
             rc.setflags(write=False)
             object.__setattr__(self, "communication_ranges", rc)
         object.__setattr__(self, "positions", p)
@@ -60,8 +73,17 @@ class Robots:
         return len(self.positions)
 
     def with_positions(self, positions: np.ndarray) -> Robots:
-        """The same robots at new positions."""
-        return Robots(positions, self.radii, self.uncertainties, self.communication_ranges)
+        """The same robots at new positions (the other, already checked, arrays shared)."""
+        p = np.array(positions, dtype=float).reshape(-1, 2)
+        if len(p) != self.n:
+            return Robots(p, self.radii, self.uncertainties, self.communication_ranges)
+        p.setflags(write=False)
+        team = object.__new__(Robots)
+        for name, value in (("positions", p), ("radii", self.radii),
+                            ("uncertainties", self.uncertainties),
+                            ("communication_ranges", self.communication_ranges)):
+            object.__setattr__(team, name, value)
+        return team
 
     def subset(self, index) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""

@@ -14,6 +14,7 @@ import numpy as np
 
 from .environment import Environment
 from .motion import cast, walls_of
+from .robots import per_robot
 from .virtual_centroid import virtual_centroid
 
 DIRECTIONS = 256
@@ -31,7 +32,7 @@ def reachable_all(p, c, radii, env: Environment) -> np.ndarray:
     out = np.ones(len(p), dtype=bool)
     if far.any():
         u = d[far] / length[far, None]
-        reach = cast(p[far], u[:, None], np.broadcast_to(radii, (len(p),))[far], walls_of(env))
+        reach = cast(p[far], u[:, None], per_robot(radii, len(p))[far], walls_of(env))
         out[far] = reach[:, 0] >= length[far]
     return out
 
@@ -78,8 +79,8 @@ def project_targets(p, c, radii, env: Environment, vertices, counts, ranges) -> 
     m = len(p)
     if not m:
         return np.zeros((0, 2))
-    radii = np.broadcast_to(np.asarray(radii, float), (m,))
-    ranges = np.broadcast_to(np.asarray(ranges, float), (m,))
+    radii = per_robot(radii, m)
+    ranges = per_robot(ranges, m)
     rows = np.arange(m)[:, None]
     cx, cy = c[:, 0, None], c[:, 1, None]
 
