@@ -28,7 +28,7 @@ grid: {resolution: 0.04}
 controller: {type: unicycle, k: 1.0, dt: 0.1, max_speed: 0.22, max_turn_rate: 2.84}
 stop: {tolerance: 0.001, max_iterations: 5000}
 """
-TWO_POSES = ("0.5,0.5,0", "0.5,1.2,0")
+TWO_STARTS = ((0.5, 0.5, 0.0), (0.5, 1.2, 0.0))
 
 
 def two_room(tmp_path: Path) -> Path:
@@ -74,3 +74,36 @@ def true_safety(trajectories: Sequence[np.ndarray], radius: float, env=None):
               for i, j in itertools.combinations(range(len(pts)), 2))
     clear = None if env is None else float(env.clearance(pts.reshape(-1, 2)).min()) - radius
     return gap, clear, end - start
+
+
+class SimulatedBot:
+    """A simulated TurtleBot3 (:func:`buvc.ros2.turtlebot.serve`, the code behind
+    ``buvc turtlebot``) on a thread of the test process: no process start-up."""
+
+    def __init__(self, ns: str, pose: tuple[float, float, float], domain: int, **options):
+        import threading
+
+        from buvc.ros2.turtlebot import serve
+
+        self._stop = threading.Event()
+        self.summary: dict = {}
+        self._error: BaseException | None = None
+
+        def run() -> None:
+            try:
+                self.summary = serve(ns, pose, domain_id=domain, config="local",
+                                     should_stop=self._stop.is_set, **options)
+            except BaseException as e:  # noqa: BLE001 - raised again by stop()
+                self._error = e
+
+        self._thread = threading.Thread(target=run, name=f"turtlebot-{ns}", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 20) -> dict:
+        """Stop it (as SIGTERM does the process) and return its summary."""
+        self._stop.set()
+        self._thread.join(timeout)
+        assert not self._thread.is_alive(), "the simulated robot did not stop"
+        if self._error is not None:
+            raise self._error
+        return self.summary

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from buvc.ros2.robot_agent import command_of
-from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
+from ros2_support import BUVC, TWO_STARTS, SimulatedBot, finish, true_safety, two_room
 
 
 def test_command_of_turns_in_place_toward_the_target_and_never_reverses():
@@ -27,25 +27,24 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
 
     scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 97)
-    bots = [turtlebot(ns, domain, tmp_path, "--pose", pose, "--max-time", "60")
-            for ns, pose in zip("ab", TWO_POSES, strict=True)]
+    bots = [SimulatedBot(ns, pose, domain) for ns, pose in zip("ab", TWO_STARTS, strict=True)]
     agents = [subprocess.Popen([*BUVC, "agent", str(scenario), "--id", str(i), "--ros", ns,
-                                "--domain", str(domain), "--max-time", "5", "--quiet",
+                                "--domain", str(domain), "--max-time", "4", "--quiet",
                                 "--namespace", f"buvc_agent_test_{os.getpid()}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
               for i, ns in enumerate("ab")]
     try:
         ends = [a.communicate(timeout=60) for a in agents]
     finally:
-        finish(bots + agents)
+        finish(agents)
+        found = [bot.stop() for bot in bots]
     assert [a.returncode for a in agents] == [0, 0], [e[1] for e in ends]
-    assert [b.returncode for b in bots] == [0, 0]
     summaries = [json.loads(out) for out, _ in ends]
     assert summaries[0]["neighbours_heard"] == [1] and summaries[1]["neighbours_heard"] == [0]
     assert all(s["rejected_states"] == {} for s in summaries)  # grown radii are accepted
-    found = truths(tmp_path, "ab")
     assert all(t["last_command"] == [0.0, 0.0] for t in found)
     a, b = (np.array(t["trajectory"]) for t in found)
     assert true_safety([a, b], 0.15)[0] > 0
-    # they spread toward their cells' centroids (x = 2 for both, b up the room)
-    assert a[-1, 1] > 0.9 and b[-1, 1] > 0.9 and b[-1, 2] > 1.5, (a[-1], b[-1])
+    # they spread toward their cells' centroids (x = 2 for both, b up the room): in 4 s
+    # less 1 s of listening, about 0.6 m each
+    assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])

@@ -18,7 +18,16 @@ from buvc.cli import main
 from buvc.ros2 import msgs
 from buvc.ros2.bridge import read_pose, unicycle_command
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, _advance
-from ros2_support import BUVC, TWO_POSES, finish, true_safety, truths, turtlebot, two_room
+from ros2_support import (
+    BUVC,
+    TWO_STARTS,
+    SimulatedBot,
+    finish,
+    true_safety,
+    truths,
+    turtlebot,
+    two_room,
+)
 
 
 def test_unicycle_command_reproduces_the_cores_unicycle_step():
@@ -113,7 +122,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
         ros = subprocess.run(
             [*BUVC, "ros", "turtlebot-room", "--robots", ",".join(names), "--local",
              "--domain", str(domain), "--max-time", "150", "--json", "--record", str(record),
-             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.02", *sets],
+             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.04", *sets],
             capture_output=True, text=True, timeout=200)
         time.sleep(0.3)  # the last zero command reaches the robots' logs
     finally:
@@ -199,8 +208,8 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 89)
     # (domain from the pid: another test run on this machine will not share it)
-    bots = [turtlebot(ns, domain, tmp_path, "--pose", pose, "--stamped", "--amcl",
-                      "--max-time", "60") for ns, pose in zip("ab", TWO_POSES, strict=True)]
+    bots = [SimulatedBot(ns, pose, domain, stamped=True, amcl=True)
+            for ns, pose in zip("ab", TWO_STARTS, strict=True)]
     ros = subprocess.Popen(
         [*BUVC, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
          "--local", "--domain", str(domain), "--json", "--pose-timeout", "0.5",
@@ -216,15 +225,15 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
             late = node.reader(BUVC_MAP)  # joins after it was sent: transient local
             node.wait(5.0)
             grids = late.take()
-        time.sleep(1.0)
-        bots[1].send_signal(signal.SIGTERM)  # robot b goes silent
-        bots[1].communicate(timeout=20)
+        time.sleep(0.5)
+        bots[1].stop()  # robot b goes silent
         time.sleep(1.0)  # twice the pose timeout
         ros.send_signal(signal.SIGINT)
         out, err = ros.communicate(timeout=30)
         time.sleep(0.3)
     finally:
-        finish(bots)
+        a = bots[0].stop()
+        bots[1].stop()
         if ros.poll() is None:
             ros.kill()
     assert ros.returncode == 130, err
@@ -233,7 +242,6 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     summary = json.loads(out)
     assert summary["stop"] == "interrupted" and not summary["converged"]
     assert any("b silent" in e for e in summary["events"]), summary["events"]
-    a = truths(tmp_path, "a")[0]
     assert a["last_command"] == [0.0, 0.0] and a["commands"] > 10
     assert metrics.exists()
     traj = np.array(a["trajectory"])

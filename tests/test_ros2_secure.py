@@ -73,7 +73,7 @@ def test_secure_terminal_drives_a_secure_turtlebot(tmp_path):
         ros = subprocess.run(
             [*python, "ros", str(two_room(tmp_path)), "--set", "robots.positions=[[0.3, 0.3]]",
              "--robots", "tb", "--secure", str(keys), "--local", "--domain", str(domain),
-             "--max-time", "3", "--json"], capture_output=True, text=True, timeout=120,
+             "--max-time", "2", "--json"], capture_output=True, text=True, timeout=120,
             env=env)
         spoofed = spoof.communicate(timeout=60)
     finally:

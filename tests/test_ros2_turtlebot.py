@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,6 +14,7 @@ from hypothesis import strategies as st
 from buvc.cli import main
 from buvc.ros2 import frames
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, Burger, clip_command
+from ros2_support import SimulatedBot
 
 finite = st.floats(-10, 10, allow_nan=False)
 
@@ -114,23 +111,20 @@ def test_start_pose_from_the_scenario():
 
 
 @pytest.mark.dds
-def test_turtlebot_process_speaks_ros2(tmp_path):
-    """cmd_vel (reliable Twist) drives it; odom comes as nav_msgs/Odometry in frame odom."""
+def test_simulated_turtlebot_speaks_ros2():
+    """cmd_vel (reliable Twist) drives it; odom comes as nav_msgs/Odometry in frame odom.
+    (In-process: the ``buvc turtlebot`` processes run in tests/test_ros2_bridge.py.)"""
     from buvc.ros2 import msgs
     from buvc.ros2.node import RosNode
     from buvc.ros2.topics import CMD_VEL, ODOM
 
     domain = frames_domain()
-    truth = tmp_path / "truth.json"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "buvc", "turtlebot", "--namespace", "tb3_7", "--pose",
-         "1,1,1.5707963", "--local", "--domain", str(domain), "--max-time", "30",
-         "--truth", str(truth)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bot = SimulatedBot("tb3_7", (1.0, 1.0, math.pi / 2), domain)
     try:
         with RosNode(domain) as node:
             cmd = node.writer(CMD_VEL, "tb3_7")
             odom = node.reader(ODOM, "tb3_7")
-            assert node.wait_matched([cmd, odom], timeout=60)  # process start-up under load
+            assert node.wait_matched([cmd, odom], timeout=60)
             ros_default = _ros_default_reader(node, "rt/tb3_7/odom")
             t0 = time.monotonic()
             got = []
@@ -149,14 +143,9 @@ def test_turtlebot_process_speaks_ros2(tmp_path):
             rate = len(still) / 0.5
             # a reader with ROS 2's default QoS, made without buvc's TopicQos, matches too
             assert len(ros_default.take(N=1000)) == 10  # its whole keep-last-10 history
-        proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
+        summary = bot.stop()
     assert 3 < rate < 45  # 30 Hz nominal; a loaded machine (load 25) gave 10
-    summary = json.loads(truth.read_text())
     assert summary["last_command"] == [0.1, 0.0] and summary["commands"] > 20
     x, y, th = summary["trajectory"][-1][1:]
     assert abs(x - 1.0) < 0.05 and 1.1 < y < 1.3 and abs(th - math.pi / 2) < 0.1
