@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -36,6 +36,9 @@ class Robots:
         ``(n,)`` per-robot communication ranges ``r_c,i`` (``inf``: unlimited; NaN:
         the cells' ``communication_range``), or ``None``: that one range for all
         (docs/method.md, Range).
+    headings
+        ``(n,)`` start headings in the map frame (rad, counter-clockwise from +x), or
+        ``None``: every robot starts facing +x (:meth:`start_headings`).
 
     Examples
     --------
@@ -48,6 +51,7 @@ class Robots:
     radii: np.ndarray
     uncertainties: np.ndarray
     communication_ranges: np.ndarray | None = None
+    headings: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = np.array(self.positions, dtype=float).reshape(-1, 2)
@@ -59,6 +63,10 @@ class Robots:
             rc = per_robot(self.communication_ranges, len(p)).copy()
             rc.setflags(write=False)
             object.__setattr__(self, "communication_ranges", rc)
+        if self.headings is not None:
+            h = per_robot(self.headings, len(p)).copy()
+            h.setflags(write=False)
+            object.__setattr__(self, "headings", h)
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "radii", r)
         object.__setattr__(self, "uncertainties", lam)
@@ -76,17 +84,24 @@ class Robots:
         """The same robots at new positions (the other, already checked, arrays shared)."""
         p = np.array(positions, dtype=float).reshape(-1, 2)
         if len(p) != self.n:
-            return Robots(p, self.radii, self.uncertainties, self.communication_ranges)
+            return Robots(p, self.radii, self.uncertainties, self.communication_ranges,
+                          self.headings)
         p.setflags(write=False)
         team = object.__new__(Robots)
-        for name, value in (("positions", p), ("radii", self.radii),
-                            ("uncertainties", self.uncertainties),
-                            ("communication_ranges", self.communication_ranges)):
-            object.__setattr__(team, name, value)
+        for f in fields(self):
+            object.__setattr__(team, f.name, p if f.name == "positions" else getattr(self, f.name))
         return team
+
+    def start_headings(self) -> np.ndarray:
+        """The ``(n,)`` start headings (zeros when the scenario gives none).
+
+        >>> Robots.make([[0, 0], [1, 0]]).start_headings()
+        array([0., 0.])
+        """
+        return np.zeros(self.n) if self.headings is None else np.array(self.headings)
 
     def subset(self, index) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""
-        rc = self.communication_ranges
+        rc, h = self.communication_ranges, self.headings
         return Robots(self.positions[index], self.radii[index], self.uncertainties[index],
-                      None if rc is None else rc[index])
+                      None if rc is None else rc[index], None if h is None else h[index])
