@@ -17,7 +17,7 @@ import pytest
 from buvc.cli import main
 from buvc.ros2 import msgs
 from buvc.ros2.bridge import read_pose, unicycle_command
-from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, _advance
+from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, unicycle_arc
 from ros2_support import (
     BUVC,
     TWO_STARTS,
@@ -41,7 +41,7 @@ def test_unicycle_command_reproduces_the_cores_unicycle_step():
         step = speed * 0.1 * np.array([math.cos(mid), math.sin(mid)])
         v, w = unicycle_command(step, h, h + turn, 0.1, turn_in_place=False)
         assert 0 <= v <= MAX_SPEED and abs(w) <= MAX_TURN_RATE
-        x, y, th = _advance((0.0, 0.0, h), v, w, 0.1)
+        x, y, th = unicycle_arc((0.0, 0.0, h), v, w, 0.1)
         # the arc and the chord along the mean heading differ by O(turn^2) of the step
         assert math.dist((x, y), step) <= 0.02 * speed * 0.1 + 1e-12
         assert abs(math.remainder(th - (h + turn), 2 * math.pi)) < 1e-9

@@ -61,8 +61,13 @@ def _toward(value: float, goal: float, limit: float) -> float:
     return value + min(max(goal - value, -limit), limit)
 
 
-def _advance(pose: tuple[float, float, float], v: float, w: float, dt: float):
-    """Exact unicycle motion over ``dt`` at constant ``(v, w)``."""
+def unicycle_arc(pose: tuple[float, float, float], v: float, w: float,
+                 dt: float) -> tuple[float, float, float]:
+    """Exact unicycle motion over ``dt`` at constant ``(v, w)``: the pose at its end.
+
+    >>> [round(c, 6) for c in unicycle_arc((0.0, 0.0, 0.0), 0.2, 0.0, 0.5)]
+    [0.1, 0.0, 0.0]
+    """
     x, y, th = pose
     if abs(w) < 1e-9:
         return (x + v * dt * math.cos(th), y + v * dt * math.sin(th), th)
@@ -117,8 +122,8 @@ class Burger:
         moving = abs(v) > 1e-9 or abs(w) > 1e-9
         e = self.rng.normal(0.0, self.slip, 2).tolist() if moving and self.slip > 0 else [0, 0]
         turn = w * (1 + e[1]) + (self.bias if moving else 0.0)
-        true = _advance(self.true, v * (1 + e[0]), turn, dt)
-        odom = _advance(self.odom, v, w, dt)
+        true = unicycle_arc(self.true, v * (1 + e[0]), turn, dt)
+        odom = unicycle_arc(self.odom, v, w, dt)
         return replace(self, true=true, odom=odom, v=v, w=w, command=command, idle=idle)
 
 
