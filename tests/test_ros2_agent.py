@@ -48,3 +48,12 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     # they spread toward their cells' centroids (x = 2 for both, b up the room): in 4 s
     # less 1 s of listening, about 0.6 m each
     assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
+
+
+def test_agent_on_ros_topics_refuses_secure(capsys):
+    from buvc.cli import main
+
+    assert main(["agent", "turtlebot-room", "--id", "0", "--ros", "tb3_0", "--secure",
+                 "keys"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("buvc: error: agent: --secure with --ros") and err.count("\n") == 1
