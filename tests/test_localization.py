@@ -224,3 +224,19 @@ def test_agent_applies_the_noise_margin_once(tmp_path):
     assert not np.allclose(_agent_command(plain, 0.2), _agent_command(plain, 0.0))
     smaller = buvc.load(crowd, [*over[:-1], "localization.bound=0.1", "cells.kind=robust"])
     assert not np.allclose(_agent_command(smaller, 0.2), _agent_command(smaller, 0.0))
+
+
+@pytest.mark.parametrize("level", [0.0, 0.1, 0.35])
+def test_campaign_noise_levels_mean_the_same_error_in_every_model(level):
+    """One noise level L: bounded models reach |e_i| <= lambda_i L exactly, Gaussian has
+    sigma_i = lambda_i L / 2 (buvc.campaign, docs/method.md)."""
+    from buvc.campaign import noise_overrides
+
+    for model in ("uniform", "drift", "gaussian"):
+        sc = buvc.load("paper-2", noise_overrides(model, level, delta=0.02))
+        lam = sc.robots.uncertainties
+        if model == "gaussian":
+            assert sc.localization.sigma == pytest.approx(level / 2)
+            assert sc.localization.delta == 0.02
+        else:
+            assert loc.error_bounds(sc.localization, lam) == pytest.approx(lam * level, abs=1e-6)

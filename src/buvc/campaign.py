@@ -211,8 +211,8 @@ def price(cells: Sequence[dict]) -> list[dict]:
 def save(folder: str | Path, cells: Sequence[dict], settings: dict, *,
          figure: bool = True) -> list[str]:
     """Write ``campaign.json``, ``campaign.md`` and (``figure``) ``campaign.png``
-    (one ``campaign-<model>.png`` per model when there are several); each file
-    atomically. Returns the names of the figures written."""
+    (one ``campaign-<model>.png`` per model when there are several models and
+    scenarios); each file atomically. Returns the names of the figures written."""
     from .outputs import atomic_path, write_text
 
     folder = Path(folder)
@@ -225,13 +225,15 @@ def save(folder: str | Path, cells: Sequence[dict], settings: dict, *,
     from .viz.campaign import plot_campaign
 
     models = list(dict.fromkeys(c.get("model", "uniform") for c in cells))
-    names = []
-    for m in models:
-        name = "campaign.png" if len(models) == 1 else f"campaign-{m}.png"
+    scenarios = set(c["scenario"] for c in cells)
+    # One scenario: its models side by side; several: one figure per model.
+    groups = ({"campaign.png": list(cells)} if len(models) == 1 or len(scenarios) == 1 else
+              {f"campaign-{m}.png": [c for c in cells if c.get("model", "uniform") == m]
+               for m in models})
+    for name, group in groups.items():
         with atomic_path(folder / name) as tmp:
-            plot_campaign([c for c in cells if c.get("model", "uniform") == m], tmp)
-        names.append(name)
-    return names
+            plot_campaign(group, tmp)
+    return list(groups)
 
 
 __all__ = ["KINDS", "MODELS", "Point", "grid", "noise_overrides", "price", "report_points",

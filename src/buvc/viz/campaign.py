@@ -37,17 +37,20 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
     ...     (pathlib.Path(d) / "c.png").read_bytes()[:4]
     b'\\x89PNG'
     """
+    import textwrap
+
     import matplotlib
 
-    names = list(dict.fromkeys(c["scenario"] for c in cells))
+    columns = list(dict.fromkeys((c["scenario"], c.get("model", "uniform")) for c in cells))
     kinds = [k for k in COLOURS if any(c["kind"] == k for c in cells)]
-    models = sorted({c.get("model", "uniform") for c in cells})
-    model = models[0] if len(models) == 1 else "mixed"
+    models = list(dict.fromkeys(m for _, m in columns))
+    several = len(models) > 1
     with matplotlib.rc_context(rc()):
-        fig = new_figure((4.6 * len(names) + 0.6, 8.6), dpi)
-        axes = fig.subplots(3, len(names), squeeze=False, sharex="col")
-        for col, name in enumerate(names):
-            mine = [c for c in cells if c["scenario"] == name]
+        fig = new_figure((max(4.6 * len(columns) + 0.6, 7.0), 8.8), dpi)
+        axes = fig.subplots(3, len(columns), squeeze=False, sharex="col")
+        for col, (name, model) in enumerate(columns):
+            mine = [c for c in cells
+                    if c["scenario"] == name and c.get("model", "uniform") == model]
             top = max((c["level"] for c in mine), default=1.0) or 1.0
             for k, kind in enumerate(kinds):
                 rows = sorted((c for c in mine if c["kind"] == kind), key=lambda c: c["level"])
@@ -63,22 +66,27 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
                 axes[0, col].errorbar(x, rate, yerr=err, capsize=3, elinewidth=0.9, **style)
                 axes[1, col].plot(x, [c["coverage_cost"] for c in rows], **style)
                 axes[2, col].plot(x, [c["settle_median"] for c in rows], **style)
-            counts = sorted({c["trials"] for c in mine})
-            per = "/".join(str(n) for n in counts)
-            axes[0, col].set_title(f"{name}: {per} trials per point", fontsize=10)
+            per = "/".join(str(n) for n in sorted({c["trials"] for c in mine}))
+            what = name
+            if several:
+                what += f", {model}"
+            if model == "gaussian":
+                delta = sorted({float(c["delta"]) for c in mine if c.get("delta") is not None})
+                if len(delta) == 1:
+                    what += f" (robust: δ = {delta[0]:g})"
+            axes[0, col].set_title(f"{what}\n{per} trials per point", fontsize=9.5)
             axes[0, col].set_ylim(-0.03, 1.03)
-            axes[2, col].set_xlabel(LEVEL_AXIS.get(model, "noise level L"), fontsize=8.5)
+            axes[2, col].set_xlabel(LEVEL_AXIS.get(model, "noise level L"), fontsize=8)
             for ax in axes[:, col]:
                 ax.grid(alpha=0.3)
                 ax.tick_params(labelsize=8)
         axes[0, 0].set_ylabel("trials with a true contact")
         axes[1, 0].set_ylabel("coverage cost at the end")
         axes[2, 0].set_ylabel("iterations until the\ncost settles (median)")
-        axes[0, 0].legend(title="cells", fontsize=8, title_fontsize=8, loc="upper left")
-        delta = sorted({float(c["delta"]) for c in cells if c.get("delta") is not None})
-        extra = (f"; robust uses the chance constraint, δ = {delta[0]:g}"
-                 if model == "gaussian" and len(delta) == 1 else "")
-        fig.suptitle(title or (f"True contacts and the price of robustness, {model} localisation "
-                               f"error{extra}\n(bars: Clopper-Pearson 95 % intervals)"),
-                     fontsize=10.5)
+        axes[0, 0].legend(title="cells", fontsize=8, title_fontsize=8, loc="center right")
+        label = "localisation error" if several else f"{models[0]} localisation error"
+        text = title or (f"True contacts and the price of robustness under {label} "
+                         "(bars: Clopper-Pearson 95 % intervals)")
+        width = int(16 * max(4.6 * len(columns) + 0.6, 7.0))
+        fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=10.5)
         save_png(fig, path)
