@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -79,11 +80,10 @@ class GridEngine:
             w = np.where(f, density(X, Y), 0.0)
             free[r0 : r0 + 128] = f
             rho[r0 : r0 + 128] = w
+            block = prefix[r0 : r0 + 128, 1:]
             X, Y = X - ox, Y - oy
-            # Contiguous running sums, then one strided copy (the same sums, faster).
-            vals = np.stack([f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y)])
-            np.cumsum(vals, axis=2, out=vals)
-            prefix[r0 : r0 + 128, 1:] = np.moveaxis(vals, 0, -1)
+            for q, val in enumerate((f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
+                np.cumsum(val, axis=1, out=block[..., q])
         a, b = environment.segments
         shade = _can_shadow(environment, a, b)
         centres, radii = environment.circles
@@ -105,12 +105,14 @@ class GridEngine:
             radii,
         )
 
-    @property
+    @cached_property
     def origin(self) -> np.ndarray:
-        """The grid's centre: ``prefix`` holds moments of ``q - origin``."""
-        return np.array([self.x0 + self.nx * self.h / 2, self.y0 + self.ny * self.h / 2])
+        """The grid's centre: ``prefix`` holds moments of ``q - origin`` (read-only)."""
+        o = np.array([self.x0 + self.nx * self.h / 2, self.y0 + self.ny * self.h / 2])
+        o.setflags(write=False)
+        return o
 
-    @property
+    @cached_property
     def extent(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the raster, for ``imshow``."""
         return (self.x0, self.x0 + self.nx * self.h, self.y0, self.y0 + self.ny * self.h)
@@ -325,14 +327,14 @@ def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float, origin=(0.
     ``origin`` too). A cell without mass has its generator as centroid.
     """
     h2 = h * h
-    count, m, sx, sy, s2 = sums.T
+    m, s2 = sums[:, 1], sums[:, 4]
     o = np.asarray(origin, float)
     p = positions - o
     safe = m > 0
-    cx = np.where(safe, sx / np.where(safe, m, 1.0), p[:, 0])
-    cy = np.where(safe, sy / np.where(safe, m, 1.0), p[:, 1])
-    cost = h2 * (s2 - 2 * (p[:, 0] * sx + p[:, 1] * sy) + (p * p).sum(axis=1) * m)
-    return count * h2, m * h2, np.column_stack([cx, cy]) + o, np.maximum(cost, 0.0)
+    c = np.where(safe[:, None], sums[:, 2:4] / np.where(safe, m, 1.0)[:, None], p)
+    px, py = p[:, 0], p[:, 1]
+    cost = h2 * (s2 - 2 * (px * sums[:, 2] + py * sums[:, 3]) + (px * px + py * py) * m)
+    return sums[:, 0] * h2, m * h2, c + o, np.maximum(cost, 0.0)
 
 
 def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:
