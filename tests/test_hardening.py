@@ -41,7 +41,7 @@ def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
 @pytest.mark.parametrize("argv, words", [
     (["--noise", "-1"], "--noise"), (["--cmd-timeout", "nan"], "--cmd-timeout"),
     (["--kill", "7@1"], "no robot 7"), (["--join", "9,9@1"], "free space"),
-    (["--agents", "0"], "--agents"),
+    (["--agents", "0"], "--agents"), (["--missing-limit", "0"], "--missing-limit"),
 ])
 def test_world_arguments_are_checked(argv, words, capsys):
     from buvc.cli._world import main as world_main
@@ -49,6 +49,22 @@ def test_world_arguments_are_checked(argv, words, capsys):
     assert world_main(["turtlebot-buvc", "--domain", "5", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("buvc world: error: ") and words in err and "\n" not in err
+
+
+def test_swarm_limits_grow_with_the_team():
+    # 100 agents on one machine: a step costs all their CPU time, so the world waits
+    # longer for commands, removes a robot later, and agents wait longer for poses.
+    from buvc.runtime.swarm import SwarmPlan, Timing
+
+    small, large = Timing.for_team(4), Timing.for_team(100)
+    assert small.cmd_timeout < large.cmd_timeout and small.missing_limit < large.missing_limit
+    assert large.world_timeout > large.cmd_timeout  # a slow step never looks like a dead world
+    plan = SwarmPlan("team.yaml", robots=100)
+    world, agent = " ".join(plan.world_argv()), " ".join(plan.agent_argv(7))
+    assert f"--cmd-timeout {large.cmd_timeout!r}" in world
+    assert f"--startup-timeout {large.startup_timeout!r}" in world
+    assert f"--missing-limit {large.missing_limit}" in world
+    assert f"--world-timeout {large.world_timeout!r}" in agent
 
 
 def test_total_loss_never_converges_and_never_touches():
