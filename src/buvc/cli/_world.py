@@ -53,7 +53,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--join", action="append", default=[], type=parse_join)
     for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
                                 ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0),
-                                ("--join-lead", int, 0), ("--missing-limit", int, 3)):
+                                ("--join-lead", int, 0), ("--missing-limit", int, 3),
+                                ("--resend", float, 0.2)):
         parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
     parser.add_argument("--record", default=None, help="write the run as MCAP (ROS 2 schemas)")
@@ -87,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             ok = serve_world(world, transport, args.kill, agents=args.agents,
                              cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
+                             resend=args.resend,
                              progress=None if args.quiet else progress_printer(),
                              parent_pid=parent)
         except KeyboardInterrupt:
@@ -137,6 +139,7 @@ def _check_args(args, scenario) -> None:
 
     for name, value, lo, strict in (("noise", args.noise, 0.0, False),
                                     ("cmd-timeout", args.cmd_timeout, 0.0, True),
+                                    ("resend", args.resend, 0.0, True),
                                     ("startup-timeout", args.startup_timeout, 0.0, True)):
         if not math.isfinite(value) or value < lo or (strict and value == lo):
             raise ValueError(f"argument --{name}: must be a finite number "

@@ -55,12 +55,21 @@ class Timing:
         Steps without a command after which the world removes a robot: ``3 + n // 10``.
     world_timeout
         How long an agent waits for its next pose before it decides that its world is
-        gone: ``cmd_timeout + 4`` s (a step can last ``cmd_timeout``), at least 5 s.
+        gone: ``2 cmd_timeout + 5`` s. An agent that answered early waits for the whole
+        step (up to ``cmd_timeout``) and the world's record of it; with 100 agents on
+        two cores that took more than ``cmd_timeout + 4`` s (measured: every agent left
+        after step 0 as "world gone").
+    resend
+        How often the world re-sends the poses of robots that have not answered:
+        ``max(0.2, 0.02 n)`` s. The pose topic is shared, so every agent takes every
+        re-sent pose; re-sending 100 poses every 0.2 s to 100 agents (50,000 samples a
+        second) starved the agents of the CPU they needed to answer (measured: after
+        step 0 no agent answered again).
 
     Examples
     --------
     >>> Timing.for_team(4)
-    Timing(cmd_timeout=1.2, startup_timeout=68.0, missing_limit=3, world_timeout=5.2)
+    Timing(cmd_timeout=1.2, startup_timeout=68.0, missing_limit=3, world_timeout=7.4, resend=0.2)
     >>> Timing.for_team(100).missing_limit
     13
     """
@@ -69,12 +78,14 @@ class Timing:
     startup_timeout: float
     missing_limit: int
     world_timeout: float
+    resend: float
 
     @classmethod
     def for_team(cls, agents: int) -> Timing:
         n = max(int(agents), 1)
         cmd = round(1.0 + 0.05 * n, 3)
-        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 10, round(max(5.0, cmd + 4.0), 3))
+        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 10, round(2.0 * cmd + 5.0, 3),
+                   round(max(0.2, 0.02 * n), 3))
 
 
 class SwarmError(BuvcError):
@@ -165,7 +176,8 @@ class SwarmPlan:
                 "--noise", repr(self.noise), "--orphan-exit",
                 "--cmd-timeout", repr(self.timing.cmd_timeout),
                 "--startup-timeout", repr(self.timing.startup_timeout),
-                "--missing-limit", str(self.timing.missing_limit)]
+                "--missing-limit", str(self.timing.missing_limit),
+                "--resend", repr(self.timing.resend)]
         for i, t in self.kills:
             argv += ["--kill", f"{i}@{t!r}"]
         for (x, y), t in self.joins:
@@ -216,6 +228,9 @@ def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> Non
             p.wait(5.0)
         except subprocess.TimeoutExpired:  # pragma: no cover - a process ignoring SIGKILL
             pass
+        for pipe in (p.stdout, p.stderr):
+            if pipe is not None:
+                pipe.close()
 
 
 def wait_all(procs: Sequence[subprocess.Popen], timeout: float) -> bool:
