@@ -105,7 +105,7 @@ def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
     for name in ("metrics.json", "figure.png"):
         (tmp_path / "out" / name).write_text("earlier run")
     argv, namespace = _swarm(tmp_path, "--json", "--out", str(tmp_path / "out"), "--force")
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=50)
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     assert summary["converged"] and summary["scenario"] == "tb-small"

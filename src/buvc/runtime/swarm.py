@@ -48,11 +48,12 @@ class Timing:
     Attributes
     ----------
     cmd_timeout
-        How long the world waits for a step's commands: ``1 + 0.05 n`` s.
+        How long the world waits for a step's commands: ``2 + 0.05 n`` s.
     startup_timeout
         How long the world waits to discover every agent: ``60 + 2 n`` s.
     missing_limit
-        Steps without a command after which the world removes a robot: ``3 + n // 10``.
+        Steps without a command after which the world removes a robot: ``5 + n // 10``
+        (a loaded machine can delay a live agent's first answers by seconds).
     world_timeout
         How long an agent waits for its next pose before it decides that its world is
         gone: ``2 cmd_timeout + 5`` s. An agent that answered early waits for the whole
@@ -69,9 +70,9 @@ class Timing:
     Examples
     --------
     >>> Timing.for_team(4)
-    Timing(cmd_timeout=1.2, startup_timeout=68.0, missing_limit=3, world_timeout=7.4, resend=0.2)
+    Timing(cmd_timeout=2.2, startup_timeout=68.0, missing_limit=5, world_timeout=9.4, resend=0.2)
     >>> Timing.for_team(100).missing_limit
-    13
+    15
     """
 
     cmd_timeout: float
@@ -83,8 +84,8 @@ class Timing:
     @classmethod
     def for_team(cls, agents: int) -> Timing:
         n = max(int(agents), 1)
-        cmd = round(1.0 + 0.05 * n, 3)
-        return cls(cmd, 60.0 + 2.0 * n, 3 + n // 10, round(2.0 * cmd + 5.0, 3),
+        cmd = round(2.0 + 0.05 * n, 3)
+        return cls(cmd, 60.0 + 2.0 * n, 5 + n // 10, round(2.0 * cmd + 5.0, 3),
                    round(max(0.2, 0.02 * n), 3))
 
 
