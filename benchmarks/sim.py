@@ -5,8 +5,9 @@ excluded. A *whole iteration* is ``(T(K + 1 iterations) - T(1 iteration)) / K``
 for runs of :func:`buvc.sim.run` on that engine (so the run's own set-up and its
 first partition are excluded too), the *partition* is one
 ``GridEngine.partition`` at the start positions; both are the median over
-``--repeats`` runs. Robots start on a jittered lattice (BUVC cases: radius 1 per
-1000 units of region, random uncertainties in [0, 1]).
+``--repeats`` runs, after one untimed warm-up run (lazy imports, first-touch
+memory). Robots start on a jittered lattice (BUVC cases: radius 1 per 1000 units
+of region, random uncertainties in [0, 1]).
 
 Cases (``--cases`` picks some):
 
@@ -19,9 +20,10 @@ Cases (``--cases`` picks some):
   disc obstacles, visibility on, communication range 30.
 
 ``--profile CASE`` prints the top entries of a cProfile of that case's K
-iterations. After the table, the paper job: ``buvc paper --no-figures`` in a
-subprocess, its CPU time (the process and its workers) and CPU per iteration
-(``--no-paper`` skips it). Last, every goal of the speed issue with its verdict.
+iterations. After the table, the paper job: ``buvc paper --no-figures --no-campaign`` (the
+issue's job: the scenarios' runs) in a subprocess, its CPU time (the process and
+its workers) and CPU per iteration, then the default job with its campaign
+(``--no-paper`` skips both). Last, every goal of the speed issue with its verdict.
 CPU time is the measure to read on a shared machine (``uptime`` is printed before
 and after). Run: ``python benchmarks/sim.py [--quick]`` (``--quick``: two repeats,
 no n = 10,000; the default run takes about 5 minutes on 2 idle cores).
@@ -141,6 +143,7 @@ def iterations(sc: Scenario, eng, k: int):
 def time_case(sc: Scenario, eng, k: int, repeats: int) -> dict:
     """Median wall and CPU (this process) milliseconds of a partition and an iteration."""
     clocks = {"wall": time.perf_counter, "cpu": time.process_time}
+    iterations(sc, eng, 1)  # warm-up: lazy imports, first-touch memory
     part = {c: [] for c in clocks}
     for _ in range(repeats):
         t = {c: f() for c, f in clocks.items()}
@@ -164,6 +167,7 @@ def time_case(sc: Scenario, eng, k: int, repeats: int) -> dict:
 
 
 def profile(sc: Scenario, eng, k: int, top: int = 15) -> str:
+    iterations(sc, eng, 1)  # warm-up: lazy imports, first-touch memory
     pr = cProfile.Profile(time.process_time)  # CPU time: less disturbed by other load
     pr.enable()
     iterations(sc, eng, k)
@@ -224,15 +228,18 @@ PAPER_BASELINE_S = 27.0  # the issue's `buvc paper --no-figures` CPU time before
 PAPER_BASELINE_MS = 4.5  # and its CPU per iteration for nine robots
 
 
-def paper_job() -> dict:
+def paper_job(campaign: bool = False) -> dict:
     """CPU seconds (this subprocess and its workers) and iterations of
-    ``buvc paper --no-figures``."""
+    ``buvc paper --no-figures`` (its runs; ``campaign``: with the localisation-error
+    campaign that the report has gained since the issue, whose trials are not counted
+    in ``iterations``)."""
+    flags = [] if campaign else ["--no-campaign"]
     with tempfile.TemporaryDirectory() as out:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "buvc", "paper", "--no-figures", "--out",
-                               out, "--force", "--json", "--quiet"], capture_output=True,
-                              text=True, check=True)
+        done = subprocess.run([sys.executable, "-m", "buvc", "paper", "--no-figures", *flags,
+                               "--out", out, "--force", "--json", "--quiet"],
+                              capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     entries = json.loads(done.stdout.strip().splitlines()[-1])
@@ -278,7 +285,8 @@ def goals(rows: dict, paper: dict | None) -> list[str]:
             f"({ratio('obst300'):.2f})", ratio("obst300") < 3)
     if paper:
         per = 1e3 * paper["cpu_s"] / paper["iterations"]
-        say(f"`buvc paper --no-figures` ≥ 4× less CPU than {PAPER_BASELINE_S:.0f} s "
+        say(f"`buvc paper --no-figures --no-campaign` ≥ 4× less CPU than "
+            f"{PAPER_BASELINE_S:.0f} s "
             f"({paper['cpu_s']:.1f} s for {paper['runs']} runs, {paper['iterations']} "
             f"iterations: {PAPER_BASELINE_S / paper['cpu_s']:.1f}×)",
             paper["cpu_s"] <= PAPER_BASELINE_S / 4)
@@ -334,10 +342,13 @@ def main(argv=None) -> int:
     paper = None
     if not args.no_paper:
         paper = paper_job()
-        print(f"\n`buvc paper --no-figures`: {paper['cpu_s']:.1f} s CPU (the process and its "
-              f"workers; {paper['wall_s']:.1f} s wall), {paper['runs']} runs, "
-              f"{paper['iterations']} iterations: "
+        print(f"\n`buvc paper --no-figures --no-campaign` (the issue's job, now {paper['runs']} "
+              f"runs): {paper['cpu_s']:.1f} s CPU (the process and its workers; "
+              f"{paper['wall_s']:.1f} s wall), {paper['iterations']} iterations: "
               f"{1e3 * paper['cpu_s'] / paper['iterations']:.2f} ms CPU per iteration")
+        whole = paper_job(campaign=True)
+        print(f"`buvc paper --no-figures` with its default localisation-error campaign: "
+              f"{whole['cpu_s']:.1f} s CPU ({whole['wall_s']:.1f} s wall)")
     print("\nGoals (CPU time):")
     print("\n".join(goals(rows, paper)))
     print(f"\nafter: `{uptime()}`")
