@@ -3,23 +3,9 @@
 Each :class:`DdsTransport` is one DDS participant with a reader and a writer per topic.
 Messages travel as the ROS 2-compatible IDL structs of :mod:`buvc.comms.messages` on
 topics ``rt/<namespace>/<topic>`` (ROS 2 topic ``/<namespace>/<topic>``), so ROS 2 tools
-on the same domain see them (``docs/dds.md``).
-
-Quality of service (:data:`DEFAULT_QOS`, overridable per topic):
-
-- ``state``, ``pose``, ``cmd``: **best effort**. They are periodic samples superseded by
-  the next step's; a retransmitted old state only arrives late and, on Wi-Fi, delays the
-  fresh ones behind it. A lost sample costs one step of staleness, which the runtime
-  tolerates (hold the last command; neighbours' uncertainty buffers).
-- ``control``: **reliable** (``start``/``stop``/``kill`` are rare and must arrive);
-  volatile, so a late joiner is never replayed an old ``kill``.
-- All: ``KeepLast(depth)``. The topics are keyless (as in ROS 2), so one reader's history
-  is shared by *all* writers of a topic: ``depth`` bounds the samples kept between two
-  ``poll()`` calls for the whole team, not per robot.
-
-Configuration is applied with :class:`cyclonedds.domain.Domain` (``config=`` below), never
-through the ``CYCLONEDDS_URI`` environment variable, so it affects only this process's
-domain and is not inherited by child processes.
+on the same domain see them (``docs/dds.md``). The quality of service of each topic is
+:mod:`buvc.comms.dds_qos`; the configurations and domain ids, :mod:`buvc.comms.dds_config`
+(both re-exported here).
 
 Run ``python -m buvc.cli._dds echo --domain 42`` for a process that sends back every
 message it receives (the tests and ``benchmarks/dds_latency.py`` use it).
@@ -31,11 +17,8 @@ import os
 import time
 import warnings
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
-from importlib.resources import files
-from pathlib import Path
-from types import MappingProxyType, TracebackType
-from typing import Any, Self
+from types import MappingProxyType
+from typing import Any
 
 from cyclonedds.core import (
     DDSException,
@@ -45,7 +28,7 @@ from cyclonedds.core import (
     ViewState,
     WaitSet,
 )
-from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
@@ -53,6 +36,16 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from ._cyclone import matched_count, take_raw, writer_user_data
+from .dds_config import (
+    CONFIGS,
+    MAX_DOMAIN_ID,
+    check_domain_id,
+    config_xml,
+    open_domain,
+    pid_domain_id,
+    secure_config_xml,
+)
+from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
 from .messages import (
     Control,
     Message,
@@ -63,175 +56,14 @@ from .messages import (
     idl_types,
     topic_of,
 )
-from .transport import TransportClosedError
+from .transport import EndpointBase, TransportError
 
-#: Built-in configurations, by name (files next to this module).
-CONFIGS: Mapping[str, str] = MappingProxyType(
-    {"local": "cyclonedds-local.xml", "robots": "cyclonedds-robots.xml"}
-)
-
-#: Largest domain id whose RTPS ports (7400 + 250 * id + 11 + 2 * index, participant
-#: indices up to 119 as in cyclonedds-local.xml) fit below 65536.
-MAX_DOMAIN_ID = 231
+__all__ = ["CONFIGS", "DEFAULT_QOS", "MAX_DOMAIN_ID", "DdsTransport", "TopicQos", "check_domain_id",
+           "config_xml", "echo", "open_domain", "pid_domain_id", "secure_config_xml", "team_qos"]
 
 _TAKE_BATCH = 256
 
-# A configuration with nothing but a domain, to which <Security> is added (Cyclone's
-# defaults otherwise).
-_EMPTY_CONFIG = '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"></Domain></CycloneDDS>'
-
-
-@dataclass(frozen=True)
-class TopicQos:
-    """The QoS of one topic's reader and writer.
-
-    Parameters
-    ----------
-    reliable
-        Reliable (retransmit until acknowledged) or best-effort delivery. Both sides of
-        a topic must agree: a reliable reader does not match a best-effort writer.
-    depth
-        ``KeepLast`` history depth of the reader and the writer (``>= 1``).
-    max_blocking_ms
-        How long a reliable ``publish`` may block when the writer's history is full.
-    transient_local
-        Transient-local durability (a writer keeps its last ``depth`` samples for readers
-        that join later, as ROS 2's ``map`` and ``amcl_pose``) instead of volatile.
-    """
-
-    reliable: bool = False
-    depth: int = 64
-    max_blocking_ms: float = 100.0
-    transient_local: bool = False
-
-    def __post_init__(self) -> None:
-        if int(self.depth) != self.depth or self.depth < 1:
-            raise ValueError(f"depth must be an integer >= 1, got {self.depth!r}")
-
-    def qos(self, *, ignore_local: bool = True, extra: Iterable[Any] = ()) -> Qos:
-        """The Cyclone :class:`~cyclonedds.qos.Qos` for a reader or writer of the topic
-        (plus the ``extra`` policies)."""
-        policies: list[Any] = [
-            Policy.Reliability.Reliable(duration(milliseconds=self.max_blocking_ms))
-            if self.reliable
-            else Policy.Reliability.BestEffort,
-            Policy.History.KeepLast(int(self.depth)),
-            (Policy.Durability.TransientLocal if self.transient_local
-             else Policy.Durability.Volatile),
-            # XCDR1 ("plain CDR"), the representation ROS 2's rmw_cyclonedds_cpp uses.
-            Policy.DataRepresentation(use_cdrv0_representation=True),
-        ]
-        if ignore_local:
-            policies.append(Policy.IgnoreLocal.Participant)
-        return Qos(*policies, *extra)
-
-
-#: The default QoS of each topic (see the module docstring for why).
-DEFAULT_QOS: Mapping[str, TopicQos] = MappingProxyType(
-    {
-        "control": TopicQos(reliable=True, depth=32),
-        "pose": TopicQos(reliable=False, depth=64),
-        "state": TopicQos(reliable=False, depth=64),
-        "cmd": TopicQos(reliable=False, depth=64),
-    }
-)
-
-
-def config_xml(config: str | os.PathLike[str] | None) -> str | None:
-    """The Cyclone configuration text for ``config``.
-
-    Parameters
-    ----------
-    config
-        ``"local"`` or ``"robots"`` (the files shipped with buvc), a path to an XML file,
-        an XML string (starting with ``<``), or ``None`` for Cyclone's own defaults (which
-        honour ``CYCLONEDDS_URI``).
-
-    Raises
-    ------
-    FileNotFoundError
-        If the file does not exist.
-    ValueError
-        If the text is not ASCII (the Cyclone Python binding passes it as ASCII).
-    """
-    if config is None:
-        return None
-    if isinstance(config, str) and config.lstrip().startswith("<"):
-        text = config
-    else:
-        name = CONFIGS.get(str(config))
-        path = Path(str(files(__package__) / name)) if name else Path(config)
-        if not path.is_file():
-            raise FileNotFoundError(
-                f"Cyclone DDS config {str(config)!r} is neither {sorted(CONFIGS)} nor a file"
-            )
-        text = path.read_text(encoding="utf-8")
-    if not text.isascii():
-        raise ValueError("Cyclone DDS configuration must be ASCII (check comments)")
-    return text
-
-
-def pid_domain_id(pid: int | None = None, low: int = 120, high: int = MAX_DOMAIN_ID) -> int:
-    """A domain id in ``[low, high]`` derived from a process id (default: this process).
-
-    Parallel test runs on one machine then use different domains and do not hear each
-    other. The default range stays clear of the low ids people use for ROS 2.
-
-    >>> pid_domain_id(1000, low=120, high=219)
-    120
-    """
-    pid = os.getpid() if pid is None else pid
-    return low + pid % (high - low + 1)
-
-
-def check_domain_id(domain_id: int) -> int:
-    """``domain_id`` as an int, checked to be a DDS domain id (``ValueError`` if not)."""
-    if int(domain_id) != domain_id or not 0 <= domain_id <= MAX_DOMAIN_ID:
-        raise ValueError(f"domain_id must be an integer in [0, {MAX_DOMAIN_ID}], got {domain_id!r}")
-    return int(domain_id)
-
-
-_check_domain_id = check_domain_id  # the former private name
-
-
-def secure_config_xml(xml: str | None, keystore: str | os.PathLike[str], enclave: str,
-                      domain_id: int) -> str:
-    """``xml`` (``None``: Cyclone's defaults) with the DDS Security of ``enclave`` of
-    ``keystore`` (:mod:`buvc.comms.security`), for a participant in ``domain_id``.
-
-    Raises
-    ------
-    ValueError
-        If ``domain_id`` is beyond what the access-control plugin accepts.
-    ~buvc.comms.security.SecurityError
-        If the keystore is incomplete or the security plugins are missing.
-    """
-    from .security import MAX_SECURE_DOMAIN, with_security
-
-    if check_domain_id(domain_id) > MAX_SECURE_DOMAIN:
-        raise ValueError(f"a secure domain id must be in [0, {MAX_SECURE_DOMAIN}], got {domain_id}")
-    return with_security(xml or _EMPTY_CONFIG, keystore, enclave)
-
-
-def open_domain(domain_id: int, xml: str | None) -> Domain | None:
-    """Create this process's domain ``domain_id`` with configuration ``xml``.
-
-    Returns ``None`` if ``xml`` is ``None`` or the domain is already open in this process
-    (the first configuration then stays in force). Shared by every DDS participant of
-    buvc (this transport and the ROS 2 nodes of :mod:`buvc.ros2`).
-    """
-    check_domain_id(domain_id)
-    if xml is None:
-        return None
-    try:
-        return Domain(domain_id, xml)
-    except DDSException as exc:
-        if exc.code == DDSException.DDS_RETCODE_PRECONDITION_NOT_MET:
-            return None
-        raise
-
-
-class DdsTransport:
+class DdsTransport(EndpointBase):
     """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
 
     Parameters
@@ -248,9 +80,21 @@ class DdsTransport:
     namespace
         ROS namespace of the topics: DDS topic ``rt/<namespace>/<topic>``.
     qos
-        Per-topic overrides of :data:`DEFAULT_QOS`.
+        Per-topic overrides of :data:`DEFAULT_QOS` (scaled by :func:`team_qos` for the
+        ``roster``'s size).
     name
         Participant name shown by DDS tools (default ``buvc-<pid>``).
+    secure
+        A keystore (``buvc keys``): DDS Security with the enclave of ``robot_id`` (or
+        the world's), on per-robot topics (:mod:`buvc.comms.security`).
+    robot_id, roster
+        This participant's robot (an agent), and the ids of the run's robots.
+    session
+        The run's token, carried by the control writer's USER_DATA; controls are taken
+        only from writers that carry it (``None``: from anyone).
+    role
+        ``"world"``, ``"agent"`` (with ``robot_id``) or ``None``: which endpoints exist
+        (see :meth:`_endpoints`; ``None``: a reader and a writer on every topic).
 
     Examples
     --------
@@ -279,17 +123,29 @@ class DdsTransport:
         robot_id: int | None = None,
         roster: Iterable[int] = (),
         session: bytes | None = None,
+        role: str | None = None,
     ) -> None:
         self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
         overrides = dict(qos or {})
         check_topics(overrides)
-        self._qos = {t: overrides.get(t, DEFAULT_QOS[t]) for t in self._topics}
+        ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
+        # A large team's burst of samples per step must fit in the readers' histories.
+        base = team_qos(len(ids)) if ids else DEFAULT_QOS
+        self._qos = {t: overrides.get(t, base[t]) for t in self._topics}
         self._closed = False
         self._rejections: dict[str, int] = {}
         self._session = session
         self._trusted: dict[int, bool] = {}
         self._secure = secure is not None
+        if role is None and self._secure:
+            role = "world" if robot_id is None else "agent"
+        if role not in (None, "world", "agent") or (role == "agent" and robot_id is None):
+            raise ValueError(f"role must be None, 'world' or 'agent' (with a robot_id), "
+                             f"got {role!r}")
+        self._role = role
+        # An agent skips the other robots' poses on the shared topic before decoding.
+        self._pose_for = robot_id if role == "agent" and not self._secure else None
         xml = config_xml(config)
         if secure is not None:
             from .security import WORLD, robot_enclave
@@ -322,7 +178,6 @@ class DdsTransport:
         self._waitset: Any = WaitSet(self._participant)
         self._conditions = []
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
-        ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
         for topic, rid, write, read in self._endpoints(robot_id, ids):
             if self._secure:
                 from .security import secure_topic_name
@@ -346,14 +201,21 @@ class DdsTransport:
     def _endpoints(self, robot_id: int | None, ids: list[int]):
         """``(topic, robot id or None, write?, read?)`` of each topic endpoint to create.
 
-        Shared topics: a reader and a writer per topic. Secure: what the permissions of
-        ``buvc.comms.security`` grant (the world: poses and controls out, commands and
-        states in; robot ``i``: its state and commands out, its pose, the others' states
-        and the controls in).
+        Without a role: a reader and a writer per topic. A ``world`` publishes poses and
+        controls and reads commands and states; an ``agent`` publishes its state and
+        commands and reads poses, states and controls (so a team's samples are not sent
+        to processes that would only drop them). Secure: the same, on the per-robot
+        topics that the permissions of ``buvc.comms.security`` grant (robot ``i``: its
+        own state and commands out, its own pose and the others' states in).
         """
+        world = self._role == "world"
         for topic in self._topics:
-            if not self._secure:
+            if self._role is None:
                 yield topic, None, True, True
+            elif not self._secure:
+                write = (topic in ("pose", "control")) if world else (topic in ("state", "cmd"))
+                read = (topic in ("cmd", "state")) if world else (topic != "cmd")
+                yield topic, None, write, read
             elif topic == "control":
                 yield topic, None, robot_id is None, robot_id is not None
             elif robot_id is None:
@@ -367,30 +229,20 @@ class DdsTransport:
                 for i in ids:
                     yield topic, i, i == robot_id, i != robot_id
 
-    def _open_domain(self, xml: str | None) -> Domain | None:
+    def _open_domain(self, xml: str | None) -> Any:
         return open_domain(self._domain_id, xml)
 
-    def __repr__(self) -> str:
-        state = "closed" if self._closed else "open"
-        return f"<DdsTransport domain={self._domain_id} topics={list(self._topics)} {state}>"
+    def _describe(self) -> str:
+        return f"domain={self._domain_id}"
 
     @property
     def domain_id(self) -> int:
         return self._domain_id
 
     @property
-    def topics(self) -> tuple[str, ...]:
-        """The topics this transport publishes and receives."""
-        return self._topics
-
-    @property
     def qos(self) -> Mapping[str, TopicQos]:
         """The QoS in force, per topic."""
         return MappingProxyType(self._qos)
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     @property
     def rejected(self) -> int:
@@ -424,6 +276,8 @@ class DdsTransport:
             participant may not publish that robot's topic).
         TransportClosedError
             If the transport is closed.
+        TransportError
+            If Cyclone DDS fails the write.
         """
         self._check_open()
         topic = topic_of(msg)
@@ -431,7 +285,10 @@ class DdsTransport:
         if key not in self._writers:
             what = f"robot {key[1]}'s {topic!r}" if key[1] is not None else f"no topic {topic!r}"
             raise ValueError(f"transport may not publish {what} (topics {list(self._topics)})")
-        self._writers[key].write(msg.to_idl())
+        try:
+            self._writers[key].write(msg.to_idl())
+        except DDSException as e:
+            raise TransportError(f"DDS write on {topic!r} failed: {e}") from e
 
     def poll(self) -> list[Message]:
         """Take every sample received since the last call; never blocks.
@@ -456,6 +313,9 @@ class DdsTransport:
                 for data, info in batch:
                     if not info.valid_data:
                         continue  # an instance-state notice (a writer left), not data
+                    if topic == "pose" and self._pose_for is not None and \
+                            _cdr_id(data) not in (self._pose_for, None):
+                        continue  # another robot's pose: not for us, not decoded
                     try:
                         msg = decode(topic, data)
                     except MessageError:
@@ -491,17 +351,23 @@ class DdsTransport:
         if not self._conditions:
             time.sleep(max(timeout, 0.0))
             return False
-        return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+        try:
+            return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
+        except DDSException as e:
+            raise TransportError(f"DDS wait failed: {e}") from e
 
     def matched(self, topic: str) -> tuple[int, int]:
         """``(remote readers matching our writer, remote writers matching our reader)``."""
         self._check_open()
         if topic not in self._topics:
             raise ValueError(f"transport has no topic {topic!r}")
-        return (
-            sum(matched_count(w) for (t, _), w in self._writers.items() if t == topic),
-            sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
-        )
+        try:
+            return (
+                sum(matched_count(w) for (t, _), w in self._writers.items() if t == topic),
+                sum(matched_count(r) for (t, _), r in self._readers.items() if t == topic),
+            )
+        except DDSException as e:
+            raise TransportError(f"DDS matched status of {topic!r} unavailable: {e}") from e
 
     def _peered(self, topic: str, count: int) -> bool:
         """Whether each direction this transport has on ``topic`` has ``count`` peers (a
@@ -510,23 +376,6 @@ class DdsTransport:
         writes = any(t == topic for t, _ in self._writers)
         reads = any(t == topic for t, _ in self._readers)
         return (not writes or out >= count) and (not reads or into >= count)
-
-    def wait_for_peers(
-        self, count: int = 1, timeout: float = 10.0, topics: Iterable[str] | None = None
-    ) -> bool:
-        """Wait until each topic has ``count`` remote readers and ``count`` remote writers.
-
-        DDS discovery takes a moment, and a best-effort sample written before a reader is
-        matched is simply not sent. Call this once at start-up. Returns ``False`` on timeout.
-        """
-        chosen = self._topics if topics is None else check_topics(topics)
-        deadline = time.monotonic() + timeout
-        while True:
-            if all(self._peered(t, count) for t in chosen):
-                return True
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.01)
 
     def close(self, ack_timeout: float = 0.5) -> None:
         """Delete the participant (and the domain, if no other transport uses it).
@@ -554,20 +403,19 @@ class DdsTransport:
         self._participant = None
         self._domain = None
 
-    def __enter__(self) -> Self:
-        return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
+def _cdr_id(data: bytes) -> int | None:
+    """The leading ``int32 id`` of a plain-CDR sample (``None`` if it is too short): every
+    buvc message but ``Control`` starts with it, after the 4-byte encapsulation header
+    whose second byte tells the byte order.
 
-    def _check_open(self) -> None:
-        if self._closed:
-            raise TransportClosedError(f"DDS transport on domain {self._domain_id} is closed")
+    >>> from buvc.comms.messages import Pose
+    >>> _cdr_id(Pose(7, (1.0, 2.0)).to_idl().serialize()), _cdr_id(bytes(2))
+    (7, None)
+    """
+    if len(data) < 8:
+        return None
+    return int.from_bytes(data[4:8], "little" if data[1] & 1 else "big", signed=True)
 
 
 def echo(
