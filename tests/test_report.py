@@ -77,3 +77,24 @@ def test_paper_campaign_flags_are_checked_first(tmp_path, capsys):
     assert err.count("\n") == 1 and "--campaign-trials" in err
     assert main(["paper", "--campaign-trials", "0", "--out", str(tmp_path / "r")]) == 2
     assert not (tmp_path / "r").exists()
+
+
+def test_earlier_campaign_is_kept_by_a_partial_rerun(tmp_path, capsys):
+    """``--force --only SCENARIO`` keeps an earlier report's campaign folder and section."""
+    import json
+
+    cell = {"scenario": "paper-2", "kind": "robust", "level": 0.4, "model": "uniform",
+            "trials": 7, "contacts": 0, "pair_contacts": 0, "wall_contacts": 0,
+            "contact_rate": 0.0, "contact_rate_95": [0.0, 0.41], "min_pair_gap": 0.01,
+            "min_clearance": 0.02, "coverage_cost": 15.0, "settle_median": 60.0,
+            "iterations": 100, "resolution": 0.1, "delta": 0.01, "trial_seconds": 2.0}
+    (tmp_path / "campaign").mkdir()
+    (tmp_path / "campaign" / "campaign.json").write_text(
+        json.dumps({"settings": {"points": 32}, "cells": [cell]}))
+    (tmp_path / "report.md").write_text("old\n")
+    assert main(["paper", "--only", "hole-detour", "--no-figures", "--quiet", "--force",
+                 "--out", str(tmp_path), "--jobs", "1"]) == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "| paper-2 | uniform | robust | 0.4 | 0 / 7 (0, 0) | 0.00 [0.00, 0.41]" in report
+    assert "Only 1 of the 32 points finished" in report and "hole-detour" in report
+    assert (tmp_path / "campaign" / "campaign.json").exists()
