@@ -22,14 +22,15 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "paper", help="reproduce the paper's scenarios and write a report",
         description="Run paper-1..6 and the TurtleBot3 scenarios, compare the obstacle "
-        "strategies, and write DIR/report.md with Table 2 and the figures.",
+        "strategies, run a small localisation-error campaign, and write DIR/report.md with "
+        "Table 2, the campaign's table and the figures.",
     )
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
                    help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animations")
     p.add_argument("--no-animations", action="store_true", help="skip the GIF animations")
     p.add_argument("--only", action="append", metavar="SCENARIO",
-                   help="run only these scenarios (repeatable)")
+                   help="run only these scenarios (repeatable; 'campaign': the campaign)")
     p.add_argument("--jobs", type=int, default=2, metavar="N",
                    help="runs in parallel (default 2)")
     p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
