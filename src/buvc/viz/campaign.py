@@ -83,7 +83,7 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
         axes[0, 0].set_ylabel("trials with a true contact")
         axes[1, 0].set_ylabel("coverage cost at the end")
         axes[2, 0].set_ylabel("iterations until the\ncost settles (median)")
-        axes[0, 0].legend(title="cells", fontsize=8, title_fontsize=8, loc="center right")
+        axes[1, 0].legend(title="cells", fontsize=8, title_fontsize=8, loc="upper left")
         label = "localisation error" if several else f"{models[0]} localisation error"
         text = title or (f"True contacts and the price of robustness under {label} "
                          "(bars: Clopper-Pearson 95 % intervals)")
