@@ -72,8 +72,8 @@ def _check(name: str, value: float | None, lo: float, hi: float = math.inf,
 def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
     from ..engine import make_engine
-    from ..runtime.agent import AgentSettings, AgentState, FaultyLink
-    from ..runtime.agent_loop import AgentReport, serve
+    from ..runtime.agent import AgentSettings, AgentState
+    from ..runtime.agent_loop import AgentReport, FaultyLink, serve
     from ..runtime.inmemory import default_listen_steps
     from ..runtime.validate import Limits
     from ._options import parse_delay
@@ -164,7 +164,7 @@ def _transport(domain: int, config, namespace: str, robot_id: int, *, secure=Non
                          "pip install 'buvc[dds]'") from None
     try:
         return DdsTransport(domain, config, namespace=namespace, name=f"buvc-agent-{robot_id}",
-                            secure=secure, robot_id=robot_id if secure else None,
-                            roster=roster, session=session)
+                            secure=secure, robot_id=robot_id, roster=roster,
+                            session=session, role="agent")
     except (FileNotFoundError, ValueError, DDSException, BuvcError) as e:
         raise UsageError(f"agent: {e}") from None

@@ -4,7 +4,14 @@
 world waits for every live agent). Everything received is first checked by
 :mod:`buvc.runtime.validate`; a rejected message changes nothing and is counted by
 reason (:class:`AgentReport`). Controls are obeyed only when valid (and, over DDS, only
-from the run's own world: the transport checks the sender).
+from the run's own world: the transport checks the sender):
+
+- ``stop``: hold position. The agent still answers every pose, with a command of zero
+  velocity and its own position as target, and still broadcasts its state (a stopped
+  robot stays a known obstacle); the world's actuator guard brakes it within the
+  robot's acceleration limit;
+- ``start``: move again (the next pose is answered with a computed command);
+- ``kill``: exit.
 
 An agent whose world is gone exits by itself: after ``world_timeout`` seconds (wall
 clock) without a pose *once it has had one*, or ``idle_timeout`` seconds without any
@@ -13,13 +20,18 @@ pose at all (an agent started before its world).
 
 from __future__ import annotations
 
+import heapq
 import os
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from ..comms.messages import Command, Control, Pose, RobotState
+import numpy as np
+
+from ..comms.messages import Command, Control, Message, Pose, RobotState
+from ..comms.transport import TransportError
 from ..scenario import Scenario
-from .agent import AgentSettings, AgentState, FaultyLink, agent_step, announce, expected_ids
+from .agent import AgentSettings, AgentState, agent_step, announce, timeout_of
 from .validate import (
     Limits,
     Rejections,
@@ -31,6 +43,70 @@ from .validate import (
 )
 
 
+class FaultyLink:
+    """Received neighbour states, with simulated loss and delay (for ``buvc swarm``).
+
+    On DDS the delay is applied on the receiving side, in the world's clock: a state
+    stamped ``t`` is released to the agent at the first step whose time is at least
+    ``t + d``, ``d`` drawn uniformly from ``delay`` (seconds). A dropped state counts as
+    *arrived* for :meth:`has_all`, so a simulated loss does not also cost a wait.
+
+    Parameters
+    ----------
+    drop
+        Probability that a received state is discarded.
+    delay
+        ``(lo, hi)`` delay range in seconds of world time.
+    seed
+        Seed of the loss and delay decisions.
+    """
+
+    def __init__(self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0),
+                 seed: int | None = None) -> None:
+        self._drop = float(drop)
+        self._delay = (float(delay[0]), float(delay[1]))
+        self._rng = np.random.default_rng(seed)
+        self._heap: list[tuple[float, int, RobotState]] = []
+        self._order = 0
+        self._arrived: dict[int, int] = {}
+
+    def receive(self, msg: RobotState) -> None:
+        """Take one state from the network."""
+        self._arrived[msg.id] = max(self._arrived.get(msg.id, -1), msg.seq)
+        if self._drop > 0 and self._rng.random() < self._drop:
+            return
+        lo, hi = self._delay
+        d = lo if lo == hi else float(self._rng.uniform(lo, hi))
+        heapq.heappush(self._heap, (msg.stamp + d, self._order, msg))
+        self._order += 1
+
+    def has_all(self, ids: Iterable[int], seq: int) -> bool:
+        """Whether a state of step ``seq`` or later has arrived from every robot in ``ids``."""
+        return all(self._arrived.get(i, -1) >= seq for i in ids)
+
+    def release(self, now: float) -> list[RobotState]:
+        """The states due at world time ``now``."""
+        out = []
+        while self._heap and self._heap[0][0] <= now + 1e-9:
+            out.append(heapq.heappop(self._heap)[2])
+        return out
+
+
+def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
+                 settings: AgentSettings) -> list[int]:
+    """Neighbours the agent expects to hear from this step (fresh and in range)."""
+    rc = scenario.cells.communication_range
+    rc = np.inf if rc is None else 1.5 * float(rc)
+    limit = min(timeout_of(settings, scenario), 3 * scenario.controller.dt)
+    out = []
+    for n in state.neighbours:
+        s = n.state
+        if pose.stamp - s.stamp <= limit and np.hypot(
+                s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc:
+            out.append(s.id)
+    return out
+
+
 @dataclass
 class AgentReport:
     """What an agent process did (printed as JSON by ``buvc agent`` when it stops).
@@ -38,20 +114,23 @@ class AgentReport:
     Attributes
     ----------
     why
-        ``"kill"``, ``"stop"``, ``"world_gone"``, ``"idle"`` or ``"orphan"``.
+        ``"kill"``, ``"world_gone"``, ``"idle"``, ``"orphan"`` or ``"interrupted"``.
     steps
         Commands computed.
+    held
+        Poses answered with "hold still" because of a ``stop`` control.
     rejected
         Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
     """
 
     why: str = ""
     steps: int = 0
+    held: int = 0
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
         return {"id": int(robot_id), "stopped": self.why, "steps": self.steps,
-                "rejected": self.rejected.as_dict()}
+                "held": self.held, "rejected": self.rejected.as_dict()}
 
 
 def serve(
@@ -106,15 +185,33 @@ def serve(
     world_seq = SeqState()  # our poses (times: this process's monotonic clock)
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
+    stopped = False  # a valid Control("stop") and no "start" since
+
+    # A failing middleware call is counted (dds_error) and the loop goes on: a lost
+    # command or state is what the world and the neighbours already tolerate.
+    def send(msg: Message) -> None:
+        try:
+            transport.publish(msg)
+        except TransportError:
+            rejected.add("dds_error")
+
+    def wait(timeout: float) -> None:
+        try:
+            transport.wait(timeout)
+        except TransportError:
+            rejected.add("dds_error")
+            time.sleep(max(min(timeout, 0.1), 0.0))
 
     def drain() -> str | None:
-        nonlocal pending, seen, world_seq
+        nonlocal pending, seen, world_seq, stopped
         for msg in transport.poll():
             if isinstance(msg, Control):
                 reason = check_control(msg, limits)
                 rejected.add(reason)
-                if reason is None and msg.applies_to(me) and msg.kind == "kill":
-                    return "kill"
+                if reason is None and msg.applies_to(me):
+                    if msg.kind == "kill":
+                        return "kill"
+                    stopped = msg.kind == "stop"
             elif isinstance(msg, Pose):
                 if msg.id != me:
                     continue  # another robot's pose on a shared topic: not for us
@@ -143,7 +240,7 @@ def serve(
             return _stop(report, "world_gone")
         if clock is None and time.monotonic() - started > idle_timeout:
             return _stop(report, "idle")
-        transport.wait(0.1)
+        wait(0.1)
         if (why := drain()) is not None:
             return _stop(report, why)
         if pending is None:
@@ -153,21 +250,24 @@ def serve(
         clock = pose.stamp
         if pose.seq == last_seq and answer is not None:
             for msg in answer:
-                transport.publish(msg)
+                send(msg)
             continue
         mine = announce(state, pose)
-        transport.publish(mine)
+        send(mine)
         expected = expected_ids(state, pose, scenario, settings)
         deadline = time.monotonic() + state_wait
         while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
                 (left := deadline - time.monotonic()) > 0:
-            transport.wait(left)
+            wait(left)
             if (why := drain()) is not None:
                 return _stop(report, why)
         states = link.release(pose.stamp)
         state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
                                           settings)
-        transport.publish(command)
+        if stopped:  # the neighbour table is kept up to date; the robot holds still
+            command = Command(me, pose.position, (0.0, 0.0), stamp=pose.stamp, seq=pose.seq)
+            report.held += 1
+        send(command)
         report.steps += 1
         answer, last_seq = (mine, command), pose.seq
 
