@@ -124,77 +124,6 @@ class ConvexCells:
         return lo, hi
 
 
-def intruders(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, tree,
-              batch: int = 8):
-    """For each cell in ``rows``, up to ``batch`` unused robots that cut it.
-
-    Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
-    iff ``v' . x > |x| t_ij``, which needs ``v' . x > sigma |x| (|x| - r_i - r_max) / 2``
-    with ``sigma = 1 + (lambda_i - lambda_max) / 2``. All such ``x`` lie in
-    the ball of centre ``v' / sigma`` and radius ``|v'| / sigma + r_i + r_max``
-    (for Voronoi cells, the empty circle of the vertex). A KD-tree finds the
-    robots in those balls, the exact test keeps those that really cut, and the
-    caller clips by the nearest of them and asks again until none is left.
-
-    ``tree`` is a KD-tree over ``positions`` (:func:`kd_tree`). Returns an
-    ``(len(rows), batch)`` table of robot indices, -1 padded. This is the numpy
-    cut certificate; :func:`buvc.kernels.chosen` may run the compiled one instead.
-    """
-    n = len(positions)
-    m = len(rows)
-    v = cc.vertices[rows]
-    nv = v.shape[1]
-    live = np.arange(nv)[None, :] < cc.counts[rows, None]
-    p = cc.positions[rows]
-    rel = v - p[:, None, :]
-    centre = p[:, None, :] + rel / sigma[rows, None, None]
-    radius = np.hypot(rel[..., 0], rel[..., 1]) / sigma[rows, None] + radii[who[rows], None] + r_max
-    radius = np.where(live, radius * (1 + 1e-9) + 1e-12, -1.0)
-    kq = min(12, tree.n)
-    dist, hit = tree.query(centre.reshape(-1, 2), k=kq)
-    inside = dist.reshape(m, nv, kq) <= radius[..., None]
-    owner = np.broadcast_to(np.arange(m)[:, None, None], inside.shape)
-    codes = owner[inside] * n + hit.reshape(m, nv, kq)[inside]
-    # A ball with kq robots inside may hold more: list those balls whole.
-    full = np.flatnonzero(inside[..., -1].reshape(-1))
-    if len(full):
-        extra = tree.query_ball_point(centre.reshape(-1, 2)[full], radius.reshape(-1)[full])
-        more = [np.asarray(e, dtype=np.int64) + (f // nv) * n for f, e in zip(full, extra,
-                                                                            strict=True)]
-        codes = np.concatenate([codes, *more])
-    u = np.unique(codes)
-    u = u[~np.isin(u, (np.arange(m)[:, None] * n + used)[used >= 0])]
-    row_u, j_u = u // n, u % n
-    x = positions[j_u] - p[row_u]
-    d = np.hypot(x[:, 0], x[:, 1])
-    me = who[rows][row_u]
-    t = boundary_offset(d, radii[me], radii[j_u], lambdas[me], lambdas[j_u])
-    dot = np.einsum("pvk,pk->pv", rel[row_u], x)
-    cut = ((dot > (d * t)[:, None] + 1e-12) & live[row_u]).any(axis=1) & (d <= rc)
-    row_u, j_u, d = row_u[cut], j_u[cut], d[cut]
-    order = np.lexsort((d, row_u))
-    row_u, j_u = row_u[order], j_u[order]
-    first = np.searchsorted(row_u, row_u, side="left")
-    rank = np.arange(len(row_u)) - first
-    keep = rank < batch
-    table = np.full((m, batch), -1, dtype=np.int64)
-    table[row_u[keep], rank[keep]] = j_u[keep]
-    return table
-
-
-def kd_tree(positions, tree: cKDTree | None = None) -> cKDTree:
-    """``tree``, or a KD-tree over ``positions`` (the numpy certificate's index)."""
-    return _spatial().cKDTree(positions) if tree is None else tree
-
-
-def _spatial():
-    """``scipy.spatial``, imported when first needed: it is most of buvc's import time,
-    and small teams with the compiled loops never need it."""
-    import scipy.spatial
-
-    return scipy.spatial
-
-
 def _segment_point_distance(a, b, p):
     ab = b - a
     ll = np.einsum("ij,ij->i", ab, ab)
@@ -464,18 +393,20 @@ def _initial_neighbours(positions, who, tree, rc, all_pairs: int = 0
         col = np.arange(n)
         return _nearest_first(positions, who, np.where(col[None, :] == who[:, None], -1,
                                                        col[None, :]), rc), True, False
-    spatial = _spatial()
+    from .certificate import kd_tree, spatial  # it builds on this module
+
+    scipy_spatial = spatial()
     try:
         if n < 4:
-            raise spatial.QhullError("too few points")
-        indptr, indices = spatial.Delaunay(positions).vertex_neighbor_vertices
+            raise scipy_spatial.QhullError("too few points")
+        indptr, indices = scipy_spatial.Delaunay(positions).vertex_neighbor_vertices
         deg = np.diff(indptr)[who]
         width = max(int(deg.max(initial=0)), 1)
         col = np.arange(width)[None, :]
         ok = col < deg[:, None]
         flat = indptr[who][:, None] + np.minimum(col, np.maximum(deg[:, None] - 1, 0))
         nb = np.where(ok, indices[flat], -1)
-    except spatial.QhullError:
+    except scipy_spatial.QhullError:
         delaunay = False
         k = min(n - 1, 10)
         exhaustive = k == n - 1

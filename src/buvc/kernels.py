@@ -10,7 +10,7 @@ Each exists twice with the same contract:
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
 * in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
-  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`,
+  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.certificate.intruders`,
   :func:`buvc.motion.cast_numpy`): the reference the tests compare the C with.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
@@ -61,7 +61,7 @@ class Kernels:
         ``(positions, tree) -> index``: what ``cut_candidates`` searches.
     cut_candidates
         ``(cells, rows, positions, radii, lambdas, who, used, sigma, r_max, rc,
-        index) -> (len(rows), batch)``: :func:`buvc.cells.intruders`.
+        index) -> (len(rows), batch)``: :func:`buvc.certificate.intruders`.
     cast
         ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
         (:func:`buvc.motion.cast_numpy`).
@@ -96,7 +96,8 @@ def _library():
 @lru_cache(maxsize=1)
 def numpy_kernels() -> Kernels:
     """The numpy loops (always there)."""
-    from .cells import FIRST, clip_columns, intruders, kd_tree
+    from .cells import FIRST, clip_columns
+    from .certificate import intruders, kd_tree
     from .grid import row_sums_numpy
     from .motion import cast_numpy
 
@@ -187,7 +188,7 @@ def bucket_index(positions: np.ndarray, tree=None) -> tuple:
 
 def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index,
                    batch: int = 8) -> np.ndarray:
-    """The compiled :func:`buvc.cells.intruders` over a :func:`bucket_index`."""
+    """The compiled :func:`buvc.certificate.intruders` over a :func:`bucket_index`."""
     lib = _library()
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
