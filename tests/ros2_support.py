@@ -86,18 +86,28 @@ class SimulatedBot:
         from buvc.ros2.turtlebot import serve
 
         self._stop = threading.Event()
+        ready = threading.Event()  # set at the first loop: its topics exist
         self.summary: dict = {}
         self._error: BaseException | None = None
+
+        def should_stop() -> bool:
+            ready.set()
+            return self._stop.is_set()
 
         def run() -> None:
             try:
                 self.summary = serve(ns, pose, domain_id=domain, config="local",
-                                     should_stop=self._stop.is_set, **options)
+                                     should_stop=should_stop, **options)
             except BaseException as e:  # noqa: BLE001 - raised again by stop()
                 self._error = e
+            finally:
+                ready.set()
 
         self._thread = threading.Thread(target=run, name=f"turtlebot-{ns}", daemon=True)
         self._thread.start()
+        # One robot at a time: Cyclone's Python binding can fail ("Non specific error")
+        # when two threads of a process create the same topic at once.
+        ready.wait(20)
 
     def stop(self, timeout: float = 20) -> dict:
         """Stop it (as SIGTERM does the process) and return its summary."""
