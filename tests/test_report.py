@@ -98,3 +98,26 @@ def test_earlier_campaign_is_kept_by_a_partial_rerun(tmp_path, capsys):
     assert "| paper-2 | uniform | robust | 0.4 | 0 / 7 (0, 0) | 0.00 [0.00, 0.41]" in report
     assert "Only 1 of the 32 points finished" in report and "hole-detour" in report
     assert (tmp_path / "campaign" / "campaign.json").exists()
+
+
+def test_campaign_folder_figure_and_report_link(tmp_path):
+    """The campaign's folder holds its JSON, table and figure; the report links the figure."""
+    import json
+
+    from buvc.campaign import save
+    from buvc.report import campaign_section
+
+    cells = [{"scenario": s, "kind": k, "level": lv, "model": "uniform", "trials": 3,
+              "contacts": int(k == "buvc" and lv > 0), "pair_contacts": 0, "wall_contacts": 0,
+              "contact_rate": 0.0, "contact_rate_95": [0.0, 0.7], "min_pair_gap": 0.01,
+              "min_clearance": 0.02, "coverage_cost": 10.0 + lv, "settle_median": 40.0,
+              "iterations": 100, "resolution": 0.1, "delta": 0.01, "trial_seconds": 1.0}
+             for s in ("paper-2", "turtlebot-buvc") for k in ("buvc", "robust")
+             for lv in (0.0, 0.4)]
+    names = save(tmp_path / "campaign", cells, {"points": 8})
+    assert names == ["campaign.png"]
+    assert (tmp_path / "campaign" / "campaign.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((tmp_path / "campaign" / "campaign.json").read_text())["cells"] == cells
+    text = "\n".join(campaign_section(cells, "campaign/campaign.png", 8))
+    assert "![campaign](campaign/campaign.png)" in text and "Only" not in text
+    assert "| paper-2 | 0.4 | 1.00 | 40 | 40 |" in text  # robust / buvc cost, settling
