@@ -243,3 +243,13 @@ def test_compiled_kernels_equal_the_numpy_code(kind, rc, vis, monkeypatch):
     np.testing.assert_allclose(fast.centroids, slow.centroids, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(fast.costs, slow.costs, rtol=1e-9, atol=1e-12)
     assert [tuple(x) for x in fast.neighbors] == [tuple(x) for x in slow.neighbors]
+
+
+@pytest.mark.skipif(not kernels.available(), reason="compiled kernels not built")
+@pytest.mark.parametrize("world", sorted(WORLDS))
+def test_compiled_prefix_sums_equal_the_numpy_ones_exactly(world, monkeypatch):
+    """The engine's set-up in C adds the same numbers in the same order as np.cumsum."""
+    fast = GridEngine.build(WORLDS[world], GaussianDensity((3.5, 3.5)), 0.05)
+    monkeypatch.setattr(kernels, "chosen", kernels.numpy_kernels)
+    slow = GridEngine.build(WORLDS[world], GaussianDensity((3.5, 3.5)), 0.05)
+    np.testing.assert_array_equal(fast.prefix, slow.prefix)

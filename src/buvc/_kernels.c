@@ -10,6 +10,7 @@
  *                      sum rho |q|^2) from the per-row prefix sums, less the
  *                      points its robot cannot see (visibility);
  *   buvc_cut_candidates - the cut certificate's search;
+ *   buvc_prefix_rows - the grid engine's per-row prefix sums (its set-up);
  *   buvc_cast        - the safe step's ray casts of every robot's disc against the
  *                      boundary (motion.cast).
  * They follow the numpy code in cells.py, grid.py and shadows.py rule for rule
@@ -28,7 +29,7 @@
 #include <string.h>
 
 #define BOX (-1)
-#define ABI 4 /* kernels.ABI: the functions' signatures; a stale build is not used */
+#define ABI 5 /* kernels.ABI: the functions' signatures; a stale build is not used */
 
 /* Clip polygon (vx, vy, vs)[0..cnt) by a.q <= b; result in (ox, oy, os). */
 static int64_t clip_one(const double *vx, const double *vy, const int64_t *vs, int64_t cnt,
@@ -311,6 +312,31 @@ void buvc_cut_candidates(int64_t nrows, const int64_t *rows, int64_t cap, const 
     free(best_j); free(best_d);
 }
 
+/*
+ * The grid engine's prefix sums of one block of rows: out is (rows, nx + 1, 5), column
+ * 0 left as is (zero); f, w are (rows, nx) free flags (0 / 1) and densities, dx (nx)
+ * and dy (rows) the pixel centres' offsets from the grid's centre. Running sums of
+ * f, w, w dx, w dy, w (dx^2 + dy^2) along each row, from its first value on, as
+ * np.cumsum adds them.
+ */
+void buvc_prefix_rows(int64_t rows, int64_t nx, const double *f, const double *w,
+                      const double *dx, const double *dy, double *out)
+{
+    for (int64_t j = 0; j < rows; j++) {
+        const double *fr = f + j * nx, *wr = w + j * nx;
+        double *o = out + j * (nx + 1) * 5 + 5;
+        double y = dy[j], acc[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
+        for (int64_t k = 0; k < nx; k++) {
+            double x = dx[k], v = wr[k];
+            double val[5] = {fr[k], v, v * x, v * y, v * (x * x + y * y)};
+            for (int q = 0; q < 5; q++) {
+                acc[q] = k == 0 ? val[q] : acc[q] + val[q];
+                o[5 * k + q] = acc[q];
+            }
+        }
+    }
+}
+
 /* numpy's maximum / minimum (the first argument when equal; NaN propagates). */
 static double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
 static double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
@@ -461,7 +487,18 @@ static PyObject *py_cast(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+static PyObject *py_prefix_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Arg a[7]; Views v = {.n = 0};
+    if (parse(args, nargs, "iiDDDDW", a, &v) < 0) { release(&v); return NULL; }
+    buvc_prefix_rows(a[0].i, a[1].i, a[2].p, a[3].p, a[4].p, a[5].p, a[6].p);
+    release(&v);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef kernels_methods[] = {
+    {"prefix_rows", (PyCFunction)(void (*)(void))py_prefix_rows, METH_FASTCALL,
+     "buvc_prefix_rows(rows, nx, f, w, dx, dy, out)"},
     {"cast", (PyCFunction)(void (*)(void))py_cast, METH_FASTCALL,
      "buvc_cast(m, k, ns, nc, p, u, radius, a, normal, tangent, length, ok, centres, "
      "radii, out)"},

@@ -74,16 +74,15 @@ class GridEngine:
         rho = np.empty((ny, nx), dtype=np.float32)  # for plots; sums use the prefix
         prefix = np.zeros((ny, nx + 1, 5))
         # Row blocks keep the set-up's temporaries small on big grids.
+        loops = kernels.chosen()
         for r0 in range(0, ny, 128):
             X, Y = np.meshgrid(xs, ys[r0 : r0 + 128])
             f = environment.contains(X, Y)
             w = np.where(f, density(X, Y), 0.0)
             free[r0 : r0 + 128] = f
             rho[r0 : r0 + 128] = w
-            block = prefix[r0 : r0 + 128, 1:]
-            X, Y = X - ox, Y - oy
-            for q, val in enumerate((f.astype(float), w, w * X, w * Y, w * (X * X + Y * Y))):
-                np.cumsum(val, axis=1, out=block[..., q])
+            loops.prefix_rows(f.astype(float), w, xs - ox, ys[r0 : r0 + 128] - oy,
+                              prefix[r0 : r0 + 128])
         a, b = environment.segments
         shade = _can_shadow(environment, a, b)
         centres, radii = environment.circles
@@ -289,6 +288,16 @@ class GridEngine:
             pr = np.broadcast_to(row[pair][:, None], s0.shape)[keep]
             _clear_labels(lab, pr, s0[keep], s1[keep])
         return lab
+
+
+def prefix_rows_numpy(free, rho, dx, dy, out) -> None:
+    """Running sums of ``free, rho, rho x, rho y, rho |q|^2`` along each grid row into
+    ``out[:, 1:]`` (``out`` is ``(rows, nx + 1, 5)``; ``q = (dx[k], dy[j])`` from the
+    grid's centre): the numpy prefix sums of :class:`buvc.kernels.Kernels`."""
+    X, Y = dx[None, :], dy[:, None]
+    block = out[:, 1:]
+    for q, val in enumerate((free, rho, rho * X, rho * Y, rho * (X * X + Y * Y))):
+        np.cumsum(val, axis=1, out=block[..., q])
 
 
 def row_sums_numpy(engine: GridEngine, cc: ConvexCells, shadows=None) -> np.ndarray:

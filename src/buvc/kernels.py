@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
-ABI = 4  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
+ABI = 5  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,9 @@ class Kernels:
     cast
         ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
         (:func:`buvc.motion.cast_numpy`).
+    prefix_rows
+        ``(free, rho, dx, dy, out)``: the grid engine's prefix sums of a block of rows
+        (:func:`buvc.grid.prefix_rows_numpy`).
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
@@ -79,6 +82,7 @@ class Kernels:
     neighbour_index: Callable[..., Any]
     cut_candidates: Callable[..., np.ndarray]
     cast: Callable[..., np.ndarray]
+    prefix_rows: Callable[..., None]
     first_neighbours: int | None
     all_pairs: int = 0
 
@@ -98,10 +102,11 @@ def numpy_kernels() -> Kernels:
     """The numpy loops (always there)."""
     from .cells import FIRST, clip_columns
     from .certificate import intruders, kd_tree
-    from .grid import row_sums_numpy
+    from .grid import prefix_rows_numpy, row_sums_numpy
     from .motion import cast_numpy
 
-    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy, FIRST)
+    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy,
+                   prefix_rows_numpy, FIRST)
 
 
 @lru_cache(maxsize=1)
@@ -109,8 +114,8 @@ def compiled_kernels() -> Kernels | None:
     """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
     if _library() is None:
         return None
-    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, None,
-                   ALL_PAIRS)
+    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, prefix_rows,
+                   None, ALL_PAIRS)
 
 
 @lru_cache(maxsize=1)
@@ -210,3 +215,9 @@ def cast(p, u, radius, walls) -> np.ndarray:
                     _f(walls.a), _f(walls.normal), _f(walls.tangent), _f(walls.length),
                     _i(walls.ok), _f(walls.centres), _f(walls.radii), out)
     return out
+
+
+def prefix_rows(free, rho, dx, dy, out) -> None:
+    """The compiled :func:`buvc.grid.prefix_rows_numpy` (same arguments, same sums)."""
+    rows, nx = np.shape(rho)
+    _library().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)
