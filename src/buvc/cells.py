@@ -230,8 +230,8 @@ def box_cells(bounds, m: int):
     """``m`` copies of the region's bounding box as padded polygons ``(v, counts, sources)``."""
     xmin, ymin, xmax, ymax = bounds
     box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
-    v = np.broadcast_to(box, (m, 4, 2)).copy()
-    return v, np.full(m, 4, dtype=np.int64), np.full((m, 4), BOX, dtype=np.int64)
+    return np.tile(box, (m, 1, 1)), np.full(m, 4, dtype=np.int64), np.full((m, 4), BOX,
+                                                                            dtype=np.int64)
 
 
 class CellPolygons(Sequence):

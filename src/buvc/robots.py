@@ -17,7 +17,9 @@ def per_robot(values, n: int) -> np.ndarray:
     [0.5, 0.5, 0.5]
     """
     a = np.asarray(values, dtype=float)
-    return a if a.shape == (n,) else np.broadcast_to(a, (n,))
+    if a.shape == (n,):
+        return a
+    return np.full(n, float(a)) if a.ndim == 0 else np.broadcast_to(a, (n,))
 
 
 @dataclass(frozen=True)
