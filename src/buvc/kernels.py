@@ -3,19 +3,22 @@
 Three loops carry a partition's work: clipping each convex cell by its
 neighbours' half-planes, summing each cell's grid rows (less the shadows, with
 visibility), and the cut certificate that finds the robots still cutting a cell; a
-fourth, the ray casts of every robot's disc against the boundary, the safe step's.
-Each exists twice with the same contract:
+fourth, the ray casts of every robot's disc against the boundary, the safe step's;
+a fifth, the engine's one-time prefix sums. Each exists twice with the same
+contract:
 
 * in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
 * in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
   :func:`buvc.grid.row_sums_numpy`, :func:`buvc.certificate.intruders`,
-  :func:`buvc.motion.cast_numpy`): the reference the tests compare the C with.
+  :func:`buvc.motion.cast_numpy`, :func:`buvc.grid.prefix_rows_numpy`): the
+  reference the tests compare the C with.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
 they are built (from these sources: a stale in-place build, whose ``ABI`` differs, is
-ignored; rebuild it with ``python setup.py build_ext --inplace``) and
+ignored; rebuild it with ``pip install -e .`` or ``python setup.py build_ext
+--inplace``) and
 ``BUVC_NO_KERNELS`` is not set, else :func:`numpy_kernels`. Every caller goes through
 it; nothing else asks whether C is there.
 
