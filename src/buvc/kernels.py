@@ -3,19 +3,22 @@
 Three loops carry a partition's work: clipping each convex cell by its
 neighbours' half-planes, summing each cell's grid rows (less the shadows, with
 visibility), and the cut certificate that finds the robots still cutting a cell; a
-fourth, the ray casts of every robot's disc against the boundary, the safe step's.
-Each exists twice with the same contract:
+fourth, the ray casts of every robot's disc against the boundary, the safe step's;
+a fifth, the engine's one-time prefix sums. Each exists twice with the same
+contract:
 
 * in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
 * in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
-  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.cells.intruders`,
-  :func:`buvc.motion.cast_numpy`): the reference the tests compare the C with.
+  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.certificate.intruders`,
+  :func:`buvc.motion.cast_numpy`, :func:`buvc.grid.prefix_rows_numpy`): the
+  reference the tests compare the C with.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
 they are built (from these sources: a stale in-place build, whose ``ABI`` differs, is
-ignored; rebuild it with ``python setup.py build_ext --inplace``) and
+ignored; rebuild it with ``pip install -e .`` or ``python setup.py build_ext
+--inplace``) and
 ``BUVC_NO_KERNELS`` is not set, else :func:`numpy_kernels`. Every caller goes through
 it; nothing else asks whether C is there.
 
@@ -38,7 +41,7 @@ from typing import Any
 import numpy as np
 
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
-ABI = 4  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
+ABI = 5  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 
 
 @dataclass(frozen=True)
@@ -61,10 +64,13 @@ class Kernels:
         ``(positions, tree) -> index``: what ``cut_candidates`` searches.
     cut_candidates
         ``(cells, rows, positions, radii, lambdas, who, used, sigma, r_max, rc,
-        index) -> (len(rows), batch)``: :func:`buvc.cells.intruders`.
+        index) -> (len(rows), batch)``: :func:`buvc.certificate.intruders`.
     cast
         ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
         (:func:`buvc.motion.cast_numpy`).
+    prefix_rows
+        ``(free, rho, dx, dy, out)``: the grid engine's prefix sums of a block of rows
+        (:func:`buvc.grid.prefix_rows_numpy`).
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
@@ -79,6 +85,7 @@ class Kernels:
     neighbour_index: Callable[..., Any]
     cut_candidates: Callable[..., np.ndarray]
     cast: Callable[..., np.ndarray]
+    prefix_rows: Callable[..., None]
     first_neighbours: int | None
     all_pairs: int = 0
 
@@ -96,11 +103,13 @@ def _library():
 @lru_cache(maxsize=1)
 def numpy_kernels() -> Kernels:
     """The numpy loops (always there)."""
-    from .cells import FIRST, clip_columns, intruders, kd_tree
-    from .grid import row_sums_numpy
+    from .cells import FIRST, clip_columns
+    from .certificate import intruders, kd_tree
+    from .grid import prefix_rows_numpy, row_sums_numpy
     from .motion import cast_numpy
 
-    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy, FIRST)
+    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy,
+                   prefix_rows_numpy, FIRST)
 
 
 @lru_cache(maxsize=1)
@@ -108,8 +117,8 @@ def compiled_kernels() -> Kernels | None:
     """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
     if _library() is None:
         return None
-    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, None,
-                   ALL_PAIRS)
+    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, prefix_rows,
+                   None, ALL_PAIRS)
 
 
 @lru_cache(maxsize=1)
@@ -187,7 +196,7 @@ def bucket_index(positions: np.ndarray, tree=None) -> tuple:
 
 def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index,
                    batch: int = 8) -> np.ndarray:
-    """The compiled :func:`buvc.cells.intruders` over a :func:`bucket_index`."""
+    """The compiled :func:`buvc.certificate.intruders` over a :func:`bucket_index`."""
     lib = _library()
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
@@ -209,3 +218,9 @@ def cast(p, u, radius, walls) -> np.ndarray:
                     _f(walls.a), _f(walls.normal), _f(walls.tangent), _f(walls.length),
                     _i(walls.ok), _f(walls.centres), _f(walls.radii), out)
     return out
+
+
+def prefix_rows(free, rho, dx, dy, out) -> None:
+    """The compiled :func:`buvc.grid.prefix_rows_numpy` (same arguments, same sums)."""
+    rows, nx = np.shape(rho)
+    _library().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)
