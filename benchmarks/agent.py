@@ -52,13 +52,18 @@ def random_team(n: int, side: float, seed: int = 0) -> np.ndarray:
 def scenario(n: int, grid: int) -> buvc.Scenario:
     side = float(np.sqrt(n))
     pts = random_team(n, side)
-    return buvc.load({
-        "name": f"bench-{n}", "domain": {"rectangle": [0, 0, side, side]},
-        "robots": {"defaults": {"radius": RADIUS, "uncertainty": 0.5},
-                   "positions": pts.tolist()},
-        "cells": {"kind": "buvc", "communication_range": RANGE},
-        "grid": {"resolution": side / grid},
-    })
+    return buvc.load(
+        {
+            "name": f"bench-{n}",
+            "domain": {"rectangle": [0, 0, side, side]},
+            "robots": {
+                "defaults": {"radius": RADIUS, "uncertainty": 0.5},
+                "positions": pts.tolist(),
+            },
+            "cells": {"kind": "buvc", "communication_range": RANGE},
+            "grid": {"resolution": side / grid},
+        }
+    )
 
 
 def best(fn, repeat: int) -> float:
@@ -87,15 +92,25 @@ def compute_row(n: int, grid: int, repeat: int, agents: int = 20) -> dict:
         local = team.subset(np.array(order))
         cell_t.append(best(lambda local=local: eng.cell(local, 0, sc.cells), repeat))
         state = AgentState.initial(sc, int(i))
-        heard = [announce(AgentState.initial(sc, int(j)), Pose(int(j), tuple(team.positions[j])))
-                 for j in order[1:]]
+        heard = [
+            announce(AgentState.initial(sc, int(j)), Pose(int(j), tuple(team.positions[j])))
+            for j in order[1:]
+        ]
         pose = Pose(int(i), tuple(team.positions[i]))
-        step_t.append(best(lambda s=state, p=pose, h=heard:
-                           agent_step(s, p, h, 0.0, sc, eng), repeat))
+        step_t.append(
+            best(lambda s=state, p=pose, h=heard: agent_step(s, p, h, 0.0, sc, eng), repeat)
+        )
         known.append(len(order) - 1)
     central = best(lambda: eng.partition(team, sc.cells), max(2, repeat // 2))
-    return {"n": n, "grid": f"{eng.nx}x{eng.ny}", "setup": setup, "known": np.mean(known),
-            "cell": np.median(cell_t), "step": np.median(step_t), "central": central}
+    return {
+        "n": n,
+        "grid": f"{eng.nx}x{eng.ny}",
+        "setup": setup,
+        "known": np.mean(known),
+        "cell": np.median(cell_t),
+        "step": np.median(step_t),
+        "central": central,
+    }
 
 
 def dds_latency(pings: int) -> tuple[float, float, float, int] | None:
@@ -120,22 +135,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--pings", type=int, default=500)
     args = parser.parse_args(argv)
-    print(f"grid {args.grid} x {args.grid}, cells ~1 x 1, communication range {RANGE}; "
-          "median times in ms")
-    print(f"{'n':>6} {'grid':>10} {'set-up':>8} {'known':>6} {'own cell':>9} "
-          f"{'agent step':>11} {'centralized':>12} {'ratio':>7}")
+    print(
+        f"grid {args.grid} x {args.grid}, cells ~1 x 1, communication range {RANGE}; "
+        "median times in ms"
+    )
+    print(
+        f"{'n':>6} {'grid':>10} {'set-up':>8} {'known':>6} {'own cell':>9} "
+        f"{'agent step':>11} {'centralized':>12} {'ratio':>7}"
+    )
     for n in args.sizes:
         r = compute_row(n, args.grid, args.repeat)
-        print(f"{r['n']:>6} {r['grid']:>10} {r['setup'] * 1e3:>8.0f} {r['known']:>6.1f} "
-              f"{r['cell'] * 1e3:>9.2f} {r['step'] * 1e3:>11.2f} {r['central'] * 1e3:>12.1f} "
-              f"{r['central'] / r['step']:>6.0f}x", flush=True)
+        print(
+            f"{r['n']:>6} {r['grid']:>10} {r['setup'] * 1e3:>8.0f} {r['known']:>6.1f} "
+            f"{r['cell'] * 1e3:>9.2f} {r['step'] * 1e3:>11.2f} {r['central'] * 1e3:>12.1f} "
+            f"{r['central'] / r['step']:>6.0f}x",
+            flush=True,
+        )
     lat = dds_latency(args.pings)
     if lat is None:
         print("DDS latency: cyclonedds not available or echo not discovered")
     else:
         med, p95, p99, lost = lat
-        print(f"DDS one-way latency (RTT/2, loopback, best effort, {args.pings} pings, "
-              f"{lost} lost): median {med:.0f} us, p95 {p95:.0f} us, p99 {p99:.0f} us")
+        print(
+            f"DDS one-way latency (RTT/2, loopback, best effort, {args.pings} pings, "
+            f"{lost} lost): median {med:.0f} us, p95 {p95:.0f} us, p99 {p99:.0f} us"
+        )
     return 0
 
 

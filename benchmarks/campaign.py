@@ -30,18 +30,38 @@ from pathlib import Path
 from buvc import campaign as cp
 
 
-def run_campaign(scenarios, levels, trials, *, models=("uniform",), resolution=0.1,
-                 iterations=120, delta=0.01, workers=None, scheduler=None, out: Path,
-                 progress=print) -> list[dict]:
+def run_campaign(
+    scenarios,
+    levels,
+    trials,
+    *,
+    models=("uniform",),
+    resolution=0.1,
+    iterations=120,
+    delta=0.01,
+    workers=None,
+    scheduler=None,
+    out: Path,
+    progress=print,
+) -> list[dict]:
     """Every (scenario, model, kind, level) point of the campaign, as summary dicts."""
     cells = []
-    for point in cp.grid(scenarios, levels, models=models, trials=trials,
-                         resolution=resolution, iterations=iterations, delta=delta):
+    for point in cp.grid(
+        scenarios,
+        levels,
+        models=models,
+        trials=trials,
+        resolution=resolution,
+        iterations=iterations,
+        delta=delta,
+    ):
         c = cp.run_point(point, workers=workers, scheduler=scheduler, out=out)
         cells.append(c)
-        progress(f"{c['scenario']:16s} {c['model']:8s} {c['kind']:8s} L={c['level']:<5g} "
-                 f"contacts {c['contacts']:3d}/{c['trials']}  cost {c['coverage_cost']:.4g}  "
-                 f"settle {c['settle_median']:.0f}  ({c['seconds']:.0f} s)")
+        progress(
+            f"{c['scenario']:16s} {c['model']:8s} {c['kind']:8s} L={c['level']:<5g} "
+            f"contacts {c['contacts']:3d}/{c['trials']}  cost {c['coverage_cost']:.4g}  "
+            f"settle {c['settle_median']:.0f}  ({c['seconds']:.0f} s)"
+        )
     return cells
 
 
@@ -53,13 +73,22 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--resolution", type=float, default=0.1)
     p.add_argument("--iterations", type=int, default=120)
-    p.add_argument("--delta", type=float, default=0.01,
-                   help="gaussian: the robust kind's risk per pair and step")
+    p.add_argument(
+        "--delta",
+        type=float,
+        default=0.01,
+        help="gaussian: the robust kind's risk per pair and step",
+    )
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--scheduler", default=None, help="a Dask scheduler address")
     p.add_argument("--out", default="buvc-out/campaign")
-    p.add_argument("--from", dest="sources", nargs="+", metavar="JSON",
-                   help="run nothing: draw the figures and table of earlier campaign.json files")
+    p.add_argument(
+        "--from",
+        dest="sources",
+        nargs="+",
+        metavar="JSON",
+        help="run nothing: draw the figures and table of earlier campaign.json files",
+    )
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -71,17 +100,32 @@ def main(argv=None) -> int:
         print(f"wrote {out / 'campaign.md'}, {', '.join(str(out / n) for n in names)}")
         return 0
     t0 = time.perf_counter()
-    cells = run_campaign(args.scenarios.split(","), [float(x) for x in args.levels.split(",")],
-                         args.trials, models=args.models.split(","),
-                         resolution=args.resolution, iterations=args.iterations,
-                         delta=args.delta, workers=args.workers, scheduler=args.scheduler,
-                         out=out)
-    meta = {"trials": args.trials, "resolution": args.resolution, "models": args.models,
-            "max_iterations": args.iterations, "levels": args.levels, "delta": args.delta,
-            "seconds": round(time.perf_counter() - t0, 1)}
+    cells = run_campaign(
+        args.scenarios.split(","),
+        [float(x) for x in args.levels.split(",")],
+        args.trials,
+        models=args.models.split(","),
+        resolution=args.resolution,
+        iterations=args.iterations,
+        delta=args.delta,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        out=out,
+    )
+    meta = {
+        "trials": args.trials,
+        "resolution": args.resolution,
+        "models": args.models,
+        "max_iterations": args.iterations,
+        "levels": args.levels,
+        "delta": args.delta,
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
     names = cp.save(out, cells, meta)
-    print(f"wrote {out / 'campaign.json'}, {out / 'campaign.md'}, "
-          f"{', '.join(str(out / n) for n in names)} in {meta['seconds']:.0f} s")
+    print(
+        f"wrote {out / 'campaign.json'}, {out / 'campaign.md'}, "
+        f"{', '.join(str(out / n) for n in names)} in {meta['seconds']:.0f} s"
+    )
     return 0
 
 

@@ -44,8 +44,9 @@ def ping_pong(t: DdsTransport, n: int, timeout: float = 1.0) -> tuple[np.ndarray
     return np.asarray(rtts), lost
 
 
-def measure(pings: int, warmup: int = 100, reliable: bool = False,
-            domain: int | None = None) -> tuple[np.ndarray, int, int]:
+def measure(
+    pings: int, warmup: int = 100, reliable: bool = False, domain: int | None = None
+) -> tuple[np.ndarray, int, int]:
     """Round trips with a real echo process on loopback: ``(rtts in s, lost, domain)``.
 
     Starts ``python -m buvc.cli._dds echo``, waits for discovery, runs
@@ -54,16 +55,33 @@ def measure(pings: int, warmup: int = 100, reliable: bool = False,
     """
     domain = pid_domain_id() if domain is None else domain
     namespace = f"buvc_bench_{os.getpid()}"
-    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(domain),
-           "--namespace", namespace, "--lifetime", "300", "--orphan-exit"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "buvc.cli._dds",
+        "echo",
+        "--domain",
+        str(domain),
+        "--namespace",
+        namespace,
+        "--lifetime",
+        "300",
+        "--orphan-exit",
+    ]
     qos = None
     if reliable:
         cmd.append("--reliable")
         qos = {t: TopicQos(reliable=True, depth=q.depth) for t, q in DEFAULT_QOS.items()}
     echo = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     try:
-        with DdsTransport(domain, "local", topics=["state", "control"], namespace=namespace,
-                          qos=qos, name="buvc-bench") as t:
+        with DdsTransport(
+            domain,
+            "local",
+            topics=["state", "control"],
+            namespace=namespace,
+            qos=qos,
+            name="buvc-bench",
+        ) as t:
             if not echo.stdout.readline().startswith("ready"):
                 raise RuntimeError("echo process failed to start")
             if not t.wait_for_peers(timeout=10):
@@ -94,8 +112,10 @@ def main(argv: list[str] | None = None) -> int:
     med, p95, p99 = np.percentile(one_way_us, [50, 95, 99])
     kind = "reliable" if args.reliable else "best-effort"
     print(f"DDS loopback ping-pong, {kind}, {len(rtts)} round trips ({lost} lost), domain {domain}")
-    print(f"one-way latency estimate (RTT/2): median {med:.0f} us, p95 {p95:.0f} us, "
-          f"p99 {p99:.0f} us (min {one_way_us.min():.0f}, max {one_way_us.max():.0f})")
+    print(
+        f"one-way latency estimate (RTT/2): median {med:.0f} us, p95 {p95:.0f} us, "
+        f"p99 {p99:.0f} us (min {one_way_us.min():.0f}, max {one_way_us.max():.0f})"
+    )
     return 0
 
 

@@ -103,8 +103,10 @@ def main(argv=None) -> int:
     except Exception:  # noqa: BLE001 - the peer is optional
         has_peer = False
     cases = [(1024, 9), (1024, 32), (1024, 100), (1024, 300), (1000, 1000), (2000, 1000)]
-    print(f"{'grid':>10} {'n':>5} {'numpy pass':>11} {'grid vor':>9} {'grid buvc':>10} "
-          f"{'x pass':>7} {'exact':>9} {'peer':>9} {'peer/ours':>10}")
+    print(
+        f"{'grid':>10} {'n':>5} {'numpy pass':>11} {'grid vor':>9} {'grid buvc':>10} "
+        f"{'x pass':>7} {'exact':>9} {'peer':>9} {'peer/ours':>10}"
+    )
     for size, n in cases:
         peer_ms = None
         peer_map = None

@@ -91,31 +91,43 @@ def case(name: str, peer_map=None) -> tuple[Scenario, dict]:
     if name == "lloyd100":
         size = 1024.0
         env = Environment(Polygon.rectangle(0, 0, size, size))
-        dens = ArrayDensity(peer_map, (0, 0, size, size)) if peer_map is not None else \
-            MixtureDensity(tuple(MixtureComponent(m, s, p) for m, s, p in gaussians()))
+        dens = (
+            ArrayDensity(peer_map, (0, 0, size, size))
+            if peer_map is not None
+            else MixtureDensity(tuple(MixtureComponent(m, s, p) for m, s, p in gaussians()))
+        )
         rng = np.random.default_rng(1)
         team = Robots.make(rng.uniform(0.0, size, (100, 2)))
-        return Scenario("lloyd100", env, team, dens, CellSettings(kind="voronoi"), 1.0,
-                        ControllerSettings(type="lloyd", max_speed=1e9), stop=stop), \
-            {"n": 100, "world": "1024², Voronoi, Lloyd"}
+        return Scenario(
+            "lloyd100",
+            env,
+            team,
+            dens,
+            CellSettings(kind="voronoi"),
+            1.0,
+            ControllerSettings(type="lloyd", max_speed=1e9),
+            stop=stop,
+        ), {"n": 100, "world": "1024², Voronoi, Lloyd"}
     if name.startswith("n"):
         n = int(name[1:])
         size = {9: 1024.0, 100: 1024.0, 1000: 2000.0, 10000: 4000.0}[n]
         env = Environment(Polygon.rectangle(0, 0, size, size))
-        dens = MixtureDensity(tuple(MixtureComponent(m, s, p)
-                                    for m, s, p in gaussians(size=size)))
+        dens = MixtureDensity(tuple(MixtureComponent(m, s, p) for m, s, p in gaussians(size=size)))
         rng = np.random.default_rng(2)
         team = Robots(lattice(n, 0, size, 3), size / 1000, rng.uniform(0, 1, n))
-        return Scenario(name, env, team, dens, CellSettings(kind="buvc"), 1.0, ctrl,
-                        stop=stop), {"n": n, "world": f"{size:.0f}², BUVC, random λ"}
+        return Scenario(name, env, team, dens, CellSettings(kind="buvc"), 1.0, ctrl, stop=stop), {
+            "n": n,
+            "world": f"{size:.0f}², BUVC, random λ",
+        }
     if name.startswith("obst"):
         n = int(name[4:])
         rng = np.random.default_rng(5)
         centres = rng.uniform(10, 90, (20, 2))
         radii = rng.uniform(2.0, 4.0, 20)
-        env = Environment(Polygon.rectangle(0, 0, 100, 100),
-                          tuple(Circle(tuple(c), float(r)) for c, r in zip(centres, radii,
-                                                                            strict=True)))
+        env = Environment(
+            Polygon.rectangle(0, 0, 100, 100),
+            tuple(Circle(tuple(c), float(r)) for c, r in zip(centres, radii, strict=True)),
+        )
 
         def clear(p):
             d = np.hypot(*(p[:, None] - centres[None]).transpose(2, 0, 1))
@@ -123,12 +135,19 @@ def case(name: str, peer_map=None) -> tuple[Scenario, dict]:
 
         pos = lattice(int(n * 1.3) + 4, 0, 100, 6, keep=clear)[:n]
         team = Robots(pos, 0.2, rng.uniform(0, 1, len(pos)))
-        dens = MixtureDensity((MixtureComponent((70.0, 70.0), 15.0),
-                               MixtureComponent((25.0, 60.0), 10.0)))
-        return Scenario(name, env, team, dens,
-                        CellSettings(kind="buvc", communication_range=30.0, visibility=True),
-                        0.1, ctrl, stop=stop), \
-            {"n": len(pos), "world": "100² h=0.1, 20 discs, visibility, r_c=30"}
+        dens = MixtureDensity(
+            (MixtureComponent((70.0, 70.0), 15.0), MixtureComponent((25.0, 60.0), 10.0))
+        )
+        return Scenario(
+            name,
+            env,
+            team,
+            dens,
+            CellSettings(kind="buvc", communication_range=30.0, visibility=True),
+            0.1,
+            ctrl,
+            stop=stop,
+        ), {"n": len(pos), "world": "100² h=0.1, 20 discs, visibility, r_c=30"}
     raise SystemExit(f"unknown case {name!r}")
 
 
@@ -176,8 +195,11 @@ def profile(sc: Scenario, eng, k: int, top: int = 15) -> str:
     pstats.Stats(pr, stream=out).sort_stats("tottime").print_stats(top)
     lines = out.getvalue().splitlines()
     first = next(i for i, line in enumerate(lines) if "ncalls" in line)
-    keep = [line.replace(str(Path(__file__).resolve().parents[1]) + "/", "")
-            for line in lines[first:] if line.strip()]
+    keep = [
+        line.replace(str(Path(__file__).resolve().parents[1]) + "/", "")
+        for line in lines[first:]
+        if line.strip()
+    ]
     return "\n".join(keep)
 
 
@@ -210,8 +232,11 @@ def peer_ms(positions: np.ndarray, repeats: int):
 
 def measure(name: str, k: int, repeats: int) -> dict:
     """One case, in this process: its times, the peer's and this process's peak memory."""
-    peer_map, peer_fn = peer_ms(case("lloyd100")[0].robots.positions, max(3, repeats)) \
-        if name == "lloyd100" else (None, None)
+    peer_map, peer_fn = (
+        peer_ms(case("lloyd100")[0].robots.positions, max(3, repeats))
+        if name == "lloyd100"
+        else (None, None)
+    )
     sc, info = case(name, peer_map)
     t0 = time.perf_counter()
     eng = engine_of(sc)
@@ -219,8 +244,13 @@ def measure(name: str, k: int, repeats: int) -> dict:
     big = sc.robots.n >= 5000
     res = time_case(sc, eng, max(2, k // 3) if big else k, 1 if big else repeats)
     peer = peer_fn() if peer_fn else (None, None)
-    res |= info | {"case": name, "setup_s": setup, "peer_ms": peer[0], "peer_cpu_ms": peer[1],
-                   "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    res |= info | {
+        "case": name,
+        "setup_s": setup,
+        "peer_ms": peer[0],
+        "peer_cpu_ms": peer[1],
+        "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
     return res
 
 
@@ -237,15 +267,34 @@ def paper_job(campaign: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as out:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "buvc", "paper", "--no-figures", *flags,
-                               "--out", out, "--force", "--json", "--quiet"],
-                              capture_output=True, text=True, check=True)
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "buvc",
+                "paper",
+                "--no-figures",
+                *flags,
+                "--out",
+                out,
+                "--force",
+                "--json",
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     entries = json.loads(done.stdout.strip().splitlines()[-1])
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"cpu_s": cpu, "wall_s": wall, "runs": len(entries),
-            "iterations": sum(int(e["summary"]["iterations"]) for e in entries)}
+    return {
+        "cpu_s": cpu,
+        "wall_s": wall,
+        "runs": len(entries),
+        "iterations": sum(int(e["summary"]["iterations"]) for e in entries),
+    }
 
 
 def uptime() -> str:
@@ -267,32 +316,47 @@ def goals(rows: dict, paper: dict | None) -> list[str]:
         return r["iteration_cpu_ms"] / r["partition_cpu_ms"]
 
     if "n1000" in rows:
-        say(f"n = 1000 on 2000², BUVC: whole iteration ≤ 2 partitions ({ratio('n1000'):.2f})",
-            ratio("n1000") <= 2)
+        say(
+            f"n = 1000 on 2000², BUVC: whole iteration ≤ 2 partitions ({ratio('n1000'):.2f})",
+            ratio("n1000") <= 2,
+        )
     if "lloyd100" in rows and rows["lloyd100"]["peer_cpu_ms"]:
         r = rows["lloyd100"]
         x = r["peer_cpu_ms"] / r["iteration_cpu_ms"]
-        say(f"n = 100 on 1024², Lloyd: ≥ 10× coverage-control's Voronoi + centroid step "
+        say(
+            f"n = 100 on 1024², Lloyd: ≥ 10× coverage-control's Voronoi + centroid step "
             f"({x:.1f}× in CPU, {r['peer_ms'] / r['iteration_wall_ms']:.1f}× in wall time)",
-            x >= 10)
+            x >= 10,
+        )
     if "n10000" in rows:
         r = rows["n10000"]
-        say(f"n = 10,000 on 4000²: whole iteration < 300 ms ({r['iteration_cpu_ms']:.0f} ms "
+        say(
+            f"n = 10,000 on 4000²: whole iteration < 300 ms ({r['iteration_cpu_ms']:.0f} ms "
             f"CPU, {r['iteration_wall_ms']:.0f} ms wall) and memory < 3 GB "
-            f"({r['rss_mb']:.0f} MB)", r["iteration_cpu_ms"] < 300 and r["rss_mb"] < 3072)
+            f"({r['rss_mb']:.0f} MB)",
+            r["iteration_cpu_ms"] < 300 and r["rss_mb"] < 3072,
+        )
     if "obst300" in rows:
-        say(f"n = 300, 20 obstacles, visibility: whole iteration < 3 partitions "
-            f"({ratio('obst300'):.2f})", ratio("obst300") < 3)
+        say(
+            f"n = 300, 20 obstacles, visibility: whole iteration < 3 partitions "
+            f"({ratio('obst300'):.2f})",
+            ratio("obst300") < 3,
+        )
     if paper:
         per = 1e3 * paper["cpu_s"] / paper["iterations"]
-        say(f"`buvc paper --no-figures --no-campaign` ≥ 4× less CPU than "
+        say(
+            f"`buvc paper --no-figures --no-campaign` ≥ 4× less CPU than "
             f"{PAPER_BASELINE_S:.0f} s "
             f"({paper['cpu_s']:.1f} s for {paper['runs']} runs, {paper['iterations']} "
             f"iterations: {PAPER_BASELINE_S / paper['cpu_s']:.1f}×)",
-            paper["cpu_s"] <= PAPER_BASELINE_S / 4)
-        say(f"… and per iteration ≥ 4× less than {PAPER_BASELINE_MS} ms ({per:.2f} ms, "
+            paper["cpu_s"] <= PAPER_BASELINE_S / 4,
+        )
+        say(
+            f"… and per iteration ≥ 4× less than {PAPER_BASELINE_MS} ms ({per:.2f} ms, "
             f"start-up, engine set-ups and output included: "
-            f"{PAPER_BASELINE_MS / per:.1f}×)", per <= PAPER_BASELINE_MS / 4)
+            f"{PAPER_BASELINE_MS / per:.1f}×)",
+            per <= PAPER_BASELINE_MS / 4,
+        )
     return out
 
 
@@ -302,8 +366,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--iterations", type=int, default=10, help="K")
     ap.add_argument("--cases", default="lloyd100,n9,n100,n1000,n10000,obst9,obst100,obst300")
-    ap.add_argument("--profile", metavar="CASES", default="n1000,obst300",
-                    help="print the top of a profile of these cases ('' for none)")
+    ap.add_argument(
+        "--profile",
+        metavar="CASES",
+        default="n1000,obst300",
+        help="print the top of a profile of these cases ('' for none)",
+    )
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--no-paper", action="store_true", help="skip the buvc paper job")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -314,41 +382,66 @@ def main(argv=None) -> int:
         print(json.dumps(measure(names[0], args.iterations, repeats)))
         return 0
     print(f"before: `{uptime()}`\n", flush=True)
-    print("| case | n | world | partition | whole iteration | iteration ÷ partition "
-          "| CPU: partition | CPU: iteration | CPU ratio | peer step | peer ÷ iteration "
-          "| peak memory |", flush=True)
+    print(
+        "| case | n | world | partition | whole iteration | iteration ÷ partition "
+        "| CPU: partition | CPU: iteration | CPU ratio | peer step | peer ÷ iteration "
+        "| peak memory |",
+        flush=True,
+    )
     print("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|", flush=True)
     rows: dict[str, dict] = {}
     for name in names:
-        cmd = [sys.executable, __file__, "--child", "--cases", name, "--repeats", str(repeats),
-               "--iterations", str(args.iterations)]
+        cmd = [
+            sys.executable,
+            __file__,
+            "--child",
+            "--cases",
+            name,
+            "--repeats",
+            str(repeats),
+            "--iterations",
+            str(args.iterations),
+        ]
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
         r = json.loads(out.strip().splitlines()[-1])
         rows[name] = r
         peer, peer_cpu = r["peer_ms"], r["peer_cpu_ms"]
         pw, iw = r["partition_wall_ms"], r["iteration_wall_ms"]
         pc, ic = r["partition_cpu_ms"], r["iteration_cpu_ms"]
-        print(f"| {name} | {r['n']} | {r['world']} | {pw:.2f} ms | {iw:.2f} ms | {iw / pw:.2f} "
-              f"| {pc:.2f} ms | {ic:.2f} ms | {ic / pc:.2f} "
-              + (f"| {peer:.1f} ms, CPU {peer_cpu:.1f} ms | {peer / iw:.1f}×, CPU "
-                 f"{peer_cpu / ic:.1f}× " if peer else "| — | — ")
-              + f"| {r['rss_mb']:.0f} MB |", flush=True)
+        print(
+            f"| {name} | {r['n']} | {r['world']} | {pw:.2f} ms | {iw:.2f} ms | {iw / pw:.2f} "
+            f"| {pc:.2f} ms | {ic:.2f} ms | {ic / pc:.2f} "
+            + (
+                f"| {peer:.1f} ms, CPU {peer_cpu:.1f} ms | {peer / iw:.1f}×, CPU "
+                f"{peer_cpu / ic:.1f}× "
+                if peer
+                else "| — | — "
+            )
+            + f"| {r['rss_mb']:.0f} MB |",
+            flush=True,
+        )
     for name in [c for c in args.profile.split(",") if c]:
         sc, _ = case(name)
-        print(f"\nProfile of {args.iterations} iterations of `{name}` (top {args.top} by own "
-              "CPU time):\n\n```")
+        print(
+            f"\nProfile of {args.iterations} iterations of `{name}` (top {args.top} by own "
+            "CPU time):\n\n```"
+        )
         print(profile(sc, engine_of(sc), args.iterations, args.top))
         print("```")
     paper = None
     if not args.no_paper:
         paper = paper_job()
-        print(f"\n`buvc paper --no-figures --no-campaign` (the issue's job, now {paper['runs']} "
-              f"runs): {paper['cpu_s']:.1f} s CPU (the process and its workers; "
-              f"{paper['wall_s']:.1f} s wall), {paper['iterations']} iterations: "
-              f"{1e3 * paper['cpu_s'] / paper['iterations']:.2f} ms CPU per iteration")
+        print(
+            f"\n`buvc paper --no-figures --no-campaign` (the issue's job, now {paper['runs']} "
+            f"runs): {paper['cpu_s']:.1f} s CPU (the process and its workers; "
+            f"{paper['wall_s']:.1f} s wall), {paper['iterations']} iterations: "
+            f"{1e3 * paper['cpu_s'] / paper['iterations']:.2f} ms CPU per iteration"
+        )
         whole = paper_job(campaign=True)
-        print(f"`buvc paper --no-figures` with its default localisation-error campaign: "
-              f"{whole['cpu_s']:.1f} s CPU ({whole['wall_s']:.1f} s wall)")
+        print(
+            f"`buvc paper --no-figures` with its default localisation-error campaign: "
+            f"{whole['cpu_s']:.1f} s CPU ({whole['wall_s']:.1f} s wall)"
+        )
     print("\nGoals (CPU time):")
     print("\n".join(goals(rows, paper)))
     print(f"\nafter: `{uptime()}`")

@@ -28,10 +28,12 @@ def scenario(n: int, spacing: float, grid: float) -> dict:
     """N robots on a grid squeezed to 70 % toward a corner of the room (they spread out)."""
     side = math.ceil(math.sqrt(n))
     room = side * spacing
-    positions = [[0.7 * ((k % side) + 0.5) * spacing, 0.7 * ((k // side) + 0.5) * spacing]
-                 for k in range(n)]
+    positions = [
+        [0.7 * ((k % side) + 0.5) * spacing, 0.7 * ((k // side) + 0.5) * spacing] for k in range(n)
+    ]
     return {
-        "name": f"swarm-{n}", "domain": {"rectangle": [0, 0, room, room]},
+        "name": f"swarm-{n}",
+        "domain": {"rectangle": [0, 0, room, room]},
         "robots": {"defaults": {"radius": 0.1, "uncertainty": 0.2}, "positions": positions},
         "cells": {"kind": "buvc"},
         "grid": {"resolution": grid},
@@ -55,8 +57,17 @@ def main(argv: list[str] | None = None) -> int:
         path.write_text(yaml.safe_dump(scenario(args.robots, args.spacing, args.grid)))
         load = os.getloadavg()
         start = time.perf_counter()
-        cmd = [sys.executable, "-m", "buvc", "swarm", str(path), "--local", "--json",
-               "--timeout", str(args.timeout)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "buvc",
+            "swarm",
+            str(path),
+            "--local",
+            "--json",
+            "--timeout",
+            str(args.timeout),
+        ]
         if args.out:
             cmd += ["--out", args.out]
         run = subprocess.run(cmd, capture_output=True, text=True)
@@ -65,13 +76,25 @@ def main(argv: list[str] | None = None) -> int:
         print(run.stderr[-3000:], file=sys.stderr)
         return run.returncode
     s = json.loads(run.stdout.strip().splitlines()[-1])
-    print(json.dumps({
-        "robots": args.robots, "converged": s["converged"], "stalled": s["stalled"],
-        "iterations": s["iterations"], "alive": len(s["alive"]),
-        "min_pair_gap": s["min_pair_gap"], "rejected": s["rejected"],
-        "agents_rejected": s["agents_rejected"], "guarded": s["guarded"],
-        "wall_seconds": round(wall, 1), "load_before": load, "load_after": os.getloadavg(),
-    }, indent=1))
+    print(
+        json.dumps(
+            {
+                "robots": args.robots,
+                "converged": s["converged"],
+                "stalled": s["stalled"],
+                "iterations": s["iterations"],
+                "alive": len(s["alive"]),
+                "min_pair_gap": s["min_pair_gap"],
+                "rejected": s["rejected"],
+                "agents_rejected": s["agents_rejected"],
+                "guarded": s["guarded"],
+                "wall_seconds": round(wall, 1),
+                "load_before": load,
+                "load_after": os.getloadavg(),
+            },
+            indent=1,
+        )
+    )
     return 0
 
 

@@ -48,8 +48,9 @@ def main(spec: dict) -> dict:
     for dds_name in spec.get("listen", []):
         kind = dds_name.rsplit("/", 1)[1]
         try:
-            readers[dds_name] = DataReader(participant, topic_of(dds_name, kind),
-                                           qos=DEFAULT_QOS[kind].qos())
+            readers[dds_name] = DataReader(
+                participant, topic_of(dds_name, kind), qos=DEFAULT_QOS[kind].qos()
+            )
             created["read " + dds_name] = True
         except DDSException:
             created["read " + dds_name] = False
@@ -64,8 +65,9 @@ def main(spec: dict) -> dict:
         writers.append((w, sample, TOPICS[kind]))
     racers = []
     for pose_name, cmd_name, fields in spec.get("race", []):
-        pose_reader = DataReader(participant, topic_of(pose_name, "pose"),
-                                 qos=DEFAULT_QOS["pose"].qos())
+        pose_reader = DataReader(
+            participant, topic_of(pose_name, "pose"), qos=DEFAULT_QOS["pose"].qos()
+        )
         w = DataWriter(participant, topic_of(cmd_name, "cmd"), qos=DEFAULT_QOS["cmd"].qos())
         racers.append((pose_reader, w, fields))
     received: dict[str, dict[str, int]] = {name: {} for name in readers}

@@ -38,14 +38,34 @@ def two_room(tmp_path: Path) -> Path:
     return path
 
 
-def turtlebot(ns: str, domain: int, tmp_path: Path, *extra: str,
-              python: Sequence[str] = BUVC, env: dict | None = None) -> subprocess.Popen:
+def turtlebot(
+    ns: str,
+    domain: int,
+    tmp_path: Path,
+    *extra: str,
+    python: Sequence[str] = BUVC,
+    env: dict | None = None,
+) -> subprocess.Popen:
     """A ``buvc turtlebot`` process on loopback writing its truth to ``tmp_path/NS.json``
     (``extra``: its start, ``--pose X,Y,YAW`` or ``--scenario S --id I``, and more)."""
     return subprocess.Popen(
-        [*python, "turtlebot", "--namespace", ns, "--local", "--domain", str(domain),
-         "--truth", str(tmp_path / f"{ns}.json"), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        [
+            *python,
+            "turtlebot",
+            "--namespace",
+            ns,
+            "--local",
+            "--domain",
+            str(domain),
+            "--truth",
+            str(tmp_path / f"{ns}.json"),
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def finish(processes: Iterable[subprocess.Popen], timeout: float = 20) -> list[tuple[str, str]]:
@@ -68,10 +88,16 @@ def true_safety(trajectories: Sequence[np.ndarray], radius: float, env=None):
     start = max(t[0, 0] for t in trajectories)
     end = min(t[-1, 0] for t in trajectories)
     grid = np.arange(start, end, 1 / 60)
-    pts = np.stack([np.column_stack([np.interp(grid, t[:, 0], t[:, 1]),
-                                     np.interp(grid, t[:, 0], t[:, 2])]) for t in trajectories])
-    gap = min(float(np.hypot(*(pts[i] - pts[j]).T).min()) - 2 * radius
-              for i, j in itertools.combinations(range(len(pts)), 2))
+    pts = np.stack(
+        [
+            np.column_stack([np.interp(grid, t[:, 0], t[:, 1]), np.interp(grid, t[:, 0], t[:, 2])])
+            for t in trajectories
+        ]
+    )
+    gap = min(
+        float(np.hypot(*(pts[i] - pts[j]).T).min()) - 2 * radius
+        for i, j in itertools.combinations(range(len(pts)), 2)
+    )
     clear = None if env is None else float(env.clearance(pts.reshape(-1, 2)).min()) - radius
     return gap, clear, end - start
 
@@ -96,8 +122,9 @@ class SimulatedBot:
 
         def run() -> None:
             try:
-                self.summary = serve(ns, pose, domain_id=domain, config="local",
-                                     should_stop=should_stop, **options)
+                self.summary = serve(
+                    ns, pose, domain_id=domain, config="local", should_stop=should_stop, **options
+                )
             except BaseException as e:  # noqa: BLE001 - raised again by stop()
                 self._error = e
             finally:

@@ -28,9 +28,17 @@ def paper6():
 
 
 def _states(sc, positions, stamp=0.0, seq=0):
-    return [RobotState(j, tuple(p), radius=float(sc.robots.radii[j]),
-                       uncertainty=float(sc.robots.uncertainties[j]), seq=seq, stamp=stamp)
-            for j, p in enumerate(positions)]
+    return [
+        RobotState(
+            j,
+            tuple(p),
+            radius=float(sc.robots.radii[j]),
+            uncertainty=float(sc.robots.uncertainties[j]),
+            seq=seq,
+            stamp=stamp,
+        )
+        for j, p in enumerate(positions)
+    ]
 
 
 def test_fresh_agent_computes_what_the_simulation_computes(paper6):
@@ -44,12 +52,16 @@ def test_fresh_agent_computes_what_the_simulation_computes(paper6):
         state = AgentState.initial(sc, i)
         new, cmd, mine = agent_step(state, Pose(i, tuple(pos[i])), everyone, 0.0, sc, eng)
         np.testing.assert_array_equal(cmd.target, targets[i])
-        np.testing.assert_allclose(pos[i] + np.array(cmd.velocity) * sc.controller.dt,
-                                   moved.positions[i], atol=1e-12)
+        np.testing.assert_allclose(
+            pos[i] + np.array(cmd.velocity) * sc.controller.dt, moved.positions[i], atol=1e-12
+        )
         assert mine == announce(state, Pose(i, tuple(pos[i])))
         assert new.area == pytest.approx(part.areas[i])
-        expected = {j for j in range(sc.robots.n)
-                    if j != i and np.hypot(*(pos[j] - pos[i])) <= sc.cells.communication_range}
+        expected = {
+            j
+            for j in range(sc.robots.n)
+            if j != i and np.hypot(*(pos[j] - pos[i])) <= sc.cells.communication_range
+        }
         assert set(new.known) == expected
 
 
@@ -59,21 +71,32 @@ def test_far_and_old_neighbours_are_left_out(paper6):
     near = RobotState(1, (1.5, 1.0), radius=0.2, uncertainty=0.5, seq=5, stamp=4.9)
     far = RobotState(2, (3.5, 1.0), radius=0.2, uncertainty=0.5, seq=5, stamp=4.9)
     old = RobotState(3, (1.0, 1.5), radius=0.2, uncertainty=0.5, seq=1, stamp=1.0)
-    new, _, _ = agent_step(me, Pose(0, (1.0, 1.0), stamp=5.0, seq=50), [near, far, old], 5.0,
-                           sc, eng, AgentSettings(timeout=2.0))
+    new, _, _ = agent_step(
+        me,
+        Pose(0, (1.0, 1.0), stamp=5.0, seq=50),
+        [near, far, old],
+        5.0,
+        sc,
+        eng,
+        AgentSettings(timeout=2.0),
+    )
     assert new.known == (1,)
     # The old one is no coverage neighbour any more, but is remembered (as an obstacle).
     assert [n.state.id for n in new.neighbours] == [1, 2, 3]
 
 
 def _box_scenario(**controller):
-    return buvc.load({
-        "domain": {"rectangle": [0, 0, 10, 10]},
-        "robots": {"defaults": {"radius": 0.2, "uncertainty": 0.5},
-                   "positions": [[3.5, 5.0], [5.5, 5.0]]},
-        "grid": {"resolution": 0.1},
-        "controller": {"type": "double_integrator", "max_speed": 20.0, "dt": 0.1, **controller},
-    })
+    return buvc.load(
+        {
+            "domain": {"rectangle": [0, 0, 10, 10]},
+            "robots": {
+                "defaults": {"radius": 0.2, "uncertainty": 0.5},
+                "positions": [[3.5, 5.0], [5.5, 5.0]],
+            },
+            "grid": {"resolution": 0.1},
+            "controller": {"type": "double_integrator", "max_speed": 20.0, "dt": 0.1, **controller},
+        }
+    )
 
 
 @pytest.mark.parametrize("age", [0.0, 0.5])

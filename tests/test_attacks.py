@@ -27,10 +27,23 @@ NAN, INF = float("nan"), float("inf")
 
 def _forged(ns: str) -> dict:
     t = f"rt/{ns}"
-    state = {"id": 1, "position": [0.85, 4.65], "velocity": [0.0, 0.0], "radius": 0.15,
-             "uncertainty": 0.7, "seq": 5, "stamp": 0.5}
-    pose = {"id": 0, "position": [0.35, 4.65], "heading": 0.0, "stamp": 0.0, "seq": 0,
-            "velocity": [0.0, 0.0]}
+    state = {
+        "id": 1,
+        "position": [0.85, 4.65],
+        "velocity": [0.0, 0.0],
+        "radius": 0.15,
+        "uncertainty": 0.7,
+        "seq": 5,
+        "stamp": 0.5,
+    }
+    pose = {
+        "id": 0,
+        "position": [0.35, 4.65],
+        "heading": 0.0,
+        "stamp": 0.0,
+        "seq": 0,
+        "velocity": [0.0, 0.0],
+    }
     cmd = {"id": 0, "target": [2.5, 2.5], "velocity": [NAN, 0.0], "stamp": 0.0, "seq": 0}
     send = [
         [f"{t}/pose", "pose", {**pose, "position": [NAN, 4.65]}],
@@ -58,14 +71,39 @@ def test_forged_messages_change_nothing_and_are_counted(tmp_path):
     domain, ns = pid_domain_id(), f"attack{os.getpid()}"
     env = {**os.environ, "PYTHONPATH": SRC}
     swarm = subprocess.Popen(
-        [sys.executable, "-m", "buvc", "swarm", "turtlebot-buvc", "--local", "--domain",
-         str(domain), "--namespace", ns, "--json", "--timeout", "150", "--out",
-         str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env=env)
+        [
+            sys.executable,
+            "-m",
+            "buvc",
+            "swarm",
+            "turtlebot-buvc",
+            "--local",
+            "--domain",
+            str(domain),
+            "--namespace",
+            ns,
+            "--json",
+            "--timeout",
+            "150",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     rogue = subprocess.Popen(
-        [sys.executable, PROBE, json.dumps({"domain": domain, "seconds": 12.0,
-                                            "interval": 0.1, **_forged(ns)})],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+        [
+            sys.executable,
+            PROBE,
+            json.dumps({"domain": domain, "seconds": 12.0, "interval": 0.1, **_forged(ns)}),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
     try:
         out, err = swarm.communicate(timeout=170)
         probe, _ = rogue.communicate(timeout=30)
@@ -83,11 +121,12 @@ def test_forged_messages_change_nothing_and_are_counted(tmp_path):
     assert world.get("not_finite", 0) + world.get("too_fast", 0) > 0, world
     # The agents: NaN/inf poses, unknown robot, phantom radius, NaN stamp, seq leaps,
     # and the kill from a participant outside the run.
-    for reason in ("not_finite", "unknown_id", "radius", "seq_jump",
-                   "transport_wrong_sender"):
+    for reason in ("not_finite", "unknown_id", "radius", "seq_jump", "transport_wrong_sender"):
         assert agents.get(reason, 0) > 0, (reason, agents)
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["summary"]["agents_rejected"] == agents
     assert metrics["summary"]["rejected"] == world
-    print(f"\nrejected by the world {world}, by the agents {agents}; guard {s['guarded']}; "
-          f"{s['iterations']} steps, smallest gap {s['min_pair_gap']:.3f}")
+    print(
+        f"\nrejected by the world {world}, by the agents {agents}; guard {s['guarded']}; "
+        f"{s['iterations']} steps, smallest gap {s['min_pair_gap']:.3f}"
+    )

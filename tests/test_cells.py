@@ -28,8 +28,9 @@ lam = st.floats(0.0, 1.0)
 
 @FEW
 @given(coord, coord, coord, coord, radius, radius, lam, lam)
-def test_the_weights_of_a_pair_add_up_and_its_buffer_is_r_i_plus_r_j(x1, y1, x2, y2, ri, rj,
-                                                                      li, lj):
+def test_the_weights_of_a_pair_add_up_and_its_buffer_is_r_i_plus_r_j(
+    x1, y1, x2, y2, ri, rj, li, lj
+):
     d = float(np.hypot(x2 - x1, y2 - y1))
     wij = pair_weight([x1, y1], [x2, y2], ri, rj, li, lj)
     wji = pair_weight([x2, y2], [x1, y1], rj, ri, lj, li)
@@ -45,13 +46,15 @@ def test_the_weights_of_a_pair_add_up_and_its_buffer_is_r_i_plus_r_j(x1, y1, x2,
 
 @FEW
 @given(coord, coord, coord, coord, radius, radius, lam, lam, st.floats(-3.0, 3.0))
-def test_a_half_planes_boundary_is_where_the_cell_condition_is_tight(x1, y1, x2, y2, ri, rj,
-                                                                     li, lj, s):
+def test_a_half_planes_boundary_is_where_the_cell_condition_is_tight(
+    x1, y1, x2, y2, ri, rj, li, lj, s
+):
     p = np.array([[x1, y1], [x2, y2]])
     if np.hypot(*(p[1] - p[0])) < 1e-3:
         return
-    a, b, valid = halfplanes(p, np.array([ri, rj]), np.array([li, lj]),
-                             np.array([[0]]), np.array([[1]]))
+    a, b, valid = halfplanes(
+        p, np.array([ri, rj]), np.array([li, lj]), np.array([[0]]), np.array([[1]])
+    )
     assert valid[0, 0]
     u = a[0, 0]
     q = u * b[0, 0] + s * np.array([-u[1], u[0]])  # a point of the line a . q = b
@@ -85,8 +88,14 @@ def test_clipping_agrees_with_shapely_and_labels_the_new_edge(seed):
         big = 10.0
         t = np.array([-a[i, 1], a[i, 0]])
         base = a[i] * b[i]
-        half = shapely.Polygon([base - big * t, base + big * t, base + big * t - big * a[i],
-                                base - big * t - big * a[i]])
+        half = shapely.Polygon(
+            [
+                base - big * t,
+                base + big * t,
+                base + big * t - big * a[i],
+                base - big * t - big * a[i],
+            ]
+        )
         ref = shapely.Polygon(p).intersection(half)
         got = shapely.Polygon(out[i, : n_out[i]]) if n_out[i] else shapely.Polygon()
         assert got.area == pytest.approx(ref.area, abs=1e-12)
@@ -102,9 +111,15 @@ def test_clipping_agrees_with_shapely_and_labels_the_new_edge(seed):
 
 def test_an_invalid_half_plane_leaves_the_polygon_alone():
     square = np.array([[[0, 0], [1, 0], [1, 1], [0, 1]]], float)
-    out, n, src = clip_polygons(square, np.array([4]), np.full((1, 4), BOX),
-                                np.array([[1.0, 0.0]]), np.array([0.5]), np.array([False]),
-                                np.array([3]))
+    out, n, src = clip_polygons(
+        square,
+        np.array([4]),
+        np.full((1, 4), BOX),
+        np.array([[1.0, 0.0]]),
+        np.array([0.5]),
+        np.array([False]),
+        np.array([3]),
+    )
     np.testing.assert_array_equal(out[0, : n[0]], square[0])
 
 
@@ -136,8 +151,9 @@ def test_convex_cells_are_the_intersection_of_every_half_plane(team):
     bounds = (0.0, 0.0, 10.0, 10.0)
     cc = convex_cells(p, r, lams, bounds, communication_range=rc)
     for i in range(n):
-        others = np.array([j for j in range(n) if j != i
-                           and (rc is None or np.hypot(*(p[j] - p[i])) <= rc)], int)
+        others = np.array(
+            [j for j in range(n) if j != i and (rc is None or np.hypot(*(p[j] - p[i])) <= rc)], int
+        )
         rows = np.zeros((1, len(others)), int) + i
         a, b, valid = halfplanes(p, r, lams, rows, others[None])
         box_a = np.array([[-1.0, 0], [1, 0], [0, -1], [0, 1]])
@@ -156,7 +172,6 @@ def test_convex_cells_are_the_intersection_of_every_half_plane(team):
 
 def test_neighbours_with_a_range_are_the_edges_reaching_into_the_disc():
     p = np.array([[1.0, 2.5], [2.9, 2.5], [4.0, 2.5]])
-    cc = convex_cells(p, 0.0, 0.0, (0, 0, 5, 5), communication_range=2.0,
-                      ranges=np.full(3, 0.9))
+    cc = convex_cells(p, 0.0, 0.0, (0, 0, 5, 5), communication_range=2.0, ranges=np.full(3, 0.9))
     # 0 and 1 are in range, but their bisector is 0.95 from both: beyond the 0.9 disc.
     assert [cc.neighbors(i) for i in range(3)] == [(), (2,), (1,)]

@@ -65,81 +65,234 @@ def sub(old, new):
 FILE = "{file}"
 CASES = [
     case("unknown-key", GOOD + "densty: 1\n", FILE, "densty", "did you mean 'density'?"),
-    case("unknown-nested-key", GOOD + "cells: {knd: buvc}\n", FILE, "cells.knd",
-         "did you mean 'kind'?", "line 11"),
-    case("wrong-type", GOOD + "cells: {communication_range: far}\n", FILE,
-         "cells.communication_range", "must be a number"),
+    case(
+        "unknown-nested-key",
+        GOOD + "cells: {knd: buvc}\n",
+        FILE,
+        "cells.knd",
+        "did you mean 'kind'?",
+        "line 11",
+    ),
+    case(
+        "wrong-type",
+        GOOD + "cells: {communication_range: far}\n",
+        FILE,
+        "cells.communication_range",
+        "must be a number",
+    ),
     case("wrong-section-type", GOOD + "stop: 5\n", FILE, "stop", "must be a mapping"),
-    case("lambda-above-1", sub("uncertainty: 0.5", "uncertainty: 1.5"), FILE,
-         "robots.defaults.uncertainty", "[0, 1]"),
+    case(
+        "lambda-above-1",
+        sub("uncertainty: 0.5", "uncertainty: 1.5"),
+        FILE,
+        "robots.defaults.uncertainty",
+        "[0, 1]",
+    ),
     case("lambda-negative-in-list", LISTED, FILE, "robots.list[1].uncertainty", ">= 0"),
-    case("negative-radius", sub("radius: 0.2", "radius: -0.2"), FILE, "robots.defaults.radius",
-         ">= 0"),
+    case(
+        "negative-radius",
+        sub("radius: 0.2", "radius: -0.2"),
+        FILE,
+        "robots.defaults.radius",
+        ">= 0",
+    ),
     case("resolution-zero", GOOD + "grid: {resolution: 0}\n", FILE, "grid.resolution", "> 0"),
     case("nan", GOOD + "controller: {kp: .nan}\n", FILE, "controller.kp", "finite"),
-    case("inf", GOOD + "obstacles:\n  - circle: {center: [3, 4], radius: .inf}\n", FILE,
-         "obstacles[0].circle.radius", "finite"),
-    case("empty-robot-list", "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: []}\n",
-         FILE, "robots.positions", "empty"),
-    case("no-robots", "domain: {rectangle: [0, 0, 5, 5]}\n", FILE, "missing required key "
-         "'robots'"),
-    case("robot-outside", sub("- [4, 1]", "- [6, 1]"), FILE, "robots.positions[3]",
-         "robot 3 at (6, 1)", "outside the region", "line 10"),
-    case("robot-in-obstacle", GOOD + "obstacles:\n  - circle: {center: [3, 3], radius: 0.5}\n",
-         FILE, "robots.positions[2]", "robot 2", "inside obstacles[0]"),
-    case("robot-overlaps-boundary", sub("- [4, 1]", "- [4.9, 1]"), FILE, "robots.positions[3]",
-         "region's boundary"),
-    case("robots-overlap", sub("- [2, 2]", "- [1.2, 1.1]"), FILE, "robots.positions[0]",
-         "robots 0 and 1 overlap", "robots.positions[1]"),
-    case("domain-not-simple", sub("rectangle: [0, 0, 5, 5]", f"polygon: {BOWTIE}"), FILE,
-         "domain.polygon", "not a simple polygon", "Self-intersection"),
-    case("obstacle-not-simple",
-         GOOD + "obstacles:\n  - polygon: [[1, 3], [2, 4], [2, 3], [1, 4]]\n", FILE,
-         "obstacles[0].polygon", "not a simple polygon"),
-    case("hole-outside", sub("rectangle: [0, 0, 5, 5]",
-                             "rectangle: [0, 0, 5, 5]\n  holes: [[[6, 6], [7, 6], [7, 7]]]"),
-         FILE, "domain.holes[0]", "not inside the region"),
-    case("cell-kind", GOOD + "cells: {kind: vornoi}\n", FILE, "cells.kind",
-         "did you mean 'voronoi'?"),
-    case("controller-type", GOOD + "controller: {type: unicycel}\n", FILE, "controller.type",
-         "did you mean 'unicycle'?"),
-    case("strategy", GOOD + "obstacle_strategy: projct\n", FILE, "obstacle_strategy",
-         "did you mean 'project'?"),
+    case(
+        "inf",
+        GOOD + "obstacles:\n  - circle: {center: [3, 4], radius: .inf}\n",
+        FILE,
+        "obstacles[0].circle.radius",
+        "finite",
+    ),
+    case(
+        "empty-robot-list",
+        "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: []}\n",
+        FILE,
+        "robots.positions",
+        "empty",
+    ),
+    case("no-robots", "domain: {rectangle: [0, 0, 5, 5]}\n", FILE, "missing required key 'robots'"),
+    case(
+        "robot-outside",
+        sub("- [4, 1]", "- [6, 1]"),
+        FILE,
+        "robots.positions[3]",
+        "robot 3 at (6, 1)",
+        "outside the region",
+        "line 10",
+    ),
+    case(
+        "robot-in-obstacle",
+        GOOD + "obstacles:\n  - circle: {center: [3, 3], radius: 0.5}\n",
+        FILE,
+        "robots.positions[2]",
+        "robot 2",
+        "inside obstacles[0]",
+    ),
+    case(
+        "robot-overlaps-boundary",
+        sub("- [4, 1]", "- [4.9, 1]"),
+        FILE,
+        "robots.positions[3]",
+        "region's boundary",
+    ),
+    case(
+        "robots-overlap",
+        sub("- [2, 2]", "- [1.2, 1.1]"),
+        FILE,
+        "robots.positions[0]",
+        "robots 0 and 1 overlap",
+        "robots.positions[1]",
+    ),
+    case(
+        "domain-not-simple",
+        sub("rectangle: [0, 0, 5, 5]", f"polygon: {BOWTIE}"),
+        FILE,
+        "domain.polygon",
+        "not a simple polygon",
+        "Self-intersection",
+    ),
+    case(
+        "obstacle-not-simple",
+        GOOD + "obstacles:\n  - polygon: [[1, 3], [2, 4], [2, 3], [1, 4]]\n",
+        FILE,
+        "obstacles[0].polygon",
+        "not a simple polygon",
+    ),
+    case(
+        "hole-outside",
+        sub(
+            "rectangle: [0, 0, 5, 5]",
+            "rectangle: [0, 0, 5, 5]\n  holes: [[[6, 6], [7, 6], [7, 7]]]",
+        ),
+        FILE,
+        "domain.holes[0]",
+        "not inside the region",
+    ),
+    case(
+        "cell-kind", GOOD + "cells: {kind: vornoi}\n", FILE, "cells.kind", "did you mean 'voronoi'?"
+    ),
+    case(
+        "controller-type",
+        GOOD + "controller: {type: unicycel}\n",
+        FILE,
+        "controller.type",
+        "did you mean 'unicycle'?",
+    ),
+    case(
+        "strategy",
+        GOOD + "obstacle_strategy: projct\n",
+        FILE,
+        "obstacle_strategy",
+        "did you mean 'project'?",
+    ),
     case("tolerance", GOOD + "stop: {tolerance: 0}\n", FILE, "stop.tolerance", "> 0"),
-    case("max-iterations", GOOD + "stop: {max_iterations: 0}\n", FILE, "stop.max_iterations",
-         ">= 1"),
-    case("communication-range", GOOD + "cells: {communication_range: -2}\n", FILE,
-         "cells.communication_range", "> 0"),
-    case("cell-range", GOOD + "cells: {communication_range: 2, cell_range: 0}\n", FILE,
-         "cells.cell_range", "> 0"),
-    case("yaml-syntax", sub("rectangle: [0, 0, 5, 5]", "rectangle: [0, 0, 5, 5"), FILE,
-         "invalid YAML", "line 4"),
+    case(
+        "max-iterations", GOOD + "stop: {max_iterations: 0}\n", FILE, "stop.max_iterations", ">= 1"
+    ),
+    case(
+        "communication-range",
+        GOOD + "cells: {communication_range: -2}\n",
+        FILE,
+        "cells.communication_range",
+        "> 0",
+    ),
+    case(
+        "cell-range",
+        GOOD + "cells: {communication_range: 2, cell_range: 0}\n",
+        FILE,
+        "cells.cell_range",
+        "> 0",
+    ),
+    case(
+        "yaml-syntax",
+        sub("rectangle: [0, 0, 5, 5]", "rectangle: [0, 0, 5, 5"),
+        FILE,
+        "invalid YAML",
+        "line 4",
+    ),
     case("duplicate-key", GOOD + "name: twice\n", FILE, "duplicate key 'name'", "line 11"),
     case("top-level-list", "- 1\n- 2\n", FILE, "mapping"),
     case("empty-file", "", FILE, "empty"),
     case("missing-file", None, FILE, "no such file"),
     case("unknown-builtin", None, "papr-2", "did you mean 'paper-2'?", args=("cells", "papr-2")),
-    case("missing-array-file", GOOD + "density: {array: {file: rho.npy}}\n", FILE,
-         "density.array.file", "no such file", "rho.npy"),
-    case("bad-array-file", GOOD + "density: {array: {file: rho.npy}}\n", FILE,
-         "density.array.file", "cannot read", files={"rho.npy": "not numpy"}),
-    case("set-unknown-key", GOOD, "--set", "cells.knd", "did you mean 'kind'?",
-         args=("cells", "{file}", "--set", "cells.knd=voronoi")),
-    case("set-bad-value", GOOD, "--set", "cells.kind", "invalid YAML",
-         args=("cells", "{file}", "--set", "cells.kind=[1")),
+    case(
+        "missing-array-file",
+        GOOD + "density: {array: {file: rho.npy}}\n",
+        FILE,
+        "density.array.file",
+        "no such file",
+        "rho.npy",
+    ),
+    case(
+        "bad-array-file",
+        GOOD + "density: {array: {file: rho.npy}}\n",
+        FILE,
+        "density.array.file",
+        "cannot read",
+        files={"rho.npy": "not numpy"},
+    ),
+    case(
+        "set-unknown-key",
+        GOOD,
+        "--set",
+        "cells.knd",
+        "did you mean 'kind'?",
+        args=("cells", "{file}", "--set", "cells.knd=voronoi"),
+    ),
+    case(
+        "set-bad-value",
+        GOOD,
+        "--set",
+        "cells.kind",
+        "invalid YAML",
+        args=("cells", "{file}", "--set", "cells.kind=[1"),
+    ),
     case("set-no-equals", GOOD, "--set", "KEY=VALUE", args=("cells", "{file}", "--set", "cells")),
-    case("set-bad-kind", None, "--set", "cells.kind", "did you mean 'voronoi'?",
-         args=("cells", "paper-1", "--set", "cells.kind=vornoi")),
-    case("engine", GOOD, "--engine", "invalid choice: 'fast'",
-         args=("cells", "{file}", "--engine", "fast")),
-    case("resolution-negative", GOOD, "--resolution", "> 0",
-         args=("cells", "{file}", "--resolution", "-1")),
-    case("resolution-text", GOOD, "--resolution", "expected a number",
-         args=("cells", "{file}", "--resolution", "fine")),
-    case("resolution-too-fine", GOOD, "--resolution", "grid points",
-         args=("cells", "{file}", "--resolution", "1e-7")),
-    case("plot-no-directory", GOOD, "--plot", "no such directory",
-         args=("cells", "{file}", "--plot", "{dir}/missing/cells.png")),
+    case(
+        "set-bad-kind",
+        None,
+        "--set",
+        "cells.kind",
+        "did you mean 'voronoi'?",
+        args=("cells", "paper-1", "--set", "cells.kind=vornoi"),
+    ),
+    case(
+        "engine",
+        GOOD,
+        "--engine",
+        "invalid choice: 'fast'",
+        args=("cells", "{file}", "--engine", "fast"),
+    ),
+    case(
+        "resolution-negative",
+        GOOD,
+        "--resolution",
+        "> 0",
+        args=("cells", "{file}", "--resolution", "-1"),
+    ),
+    case(
+        "resolution-text",
+        GOOD,
+        "--resolution",
+        "expected a number",
+        args=("cells", "{file}", "--resolution", "fine"),
+    ),
+    case(
+        "resolution-too-fine",
+        GOOD,
+        "--resolution",
+        "grid points",
+        args=("cells", "{file}", "--resolution", "1e-7"),
+    ),
+    case(
+        "plot-no-directory",
+        GOOD,
+        "--plot",
+        "no such directory",
+        args=("cells", "{file}", "--plot", "{dir}/missing/cells.png"),
+    ),
     case("no-command", None, "missing command", args=()),
     case("unknown-command", None, "invalid choice: 'frobnicate'", args=("frobnicate",)),
     case("missing-scenario-argument", None, "SCENARIO", args=("cells",)),
@@ -157,8 +310,13 @@ def _run(root, c: Case):
     for name, content in c.files.items():
         (folder / name).write_text(content)
     args = [a.format(file=path, dir=folder) for a in c.args]
-    proc = subprocess.run([sys.executable, "-m", "buvc", *args], capture_output=True, text=True,
-                          cwd=folder, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "buvc", *args],
+        capture_output=True,
+        text=True,
+        cwd=folder,
+        timeout=120,
+    )
     return proc, str(path)
 
 
@@ -189,8 +347,10 @@ def test_console_script_reports_errors_the_same_way(tmp_path):
         pytest.skip("the buvc console script is not on PATH")
     proc = subprocess.run([exe, "cells", "papr-1"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
-    assert proc.stderr == "buvc: error: papr-1: no such file or built-in scenario; did you " \
-                          "mean 'paper-1'?\n"
+    assert (
+        proc.stderr == "buvc: error: papr-1: no such file or built-in scenario; did you "
+        "mean 'paper-1'?\n"
+    )
 
 
 # --------------------------------------------------------------------------- in-process
@@ -200,9 +360,15 @@ def fake_partition(scenario, engine="grid", resolution=None, robots=None, labels
     """A stand-in for compute_partition: cell i has area i + 1."""
     n = scenario.robots.n
     p = scenario.robots.positions
-    return Partition(engine=engine, positions=p, areas=np.arange(1.0, n + 1),
-                     masses=np.arange(1.0, n + 1), centroids=p + 0.1, costs=np.full(n, 0.5),
-                     neighbors=tuple(tuple(j for j in range(n) if j != i) for i in range(n)))
+    return Partition(
+        engine=engine,
+        positions=p,
+        areas=np.arange(1.0, n + 1),
+        masses=np.arange(1.0, n + 1),
+        centroids=p + 0.1,
+        costs=np.full(n, 0.5),
+        neighbors=tuple(tuple(j for j in range(n) if j != i) for i in range(n)),
+    )
 
 
 def test_plot_without_viz_is_a_clean_error(monkeypatch, capsys, tmp_path):

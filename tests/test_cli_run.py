@@ -11,18 +11,38 @@ from PIL import Image
 
 import buvc
 
-KEYS = {"scenario", "converged", "iterations", "cost", "mean_position_error", "min_pair_gap",
-        "min_obstacle_clearance", "final_positions", "areas"}
+KEYS = {
+    "scenario",
+    "converged",
+    "iterations",
+    "cost",
+    "mean_position_error",
+    "min_pair_gap",
+    "min_obstacle_clearance",
+    "final_positions",
+    "areas",
+}
 
 
 def buvc_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "buvc", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "buvc", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def test_run_json_is_one_object_matching_the_library(tmp_path):
-    p = buvc_cli("run", "paper-6", "--json", "--max-iterations", "30", "--quiet",
-                 "--set", "grid.resolution=0.02", "--out", str(tmp_path / "o"))
+    p = buvc_cli(
+        "run",
+        "paper-6",
+        "--json",
+        "--max-iterations",
+        "30",
+        "--quiet",
+        "--set",
+        "grid.resolution=0.02",
+        "--out",
+        str(tmp_path / "o"),
+    )
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)  # exactly one JSON object on stdout
     assert KEYS <= set(out)
@@ -37,9 +57,23 @@ def test_run_json_is_one_object_matching_the_library(tmp_path):
 
 
 def test_run_overrides_and_files(tmp_path):
-    p = buvc_cli("run", "turtlebot-buvc", "--controller", "lloyd", "--obstacle-strategy",
-                 "paper", "--seed", "4", "--set", "grid.resolution=0.02", "--out",
-                 str(tmp_path), "--plot", "--animate", "--quiet")
+    p = buvc_cli(
+        "run",
+        "turtlebot-buvc",
+        "--controller",
+        "lloyd",
+        "--obstacle-strategy",
+        "paper",
+        "--seed",
+        "4",
+        "--set",
+        "grid.resolution=0.02",
+        "--out",
+        str(tmp_path),
+        "--plot",
+        "--animate",
+        "--quiet",
+    )
     assert p.returncode == 0, p.stderr
     assert "converged:" in p.stdout and "wrote" in p.stdout
     summary = json.loads((tmp_path / "metrics.json").read_text())["summary"]
@@ -52,8 +86,17 @@ def test_run_overrides_and_files(tmp_path):
 
 
 def test_paper_report(tmp_path):
-    p = buvc_cli("paper", "--only", "paper-1", "--only", "paper-5", "--no-animations",
-                 "--out", str(tmp_path), "--quiet")
+    p = buvc_cli(
+        "paper",
+        "--only",
+        "paper-1",
+        "--only",
+        "paper-5",
+        "--no-animations",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    )
     assert p.returncode == 0, p.stderr
     report = (tmp_path / "report.md").read_text()
     assert "| paper-1 | 140 |" in report  # the paper's Table 2 beside ours
@@ -64,8 +107,10 @@ def test_paper_report(tmp_path):
 
 def test_run_bad_input_is_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1]]}\n"
-                   "controler: {type: lloyd}\n")
+    bad.write_text(
+        "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1]]}\n"
+        "controler: {type: lloyd}\n"
+    )
     p = buvc_cli("run", str(bad))
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "controller" in p.stderr and "Traceback" not in p.stderr

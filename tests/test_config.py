@@ -26,8 +26,10 @@ TURTLEBOT = ["turtlebot-cvt", "turtlebot-buvc", "turtlebot-buvc-obstacle"]
 
 BASE = {
     "domain": {"rectangle": [0, 0, 5, 5]},
-    "robots": {"defaults": {"radius": 0.2, "uncertainty": 0.5},
-               "positions": [[1, 1], [2, 2], [3, 3], [4, 1]]},
+    "robots": {
+        "defaults": {"radius": 0.2, "uncertainty": 0.5},
+        "positions": [[1, 1], [2, 2], [3, 3], [4, 1]],
+    },
 }
 
 
@@ -48,8 +50,9 @@ def bad(overrides: dict, key: str | None, *words: str) -> None:
 
 
 def test_builtin_names_are_the_paper_and_turtlebot_scenarios():
-    assert config.builtin_names() == sorted(PAPER + TURTLEBOT + ["hole-detour", "u-turn",
-                                                                 "paper-wall", "turtlebot-room"])
+    assert config.builtin_names() == sorted(
+        PAPER + TURTLEBOT + ["hole-detour", "u-turn", "paper-wall", "turtlebot-room"]
+    )
 
 
 @pytest.mark.parametrize("name", PAPER)
@@ -62,8 +65,9 @@ def test_paper_scenarios_use_table_1(name):
     np.testing.assert_allclose(sc.robots.uncertainties, 0.5)
     assert sc.environment.bounds == (0, 0, 5, 5)
     assert sc.resolution == 0.005
-    assert sc.controller == ControllerSettings("double_integrator", kp=1, kd=0.95, dt=0.25,
-                                               max_speed=1.0)
+    assert sc.controller == ControllerSettings(
+        "double_integrator", kp=1, kd=0.95, dt=0.25, max_speed=1.0
+    )
     assert sc.stop == StopSettings(tolerance=5e-3, max_iterations=1000)
 
 
@@ -141,13 +145,20 @@ def test_defaults_come_from_the_dataclasses():
 
 def test_dict_with_numpy_values_and_robot_list():
     raw = {
-        "name": "np", "seed": 7,
-        "domain": {"polygon": np.array([[0, 0], [4, 0], [4, 4], [0, 4], [0, 0]]),
-                   "holes": [[[1.5, 1.5], [2.5, 1.5], [2.5, 2.5], [1.5, 2.5]]]},
+        "name": "np",
+        "seed": 7,
+        "domain": {
+            "polygon": np.array([[0, 0], [4, 0], [4, 4], [0, 4], [0, 0]]),
+            "holes": [[[1.5, 1.5], [2.5, 1.5], [2.5, 2.5], [1.5, 2.5]]],
+        },
         "density": {"array": {"values": np.arange(12.0).reshape(3, 4) + 1}},
-        "robots": {"defaults": {"radius": 0.1},
-                   "list": [{"position": np.array([0.5, 0.5]), "uncertainty": 0.9},
-                            {"position": [3.5, 3.5], "radius": 0.3}]},
+        "robots": {
+            "defaults": {"radius": 0.1},
+            "list": [
+                {"position": np.array([0.5, 0.5]), "uncertainty": 0.9},
+                {"position": [3.5, 3.5], "radius": 0.3},
+            ],
+        },
     }
     before = copy.deepcopy(raw["robots"]["defaults"])
     sc = config.load(raw)
@@ -162,8 +173,17 @@ def test_dict_with_numpy_values_and_robot_list():
 
 
 def test_other_densities():
-    sc = config.load(BASE, {"density": {"mixture": [{"center": [1, 1], "sigma": 0.5},
-                                                    {"center": [4, 4], "sigma": 1, "weight": 2}]}})
+    sc = config.load(
+        BASE,
+        {
+            "density": {
+                "mixture": [
+                    {"center": [1, 1], "sigma": 0.5},
+                    {"center": [4, 4], "sigma": 1, "weight": 2},
+                ]
+            }
+        },
+    )
     assert isinstance(sc.density, MixtureDensity) and sc.density.components[1].weight == 2
     sc = config.load(BASE, ["density={linear: {gradient: [0.2, 0], offset: 1}}"])
     assert sc.density == LinearDensity((0.2, 0.0), 1.0)
@@ -175,7 +195,8 @@ def test_array_density_file_is_relative_to_the_yaml_folder(tmp_path, monkeypatch
     np.save(tmp_path / "sub" / "rho.npy", np.ones((4, 5)))
     (tmp_path / "sub" / "s.yaml").write_text(
         "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1]]}\n"
-        "density: {array: {file: rho.npy}}\n")
+        "density: {array: {file: rho.npy}}\n"
+    )
     monkeypatch.chdir(tmp_path)
     sc = config.load("sub/s.yaml")
     assert sc.name == "s" and sc.density.values.shape == (4, 5)
@@ -186,8 +207,10 @@ def test_array_density_file_is_relative_to_the_yaml_folder(tmp_path, monkeypatch
 
 def test_yaml_reads_exponents_without_a_dot_as_floats(tmp_path):
     f = tmp_path / "s.yaml"
-    f.write_text("domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1]]}\n"
-                 "stop: {tolerance: 1e-4, max_iterations: 1e3}\n")
+    f.write_text(
+        "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1]]}\n"
+        "stop: {tolerance: 1e-4, max_iterations: 1e3}\n"
+    )
     sc = config.load(f)
     assert sc.stop.tolerance == 1e-4 and sc.stop.max_iterations == 1000
 
@@ -196,9 +219,17 @@ def test_yaml_reads_exponents_without_a_dot_as_floats(tmp_path):
 
 
 def test_overrides_parse_values_as_yaml():
-    sc = config.load("paper-2", ["cells.kind=voronoi", "robots.defaults.radius=0.1",
-                                 "controller.kp=2", "robots.positions[0]=[0.5, 0.5]",
-                                 "cells.communication_range=", "name=my run"])
+    sc = config.load(
+        "paper-2",
+        [
+            "cells.kind=voronoi",
+            "robots.defaults.radius=0.1",
+            "controller.kp=2",
+            "robots.positions[0]=[0.5, 0.5]",
+            "cells.communication_range=",
+            "name=my run",
+        ],
+    )
     assert sc.cells.kind == "voronoi" and sc.cells.communication_range is None
     assert sc.controller.kp == 2.0 and sc.name == "my run"
     np.testing.assert_allclose(sc.robots.radii, 0.1)
@@ -213,16 +244,19 @@ def test_apply_overrides_copies_and_creates_mappings():
     assert config.apply_overrides(raw, {"cells.kind": "voronoi"})["cells"]["kind"] == "voronoi"
 
 
-@pytest.mark.parametrize("override, key, word", [
-    ("cells.knd=voronoi", "cells.knd", "did you mean 'kind'?"),
-    ("cells.kind=vornoi", "cells.kind", "did you mean 'voronoi'?"),
-    ("robots.defaults.radius=-1", "robots.defaults.radius", ">= 0"),
-    ("cells.kind=[1", "cells.kind", "line 1"),
-    ("robots.positions[9]=[1, 1]", "robots.positions[9]", "has 4 items"),
-    ("robots.positions.x=1", "robots.positions.x", "not a mapping"),
-    ("kind", None, "KEY=VALUE"),
-    ("cells..kind=1", None, "dotted key"),
-])
+@pytest.mark.parametrize(
+    "override, key, word",
+    [
+        ("cells.knd=voronoi", "cells.knd", "did you mean 'kind'?"),
+        ("cells.kind=vornoi", "cells.kind", "did you mean 'voronoi'?"),
+        ("robots.defaults.radius=-1", "robots.defaults.radius", ">= 0"),
+        ("cells.kind=[1", "cells.kind", "line 1"),
+        ("robots.positions[9]=[1, 1]", "robots.positions[9]", "has 4 items"),
+        ("robots.positions.x=1", "robots.positions.x", "not a mapping"),
+        ("kind", None, "KEY=VALUE"),
+        ("cells..kind=1", None, "dotted key"),
+    ],
+)
 def test_override_errors_name_the_override(override, key, word):
     with pytest.raises(ScenarioError) as info:
         config.load(BASE, [override])
@@ -233,76 +267,127 @@ def test_override_errors_name_the_override(override, key, word):
 # --------------------------------------------------------------------------- validation
 
 
-@pytest.mark.parametrize("overrides, key, words", [
-    ({"densty": 1}, "densty", ["unknown key", "did you mean 'density'?"]),
-    ({"robots.defaults.radios": 1}, "robots.defaults.radios", ["did you mean 'radius'?"]),
-    ({"zzz": 1}, "zzz", ["valid keys here"]),
-    ({"cells.communication_range": "far"}, "cells.communication_range", ["must be a number"]),
-    ({"cells.visibility": "yes please"}, "cells.visibility", ["true or false"]),
-    ({"robots.positions[1]": [1, "x"]}, "robots.positions[1][1]", ["must be a number"]),
-    ({"robots.positions[1]": [1, 2, 3]}, "robots.positions[1]", ["point [x, y]"]),
-    ({"name": 3}, "name", ["string"]),
-    ({"seed": True}, "seed", ["integer"]),
-    ({"robots.defaults.uncertainty": 1.5}, "robots.defaults.uncertainty", ["[0, 1]"]),
-    ({"robots.defaults.uncertainty": -0.1}, "robots.defaults.uncertainty", [">= 0"]),
-    ({"robots.defaults.radius": -0.2}, "robots.defaults.radius", [">= 0"]),
-    ({"grid.resolution": 0}, "grid.resolution", ["> 0"]),
-    ({"grid.resolution": -0.1}, "grid.resolution", ["> 0"]),
-    ({"grid.resolution": 1e-6}, "grid.resolution", ["grid points"]),
-    ({"grid.resolution": 6.0}, "grid.resolution", ["not smaller than the region"]),
-    ({"controller.kp": float("nan")}, "controller.kp", ["finite"]),
-    ({"robots.positions[2]": [float("inf"), 1]}, "robots.positions[2][0]", ["finite"]),
-    ({"density.gaussian": {"center": [1, 1], "delta": float("-inf")}},
-     "density.gaussian.delta", ["finite"]),
-    ({"robots.positions": []}, "robots.positions", ["empty"]),
-    ({"robots": {"defaults": {"radius": 0.1}}}, "robots", ["exactly one of 'positions'"]),
-    ({"robots.list": [{"position": [1, 1]}]}, "robots", ["got 'positions' and 'list'"]),
-    ({"robots.positions[3]": [5.5, 1]}, "robots.positions[3]",
-     ["robot 3", "outside the region"]),
-    ({"robots.positions[3]": [4.9, 1]}, "robots.positions[3]", ["region's boundary"]),
-    ({"obstacles": [{"circle": {"center": [3, 3], "radius": 0.5}}]}, "robots.positions[2]",
-     ["robot 2", "inside obstacles[0]"]),
-    ({"obstacles": [{"rectangle": [0, 0, 0.5, 5]},
-                    {"polygon": [[2.1, 2], [2.5, 1.5], [2.6, 2.5]]}]},
-     "robots.positions[1]", ["overlaps obstacles[1]"]),
-    ({"robots.positions[1]": [1.3, 1.1]}, "robots.positions[0]",
-     ["robots 0 and 1 overlap", "robots.positions[1]"]),
-    ({"robots.positions[3]": [2, 2], "robots.defaults.radius": 0}, "robots.positions[1]",
-     ["robots 1 and 3 are both at (2, 2)"]),
-    ({"domain": {"polygon": [[0, 0], [5, 5], [5, 0], [0, 5]]}}, "domain.polygon",
-     ["not a simple polygon", "Self-intersection"]),
-    ({"domain": {"polygon": [[0, 0], [5, 0]]}}, "domain.polygon", ["at least 3 vertices"]),
-    ({"domain": {"rectangle": [0, 0, 5, 5], "polygon": [[0, 0], [1, 0], [1, 1]]}}, "domain",
-     ["exactly one"]),
-    ({"domain.rectangle": [5, 0, 0, 5]}, "domain.rectangle", ["xmin < xmax"]),
-    ({"domain.holes": [[[6, 6], [7, 6], [7, 7]]]}, "domain.holes[0]", ["not inside the region"]),
-    ({"domain.holes": [[[0.1, 2], [0.9, 2], [0.9, 3]], [[0.2, 2.1], [0.8, 2.1], [0.8, 3]]]},
-     "domain.holes", ["valid polygon"]),
-    ({"obstacles": [{"polygon": [[1, 3], [2, 4], [2, 3], [1, 4]]}]}, "obstacles[0].polygon",
-     ["not a simple polygon"]),
-    ({"obstacles": [{"circle": {"center": [9, 9], "radius": 1}}]}, "obstacles[0].circle",
-     ["entirely outside"]),
-    ({"obstacles": [{"circle": {"center": [3, 4], "radius": 0}}]}, "obstacles[0].circle.radius",
-     ["> 0"]),
-    ({"obstacles": [{"square": [1, 1]}]}, "obstacles[0].square", ["unknown key"]),
-    ({"cells.kind": "vornoi"}, "cells.kind", ["unknown cell kind", "did you mean 'voronoi'?"]),
-    ({"controller.type": "unicycel"}, "controller.type", ["did you mean 'unicycle'?"]),
-    ({"obstacle_strategy": "papr"}, "obstacle_strategy", ["did you mean 'paper'?"]),
-    ({"stop.tolerance": 0}, "stop.tolerance", ["> 0"]),
-    ({"stop.max_iterations": 0}, "stop.max_iterations", [">= 1"]),
-    ({"stop.max_iterations": 2.5}, "stop.max_iterations", ["integer"]),
-    ({"cells.communication_range": 0}, "cells.communication_range", ["> 0"]),
-    ({"cells.cell_range": -1.0}, "cells.cell_range", ["> 0"]),
-    ({"controller.dt": 0}, "controller.dt", ["> 0"]),
-    ({"density": {"constant": 0}}, "density.constant", ["> 0"]),
-    ({"density": {"gaussian": {"a": 1}}}, "density.gaussian", ["missing required key 'center'"]),
-    ({"density": {"mixture": []}}, "density.mixture", ["must not be empty"]),
-    ({"density": {"linear": {"gradient": [-1, 0], "offset": -1}}}, "density.linear", ["zero"]),
-    ({"density": {"array": {"values": [[1, -1]]}}}, "density.array.values", [">= 0"]),
-    ({"density": {"array": {"values": [1, 2]}}}, "density.array.values", ["2-D"]),
-    ({"density": {"array": {"file": "nope.npy"}}}, "density.array.file", ["no such file"]),
-    ({"density": {"constant": 1, "gaussian": {"center": [1, 1]}}}, "density", ["exactly one"]),
-])
+@pytest.mark.parametrize(
+    "overrides, key, words",
+    [
+        ({"densty": 1}, "densty", ["unknown key", "did you mean 'density'?"]),
+        ({"robots.defaults.radios": 1}, "robots.defaults.radios", ["did you mean 'radius'?"]),
+        ({"zzz": 1}, "zzz", ["valid keys here"]),
+        ({"cells.communication_range": "far"}, "cells.communication_range", ["must be a number"]),
+        ({"cells.visibility": "yes please"}, "cells.visibility", ["true or false"]),
+        ({"robots.positions[1]": [1, "x"]}, "robots.positions[1][1]", ["must be a number"]),
+        ({"robots.positions[1]": [1, 2, 3]}, "robots.positions[1]", ["point [x, y]"]),
+        ({"name": 3}, "name", ["string"]),
+        ({"seed": True}, "seed", ["integer"]),
+        ({"robots.defaults.uncertainty": 1.5}, "robots.defaults.uncertainty", ["[0, 1]"]),
+        ({"robots.defaults.uncertainty": -0.1}, "robots.defaults.uncertainty", [">= 0"]),
+        ({"robots.defaults.radius": -0.2}, "robots.defaults.radius", [">= 0"]),
+        ({"grid.resolution": 0}, "grid.resolution", ["> 0"]),
+        ({"grid.resolution": -0.1}, "grid.resolution", ["> 0"]),
+        ({"grid.resolution": 1e-6}, "grid.resolution", ["grid points"]),
+        ({"grid.resolution": 6.0}, "grid.resolution", ["not smaller than the region"]),
+        ({"controller.kp": float("nan")}, "controller.kp", ["finite"]),
+        ({"robots.positions[2]": [float("inf"), 1]}, "robots.positions[2][0]", ["finite"]),
+        (
+            {"density.gaussian": {"center": [1, 1], "delta": float("-inf")}},
+            "density.gaussian.delta",
+            ["finite"],
+        ),
+        ({"robots.positions": []}, "robots.positions", ["empty"]),
+        ({"robots": {"defaults": {"radius": 0.1}}}, "robots", ["exactly one of 'positions'"]),
+        ({"robots.list": [{"position": [1, 1]}]}, "robots", ["got 'positions' and 'list'"]),
+        (
+            {"robots.positions[3]": [5.5, 1]},
+            "robots.positions[3]",
+            ["robot 3", "outside the region"],
+        ),
+        ({"robots.positions[3]": [4.9, 1]}, "robots.positions[3]", ["region's boundary"]),
+        (
+            {"obstacles": [{"circle": {"center": [3, 3], "radius": 0.5}}]},
+            "robots.positions[2]",
+            ["robot 2", "inside obstacles[0]"],
+        ),
+        (
+            {
+                "obstacles": [
+                    {"rectangle": [0, 0, 0.5, 5]},
+                    {"polygon": [[2.1, 2], [2.5, 1.5], [2.6, 2.5]]},
+                ]
+            },
+            "robots.positions[1]",
+            ["overlaps obstacles[1]"],
+        ),
+        (
+            {"robots.positions[1]": [1.3, 1.1]},
+            "robots.positions[0]",
+            ["robots 0 and 1 overlap", "robots.positions[1]"],
+        ),
+        (
+            {"robots.positions[3]": [2, 2], "robots.defaults.radius": 0},
+            "robots.positions[1]",
+            ["robots 1 and 3 are both at (2, 2)"],
+        ),
+        (
+            {"domain": {"polygon": [[0, 0], [5, 5], [5, 0], [0, 5]]}},
+            "domain.polygon",
+            ["not a simple polygon", "Self-intersection"],
+        ),
+        ({"domain": {"polygon": [[0, 0], [5, 0]]}}, "domain.polygon", ["at least 3 vertices"]),
+        (
+            {"domain": {"rectangle": [0, 0, 5, 5], "polygon": [[0, 0], [1, 0], [1, 1]]}},
+            "domain",
+            ["exactly one"],
+        ),
+        ({"domain.rectangle": [5, 0, 0, 5]}, "domain.rectangle", ["xmin < xmax"]),
+        (
+            {"domain.holes": [[[6, 6], [7, 6], [7, 7]]]},
+            "domain.holes[0]",
+            ["not inside the region"],
+        ),
+        (
+            {"domain.holes": [[[0.1, 2], [0.9, 2], [0.9, 3]], [[0.2, 2.1], [0.8, 2.1], [0.8, 3]]]},
+            "domain.holes",
+            ["valid polygon"],
+        ),
+        (
+            {"obstacles": [{"polygon": [[1, 3], [2, 4], [2, 3], [1, 4]]}]},
+            "obstacles[0].polygon",
+            ["not a simple polygon"],
+        ),
+        (
+            {"obstacles": [{"circle": {"center": [9, 9], "radius": 1}}]},
+            "obstacles[0].circle",
+            ["entirely outside"],
+        ),
+        (
+            {"obstacles": [{"circle": {"center": [3, 4], "radius": 0}}]},
+            "obstacles[0].circle.radius",
+            ["> 0"],
+        ),
+        ({"obstacles": [{"square": [1, 1]}]}, "obstacles[0].square", ["unknown key"]),
+        ({"cells.kind": "vornoi"}, "cells.kind", ["unknown cell kind", "did you mean 'voronoi'?"]),
+        ({"controller.type": "unicycel"}, "controller.type", ["did you mean 'unicycle'?"]),
+        ({"obstacle_strategy": "papr"}, "obstacle_strategy", ["did you mean 'paper'?"]),
+        ({"stop.tolerance": 0}, "stop.tolerance", ["> 0"]),
+        ({"stop.max_iterations": 0}, "stop.max_iterations", [">= 1"]),
+        ({"stop.max_iterations": 2.5}, "stop.max_iterations", ["integer"]),
+        ({"cells.communication_range": 0}, "cells.communication_range", ["> 0"]),
+        ({"cells.cell_range": -1.0}, "cells.cell_range", ["> 0"]),
+        ({"controller.dt": 0}, "controller.dt", ["> 0"]),
+        ({"density": {"constant": 0}}, "density.constant", ["> 0"]),
+        (
+            {"density": {"gaussian": {"a": 1}}},
+            "density.gaussian",
+            ["missing required key 'center'"],
+        ),
+        ({"density": {"mixture": []}}, "density.mixture", ["must not be empty"]),
+        ({"density": {"linear": {"gradient": [-1, 0], "offset": -1}}}, "density.linear", ["zero"]),
+        ({"density": {"array": {"values": [[1, -1]]}}}, "density.array.values", [">= 0"]),
+        ({"density": {"array": {"values": [1, 2]}}}, "density.array.values", ["2-D"]),
+        ({"density": {"array": {"file": "nope.npy"}}}, "density.array.file", ["no such file"]),
+        ({"density": {"constant": 1, "gaussian": {"center": [1, 1]}}}, "density", ["exactly one"]),
+    ],
+)
 def test_validation_errors(overrides, key, words):
     bad(overrides, key, *words)
 
@@ -333,8 +418,11 @@ def write(tmp_path, text, name="s.yaml"):
 
 
 def test_file_errors_name_the_file_key_and_line(tmp_path):
-    f = write(tmp_path, "domain:\n  rectangle: [0, 0, 5, 5]\nrobots:\n  positions:\n"
-                        "    - [1, 1]\n    - [7, 1]\ncells: {kind: buvc, range: 2}\n")
+    f = write(
+        tmp_path,
+        "domain:\n  rectangle: [0, 0, 5, 5]\nrobots:\n  positions:\n"
+        "    - [1, 1]\n    - [7, 1]\ncells: {kind: buvc, range: 2}\n",
+    )
     with pytest.raises(ScenarioError) as info:
         config.load(f)
     e = info.value
@@ -345,13 +433,16 @@ def test_file_errors_name_the_file_key_and_line(tmp_path):
     assert info.value.key == "cells.range" and "(line 7)" in info.value.message
 
 
-@pytest.mark.parametrize("text, words", [
-    ("domain:\n  rectangle: [0, 0, 5, 5\nrobots: {}\n", ["invalid YAML", "line 3"]),
-    ("a: 1\n\tb: 2\n", ["invalid YAML", "line 2"]),
-    ("domain: {rectangle: [0, 0, 5, 5]}\ndomain: 1\n", ["duplicate key 'domain'", "line 2"]),
-    ("", ["empty"]),
-    ("- 1\n- 2\n", ["mapping", "list"]),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("domain:\n  rectangle: [0, 0, 5, 5\nrobots: {}\n", ["invalid YAML", "line 3"]),
+        ("a: 1\n\tb: 2\n", ["invalid YAML", "line 2"]),
+        ("domain: {rectangle: [0, 0, 5, 5]}\ndomain: 1\n", ["duplicate key 'domain'", "line 2"]),
+        ("", ["empty"]),
+        ("- 1\n- 2\n", ["mapping", "list"]),
+    ],
+)
 def test_unreadable_files(tmp_path, text, words):
     f = write(tmp_path, text)
     with pytest.raises(ScenarioError) as info:
@@ -375,13 +466,18 @@ def test_start_headings_from_defaults_and_list_entries():
     assert sc.robots.headings.tolist() == [0.5] * 4
     assert config.load(BASE).robots.headings is None
     assert config.load(BASE).robots.start_headings().tolist() == [0.0] * 4
-    listed = {"domain": BASE["domain"], "robots": {"list": [
-        {"position": [1, 1], "heading": -1.5}, {"position": [3, 3]}]}}
+    listed = {
+        "domain": BASE["domain"],
+        "robots": {"list": [{"position": [1, 1], "heading": -1.5}, {"position": [3, 3]}]},
+    }
     team = config.load(listed).robots
     assert team.headings.tolist() == [-1.5, 0.0] and team.subset([1]).headings.tolist() == [0.0]
     with pytest.raises(ScenarioError, match=r"robots.list\[1\].heading"):
         config.load(listed, ["robots.list[1].heading=7"])
     # a unicycle run starts turned: the first recorded headings are the scenario's
-    run = buvc.run(config.load(listed, ["controller.type=unicycle", "stop.max_iterations=1",
-                                        "grid.resolution=0.1"]))
+    run = buvc.run(
+        config.load(
+            listed, ["controller.type=unicycle", "stop.max_iterations=1", "grid.resolution=0.1"]
+        )
+    )
     assert run.headings[0].tolist() == [-1.5, 0.0]

@@ -50,8 +50,7 @@ def test_falling_cost_or_hold_postpone_convergence():
 def test_stall_and_limit():
     stalled = _run_rule([_sample(k, err=1.0, moved=0.0) for k in range(100)])
     assert stalled.stalled and not stalled.converged and stalled.still == core.STALL_ITERATIONS
-    limit = _run_rule([_sample(k, err=1.0) for k in range(100)],
-                      StopSettings(max_iterations=7))
+    limit = _run_rule([_sample(k, err=1.0) for k in range(100)], StopSettings(max_iterations=7))
     assert limit.done and not limit.stalled and not limit.converged
     assert core.update_stop(limit, StopSettings(), _sample(8)) is limit  # done stays done
 
@@ -84,8 +83,9 @@ def test_a_driver_made_of_the_core_equals_the_simulation(paper6):
         part = eng.partition(robots, sc.cells)
         prev = motion.positions if previous is None else previous
         targets, _ = core.choose_targets(sc, part, motion.positions, prev)
-        stop = core.update_stop(stop, sc.stop, rec.record(robots, motion.headings, targets,
-                                                          part, clipped))
+        stop = core.update_stop(
+            stop, sc.stop, rec.record(robots, motion.headings, targets, part, clipped)
+        )
         if not stop.done:
             previous = motion.positions
             motion, cut = core.advance(sc, motion, targets, part, robots.radii)

@@ -158,8 +158,10 @@ def test_qos_choices():
 
 @pytest.mark.dds
 def test_same_process_round_trip():
-    with DdsTransport(DOMAIN, namespace=NS) as a, \
-            DdsTransport(DOMAIN, topics=["state", "control"], namespace=NS) as b:
+    with (
+        DdsTransport(DOMAIN, namespace=NS) as a,
+        DdsTransport(DOMAIN, topics=["state", "control"], namespace=NS) as b,
+    ):
         assert isinstance(a, Transport)
         assert a.wait_for_peers(topics=["state", "control"], timeout=10)
         sent = random_states(25, seed=1)
@@ -182,8 +184,10 @@ def test_same_process_round_trip():
 
 @pytest.mark.dds
 def test_transports_with_other_namespace_do_not_meet():
-    with DdsTransport(DOMAIN, topics="state", namespace=NS) as a, \
-            DdsTransport(DOMAIN, topics="state", namespace="elsewhere") as b:
+    with (
+        DdsTransport(DOMAIN, topics="state", namespace=NS) as a,
+        DdsTransport(DOMAIN, topics="state", namespace="elsewhere") as b,
+    ):
         assert not a.wait_for_peers(timeout=0.5)
         a.publish(random_states(1, 0)[0])
         assert collect(b, 1, timeout=0.3) == []
@@ -216,12 +220,23 @@ def _children() -> list[int]:
 @pytest.mark.dds
 def test_two_processes_exchange_robot_states_over_loopback():
     before = set(_children())
-    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(DOMAIN),
-           "--config", "local", "--namespace", NS, "--lifetime", str(CHILD_TIMEOUT),
-           "--orphan-exit"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "buvc.cli._dds",
+        "echo",
+        "--domain",
+        str(DOMAIN),
+        "--config",
+        "local",
+        "--namespace",
+        NS,
+        "--lifetime",
+        str(CHILD_TIMEOUT),
+        "--orphan-exit",
+    ]
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         with DdsTransport(DOMAIN, "local", namespace=NS) as t:
             ready = _readline(proc, timeout=10)
@@ -255,8 +270,18 @@ def test_two_processes_exchange_robot_states_over_loopback():
 
 @pytest.mark.dds
 def test_echo_exits_by_itself():
-    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", str(DOMAIN),
-           "--namespace", NS, "--lifetime", "0.5"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "buvc.cli._dds",
+        "echo",
+        "--domain",
+        str(DOMAIN),
+        "--namespace",
+        NS,
+        "--lifetime",
+        "0.5",
+    ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
@@ -264,8 +289,16 @@ def test_echo_exits_by_itself():
 
 
 def test_echo_reports_bad_config():
-    cmd = [sys.executable, "-m", "buvc.cli._dds", "echo", "--domain", "1",
-           "--config", "/nonexistent.xml"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "buvc.cli._dds",
+        "echo",
+        "--domain",
+        "1",
+        "--config",
+        "/nonexistent.xml",
+    ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 2
     assert "nonexistent" in done.stderr and "Traceback" not in done.stderr

@@ -30,7 +30,8 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 needs_secure = pytest.mark.skipif(
     not SECURE_PYTHON and not os.environ.get("CI"),
-    reason="BUVC_SECURE_PYTHON (a cyclonedds with the security plugins) is not set")
+    reason="BUVC_SECURE_PYTHON (a cyclonedds with the security plugins) is not set",
+)
 
 
 def _domain(offset: int) -> int:
@@ -41,8 +42,13 @@ def _domain(offset: int) -> int:
 
 def _start(python: str, spec: dict) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": SRC}
-    return subprocess.Popen([python, PROBE, json.dumps(spec)], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True, env=env)
+    return subprocess.Popen(
+        [python, PROBE, json.dumps(spec)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
 
 
 def _result(p: subprocess.Popen) -> dict:
@@ -77,12 +83,23 @@ def test_keystore_layout_is_sroS2s_and_signed_by_the_ca(keystores):
     # openssl, an independent implementation, verifies the S/MIME signatures.
     d = enclave_dir(team, "robot_0")
     for doc in ("governance.p7s", "permissions.p7s"):
-        run = subprocess.run(["openssl", "smime", "-verify", "-in", str(d / doc), "-CAfile",
-                              str(team / "public/ca.cert.pem"), "-text"],
-                             capture_output=True, text=True)
+        run = subprocess.run(
+            [
+                "openssl",
+                "smime",
+                "-verify",
+                "-in",
+                str(d / doc),
+                "-CAfile",
+                str(team / "public/ca.cert.pem"),
+                "-text",
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert run.returncode == 0 and "Verification successful" in run.stderr
-    assert 'rt/*/robot_0/cmd' in permissions_xml("robot_0")
-    assert 'rt/*/robot_1/cmd' not in permissions_xml("robot_0")
+    assert "rt/*/robot_0/cmd" in permissions_xml("robot_0")
+    assert "rt/*/robot_1/cmd" not in permissions_xml("robot_0")
 
 
 def test_incomplete_keystore_is_one_clear_error(tmp_path):
@@ -101,30 +118,68 @@ def test_only_the_team_can_read_and_write_and_a_robot_only_its_own_topics(keysto
     cmd0, pose0 = f"rt/{ns}/robot_0/cmd", f"rt/{ns}/robot_0/pose"
     good = {"id": 0, "target": [1.0, 1.0], "velocity": [0.1, 0.0], "stamp": 1.0, "seq": 1}
     forged = {**good, "velocity": [3.0, 0.0], "stamp": 666.0}
-    pose = {"id": 0, "position": [1.0, 1.0], "heading": 0.0, "stamp": 2.0, "seq": 1,
-            "velocity": [0.0, 0.0]}
+    pose = {
+        "id": 0,
+        "position": [1.0, 1.0],
+        "heading": 0.0,
+        "stamp": 2.0,
+        "seq": 1,
+        "velocity": [0.0, 0.0],
+    }
     base = {"domain": dom, "seconds": 6.0}
     procs = {
-        "world": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "world",
-                                        "listen": [cmd0], "send": [[pose0, "pose", pose]]}),
-        "robot_0": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "robot_0",
-                                          "listen": [pose0], "send": [[cmd0, "cmd", good]]}),
+        "world": _start(
+            SECURE_PYTHON,
+            {
+                **base,
+                "keystore": str(team),
+                "enclave": "world",
+                "listen": [cmd0],
+                "send": [[pose0, "pose", pose]],
+            },
+        ),
+        "robot_0": _start(
+            SECURE_PYTHON,
+            {
+                **base,
+                "keystore": str(team),
+                "enclave": "robot_0",
+                "listen": [pose0],
+                "send": [[cmd0, "cmd", good]],
+            },
+        ),
         # robot_1's identity tries to command robot 0 and to read robot 0's poses.
-        "robot_1": _start(SECURE_PYTHON, {**base, "keystore": str(team), "enclave": "robot_1",
-                                          "listen": [pose0], "send": [[cmd0, "cmd", forged]]}),
+        "robot_1": _start(
+            SECURE_PYTHON,
+            {
+                **base,
+                "keystore": str(team),
+                "enclave": "robot_1",
+                "listen": [pose0],
+                "send": [[cmd0, "cmd", forged]],
+            },
+        ),
         # No credentials at all (the PyPI binding) and an identity of another CA.
-        "plain": _start(sys.executable, {**base, "listen": [cmd0, pose0],
-                                         "send": [[cmd0, "cmd", forged]]}),
-        "other_ca": _start(SECURE_PYTHON, {**base, "keystore": str(other), "enclave": "robot_0",
-                                           "listen": [cmd0, pose0],
-                                           "send": [[cmd0, "cmd", forged]]}),
+        "plain": _start(
+            sys.executable, {**base, "listen": [cmd0, pose0], "send": [[cmd0, "cmd", forged]]}
+        ),
+        "other_ca": _start(
+            SECURE_PYTHON,
+            {
+                **base,
+                "keystore": str(other),
+                "enclave": "robot_0",
+                "listen": [cmd0, pose0],
+                "send": [[cmd0, "cmd", forged]],
+            },
+        ),
     }
     res = {name: _result(p) for name, p in procs.items()}
-    assert res["world"]["received"][cmd0].get("1.0", 0) > 10       # the team talks
+    assert res["world"]["received"][cmd0].get("1.0", 0) > 10  # the team talks
     assert res["robot_0"]["received"][pose0].get("2.0", 0) > 10
-    assert "666.0" not in res["world"]["received"][cmd0]             # nobody else injects
+    assert "666.0" not in res["world"]["received"][cmd0]  # nobody else injects
     assert res["robot_1"]["created"] == {f"read {pose0}": False, f"write {cmd0}": False}
-    for rogue in ("plain", "other_ca"):                              # ... nor reads
+    for rogue in ("plain", "other_ca"):  # ... nor reads
         assert res[rogue]["received"].get(cmd0, {}) == {}
         assert res[rogue]["received"].get(pose0, {}) == {}
 
@@ -139,16 +194,44 @@ def test_a_secure_swarm_converges_and_an_outsider_changes_nothing(keystores, tmp
     dom, ns = _domain(1), f"secswarm{os.getpid()}"
     env = {**os.environ, "PYTHONPATH": SRC}
     swarm = subprocess.Popen(
-        [SECURE_PYTHON, "-m", "buvc", "swarm", "turtlebot-buvc", "--local", "--secure",
-         str(keys), "--domain", str(dom), "--namespace", ns, "--json", "--timeout", "150",
-         "--set", "grid.resolution=0.02"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, env=env)
+        [
+            SECURE_PYTHON,
+            "-m",
+            "buvc",
+            "swarm",
+            "turtlebot-buvc",
+            "--local",
+            "--secure",
+            str(keys),
+            "--domain",
+            str(dom),
+            "--namespace",
+            ns,
+            "--json",
+            "--timeout",
+            "150",
+            "--set",
+            "grid.resolution=0.02",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     forged = {"id": 0, "target": [2.5, 2.5], "velocity": [0.2, 0.0], "stamp": 0.0, "seq": 0}
     topics = [f"rt/{ns}/robot_0/cmd", f"rt/{ns}/robot_0/pose", f"rt/{ns}/robot_1/state"]
-    rogue = _start(sys.executable, {
-        "domain": dom, "seconds": 10.0, "listen": topics,
-        "send": [[f"rt/{ns}/robot_0/cmd", "cmd", forged],
-                 [f"rt/{ns}/control", "control", {"kind": "kill", "id": -1, "stamp": 0.0}]]})
+    rogue = _start(
+        sys.executable,
+        {
+            "domain": dom,
+            "seconds": 10.0,
+            "listen": topics,
+            "send": [
+                [f"rt/{ns}/robot_0/cmd", "cmd", forged],
+                [f"rt/{ns}/control", "control", {"kind": "kill", "id": -1, "stamp": 0.0}],
+            ],
+        },
+    )
     try:
         out, err = swarm.communicate(timeout=170)
     finally:
@@ -164,5 +247,7 @@ def test_a_secure_swarm_converges_and_an_outsider_changes_nothing(keystores, tmp
     assert "transport_wrong_sender" not in s["agents_rejected"], s["agents_rejected"]
     assert s["guarded"] == {}, s["guarded"]
     assert probe["sent"] > 50 and all(v == {} for v in probe["received"].values())
-    print(f"\nsecure swarm: {s['iterations']} steps, rejected {s['rejected']}, agents "
-          f"{s['agents_rejected']}")
+    print(
+        f"\nsecure swarm: {s['iterations']} steps, rejected {s['rejected']}, agents "
+        f"{s['agents_rejected']}"
+    )

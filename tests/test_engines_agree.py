@@ -20,9 +20,7 @@ DENSITIES = {
     "mixture": MixtureDensity((MixtureComponent((1, 1), 0.8, 2.0), MixtureComponent((4, 3), 1.2))),
 }
 GRIDS = {
-    (w, d): GridEngine.build(env, DENSITIES[d], H)
-    for w, env in WORLDS.items()
-    for d in DENSITIES
+    (w, d): GridEngine.build(env, DENSITIES[d], H) for w, env in WORLDS.items() for d in DENSITIES
 }
 
 

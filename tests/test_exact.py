@@ -129,8 +129,13 @@ def test_raising_own_uncertainty_never_shrinks_the_cell(team, data):
 
 @FEW
 @given(
-    st.floats(0.3, 2.2), st.floats(0.3, 4.7), st.floats(0.0, 0.3), st.floats(0, 1), st.floats(0, 1),
-    st.floats(0.5, 4.5), st.floats(0, 1),
+    st.floats(0.3, 2.2),
+    st.floats(0.3, 4.7),
+    st.floats(0.0, 0.3),
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(0.5, 4.5),
+    st.floats(0, 1),
 )
 def test_swapping_uncertainties_of_a_mirror_pair_mirrors_the_cells(x, y, r, la, lb, y2, lc):
     assume(2.5 - x > r + 1e-3)
@@ -181,7 +186,8 @@ def test_voronoi_cells_tile_the_free_space(team):
     part = ExactEngine(env, UNIT).partition(team, CellSettings("voronoi"))
     assert part.areas.sum() == pytest.approx(env.free_area, rel=1e-12)
     assert shapely.union_all(part.geometries, grid_size=SNAP).area == pytest.approx(
-        env.free_area, rel=1e-12)
+        env.free_area, rel=1e-12
+    )
 
 
 def test_cells_meeting_at_a_point_are_not_neighbours():
@@ -228,8 +234,9 @@ def test_clip_convex_tracks_edge_labels():
     v, lab = clip_convex(square, np.array([10, 11, 12, 13]), [1.0, 1.0], 1.0, 7)
     assert shapely.Polygon(v).area == pytest.approx(0.5)
     assert sorted(lab) == [7, 10, 13]
-    v, lab = convex_cell((0, 0, 1, 1), np.zeros(2), np.array([[1.0, 0.0]]), np.array([2.0]),
-                         np.array([5]))
+    v, lab = convex_cell(
+        (0, 0, 1, 1), np.zeros(2), np.array([[1.0, 0.0]]), np.array([2.0]), np.array([5])
+    )
     assert 5 not in lab and len(v) == 4
 
 
@@ -256,8 +263,12 @@ def rect_moments(rect, grad, off, p):
     cx, cy = rho_times(1, 0) / mass, rho_times(0, 1) / mass
     px, py = p
     cost = (
-        rho_times(2, 0) - 2 * px * rho_times(1, 0) + px**2 * mass
-        + rho_times(0, 2) - 2 * py * rho_times(0, 1) + py**2 * mass
+        rho_times(2, 0)
+        - 2 * px * rho_times(1, 0)
+        + px**2 * mass
+        + rho_times(0, 2)
+        - 2 * py * rho_times(0, 1)
+        + py**2 * mass
     )
     return (x1 - x0) * (y1 - y0), mass, (cx, cy), cost
 
@@ -426,8 +437,11 @@ def test_nearly_coincident_edges_issue_16():
         assert shapely.intersection(a, b, grid_size=eng.grid_size).area < 1e-12
         union = shapely.union(a, b, grid_size=eng.grid_size).area
         assert union == pytest.approx(eng.free_geometry.area, abs=1e-9)
-    np.testing.assert_allclose(ExactEngine(BOX, UNIT).partition(
-        team, CellSettings("buffered")).areas, [17.0, 8.0], rtol=1e-12)
+    np.testing.assert_allclose(
+        ExactEngine(BOX, UNIT).partition(team, CellSettings("buffered")).areas,
+        [17.0, 8.0],
+        rtol=1e-12,
+    )
 
 
 def test_the_self_check_names_the_robots_whose_cells_overlap():
@@ -439,5 +453,10 @@ def test_the_self_check_names_the_robots_whose_cells_overlap():
         check_cells([left, right], np.array([15.0, 15.0]), shapely.box(0, 0, 5, 5), 1e-9, SNAP)
     assert err.value.robots == (0, 1)
     with pytest.raises(PartitionError, match="outside the free space: \\[1\\]"):
-        check_cells([shapely.box(0, 0, 1, 1), shapely.box(5, 5, 6, 6)], np.array([1.0, 1.0]),
-                    shapely.box(0, 0, 5, 5), 1e-9, SNAP)
+        check_cells(
+            [shapely.box(0, 0, 1, 1), shapely.box(5, 5, 6, 6)],
+            np.array([1.0, 1.0]),
+            shapely.box(0, 0, 5, 5),
+            1e-9,
+            SNAP,
+        )

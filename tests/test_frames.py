@@ -36,8 +36,9 @@ def shifted_density(rho, s):
     if isinstance(rho, GaussianDensity):
         return dataclasses.replace(rho, center=tuple(np.add(rho.center, s)))
     if isinstance(rho, MixtureDensity):
-        return MixtureDensity(tuple(dataclasses.replace(c, center=tuple(np.add(c.center, s)))
-                                    for c in rho.components))
+        return MixtureDensity(
+            tuple(dataclasses.replace(c, center=tuple(np.add(c.center, s))) for c in rho.components)
+        )
     if isinstance(rho, LinearDensity):
         return LinearDensity(rho.gradient, rho.offset - float(np.dot(rho.gradient, s)))
     if isinstance(rho, ArrayDensity):
@@ -49,8 +50,9 @@ def shifted_density(rho, s):
 def translate(sc, s):
     env = sc.environment
     return sc.replace(
-        environment=Environment(shifted(env.region, s),
-                                tuple(shifted(o, s) for o in env.obstacles)),
+        environment=Environment(
+            shifted(env.region, s), tuple(shifted(o, s) for o in env.obstacles)
+        ),
         robots=sc.robots.with_positions(sc.robots.positions + s),
         density=shifted_density(sc.density, s),
     )
@@ -73,8 +75,11 @@ def test_far_offset_copy_gives_the_same_cells_safety_and_run(name):
     np.testing.assert_allclose(p1.areas, p0.areas, rtol=1e-6, atol=1e-9 * h)
     np.testing.assert_allclose(p1.masses, p0.masses, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(p1.centroids - SHIFT, p0.centroids, atol=1e-6 * h)
-    np.testing.assert_allclose(far.environment.clearance(far.robots.positions),
-                               base.environment.clearance(base.robots.positions), atol=1e-8)
+    np.testing.assert_allclose(
+        far.environment.clearance(far.robots.positions),
+        base.environment.clearance(base.robots.positions),
+        atol=1e-8,
+    )
     r0, r1 = run(base), run(far)
     assert r1.iterations == r0.iterations
     np.testing.assert_allclose(r1.positions - SHIFT, r0.positions, atol=1e-6 * h)

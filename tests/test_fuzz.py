@@ -29,10 +29,34 @@ from buvc import config
 from buvc.cli import main
 
 NAMES = config.builtin_names()
-HOSTILE = [0, -1, 1, 2.5, 1e308, -1e308, 1e-300, float("nan"), float("inf"), "", "x", None,
-           True, [], {}, [1e308, 1e308], [0, 0], [[0, 0], [1, 1]], 10**40, -(10**40),
-           [5e5, 4e6], {"constant": 1e-310}, {"gaussian": {"center": [1e6, 1e6]}},
-           "../../escape", [[1e9, 1e9]] * 3, [[[0]]] * 2]
+HOSTILE = [
+    0,
+    -1,
+    1,
+    2.5,
+    1e308,
+    -1e308,
+    1e-300,
+    float("nan"),
+    float("inf"),
+    "",
+    "x",
+    None,
+    True,
+    [],
+    {},
+    [1e308, 1e308],
+    [0, 0],
+    [[0, 0], [1, 1]],
+    10**40,
+    -(10**40),
+    [5e5, 4e6],
+    {"constant": 1e-310},
+    {"gaussian": {"center": [1e6, 1e6]}},
+    "../../escape",
+    [[1e9, 1e9]] * 3,
+    [[[0]]] * 2,
+]
 FAST = ["--set", "stop.max_iterations=2"]
 
 
@@ -116,12 +140,15 @@ def _check(code: int, out: str, err: str, folder: Path | None = None) -> None:
         return
     assert code == 0, (code, err)
     _strict(out)
-    for f in (folder.glob("*.json") if folder else ()):
+    for f in folder.glob("*.json") if folder else ():
         _strict(f.read_text())
 
 
-@settings(max_examples=30, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=30,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(mutated())
 def test_mutated_builtins_give_json_or_one_error_line(case):
     name, text, folder = case
@@ -136,8 +163,10 @@ def test_mutated_builtins_give_json_or_one_error_line(case):
                     (Path(tmp) / sub).symlink_to(folder / sub)
             _check(*_call(["cells", str(scenario), "--json", *FAST]))
             out = Path(tmp) / "out"
-            _check(*_call(["run", str(scenario), "--json", "--quiet", "--out", str(out), *FAST]),
-                   out if out.is_dir() else None)
+            _check(
+                *_call(["run", str(scenario), "--json", "--quiet", "--out", str(out), *FAST]),
+                out if out.is_dir() else None,
+            )
     finally:
         del os.environ["BUVC_MEMORY_LIMIT"]
 
@@ -149,16 +178,36 @@ def test_mutated_builtins_in_subprocesses(tmp_path):
         "u-turn": lambda t: t[: len(t) // 2],
         "paper-2": lambda t: t.replace("max_iterations", "max_iterations: 2\n  x_max_iter"),
     }
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src"),
-           "BUVC_MEMORY_LIMIT": "512M"}
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(Path(__file__).parents[1] / "src"),
+        "BUVC_MEMORY_LIMIT": "512M",
+    }
     procs = []
     for name, mutate in texts.items():
         path = tmp_path / f"{name}.yaml"
         path.write_text(mutate(config.builtin_path(name).read_text(encoding="utf-8")))
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "buvc", "run", str(path), "--json", "--quiet",
-             "--max-iterations", "2", "--set", "grid.resolution=0.1"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "buvc",
+                    "run",
+                    str(path),
+                    "--json",
+                    "--quiet",
+                    "--max-iterations",
+                    "2",
+                    "--set",
+                    "grid.resolution=0.1",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=env,
+            )
+        )
     for p in procs:
         out, err = p.communicate(timeout=120)
         _check(p.returncode, out, err)

@@ -107,8 +107,9 @@ def test_neighbouring_cells_keep_the_buffer(seed, n, world):
 
 
 @SETTINGS
-@given(seed=st.integers(0, 2**31), n=st.integers(2, 10), i=st.integers(0, 9),
-       bump=st.floats(0.01, 1.0))
+@given(
+    seed=st.integers(0, 2**31), n=st.integers(2, 10), i=st.integers(0, 9), bump=st.floats(0.01, 1.0)
+)
 def test_raising_uncertainty_never_shrinks_the_cell(seed, n, i, bump):
     eng = ENGINES["obstacles"]
     team = random_team(seed, n, eng.environment, lam_max=0.9)
@@ -116,8 +117,9 @@ def test_raising_uncertainty_never_shrinks_the_cell(seed, n, i, bump):
     lam = team.uncertainties.copy()
     lam[i] = min(1.0, lam[i] + bump)
     before = eng.partition(team, CellSettings(kind="buvc"), labels=True)
-    after = eng.partition(Robots(team.positions, team.radii, lam), CellSettings(kind="buvc"),
-                          labels=True)
+    after = eng.partition(
+        Robots(team.positions, team.radii, lam), CellSettings(kind="buvc"), labels=True
+    )
     assert after.areas[i] >= before.areas[i]
     # Not only the area: the old cell is a subset of the new one.
     assert np.all(after.labels[before.labels == i] == i)
@@ -204,8 +206,12 @@ def test_collinear_and_tiny_teams(n):
 
 
 @SETTINGS
-@given(seed=st.integers(0, 2**31), n=st.integers(1, 8), world=st.sampled_from(sorted(WORLDS)),
-       rc=st.sampled_from([None, 2.0]))
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 8),
+    world=st.sampled_from(sorted(WORLDS)),
+    rc=st.sampled_from([None, 2.0]),
+)
 def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
     eng = ENGINES[world]
     team = random_team(seed, n, eng.environment)
@@ -215,8 +221,9 @@ def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
     X, Y = _points(eng)
     for i in range(n):
         mine = ref == i
-        vis = visible_from(team.positions[i], X[mine], Y[mine], eng.seg_a, eng.seg_b,
-                           eng.circle_c, eng.circle_r)
+        vis = visible_from(
+            team.positions[i], X[mine], Y[mine], eng.seg_a, eng.seg_b, eng.circle_c, eng.circle_r
+        )
         hidden = np.zeros_like(mine)
         hidden[mine] = ~vis
         ref[hidden] = -1
@@ -226,9 +233,16 @@ def test_visibility_rows_match_point_by_point_visibility(seed, n, world, rc):
 
 
 @pytest.mark.skipif(not kernels.available(), reason="compiled kernels not built")
-@pytest.mark.parametrize("kind,rc,vis", [("voronoi", None, False), ("buvc", None, False),
-                                         ("buvc", 2.0, False), ("buvc", None, True),
-                                         ("buvc", 2.0, True)])
+@pytest.mark.parametrize(
+    "kind,rc,vis",
+    [
+        ("voronoi", None, False),
+        ("buvc", None, False),
+        ("buvc", 2.0, False),
+        ("buvc", None, True),
+        ("buvc", 2.0, True),
+    ],
+)
 def test_compiled_kernels_equal_the_numpy_code(kind, rc, vis, monkeypatch):
     """The C loops and the numpy code compute the same cells and sums (shadows too)."""
     eng = ENGINES["obstacles"]

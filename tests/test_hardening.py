@@ -20,17 +20,20 @@ from buvc.runtime.inmemory import run_inmemory
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--radius", "-1"], "--radius"),
-    (["--radius", "nan"], "--radius"),
-    (["--uncertainty", "2"], "--uncertainty"),
-    (["--radius", "0.3"], "declared"),           # robot 0's radius is the scenario's
-    (["--timeout", "inf"], "--timeout"),
-    (["--state-wait", "-1"], "--state-wait"),
-    (["--world-timeout", "0"], "--world-timeout"),
-    (["--id", "9"], "--id"),
-    (["--roster", "2"], "--roster"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--radius", "-1"], "--radius"),
+        (["--radius", "nan"], "--radius"),
+        (["--uncertainty", "2"], "--uncertainty"),
+        (["--radius", "0.3"], "declared"),  # robot 0's radius is the scenario's
+        (["--timeout", "inf"], "--timeout"),
+        (["--state-wait", "-1"], "--state-wait"),
+        (["--world-timeout", "0"], "--world-timeout"),
+        (["--id", "9"], "--id"),
+        (["--roster", "2"], "--roster"),
+    ],
+)
 def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
     base = ["agent", "turtlebot-buvc", "--id", "0", "--domain", "5", "--quiet"]
     assert cli([*base, *argv]) == 2
@@ -38,11 +41,17 @@ def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
     assert err.startswith("buvc: error: agent: ") and words in err and "\n" not in err
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--noise", "-1"], "--noise"), (["--cmd-timeout", "nan"], "--cmd-timeout"),
-    (["--kill", "7@1"], "no robot 7"), (["--join", "9,9@1"], "free space"),
-    (["--agents", "0"], "--agents"), (["--missing-limit", "0"], "--missing-limit"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--noise", "-1"], "--noise"),
+        (["--cmd-timeout", "nan"], "--cmd-timeout"),
+        (["--kill", "7@1"], "no robot 7"),
+        (["--join", "9,9@1"], "free space"),
+        (["--agents", "0"], "--agents"),
+        (["--missing-limit", "0"], "--missing-limit"),
+    ],
+)
 def test_world_arguments_are_checked(argv, words, capsys):
     from buvc.cli._world import main as world_main
 
@@ -88,10 +97,28 @@ def test_a_crashed_robot_stays_a_body_nobody_drives_into():
 def test_an_agent_whose_world_is_gone_exits_within_seconds():
     domain, ns = pid_domain_id(), f"gone{os.getpid()}"
     agent = subprocess.Popen(
-        [sys.executable, "-m", "buvc", "agent", "turtlebot-buvc", "--id", "0", "--domain",
-         str(domain), "--namespace", ns, "--world-timeout", "1.5", "--quiet",
-         "--set", "grid.resolution=0.05"],
-        stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": SRC})
+        [
+            sys.executable,
+            "-m",
+            "buvc",
+            "agent",
+            "turtlebot-buvc",
+            "--id",
+            "0",
+            "--domain",
+            str(domain),
+            "--namespace",
+            ns,
+            "--world-timeout",
+            "1.5",
+            "--quiet",
+            "--set",
+            "grid.resolution=0.05",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC},
+    )
     try:
         with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
             assert world.wait_for_peers(1, timeout=30, topics=("pose",))
@@ -131,14 +158,35 @@ def test_stop_holds_the_robot_and_start_moves_it_again(tmp_path):
     scenario.write_text(ALONE)
     domain, ns, token = pid_domain_id(), f"stop{os.getpid()}", "stop-test-session"
     agent = subprocess.Popen(
-        [sys.executable, "-m", "buvc", "agent", str(scenario), "--id", "0", "--domain",
-         str(domain), "--namespace", ns, "--quiet", "--world-timeout", "20"],
-        stdout=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": SRC, "BUVC_SESSION": token})
+        [
+            sys.executable,
+            "-m",
+            "buvc",
+            "agent",
+            str(scenario),
+            "--id",
+            "0",
+            "--domain",
+            str(domain),
+            "--namespace",
+            ns,
+            "--quiet",
+            "--world-timeout",
+            "20",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC, "BUVC_SESSION": token},
+    )
     speeds: dict[str, list[float]] = {"go": [], "stopped": [], "started": []}
     try:
-        with DdsTransport(domain, namespace=ns, topics=("control", "pose", "cmd"), role="world",
-                          session=token.encode()) as world:
+        with DdsTransport(
+            domain,
+            namespace=ns,
+            topics=("control", "pose", "cmd"),
+            role="world",
+            session=token.encode(),
+        ) as world:
             assert world.wait_for_peers(1, timeout=30)
             k, phase = 0, "go"
             deadline = time.monotonic() + 40
@@ -148,8 +196,9 @@ def test_stop_holds_the_robot_and_start_moves_it_again(tmp_path):
                 until = time.monotonic() + 2.0
                 while got is None and time.monotonic() < until:
                     world.wait(0.1)
-                    got = next((m for m in world.poll() if isinstance(m, Command)
-                                and m.seq == k), None)
+                    got = next(
+                        (m for m in world.poll() if isinstance(m, Command) and m.seq == k), None
+                    )
                 if got is None:
                     continue  # lost (best effort): send the pose again
                 speeds[phase].append(float(np.hypot(*got.velocity)))
@@ -187,10 +236,23 @@ def test_close_survives_a_reader_that_never_acknowledges():
     from buvc.comms.messages import Control
 
     domain, ns = pid_domain_id(), f"acks{os.getpid()}"
-    echo = subprocess.Popen([sys.executable, "-m", "buvc.cli._dds", "echo", "--domain",
-                             str(domain), "--namespace", ns, "--lifetime", "30"],
-                            stdout=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": SRC})
+    echo = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "buvc.cli._dds",
+            "echo",
+            "--domain",
+            str(domain),
+            "--namespace",
+            ns,
+            "--lifetime",
+            "30",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": SRC},
+    )
     try:
         t = DdsTransport(domain, namespace=ns, topics=("control",))
         assert t.wait_for_peers(1, timeout=30)
@@ -219,17 +281,29 @@ def test_an_agent_survives_failing_dds_calls():
 
     sc = buvc.load("turtlebot-buvc", ["grid.resolution=0.1"])
     domain, ns = pid_domain_id(), f"fail{os.getpid()}"
-    with DdsTransport(domain, namespace=ns, topics=("pose", "cmd", "state")) as agent_side, \
-            DdsTransport(domain, namespace=ns, topics=("pose",)) as world:
+    with (
+        DdsTransport(domain, namespace=ns, topics=("pose", "cmd", "state")) as agent_side,
+        DdsTransport(domain, namespace=ns, topics=("pose",)) as world,
+    ):
         assert world.wait_for_peers(1, timeout=30)
         for key in (("cmd", None), ("state", None)):
             _lib().dds_delete(agent_side._writers[key]._ref)
         _lib().dds_delete(agent_side._waitset._ref)
         report = AgentReport()
         why: list[str] = []
-        loop = threading.Thread(target=lambda: why.append(serve(
-            agent_side, sc, buvc.make_engine(sc), AgentState.initial(sc, 0),
-            state_wait=0.05, world_timeout=1.0, report=report)))
+        loop = threading.Thread(
+            target=lambda: why.append(
+                serve(
+                    agent_side,
+                    sc,
+                    buvc.make_engine(sc),
+                    AgentState.initial(sc, 0),
+                    state_wait=0.05,
+                    world_timeout=1.0,
+                    report=report,
+                )
+            )
+        )
         loop.start()
         for k in range(10):
             world.publish(Pose(0, (0.35, 4.65), 0.0, round(k * 0.1, 10), k))

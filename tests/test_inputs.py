@@ -46,8 +46,10 @@ def yaml_file(tmp_path, text, name="s.yaml"):
     return str(path)
 
 
-BODY = "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {defaults: {radius: 0.1}, positions: " \
-       "[[1, 1], [3, 3]]}\n"
+BODY = (
+    "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {defaults: {radius: 0.1}, positions: "
+    "[[1, 1], [3, 3]]}\n"
+)
 
 
 # --------------------------------------------------------------------------- output paths
@@ -60,16 +62,31 @@ def test_out_is_a_file_refused_before_the_run(tmp_path, capsys):
     # paper-3 runs 2000 iterations on a 1000 x 1000 grid: refused long before.
     fails(capsys, "run", "paper-3", "--out", str(afile), "--quiet", words=["is a file"])
     assert time.perf_counter() - t0 < 10
-    fails(capsys, "run", "paper-3", "--out", str(afile / "sub"), "--quiet",
-          words=["cannot be created", "is a file"])
+    fails(
+        capsys,
+        "run",
+        "paper-3",
+        "--out",
+        str(afile / "sub"),
+        "--quiet",
+        words=["cannot be created", "is a file"],
+    )
     fails(capsys, "paper", "--out", str(afile), "--only", "paper-1", words=["is a file"])
     assert afile.read_text() == "mine"
 
 
 @pytest.mark.skipif(os.geteuid() != 0 or not os.path.isdir("/sys"), reason="needs /sys as root")
 def test_unwritable_out_refused_before_the_run(capsys):
-    fails(capsys, "run", "paper-3", "--out", "/sys/buvc-x", "--plot", "--quiet",
-          words=["cannot write there"])
+    fails(
+        capsys,
+        "run",
+        "paper-3",
+        "--out",
+        "/sys/buvc-x",
+        "--plot",
+        "--quiet",
+        words=["cannot write there"],
+    )
 
 
 def test_existing_output_refused_unless_force_and_stale_files_removed(tmp_path, capsys):
@@ -91,8 +108,7 @@ def test_scenario_names_become_safe_file_names(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(work)
     assert main(["run", "paper-1", "--set", "name=../../x", "--plot", *FAST]) == 0
     written = sorted(str(p.relative_to(work)) for p in work.rglob("*") if p.is_file())
-    assert written == ["buvc-out/x/figure.png", "buvc-out/x/metrics.json",
-                       "buvc-out/x/summary.md"]
+    assert written == ["buvc-out/x/figure.png", "buvc-out/x/metrics.json", "buvc-out/x/summary.md"]
     assert safe_name("/abs/y") == "abs_y" and safe_name("..") == "scenario"
     assert safe_name("a b/c") == "a_b_c"
 
@@ -112,8 +128,16 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
 
 def test_plot_without_matplotlib_refused_before_the_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    fails(capsys, "run", "paper-3", "--out", str(tmp_path / "o"), "--plot", "--quiet",
-          words=["pip install 'buvc[plot]'"])
+    fails(
+        capsys,
+        "run",
+        "paper-3",
+        "--out",
+        str(tmp_path / "o"),
+        "--plot",
+        "--quiet",
+        words=["pip install 'buvc[plot]'"],
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -131,17 +155,38 @@ def test_dds_hint_is_quoted_for_every_shell(capsys, monkeypatch):
 
 def test_grid_too_large_for_memory_names_a_resolution_that_fits(capsys, monkeypatch):
     monkeypatch.setenv("BUVC_MEMORY_LIMIT", "1G")
-    line = fails(capsys, "cells", "paper-1", "--resolution", "5e-4",
-                 words=["needs about 4.", "GB", "use 0.0012 or coarser"])
+    line = fails(
+        capsys,
+        "cells",
+        "paper-1",
+        "--resolution",
+        "5e-4",
+        words=["needs about 4.", "GB", "use 0.0012 or coarser"],
+    )
     assert "1 GB available" in line
-    fails(capsys, "run", "paper-1", "--set", "grid.resolution=5e-4", "--quiet",
-          words=["grid.resolution 0.0005", "coarser"])
+    fails(
+        capsys,
+        "run",
+        "paper-1",
+        "--set",
+        "grid.resolution=5e-4",
+        "--quiet",
+        words=["grid.resolution 0.0005", "coarser"],
+    )
 
 
 def test_narrow_density_refused_for_the_exact_engine(capsys, monkeypatch, tmp_path):
     monkeypatch.setenv("BUVC_MEMORY_LIMIT", "2G")
-    fails(capsys, "cells", "paper-4", "--engine", "exact", "--set", "density.gaussian.delta=1e8",
-          words=["exact engine", "triangles", "--engine grid"])
+    fails(
+        capsys,
+        "cells",
+        "paper-4",
+        "--engine",
+        "exact",
+        "--set",
+        "density.gaussian.delta=1e8",
+        words=["exact engine", "triangles", "--engine grid"],
+    )
     # The engine itself refuses, before any quadrature, wherever it is built.
     import buvc
     from buvc.errors import ResourceError
@@ -149,16 +194,28 @@ def test_narrow_density_refused_for_the_exact_engine(capsys, monkeypatch, tmp_pa
     narrow = buvc.load("paper-4", ["density.gaussian.delta=1e8"])
     with pytest.raises(ResourceError, match="exact engine"):
         buvc.make_engine(narrow, "exact")
-    fails(capsys, "montecarlo", "paper-1", "--trials", "2", "--set", "grid.resolution=5e-4",
-          "--out", str(tmp_path / "mc"), words=["grid.resolution 0.0005", "coarser"])
+    fails(
+        capsys,
+        "montecarlo",
+        "paper-1",
+        "--trials",
+        "2",
+        "--set",
+        "grid.resolution=5e-4",
+        "--out",
+        str(tmp_path / "mc"),
+        words=["grid.resolution 0.0005", "coarser"],
+    )
     assert not (tmp_path / "mc").exists()
 
 
 def test_robots_piled_at_one_point_refused_without_pair_enumeration():
     import tracemalloc
 
-    raw = {"domain": {"rectangle": [0, 0, 100, 100]},
-           "robots": {"defaults": {"radius": 0.01}, "positions": np.full((20_000, 2), 50.0)}}
+    raw = {
+        "domain": {"rectangle": [0, 0, 100, 100]},
+        "robots": {"defaults": {"radius": 0.01}, "positions": np.full((20_000, 2), 50.0)},
+    }
     tracemalloc.start()
     with pytest.raises(ScenarioError, match="robots 0 and 1 are both at"):
         config.load(raw)
@@ -176,15 +233,25 @@ def _bomb() -> str:
     return "\n".join(lines) + "\n" + BODY
 
 
-@pytest.mark.parametrize("text, words", [
-    (_bomb(), ["aliases expand", "4.9e+08"]),
-    ("a: &x [*x]\n" + BODY, ["*x", "contains itself"]),
-    ("domain: " + "[" * 5000 + "]" * 5000 + "\n", ["nested more than 64"]),
-    ("domain: {rectangle: [0, 0, 5, 5]}\x00\n", ["#x0000", "line 1"]),
-    ("seed: " + "9" * 5000 + "\n" + BODY, ["5000 digits"]),
-    (BODY + "seed: 1e30\n", ["seed", "<= 9223372036854775807"]),
-], ids=["alias-bomb", "recursive-alias", "deep-nesting", "nul-byte", "5000-digit-seed",
-        "huge-seed"])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (_bomb(), ["aliases expand", "4.9e+08"]),
+        ("a: &x [*x]\n" + BODY, ["*x", "contains itself"]),
+        ("domain: " + "[" * 5000 + "]" * 5000 + "\n", ["nested more than 64"]),
+        ("domain: {rectangle: [0, 0, 5, 5]}\x00\n", ["#x0000", "line 1"]),
+        ("seed: " + "9" * 5000 + "\n" + BODY, ["5000 digits"]),
+        (BODY + "seed: 1e30\n", ["seed", "<= 9223372036854775807"]),
+    ],
+    ids=[
+        "alias-bomb",
+        "recursive-alias",
+        "deep-nesting",
+        "nul-byte",
+        "5000-digit-seed",
+        "huge-seed",
+    ],
+)
 def test_hostile_yaml_is_one_line(tmp_path, capsys, text, words):
     t0 = time.perf_counter()
     fails(capsys, "cells", yaml_file(tmp_path, text), words=words)
@@ -197,27 +264,52 @@ def test_undecodable_file_is_one_line(tmp_path, capsys):
     fails(capsys, "cells", str(path), words=["cannot read the file", "utf-8"])
 
 
-@pytest.mark.parametrize("override, words", [
-    ("domain.rectangle=[-1e308, -1e308, 1e308, 1e308]", ["domain.rectangle[0]", "too large"]),
-    ("cells.cell_range=1e308", ["cells.cell_range", "too large"]),
-    ("density={constant: 1e308}", ["density.constant", "too large"]),
-    ("density={gaussian: {center: [1000, 1000]}}", ["density", "underflows"]),
-    ("density={mixture: [{center: [500, 500], sigma: 1, weight: 1e99}]}", ["underflows"]),
-    ("grid.resolution=1e-300", ["grid.resolution", "grid points"]),
-    ("domain.rectangle=[1e8, 1e8, 100000000.5, 100000000.5]", ["too small for coordinates"]),
-    ("robots.positions[0]=[1e300, 1]", ["robots.positions[0][0]", "too large"]),
-], ids=["rectangle-1e308", "cell-range-1e308", "density-1e308", "gaussian-underflow",
-        "mixture-underflow", "resolution-1e-300", "tiny-region-far-away", "position-1e300"])
+@pytest.mark.parametrize(
+    "override, words",
+    [
+        ("domain.rectangle=[-1e308, -1e308, 1e308, 1e308]", ["domain.rectangle[0]", "too large"]),
+        ("cells.cell_range=1e308", ["cells.cell_range", "too large"]),
+        ("density={constant: 1e308}", ["density.constant", "too large"]),
+        ("density={gaussian: {center: [1000, 1000]}}", ["density", "underflows"]),
+        ("density={mixture: [{center: [500, 500], sigma: 1, weight: 1e99}]}", ["underflows"]),
+        ("grid.resolution=1e-300", ["grid.resolution", "grid points"]),
+        ("domain.rectangle=[1e8, 1e8, 100000000.5, 100000000.5]", ["too small for coordinates"]),
+        ("robots.positions[0]=[1e300, 1]", ["robots.positions[0][0]", "too large"]),
+    ],
+    ids=[
+        "rectangle-1e308",
+        "cell-range-1e308",
+        "density-1e308",
+        "gaussian-underflow",
+        "mixture-underflow",
+        "resolution-1e-300",
+        "tiny-region-far-away",
+        "position-1e300",
+    ],
+)
 def test_overflowing_numbers_are_one_line(capsys, override, words):
     fails(capsys, "cells", "paper-1", "--set", override, words=words)
 
 
 def test_settings_that_break_the_safety_argument_are_refused(capsys):
     # The paper's cell range r_c / 2 = 1 (radius 0.2, dt 0.1) with long steps.
-    paper = ["cells", "paper-3", "--set", "cells.cell_range=1.0", "--set", "controller.dt=0.1",
-             "--set", "controller.type=lloyd"]
-    line = fails(capsys, *paper, "--set", "controller.max_speed=10",
-                 words=["unsafe", "cells.cell_range <= 0.8", "controller.max_speed <= 8"])
+    paper = [
+        "cells",
+        "paper-3",
+        "--set",
+        "cells.cell_range=1.0",
+        "--set",
+        "controller.dt=0.1",
+        "--set",
+        "controller.type=lloyd",
+    ]
+    line = fails(
+        capsys,
+        *paper,
+        "--set",
+        "controller.max_speed=10",
+        words=["unsafe", "cells.cell_range <= 0.8", "controller.max_speed <= 8"],
+    )
     assert line.startswith("buvc: error: --set: ")
     assert main([*paper, "--set", "controller.max_speed=8", "--resolution", "0.1", "--json"]) == 0
 
@@ -227,16 +319,28 @@ def test_settings_that_break_the_safety_argument_are_refused(capsys):
 
 def _cli(*argv, **kw):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    return subprocess.Popen([sys.executable, "-m", "buvc", *argv], env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "buvc", *argv],
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        **kw,
+    )
 
 
 def test_broken_pipe_is_quiet():
     read, write = os.pipe()
     os.close(read)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    proc = subprocess.run([sys.executable, "-m", "buvc", "scenarios"], stdout=write,
-                          stderr=subprocess.PIPE, text=True, env=env, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "buvc", "scenarios"],
+        stdout=write,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        timeout=60,
+    )
     os.close(write)
     assert proc.returncode == 141 and proc.stderr == ""
 
@@ -271,16 +375,29 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     assert main(["run", "paper-1", "--out", str(out), *FAST]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     # A long run: a 1250 x 1250 grid and a tolerance no run reaches.
-    proc = _cli("run", "paper-4", "--out", str(out), "--force", "--quiet", "--set",
-                "grid.resolution=0.004", "--set", "stop.tolerance=1e-15", "--max-iterations",
-                "100000")
+    proc = _cli(
+        "run",
+        "paper-4",
+        "--out",
+        str(out),
+        "--force",
+        "--quiet",
+        "--set",
+        "grid.resolution=0.004",
+        "--set",
+        "stop.tolerance=1e-15",
+        "--max-iterations",
+        "100000",
+    )
     _wait_cpu(proc, 1.2)  # inside main (its handlers installed), loading or running
     t0 = time.perf_counter()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
     assert time.perf_counter() - t0 < 2.0
-    assert proc.returncode == 128 + sig and err.strip() == "buvc: interrupted", (proc.returncode,
-                                                                                 err)
+    assert proc.returncode == 128 + sig and err.strip() == "buvc: interrupted", (
+        proc.returncode,
+        err,
+    )
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
@@ -288,8 +405,18 @@ def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
     """A worker that dies (SIGKILL) ends ``buvc paper`` with one line, not a hang; the
     finished run is kept and reported."""
     out = tmp_path / "rep"
-    proc = _cli("paper", "--out", str(out), "--only", "paper-1", "--only", "paper-2",
-                "--jobs", "1", "--no-figures")
+    proc = _cli(
+        "paper",
+        "--out",
+        str(out),
+        "--only",
+        "paper-1",
+        "--only",
+        "paper-2",
+        "--jobs",
+        "1",
+        "--no-figures",
+    )
     first = proc.stdout.readline()
     assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
     workers = _children(proc.pid)
@@ -308,8 +435,18 @@ def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
 
 def test_interrupted_paper_stops_workers_and_keeps_finished_runs(tmp_path):
     out = tmp_path / "rep"
-    proc = _cli("paper", "--out", str(out), "--only", "paper-1", "--only", "paper-2",
-                "--jobs", "1", "--no-figures")
+    proc = _cli(
+        "paper",
+        "--out",
+        str(out),
+        "--only",
+        "paper-1",
+        "--only",
+        "paper-2",
+        "--jobs",
+        "1",
+        "--no-figures",
+    )
     first = proc.stdout.readline()  # a run finished; the other one runs
     assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
     workers = _children(proc.pid)
@@ -329,8 +466,10 @@ def test_interrupted_paper_stops_workers_and_keeps_finished_runs(tmp_path):
     _, err = again.communicate(timeout=60)
     assert again.returncode == 2 and err.count("\n") == 1 and "--force" in err
     other = "paper-2" if done == "paper-1" else "paper-1"
-    assert main(["paper", "--out", str(out), "--only", other, "--force", "--no-figures",
-                 "--quiet"]) == 0
+    assert (
+        main(["paper", "--out", str(out), "--only", other, "--force", "--no-figures", "--quiet"])
+        == 0
+    )
     entries = json.loads((out / "summary.json").read_text())
     assert sorted(e["scenario"] for e in entries) == sorted([done, other])
     assert "Interrupted" not in (out / "report.md").read_text()

@@ -17,11 +17,14 @@ from buvc.scenario import CellSettings
 LAM = np.array([0.2, 0.5, 1.0])
 
 
-@pytest.mark.parametrize("model, kw", [
-    ("uniform", {"bound": 0.3}),
-    ("drift", {"bound": 0.05, "drift": 0.02, "period": 4}),
-    ("drift", {"bound": 0.0, "drift": 0.1, "period": 3}),
-])
+@pytest.mark.parametrize(
+    "model, kw",
+    [
+        ("uniform", {"bound": 0.3}),
+        ("drift", {"bound": 0.05, "drift": 0.02, "period": 4}),
+        ("drift", {"bound": 0.0, "drift": 0.1, "period": 3}),
+    ],
+)
 def test_bounded_models_stay_within_their_bound(model, kw):
     s = loc.LocalizationSettings(model=model, **kw)
     rng = loc.generator(s, 3)
@@ -42,8 +45,12 @@ def test_bounded_models_stay_within_their_bound(model, kw):
 def test_uniform_is_uniform_in_the_disc():
     s = loc.LocalizationSettings(model="uniform", bound=1.0, scale_by_uncertainty=False)
     rng = loc.generator(s, 0)
-    e = np.vstack([loc.advance(s, np.ones(100), loc.start(s, np.ones(100), rng), rng).errors
-                   for _ in range(50)])
+    e = np.vstack(
+        [
+            loc.advance(s, np.ones(100), loc.start(s, np.ones(100), rng), rng).errors
+            for _ in range(50)
+        ]
+    )
     r = np.hypot(*e.T)
     # P(|e| <= 1/2) = 1/4 for a uniform point of the unit disc; mean zero.
     assert abs((r <= 0.5).mean() - 0.25) < 0.03
@@ -60,8 +67,9 @@ def test_gaussian_sigma_scales_with_uncertainty():
 
 
 def test_drift_is_a_random_walk_reset_by_fixes():
-    s = loc.LocalizationSettings(model="drift", bound=0.0, drift=0.01, period=5,
-                                 scale_by_uncertainty=False)
+    s = loc.LocalizationSettings(
+        model="drift", bound=0.0, drift=0.01, period=5, scale_by_uncertainty=False
+    )
     rng = loc.generator(s, 2)
     state = loc.start(s, [1.0], rng)
     norms = []
@@ -98,8 +106,9 @@ def test_chance_margin_is_the_b_uavc_margin():
 
 
 def test_scenario_section_and_overrides():
-    sc = buvc.load("paper-2", ["localization.model=uniform", "localization.bound=0.1",
-                               "cells.kind=robust"])
+    sc = buvc.load(
+        "paper-2", ["localization.model=uniform", "localization.bound=0.1", "cells.kind=robust"]
+    )
     assert sc.localization.model == "uniform" and sc.cells.localization == sc.localization
     np.testing.assert_allclose(sc.cells.effective_radii(sc.robots), 0.2 + 0.5 * 0.1)
     with pytest.raises(ScenarioError, match="localization.bound"):
@@ -118,8 +127,15 @@ def test_exact_localization_is_the_plain_run():
 
 
 def test_noisy_run_records_errors_and_true_metrics():
-    sc = buvc.load("paper-2", ["grid.resolution=0.1", "stop.max_iterations=10",
-                               "localization.model=uniform", "localization.bound=0.2"])
+    sc = buvc.load(
+        "paper-2",
+        [
+            "grid.resolution=0.1",
+            "stop.max_iterations=10",
+            "localization.model=uniform",
+            "localization.bound=0.2",
+        ],
+    )
     res = buvc.run(sc, seed=4)
     e = res.localization_errors
     assert e.shape == (11, 9) and 0 < e.max() <= 0.1 + 1e-12
@@ -138,10 +154,15 @@ def _robust_pairs_clear(pos, err, radii, lam, bound):
     s = loc.LocalizationSettings(model="uniform", bound=bound)
     cells = CellSettings(kind="robust", localization=s)
     team = buvc.Robots(pos + err, radii, lam)
-    cc = convex_cells(team.positions, cells.effective_radii(team),
-                      cells.effective_uncertainties(team), (-1, -1, 6, 6))
-    polys = [shapely.Polygon(cc.polygon(i) - err[i]) if cc.counts[i] else None
-             for i in range(team.n)]
+    cc = convex_cells(
+        team.positions,
+        cells.effective_radii(team),
+        cells.effective_uncertainties(team),
+        (-1, -1, 6, 6),
+    )
+    polys = [
+        shapely.Polygon(cc.polygon(i) - err[i]) if cc.counts[i] else None for i in range(team.n)
+    ]
     for i in range(team.n):
         for j in range(i + 1, team.n):
             if polys[i] is not None and polys[j] is not None:
@@ -166,8 +187,13 @@ def test_world_and_agents_use_the_scenario_section():
     estimates: the world publishes noisy poses, records their errors and true gaps."""
     from buvc.runtime.inmemory import run_inmemory
 
-    over = ["grid.resolution=0.1", "stop.max_iterations=12", "localization.model=uniform",
-            "localization.bound=0.3", "cells.kind=robust"]
+    over = [
+        "grid.resolution=0.1",
+        "stop.max_iterations=12",
+        "localization.model=uniform",
+        "localization.bound=0.3",
+        "cells.kind=robust",
+    ]
     sc = buvc.load("paper-2", over)
     res = run_inmemory(sc, seed=3)
     e = res.localization_errors
@@ -189,10 +215,18 @@ def _agent_command(sc, noise):
 
     eng = buvc.make_engine(sc)
     pos = sc.robots.positions
-    heard = [announce(AgentState.initial(sc, j), Pose(j, tuple(pos[j])))
-             for j in range(1, sc.robots.n)]
-    _, cmd, _ = agent_step(AgentState.initial(sc, 0), Pose(0, tuple(pos[0])), heard, 0.0, sc,
-                           eng, AgentSettings(noise=noise))
+    heard = [
+        announce(AgentState.initial(sc, j), Pose(j, tuple(pos[j]))) for j in range(1, sc.robots.n)
+    ]
+    _, cmd, _ = agent_step(
+        AgentState.initial(sc, 0),
+        Pose(0, tuple(pos[0])),
+        heard,
+        0.0,
+        sc,
+        eng,
+        AgentSettings(noise=noise),
+    )
     return np.array(cmd.velocity)
 
 

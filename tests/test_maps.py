@@ -28,8 +28,9 @@ def f32(v: float) -> float:
     return struct.unpack("f", struct.pack("f", v))[0]
 
 
-def expected_value(g: int, mode: str, negate: bool, occ: float, free: float,
-                   alpha: int = 255) -> int:
+def expected_value(
+    g: int, mode: str, negate: bool, occ: float, free: float, alpha: int = 255
+) -> int:
     """nav2 Jazzy's per-pixel rule, written out one pixel at a time in float32."""
     if mode == "raw":
         return g if g <= 100 else -1
@@ -50,11 +51,22 @@ def expected_value(g: int, mode: str, negate: bool, occ: float, free: float,
     return value
 
 
-def write_yaml(path: Path, image: str, mode="trinary", negate=0, occ=0.65, free=0.196,
-               origin="[0.0, 0.0, 0.0]", resolution=0.05, extra="") -> Path:
-    path.write_text(f"image: {image}\nmode: {mode}\nresolution: {resolution}\n"
-                    f"origin: {origin}\nnegate: {negate}\noccupied_thresh: {occ}\n"
-                    f"free_thresh: {free}\n{extra}")
+def write_yaml(
+    path: Path,
+    image: str,
+    mode="trinary",
+    negate=0,
+    occ=0.65,
+    free=0.196,
+    origin="[0.0, 0.0, 0.0]",
+    resolution=0.05,
+    extra="",
+) -> Path:
+    path.write_text(
+        f"image: {image}\nmode: {mode}\nresolution: {resolution}\n"
+        f"origin: {origin}\nnegate: {negate}\noccupied_thresh: {occ}\n"
+        f"free_thresh: {free}\n{extra}"
+    )
     return path
 
 
@@ -68,9 +80,15 @@ def test_written_map_is_map_savers_format_and_reads_back(tmp_path):
     room = paper_room()
     image = write_map(room, tmp_path / "room.yaml")
     meta = (tmp_path / "room.yaml").read_text().splitlines()
-    assert meta == ["image: room.pgm", "mode: trinary", "resolution: 0.050",
-                    "origin: [-0.250, -0.250, 0]", "negate: 0", "occupied_thresh: 0.65",
-                    "free_thresh: 0.196"]
+    assert meta == [
+        "image: room.pgm",
+        "mode: trinary",
+        "resolution: 0.050",
+        "origin: [-0.250, -0.250, 0]",
+        "negate: 0",
+        "occupied_thresh: 0.65",
+        "free_thresh: 0.196",
+    ]
     raw = image.read_bytes()
     assert raw.startswith(b"P5\n")
     with Image.open(image) as img:  # an independent PGM decoder
@@ -107,17 +125,25 @@ def test_yaw_is_kept_but_does_not_move_cells(tmp_path):
 # --------------------------------------------------------------------------- value rules
 
 
-@pytest.mark.parametrize("mode,negate,occ,free", [
-    ("trinary", 0, 0.65, 0.196), ("trinary", 1, 0.65, 0.196), ("trinary", 0, 0.9, 0.1),
-    ("trinary", 0, 100 / 255, 20 / 255),  # thresholds exactly on grey levels: ties
-    ("scale", 0, 0.65, 0.25), ("scale", 1, 0.8, 0.3), ("raw", 0, 0.65, 0.25),
-    ("raw", 1, 0.65, 0.25),
-])
+@pytest.mark.parametrize(
+    "mode,negate,occ,free",
+    [
+        ("trinary", 0, 0.65, 0.196),
+        ("trinary", 1, 0.65, 0.196),
+        ("trinary", 0, 0.9, 0.1),
+        ("trinary", 0, 100 / 255, 20 / 255),  # thresholds exactly on grey levels: ties
+        ("scale", 0, 0.65, 0.25),
+        ("scale", 1, 0.8, 0.3),
+        ("raw", 0, 0.65, 0.25),
+        ("raw", 1, 0.65, 0.25),
+    ],
+)
 def test_every_grey_level_against_independent_rule(tmp_path, mode, negate, occ, free):
     Image.fromarray(ALL_GREYS, "L").save(tmp_path / "g.pgm")
     m = read_map(write_yaml(tmp_path / "g.yaml", "g.pgm", mode, negate, occ, free))
-    want = np.array([[expected_value(int(g), mode, bool(negate), occ, free) for g in row]
-                     for row in ALL_GREYS])
+    want = np.array(
+        [[expected_value(int(g), mode, bool(negate), occ, free) for g in row] for row in ALL_GREYS]
+    )
     assert np.array_equal(m.data, want[::-1])
 
 
@@ -140,9 +166,13 @@ def test_png_alpha_and_colour(tmp_path):
     for mode in ("trinary", "scale", "raw"):
         m = read_map(write_yaml(tmp_path / f"{mode}.yaml", "a.png", mode, free=0.25))
         a = 255 if mode == "raw" else None
-        want = [[expected_value(int(g), mode, False, 0.65, 0.25, a or int(al))
-                 for g, al in zip(gr, ar, strict=True)]
-                for gr, ar in zip(grey, alpha, strict=True)]
+        want = [
+            [
+                expected_value(int(g), mode, False, 0.65, 0.25, a or int(al))
+                for g, al in zip(gr, ar, strict=True)
+            ]
+            for gr, ar in zip(grey, alpha, strict=True)
+        ]
         assert m.data.tolist() == want[::-1]
     rgb = np.array([[[255, 255, 255], [255, 0, 0], [0, 0, 0]]], np.uint8)
     Image.fromarray(rgb, "RGB").save(tmp_path / "c.png")
@@ -182,7 +212,7 @@ def test_free_space_is_exactly_the_robots_free_cells(seed):
     env = map_environment(m, start)
     labels, _ = ndimage.label(data == 0)
     mine = labels == labels[6, 6]
-    rows, cols = np.mgrid[0:data.shape[0], 0:data.shape[1]]
+    rows, cols = np.mgrid[0 : data.shape[0], 0 : data.shape[1]]
     # points all over each cell (centre and near its corners): free iff the cell is
     for dx, dy in [(0.5, 0.5), (0.02, 0.02), (0.98, 0.02), (0.02, 0.98), (0.98, 0.98)]:
         x = -1.0 + (cols + dx) * 0.1
@@ -210,14 +240,19 @@ def test_robot_on_a_map_never_enters_an_occupied_cell(tmp_path):
         "  positions: [[0.4, 3.7], [1.0, 3.7], [1.6, 3.7], [1.5, 3.0]]\n"
         "grid: {resolution: 0.025}\n"
         "controller: {type: single_integrator, max_speed: 0.5, dt: 0.1}\n"
-        "stop: {tolerance: 5.0e-3, max_iterations: 150}\n")
+        "stop: {tolerance: 5.0e-3, max_iterations: 150}\n"
+    )
     sc = config.load(tmp_path / "s.yaml")
     env = sc.environment
     assert len(env.obstacles) == 3  # the pillar, the unknown patch, the furniture
     assert not env.contains([3.35], [0.75])[0]  # the free pocket in the furniture
     result = run(sc)
-    blocked = shapely.union_all([shapely.box(c * 0.1, r * 0.1, (c + 1) * 0.1, (r + 1) * 0.1)
-                                 for r, c in np.argwhere(data != 0)])
+    blocked = shapely.union_all(
+        [
+            shapely.box(c * 0.1, r * 0.1, (c + 1) * 0.1, (r + 1) * 0.1)
+            for r, c in np.argwhere(data != 0)
+        ]
+    )
     pts = result.positions.reshape(-1, 2)
     gaps = shapely.distance(blocked, shapely.points(pts))
     assert not np.any(shapely.contains_xy(blocked, pts[:, 0], pts[:, 1]))
@@ -231,11 +266,15 @@ def test_robot_on_a_map_never_enters_an_occupied_cell(tmp_path):
 def test_map_errors_name_the_problem(tmp_path):
     Image.fromarray(np.full((10, 10), 254, np.uint8), "L").save(tmp_path / "ok.pgm")
     cases = {
-        "missing": ("image: ok.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\n"
-                    "occupied_thresh: 0.65\n", "missing key 'free_thresh'"),
+        "missing": (
+            "image: ok.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\n",
+            "missing key 'free_thresh'",
+        ),
         "mode": (write_yaml(tmp_path / "x", "ok.pgm", mode="binary").read_text(), "'mode'"),
-        "origin": (write_yaml(tmp_path / "x", "ok.pgm", origin="[0, 0]").read_text(),
-                   "[x, y, yaw]"),
+        "origin": (
+            write_yaml(tmp_path / "x", "ok.pgm", origin="[0, 0]").read_text(),
+            "[x, y, yaw]",
+        ),
         "noimage": (write_yaml(tmp_path / "x", "nope.pgm").read_text(), "no such image"),
         "yaml": ("image: [\n", "not valid YAML"),
     }
@@ -250,13 +289,16 @@ def test_map_errors_name_the_problem(tmp_path):
         read_map(tmp_path / "short.yaml")
 
 
-@pytest.mark.parametrize("body,words", [
-    ("domain: {map: nowhere.yaml}", "no such map file"),
-    ("domain: {map: room.yaml, rectangle: [0, 0, 1, 1]}", "rectangle"),
-    ("domain: {map: room.yaml}\nrobots: {positions: [[-3, 0]]}", "outside the map"),
-    ("domain: {map: room.yaml}\nrobots: {positions: [[2.5, 2.5]]}", "unknown cell"),
-    ("domain: {map: room.yaml}\nrobots: {positions: [[2.03, 2.03]]}", "occupied (100) cell"),
-])
+@pytest.mark.parametrize(
+    "body,words",
+    [
+        ("domain: {map: nowhere.yaml}", "no such map file"),
+        ("domain: {map: room.yaml, rectangle: [0, 0, 1, 1]}", "rectangle"),
+        ("domain: {map: room.yaml}\nrobots: {positions: [[-3, 0]]}", "outside the map"),
+        ("domain: {map: room.yaml}\nrobots: {positions: [[2.5, 2.5]]}", "unknown cell"),
+        ("domain: {map: room.yaml}\nrobots: {positions: [[2.03, 2.03]]}", "occupied (100) cell"),
+    ],
+)
 def test_bad_map_scenarios_exit_2_with_one_line(tmp_path, body, words, capsys):
     write_map(paper_room(), tmp_path / "room.yaml")
     if "robots" not in body:
@@ -271,12 +313,17 @@ def test_bad_map_scenarios_exit_2_with_one_line(tmp_path, body, words, capsys):
 def test_bad_map_through_the_real_cli(tmp_path):
     (tmp_path / "room.yaml").write_text("image: room.pgm\n")
     (tmp_path / "s.yaml").write_text("domain: {map: room.yaml}\nrobots: {positions: [[1, 1]]}\n")
-    proc = subprocess.run([sys.executable, "-m", "buvc", "run", str(tmp_path / "s.yaml"),
-                           "--quiet"], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "buvc", "run", str(tmp_path / "s.yaml"), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         f"buvc: error: {tmp_path / 's.yaml'}: domain.map: map room.yaml: missing "
-        "key 'resolution' (nav2 map_server requires it) (line 1)"]
+        "key 'resolution' (nav2 map_server requires it) (line 1)"
+    ]
 
 
 def test_robots_in_unconnected_rooms():

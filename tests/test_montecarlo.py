@@ -23,8 +23,10 @@ from buvc.engine import make_engine
 TINY = {
     "name": "tiny",
     "domain": {"rectangle": [0, 0, 2, 2]},
-    "robots": {"defaults": {"radius": 0.15, "uncertainty": 1.0},
-               "positions": [[0.5, 0.5], [1.0, 0.5], [0.5, 1.0], [1.0, 1.0]]},
+    "robots": {
+        "defaults": {"radius": 0.15, "uncertainty": 1.0},
+        "positions": [[0.5, 0.5], [1.0, 0.5], [0.5, 1.0], [1.0, 1.0]],
+    },
     "cells": {"kind": "robust"},
     "grid": {"resolution": 0.2},
     "controller": {"type": "lloyd", "max_speed": 3.0},
@@ -76,8 +78,12 @@ def test_starts_are_free_apart_and_seeded():
 
 def test_no_room_is_a_clear_error():
     corners = [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]
-    sc = buvc.load({"domain": {"rectangle": [0, 0, 1, 1]},
-                    "robots": {"defaults": {"radius": 0.24}, "positions": corners}})
+    sc = buvc.load(
+        {
+            "domain": {"rectangle": [0, 0, 1, 1]},
+            "robots": {"defaults": {"radius": 0.24}, "positions": corners},
+        }
+    )
     with pytest.raises(mc.MonteCarloError, match="no room"):
         mc.random_starts(sc, np.random.default_rng(0))
 
@@ -99,8 +105,18 @@ def test_cli_json_resume_and_errors(tmp_path, capsys):
     path = tmp_path / "tiny.yaml"
     path.write_text(json.dumps(TINY))
     out = tmp_path / "run"
-    args = ["montecarlo", str(path), "--trials", "6", "--out", str(out), "--json", "--quiet",
-            "--workers", "1"]
+    args = [
+        "montecarlo",
+        str(path),
+        "--trials",
+        "6",
+        "--out",
+        str(out),
+        "--json",
+        "--quiet",
+        "--workers",
+        "1",
+    ]
     assert main(args) == 0
     first = json.loads(capsys.readouterr().out)
     assert first["trials"] == 6 and first["contacts"] == 0
@@ -119,8 +135,22 @@ def test_cli_json_resume_and_errors(tmp_path, capsys):
     assert main([*args, "--resume", "--set", "localization.bound=0.1"]) == 2
     assert "cannot resume" in capsys.readouterr().err
     assert main(["montecarlo", str(path), "--trials", "0"]) == 2
-    assert main(["montecarlo", str(path), "--trials", "2", "--scheduler", "nonsense://x",
-                 "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "montecarlo",
+                str(path),
+                "--trials",
+                "2",
+                "--scheduler",
+                "nonsense://x",
+                "--out",
+                str(tmp_path / "x"),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     assert "Dask scheduler" in capsys.readouterr().err
 
 
@@ -156,13 +186,32 @@ def dask_cluster(tmp_path):
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    procs = [subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, cwd=tmp_path,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    worker = [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-              "--no-dashboard", "--local-directory", str(tmp_path)]
-    procs += [subprocess.Popen(worker, env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [*dask, "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            env=env,
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
+    worker = [
+        sys.executable,
+        "-m",
+        "distributed.cli.dask_worker",
+        address,
+        "--nthreads",
+        "1",
+        "--no-dashboard",
+        "--local-directory",
+        str(tmp_path),
+    ]
+    procs += [
+        subprocess.Popen(
+            worker, env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        for _ in range(2)
+    ]
     try:
         from distributed import Client
 

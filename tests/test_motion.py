@@ -21,8 +21,10 @@ def random_world(seed: int) -> Environment:
     """A 5 x 5 square, or a U, with up to four disc obstacles and a triangle."""
     rng = np.random.default_rng(seed)
     base = WORLDS["u"].region if seed % 3 == 0 else Polygon.rectangle(0, 0, 5, 5)
-    obstacles = [Circle(tuple(rng.uniform(0.8, 4.2, 2)), float(rng.uniform(0.1, 0.5)))
-                 for _ in range(int(rng.integers(0, 5)))]
+    obstacles = [
+        Circle(tuple(rng.uniform(0.8, 4.2, 2)), float(rng.uniform(0.1, 0.5)))
+        for _ in range(int(rng.integers(0, 5)))
+    ]
     if seed % 2:
         c = rng.uniform(1.0, 4.0, 2)
         obstacles.append(Polygon(c + rng.uniform(-0.4, 0.4, (3, 2))))
@@ -35,8 +37,13 @@ def _case(seed: int, n: int):
     rng = np.random.default_rng(seed + 1)
     steps = rng.normal(0.0, 0.6, (n, 2))
     steps[rng.uniform(size=n) < 0.1] = 0.0  # some robots stand still
-    cc = convex_cells(team.positions, team.radii, team.uncertainties, env.bounds,
-                      ranges=np.where(rng.uniform(size=n) < 0.5, rng.uniform(0.3, 2.0, n), np.inf))
+    cc = convex_cells(
+        team.positions,
+        team.radii,
+        team.uncertainties,
+        env.bounds,
+        ranges=np.where(rng.uniform(size=n) < 0.5, rng.uniform(0.3, 2.0, n), np.inf),
+    )
     return env, team, steps, cc
 
 
@@ -44,12 +51,26 @@ def _case(seed: int, n: int):
 @given(st.integers(0, 10_000), st.integers(1, 12), st.floats(0.0, 0.05))
 def test_vectorised_step_equals_the_per_robot_step(seed, n, margin):
     env, team, steps, cc = _case(seed, n)
-    out, cut = safe_steps(team.positions, steps, team.radii, env.walls, cc.vertices, cc.counts,
-                          cc.ranges, margin=margin)
+    out, cut = safe_steps(
+        team.positions,
+        steps,
+        team.radii,
+        env.walls,
+        cc.vertices,
+        cc.counts,
+        cc.ranges,
+        margin=margin,
+    )
     for i in range(n):
-        ref, ref_cut = per_robot.safe_step(team.positions[i], steps[i], float(team.radii[i]),
-                                           env, cc.polygon(i), float(cc.ranges[i]),
-                                           margin=margin)
+        ref, ref_cut = per_robot.safe_step(
+            team.positions[i],
+            steps[i],
+            float(team.radii[i]),
+            env,
+            cc.polygon(i),
+            float(cc.ranges[i]),
+            margin=margin,
+        )
         np.testing.assert_allclose(out[i], ref, rtol=0, atol=1e-12, err_msg=f"robot {i}")
         if not np.allclose(ref, steps[i], rtol=0, atol=1e-12):
             assert cut[i] == ref_cut, i
@@ -73,8 +94,9 @@ def test_ray_casts_of_many_robots_equal_one_at_a_time(seed, n, k):
 def test_the_allowed_step_keeps_the_disc_clear_and_inside_its_cell(seed):
     """Independent check with shapely: sample points along each allowed path."""
     env, team, steps, cc = _case(seed, 10)
-    out, _ = safe_steps(team.positions, steps, team.radii, env.walls, cc.vertices, cc.counts,
-                        cc.ranges, margin=1e-9)
+    out, _ = safe_steps(
+        team.positions, steps, team.radii, env.walls, cc.vertices, cc.counts, cc.ranges, margin=1e-9
+    )
     free = env.free_geometry
     for i in range(10):
         p = team.positions[i]
@@ -95,8 +117,9 @@ def test_cell_limits_of_the_range_disc_about_another_centre():
     p = np.array([[0.0, 0.0]])
     step = np.array([[2.0, 0.0]])
     no_cell = np.zeros((1, 0, 2))
-    t = cell_limits(p, step, no_cell, np.zeros(1, np.int64), np.array([1.0]),
-                    centres=np.array([[0.5, 0.0]]))
+    t = cell_limits(
+        p, step, no_cell, np.zeros(1, np.int64), np.array([1.0]), centres=np.array([[0.5, 0.0]])
+    )
     assert t[0] == pytest.approx(0.75)  # stops at x = 1.5, on the disc about (0.5, 0)
 
 

@@ -18,8 +18,12 @@ from buvc.runtime.swarm import serve_world
 from buvc.runtime.world import World
 
 # Three robots, all-to-all, a coarse grid: a few lock-step steps are enough to compare.
-TINY = ["robots.positions=[[1.0, 1.0], [1.6, 1.2], [1.2, 1.8]]", "grid.resolution=0.1",
-        "stop.max_iterations=6", "controller.type=single_integrator"]
+TINY = [
+    "robots.positions=[[1.0, 1.0], [1.6, 1.2], [1.2, 1.8]]",
+    "grid.resolution=0.1",
+    "stop.max_iterations=6",
+    "controller.type=single_integrator",
+]
 
 
 def _swarm(scenario, world_transport, agent_transports) -> buvc.runtime.world.SwarmResult:
@@ -29,17 +33,26 @@ def _swarm(scenario, world_transport, agent_transports) -> buvc.runtime.world.Sw
 
     def agent(i, transport):
         with transport:
-            why[i] = serve(transport, scenario, eng, AgentState.initial(scenario, i),
-                           state_wait=1.5, idle_timeout=60.0)
+            why[i] = serve(
+                transport,
+                scenario,
+                eng,
+                AgentState.initial(scenario, i),
+                state_wait=1.5,
+                idle_timeout=60.0,
+            )
 
-    threads = [threading.Thread(target=agent, args=(i, t), daemon=True)
-               for i, t in enumerate(agent_transports)]
+    threads = [
+        threading.Thread(target=agent, args=(i, t), daemon=True)
+        for i, t in enumerate(agent_transports)
+    ]
     for t in threads:
         t.start()
     world = World(scenario, eng)
     with world_transport:
-        assert serve_world(world, world_transport, agents=len(threads), cmd_timeout=10.0,
-                           startup_timeout=30.0)
+        assert serve_world(
+            world, world_transport, agents=len(threads), cmd_timeout=10.0, startup_timeout=30.0
+        )
     for t in threads:
         t.join(30.0)
     assert why == {i: "kill" for i in range(len(threads))}
@@ -53,11 +66,17 @@ def test_one_agent_loop_runs_the_same_over_the_bus_and_over_dds():
     sc = buvc.load("paper-2", TINY)
     n = sc.robots.n
     bus = InMemoryBus()
-    over_bus = _swarm(sc, bus.endpoint("world", ("control", "pose", "cmd")),
-                      [bus.endpoint(f"agent-{i}") for i in range(n)])
+    over_bus = _swarm(
+        sc,
+        bus.endpoint("world", ("control", "pose", "cmd")),
+        [bus.endpoint(f"agent-{i}") for i in range(n)],
+    )
     domain = pid_domain_id()
-    over_dds = _swarm(sc, DdsTransport(domain, topics=("control", "pose", "cmd")),
-                      [DdsTransport(domain) for _ in range(n)])
+    over_dds = _swarm(
+        sc,
+        DdsTransport(domain, topics=("control", "pose", "cmd")),
+        [DdsTransport(domain) for _ in range(n)],
+    )
     alone = buvc.run(sc)
     assert over_bus.iterations == over_dds.iterations == alone.iterations
     np.testing.assert_array_equal(over_bus.positions, over_dds.positions)
@@ -107,8 +126,10 @@ def test_the_transport_check_names_a_broken_rule():
         check_transport(Echoing(bus.endpoint("a")), bus.endpoint("b"), timeout=1.0)
 
 
-@pytest.mark.parametrize("kind, rc, visibility", [
-    ("voronoi", None, False), ("buvc", 2.0, False), ("buffered", None, True)])
+@pytest.mark.parametrize(
+    "kind, rc, visibility",
+    [("voronoi", None, False), ("buvc", 2.0, False), ("buffered", None, True)],
+)
 def test_both_engines_keep_the_contract_and_mean_the_same(kind, rc, visibility):
     from buvc.cells import convex_cells
     from buvc.engine import check_engine
@@ -122,8 +143,13 @@ def test_both_engines_keep_the_contract_and_mean_the_same(kind, rc, visibility):
     exact = check_engine(make_engine(sc, "exact"), team, cells)
     assert [tuple(x) for x in grid.neighbors] == [tuple(x) for x in exact.neighbors]
     np.testing.assert_array_equal(grid.ranges, exact.ranges)
-    ref = convex_cells(team.positions, cells.effective_radii(team),
-                       cells.effective_uncertainties(team), sc.environment.bounds, rc)
+    ref = convex_cells(
+        team.positions,
+        cells.effective_radii(team),
+        cells.effective_uncertainties(team),
+        sc.environment.bounds,
+        rc,
+    )
     for i in range(team.n):  # the same convex cell, without the range disc, in both
         np.testing.assert_allclose(_area(grid.polygons[i]), _area(ref.polygon(i)), rtol=1e-12)
         np.testing.assert_allclose(_area(exact.polygons[i]), _area(ref.polygon(i)), rtol=1e-9)

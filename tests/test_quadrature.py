@@ -61,8 +61,13 @@ def test_exact_on_reference_triangle_up_to_degree_and_not_beyond(rule, degree):
 
 @settings(max_examples=40, deadline=None)
 @given(
-    st.floats(-3, 3), st.floats(0.1, 4), st.floats(-3, 3), st.floats(0.1, 4),
-    st.floats(0.05, 0.95), st.floats(0.05, 0.95), st.sampled_from(range(len(RULES))),
+    st.floats(-3, 3),
+    st.floats(0.1, 4),
+    st.floats(-3, 3),
+    st.floats(0.1, 4),
+    st.floats(0.05, 0.95),
+    st.floats(0.05, 0.95),
+    st.sampled_from(range(len(RULES))),
 )
 def test_exact_for_monomials_on_any_triangles(x0, w, y0, h, fx, fy, k):
     rule, degree = RULES[k]
@@ -78,7 +83,8 @@ def test_exact_for_monomials_on_any_triangles(x0, w, y0, h, fx, fy, k):
 
 def test_vector_integrand_gives_one_row_per_component():
     out = integrate_triangles(
-        np.concatenate([REFERENCE, REFERENCE + 1.0]), lambda x, y: np.stack([x, y, x * 0 + 1]),
+        np.concatenate([REFERENCE, REFERENCE + 1.0]),
+        lambda x, y: np.stack([x, y, x * 0 + 1]),
         radon7(),
     )
     assert out.shape == (3, 2)

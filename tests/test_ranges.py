@@ -36,8 +36,11 @@ def _brute_cell(team, i, rho):
         t = (1 + (lam[i] - lam[j]) / 2) * (d - r[i] - r[j]) / 2
         base = p[i] + t * u
         w = np.array([-u[1], u[0]])
-        cell = cell.intersection(shapely.Polygon(
-            [base + big * w, base - big * w, base - big * w - big * u, base + big * w - big * u]))
+        cell = cell.intersection(
+            shapely.Polygon(
+                [base + big * w, base - big * w, base - big * w - big * u, base + big * w - big * u]
+            )
+        )
     return cell.intersection(shapely.Point(p[i]).buffer(rho, quad_segs=256))
 
 
@@ -48,12 +51,14 @@ def test_cells_match_the_definition_and_stay_apart(seed):
     rho = cells.ranges(team)
     # The safe default: the team's smallest range, rho_i = min_k r_c,k / 2 - r_i.
     np.testing.assert_allclose(rho, np.maximum(team.communication_ranges.min() / 2 - team.radii, 0))
-    cc = convex_cells(team.positions, team.radii, team.uncertainties, (0, 0, 5, 5),
-                      cells.link_ranges(team), rho)
+    cc = convex_cells(
+        team.positions, team.radii, team.uncertainties, (0, 0, 5, 5), cells.link_ranges(team), rho
+    )
     shapes = []
     for i in range(team.n):
         ours = shapely.Polygon(cc.polygon(i)).intersection(
-            shapely.Point(team.positions[i]).buffer(rho[i], quad_segs=256))
+            shapely.Point(team.positions[i]).buffer(rho[i], quad_segs=256)
+        )
         brute = _brute_cell(team, i, rho[i])
         assert ours.symmetric_difference(brute).area < 1e-6 * max(brute.area, 1e-3), (seed, i)
         shapes.append(brute)
@@ -86,18 +91,25 @@ def test_a_robot_heard_one_way_is_no_neighbour():
 
 
 def test_scenario_key_and_run(tmp_path):
-    sc = buvc.load({
-        "domain": {"rectangle": [0, 0, 5, 5]},
-        "cells": {"kind": "buvc", "communication_range": 2.0},
-        "robots": {"defaults": {"radius": 0.2, "uncertainty": 0.5},
-                   "list": [{"position": [0.4, 1.0], "communication_range": 3.0},
-                            {"position": [1.0, 0.5], "communication_range": 1.2},
-                            {"position": [2.0, 1.0]}, {"position": [2.5, 2.0]},
-                            {"position": [3.0, 0.5], "communication_range": 2.5}]},
-        "grid": {"resolution": 0.02},
-        "controller": {"dt": 0.25},
-        "stop": {"tolerance": 5e-3, "max_iterations": 600},
-    })
+    sc = buvc.load(
+        {
+            "domain": {"rectangle": [0, 0, 5, 5]},
+            "cells": {"kind": "buvc", "communication_range": 2.0},
+            "robots": {
+                "defaults": {"radius": 0.2, "uncertainty": 0.5},
+                "list": [
+                    {"position": [0.4, 1.0], "communication_range": 3.0},
+                    {"position": [1.0, 0.5], "communication_range": 1.2},
+                    {"position": [2.0, 1.0]},
+                    {"position": [2.5, 2.0]},
+                    {"position": [3.0, 0.5], "communication_range": 2.5},
+                ],
+            },
+            "grid": {"resolution": 0.02},
+            "controller": {"dt": 0.25},
+            "stop": {"tolerance": 5e-3, "max_iterations": 600},
+        }
+    )
     # A robot without its own range takes the cells' one.
     np.testing.assert_allclose(sc.cells.link_ranges(sc.robots), [3.0, 1.2, 2.0, 2.0, 2.5])
     np.testing.assert_allclose(sc.cells.ranges(sc.robots), 1.2 / 2 - 0.2)
@@ -105,21 +117,31 @@ def test_scenario_key_and_run(tmp_path):
     assert result.converged
     assert result.pair_gaps.min() >= 0 and result.clearances.min() >= 0
     with pytest.raises(buvc.ScenarioError, match="communication_range"):
-        buvc.load({"domain": {"rectangle": [0, 0, 5, 5]},
-                   "robots": {"list": [{"position": [1, 1], "communication_range": -1}]}})
+        buvc.load(
+            {
+                "domain": {"rectangle": [0, 0, 5, 5]},
+                "robots": {"list": [{"position": [1, 1], "communication_range": -1}]},
+            }
+        )
 
 
 def test_the_distributed_runtime_refuses_per_robot_ranges(tmp_path):
     from buvc.runtime.world import World
 
-    sc = buvc.load({"domain": {"rectangle": [0, 0, 5, 5]}, "grid": {"resolution": 0.1},
-                    "robots": {"defaults": {"communication_range": 2.0},
-                               "positions": [[1, 1], [3, 3]]}})
+    sc = buvc.load(
+        {
+            "domain": {"rectangle": [0, 0, 5, 5]},
+            "grid": {"resolution": 0.1},
+            "robots": {"defaults": {"communication_range": 2.0}, "positions": [[1, 1], [3, 3]]},
+        }
+    )
     with pytest.raises(buvc.ScenarioError, match="per-robot ranges"):
         World(sc)
     path = tmp_path / "ranges.yaml"
-    path.write_text("domain: {rectangle: [0, 0, 5, 5]}\ngrid: {resolution: 0.1}\n"
-                    "robots: {defaults: {communication_range: 2.0}, positions: [[1, 1], [3, 3]]}\n")
+    path.write_text(
+        "domain: {rectangle: [0, 0, 5, 5]}\ngrid: {resolution: 0.1}\n"
+        "robots: {defaults: {communication_range: 2.0}, positions: [[1, 1], [3, 3]]}\n"
+    )
     from buvc.cli import main
 
     assert main(["swarm", str(path), "--local"]) == 2

@@ -28,11 +28,30 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 97)
     bots = [SimulatedBot(ns, pose, domain) for ns, pose in zip("ab", TWO_STARTS, strict=True)]
-    agents = [subprocess.Popen([*BUVC, "agent", str(scenario), "--id", str(i), "--ros", ns,
-                                "--domain", str(domain), "--max-time", "4", "--quiet",
-                                "--namespace", f"buvc_agent_test_{os.getpid()}"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-              for i, ns in enumerate("ab")]
+    agents = [
+        subprocess.Popen(
+            [
+                *BUVC,
+                "agent",
+                str(scenario),
+                "--id",
+                str(i),
+                "--ros",
+                ns,
+                "--domain",
+                str(domain),
+                "--max-time",
+                "4",
+                "--quiet",
+                "--namespace",
+                f"buvc_agent_test_{os.getpid()}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i, ns in enumerate("ab")
+    ]
     try:
         ends = [a.communicate(timeout=60) for a in agents]
     finally:
@@ -53,7 +72,6 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
 def test_agent_on_ros_topics_refuses_secure(capsys):
     from buvc.cli import main
 
-    assert main(["agent", "turtlebot-room", "--id", "0", "--ros", "tb3_0", "--secure",
-                 "keys"]) == 2
+    assert main(["agent", "turtlebot-room", "--id", "0", "--ros", "tb3_0", "--secure", "keys"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("buvc: error: agent: --secure with --ros") and err.count("\n") == 1

@@ -70,17 +70,22 @@ def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
     assert read_pose(amcl, "amcl", (0, 0, 0), 0.4, 5.0) is None
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["ros", "turtlebot-room"], "--robots"),
-    (["ros", "turtlebot-room", "--robots", "a,b"], "2 namespaces"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,9d"], "--robots"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,a"], "repeat"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--rate", "0"], "--rate"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--set", "robots.list[1].heading=7"],
-     "robots.list[1].heading"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--secure", "/nonexistent"], "--secure"),
-    (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["ros", "turtlebot-room"], "--robots"),
+        (["ros", "turtlebot-room", "--robots", "a,b"], "2 namespaces"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,9d"], "--robots"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,a"], "repeat"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--rate", "0"], "--rate"),
+        (
+            ["ros", "turtlebot-room", "--robots", "a,b,c,d", "--set", "robots.list[1].heading=7"],
+            "robots.list[1].heading",
+        ),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--secure", "/nonexistent"], "--secure"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
+    ],
+)
 def test_bad_arguments(argv, words, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -90,8 +95,17 @@ def test_bad_arguments(argv, words, capsys):
 def test_robots_not_heard_is_an_error_and_ends(capsys):
     from buvc.comms.dds import pid_domain_id
 
-    argv = ["ros", "turtlebot-room", "--robots", "a,b,c,d", "--local", "--domain",
-            str(pid_domain_id(os.getpid() + 53)), "--startup-timeout", "0.5"]
+    argv = [
+        "ros",
+        "turtlebot-room",
+        "--robots",
+        "a,b,c,d",
+        "--local",
+        "--domain",
+        str(pid_domain_id(os.getpid() + 53)),
+        "--startup-timeout",
+        "0.5",
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "no pose from a, b, c, d" in err and err.count("\n") == 1
@@ -114,16 +128,50 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     sets = [arg for h in HEADINGS for arg in ("--set", h)]
     domain = pid_domain_id(os.getpid() + 71)
     names = [f"tb3_{os.getpid()}_{i}" for i in range(4)]  # unique even if a domain is shared
-    bots = [turtlebot(ns, domain, tmp_path, "--scenario", "turtlebot-room", "--id", str(i),
-                      *sets, "--seed", str(i), "--max-time", "240")
-            for i, ns in enumerate(names)]
+    bots = [
+        turtlebot(
+            ns,
+            domain,
+            tmp_path,
+            "--scenario",
+            "turtlebot-room",
+            "--id",
+            str(i),
+            *sets,
+            "--seed",
+            str(i),
+            "--max-time",
+            "240",
+        )
+        for i, ns in enumerate(names)
+    ]
     record = tmp_path / "ros.mcap"
     try:
         ros = subprocess.run(
-            [*BUVC, "ros", "turtlebot-room", "--robots", ",".join(names), "--local",
-             "--domain", str(domain), "--max-time", "150", "--json", "--record", str(record),
-             "--out", str(tmp_path / "out"), "--set", "stop.tolerance=0.04", *sets],
-            capture_output=True, text=True, timeout=200)
+            [
+                *BUVC,
+                "ros",
+                "turtlebot-room",
+                "--robots",
+                ",".join(names),
+                "--local",
+                "--domain",
+                str(domain),
+                "--max-time",
+                "150",
+                "--json",
+                "--record",
+                str(record),
+                "--out",
+                str(tmp_path / "out"),
+                "--set",
+                "stop.tolerance=0.04",
+                *sets,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=200,
+        )
         time.sleep(0.3)  # the last zero command reaches the robots' logs
     finally:
         ends = finish(bots)
@@ -139,8 +187,12 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     gap, clear, span = true_safety(trajectories, 0.15, scenario.environment)
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert gap > 0 and clear > 0 and span > 5.0, (
-        gap, clear, [float(scenario.environment.clearance(t[:, 1:3]).min()) - 0.15
-                     for t in trajectories], summary, np.diff(metrics["series"]["time"]).max())
+        gap,
+        clear,
+        [float(scenario.environment.clearance(t[:, 1:3]).min()) - 0.15 for t in trajectories],
+        summary,
+        np.diff(metrics["series"]["time"]).max(),
+    )
     # the robots really went somewhere, and their odometry drifted within the bound the
     # bridge plans with (0.01 m + 5 % of the distance driven)
     final = np.array([t[-1, 1:3] for t in trajectories])
@@ -152,8 +204,9 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     assert metrics["ros"]["held"] == summary["held"]
     with open(record, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        seen = Counter((ch.topic, schema.name) for schema, ch, _, _ in
-                       reader.iter_decoded_messages())
+        seen = Counter(
+            (ch.topic, schema.name) for schema, ch, _, _ in reader.iter_decoded_messages()
+        )
     k = summary["iterations"] + 1
     assert seen[("/map", "nav_msgs/msg/OccupancyGrid")] == 1
     assert seen[("/buvc/cells", "visualization_msgs/msg/MarkerArray")] == k
@@ -176,14 +229,18 @@ def test_amcl_pose_too_uncertain_holds(tmp_path):
 
     scenario = load(str(two_room(tmp_path)), ["robots.positions=[[0.3, 0.3], [2.5, 2.5]]"])
     domain = pid_domain_id(os.getpid() + 113)
-    settings = BridgeSettings(("a", "b"), pose="amcl", max_time=1.0, pose_timeout=30.0,
-                              startup_timeout=20.0)
+    settings = BridgeSettings(
+        ("a", "b"), pose="amcl", max_time=1.0, pose_timeout=30.0, startup_timeout=20.0
+    )
     with RosNode(domain) as robots, RosNode(domain) as terminal:
         for ns, (x, y), sigma in (("a", (0.3, 0.3), 0.01), ("b", (2.5, 2.5), 0.5)):
             # latched (transient local): the bridge gets this one pose when it joins; a
             # faces its centroid (up the diagonal), so it drives rather than turns
-            robots.writer(AMCL_POSE, ns).write(msgs.pose_with_covariance_stamped(
-                time.time(), x, y, math.pi / 4, msgs.covariance(sigma**2, sigma**2, 0.01)))
+            robots.writer(AMCL_POSE, ns).write(
+                msgs.pose_with_covariance_stamped(
+                    time.time(), x, y, math.pi / 4, msgs.covariance(sigma**2, sigma**2, 0.01)
+                )
+            )
         cmds = {ns: robots.reader(CMD_VEL, ns) for ns in "ab"}
         bridge = Bridge(scenario, settings, terminal)
         assert terminal.wait_matched(bridge.cmd_out, timeout=20)
@@ -208,13 +265,33 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     scenario = two_room(tmp_path)
     domain = pid_domain_id(os.getpid() + 89)
     # (domain from the pid: another test run on this machine will not share it)
-    bots = [SimulatedBot(ns, pose, domain, stamped=True, amcl=True)
-            for ns, pose in zip("ab", TWO_STARTS, strict=True)]
+    bots = [
+        SimulatedBot(ns, pose, domain, stamped=True, amcl=True)
+        for ns, pose in zip("ab", TWO_STARTS, strict=True)
+    ]
     ros = subprocess.Popen(
-        [*BUVC, "ros", str(scenario), "--robots", "a,b", "--pose", "amcl", "--stamped",
-         "--local", "--domain", str(domain), "--json", "--pose-timeout", "0.5",
-         "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
+        [
+            *BUVC,
+            "ros",
+            str(scenario),
+            "--robots",
+            "a,b",
+            "--pose",
+            "amcl",
+            "--stamped",
+            "--local",
+            "--domain",
+            str(domain),
+            "--json",
+            "--pose-timeout",
+            "0.5",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         metrics = tmp_path / "out" / "metrics.json"
         with RosNode(domain) as node:  # the terminal is running once it publishes poses

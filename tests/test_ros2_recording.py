@@ -38,8 +38,10 @@ def read_mcap(path):
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         profile = reader.get_header().profile
-        messages = [(ch.topic, schema.name, schema.encoding, ch.message_encoding, dec)
-                    for schema, ch, _, dec in reader.iter_decoded_messages()]
+        messages = [
+            (ch.topic, schema.name, schema.encoding, ch.message_encoding, dec)
+            for schema, ch, _, dec in reader.iter_decoded_messages()
+        ]
         attachments = {a.name: a.data for a in reader.iter_attachments()}
     return messages, attachments, profile
 
@@ -51,15 +53,24 @@ def _check_recording(rec, summary):
     messages, attachments, profile = read_mcap(rec)
     assert profile == "ros2"
     assert {(encoding, message_encoding) for _, _, encoding, message_encoding, _ in messages} == {
-        ("ros2msg", "cdr")}
+        ("ros2msg", "cdr")
+    }
     types = {topic: schema for topic, schema, *_ in messages}
     assert types == {
-        "/map": "nav_msgs/msg/OccupancyGrid", "/buvc/poses": "geometry_msgs/msg/PoseArray",
-        "/buvc/cmd": "buvc_msgs/msg/Command", "/buvc/cells": "visualization_msgs/msg/MarkerArray",
-        "/buvc/metrics": "buvc_msgs/msg/Metrics"}
+        "/map": "nav_msgs/msg/OccupancyGrid",
+        "/buvc/poses": "geometry_msgs/msg/PoseArray",
+        "/buvc/cmd": "buvc_msgs/msg/Command",
+        "/buvc/cells": "visualization_msgs/msg/MarkerArray",
+        "/buvc/metrics": "buvc_msgs/msg/Metrics",
+    }
     counts = Counter(topic for topic, *_ in messages)
-    assert counts == {"/map": 1, "/buvc/poses": k, "/buvc/cmd": 3 * k, "/buvc/cells": k,
-                      "/buvc/metrics": k}
+    assert counts == {
+        "/map": 1,
+        "/buvc/poses": k,
+        "/buvc/cmd": 3 * k,
+        "/buvc/cells": k,
+        "/buvc/metrics": k,
+    }
     by_topic: dict[str, list] = {}
     for topic, _, _, _, msg in messages:
         by_topic.setdefault(topic, []).append(msg)
@@ -78,11 +89,14 @@ def _check_recording(rec, summary):
     assert cells[0].action == 3 and {m.ns for m in cells[1:]} == {"cells", "targets"}
     outline = [m for m in cells if m.ns == "cells" and m.id == 0 and m.action == 0][0]
     assert outline.type == 4 and (outline.points[0].x, outline.points[0].y) == (
-        outline.points[-1].x, outline.points[-1].y)
+        outline.points[-1].x,
+        outline.points[-1].y,
+    )
     last = by_topic["/buvc/metrics"][-1]
     assert last.iteration == k - 1 and np.isclose(last.cost, summary["cost"])
-    assert np.isclose(min(m.min_pair_gap for m in by_topic["/buvc/metrics"]),
-                      summary["min_pair_gap"])
+    assert np.isclose(
+        min(m.min_pair_gap for m in by_topic["/buvc/metrics"]), summary["min_pair_gap"]
+    )
     assert json.loads(attachments["metrics.json"])["summary"]["iterations"] == k - 1
 
 
@@ -100,9 +114,22 @@ def test_swarm_record_decodes_with_the_expected_topics_types_and_counts(tmp_path
     scenario = tmp_path / "small.yaml"
     scenario.write_text(SMALL)
     rec = tmp_path / "swarm.mcap"
-    done = subprocess.run([sys.executable, "-m", "buvc", "swarm", str(scenario), "--local",
-                           "--json", "--record", str(rec)],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "buvc",
+            "swarm",
+            str(scenario),
+            "--local",
+            "--json",
+            "--record",
+            str(rec),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     assert summary["iterations"] == 40  # max_iterations: the whole run is in the file

@@ -24,7 +24,8 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 needs_secure = pytest.mark.skipif(
     not SECURE_PYTHON and not os.environ.get("CI"),
-    reason="BUVC_SECURE_PYTHON (a cyclonedds with the security plugins) is not set")
+    reason="BUVC_SECURE_PYTHON (a cyclonedds with the security plugins) is not set",
+)
 
 
 def test_permissions_bind_each_robot_to_its_namespace():
@@ -60,21 +61,58 @@ def test_secure_terminal_drives_a_secure_turtlebot(tmp_path):
     keys = tmp_path / "keys"
     make_keystore(keys, 1, ros_namespaces=["tb"])
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    domain = pid_domain_id(low=120, high=MAX_SECURE_DOMAIN - 2) + (1 if worker.endswith("1")
-                                                                    else 0)
+    domain = pid_domain_id(low=120, high=MAX_SECURE_DOMAIN - 2) + (1 if worker.endswith("1") else 0)
     python = [SECURE_PYTHON, "-m", "buvc"]
     env = {**os.environ, "PYTHONPATH": SRC}
     secure = ("--secure", str(keys), "--id", "0")
-    bot = turtlebot("tb", domain, tmp_path, "--pose", "0.3,0.3,0.785", *secure,
-                    "--max-time", "90", python=python, env=env)
-    spoof = turtlebot("other", domain, tmp_path, "--pose", "1,1,0", *secure,
-                      "--max-time", "30", python=python, env=env)
+    bot = turtlebot(
+        "tb",
+        domain,
+        tmp_path,
+        "--pose",
+        "0.3,0.3,0.785",
+        *secure,
+        "--max-time",
+        "90",
+        python=python,
+        env=env,
+    )
+    spoof = turtlebot(
+        "other",
+        domain,
+        tmp_path,
+        "--pose",
+        "1,1,0",
+        *secure,
+        "--max-time",
+        "30",
+        python=python,
+        env=env,
+    )
     try:
         ros = subprocess.run(
-            [*python, "ros", str(two_room(tmp_path)), "--set", "robots.positions=[[0.3, 0.3]]",
-             "--robots", "tb", "--secure", str(keys), "--local", "--domain", str(domain),
-             "--max-time", "2", "--json"], capture_output=True, text=True, timeout=120,
-            env=env)
+            [
+                *python,
+                "ros",
+                str(two_room(tmp_path)),
+                "--set",
+                "robots.positions=[[0.3, 0.3]]",
+                "--robots",
+                "tb",
+                "--secure",
+                str(keys),
+                "--local",
+                "--domain",
+                str(domain),
+                "--max-time",
+                "2",
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+        )
         spoofed = spoof.communicate(timeout=60)
     finally:
         finish([bot, spoof])

@@ -77,23 +77,29 @@ def test_odom_frame_is_the_start_pose_rotated():
 
 def test_uncertainty_from_covariance_is_monotone_and_bounded():
     sig = [0.0, 0.01, 0.05, 0.1, 0.5]
-    lam = [frames.uncertainty_from_covariance([s * s] + [0.0] * 6 + [s * s] + [0.0] * 28)
-           for s in sig]
+    lam = [
+        frames.uncertainty_from_covariance([s * s] + [0.0] * 6 + [s * s] + [0.0] * 28) for s in sig
+    ]
     assert lam == sorted(lam) and lam[0] == 0.0 and lam[-1] == 1.0
     assert frames.uncertainty_from_covariance([float("nan")] * 36) == 1.0
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["turtlebot"], "--namespace"),
-    (["turtlebot", "--namespace", "9x"], "namespace"),
-    (["turtlebot", "--namespace", "tb", "--pose", "1,nan"], "--pose"),
-    (["turtlebot", "--namespace", "tb", "--domain", "400"], "--domain"),
-    (["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--id", "4"], "--id 4"),
-    (["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--pose", "1,1"],
-     "--pose and --scenario"),
-    (["turtlebot", "--namespace", "tb", "--set", "stop.tolerance=1"], "--set needs"),
-    (["turtlebot", "--namespace", "tb", "--secure", "/nonexistent"], "--secure"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["turtlebot"], "--namespace"),
+        (["turtlebot", "--namespace", "9x"], "namespace"),
+        (["turtlebot", "--namespace", "tb", "--pose", "1,nan"], "--pose"),
+        (["turtlebot", "--namespace", "tb", "--domain", "400"], "--domain"),
+        (["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--id", "4"], "--id 4"),
+        (
+            ["turtlebot", "--namespace", "tb", "--scenario", "turtlebot-room", "--pose", "1,1"],
+            "--pose and --scenario",
+        ),
+        (["turtlebot", "--namespace", "tb", "--set", "stop.tolerance=1"], "--set needs"),
+        (["turtlebot", "--namespace", "tb", "--secure", "/nonexistent"], "--secure"),
+    ],
+)
 def test_bad_arguments(argv, words, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -104,9 +110,19 @@ def test_start_pose_from_the_scenario():
     from buvc.cli import build_parser
     from buvc.cli.turtlebot import start_pose
 
-    args = build_parser().parse_args(["turtlebot", "--namespace", "tb", "--scenario",
-                                      "turtlebot-room", "--id", "2", "--set",
-                                      "robots.list[2].heading=-1.5"])
+    args = build_parser().parse_args(
+        [
+            "turtlebot",
+            "--namespace",
+            "tb",
+            "--scenario",
+            "turtlebot-room",
+            "--id",
+            "2",
+            "--set",
+            "robots.list[2].heading=-1.5",
+        ]
+    )
     assert start_pose(args) == (0.35, 4.15, -1.5)
 
 
@@ -166,9 +182,12 @@ def _ros_default_reader(node, topic_name):
 
     from buvc.ros2.msgdefs import idl_type
 
-    qos = Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10),
-              Policy.Durability.Volatile,
-              Policy.DataRepresentation(use_cdrv0_representation=True))
+    qos = Qos(
+        Policy.Reliability.Reliable(0),
+        Policy.History.KeepLast(10),
+        Policy.Durability.Volatile,
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
     participant = node.participant
     topic = Topic(participant, topic_name, idl_type("nav_msgs/msg/Odometry"))
     return DataReader(participant, topic, qos=qos)

@@ -25,13 +25,26 @@ from buvc.ros2 import msgdefs  # noqa: E402
 STORES = {"humble": rosbags_typesys.Stores.ROS2_HUMBLE, "jazzy": rosbags_typesys.Stores.ROS2_JAZZY}
 STANDARD = [n for n in msgdefs.definitions() if not n.startswith("buvc_msgs/")]
 PROJECT = [n for n in msgdefs.definitions() if n.startswith("buvc_msgs/")]
-INTS = {"int8": (-128, 127), "uint8": (0, 255), "int16": (-2**15, 2**15 - 1),
-        "uint16": (0, 2**16 - 1), "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1),
-        "int64": (-2**63, 2**63 - 1), "uint64": (0, 2**64 - 1), "byte": (0, 255),
-        "char": (0, 255)}
-NUMPY = {"float32": np.float32, "float64": np.float64, "bool": np.bool_,
-         **{k: getattr(np, k) for k in INTS if k not in ("byte", "char")},
-         "byte": np.uint8, "char": np.uint8}
+INTS = {
+    "int8": (-128, 127),
+    "uint8": (0, 255),
+    "int16": (-(2**15), 2**15 - 1),
+    "uint16": (0, 2**16 - 1),
+    "int32": (-(2**31), 2**31 - 1),
+    "uint32": (0, 2**32 - 1),
+    "int64": (-(2**63), 2**63 - 1),
+    "uint64": (0, 2**64 - 1),
+    "byte": (0, 255),
+    "char": (0, 255),
+}
+NUMPY = {
+    "float32": np.float32,
+    "float64": np.float64,
+    "bool": np.bool_,
+    **{k: getattr(np, k) for k in INTS if k not in ("byte", "char")},
+    "byte": np.uint8,
+    "char": np.uint8,
+}
 
 
 @pytest.fixture(scope="module", params=sorted(STORES))
@@ -54,8 +67,10 @@ def _value(typename: str, rng: np.random.Generator) -> dict:
     """Random field values of ``typename`` as nested dicts and lists."""
     out = {}
     for f in msgdefs.fields(typename):
+
         def one(f=f):
             return _scalar(f.type, rng) if f.primitive else _value(f.type, rng)
+
         if f.size is None:
             out[f.name] = one()
         else:
@@ -80,8 +95,11 @@ def _rosbags(store, typename: str, value: dict):
         if f.primitive and f.size is not None and f.type != "string":
             v = np.array(v, dtype=NUMPY[f.type])
         elif not f.primitive:
-            v = [_rosbags(store, f.type, x) for x in v] if f.size is not None else _rosbags(
-                store, f.type, v)
+            v = (
+                [_rosbags(store, f.type, x) for x in v]
+                if f.size is not None
+                else _rosbags(store, f.type, v)
+            )
         kwargs[f.name] = v
     return store.types[typename](**kwargs)
 
@@ -94,8 +112,11 @@ def _plain(obj):
         return obj.tolist()
     if isinstance(obj, list | tuple):
         return [_plain(x) for x in obj]
-    names = (getattr(obj, "__dataclass_fields__", None) or getattr(obj, "__slots__", None)
-             or getattr(obj, "__dict__", None))
+    names = (
+        getattr(obj, "__dataclass_fields__", None)
+        or getattr(obj, "__slots__", None)
+        or getattr(obj, "__dict__", None)
+    )
     if names is not None:
         return {k: _plain(getattr(obj, k)) for k in names if not k.startswith("_")}
     if isinstance(obj, np.generic):
@@ -141,7 +162,8 @@ def test_ros_bytes_decode_as_ours(store, typename):
     decoded = msgdefs.idl_type(typename).deserialize(encode[typename](value))
     assert _plain(decoded) == value
     decoded = msgdefs.idl_type(typename).deserialize(
-        bytes(store.serialize_cdr(_rosbags(store, typename, value), typename)))
+        bytes(store.serialize_cdr(_rosbags(store, typename, value), typename))
+    )
     assert _plain(decoded) == value
 
 
@@ -157,15 +179,21 @@ def test_our_mcap_schema_decodes_like_ros(store, typename):
 
 def test_dds_type_names_follow_ros():
     assert msgdefs.idl_type("nav_msgs/msg/Odometry").__idl_typename__ == (
-        "nav_msgs::msg::dds_::Odometry_")
+        "nav_msgs::msg::dds_::Odometry_"
+    )
     assert msgdefs.dds_typename("visualization_msgs/msg/MarkerArray") == (
-        "visualization_msgs::msg::dds_::MarkerArray_")
+        "visualization_msgs::msg::dds_::MarkerArray_"
+    )
 
 
 # -- the project's own package buvc_msgs ------------------------------------------------
 
-COMMS = {"buvc_msgs/msg/RobotState": "state", "buvc_msgs/msg/Pose": "pose",
-         "buvc_msgs/msg/Command": "cmd", "buvc_msgs/msg/Control": "control"}
+COMMS = {
+    "buvc_msgs/msg/RobotState": "state",
+    "buvc_msgs/msg/Pose": "pose",
+    "buvc_msgs/msg/Command": "cmd",
+    "buvc_msgs/msg/Control": "control",
+}
 
 
 def test_interface_package_lists_every_message():

@@ -93,8 +93,11 @@ def test_two_hundred_random_starts_stay_safe(world):
         rc = (None, 1.5)[seed % 2]
         sc = _random_scenario(world, seed, kinds[seed % 2], ctrls[seed % 4], rc)
         result = run(sc)
-        _check_safe(result, what=f"unsafe at seed {seed} ({sc.name}, {sc.cells.kind}, "
-                    f"{sc.controller.type}, {sc.obstacle_strategy}, r_c={rc})")
+        _check_safe(
+            result,
+            what=f"unsafe at seed {seed} ({sc.name}, {sc.cells.kind}, "
+            f"{sc.controller.type}, {sc.obstacle_strategy}, r_c={rc})",
+        )
 
 
 @pytest.mark.parametrize("strategy", ["paper", "project"])
@@ -102,9 +105,16 @@ def test_boxed_in_robot_does_not_hang(strategy):
     """A robot exactly as wide as its room cannot move toward its centroid."""
     env = buvc.Environment(buvc.Polygon.rectangle(0, 0, 1, 1))
     team = buvc.Robots.make([[0.5, 0.5]], radius=0.5)
-    sc = Scenario("boxed", env, team, cells=CellSettings(), resolution=0.01,
-                  density=buvc.LinearDensity((1.0, 0.0), 0.0), obstacle_strategy=strategy,
-                  stop=StopSettings(tolerance=1e-6, max_iterations=10_000))
+    sc = Scenario(
+        "boxed",
+        env,
+        team,
+        cells=CellSettings(),
+        resolution=0.01,
+        density=buvc.LinearDensity((1.0, 0.0), 0.0),
+        obstacle_strategy=strategy,
+        stop=StopSettings(tolerance=1e-6, max_iterations=10_000),
+    )
     result = run(sc)
     assert result.iterations < 100
     np.testing.assert_allclose(result.final_positions, [[0.5, 0.5]], atol=1e-9)

@@ -22,8 +22,13 @@ def _case(seed: int, n: int):
     rng = np.random.default_rng(seed + 2)
     # Far goals, so that many cross an obstacle or the U's dent.
     goals = rng.uniform(0.2, 4.8, (n, 2))
-    cc = convex_cells(team.positions, team.radii, team.uncertainties, env.bounds,
-                      ranges=np.where(rng.uniform(size=n) < 0.5, rng.uniform(0.5, 3.0, n), np.inf))
+    cc = convex_cells(
+        team.positions,
+        team.radii,
+        team.uncertainties,
+        env.bounds,
+        ranges=np.where(rng.uniform(size=n) < 0.5, rng.uniform(0.5, 3.0, n), np.inf),
+    )
     return env, team, goals, cc
 
 
@@ -32,8 +37,10 @@ def _case(seed: int, n: int):
 def test_reachability_of_all_robots_equals_one_at_a_time(seed, n):
     env, team, goals, _ = _case(seed, n)
     got = reachable_all(team.positions, goals, team.radii, env)
-    ref = [per_robot.reachable(team.positions[i], goals[i], float(team.radii[i]), env)
-           for i in range(n)]
+    ref = [
+        per_robot.reachable(team.positions[i], goals[i], float(team.radii[i]), env)
+        for i in range(n)
+    ]
     assert got.tolist() == ref
 
 
@@ -43,11 +50,24 @@ def test_project_targets_of_all_robots_equal_one_at_a_time(seed, n):
     env, team, goals, cc = _case(seed, n)
     far = ~reachable_all(team.positions, goals, team.radii, env)
     rows = np.flatnonzero(far)
-    got = project_targets(team.positions[rows], goals[rows], team.radii[rows], env,
-                          cc.vertices[rows], cc.counts[rows], cc.ranges[rows])
+    got = project_targets(
+        team.positions[rows],
+        goals[rows],
+        team.radii[rows],
+        env,
+        cc.vertices[rows],
+        cc.counts[rows],
+        cc.ranges[rows],
+    )
     for k, i in enumerate(rows):
-        ref = per_robot.project_target(team.positions[i], goals[i], float(team.radii[i]), env,
-                                       cc.polygon(i), float(cc.ranges[i]))
+        ref = per_robot.project_target(
+            team.positions[i],
+            goals[i],
+            float(team.radii[i]),
+            env,
+            cc.polygon(i),
+            float(cc.ranges[i]),
+        )
         # Same search, same arithmetic up to rounding: the same point, or (where two
         # directions tie to rounding) one equally close to the goal.
         d_got = np.hypot(*(got[k] - goals[i]))

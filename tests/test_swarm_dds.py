@@ -36,20 +36,23 @@ stop: {tolerance: 0.02, max_iterations: 1500}
 """
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["swarm", "paper-3", "--kill", "x@1"], "kill"),
-    (["swarm", "paper-3", "--kill", "9@1"], "no robot 9"),
-    (["swarm", "paper-3", "--join", "9,9@1"], "free space"),
-    (["swarm", "paper-3", "--drop", "1.5"], "--drop"),
-    (["swarm", "paper-3", "--delay", "0.3:0.1"], "delay"),
-    (["swarm", "paper-3", "--config", "nosuch.xml"], "--config"),
-    (["swarm", "paper-3", "--local", "--domain", "999"], "--domain"),
-    (["swarm", "nosuch-scenario"], "nosuch-scenario"),
-    (["agent", "paper-3"], "--id"),
-    (["agent", "--id", "-1", "paper-3"], "--id"),
-    (["agent", "--id", "0", "paper-3", "--delay", "soon"], "--delay"),
-    (["agent", "--id", "0", "paper-3", "--config", "nosuch.xml"], "nosuch.xml"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["swarm", "paper-3", "--kill", "x@1"], "kill"),
+        (["swarm", "paper-3", "--kill", "9@1"], "no robot 9"),
+        (["swarm", "paper-3", "--join", "9,9@1"], "free space"),
+        (["swarm", "paper-3", "--drop", "1.5"], "--drop"),
+        (["swarm", "paper-3", "--delay", "0.3:0.1"], "delay"),
+        (["swarm", "paper-3", "--config", "nosuch.xml"], "--config"),
+        (["swarm", "paper-3", "--local", "--domain", "999"], "--domain"),
+        (["swarm", "nosuch-scenario"], "nosuch-scenario"),
+        (["agent", "paper-3"], "--id"),
+        (["agent", "--id", "-1", "paper-3"], "--id"),
+        (["agent", "--id", "0", "paper-3", "--delay", "soon"], "--delay"),
+        (["agent", "--id", "0", "paper-3", "--config", "nosuch.xml"], "nosuch.xml"),
+    ],
+)
 def test_bad_arguments_give_one_line_and_status_2(argv, words, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -64,8 +67,11 @@ def test_swarm_out_refuses_an_earlier_run_before_any_process_starts(tmp_path, ca
     afile = tmp_path / "afile"
     afile.write_text("x")
     started = time.monotonic()
-    for target, words in ((out, "already holds metrics.json"), (afile, "is a file"),
-                          (afile / "sub", "is a file")):
+    for target, words in (
+        (out, "already holds metrics.json"),
+        (afile, "is a file"),
+        (afile / "sub", "is a file"),
+    ):
         assert main(["swarm", "paper-3", "--local", "--out", str(target)]) == 2
         err = capsys.readouterr().err
         assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err, err
@@ -93,8 +99,17 @@ def _swarm(tmp_path: Path, *extra: str) -> tuple[list[str], str]:
     scenario = tmp_path / "small.yaml"
     scenario.write_text(SMALL)
     namespace = f"buvc_test_swarm_{os.getpid()}_{time.monotonic_ns() % 10**6}"
-    argv = [sys.executable, "-m", "buvc", "swarm", str(scenario), "--local",
-            "--namespace", namespace, *extra]
+    argv = [
+        sys.executable,
+        "-m",
+        "buvc",
+        "swarm",
+        str(scenario),
+        "--local",
+        "--namespace",
+        namespace,
+        *extra,
+    ]
     return argv, namespace
 
 
@@ -110,8 +125,16 @@ def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
     summary = json.loads(done.stdout)
     assert summary["converged"] and summary["scenario"] == "tb-small"
     assert summary["alive"] == [0, 1, 2, 3] and summary["min_pair_gap"] >= 0
-    for key in ("iterations", "cost", "mean_position_error", "min_obstacle_clearance",
-                "final_positions", "areas", "clipped_steps", "seconds"):
+    for key in (
+        "iterations",
+        "cost",
+        "mean_position_error",
+        "min_obstacle_clearance",
+        "final_positions",
+        "areas",
+        "clipped_steps",
+        "seconds",
+    ):
         assert key in summary
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["summary"]["iterations"] == summary["iterations"]
@@ -124,9 +147,18 @@ def test_total_loss_over_dds_never_touches_and_never_converges(tmp_path):
     # --drop 1.0: no agent hears another; robot 3's agent also crashes at t = 1 s. The
     # team must not move into contact (the wreck counts), must not report "converged",
     # and the summary tells who is alive at the end and what the guard clipped.
-    argv, namespace = _swarm(tmp_path, "--json", "--drop", "1.0", "--kill", "3@1.0",
-                             "--set", "stop.max_iterations=120", "--out",
-                             str(tmp_path / "out"))
+    argv, namespace = _swarm(
+        tmp_path,
+        "--json",
+        "--drop",
+        "1.0",
+        "--kill",
+        "3@1.0",
+        "--set",
+        "stop.max_iterations=120",
+        "--out",
+        str(tmp_path / "out"),
+    )
     done = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     s = json.loads(done.stdout)
@@ -144,8 +176,7 @@ def test_total_loss_over_dds_never_touches_and_never_converges(tmp_path):
 @pytest.mark.dds
 def test_ctrl_c_stops_every_process(tmp_path):
     argv, namespace = _swarm(tmp_path, "--set", "stop.tolerance=1e-9")
-    swarm = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True)
+    swarm = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         sel = selectors.DefaultSelector()
         sel.register(swarm.stderr, selectors.EVENT_READ)

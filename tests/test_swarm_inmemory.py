@@ -68,17 +68,21 @@ def test_paper6_distributed_equals_centralized(paper6):
     sc, eng, central, distributed = paper6
     assert central.converged
     _same_run(central, distributed, sc, eng, atol=0.0)  # bit for bit
-    print(f"\npaper-6 without faults: {distributed.iterations} iterations "
-          f"(centralized {central.iterations}: its mean error was below tolerance, "
-          f"the largest {central.target_errors[-1].max():.4f})")
+    print(
+        f"\npaper-6 without faults: {distributed.iterations} iterations "
+        f"(centralized {central.iterations}: its mean error was below tolerance, "
+        f"the largest {central.target_errors[-1].max():.4f})"
+    )
 
 
 def test_metrics_json_has_the_run_layout(paper6, tmp_path):
     _, _, central, distributed = paper6
     assert isinstance(distributed, buvc.RunResult)
     distributed.save(tmp_path)
-    m = json.loads((tmp_path / "metrics.json").read_text(),
-                   parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    m = json.loads(
+        (tmp_path / "metrics.json").read_text(),
+        parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"),
+    )
     ref = central.metrics()
     assert set(ref) <= set(m) and set(ref["series"]) == set(m["series"])
     assert set(ref["summary"]) <= set(m["summary"])
@@ -94,23 +98,30 @@ def test_loss_and_delay_keep_robots_apart_and_still_converge(paper6):
     assert faulty.converged
     assert np.all(faulty.pair_gaps >= 0), faulty.pair_gaps.min()
     assert np.all(faulty.clearances >= 0)
-    assert faulty.messages["dropped"] > 0.25 * (faulty.messages["dropped"]
-                                                + faulty.messages["delivered"])
+    assert faulty.messages["dropped"] > 0.25 * (
+        faulty.messages["dropped"] + faulty.messages["delivered"]
+    )
     # Every robot (not the mean) within tolerance of its true target takes longer when
     # a third of the states are lost: each small late move shifts a neighbour's target.
     assert faulty.iterations < 3 * clean.iterations
     final = np.abs(faulty.final_positions - clean.final_positions).max()
-    print(f"\npaper-6, 30 % loss, delay 0-3 steps: {faulty.iterations} iterations "
-          f"(no faults: {clean.iterations}); final positions within {final:.3f}")
+    print(
+        f"\npaper-6, 30 % loss, delay 0-3 steps: {faulty.iterations} iterations "
+        f"(no faults: {clean.iterations}); final positions within {final:.3f}"
+    )
 
 
 def _small(n_positions, rc=2.8):
-    return buvc.load({
-        "name": "small", "domain": {"rectangle": [0, 0, 3, 3]},
-        "robots": {"defaults": {"radius": 0.15, "uncertainty": 0.5}, "positions": n_positions},
-        "cells": {"kind": "buvc", "communication_range": rc},  # cell range 1.25
-        "grid": {"resolution": 0.03}, "stop": {"tolerance": 3.0e-3, "max_iterations": 600},
-    })
+    return buvc.load(
+        {
+            "name": "small",
+            "domain": {"rectangle": [0, 0, 3, 3]},
+            "robots": {"defaults": {"radius": 0.15, "uncertainty": 0.5}, "positions": n_positions},
+            "cells": {"kind": "buvc", "communication_range": rc},  # cell range 1.25
+            "grid": {"resolution": 0.03},
+            "stop": {"tolerance": 3.0e-3, "max_iterations": 600},
+        }
+    )
 
 
 def _uncovered(engine, positions, reach):
@@ -140,8 +151,9 @@ def test_survivors_recover_a_crashed_robots_region():
     assert np.all(run.pair_gaps >= 0)
     s = run.summary()
     assert s["alive"] == [1, 2, 3, 4, 5] and s["areas"][0] == 0.0
-    print(f"\ncrash of robot 0 at t = 3 s: {run.iterations} iterations (no crash: "
-          f"{clean.iterations})")
+    print(
+        f"\ncrash of robot 0 at t = 3 s: {run.iterations} iterations (no crash: {clean.iterations})"
+    )
 
 
 @pytest.mark.parametrize("faults", [{}, {"drop": 0.3, "delay": (0, 3)}], ids=["clean", "lossy"])
@@ -163,8 +175,9 @@ def test_a_joiner_among_moving_robots_is_announced_before_it_enters(paper6):
     # it enters, its spot is kept clear.
     sc, eng, _, _ = paper6
     sc = sc.replace(stop=buvc.StopSettings(sc.stop.tolerance, max_iterations=70))
-    run = run_inmemory(sc, drop=0.3, delay=(0, 3), seed=1, kills=[(4, 3.0)],
-                       joins=[((1.0, 2.5), 5.0)], engine=eng)
+    run = run_inmemory(
+        sc, drop=0.3, delay=(0, 3), seed=1, kills=[(4, 3.0)], joins=[((1.0, 2.5), 5.0)], engine=eng
+    )
     assert any("robot 9 joined" in e for e in run.events)
     assert np.all(run.pair_gaps >= 0), run.pair_gaps.min()
     enters = round(5.0 / sc.controller.dt)  # the join's step: announced join_lead before

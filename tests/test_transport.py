@@ -57,8 +57,9 @@ def test_invalid_messages_are_rejected(make):
 
 
 def test_topics_and_names():
-    assert [topic_of(m) for m in (state(0), Pose(0, (0, 0)), Command(0, (0, 0)),
-                                   Control("kill"))] == ["state", "pose", "cmd", "control"]
+    assert [
+        topic_of(m) for m in (state(0), Pose(0, (0, 0)), Command(0, (0, 0)), Control("kill"))
+    ] == ["state", "pose", "cmd", "control"]
     with pytest.raises(TypeError):
         topic_of("hello")
     assert dds_topic_name("cmd") == "rt/buvc/cmd"

@@ -27,8 +27,13 @@ from buvc.runtime.validate import (
     check_state,
 )
 
-LIM = Limits(bounds=(0.0, 0.0, 2.0, 2.0), max_speed=0.5, radii=(0.1, 0.1, 0.2),
-             uncertainties=(0.0, 0.5, 0.5), joiners=1)
+LIM = Limits(
+    bounds=(0.0, 0.0, 2.0, 2.0),
+    max_speed=0.5,
+    radii=(0.1, 0.1, 0.2),
+    uncertainties=(0.0, 0.5, 0.5),
+    joiners=1,
+)
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 ints = st.integers(min_value=-(2**40), max_value=2**40)
@@ -57,15 +62,18 @@ def test_decode_random_bytes_gives_a_message_or_message_error(topic, data):
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from(["state", "pose", "cmd", "control"]), st.data())
 def test_decode_of_a_truncated_or_corrupted_valid_sample_never_raises_otherwise(topic, data):
-    msg = {"state": RobotState(2, (1.0, 1.0), radius=0.2, uncertainty=0.5, seq=4, stamp=1.0),
-           "pose": Pose(1, (0.5, 0.5), 0.3, 1.0, 9),
-           "cmd": Command(0, (1.0, 1.5), (0.1, 0.0), 1.0, 9),
-           "control": Control("kill", 2, 1.0)}[topic]
+    msg = {
+        "state": RobotState(2, (1.0, 1.0), radius=0.2, uncertainty=0.5, seq=4, stamp=1.0),
+        "pose": Pose(1, (0.5, 0.5), 0.3, 1.0, 9),
+        "cmd": Command(0, (1.0, 1.5), (0.1, 0.0), 1.0, 9),
+        "control": Control("kill", 2, 1.0),
+    }[topic]
     raw = bytearray(msg.to_idl().serialize())
     assert decode(topic, bytes(raw)) == msg  # the decoder agrees with the encoder
     cut = data.draw(st.integers(0, len(raw)))
-    flips = data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(0, 255)),
-                               max_size=6))
+    flips = data.draw(
+        st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(0, 255)), max_size=6)
+    )
     for at, byte in flips:
         raw[at] = byte
     try:
@@ -75,8 +83,7 @@ def test_decode_of_a_truncated_or_corrupted_valid_sample_never_raises_otherwise(
 
 
 @settings(max_examples=400, deadline=None)
-@given(i=ints, p=pairs, v=pairs, r=floats, u=floats, seq=ints, stamp=floats,
-       now=st.floats(-10, 10))
+@given(i=ints, p=pairs, v=pairs, r=floats, u=floats, seq=ints, stamp=floats, now=st.floats(-10, 10))
 def test_an_accepted_state_satisfies_every_invariant(i, p, v, r, u, seq, stamp, now):
     msg = _build(RobotState, i, p, v, r, u, seq, stamp)
     if msg is None:
@@ -90,18 +97,25 @@ def test_an_accepted_state_satisfies_every_invariant(i, p, v, r, u, seq, stamp, 
         assert -0.2 <= msg.position[0] <= 2.2 and -0.2 <= msg.position[1] <= 2.2
         assert math.hypot(*msg.velocity) <= 0.75 + 1e-9
         if msg.id < 3:
-            assert (msg.radius, msg.uncertainty) == (LIM.radii[msg.id],
-                                                     LIM.uncertainties[msg.id])
+            assert (msg.radius, msg.uncertainty) == (LIM.radii[msg.id], LIM.uncertainties[msg.id])
         else:
             assert 0.1 <= msg.radius <= 0.2 and 0.0 <= msg.uncertainty <= 0.5
         assert now - LIM.stamp_window <= msg.stamp <= now + LIM.future
 
 
 @settings(max_examples=300, deadline=None)
-@given(kind=st.sampled_from([Pose, Command, Control]), a=ints, b=pairs, c=pairs, d=floats,
-       e=ints, now=st.floats(-5, 5))
+@given(
+    kind=st.sampled_from([Pose, Command, Control]),
+    a=ints,
+    b=pairs,
+    c=pairs,
+    d=floats,
+    e=ints,
+    now=st.floats(-5, 5),
+)
 def test_random_poses_commands_controls_are_accepted_or_rejected_with_a_reason(
-        kind, a, b, c, d, e, now):
+    kind, a, b, c, d, e, now
+):
     if kind is Pose:
         msg = _build(Pose, a, b, d, c[0], e, c)
     elif kind is Command:
@@ -133,9 +147,9 @@ def test_seq_state_changes_only_on_acceptance(events):
 
 def test_seq_rule_wrap_restart_and_silence():
     s = SeqState(((0, 2**32 - 2, 0.0),))
-    assert check_seq(s, 0, 3, 0.1, LIM)[0] is None                 # wraps past 2**32 - 1
+    assert check_seq(s, 0, 3, 0.1, LIM)[0] is None  # wraps past 2**32 - 1
     s = SeqState(((0, 5000, 0.0),))
-    assert check_seq(s, 0, 0, 0.1, LIM)[0] is None                 # counter restarted
+    assert check_seq(s, 0, 0, 0.1, LIM)[0] is None  # counter restarted
     assert check_seq(s, 0, 4000, 0.1, LIM)[0] == "seq_old"
     assert check_seq(s, 0, 4000, 0.1 + LIM.reset_after, LIM)[0] is None  # silent long
     assert check_seq(s, 0, 6201, 0.1, LIM)[0] == "seq_jump"
@@ -162,6 +176,7 @@ def test_the_attacks_of_the_issue_are_rejected_with_their_reason():
 
 # -- the actuator guard ----------------------------------------------------------------
 
+
 def _apart(n, rng):
     pos, radii = [], []
     while len(pos) < n:
@@ -173,8 +188,13 @@ def _apart(n, rng):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(1, 6), st.integers(0, 2**31), st.lists(floats, min_size=16, max_size=16),
-       st.sampled_from([None, 0.5]), st.sampled_from([None, 2.0]))
+@given(
+    st.integers(1, 6),
+    st.integers(0, 2**31),
+    st.lists(floats, min_size=16, max_size=16),
+    st.sampled_from([None, 0.5]),
+    st.sampled_from([None, 2.0]),
+)
 def test_guard_output_is_finite_within_limits_and_never_makes_contact(n, seed, raw, accel, turn):
     rng = np.random.default_rng(seed)
     pos, radii = _apart(n, rng)
@@ -183,8 +203,13 @@ def test_guard_output_is_finite_within_limits_and_never_makes_contact(n, seed, r
     prev = rng.uniform(-0.3, 0.3, (n, 2))
     heads = rng.uniform(-3, 3, n)
     out, why = guard_velocities(vel, pos, radii, lim, previous=prev, headings=heads)
-    assert np.isfinite(out).all() and set(why) <= {"not_finite", "speed", "accel", "turn",
-                                                    "contact"}
+    assert np.isfinite(out).all() and set(why) <= {
+        "not_finite",
+        "speed",
+        "accel",
+        "turn",
+        "contact",
+    }
     assert (np.hypot(*out.T) <= 0.5 + 1e-9).all()
     if accel is not None and not set(why) & {"contact", "speed", "not_finite"}:
         assert (np.hypot(*(out - prev).T) <= accel * 0.1 + 1e-6).all()

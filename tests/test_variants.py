@@ -17,8 +17,7 @@ values = st.lists(st.integers(0, 4) | st.floats(0, 1), min_size=2, max_size=12)
 @settings(max_examples=200, deadline=None)
 @given(data=st.data(), x=values)
 def test_rank_correlation_is_scipys_spearman_bit_for_bit(data, x):
-    y = data.draw(st.lists(st.integers(0, 4) | st.floats(0, 1), min_size=len(x),
-                           max_size=len(x)))
+    y = data.draw(st.lists(st.integers(0, 4) | st.floats(0, 1), min_size=len(x), max_size=len(x)))
     assert np.array_equal(mean_ranks(x), rankdata(x))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scipy warns on constant input

@@ -45,8 +45,13 @@ def grey_std(im: Image.Image) -> float:
 
 def test_plot_cells_writes_a_sized_nonblank_png(tmp_path, result):
     out = tmp_path / "cells.png"
-    fig, art = viz.plot_cells(result.final_partition, result.scenario, out, engine=result.engine,
-                              trajectories=list(result.positions.transpose(1, 0, 2)))
+    fig, art = viz.plot_cells(
+        result.final_partition,
+        result.scenario,
+        out,
+        engine=result.engine,
+        trajectories=list(result.positions.transpose(1, 0, 2)),
+    )
     im = open_image(out)
     assert im.format == "PNG"
     assert im.size == (round(7.6 * 120), round(5.4 * 120))
@@ -88,8 +93,9 @@ def test_obstacle_colour_at_obstacle_centre_with_visibility(tmp_path):
 
 
 def test_invisible_points_are_marked():
-    sc = buvc.config.load("turtlebot-buvc-obstacle",
-                          ["grid.resolution=0.05", "cells.visibility=true"])
+    sc = buvc.config.load(
+        "turtlebot-buvc-obstacle", ["grid.resolution=0.05", "cells.visibility=true"]
+    )
     part = buvc.engine.compute_partition(sc)
     _, art = viz.plot_cells(part, sc)
     hidden = art["invisible_mask"]
@@ -132,13 +138,13 @@ def stop_rule_iteration(result) -> int | None:
 
 
 def test_panel_f_draws_what_the_stop_rule_tests():
-    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05",
-                                                  "stop.tolerance=0.02"]))
+    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05", "stop.tolerance=0.02"]))
     assert r.converged and stop_rule_iteration(r) == r.iterations
     _, axes = viz.plot_run(r, dpi=40)
     [mean] = [ln for ln in axes["f"].lines if "stop rule" in ln.get_label()]
-    np.testing.assert_array_equal(mean.get_ydata(), np.maximum(r.target_errors.mean(axis=1),
-                                                               viz.figure.ERROR_FLOOR))
+    np.testing.assert_array_equal(
+        mean.get_ydata(), np.maximum(r.target_errors.mean(axis=1), viz.figure.ERROR_FLOOR)
+    )
     assert mean.get_ydata()[-1] < r.scenario.stop.tolerance  # the curve ends below the line
     [tol] = [ln for ln in axes["f"].lines if ln.get_label().startswith("tolerance")]
     assert tol.get_ydata()[0] == r.scenario.stop.tolerance
@@ -179,10 +185,15 @@ def test_plot_run_tall_layout_and_chosen_intermediate(tmp_path, result):
 
 
 def test_plot_run_many_robots_draws_gaps():
-    raw = {"domain": {"rectangle": [0, 0, 4, 4]},
-           "robots": {"defaults": {"radius": 0.05},
-                      "positions": [[0.3 + 0.25 * i, 0.3 + 0.2 * (i % 3)] for i in range(14)]},
-           "grid": {"resolution": 0.04}, "stop": {"max_iterations": 3}}
+    raw = {
+        "domain": {"rectangle": [0, 0, 4, 4]},
+        "robots": {
+            "defaults": {"radius": 0.05},
+            "positions": [[0.3 + 0.25 * i, 0.3 + 0.2 * (i % 3)] for i in range(14)],
+        },
+        "grid": {"resolution": 0.04},
+        "stop": {"max_iterations": 3},
+    }
     r = buvc.sim.run(buvc.config.load(raw))
     _, axes = viz.plot_run(r, dpi=40)
     assert len(axes["h"].lines) == 2  # the smallest gap and the zero line
@@ -246,12 +257,26 @@ def test_mp4_with_real_ffmpeg(tmp_path, result):
     out = viz.animate_run(result, tmp_path / "run.mp4", max_frames=5, dpi=40)
     probe = subprocess.run(
         [animation.find_ffmpeg(), "-v", "error", "-i", str(out), "-f", "null", "-"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert probe.returncode == 0, probe.stderr
     decoded = subprocess.run(
-        [animation.find_ffmpeg(), "-v", "error", "-i", str(out), "-f", "rawvideo",
-         "-pix_fmt", "rgb24", "-"], capture_output=True, timeout=60,
+        [
+            animation.find_ffmpeg(),
+            "-v",
+            "error",
+            "-i",
+            str(out),
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-",
+        ],
+        capture_output=True,
+        timeout=60,
     ).stdout
     frames = len(animation.frame_indices(result.iterations, max_frames=5))
     assert len(decoded) == frames * 480 * 320 * 3
@@ -278,8 +303,7 @@ def test_core_and_viz_import_without_matplotlib():
         except BuvcError as exc:
             print("refused:", exc)
     """)
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "refused:" in proc.stdout and "matplotlib" in proc.stdout
 
@@ -293,15 +317,17 @@ def test_plotting_does_not_load_pyplot():
         r.plot(dpi=20)
         print("pyplot" if "matplotlib.pyplot" in sys.modules else "clean")
     """)
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "clean"
 
 
 def test_panel_f_follows_the_paper_stop_rule():
-    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05", "stop.rule=paper",
-                                                  "stop.max_iterations=4"]))
+    r = buvc.sim.run(
+        buvc.config.load(
+            "paper-2", ["grid.resolution=0.05", "stop.rule=paper", "stop.max_iterations=4"]
+        )
+    )
     series, what = r.stop_series()
     np.testing.assert_array_equal(series, r.errors.max(axis=1))  # every robot within tol
     _, axes = viz.plot_run(r, dpi=30)

@@ -68,8 +68,9 @@ class Ctx:
         """
         key = key or None
         for k in (key, *related):
-            if k is not None and any(k == p or k.startswith((p + ".", p + "["))
-                                     for p in self.overridden):
+            if k is not None and any(
+                k == p or k.startswith((p + ".", p + "[")) for p in self.overridden
+            ):
                 return ScenarioError(message, source="<override>", key=key)
         line = self._line(key)
         return ScenarioError(f"{message} (line {line})" if line else message, self.source, key)
@@ -93,13 +94,21 @@ def type_name(value: Any) -> str:
     """A user-facing name of a value's type."""
     if value is None:
         return "null"
-    return {dict: "mapping", list: "list", tuple: "list", str: "string", bool: "boolean",
-            int: "integer", float: "number"}.get(type(value), type(value).__name__)
+    return {
+        dict: "mapping",
+        list: "list",
+        tuple: "list",
+        str: "string",
+        bool: "boolean",
+        int: "integer",
+        float: "number",
+    }.get(type(value), type(value).__name__)
 
 
 def is_number(value: Any) -> bool:
     return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
-        value, bool | np.bool_)
+        value, bool | np.bool_
+    )
 
 
 def _show(value: Any) -> str:
@@ -107,8 +116,16 @@ def _show(value: Any) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def number(ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float | None = None,
-           le: float | None = None, limit: float = MAX_NUMBER) -> float:
+def number(
+    ctx: Ctx,
+    value: Any,
+    key: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    le: float | None = None,
+    limit: float = MAX_NUMBER,
+) -> float:
     """A finite float, optionally bounded (``> gt``, ``>= ge``, ``<= le``).
 
     Magnitudes above ``limit`` are refused too, so that sums and products of a
@@ -129,21 +146,25 @@ def number(ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float
     if ge is not None and not v >= ge:
         raise ctx.error(key, f"must be >= {ge:g}, got {v:g}")
     if le is not None and not v <= le:
-        raise ctx.error(key, f"must be in [{ge:g}, {le:g}], got {v:g}" if ge is not None
-                        else f"must be <= {le:g}, got {v:g}")
+        raise ctx.error(
+            key,
+            f"must be in [{ge:g}, {le:g}], got {v:g}"
+            if ge is not None
+            else f"must be <= {le:g}, got {v:g}",
+        )
     if abs(v) > limit:
         raise ctx.error(key, f"{v:g} is too large (at most {limit:g} in magnitude)")
     return v
 
 
-def length(ctx: Ctx, value: Any, key: str, *, gt: float | None = None,
-           ge: float | None = None) -> float:
+def length(
+    ctx: Ctx, value: Any, key: str, *, gt: float | None = None, ge: float | None = None
+) -> float:
     """A distance (radius, range, spacing): a number of at most :data:`MAX_COORDINATE`."""
     return number(ctx, value, key, gt=gt, ge=ge, limit=MAX_COORDINATE)
 
 
-def integer(ctx: Ctx, value: Any, key: str, *, ge: int | None = None,
-            le: int | None = None) -> int:
+def integer(ctx: Ctx, value: Any, key: str, *, ge: int | None = None, le: int | None = None) -> int:
     """An integer (integral floats such as ``1e3`` accepted), optionally in ``[ge, le]``."""
     if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
         v = int(value)
@@ -173,11 +194,15 @@ def boolean(ctx: Ctx, value: Any, key: str) -> bool:
 def choice(ctx: Ctx, value: Any, key: str, choices: Sequence[str], what: str) -> str:
     """One of ``choices``, suggesting the closest on a typo."""
     if not isinstance(value, str):
-        raise ctx.error(key, f"must be one of {', '.join(choices)}, got {type_name(value)} "
-                             f"{_show(value)}")
+        raise ctx.error(
+            key, f"must be one of {', '.join(choices)}, got {type_name(value)} {_show(value)}"
+        )
     if value not in choices:
-        raise ctx.error(key, f"unknown {what} {value!r}{suggest(value, choices)} (choose one of "
-                             f"{', '.join(choices)})")
+        raise ctx.error(
+            key,
+            f"unknown {what} {value!r}{suggest(value, choices)} (choose one of "
+            f"{', '.join(choices)})",
+        )
     return value
 
 
@@ -185,14 +210,18 @@ def _sub(key: str, k: Any) -> str:
     return f"{key}.{k}" if key else str(k)
 
 
-def mapping(ctx: Ctx, value: Any, key: str, allowed: Sequence[str],
-            required: Sequence[str] = ()) -> dict:
+def mapping(
+    ctx: Ctx, value: Any, key: str, allowed: Sequence[str], required: Sequence[str] = ()
+) -> dict:
     """A mapping whose keys are all in ``allowed`` and include ``required``."""
     if value is None and not required:
         return {}
     if not isinstance(value, Mapping):
-        raise ctx.error(key or None, f"must be a mapping with keys {', '.join(allowed)}, got "
-                                     f"{type_name(value)} {_show(value)}")
+        raise ctx.error(
+            key or None,
+            f"must be a mapping with keys {', '.join(allowed)}, got "
+            f"{type_name(value)} {_show(value)}",
+        )
     for k in value:
         if k not in allowed:
             hint = suggest(k, allowed) or f"; valid keys here: {', '.join(allowed)}"
@@ -229,8 +258,10 @@ def point(ctx: Ctx, value: Any, key: str) -> tuple[float, float]:
         value = value.tolist()
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise ctx.error(key, f"must be a point [x, y], got {type_name(value)} {_show(value)}")
-    return (number(ctx, value[0], f"{key}[0]", limit=MAX_COORDINATE),
-            number(ctx, value[1], f"{key}[1]", limit=MAX_COORDINATE))
+    return (
+        number(ctx, value[0], f"{key}[0]", limit=MAX_COORDINATE),
+        number(ctx, value[1], f"{key}[1]", limit=MAX_COORDINATE),
+    )
 
 
 def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, float]:
@@ -238,13 +269,18 @@ def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, floa
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, list | tuple) or len(value) != 4:
-        raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax], got {type_name(value)} "
-                             f"{_show(value)}")
-    x0, y0, x1, y1 = (number(ctx, v, f"{key}[{i}]", limit=MAX_COORDINATE)
-                      for i, v in enumerate(value))
+        raise ctx.error(
+            key, f"must be [xmin, ymin, xmax, ymax], got {type_name(value)} {_show(value)}"
+        )
+    x0, y0, x1, y1 = (
+        number(ctx, v, f"{key}[{i}]", limit=MAX_COORDINATE) for i, v in enumerate(value)
+    )
     if not (x0 < x1 and y0 < y1):
-        raise ctx.error(key, f"must be [xmin, ymin, xmax, ymax] with xmin < xmax and "
-                             f"ymin < ymax, got {[x0, y0, x1, y1]}")
+        raise ctx.error(
+            key,
+            f"must be [xmin, ymin, xmax, ymax] with xmin < xmax and "
+            f"ymin < ymax, got {[x0, y0, x1, y1]}",
+        )
     return x0, y0, x1, y1
 
 
@@ -310,9 +346,12 @@ def extent(ctx: Ctx, bounds: Sequence[float], key: str) -> None:
     size = min(xmax - xmin, ymax - ymin)
     scale = max(1.0, *(abs(float(b)) for b in bounds))
     if size < MIN_RELATIVE_SIZE * scale:
-        raise ctx.error(key, f"the region ({xmax - xmin:g} x {ymax - ymin:g}) is too small for "
-                             f"coordinates of magnitude {scale:g} (at least {MIN_RELATIVE_SIZE:g} "
-                             "of it)")
+        raise ctx.error(
+            key,
+            f"the region ({xmax - xmin:g} x {ymax - ymin:g}) is too small for "
+            f"coordinates of magnitude {scale:g} (at least {MIN_RELATIVE_SIZE:g} "
+            "of it)",
+        )
 
 
 def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], key: str) -> None:
@@ -330,12 +369,16 @@ def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], 
         values = np.asarray(density(xs[inside], ys[inside]), float)
     top = float(values.max()) if values.size else 0.0
     if not np.all(np.isfinite(values)) or top > MAX_DENSITY:
-        raise ctx.error(key, f"the density is too large on the region (up to {top:g}; at most "
-                             f"{MAX_DENSITY:g})")
+        raise ctx.error(
+            key, f"the density is too large on the region (up to {top:g}; at most {MAX_DENSITY:g})"
+        )
     if top < MIN_DENSITY:
-        raise ctx.error(key, f"the density is zero or underflows on the whole region (at most "
-                             f"{top:g} there, needs {MIN_DENSITY:g}): is its centre far "
-                             "outside the region?")
+        raise ctx.error(
+            key,
+            f"the density is zero or underflows on the whole region (at most "
+            f"{top:g} there, needs {MIN_DENSITY:g}): is its centre far "
+            "outside the region?",
+        )
 
 
 def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
@@ -348,8 +391,9 @@ def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
     argument). The safe default ``rho_i = r_c / 2 - r_i`` always satisfies it;
     the paper's ``r_c / 2`` does only with a small enough step.
     """
-    links = cells.link_ranges(robots) if hasattr(cells, "link_ranges") else \
-        cells.communication_range
+    links = (
+        cells.link_ranges(robots) if hasattr(cells, "link_ranges") else cells.communication_range
+    )
     ranges = cells.ranges(robots)
     if links is None or ranges is None or robots.n < 2:
         return
@@ -367,7 +411,8 @@ def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
         f"each may move min(cell range {float(ranges.max()):g}, max_speed x dt = {step:g}) "
         f"toward the other in one step; use cells.cell_range <= {rc / 2 - r:g} (r_c/2 - r, "
         f"the default) or controller.max_speed <= {(rc / 2 - r) / controller.dt:g}",
-        related=("controller.max_speed", "controller.dt", "controller", "cells"))
+        related=("controller.max_speed", "controller.dt", "controller", "cells"),
+    )
 
 
 def _where(p) -> str:
@@ -399,8 +444,9 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
         problems[i].append("is outside the region")
     edge = shapely.distance(region.boundary, shapely.points(pts))
     for i in np.flatnonzero(inside & (edge < robots.radii - _TOL)).tolist():
-        problems[i].append(f"overlaps the region's boundary (clearance {edge[i]:.4g} < "
-                           f"radius {robots.radii[i]:g})")
+        problems[i].append(
+            f"overlaps the region's boundary (clearance {edge[i]:.4g} < radius {robots.radii[i]:g})"
+        )
     for k, obst in enumerate(env.obstacles):
         if isinstance(obst, Circle):
             gap = np.hypot(xs - obst.center[0], ys - obst.center[1]) - obst.radius
@@ -412,8 +458,9 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
         for i in np.flatnonzero(within).tolist():
             problems[i].append(f"is inside obstacles[{k}]")
         for i in np.flatnonzero(~within & (gap < robots.radii - _TOL)).tolist():
-            problems[i].append(f"overlaps obstacles[{k}] (clearance {gap[i]:.4g} < radius "
-                               f"{robots.radii[i]:g})")
+            problems[i].append(
+                f"overlaps obstacles[{k}] (clearance {gap[i]:.4g} < radius {robots.radii[i]:g})"
+            )
     for i, found in enumerate(problems):
         if found:
             raise ctx.error(keys[i], f"robot {i} at {_where(pts[i])} {found[0]}")
@@ -423,8 +470,10 @@ def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[s
         if dist <= _TOL:
             msg = f"robots {i} and {j} are both at {_where(pts[i])}"
         else:
-            msg = (f"robots {i} and {j} overlap: distance {dist:.4g} < r_{i} + r_{j} = "
-                   f"{robots.radii[i] + robots.radii[j]:.4g}")
+            msg = (
+                f"robots {i} and {j} overlap: distance {dist:.4g} < r_{i} + r_{j} = "
+                f"{robots.radii[i] + robots.radii[j]:.4g}"
+            )
         raise ctx.error(keys[i], f"{msg} (see {keys[j]})", related=(keys[j],))
 
 

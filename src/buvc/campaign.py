@@ -52,19 +52,26 @@ REPORT_ITERATIONS = {"paper-2": 100, "turtlebot-buvc": 400}
 starts; the TurtleBot3 unicycles (0.22 m/s) need about 200-250."""
 
 
-def noise_overrides(model: str, level: float, delta: float = 0.01,
-                    period: int = DRIFT_PERIOD) -> list[str]:
+def noise_overrides(
+    model: str, level: float, delta: float = 0.01, period: int = DRIFT_PERIOD
+) -> list[str]:
     """``--set`` overrides giving ``model`` the noise level ``level`` (module docstring)."""
     level = float(level)
     if model == "uniform":
         return ["localization.model=uniform", f"localization.bound={level:g}"]
     if model == "gaussian":
-        return ["localization.model=gaussian", f"localization.sigma={level / 2:g}",
-                f"localization.delta={delta:g}"]
+        return [
+            "localization.model=gaussian",
+            f"localization.sigma={level / 2:g}",
+            f"localization.delta={delta:g}",
+        ]
     if model == "drift":
-        return ["localization.model=drift", f"localization.bound={level / 2:g}",
-                f"localization.drift={level / 2 / (period - 1):g}",
-                f"localization.period={period}"]
+        return [
+            "localization.model=drift",
+            f"localization.bound={level / 2:g}",
+            f"localization.drift={level / 2 / (period - 1):g}",
+            f"localization.period={period}",
+        ]
     raise ValueError(f"unknown noise model {model!r}; choose one of {', '.join(MODELS)}")
 
 
@@ -89,21 +96,35 @@ class Point:
 
     def overrides(self) -> list[str]:
         """The ``--set`` overrides of this point."""
-        return [f"grid.resolution={self.resolution:g}",
-                f"stop.max_iterations={self.iterations}", f"cells.kind={self.kind}",
-                *noise_overrides(self.model, self.level, self.delta)]
+        return [
+            f"grid.resolution={self.resolution:g}",
+            f"stop.max_iterations={self.iterations}",
+            f"cells.kind={self.kind}",
+            *noise_overrides(self.model, self.level, self.delta),
+        ]
 
     def folder(self) -> str:
         """A folder name for this point's trial rows."""
         return f"{self.kind}-{self.model}-{self.level:g}"
 
 
-def grid(scenarios: Iterable[str], levels: Iterable[float], *, kinds: Sequence[str] = KINDS,
-         models: Sequence[str] = ("uniform",), **settings) -> list[Point]:
+def grid(
+    scenarios: Iterable[str],
+    levels: Iterable[float],
+    *,
+    kinds: Sequence[str] = KINDS,
+    models: Sequence[str] = ("uniform",),
+    **settings,
+) -> list[Point]:
     """Every (scenario, model, kind, level) point, in that order."""
     levels = list(levels)
-    return [Point(s, k, float(lv), m, **settings)
-            for s in scenarios for m in models for k in kinds for lv in levels]
+    return [
+        Point(s, k, float(lv), m, **settings)
+        for s in scenarios
+        for m in models
+        for k in kinds
+        for lv in levels
+    ]
 
 
 def report_points(trials: int = REPORT_TRIALS) -> list[Point]:
@@ -116,12 +137,20 @@ def report_points(trials: int = REPORT_TRIALS) -> list[Point]:
     >>> len(pts), pts[0].scenario, pts[-1].iterations
     (32, 'paper-2', 400)
     """
-    return [p for s in REPORT_SCENARIOS
-            for p in grid([s], REPORT_LEVELS, trials=trials, iterations=REPORT_ITERATIONS[s])]
+    return [
+        p
+        for s in REPORT_SCENARIOS
+        for p in grid([s], REPORT_LEVELS, trials=trials, iterations=REPORT_ITERATIONS[s])
+    ]
 
 
-def run_point(point: Point, *, workers: int | None = 1, scheduler: str | None = None,
-              out: str | Path | None = None) -> dict:
+def run_point(
+    point: Point,
+    *,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+    out: str | Path | None = None,
+) -> dict:
     """Run one point's trials (seeds ``0 .. trials - 1``); its summary as a plain dict.
 
     With ``out``, the rows go to ``out/<scenario>/<kind>-<model>-<level>/`` as
@@ -134,40 +163,51 @@ def run_point(point: Point, *, workers: int | None = 1, scheduler: str | None = 
     sc = load(point.scenario, over)
     store = None
     if out is not None:
-        store = mc.TrialStore(Path(out) / sc.name / point.folder(),
-                              mc.campaign_config(sc, over), resume=True)
-    camp = mc.run_trials(sc, range(point.trials), workers=workers, scheduler=scheduler,
-                         store=store)
+        store = mc.TrialStore(
+            Path(out) / sc.name / point.folder(), mc.campaign_config(sc, over), resume=True
+        )
+    camp = mc.run_trials(sc, range(point.trials), workers=workers, scheduler=scheduler, store=store)
     if store is not None:
         store.close()
     s = camp.summary()
     tol = mc.CONTACT_TOL
     return {
-        **asdict(point), "scenario": sc.name,
-        "trials": s["trials"], "contacts": s["contacts"],
+        **asdict(point),
+        "scenario": sc.name,
+        "trials": s["trials"],
+        "contacts": s["contacts"],
         "pair_contacts": sum(r["min_pair_gap"] < -tol for r in camp.rows),
         "wall_contacts": sum(r["min_clearance"] < -tol for r in camp.rows),
-        "contact_rate": s["contact_rate"], "contact_rate_95": s["contact_rate_95"],
-        "min_pair_gap": s["min_pair_gap"], "min_clearance": s["min_clearance"],
+        "contact_rate": s["contact_rate"],
+        "contact_rate_95": s["contact_rate_95"],
+        "min_pair_gap": s["min_pair_gap"],
+        "min_clearance": s["min_clearance"],
         "coverage_cost": s["coverage_cost"],
         "settle_median": s["settle_iterations"]["median"],
         "max_localization_error": s["max_localization_error"],
-        "seconds": s["seconds"], "ran": s["ran"], "trial_seconds": camp.trial_seconds,
+        "seconds": s["seconds"],
+        "ran": s["ran"],
+        "trial_seconds": camp.trial_seconds,
         "overhead_share": s["overhead_share"],
     }
 
 
 def _level_label(model: str) -> str:
-    return {"uniform": "error <= lambda_i L", "drift": "drift, error <= lambda_i L",
-            "gaussian": "sigma = lambda_i L / 2"}.get(model, model)
+    return {
+        "uniform": "error <= lambda_i L",
+        "drift": "drift, error <= lambda_i L",
+        "gaussian": "sigma = lambda_i L / 2",
+    }.get(model, model)
 
 
 def table(cells: Sequence[dict]) -> str:
     """The campaign as a Markdown table (one line per point)."""
-    lines = ["| scenario | noise model | kind | L | contacts / trials (pair, wall) "
-             "| contact rate [95 % CI] | min true gap | min true clearance | coverage cost "
-             "| settle iterations (median) |",
-             "|---|---|---|---:|---:|---|---:|---:|---:|---:|"]
+    lines = [
+        "| scenario | noise model | kind | L | contacts / trials (pair, wall) "
+        "| contact rate [95 % CI] | min true gap | min true clearance | coverage cost "
+        "| settle iterations (median) |",
+        "|---|---|---|---:|---:|---|---:|---:|---:|---:|",
+    ]
     for c in cells:
         lo, hi = c["contact_rate_95"]
         model = c.get("model", "uniform")
@@ -178,7 +218,8 @@ def table(cells: Sequence[dict]) -> str:
             f"| {c['contacts']} / {c['trials']} ({c.get('pair_contacts', '—')}, "
             f"{c.get('wall_contacts', '—')}) | {c['contact_rate']:.2f} [{lo:.2f}, {hi:.2f}] "
             f"| {c['min_pair_gap']:.3f} | {c['min_clearance']:.3f} | {c['coverage_cost']:.3f} "
-            f"| {c['settle_median']:.0f} |")
+            f"| {c['settle_median']:.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -200,16 +241,23 @@ def price(cells: Sequence[dict]) -> list[dict]:
         base = by.get((s, m, lv, "buvc"))
         if k != "robust" or base is None:
             continue
-        ratio = (robust["coverage_cost"] / base["coverage_cost"]
-                 if base["coverage_cost"] else None)
-        out.append({"scenario": s, "model": m, "level": lv, "cost_ratio": ratio,
-                    "settle_buvc": base["settle_median"],
-                    "settle_robust": robust["settle_median"]})
+        ratio = robust["coverage_cost"] / base["coverage_cost"] if base["coverage_cost"] else None
+        out.append(
+            {
+                "scenario": s,
+                "model": m,
+                "level": lv,
+                "cost_ratio": ratio,
+                "settle_buvc": base["settle_median"],
+                "settle_robust": robust["settle_median"],
+            }
+        )
     return out
 
 
-def save(folder: str | Path, cells: Sequence[dict], settings: dict, *,
-         figure: bool = True) -> list[str]:
+def save(
+    folder: str | Path, cells: Sequence[dict], settings: dict, *, figure: bool = True
+) -> list[str]:
     """Write ``campaign.json``, ``campaign.md`` and (``figure``) ``campaign.png``
     (one ``campaign-<model>.png`` per model when there are several models and
     scenarios); each file atomically. Returns the names of the figures written."""
@@ -217,8 +265,9 @@ def save(folder: str | Path, cells: Sequence[dict], settings: dict, *,
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    write_text(folder / "campaign.json",
-               json.dumps({"settings": settings, "cells": list(cells)}, indent=1))
+    write_text(
+        folder / "campaign.json", json.dumps({"settings": settings, "cells": list(cells)}, indent=1)
+    )
     write_text(folder / "campaign.md", table(cells))
     if not figure or not cells:
         return []
@@ -227,14 +276,29 @@ def save(folder: str | Path, cells: Sequence[dict], settings: dict, *,
     models = list(dict.fromkeys(c.get("model", "uniform") for c in cells))
     scenarios = set(c["scenario"] for c in cells)
     # One scenario: its models side by side; several: one figure per model.
-    groups = ({"campaign.png": list(cells)} if len(models) == 1 or len(scenarios) == 1 else
-              {f"campaign-{m}.png": [c for c in cells if c.get("model", "uniform") == m]
-               for m in models})
+    groups = (
+        {"campaign.png": list(cells)}
+        if len(models) == 1 or len(scenarios) == 1
+        else {
+            f"campaign-{m}.png": [c for c in cells if c.get("model", "uniform") == m]
+            for m in models
+        }
+    )
     for name, group in groups.items():
         with atomic_path(folder / name) as tmp:
             plot_campaign(group, tmp)
     return list(groups)
 
 
-__all__ = ["KINDS", "MODELS", "Point", "grid", "noise_overrides", "price", "report_points",
-           "run_point", "save", "table"]
+__all__ = [
+    "KINDS",
+    "MODELS",
+    "Point",
+    "grid",
+    "noise_overrides",
+    "price",
+    "report_points",
+    "run_point",
+    "save",
+    "table",
+]

@@ -210,8 +210,9 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     table = np.asarray(table, dtype=np.int64).reshape(len(who), -1)
     if not table.shape[1]:
         return vertices, counts, sources
-    return kernels.chosen().clip_cells(positions, radii, lambdas, who, table, vertices, counts,
-                                       sources)
+    return kernels.chosen().clip_cells(
+        positions, radii, lambdas, who, table, vertices, counts, sources
+    )
 
 
 def clip_columns(positions, radii, lambdas, who, table, vertices, counts, sources):
@@ -230,8 +231,11 @@ def box_cells(bounds, m: int):
     """``m`` copies of the region's bounding box as padded polygons ``(v, counts, sources)``."""
     xmin, ymin, xmax, ymax = bounds
     box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
-    return np.tile(box, (m, 1, 1)), np.full(m, 4, dtype=np.int64), np.full((m, 4), BOX,
-                                                                            dtype=np.int64)
+    return (
+        np.tile(box, (m, 1, 1)),
+        np.full(m, 4, dtype=np.int64),
+        np.full((m, 4), BOX, dtype=np.int64),
+    )
 
 
 class CellPolygons(Sequence):
@@ -330,7 +334,8 @@ def convex_cells(
         nb, exhaustive, from_delaunay = np.asarray(delaunay, dtype=np.int64), False, True
     else:
         nb, exhaustive, from_delaunay = _initial_neighbours(
-            positions, who, tree, link if uneven else rc, kernels.chosen().all_pairs)
+            positions, who, tree, link if uneven else rc, kernels.chosen().all_pairs
+        )
     table = nb if from_delaunay and every and link is None else None
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
@@ -352,8 +357,9 @@ def convex_cells(
     used = np.concatenate([who[todo, None], nb[todo]], axis=1)
     index = loops.neighbour_index(positions, tree) if len(todo) else None
     while len(todo):
-        table = loops.cut_candidates(cc, todo, positions, radii, lambdas, who, used, sigma,
-                                     r_max, rc, index)
+        table = loops.cut_candidates(
+            cc, todo, positions, radii, lambdas, who, used, sigma, r_max, rc, index
+        )
         keep = table[:, 0] >= 0
         todo, table, used = todo[keep], table[keep], used[keep]
         if not len(todo):
@@ -373,8 +379,9 @@ def _heard(table, positions, rows, link):
     return np.where((table >= 0) & (d <= np.minimum(link[rows][:, None], link[j])), table, -1)
 
 
-def _initial_neighbours(positions, who, tree, rc, all_pairs: int = 0
-                        ) -> tuple[np.ndarray, bool, bool]:
+def _initial_neighbours(
+    positions, who, tree, rc, all_pairs: int = 0
+) -> tuple[np.ndarray, bool, bool]:
     """A first neighbour table for robots ``who``: their Delaunay neighbours.
 
     For plain Voronoi cells these are exactly the robots that bound a cell;
@@ -391,8 +398,13 @@ def _initial_neighbours(positions, who, tree, rc, all_pairs: int = 0
     exhaustive, delaunay = False, True
     if n <= all_pairs:
         col = np.arange(n)
-        return _nearest_first(positions, who, np.where(col[None, :] == who[:, None], -1,
-                                                       col[None, :]), rc), True, False
+        return (
+            _nearest_first(
+                positions, who, np.where(col[None, :] == who[:, None], -1, col[None, :]), rc
+            ),
+            True,
+            False,
+        )
     from .certificate import kd_tree, spatial  # it builds on this module
 
     scipy_spatial = spatial()
@@ -432,8 +444,16 @@ def _nearest_first(positions, who, nb, rc) -> np.ndarray:
 
 def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
     """Clip the cells ``rows`` further by the neighbours in ``table``."""
-    v, c, s = clip_cells(positions, radii, lambdas, who[rows], table, cc.vertices[rows],
-                         cc.counts[rows], cc.sources[rows])
+    v, c, s = clip_cells(
+        positions,
+        radii,
+        lambdas,
+        who[rows],
+        table,
+        cc.vertices[rows],
+        cc.counts[rows],
+        cc.sources[rows],
+    )
     return _merge(cc, rows, v, c, s)
 
 

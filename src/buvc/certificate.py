@@ -18,8 +18,9 @@ if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
 
-def intruders(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, tree,
-              batch: int = 8):
+def intruders(
+    cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, tree, batch: int = 8
+):
     """For each cell in ``rows``, up to ``batch`` unused robots that cut it.
 
     Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
@@ -53,8 +54,9 @@ def intruders(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, 
     full = np.flatnonzero(inside[..., -1].reshape(-1))
     if len(full):
         extra = tree.query_ball_point(centre.reshape(-1, 2)[full], radius.reshape(-1)[full])
-        more = [np.asarray(e, dtype=np.int64) + (f // nv) * n for f, e in zip(full, extra,
-                                                                            strict=True)]
+        more = [
+            np.asarray(e, dtype=np.int64) + (f // nv) * n for f, e in zip(full, extra, strict=True)
+        ]
         codes = np.concatenate([codes, *more])
     u = np.unique(codes)
     u = u[~np.isin(u, (np.arange(m)[:, None] * n + used)[used >= 0])]

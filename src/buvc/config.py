@@ -54,9 +54,22 @@ from .scenario import (
     StopSettings,
 )
 
-TOP_KEYS = ("name", "description", "seed", "domain", "obstacles", "density", "robots",
-            "cells", "grid", "controller", "obstacle_strategy", "obstacle_step", "stop",
-            "localization")
+TOP_KEYS = (
+    "name",
+    "description",
+    "seed",
+    "domain",
+    "obstacles",
+    "density",
+    "robots",
+    "cells",
+    "grid",
+    "controller",
+    "obstacle_strategy",
+    "obstacle_step",
+    "stop",
+    "localization",
+)
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 MAX_ITERATIONS = 10**8
@@ -83,8 +96,9 @@ def builtin_path(name: str) -> Path:
         If there is no built-in scenario of that name.
     """
     if name not in builtin_names():
-        raise ScenarioError(f"unknown built-in scenario {name!r}"
-                            f"{ck.suggest(name, builtin_names())}", key=None)
+        raise ScenarioError(
+            f"unknown built-in scenario {name!r}{ck.suggest(name, builtin_names())}", key=None
+        )
     return Path(str(_scenario_dir() / f"{name}.yaml"))
 
 
@@ -100,16 +114,19 @@ def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
         base = Path(base_dir) if base_dir is not None else Path.cwd()
         return copy.deepcopy(dict(source)), ck.Ctx(base_dir=base), "scenario"
     if not isinstance(source, str | Path):
-        raise ScenarioError(f"a scenario is a file path, a built-in name or a dict, "
-                            f"not {type(source).__name__}")
+        raise ScenarioError(
+            f"a scenario is a file path, a built-in name or a dict, not {type(source).__name__}"
+        )
     path, name, label = Path(source), Path(source).stem, str(source)
     if not path.exists() and isinstance(source, str) and source in builtin_names():
         path, name, label = builtin_path(source), source, source
     elif not path.exists():
         hint = ""
         if isinstance(source, str) and path.suffix not in (".yaml", ".yml") and "/" not in source:
-            hint = (ck.suggest(source, builtin_names())
-                    or "; `buvc scenarios` lists the built-in scenarios")
+            hint = (
+                ck.suggest(source, builtin_names())
+                or "; `buvc scenarios` lists the built-in scenarios"
+            )
             raise ScenarioError(f"no such file or built-in scenario{hint}", source=label)
         raise ScenarioError("no such file", source=label)
     elif path.is_dir():
@@ -122,8 +139,11 @@ def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
     if raw is None:
         raise ScenarioError("the scenario file is empty", source=label)
     if not isinstance(raw, dict):
-        raise ScenarioError("a scenario file must be a mapping of keys (domain, robots, ...), "
-                            f"not a {ck.type_name(raw)}", source=label)
+        raise ScenarioError(
+            "a scenario file must be a mapping of keys (domain, robots, ...), "
+            f"not a {ck.type_name(raw)}",
+            source=label,
+        )
     ctx = ck.Ctx(source=label, base_dir=path.resolve().parent, lines=lines, path=str(path))
     return raw, ctx, name
 
@@ -131,8 +151,12 @@ def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
 # --------------------------------------------------------------------------- loading
 
 
-def load(source: str | Path | Mapping, overrides: list[str] | Mapping | None = None, *,
-         base_dir: str | Path | None = None) -> Scenario:
+def load(
+    source: str | Path | Mapping,
+    overrides: list[str] | Mapping | None = None,
+    *,
+    base_dir: str | Path | None = None,
+) -> Scenario:
     """Load and validate a scenario.
 
     Parameters
@@ -175,8 +199,7 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
         resolution = ck.length(ctx, grid["resolution"], "grid.resolution", gt=0)
     check_resolution(resolution, env, ctx=ctx)
     density = _density(ctx, raw.get("density"), env.bounds)
-    ck.density_scale(ctx, density, region.to_shapely(), _density_probes(density, region),
-                     "density")
+    ck.density_scale(ctx, density, region.to_shapely(), _density_probes(density, region), "density")
     cells = _cells(ctx, raw.get("cells", {}))
     controller = _controller(ctx, raw.get("controller", {}))
     ck.check_reach(ctx, cells, controller, robots)
@@ -189,10 +212,18 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
         cells=cells,
         resolution=resolution,
         controller=controller,
-        obstacle_strategy=ck.choice(ctx, raw.get("obstacle_strategy", "project"),
-                                    "obstacle_strategy", OBSTACLE_STRATEGIES, "strategy"),
-        obstacle_step=(None if raw.get("obstacle_step") is None else
-                       ck.length(ctx, raw["obstacle_step"], "obstacle_step", gt=0)),
+        obstacle_strategy=ck.choice(
+            ctx,
+            raw.get("obstacle_strategy", "project"),
+            "obstacle_strategy",
+            OBSTACLE_STRATEGIES,
+            "strategy",
+        ),
+        obstacle_step=(
+            None
+            if raw.get("obstacle_step") is None
+            else ck.length(ctx, raw["obstacle_step"], "obstacle_step", gt=0)
+        ),
         stop=_stop(ctx, raw.get("stop", {})),
         localization=_localization(ctx, raw.get("localization", {})),
         seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0, le=ck.MAX_SEED),
@@ -200,20 +231,30 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     )
 
 
-def check_resolution(resolution: float, environment: Environment, *, ctx: ck.Ctx | None = None,
-                     key: str = "grid.resolution") -> float:
+def check_resolution(
+    resolution: float,
+    environment: Environment,
+    *,
+    ctx: ck.Ctx | None = None,
+    key: str = "grid.resolution",
+) -> float:
     """Check a grid spacing is positive, finite and gives a grid of sensible size."""
     ctx = ctx or ck.Ctx()
     h = ck.length(ctx, resolution, key, gt=0)
     xmin, ymin, xmax, ymax = environment.bounds
     if h >= environment.size:
-        raise ctx.error(key, f"resolution {h:g} is not smaller than the region "
-                             f"({xmax - xmin:g} x {ymax - ymin:g})")
+        raise ctx.error(
+            key,
+            f"resolution {h:g} is not smaller than the region ({xmax - xmin:g} x {ymax - ymin:g})",
+        )
     points = float(np.ceil((xmax - xmin) / h)) * float(np.ceil((ymax - ymin) / h))  # may be inf
     if points > ck.MAX_GRID_POINTS:
-        raise ctx.error(key, f"resolution {h:g} gives {points:.3g} grid points over the "
-                             f"{xmax - xmin:g} x {ymax - ymin:g} region; at most "
-                             f"{ck.MAX_GRID_POINTS:.0e} are allowed")
+        raise ctx.error(
+            key,
+            f"resolution {h:g} gives {points:.3g} grid points over the "
+            f"{xmax - xmin:g} x {ymax - ymin:g} region; at most "
+            f"{ck.MAX_GRID_POINTS:.0e} are allowed",
+        )
     return h
 
 
@@ -257,8 +298,10 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
         shape: Circle | Polygon
         if kind == "circle":
             c = ck.mapping(ctx, d[kind], key, ("center", "radius"), required=("center", "radius"))
-            shape = Circle(ck.point(ctx, c["center"], f"{key}.center"),
-                           ck.length(ctx, c["radius"], f"{key}.radius", gt=0))
+            shape = Circle(
+                ck.point(ctx, c["center"], f"{key}.center"),
+                ck.length(ctx, c["radius"], f"{key}.radius", gt=0),
+            )
         elif kind == "rectangle":
             shape = Polygon.rectangle(*ck.rectangle(ctx, d[kind], key))
         else:
@@ -281,25 +324,31 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
         return ConstantDensity(ck.number(ctx, v, key, gt=0))
     if kind == "gaussian":
         g = ck.mapping(ctx, v, key, ("center", "a", "b", "delta"), required=("center",))
-        a, b, delta = (ck.number(ctx, g.get(k, 1.0), f"{key}.{k}", gt=0)
-                       for k in ("a", "b", "delta"))
+        a, b, delta = (
+            ck.number(ctx, g.get(k, 1.0), f"{key}.{k}", gt=0) for k in ("a", "b", "delta")
+        )
         return GaussianDensity(ck.point(ctx, g["center"], f"{key}.center"), a, b, delta)
     if kind == "mixture":
         comps = []
         for i, c in enumerate(ck.sequence(ctx, v, key, nonempty=True)):
             k = f"{key}[{i}]"
             c = ck.mapping(ctx, c, k, ("center", "sigma", "weight"), required=("center", "sigma"))
-            comps.append(MixtureComponent(ck.point(ctx, c["center"], f"{k}.center"),
-                                          ck.number(ctx, c["sigma"], f"{k}.sigma", gt=0),
-                                          ck.number(ctx, c.get("weight", 1.0), f"{k}.weight",
-                                                    ge=0)))
+            comps.append(
+                MixtureComponent(
+                    ck.point(ctx, c["center"], f"{k}.center"),
+                    ck.number(ctx, c["sigma"], f"{k}.sigma", gt=0),
+                    ck.number(ctx, c.get("weight", 1.0), f"{k}.weight", ge=0),
+                )
+            )
         if not any(c.weight > 0 for c in comps):
             raise ctx.error(key, "every component has weight 0: the density is zero everywhere")
         return MixtureDensity(tuple(comps))
     if kind == "linear":
         g = ck.mapping(ctx, v, key, ("gradient", "offset"))
-        rho = LinearDensity(ck.point(ctx, g.get("gradient", [0.0, 0.0]), f"{key}.gradient"),
-                            ck.number(ctx, g.get("offset", 1.0), f"{key}.offset"))
+        rho = LinearDensity(
+            ck.point(ctx, g.get("gradient", [0.0, 0.0]), f"{key}.gradient"),
+            ck.number(ctx, g.get("offset", 1.0), f"{key}.offset"),
+        )
         xmin, ymin, xmax, ymax = bounds
         if np.max(rho(np.array([xmin, xmax, xmin, xmax]), np.array([ymin, ymin, ymax, ymax]))) <= 0:
             raise ctx.error(key, "the linear density is zero on the whole region")
@@ -311,9 +360,13 @@ def _density_probes(density: Density, region: Polygon) -> list[tuple[float, floa
     """Points of the region closest to each Gaussian centre (where the density peaks)."""
     import shapely.ops
 
-    centres = ([density.center] if isinstance(density, GaussianDensity) else
-               [c.center for c in density.components] if isinstance(density, MixtureDensity)
-               else [])
+    centres = (
+        [density.center]
+        if isinstance(density, GaussianDensity)
+        else [c.center for c in density.components]
+        if isinstance(density, MixtureDensity)
+        else []
+    )
     geom = region.to_shapely()
     out = []
     for c in centres:
@@ -324,11 +377,16 @@ def _density_probes(density: Density, region: Polygon) -> list[tuple[float, floa
 
 def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
-    defaults = ck.mapping(ctx, d.get("defaults", {}), "robots.defaults",
-                          ("radius", "uncertainty", "communication_range", "heading"))
+    defaults = ck.mapping(
+        ctx,
+        d.get("defaults", {}),
+        "robots.defaults",
+        ("radius", "uncertainty", "communication_range", "heading"),
+    )
     r0 = ck.length(ctx, defaults.get("radius", 0.0), "robots.defaults.radius", ge=0)
-    lam0 = ck.number(ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty",
-                     ge=0, le=1)
+    lam0 = ck.number(
+        ctx, defaults.get("uncertainty", 0.0), "robots.defaults.uncertainty", ge=0, le=1
+    )
     rc0 = _range(ctx, defaults.get("communication_range"), "robots.defaults.communication_range")
     h0 = _heading(ctx, defaults.get("heading"), "robots.defaults.heading")
     kind = ck.exactly_one(ctx, d, "robots", ("positions", "list"))
@@ -339,13 +397,22 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     if kind == "positions":
         pos = [ck.point(ctx, p, k) for p, k in zip(items, keys, strict=True)]
         team = Robots.make(pos, r0, lam0)
-        return Robots(team.positions, team.radii, team.uncertainties,
-                      None if rc0 is None else np.full(team.n, rc0),
-                      None if h0 is None else np.full(team.n, h0)), keys
+        return Robots(
+            team.positions,
+            team.radii,
+            team.uncertainties,
+            None if rc0 is None else np.full(team.n, rc0),
+            None if h0 is None else np.full(team.n, h0),
+        ), keys
     pos, radii, lams, rcs, hs = [], [], [], [], []
     for item, k in zip(items, keys, strict=True):
-        m = ck.mapping(ctx, item, k, ("position", "radius", "uncertainty", "communication_range",
-                                      "heading"), required=("position",))
+        m = ck.mapping(
+            ctx,
+            item,
+            k,
+            ("position", "radius", "uncertainty", "communication_range", "heading"),
+            required=("position",),
+        )
         pos.append(ck.point(ctx, m["position"], f"{k}.position"))
         radii.append(ck.length(ctx, m.get("radius", r0), f"{k}.radius", ge=0))
         lams.append(ck.number(ctx, m.get("uncertainty", lam0), f"{k}.uncertainty", ge=0, le=1))
@@ -385,16 +452,24 @@ def _cells(ctx: ck.Ctx, raw) -> CellSettings:
     return CellSettings(**kw)
 
 
-_CONTROLLER_BOUNDS = {"kp": {"gt": 0}, "kd": {"ge": 0}, "k": {"gt": 0}, "dt": {"gt": 0},
-                      "max_speed": {"gt": 0}, "max_accel": {"gt": 0}, "max_turn_rate": {"gt": 0}}
+_CONTROLLER_BOUNDS = {
+    "kp": {"gt": 0},
+    "kd": {"ge": 0},
+    "k": {"gt": 0},
+    "dt": {"gt": 0},
+    "max_speed": {"gt": 0},
+    "max_accel": {"gt": 0},
+    "max_turn_rate": {"gt": 0},
+}
 
 
 def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     d = ck.mapping(ctx, raw, "controller", ("type", *_CONTROLLER_BOUNDS))
     kw: dict[str, Any] = {}
     if "type" in d:
-        kw["type"] = ck.choice(ctx, d["type"], "controller.type", CONTROLLER_TYPES,
-                               "controller type")
+        kw["type"] = ck.choice(
+            ctx, d["type"], "controller.type", CONTROLLER_TYPES, "controller type"
+        )
     for k, bound in _CONTROLLER_BOUNDS.items():
         if k in d and not (k == "max_accel" and d[k] is None):
             kw[k] = ck.number(ctx, d[k], f"controller.{k}", **bound)
@@ -409,8 +484,9 @@ def _stop(ctx: ck.Ctx, raw) -> StopSettings:
     if "tolerance" in d:
         kw["tolerance"] = ck.number(ctx, d["tolerance"], "stop.tolerance", gt=0)
     if "max_iterations" in d:
-        kw["max_iterations"] = ck.integer(ctx, d["max_iterations"], "stop.max_iterations", ge=1,
-                                          le=MAX_ITERATIONS)
+        kw["max_iterations"] = ck.integer(
+            ctx, d["max_iterations"], "stop.max_iterations", ge=1, le=MAX_ITERATIONS
+        )
     return StopSettings(**kw)
 
 
@@ -419,8 +495,9 @@ def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
     d = ck.mapping(ctx, raw, "localization", keys)
     kw: dict[str, Any] = {}
     if "model" in d:
-        kw["model"] = ck.choice(ctx, d["model"], "localization.model", LOCALIZATION_MODELS,
-                                "localization model")
+        kw["model"] = ck.choice(
+            ctx, d["model"], "localization.model", LOCALIZATION_MODELS, "localization model"
+        )
     for k in ("bound", "sigma", "drift"):
         if k in d:
             kw[k] = ck.number(ctx, d[k], f"localization.{k}", ge=0)
@@ -429,12 +506,21 @@ def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
     if "period" in d:
         kw["period"] = ck.integer(ctx, d["period"], "localization.period", ge=1)
     if "scale_by_uncertainty" in d:
-        kw["scale_by_uncertainty"] = ck.boolean(ctx, d["scale_by_uncertainty"],
-                                                "localization.scale_by_uncertainty")
+        kw["scale_by_uncertainty"] = ck.boolean(
+            ctx, d["scale_by_uncertainty"], "localization.scale_by_uncertainty"
+        )
     if d.get("seed") is not None:
         kw["seed"] = ck.integer(ctx, d["seed"], "localization.seed", ge=0)
     return LocalizationSettings(**kw)
 
 
-__all__ = ["OVERRIDE", "apply_overrides", "build", "builtin_description", "builtin_names",
-           "builtin_path", "check_resolution", "load"]
+__all__ = [
+    "OVERRIDE",
+    "apply_overrides",
+    "build",
+    "builtin_description",
+    "builtin_names",
+    "builtin_path",
+    "check_resolution",
+    "load",
+]

@@ -143,12 +143,22 @@ def choose_targets(
     if len(todo):
         # Only the robots whose centroid is out of straight, safe reach need a strategy.
         vertices, counts = padded(partition.polygons)
-        ranges = np.full(len(centroids), np.inf) if partition.ranges is None \
+        ranges = (
+            np.full(len(centroids), np.inf)
+            if partition.ranges is None
             else np.asarray(partition.ranges, float)
+        )
         targets[todo] = obstacle_targets(
-            scenario.obstacle_strategy, todo, positions, previous, centroids, radii,
-            scenario.environment, (vertices[todo], counts[todo], ranges[todo]),
-            strategy_step(scenario))
+            scenario.obstacle_strategy,
+            todo,
+            positions,
+            previous,
+            centroids,
+            radii,
+            scenario.environment,
+            (vertices[todo], counts[todo], ranges[todo]),
+            strategy_step(scenario),
+        )
     substituted = np.hypot(*(targets - centroids).T) > 1e-12
     return targets, substituted
 
@@ -189,8 +199,9 @@ def safe_steps(
     vertices = counts = None
     if polygons is not None:
         vertices, counts = padded(polygons)
-    return motion_safe_steps(positions, steps, radii, walls_of(env), vertices, counts, ranges,
-                             centres, margin=margin)
+    return motion_safe_steps(
+        positions, steps, radii, walls_of(env), vertices, counts, ranges, centres, margin=margin
+    )
 
 
 def advance(
@@ -218,16 +229,24 @@ def advance(
     if hold is not None:
         steps[hold] = 0.0
         vel[hold] = 0.0
-    allowed, cut = safe_steps(scenario.environment, motion.positions, steps, radii,
-                              wall_margin(scenario), partition.polygons, partition.ranges,
-                              partition.positions)
+    allowed, cut = safe_steps(
+        scenario.environment,
+        motion.positions,
+        steps,
+        radii,
+        wall_margin(scenario),
+        partition.polygons,
+        partition.ranges,
+        partition.positions,
+    )
     new_v = vel.copy()
     new_v[cut] = allowed[cut] / ctrl.dt
     return MotionState(motion.positions + allowed, new_v, headings), cut
 
 
-def outside_own_cells(scenario: Scenario, positions: np.ndarray, partition,
-                      radii: np.ndarray) -> np.ndarray:
+def outside_own_cells(
+    scenario: Scenario, positions: np.ndarray, partition, radii: np.ndarray
+) -> np.ndarray:
     """Robust cells only: the robots whose planned-with position lies outside their own
     convex cell or closer than ``radii`` (plus the wall margin) to a wall.
 
@@ -240,8 +259,9 @@ def outside_own_cells(scenario: Scenario, positions: np.ndarray, partition,
     return outside_cells(scenario, positions, partition, radii)
 
 
-def outside_cells(scenario: Scenario, positions: np.ndarray, partition,
-                  radii: np.ndarray) -> np.ndarray:
+def outside_cells(
+    scenario: Scenario, positions: np.ndarray, partition, radii: np.ndarray
+) -> np.ndarray:
     """The hold rule of :func:`outside_own_cells` whatever the cell kind: for planners
     whose ``radii`` already carry the position-error bounds (``buvc ros``)."""
     out = clearances(positions, radii, scenario.environment) < wall_margin(scenario)
@@ -269,9 +289,22 @@ def inside_convex(p, vertices, tol: float = 1e-12) -> bool:
 
 # -- the record ----------------------------------------------------------------------
 
-_SERIES = ("positions", "headings", "targets", "centroids", "costs", "errors",
-           "target_errors", "areas", "masses", "pair_gaps", "clearances", "clipped",
-           "substituted", "coverage_costs")
+_SERIES = (
+    "positions",
+    "headings",
+    "targets",
+    "centroids",
+    "costs",
+    "errors",
+    "target_errors",
+    "areas",
+    "masses",
+    "pair_gaps",
+    "clearances",
+    "clipped",
+    "substituted",
+    "coverage_costs",
+)
 
 
 class Recorder:
@@ -290,8 +323,9 @@ class Recorder:
         present); :meth:`result` is then a :class:`~buvc.result.SwarmResult`.
     """
 
-    def __init__(self, scenario: Scenario, engine, n: int | None = None,
-                 masked: bool = False) -> None:
+    def __init__(
+        self, scenario: Scenario, engine, n: int | None = None, masked: bool = False
+    ) -> None:
         self.scenario = scenario
         self.engine = engine
         self.n = scenario.robots.n if n is None else int(n)
@@ -357,8 +391,9 @@ class Recorder:
             before = rows["positions"][-1]
             if live is not None:
                 both = live[~np.isnan(before[live, 0])]
-                moved = float(np.hypot(*(p[np.searchsorted(live, both)] - before[both]).T)
-                              .max(initial=0.0))
+                moved = float(
+                    np.hypot(*(p[np.searchsorted(live, both)] - before[both]).T).max(initial=0.0)
+                )
             else:
                 moved = float(np.hypot(*(p - before).T).max())
         rows["positions"].append(pad(p.copy(), (2,)))
@@ -366,15 +401,17 @@ class Recorder:
         rows["targets"].append(pad(np.array(targets, float), (2,)))
         rows["centroids"].append(pad(partition.centroids, (2,)))
         rows["costs"].append(partition.cost)
-        rows["coverage_costs"].append(coverage_cost(self.engine, robots, self.scenario.cells,
-                                                  partition))
+        rows["coverage_costs"].append(
+            coverage_cost(self.engine, robots, self.scenario.cells, partition)
+        )
         rows["errors"].append(pad(partition.position_errors))
         rows["target_errors"].append(pad(terr))
         rows["areas"].append(pad(partition.areas))
         rows["masses"].append(pad(partition.masses))
         rows["pair_gaps"].append(min_pair_gap(p, robots.radii))
-        rows["clearances"].append(float(clearances(p, robots.radii,
-                                                   self.scenario.environment).min()))
+        rows["clearances"].append(
+            float(clearances(p, robots.radii, self.scenario.environment).min())
+        )
         rows["clipped"].append(int(clipped))
         subst = np.hypot(*(targets - partition.centroids).T) > 1e-12
         if self.masked:
@@ -385,7 +422,8 @@ class Recorder:
         rows["substituted"].append(subst)
         if localization_errors is not None:
             rows.setdefault("localization_errors", []).append(
-                pad(np.asarray(localization_errors, float)))
+                pad(np.asarray(localization_errors, float))
+            )
         k = self.iterations
         ids = tuple(int(i) for i in live) if self.masked else ()
         self._last = (partition, k, ids)
@@ -405,20 +443,31 @@ class Recorder:
         if self._last is not None:
             self._keep(*self._last)
 
-    def result(self, stop: StopState, iterations: int, seconds: float,
-               scenario: Scenario | None = None, **extra) -> RunResult:
+    def result(
+        self,
+        stop: StopState,
+        iterations: int,
+        seconds: float,
+        scenario: Scenario | None = None,
+        **extra,
+    ) -> RunResult:
         """The run as a :class:`~buvc.result.RunResult` (a
         :class:`~buvc.result.SwarmResult` when ``masked``; ``extra`` are its further
         fields, e.g. ``events``)."""
         arr = {k: np.array(v) for k, v in self.rows.items()}
         fields = dict(
             scenario=self.scenario if scenario is None else scenario,
-            converged=stop.converged, stalled=stop.stalled, iterations=int(iterations),
+            converged=stop.converged,
+            stalled=stop.stalled,
+            iterations=int(iterations),
             partitions=tuple(self.partitions),
             partition_iterations=tuple(self.partition_iterations),
-            seconds=seconds, engine=self.engine, **arr,
+            seconds=seconds,
+            engine=self.engine,
+            **arr,
         )
         if not self.masked:
             return RunResult(**fields, **extra)
-        return SwarmResult(**fields, alive=np.array(self.alive),
-                           partition_ids=tuple(self.partition_ids), **extra)
+        return SwarmResult(
+            **fields, alive=np.array(self.alive), partition_ids=tuple(self.partition_ids), **extra
+        )

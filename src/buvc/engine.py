@@ -51,8 +51,9 @@ class Engine(Protocol):
         """
         ...
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings,
-                      partition: Partition | None = None) -> float:
+    def coverage_cost(
+        self, robots: Robots, cells: CellSettings, partition: Partition | None = None
+    ) -> float:
         """The whole-space coverage cost (see :func:`buvc.metrics.coverage_cost`).
 
         ``partition``, this engine's partition at ``robots``' positions, may be reused.
@@ -60,8 +61,9 @@ class Engine(Protocol):
         ...
 
 
-def make_engine(scenario: Scenario, engine: str = "grid", resolution: float | None = None
-                ) -> Engine:
+def make_engine(
+    scenario: Scenario, engine: str = "grid", resolution: float | None = None
+) -> Engine:
     """Build (with its one-time set-up) the engine for a scenario's world.
 
     Parameters
@@ -98,8 +100,9 @@ def compute_partition(
     return eng.partition(team, scenario.cells, labels=labels)
 
 
-def check_engine(engine: Engine, robots: Robots, cells: CellSettings, rtol: float = 1e-9
-                 ) -> Partition:
+def check_engine(
+    engine: Engine, robots: Robots, cells: CellSettings, rtol: float = 1e-9
+) -> Partition:
     """Check that ``engine`` keeps the :class:`Engine` contract on one team; return its partition.
 
     In the spirit of Gymnasium's ``check_env``: the partition has one row per robot
@@ -135,29 +138,45 @@ def check_engine(engine: Engine, robots: Robots, cells: CellSettings, rtol: floa
     part = engine.partition(robots, cells)
     need(isinstance(part, Partition), "partition() must return a Partition")
     need(part.engine in ENGINES, f"unknown Partition.engine {part.engine!r}")
-    for field, shape in (("positions", (n, 2)), ("areas", (n,)), ("masses", (n,)),
-                         ("centroids", (n, 2)), ("costs", (n,)), ("ranges", (n,))):
+    for field, shape in (
+        ("positions", (n, 2)),
+        ("areas", (n,)),
+        ("masses", (n,)),
+        ("centroids", (n, 2)),
+        ("costs", (n,)),
+        ("ranges", (n,)),
+    ):
         value = getattr(part, field)
         need(value is not None and np.shape(value) == shape, f"{field} must have shape {shape}")
-    need(len(part.neighbors) == n and len(part.polygons) == n, "one polygon, one neighbour "
-         "tuple per robot")
+    need(
+        len(part.neighbors) == n and len(part.polygons) == n,
+        "one polygon, one neighbour tuple per robot",
+    )
     need(np.all(part.areas >= 0) and np.all(part.masses >= 0), "negative area or mass")
     empty = part.masses == 0
-    need(np.array_equal(part.centroids[empty], part.positions[empty]),
-         "a massless cell must have its robot as centroid")
+    need(
+        np.array_equal(part.centroids[empty], part.positions[empty]),
+        "a massless cell must have its robot as centroid",
+    )
     want = cells.ranges(robots)
     want = np.full(n, np.inf) if want is None else want
-    need(np.array_equal(np.asarray(part.ranges), want), "ranges must be cells.ranges "
-         "(inf when unlimited)")
+    need(
+        np.array_equal(np.asarray(part.ranges), want),
+        "ranges must be cells.ranges (inf when unlimited)",
+    )
     gaps = _pair_gaps(robots.positions, cells.effective_radii(robots))
     for i in range(n):
         nb = tuple(part.neighbors[i])
-        need(list(nb) == sorted(set(nb)) and all(0 <= j < n and j != i for j in nb),
-             f"neighbors[{i}] must be sorted indices of other robots")
+        need(
+            list(nb) == sorted(set(nb)) and all(0 <= j < n and j != i for j in nb),
+            f"neighbors[{i}] must be sorted indices of other robots",
+        )
         poly = np.asarray(part.polygons[i], float)
         if len(poly):
-            need(poly.ndim == 2 and poly.shape[1] == 2 and len(poly) >= 3,
-                 f"polygons[{i}] must be a (k, 2) vertex array, k >= 3")
+            need(
+                poly.ndim == 2 and poly.shape[1] == 2 and len(poly) >= 3,
+                f"polygons[{i}] must be a (k, 2) vertex array, k >= 3",
+            )
             edge = np.roll(poly, -1, axis=0) - poly
             turn = edge[:, 0] * np.roll(edge[:, 1], -1) - edge[:, 1] * np.roll(edge[:, 0], -1)
             scale = float(np.abs(poly).max(initial=1.0)) ** 2
@@ -167,11 +186,12 @@ def check_engine(engine: Engine, robots: Robots, cells: CellSettings, rtol: floa
                 side = rel[:, 0] * edge[:, 1] - rel[:, 1] * edge[:, 0]
                 need(np.all(side >= -1e-9 * scale), f"polygons[{i}] must contain robot {i}")
         one = engine.cell(robots, i, cells)
-        need(isinstance(one, Partition) and one.n == 1, "cell() must return a one-row "
-             "Partition")
-        need(np.allclose(one.areas[0], part.areas[i], rtol=rtol, atol=0)
-             and np.allclose(one.centroids[0], part.centroids[i], rtol=rtol, atol=rtol),
-             f"cell(robots, {i}) differs from row {i} of partition()")
+        need(isinstance(one, Partition) and one.n == 1, "cell() must return a one-row Partition")
+        need(
+            np.allclose(one.areas[0], part.areas[i], rtol=rtol, atol=0)
+            and np.allclose(one.centroids[0], part.centroids[i], rtol=rtol, atol=rtol),
+            f"cell(robots, {i}) differs from row {i} of partition()",
+        )
         need(tuple(one.neighbors[0]) == nb, f"cell(robots, {i}) has other neighbours")
     cost = engine.coverage_cost(robots, cells)
     need(np.isfinite(cost) and cost >= 0, "coverage_cost must be finite and >= 0")

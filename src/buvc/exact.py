@@ -37,8 +37,16 @@ from .robots import Robots
 from .scenario import CellSettings
 from .visibility_exact import boundary_segments, visible_part
 
-__all__ = ["ExactEngine", "clip_by_polygon", "clip_convex", "convex_cell", "pair_halfplanes",
-           "round_polygon", "triangulate", "GRID_SCALE"]
+__all__ = [
+    "ExactEngine",
+    "clip_by_polygon",
+    "clip_convex",
+    "convex_cell",
+    "pair_halfplanes",
+    "round_polygon",
+    "triangulate",
+    "GRID_SCALE",
+]
 
 GRID_SCALE = 1e-12  # snap-rounding grid of the overlays, relative to the region's size
 CHECK_SCALE = 1e-7  # self-check tolerance on areas, relative to the region's size squared
@@ -85,8 +93,12 @@ def clip_convex(
     if len(v) < 3:
         return np.empty((0, 2)), np.empty(0, int)
     out, count, src = clip_polygons(
-        v[None], np.array([len(v)]), np.asarray(labels, np.int64)[None],
-        np.asarray(normal, float)[None], np.array([float(offset)]), np.array([True]),
+        v[None],
+        np.array([len(v)]),
+        np.asarray(labels, np.int64)[None],
+        np.asarray(normal, float)[None],
+        np.array([float(offset)]),
+        np.array([True]),
         np.array([label], np.int64),
     )
     v, lab = out[0, : count[0]], src[0, : count[0]]
@@ -220,13 +232,15 @@ class ExactEngine:
         env = self.environment
         free = env.region.to_shapely()
         obst = [
-            round_polygon(o.center, o.radius, self.quad_segs) if isinstance(o, Circle)
+            round_polygon(o.center, o.radius, self.quad_segs)
+            if isinstance(o, Circle)
             else o.to_shapely()
             for o in env.obstacles
         ]
         if obst:
-            free = shapely.difference(free, shapely.union_all(obst, grid_size=self.grid_size),
-                                      grid_size=self.grid_size)
+            free = shapely.difference(
+                free, shapely.union_all(obst, grid_size=self.grid_size), grid_size=self.grid_size
+            )
         shapely.prepare(free)
         object.__setattr__(self, "_free", free)
         object.__setattr__(self, "_box_is_free", env.region.is_rectangle and not obst)
@@ -250,7 +264,7 @@ class ExactEngine:
     @property
     def tolerance(self) -> float:
         """Area tolerance of the self-check: ``CHECK_SCALE`` times the size squared."""
-        return CHECK_SCALE * self.environment.size ** 2
+        return CHECK_SCALE * self.environment.size**2
 
     def _candidates(self, robots: Robots, i: int, cells: CellSettings) -> np.ndarray:
         d = np.hypot(*(robots.positions - robots.positions[i]).T)
@@ -269,8 +283,9 @@ class ExactEngine:
         return shapely.intersection(geom, self._free, grid_size=self.grid_size)
 
     def _integrals(self, geom, p) -> tuple[float, float, np.ndarray, float]:
-        return cell_integrals(geom, p, self.density, self.rtol, self.environment.size / 4.0,
-                              grid_size=self.grid_size)
+        return cell_integrals(
+            geom, p, self.density, self.rtol, self.environment.size / 4.0, grid_size=self.grid_size
+        )
 
     def _cell(self, robots: Robots, i: int, cells: CellSettings, ranges) -> _Cell:
         p = robots.positions[i]
@@ -291,8 +306,7 @@ class ExactEngine:
         if cells.visibility and not geom.is_empty:
             if self.environment.contains(p[:1], p[1:])[0]:
                 env = self.environment
-                geom = visible_part(geom, p, self._segments, env.circles,
-                                    grid_size=self.grid_size)
+                geom = visible_part(geom, p, self._segments, env.circles, grid_size=self.grid_size)
             else:
                 geom = shapely.Polygon()
         geom = polygonal(geom)
@@ -324,8 +338,14 @@ class ExactEngine:
         ranges = cells.ranges(robots)
         out = [self._cell(robots, i, cells, ranges) for i in range(robots.n)]
         part = self._partition(robots, out, list(range(robots.n)), ranges)
-        check_cells(part.geometries or (), part.areas, self._free, self.tolerance,
-                    self.grid_size, separated_pairs(robots, cells))
+        check_cells(
+            part.geometries or (),
+            part.areas,
+            self._free,
+            self.tolerance,
+            self.grid_size,
+            separated_pairs(robots, cells),
+        )
         return part
 
     def _partition(self, robots: Robots, out: list[_Cell], rows: list[int], ranges) -> Partition:
@@ -343,8 +363,9 @@ class ExactEngine:
             ranges=rng[rows],
         )
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings,
-                      partition: Partition | None = None) -> float:
+    def coverage_cost(
+        self, robots: Robots, cells: CellSettings, partition: Partition | None = None
+    ) -> float:
         """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) by quadrature.
 
         Each robot's plain Voronoi cell in F charges ``|q - p_i|^2``; with cell ranges,
@@ -358,8 +379,7 @@ class ExactEngine:
         for i in range(robots.n):
             js = np.flatnonzero(np.hypot(*(p - p[i]).T) > 0.0)
             normals, offsets = pair_halfplanes(p, zero, zero, i, js)
-            verts, _ = convex_cell(self.environment.bounds, p[i], normals, offsets, js,
-                                   self._eps)
+            verts, _ = convex_cell(self.environment.bounds, p[i], normals, offsets, js, self._eps)
             _, mass, _, cost = self._integrals(self._in_free(verts), p[i])
             if ranges is None:
                 total += cost

@@ -81,8 +81,9 @@ class GridEngine:
             w = np.where(f, density(X, Y), 0.0)
             free[r0 : r0 + 128] = f
             rho[r0 : r0 + 128] = w
-            loops.prefix_rows(f.astype(float), w, xs - ox, ys[r0 : r0 + 128] - oy,
-                              prefix[r0 : r0 + 128])
+            loops.prefix_rows(
+                f.astype(float), w, xs - ox, ys[r0 : r0 + 128] - oy, prefix[r0 : r0 + 128]
+            )
         a, b = environment.segments
         shade = _can_shadow(environment, a, b)
         centres, radii = environment.circles
@@ -160,8 +161,9 @@ class GridEngine:
             ranges=cc.ranges,
         )
 
-    def coverage_cost(self, robots: Robots, cells: CellSettings,
-                      partition: Partition | None = None) -> float:
+    def coverage_cost(
+        self, robots: Robots, cells: CellSettings, partition: Partition | None = None
+    ) -> float:
         """The whole-space coverage cost (:func:`buvc.metrics.coverage_cost`) on the grid.
 
         It costs one Voronoi partition (grid prefix sums over each cell's rows, no
@@ -172,15 +174,23 @@ class GridEngine:
         """
         ranges = cells.ranges(robots)
         p = robots.positions
-        if (partition is not None and getattr(partition, "engine", None) == "grid"
-                and cells.kind == "voronoi" and cells.communication_range is None
-                and ranges is None and not cells.visibility
-                and np.array_equal(partition.positions, p)):
+        if (
+            partition is not None
+            and getattr(partition, "engine", None) == "grid"
+            and cells.kind == "voronoi"
+            and cells.communication_range is None
+            and ranges is None
+            and not cells.visibility
+            and np.array_equal(partition.positions, p)
+        ):
             return partition.cost
         # The partition's Delaunay triangulation, when it has one of these positions.
         table = None
-        if partition is not None and isinstance(partition.polygons, CellPolygons) \
-                and np.array_equal(partition.positions, p):
+        if (
+            partition is not None
+            and isinstance(partition.polygons, CellPolygons)
+            and np.array_equal(partition.positions, p)
+        ):
             table = partition.polygons.cells.delaunay
         voronoi = convex_cells(p, 0.0, 0.0, self.environment.bounds, delaunay=table)
         whole, _ = self.integrate(voronoi, False, False)

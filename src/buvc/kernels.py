@@ -108,8 +108,16 @@ def numpy_kernels() -> Kernels:
     from .grid import prefix_rows_numpy, row_sums_numpy
     from .motion import cast_numpy
 
-    return Kernels("numpy", clip_columns, row_sums_numpy, kd_tree, intruders, cast_numpy,
-                   prefix_rows_numpy, FIRST)
+    return Kernels(
+        "numpy",
+        clip_columns,
+        row_sums_numpy,
+        kd_tree,
+        intruders,
+        cast_numpy,
+        prefix_rows_numpy,
+        FIRST,
+    )
 
 
 @lru_cache(maxsize=1)
@@ -117,8 +125,9 @@ def compiled_kernels() -> Kernels | None:
     """The compiled loops, or ``None`` when ``buvc._kernels`` was not built."""
     if _library() is None:
         return None
-    return Kernels("c", clip_cells, row_sums, bucket_index, cut_candidates, cast, prefix_rows,
-                   None, ALL_PAIRS)
+    return Kernels(
+        "c", clip_cells, row_sums, bucket_index, cut_candidates, cast, prefix_rows, None, ALL_PAIRS
+    )
 
 
 @lru_cache(maxsize=1)
@@ -151,8 +160,7 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     s = np.full((m, cap), -1, dtype=np.int64)
     s[:, : sources.shape[1]] = sources
     c = _i(counts).copy()
-    lib.clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table),
-                        v, s, c)
+    lib.clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table), v, s, c)
     width = max(int(c.max(initial=0)), 1)
     return v[:, :width], c, s[:, :width]
 
@@ -168,8 +176,22 @@ def row_sums(grid, cc, shadows=None) -> np.ndarray:
     else:
         planes, valid = shadows
     lib.row_sums(
-        m, v.shape[1], v, _i(cc.counts), _f(cc.positions), _f(cc.ranges), grid.x0, grid.y0,
-        grid.h, grid.nx, grid.ny, grid.prefix, planes.shape[1], _f(planes), _i(valid), sums,
+        m,
+        v.shape[1],
+        v,
+        _i(cc.counts),
+        _f(cc.positions),
+        _f(cc.ranges),
+        grid.x0,
+        grid.y0,
+        grid.h,
+        grid.nx,
+        grid.ny,
+        grid.prefix,
+        planes.shape[1],
+        _f(planes),
+        _i(valid),
+        sums,
     )
     return sums
 
@@ -194,17 +216,37 @@ def bucket_index(positions: np.ndarray, tree=None) -> tuple:
     return gx, gy, float(lo[0]), float(lo[1]), float(side), starts, items
 
 
-def cut_candidates(cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index,
-                   batch: int = 8) -> np.ndarray:
+def cut_candidates(
+    cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index, batch: int = 8
+) -> np.ndarray:
     """The compiled :func:`buvc.certificate.intruders` over a :func:`bucket_index`."""
     lib = _library()
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
     v = _f(cc.vertices)
     lib.cut_candidates(
-        len(rows), _i(rows), v.shape[1], v, _i(cc.counts), _f(positions), _f(radii),
-        _f(lambdas), _i(who), used.shape[1], _i(used), _f(sigma), float(r_max),
-        float(rc) if np.isfinite(rc) else 1e300, gx, gy, x0, y0, side, starts, items, batch,
+        len(rows),
+        _i(rows),
+        v.shape[1],
+        v,
+        _i(cc.counts),
+        _f(positions),
+        _f(radii),
+        _f(lambdas),
+        _i(who),
+        used.shape[1],
+        _i(used),
+        _f(sigma),
+        float(r_max),
+        float(rc) if np.isfinite(rc) else 1e300,
+        gx,
+        gy,
+        x0,
+        y0,
+        side,
+        starts,
+        items,
+        batch,
         table,
     )
     return table
@@ -214,9 +256,23 @@ def cast(p, u, radius, walls) -> np.ndarray:
     """The compiled :func:`buvc.motion.cast_numpy` (same arguments, same result)."""
     m, k = u.shape[:2]
     out = np.empty((m, k))
-    _library().cast(m, k, len(walls.a), len(walls.radii), _f(p), _f(u), _f(radius),
-                    _f(walls.a), _f(walls.normal), _f(walls.tangent), _f(walls.length),
-                    _i(walls.ok), _f(walls.centres), _f(walls.radii), out)
+    _library().cast(
+        m,
+        k,
+        len(walls.a),
+        len(walls.radii),
+        _f(p),
+        _f(u),
+        _f(radius),
+        _f(walls.a),
+        _f(walls.normal),
+        _f(walls.tangent),
+        _f(walls.length),
+        _i(walls.ok),
+        _f(walls.centres),
+        _f(walls.radii),
+        out,
+    )
     return out
 
 

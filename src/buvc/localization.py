@@ -173,15 +173,20 @@ def _disc(rng: np.random.Generator, radius: np.ndarray) -> np.ndarray:
     return np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
 
 
-def start(settings: LocalizationSettings, uncertainties, rng: np.random.Generator
-          ) -> LocalizationState:
+def start(
+    settings: LocalizationSettings, uncertainties, rng: np.random.Generator
+) -> LocalizationState:
     """The errors at iteration 0 (for ``drift``: the first fix)."""
     s = scales(settings, uncertainties)
     return LocalizationState(_draw(settings, s, rng, None, 0), 0)
 
 
-def advance(settings: LocalizationSettings, uncertainties, state: LocalizationState,
-            rng: np.random.Generator) -> LocalizationState:
+def advance(
+    settings: LocalizationSettings,
+    uncertainties,
+    state: LocalizationState,
+    rng: np.random.Generator,
+) -> LocalizationState:
     """The errors of the next iteration.
 
     Examples
@@ -214,6 +219,13 @@ def _draw(settings, s, rng, previous, k) -> np.ndarray:
 
 def describe(settings: LocalizationSettings) -> dict:
     """The settings as a plain JSON-able mapping (for summaries and Parquet metadata)."""
-    return {"model": settings.model, "bound": settings.bound, "sigma": settings.sigma,
-            "scale_by_uncertainty": settings.scale_by_uncertainty, "delta": settings.delta,
-            "drift": settings.drift, "period": settings.period, "seed": settings.seed}
+    return {
+        "model": settings.model,
+        "bound": settings.bound,
+        "sigma": settings.sigma,
+        "scale_by_uncertainty": settings.scale_by_uncertainty,
+        "delta": settings.delta,
+        "drift": settings.drift,
+        "period": settings.period,
+        "seed": settings.seed,
+    }

@@ -131,13 +131,23 @@ def read_map(yaml_path: str | Path) -> OccupancyMap:
     if not image.is_absolute():
         image = path.parent / image
     grey, alpha = _read_image(image)
-    return OccupancyMap(occupancy(grey, alpha, meta["mode"], meta["negate"],
-                                  meta["occupied_thresh"], meta["free_thresh"])[::-1],
-                        meta["resolution"], tuple(meta["origin"]))
+    return OccupancyMap(
+        occupancy(
+            grey, alpha, meta["mode"], meta["negate"], meta["occupied_thresh"], meta["free_thresh"]
+        )[::-1],
+        meta["resolution"],
+        tuple(meta["origin"]),
+    )
 
 
-def occupancy(grey: np.ndarray, alpha: np.ndarray | None, mode: str, negate: bool,
-              occupied_thresh: float, free_thresh: float) -> np.ndarray:
+def occupancy(
+    grey: np.ndarray,
+    alpha: np.ndarray | None,
+    mode: str,
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+) -> np.ndarray:
     """Cell values of an image, top row first, by nav2's rules (see the module doc).
 
     Examples
@@ -234,14 +244,14 @@ def _read_pgm(raw: bytes, path: Path) -> np.ndarray:
     fields: list[bytes] = []
     pos = 2
     while len(fields) < 3:
-        while pos < len(raw) and raw[pos:pos + 1].isspace():
+        while pos < len(raw) and raw[pos : pos + 1].isspace():
             pos += 1
-        if raw[pos:pos + 1] == b"#":
+        if raw[pos : pos + 1] == b"#":
             end = raw.find(b"\n", pos)
             pos = len(raw) if end < 0 else end + 1
             continue
         start = pos
-        while pos < len(raw) and not raw[pos:pos + 1].isspace() and raw[pos:pos + 1] != b"#":
+        while pos < len(raw) and not raw[pos : pos + 1].isspace() and raw[pos : pos + 1] != b"#":
             pos += 1
         if start == pos:
             raise MapError("truncated PGM header", path)
@@ -255,7 +265,7 @@ def _read_pgm(raw: bytes, path: Path) -> np.ndarray:
     n = width * height
     if raw[:2] == b"P5":
         dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
-        body = raw[pos + 1:pos + 1 + n * dtype.itemsize]
+        body = raw[pos + 1 : pos + 1 + n * dtype.itemsize]
         if len(body) < n * dtype.itemsize:
             raise MapError(f"the PGM has fewer pixels than its {width} x {height} header", path)
         values = np.frombuffer(body, dtype).astype(np.int64)
@@ -324,7 +334,8 @@ def write_map(occ_map: OccupancyMap, yaml_path: str | Path) -> Path:
         f"image: {image.name}\nmode: trinary\nresolution: {occ_map.resolution:.3f}\n"
         f"origin: [{x:.3f}, {y:.3f}, {yaw:.7g}]\nnegate: 0\n"
         f"occupied_thresh: {_YAML_THRESH[1]}\nfree_thresh: {_YAML_THRESH[0]}\n",
-        encoding="utf-8")
+        encoding="utf-8",
+    )
     return image
 
 
@@ -361,19 +372,25 @@ def map_environment(occ_map: OccupancyMap, positions) -> Environment:
     found = set()
     for i, (r, c) in enumerate(cells):
         if not (0 <= r < occ_map.height and 0 <= c < occ_map.width):
-            raise MapError(f"robot {i} at ({pts[i, 0]:g}, {pts[i, 1]:g}) is outside the map "
-                           f"{_show_bounds(occ_map.bounds)}")
+            raise MapError(
+                f"robot {i} at ({pts[i, 0]:g}, {pts[i, 1]:g}) is outside the map "
+                f"{_show_bounds(occ_map.bounds)}"
+            )
         value = int(occ_map.data[r, c])
         if value != FREE:
             what = "unknown" if value == UNKNOWN else f"occupied ({value})"
-            raise MapError(f"robot {i} at ({pts[i, 0]:g}, {pts[i, 1]:g}) is on an {what} "
-                           f"cell of the map, not a free one")
+            raise MapError(
+                f"robot {i} at ({pts[i, 0]:g}, {pts[i, 1]:g}) is on an {what} "
+                f"cell of the map, not a free one"
+            )
         found.add(int(labels[r, c]))
     if len(found) > 1:
         first = {int(labels[r, c]): i for i, (r, c) in reversed(list(enumerate(cells)))}
         a, b = sorted(first[k] for k in found)[:2]
-        raise MapError(f"robots {a} and {b} are in free areas of the map that no free path "
-                       "connects; put all robots in one area")
+        raise MapError(
+            f"robots {a} and {b} are in free areas of the map that no free path "
+            "connects; put all robots in one area"
+        )
     if not found:
         raise MapError("no robots to place on the map")
     free = shapely.orient_polygons(_cells_polygon(labels == found.pop(), occ_map))
@@ -404,8 +421,9 @@ def _show_bounds(b) -> str:
 # --------------------------------------------------------------------------- making maps
 
 
-def rasterize(environment: Environment, resolution: float, *, wall: float = 0.1,
-              padding: int = 5) -> OccupancyMap:
+def rasterize(
+    environment: Environment, resolution: float, *, wall: float = 0.1, padding: int = 5
+) -> OccupancyMap:
     """A map of an environment, as a SLAM run might give it.
 
     A cell is free when its square lies in F, occupied when it is not but lies
@@ -452,5 +470,16 @@ def paper_room(resolution: float = 0.05) -> OccupancyMap:
     return rasterize(env, resolution, wall=0.1, padding=5)
 
 
-__all__ = ["FREE", "MODES", "OCCUPIED", "UNKNOWN", "OccupancyMap", "map_environment",
-           "occupancy", "paper_room", "rasterize", "read_map", "write_map"]
+__all__ = [
+    "FREE",
+    "MODES",
+    "OCCUPIED",
+    "UNKNOWN",
+    "OccupancyMap",
+    "map_environment",
+    "occupancy",
+    "paper_room",
+    "rasterize",
+    "read_map",
+    "write_map",
+]

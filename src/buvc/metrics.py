@@ -49,8 +49,9 @@ def clearances(positions: np.ndarray, radii: np.ndarray, env: Environment) -> np
     return env.clearance(positions) - np.asarray(radii, float)
 
 
-def coverage_cost(engine: Engine, robots: Robots, cells: CellSettings,
-                  partition: Partition | None = None) -> float:
+def coverage_cost(
+    engine: Engine, robots: Robots, cells: CellSettings, partition: Partition | None = None
+) -> float:
     """The team's locational cost over the *whole* free space, with either engine.
 
     Every free point is charged to its nearest robot, at ``|q - p_i|^2`` capped

@@ -46,9 +46,22 @@ START_TRIES = 2000  # candidate points per robot near the starts (100 at a time)
 FLUSH_ROWS = 64  # a part file is written after this many rows ...
 FLUSH_SECONDS = 2.0  # ... or this long after the previous one
 SETTLED = 0.02  # settled: the coverage cost stays within 2 % of its final value
-COLUMNS = ("seed", "converged", "stalled", "iterations", "settle_iterations", "seconds",
-           "min_pair_gap", "min_clearance", "contacts", "contact", "cost", "coverage_cost",
-           "mean_position_error", "max_localization_error")
+COLUMNS = (
+    "seed",
+    "converged",
+    "stalled",
+    "iterations",
+    "settle_iterations",
+    "seconds",
+    "min_pair_gap",
+    "min_clearance",
+    "contacts",
+    "contact",
+    "cost",
+    "coverage_cost",
+    "mean_position_error",
+    "max_localization_error",
+)
 
 
 class MonteCarloError(BuvcError):
@@ -94,9 +107,11 @@ def random_starts(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
             if len(good):
                 break
         if not len(good):
-            raise MonteCarloError(f"{scenario.name}: no room for a random start of robot {i} "
-                                  f"after {START_TRIES + 1000} tries (too many or too large robots "
-                                  "for the region and the localisation margins)")
+            raise MonteCarloError(
+                f"{scenario.name}: no room for a random start of robot {i} "
+                f"after {START_TRIES + 1000} tries (too many or too large robots "
+                "for the region and the localisation margins)"
+            )
         out[i] = cand[good[0]]
     return out
 
@@ -156,9 +171,13 @@ def settle_iterations(costs) -> int:
 
 def campaign_config(scenario: Scenario, overrides: Iterable[str] = ()) -> dict:
     """What identifies a campaign (kept in the Parquet file; ``resume`` checks it)."""
-    return {"scenario": scenario.name, "source": scenario.source,
-            "overrides": list(overrides), "cell_kind": scenario.cells.kind,
-            "localization": describe(scenario.localization)}
+    return {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "overrides": list(overrides),
+        "cell_kind": scenario.cells.kind,
+        "localization": describe(scenario.localization),
+    }
 
 
 # --------------------------------------------------------------------------- storage
@@ -187,16 +206,19 @@ class TrialStore:
         try:
             import pyarrow  # noqa: F401
         except ImportError:
-            raise MonteCarloError("writing trials needs pyarrow "
-                                  "(pip install 'buvc[montecarlo]')") from None
+            raise MonteCarloError(
+                "writing trials needs pyarrow (pip install 'buvc[montecarlo]')"
+            ) from None
         self.out = Path(out)
         self.path = self.out / "trials.parquet"
         self.parts = self.out / "trials.parts"
         self.config = config
         old = self.path.exists() or (self.parts.is_dir() and any(self.parts.glob("*.parquet")))
         if old and not resume:
-            raise MonteCarloError(f"{self.path} already holds trials: pass --resume to "
-                                  "continue the campaign, or choose another --out")
+            raise MonteCarloError(
+                f"{self.path} already holds trials: pass --resume to "
+                "continue the campaign, or choose another --out"
+            )
         self.out.mkdir(parents=True, exist_ok=True)
         self.parts.mkdir(exist_ok=True)
         self._rows: list[dict] = self.read_rows() if old else []
@@ -213,8 +235,10 @@ class TrialStore:
         meta = pq.read_schema(files[0]).metadata or {}
         old = json.loads(meta.get(b"buvc.campaign", b"{}"))
         if old != self.config:
-            raise MonteCarloError(f"{self.path}: cannot resume, the campaign differs "
-                                  f"(file: {json.dumps(old)}; now: {json.dumps(self.config)})")
+            raise MonteCarloError(
+                f"{self.path}: cannot resume, the campaign differs "
+                f"(file: {json.dumps(old)}; now: {json.dumps(self.config)})"
+            )
 
     @property
     def seeds(self) -> set[int]:
@@ -263,8 +287,7 @@ class TrialStore:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in rows],
-                                     schema=_schema())
+        table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in rows], schema=_schema())
         table = table.replace_schema_metadata({"buvc.campaign": json.dumps(self.config)})
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         pq.write_table(table, tmp)
@@ -274,9 +297,15 @@ class TrialStore:
 def _schema():
     import pyarrow as pa
 
-    types = {"seed": pa.int64(), "converged": pa.bool_(), "stalled": pa.bool_(),
-             "iterations": pa.int64(), "settle_iterations": pa.int64(),
-             "contacts": pa.int64(), "contact": pa.bool_()}
+    types = {
+        "seed": pa.int64(),
+        "converged": pa.bool_(),
+        "stalled": pa.bool_(),
+        "iterations": pa.int64(),
+        "settle_iterations": pa.int64(),
+        "contacts": pa.int64(),
+        "contact": pa.bool_(),
+    }
     return pa.schema([(c, types.get(c, pa.float64())) for c in COLUMNS])
 
 
@@ -298,18 +327,25 @@ class Campaign:
         """The ``--json`` aggregate (:func:`aggregate`) plus throughput."""
         out = aggregate(self.rows)
         busy = self.seconds * self.workers
-        out.update({
-            "scenario": self.scenario.name,
-            "cell_kind": self.scenario.cells.kind,
-            "localization": describe(self.scenario.localization),
-            "ran": self.ran,
-            "workers": self.workers,
-            "seconds": round(self.seconds, 3),
-            "trials_per_minute": round(60 * self.ran / self.seconds, 2) if self.seconds else None,
-            # Worker time not spent simulating: scheduling, transfer, writing, idle tail.
-            "overhead_share": (round(max(0.0, 1 - self.trial_seconds / busy), 4)
-                               if self.ran and busy > 0 else None),
-        })
+        out.update(
+            {
+                "scenario": self.scenario.name,
+                "cell_kind": self.scenario.cells.kind,
+                "localization": describe(self.scenario.localization),
+                "ran": self.ran,
+                "workers": self.workers,
+                "seconds": round(self.seconds, 3),
+                "trials_per_minute": round(60 * self.ran / self.seconds, 2)
+                if self.seconds
+                else None,
+                # Worker time not spent simulating: scheduling, transfer, writing, idle tail.
+                "overhead_share": (
+                    round(max(0.0, 1 - self.trial_seconds / busy), 4)
+                    if self.ran and busy > 0
+                    else None
+                ),
+            }
+        )
         return out
 
 
@@ -365,8 +401,14 @@ def run_trials(
         rows = [r for r in store.read_rows() if r["seed"] in set(seeds)]
     else:
         rows = sorted(new, key=lambda r: r["seed"])
-    return Campaign(scenario, tuple(rows), time.perf_counter() - t0, nworkers, len(new),
-                    float(sum(r["seconds"] for r in new)))
+    return Campaign(
+        scenario,
+        tuple(rows),
+        time.perf_counter() - t0,
+        nworkers,
+        len(new),
+        float(sum(r["seconds"] for r in new)),
+    )
 
 
 def _run_local(scenario: Scenario, seeds: list[int], workers: int, take) -> None:
@@ -410,8 +452,9 @@ def _run_dask(scenario: Scenario, seeds: list[int], address: str, take) -> int:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise MonteCarloError("--scheduler needs dask.distributed "
-                              "(pip install 'buvc[montecarlo]')") from None
+        raise MonteCarloError(
+            "--scheduler needs dask.distributed (pip install 'buvc[montecarlo]')"
+        ) from None
     try:
         client = Client(address, timeout="10s")
     except (OSError, TimeoutError, ValueError) as e:
@@ -472,8 +515,9 @@ def aggregate(rows: Iterable[dict]) -> dict:
         v = np.asarray(values, float)
         q = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
         names = ("min", "p05", "p25", "median", "p75", "p95", "max")
-        return ({m: float(x) for m, x in zip(names, np.quantile(v, q), strict=True)}
-                if v.size else None)
+        return (
+            {m: float(x) for m, x in zip(names, np.quantile(v, q), strict=True)} if v.size else None
+        )
 
     def stat(key, fn):
         v = np.array([r[key] for r in rows], float)

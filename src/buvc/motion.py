@@ -127,8 +127,9 @@ def cast_numpy(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -
             np.minimum(out, _hit_capsules(pp, uu, rr, walls), out=out)
             np.minimum(out, _hit_discs(pp, uu, walls.a, rr[:, None]), out=out)
         if len(walls.radii):
-            np.minimum(out, _hit_discs(pp, uu, walls.centres, walls.radii[None] + rr[:, None]),
-                       out=out)
+            np.minimum(
+                out, _hit_discs(pp, uu, walls.centres, walls.radii[None] + rr[:, None]), out=out
+            )
     return best
 
 
@@ -165,7 +166,8 @@ def _hit_capsules(p, u, r, walls: Walls) -> np.ndarray:
     qx = dx[:, None] + t * u[..., 0, None]  # q - a
     qy = dy[:, None] + t * u[..., 1, None]
     along = (qx * tang[None, None, :, 0] + qy * tang[None, None, :, 1]) / np.where(
-        walls.ok, walls.length, 1.0)
+        walls.ok, walls.length, 1.0
+    )
     valid = approaching & walls.ok & (along >= 0) & (along <= 1)
     return np.where(valid, t, np.inf).min(axis=2, initial=np.inf)
 
@@ -219,8 +221,17 @@ def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.nda
     return np.maximum(t, 0.0)
 
 
-def safe_steps(p, steps, radii, walls: Walls, vertices=None, counts=None, ranges=None,
-               centres=None, margin: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+def safe_steps(
+    p,
+    steps,
+    radii,
+    walls: Walls,
+    vertices=None,
+    counts=None,
+    ranges=None,
+    centres=None,
+    margin: float = 1e-9,
+) -> tuple[np.ndarray, np.ndarray]:
     """The part of each ``step`` from ``p`` that stays in the robot's cell and safe set.
 
     Each robot's disc stops ``margin`` short of any wall. Without ``vertices`` only
@@ -249,8 +260,9 @@ def safe_steps(p, steps, radii, walls: Walls, vertices=None, counts=None, ranges
         if vertices is not None:
             t[go] = cell_limits(p[go], steps[go], vertices[go], counts[go], rng, cen)
         elif ranges is not None:
-            t[go] = cell_limits(p[go], steps[go], np.zeros((len(go), 0, 2)),
-                                np.zeros(len(go), np.int64), rng, cen)
+            t[go] = cell_limits(
+                p[go], steps[go], np.zeros((len(go), 0, 2)), np.zeros(len(go), np.int64), rng, cen
+            )
         unit = steps[go] / length[go, None]
         reach = cast(p[go], unit[:, None], radii[go] + margin, walls)[:, 0]
         t[go] = np.minimum(t[go], reach / length[go])
@@ -268,11 +280,19 @@ def ray_cast(p, directions, radius: float, env) -> np.ndarray:
     return cast(np.asarray(p, float)[None], u, np.array([float(radius)]), walls_of(env))[0]
 
 
-def safe_step(p, step, radius: float, env, vertices, cell_range: float = np.inf,
-              margin: float = 1e-9) -> tuple[np.ndarray, bool]:
+def safe_step(
+    p, step, radius: float, env, vertices, cell_range: float = np.inf, margin: float = 1e-9
+) -> tuple[np.ndarray, bool]:
     """:func:`safe_steps` for one robot (its cell ``vertices`` CCW, range about ``p``)."""
     v = np.asarray(vertices, float).reshape(1, -1, 2)
-    out, cut = safe_steps(np.asarray(p, float)[None], np.asarray(step, float)[None],
-                          np.array([float(radius)]), walls_of(env), v, np.array([v.shape[1]]),
-                          np.array([float(cell_range)]), margin=margin)
+    out, cut = safe_steps(
+        np.asarray(p, float)[None],
+        np.asarray(step, float)[None],
+        np.array([float(radius)]),
+        walls_of(env),
+        v,
+        np.array([v.shape[1]]),
+        np.array([float(cell_range)]),
+        margin=margin,
+    )
     return out[0], bool(cut[0])

@@ -55,8 +55,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     ``path`` is left as it was.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
-                               dir=path.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent
+    )
     os.close(fd)
     try:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; outputs are not
@@ -87,8 +88,9 @@ def write_text(path: str | Path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
-def prepare_folder(folder: str | Path, produces: Iterable[str], *, force: bool,
-                   option: str = "--out") -> Path:
+def prepare_folder(
+    folder: str | Path, produces: Iterable[str], *, force: bool, option: str = "--out"
+) -> Path:
     """Check and create an output folder before any long work.
 
     Parameters
@@ -120,14 +122,15 @@ def prepare_folder(folder: str | Path, produces: Iterable[str], *, force: bool,
         os.close(fd)
         os.unlink(probe)
     except OSError as e:
-        raise OutputError(f"{option} {folder}: cannot write there: "
-                          f"{e.strerror or e}") from None
+        raise OutputError(f"{option} {folder}: cannot write there: {e.strerror or e}") from None
     if not force:
         found = sorted(name for name in set(produces) if (folder / name).exists())
         if found:
             shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-            raise OutputError(f"{option} {folder}: already holds {shown} from an earlier run; "
-                              "add --force to replace it, or choose another folder")
+            raise OutputError(
+                f"{option} {folder}: already holds {shown} from an earlier run; "
+                "add --force to replace it, or choose another folder"
+            )
     return folder
 
 
@@ -138,5 +141,11 @@ def remove_stale(folder: str | Path, names: Iterable[str]) -> None:
             (Path(folder) / name).unlink()
 
 
-__all__ = ["atomic_path", "prepare_folder", "remove_stale", "safe_name", "write_bytes",
-           "write_text"]
+__all__ = [
+    "atomic_path",
+    "prepare_folder",
+    "remove_stale",
+    "safe_name",
+    "write_bytes",
+    "write_text",
+]

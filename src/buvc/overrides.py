@@ -53,8 +53,11 @@ def apply_overrides_paths(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
     paths = []
     for key, value in items:
         if not isinstance(key, str) or not _OVERRIDE_KEY.match(key):
-            raise ScenarioError(f"bad override key {key!r}: expected a dotted key path like "
-                                "'cells.kind' or 'robots.positions[0]'", source=OVERRIDE)
+            raise ScenarioError(
+                f"bad override key {key!r}: expected a dotted key path like "
+                "'cells.kind' or 'robots.positions[0]'",
+                source=OVERRIDE,
+            )
         _set_path(out, key, value)
         paths.append(key)
     return out, tuple(paths)
@@ -62,15 +65,17 @@ def apply_overrides_paths(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
 
 def _split_override(text: str) -> tuple[str, Any]:
     if not isinstance(text, str) or "=" not in text:
-        raise ScenarioError(f"bad override {text!r}: expected KEY=VALUE, e.g. cells.kind=voronoi",
-                            source=OVERRIDE)
+        raise ScenarioError(
+            f"bad override {text!r}: expected KEY=VALUE, e.g. cells.kind=voronoi", source=OVERRIDE
+        )
     key, _, value = text.partition("=")
     key = key.strip()
     try:
         parsed, _ = parse_yaml(value, OVERRIDE)
     except ScenarioError as e:
-        raise ScenarioError(f"cannot parse the value of {text!r}: {e.message}",
-                            source=OVERRIDE, key=key) from None
+        raise ScenarioError(
+            f"cannot parse the value of {text!r}: {e.message}", source=OVERRIDE, key=key
+        ) from None
     return key, parsed
 
 
@@ -84,15 +89,17 @@ def _set_path(raw: dict, key: str, value: Any) -> None:
     for step, nxt in zip(steps, [*steps[1:], None], strict=True):
         if isinstance(step, str):
             if not isinstance(node, dict):
-                raise ScenarioError(f"cannot set it: {done or 'the scenario'} is a "
-                                    f"{ck.type_name(node)}, not a mapping", source=OVERRIDE,
-                                    key=key)
+                raise ScenarioError(
+                    f"cannot set it: {done or 'the scenario'} is a "
+                    f"{ck.type_name(node)}, not a mapping",
+                    source=OVERRIDE,
+                    key=key,
+                )
             done = f"{done}.{step}" if done else step
         else:
             if not isinstance(node, list) or not -len(node) <= step < len(node):
                 size = f"has {len(node)} items" if isinstance(node, list) else "is not a list"
-                raise ScenarioError(f"no such item: {done} {size}", source=OVERRIDE,
-                                    key=key)
+                raise ScenarioError(f"no such item: {done} {size}", source=OVERRIDE, key=key)
             done = f"{done}[{step}]"
         if nxt is None:
             node[step] = value

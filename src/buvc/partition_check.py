@@ -48,7 +48,11 @@ def separated_pairs(robots: Robots, cells: CellSettings) -> np.ndarray:
 
 
 def check_cells(
-    geometries: Sequence, areas: np.ndarray, free, tol: float, grid_size: float | None,
+    geometries: Sequence,
+    areas: np.ndarray,
+    free,
+    tol: float,
+    grid_size: float | None,
     separated: np.ndarray | None = None,
 ) -> None:
     """Raise :class:`~buvc.errors.PartitionError` unless the cells tile ``free`` with buffers.
@@ -88,25 +92,34 @@ def check_cells(
         separated = ~np.eye(n, dtype=bool)
     for i in range(n):
         if abs(areas[i] - geoms[i].area) > tol:
-            raise PartitionError(f"robot {i}'s cell has area {geoms[i].area:.12g} but "
-                                 f"{areas[i]:.12g} was integrated (tolerance {tol:g})", (i,))
+            raise PartitionError(
+                f"robot {i}'s cell has area {geoms[i].area:.12g} but "
+                f"{areas[i]:.12g} was integrated (tolerance {tol:g})",
+                (i,),
+            )
     tree = shapely.STRtree(geoms)
     left, right = tree.query(geoms, predicate="intersects")
     keep = (left < right) & separated[left, right]
     for i, j in zip(left[keep].tolist(), right[keep].tolist(), strict=True):
         both = shapely.intersection(geoms[i], geoms[j], grid_size=grid_size).area
         if both > tol:
-            raise PartitionError(f"cells of robots {i} and {j} overlap by {both:.6g} "
-                                 f"(tolerance {tol:g})", (i, j))
+            raise PartitionError(
+                f"cells of robots {i} and {j} overlap by {both:.6g} (tolerance {tol:g})", (i, j)
+            )
     if not separated[~np.eye(n, dtype=bool)].all():
         return  # cells that may overlap do not add up
     covered = shapely.union_all(geoms, grid_size=grid_size)
     buffers = shapely.difference(free, covered, grid_size=grid_size).area
     total = float(areas.sum()) + buffers
     if abs(total - free.area) > tol:
-        outside = [i for i in range(n)
-                   if shapely.difference(geoms[i], free, grid_size=grid_size).area > tol]
+        outside = [
+            i
+            for i in range(n)
+            if shapely.difference(geoms[i], free, grid_size=grid_size).area > tol
+        ]
         raise PartitionError(
             f"cells ({areas.sum():.12g}) and buffers ({buffers:.12g}) do not add up to the "
             f"free area {free.area:.12g} (tolerance {tol:g}); cells outside the free space: "
-            f"{outside or 'none found'}", tuple(outside) or tuple(range(n)))
+            f"{outside or 'none found'}",
+            tuple(outside) or tuple(range(n)),
+        )

@@ -60,11 +60,23 @@ def _halfplane_polygon(bounds, normal, offset: float):
     """The box ``bounds`` (slightly enlarged) cut by ``normal . q <= offset``."""
     xmin, ymin, xmax, ymax = bounds
     pad = 1e-6 * max(xmax - xmin, ymax - ymin, 1.0)
-    box = np.array([[xmin - pad, ymin - pad], [xmax + pad, ymin - pad],
-                    [xmax + pad, ymax + pad], [xmin - pad, ymax + pad]])
-    v, count, _ = clip_polygons(box[None], np.array([4]), np.full((1, 4), BOX),
-                                np.asarray(normal, float)[None], np.array([float(offset)]),
-                                np.array([True]), np.array([BOX]))
+    box = np.array(
+        [
+            [xmin - pad, ymin - pad],
+            [xmax + pad, ymin - pad],
+            [xmax + pad, ymax + pad],
+            [xmin - pad, ymax + pad],
+        ]
+    )
+    v, count, _ = clip_polygons(
+        box[None],
+        np.array([4]),
+        np.full((1, 4), BOX),
+        np.asarray(normal, float)[None],
+        np.array([float(offset)]),
+        np.array([True]),
+        np.array([BOX]),
+    )
     return shapely.Polygon(v[0, : count[0]]) if count[0] else shapely.Polygon()
 
 
@@ -104,8 +116,14 @@ def _grid_pieces(geometry, density: ArrayDensity, grid_size: float | None = None
     return np.concatenate([full, cut])
 
 
-def cell_integrals(geometry, p, density, rtol: float = 1e-9, length_scale: float = 1.0,
-                   grid_size: float | None = None):
+def cell_integrals(
+    geometry,
+    p,
+    density,
+    rtol: float = 1e-9,
+    length_scale: float = 1.0,
+    grid_size: float | None = None,
+):
     """Area, mass, centroid and cost of one cell.
 
     Parameters

@@ -102,8 +102,13 @@ def _nice_up(x: float) -> float:
     return 10.0 ** (k + 1)  # pragma: no cover
 
 
-def check_grid(scenario: Scenario, resolution: float | None = None, *,
-               key: str = "grid.resolution", budget: int | None = None) -> None:
+def check_grid(
+    scenario: Scenario,
+    resolution: float | None = None,
+    *,
+    key: str = "grid.resolution",
+    budget: int | None = None,
+) -> None:
     """Refuse a grid that would not fit in memory, naming a resolution that fits."""
     h = scenario.resolution if resolution is None else float(resolution)
     budget = memory_budget() if budget is None else budget
@@ -113,8 +118,10 @@ def check_grid(scenario: Scenario, resolution: float | None = None, *,
     fit = _nice_up(h * math.sqrt(need / max(budget, 1.0)))
     while grid_bytes(scenario.environment, fit) > budget and fit < scenario.environment.size:
         fit = _nice_up(fit * 1.01)
-    raise ResourceError(f"{key} {h:g} needs about {_show(need)} for the grid, more than the "
-                        f"{_show(budget)} available; use {fit:.2g} or coarser")
+    raise ResourceError(
+        f"{key} {h:g} needs about {_show(need)} for the grid, more than the "
+        f"{_show(budget)} available; use {fit:.2g} or coarser"
+    )
 
 
 def check_exact(scenario: Scenario, *, budget: int | None = None) -> None:
@@ -138,9 +145,11 @@ def check_exact_world(environment: Environment, density, *, budget: int | None =
     triangles = 4.0 * area / max(float(s), 1e-300) ** 2
     need = triangles * EXACT_BYTES_PER_TRIANGLE
     if need > budget:
-        raise ResourceError(f"the exact engine would integrate the density (length scale {s:.3g}) "
-                            f"on about {triangles:.2g} triangles, {_show(need)}, more than the "
-                            f"{_show(budget)} available; use --engine grid")
+        raise ResourceError(
+            f"the exact engine would integrate the density (length scale {s:.3g}) "
+            f"on about {triangles:.2g} triangles, {_show(need)}, more than the "
+            f"{_show(budget)} available; use --engine grid"
+        )
 
 
 def check_mass(engine) -> None:
@@ -149,12 +158,15 @@ def check_mass(engine) -> None:
     with np.errstate(all="ignore"):
         mass = float(rows.sum()) * engine.h * engine.h
     if not np.isfinite(mass):
-        raise ResourceError("the density's mass over the free space overflows; scale the "
-                            "density down")
+        raise ResourceError(
+            "the density's mass over the free space overflows; scale the density down"
+        )
     if mass <= 0.0:
-        raise ResourceError("the density is zero at every free grid point (it underflows, or "
-                            "its peaks lie inside obstacles or between grid points); use a "
-                            "finer grid.resolution or a wider density")
+        raise ResourceError(
+            "the density is zero at every free grid point (it underflows, or "
+            "its peaks lie inside obstacles or between grid points); use a "
+            "finer grid.resolution or a wider density"
+        )
 
 
 def check_run(scenario: Scenario):
@@ -165,11 +177,19 @@ def check_run(scenario: Scenario):
     try:
         engine = make_engine(scenario, "grid")
     except MemoryError:
-        raise ResourceError("out of memory building the grid; use a coarser "
-                            "grid.resolution") from None
+        raise ResourceError(
+            "out of memory building the grid; use a coarser grid.resolution"
+        ) from None
     check_mass(engine)
     return engine
 
 
-__all__ = ["check_exact", "check_exact_world", "check_grid", "check_mass", "check_run",
-           "grid_bytes", "memory_budget"]
+__all__ = [
+    "check_exact",
+    "check_exact_world",
+    "check_grid",
+    "check_mass",
+    "check_run",
+    "grid_bytes",
+    "memory_budget",
+]

@@ -48,8 +48,14 @@ class Progress:
     False
     """
 
-    def __init__(self, total: int, label: str = "", stream: TextIO | None = None,
-                 enabled: bool | None = None, width: int = 24):
+    def __init__(
+        self,
+        total: int,
+        label: str = "",
+        stream: TextIO | None = None,
+        enabled: bool | None = None,
+        width: int = 24,
+    ):
         self.total = max(int(total), 1)
         self.label = str(label)
         self.stream = sys.stderr if stream is None else stream
@@ -65,8 +71,10 @@ class Progress:
         bar = "#" * filled + "." * (self.width - filled)
         digits = len(str(self.total))
         head = f"{self.label} " if self.label else ""
-        return (f"{head}[{bar}] {int(iteration):>{digits}}/{self.total}"
-                f"  F={cost:.5g}  e={mean_error:.3g}")
+        return (
+            f"{head}[{bar}] {int(iteration):>{digits}}/{self.total}"
+            f"  F={cost:.5g}  e={mean_error:.3g}"
+        )
 
     def __call__(self, iteration: int, cost: float, mean_error: float) -> None:
         """Redraw the bar (the ``progress`` callback of :func:`buvc.sim.run`)."""

@@ -8,7 +8,12 @@ from dataclasses import dataclass
 PAPER_SCENARIOS = ("paper-1", "paper-2", "paper-3", "paper-4", "paper-5", "paper-6")
 TURTLEBOT_SCENARIOS = ("turtlebot-cvt", "turtlebot-buvc", "turtlebot-buvc-obstacle")
 OBSTACLE_SCENARIOS = (
-    "paper-5", "paper-6", "paper-wall", "turtlebot-buvc-obstacle", "u-turn", "hole-detour",
+    "paper-5",
+    "paper-6",
+    "paper-wall",
+    "turtlebot-buvc-obstacle",
+    "u-turn",
+    "hole-detour",
 )
 DETOUR_SCENARIOS = ("u-turn", "hole-detour")
 WALL_SCENARIO = "paper-wall"  # centroids behind an obstacle: Algorithm 1 at work
@@ -132,16 +137,18 @@ also depends on its place among the others.
 def wall_section(row: Row) -> str:
     """Markdown: what Algorithm 1 did where centroids fall behind the obstacle."""
     s, x = row.summary, row.extra or {}
-    return "\n".join([
-        f"`{row.scenario}` ({'converged' if s['converged'] else 'not converged'} after "
-        f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a wall across the "
-        "middle, the density behind it, cells of Sec. 4.1 (hidden points kept). "
-        f"Virtual centroids were used in {s.get('substituted_steps', 0)} robot-steps by "
-        f"{x.get('robots_substituted', '—')} robots; the hidden area (cell points in S_i) "
-        f"is {_fmt(x.get('hidden_area_start'), '.3f')} at the start and "
-        f"{_fmt(x.get('hidden_area_end'), '.3f')} at the end; min clearance "
-        f"{_fmt(s['min_obstacle_clearance'], '.3f')}.",
-    ])
+    return "\n".join(
+        [
+            f"`{row.scenario}` ({'converged' if s['converged'] else 'not converged'} after "
+            f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a wall across the "
+            "middle, the density behind it, cells of Sec. 4.1 (hidden points kept). "
+            f"Virtual centroids were used in {s.get('substituted_steps', 0)} robot-steps by "
+            f"{x.get('robots_substituted', '—')} robots; the hidden area (cell points in S_i) "
+            f"is {_fmt(x.get('hidden_area_start'), '.3f')} at the start and "
+            f"{_fmt(x.get('hidden_area_end'), '.3f')} at the end; min clearance "
+            f"{_fmt(s['min_obstacle_clearance'], '.3f')}.",
+        ]
+    )
 
 
 def strategy_table(pairs: Sequence[tuple[Row, Row]]) -> str:
@@ -225,17 +232,31 @@ def report_markdown(
     if rows:
         parts += _table2_section(rows)
     if turtlebot:
-        parts += ["## TurtleBot3 experiment (paper Sec. 7), simulated", "",
-                  turtlebot_table(turtlebot), "",
-                  "The paper's robots reach their final allocation after 26 s (Sec. 7.2) and "
-                  "41 s (Sec. 7.3); ours are simulated unicycles at the Burger's limits "
-                  "(0.22 m/s, 2.84 rad/s), seconds = iterations x dt.", ""]
+        parts += [
+            "## TurtleBot3 experiment (paper Sec. 7), simulated",
+            "",
+            turtlebot_table(turtlebot),
+            "",
+            "The paper's robots reach their final allocation after 26 s (Sec. 7.2) and "
+            "41 s (Sec. 7.3); ours are simulated unicycles at the Burger's limits "
+            "(0.22 m/s, 2.84 rad/s), seconds = iterations x dt.",
+            "",
+        ]
     if lambdas:
-        parts += ["## More uncertainty, larger cell: distinct lambda", "",
-                  lambda_table(lambdas), "", LAMBDA_NOTE]
+        parts += [
+            "## More uncertainty, larger cell: distinct lambda",
+            "",
+            lambda_table(lambdas),
+            "",
+            LAMBDA_NOTE,
+        ]
     if wall is not None:
-        parts += ["## Centroids behind an obstacle: Algorithm 1 at work", "",
-                  wall_section(wall), ""]
+        parts += [
+            "## Centroids behind an obstacle: Algorithm 1 at work",
+            "",
+            wall_section(wall),
+            "",
+        ]
         if wall.figure:
             parts += [f"![{wall.scenario}]({wall.figure})", ""]
     if pairs:
@@ -280,13 +301,24 @@ def figures_markdown(rows: Sequence[Row], pairs: Sequence[tuple[Row, Row]] = ())
     for r in shown:
         parts += [f"### {r.scenario}", "", f"![{r.scenario}]({r.figure})", ""]
         if r.animation:
-            parts += [f"Animation (cells beside the cost and the stop rule): "
-                      f"[{r.animation}]({r.animation})", ""]
+            parts += [
+                f"Animation (cells beside the cost and the stop rule): "
+                f"[{r.animation}]({r.animation})",
+                "",
+            ]
     for a, b in both:
-        parts += [f"### {a.scenario}: `{a.strategy}` against `{b.strategy}`", "",
-                  f"`{a.strategy}` strategy:", "", f"![{a.scenario} {a.strategy}]({a.figure})",
-                  "", f"`{b.strategy}` strategy:", "", f"![{b.scenario} {b.strategy}]({b.figure})",
-                  ""]
+        parts += [
+            f"### {a.scenario}: `{a.strategy}` against `{b.strategy}`",
+            "",
+            f"`{a.strategy}` strategy:",
+            "",
+            f"![{a.scenario} {a.strategy}]({a.figure})",
+            "",
+            f"`{b.strategy}` strategy:",
+            "",
+            f"![{b.scenario} {b.strategy}]({b.figure})",
+            "",
+        ]
         for r in (a, b):
             if r.animation:
                 parts += [f"Animation ({r.strategy}): [{r.animation}]({r.animation})", ""]
@@ -305,8 +337,9 @@ Monte Carlo campaigns". More trials here: `buvc paper --only campaign --campaign
 """
 
 
-def campaign_section(cells: Sequence[dict], figure: str | None = None,
-                     planned: int | None = None) -> list[str]:
+def campaign_section(
+    cells: Sequence[dict], figure: str | None = None, planned: int | None = None
+) -> list[str]:
     """The report's campaign: what was run, the figure, the table, the price of robustness.
 
     Examples
@@ -325,13 +358,15 @@ def campaign_section(cells: Sequence[dict], figure: str | None = None,
     trials = sorted({int(c["trials"]) for c in cells})
     levels = sorted({float(c["level"]) for c in cells})
     names = list(dict.fromkeys(c["scenario"] for c in cells))
-    caps = ", ".join(f"{n} {max(int(c['iterations']) for c in cells if c['scenario'] == n)}"
-                     for n in names)
+    caps = ", ".join(
+        f"{n} {max(int(c['iterations']) for c in cells if c['scenario'] == n)}" for n in names
+    )
     total = sum(int(c["trials"]) for c in cells)
     contacts = sum(int(c["contacts"]) for c in cells)
     cpu = sum(float(c.get("trial_seconds", 0.0)) for c in cells)
     parts = [
-        "## Localisation error: true contacts against noise level (a small campaign)", "",
+        "## Localisation error: true contacts against noise level (a small campaign)",
+        "",
         f"{'/'.join(map(str, trials))} seeded trials per point (seeds 0, 1, ...; random starts "
         f"near each scenario's own, the same for every kind and level) of "
         f"{', '.join(names)}, for each cell kind, under uniform localisation error "
@@ -349,22 +384,29 @@ def campaign_section(cells: Sequence[dict], figure: str | None = None,
         f"With {'/'.join(map(str, trials))} trials a point's interval is wide: a rate of 0 "
         "says only that the rate is below the interval's upper end (Clopper-Pearson 95 %). "
         "These counts are far too small for the safety claim; they show the trend and the "
-        "price of robustness.", "",
+        "price of robustness.",
+        "",
     ]
     if figure:
         parts += [f"![campaign]({figure})", ""]
     parts += [table(cells), ""]
     rows = price(cells)
     if rows:
-        parts += ["The price of robustness, robust against buvc cells on the same seeds "
-                  "(whole-space coverage cost at the end; iterations until it settles within "
-                  "2 % of its final value; robots that hold still \"settle\" early):", "",
-                  "| scenario | L | coverage cost, robust / buvc | settle iterations, buvc "
-                  "| settle iterations, robust |", "|---|---:|---:|---:|---:|"]
+        parts += [
+            "The price of robustness, robust against buvc cells on the same seeds "
+            "(whole-space coverage cost at the end; iterations until it settles within "
+            '2 % of its final value; robots that hold still "settle" early):',
+            "",
+            "| scenario | L | coverage cost, robust / buvc | settle iterations, buvc "
+            "| settle iterations, robust |",
+            "|---|---:|---:|---:|---:|",
+        ]
         for r in rows:
             ratio = "—" if r["cost_ratio"] is None else f"{r['cost_ratio']:.2f}"
-            parts.append(f"| {r['scenario']} | {r['level']:g} | {ratio} "
-                         f"| {r['settle_buvc']:.0f} | {r['settle_robust']:.0f} |")
+            parts.append(
+                f"| {r['scenario']} | {r['level']:g} | {ratio} "
+                f"| {r['settle_buvc']:.0f} | {r['settle_robust']:.0f} |"
+            )
         parts.append("")
     parts += [LARGE_CAMPAIGN]
     return parts

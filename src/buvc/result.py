@@ -117,20 +117,25 @@ class RunResult:
         err, what = self.stop_series()
         last = float(err[-1])
         if self.converged:
-            return (f"converged: {what} {last:.3g} < tolerance {tol:g} "
-                    f"for {STABLE_ITERATIONS} iterations")
+            return (
+                f"converged: {what} {last:.3g} < tolerance {tol:g} "
+                f"for {STABLE_ITERATIONS} iterations"
+            )
         best = int(np.argmin(err))
-        where = (f"the {what} is {last:.3g} ({last / tol:.3g} x the tolerance "
-                 f"{tol:g}; lowest {float(err[best]):.3g} at k = {best})")
+        where = (
+            f"the {what} is {last:.3g} ({last / tol:.3g} x the tolerance "
+            f"{tol:g}; lowest {float(err[best]):.3g} at k = {best})"
+        )
         if self.stalled:
             return f"stalled: no robot moved for {STALL_ITERATIONS} iterations; {where}"
-        note = (f"not converged: stopped at its limit stop.max_iterations = "
-                f"{self.scenario.stop.max_iterations}; "
-                f"{where}")
+        note = (
+            f"not converged: stopped at its limit stop.max_iterations = "
+            f"{self.scenario.stop.max_iterations}; "
+            f"{where}"
+        )
         if last < tol:
             note += "; the error is below tolerance but the cost is still falling"
-        return (note + "; raise stop.max_iterations (buvc run --max-iterations N) or "
-                "stop.tolerance")
+        return note + "; raise stop.max_iterations (buvc run --max-iterations N) or stop.tolerance"
 
     @property
     def final_positions(self) -> np.ndarray:
@@ -159,8 +164,11 @@ class RunResult:
             "cell_kind": self.scenario.cells.kind,
             "seconds": round(self.seconds, 3),
             "outcome": self.outcome(),
-            **({} if self.coverage_costs is None else
-               {"coverage_cost": float(self.coverage_costs[-1])}),
+            **(
+                {}
+                if self.coverage_costs is None
+                else {"coverage_cost": float(self.coverage_costs[-1])}
+            ),
             **self._localization_summary(),
         }
 
@@ -169,9 +177,11 @@ class RunResult:
         if loc.model == "exact" or self.localization_errors is None:
             return {}
         e = self.localization_errors
-        return {"localization": loc.model,
-                "max_localization_error": _finite(np.nanmax(e)) if e.size else 0.0,
-                "mean_localization_error": _finite(np.nanmean(e)) if e.size else 0.0}
+        return {
+            "localization": loc.model,
+            "max_localization_error": _finite(np.nanmax(e)) if e.size else 0.0,
+            "mean_localization_error": _finite(np.nanmean(e)) if e.size else 0.0,
+        }
 
     def metrics(self) -> dict:
         """Every series and the trajectories (``metrics.json``)."""
@@ -190,10 +200,16 @@ class RunResult:
                 "min_obstacle_clearance": [_finite(c) for c in self.clearances],
                 "clipped": self.clipped.tolist(),
                 "substituted": self.substituted.astype(int).tolist(),
-                **({} if self.coverage_costs is None else
-                   {"coverage_cost": self.coverage_costs.tolist()}),
-                **({} if not self._localization_summary() or self.localization_errors is None
-                   else {"localization_error": self.localization_errors.tolist()}),
+                **(
+                    {}
+                    if self.coverage_costs is None
+                    else {"coverage_cost": self.coverage_costs.tolist()}
+                ),
+                **(
+                    {}
+                    if not self._localization_summary() or self.localization_errors is None
+                    else {"localization_error": self.localization_errors.tolist()}
+                ),
             },
             "trajectories": self.positions.tolist(),
             "headings": self.headings.tolist(),
@@ -283,8 +299,11 @@ class SwarmResult(RunResult):
         s = super().summary()
         s["final_positions"] = self.final_positions.tolist()
         s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = (list(self.alive_at_end) if self.alive_at_end is not None
-                      else [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])])
+        s["alive"] = (
+            list(self.alive_at_end)
+            if self.alive_at_end is not None
+            else [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])]
+        )
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         s["rejected"] = dict(self.rejected or {})

@@ -86,8 +86,9 @@ class Robots:
         """The same robots at new positions (the other, already checked, arrays shared)."""
         p = np.array(positions, dtype=float).reshape(-1, 2)
         if len(p) != self.n:
-            return Robots(p, self.radii, self.uncertainties, self.communication_ranges,
-                          self.headings)
+            return Robots(
+                p, self.radii, self.uncertainties, self.communication_ranges, self.headings
+            )
         p.setflags(write=False)
         team = object.__new__(Robots)
         for f in fields(self):
@@ -105,5 +106,10 @@ class Robots:
     def subset(self, index) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""
         rc, h = self.communication_ranges, self.headings
-        return Robots(self.positions[index], self.radii[index], self.uncertainties[index],
-                      None if rc is None else rc[index], None if h is None else h[index])
+        return Robots(
+            self.positions[index],
+            self.radii[index],
+            self.uncertainties[index],
+            None if rc is None else rc[index],
+            None if h is None else h[index],
+        )

@@ -54,8 +54,9 @@ except ImportError:  # pragma: no cover - PyYAML built without libyaml
         yaml.parser.Parser.__init__(loader)
 
 
-class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.resolver.Resolver,
-              _Parser):
+class _Loader(
+    yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.resolver.Resolver, _Parser
+):
     """Safe YAML that reads ``1e-3`` as a float and rejects duplicate keys.
 
     It also refuses, while composing and before anything is built, nesting
@@ -75,12 +76,18 @@ class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.res
         event = self.peek_event()
         if isinstance(event, yaml.AliasEvent) and event.anchor in self._open:
             raise yaml.composer.ComposerError(
-                None, None, f"the alias *{event.anchor} refers to a value that contains "
-                "itself", event.start_mark)
+                None,
+                None,
+                f"the alias *{event.anchor} refers to a value that contains itself",
+                event.start_mark,
+            )
         if self._depth >= MAX_YAML_DEPTH:
             raise yaml.composer.ComposerError(
-                None, None, f"lists and mappings nested more than {MAX_YAML_DEPTH} deep",
-                event.start_mark)
+                None,
+                None,
+                f"lists and mappings nested more than {MAX_YAML_DEPTH} deep",
+                event.start_mark,
+            )
         anchor = getattr(event, "anchor", None) if not isinstance(event, yaml.AliasEvent) else None
         self._depth += 1
         if anchor is not None:
@@ -96,8 +103,11 @@ class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.res
         digits = sum(ch.isdigit() for ch in str(node.value))
         if digits > MAX_INT_DIGITS:
             raise yaml.constructor.ConstructorError(
-                None, None, f"an integer of {digits} digits (at most {MAX_INT_DIGITS})",
-                node.start_mark)
+                None,
+                None,
+                f"an integer of {digits} digits (at most {MAX_INT_DIGITS})",
+                node.start_mark,
+            )
         return super().construct_yaml_int(node)
 
     def construct_mapping(self, node, deep=False):
@@ -106,7 +116,8 @@ class _Loader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.res
             key = self.construct_object(key_node, deep=deep)
             if isinstance(key, Hashable) and key in seen:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
             if isinstance(key, Hashable):
                 seen.add(key)
         return super().construct_mapping(node, deep=deep)
@@ -139,8 +150,11 @@ def parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
     except yaml.reader.ReaderError as e:
         line = text.count("\n", 0, max(e.position, 0)) + 1
         char = e.character if isinstance(e.character, int) else ord(str(e.character)[:1] or " ")
-        raise ScenarioError(f"invalid YAML at line {line}: unacceptable character #x{char:04x} "
-                            "(only printable text is allowed)", source=source) from None
+        raise ScenarioError(
+            f"invalid YAML at line {line}: unacceptable character #x{char:04x} "
+            "(only printable text is allowed)",
+            source=source,
+        ) from None
     except yaml.YAMLError as e:
         raise ScenarioError(f"invalid YAML: {' '.join(str(e).split())}", source=source) from None
     finally:
@@ -189,8 +203,12 @@ def _check_expansion(root) -> None:
             stack.extend((k, False) for k in kids if id(k) not in size)
     if size[id(root)] - len(size) > MAX_ALIAS_NODES:
         raise yaml.composer.ComposerError(
-            None, None, f"aliases expand the document to {size[id(root)]:.3g} values (at most "
-            f"{MAX_ALIAS_NODES:.0e} repeated values are allowed)", root.start_mark)
+            None,
+            None,
+            f"aliases expand the document to {size[id(root)]:.3g} values (at most "
+            f"{MAX_ALIAS_NODES:.0e} repeated values are allowed)",
+            root.start_mark,
+        )
 
 
 def _index_lines(root, out: dict[str, int]) -> None:
@@ -212,8 +230,6 @@ def _index_lines(root, out: dict[str, int]) -> None:
             for i, v in enumerate(node.value):
                 out.setdefault(f"{path}[{i}]", v.start_mark.line + 1)
                 stack.append((v, f"{path}[{i}]"))
-
-
 
 
 def load_text(text: str) -> Any:

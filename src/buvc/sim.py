@@ -35,8 +35,16 @@ from .engine import make_engine
 from .result import RunResult
 from .scenario import Scenario
 
-__all__ = ["COST_SETTLED", "KEEP_ALL_PARTITIONS", "STABLE_ITERATIONS", "STALL_ITERATIONS",
-           "choose_targets", "run", "strategy_step", "wall_margin"]
+__all__ = [
+    "COST_SETTLED",
+    "KEEP_ALL_PARTITIONS",
+    "STABLE_ITERATIONS",
+    "STALL_ITERATIONS",
+    "choose_targets",
+    "run",
+    "strategy_step",
+    "wall_margin",
+]
 
 
 def run(
@@ -88,8 +96,14 @@ def run(
         robots = team.with_positions(estimate)
         part = eng.partition(robots, scenario.cells)
         targets, _ = choose_targets(scenario, part, estimate, previous)
-        sample = rec.record(team.with_positions(motion.positions), motion.headings, targets,
-                            part, clipped, localization_errors=np.hypot(*fix.errors.T))
+        sample = rec.record(
+            team.with_positions(motion.positions),
+            motion.headings,
+            targets,
+            part,
+            clipped,
+            localization_errors=np.hypot(*fix.errors.T),
+        )
         if progress is not None:
             progress(sample.iteration, part.cost, float(sample.errors.mean()))
         stop = update_stop(stop, scenario.stop, sample)
@@ -97,11 +111,15 @@ def run(
             break
         previous = estimate
         hold = outside_own_cells(scenario, estimate, part, radii)
-        planned, cut = advance(scenario, MotionState(estimate, motion.velocities,
-                                                     motion.headings),
-                               targets, part, radii, hold)
-        motion = MotionState(planned.positions - fix.errors, planned.velocities,
-                             planned.headings)
+        planned, cut = advance(
+            scenario,
+            MotionState(estimate, motion.velocities, motion.headings),
+            targets,
+            part,
+            radii,
+            hold,
+        )
+        motion = MotionState(planned.positions - fix.errors, planned.velocities, planned.headings)
         fix = localization.advance(loc, team.uncertainties, fix, noise)
         clipped = int(cut.sum())
     rec.keep_last()

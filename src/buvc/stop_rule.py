@@ -97,14 +97,21 @@ Rule = Callable[[StopSettings, StopState, Sample], bool]
 """A stop-rule predicate: ``(settings, state, sample) -> low this iteration``."""
 
 #: The stop-rule predicates by the name ``StopSettings.rule`` selects (read-only).
-CONVERGENCE: Mapping[str, Rule] = MappingProxyType({
-    "target": _target_rule,
-    "paper": _paper_rule,
-})
+CONVERGENCE: Mapping[str, Rule] = MappingProxyType(
+    {
+        "target": _target_rule,
+        "paper": _paper_rule,
+    }
+)
 
 
-def update_stop(state: StopState, settings: StopSettings, sample: Sample,
-                hold: bool = False, rules: Mapping[str, Rule] = CONVERGENCE) -> StopState:
+def update_stop(
+    state: StopState,
+    settings: StopSettings,
+    sample: Sample,
+    hold: bool = False,
+    rules: Mapping[str, Rule] = CONVERGENCE,
+) -> StopState:
     """The stop rule after one recorded iteration.
 
     Converged: the rule's predicate held for ``STABLE_ITERATIONS`` iterations in a row

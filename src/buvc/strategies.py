@@ -39,15 +39,19 @@ def reachable_all(p, c, radii, env: Environment) -> np.ndarray:
 
 def reachable(p, c, radius: float, env: Environment) -> bool:
     """Whether the straight segment ``p -> c`` keeps the robot clear of the boundary."""
-    return bool(reachable_all(np.asarray(p, float)[None], np.asarray(c, float)[None],
-                              np.array([float(radius)]), env)[0])
+    return bool(
+        reachable_all(
+            np.asarray(p, float)[None], np.asarray(c, float)[None], np.array([float(radius)]), env
+        )[0]
+    )
 
 
 def _cell_reach(p, u, vertices, counts, ranges) -> np.ndarray:
     """Distance from each ``p_i`` to its convex cell's boundary along unit directions
     ``u`` ``(m, k, 2)`` (the range disc about ``p_i`` included)."""
-    out = np.broadcast_to(np.where(np.isfinite(ranges), ranges, np.inf)[:, None],
-                          u.shape[:2]).copy()
+    out = np.broadcast_to(
+        np.where(np.isfinite(ranges), ranges, np.inf)[:, None], u.shape[:2]
+    ).copy()
     width = vertices.shape[1]
     if width:
         idx = np.arange(width)[None, :]
@@ -60,8 +64,9 @@ def _cell_reach(p, u, vertices, counts, ranges) -> np.ndarray:
         slack = np.maximum(slack, 0.0)[:, None]  # (m, 1, M)
         rate = u[..., 0, None] * nx[:, None] + u[..., 1, None] * ny[:, None]  # (m, k, M)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where((rate > 1e-15) & live[:, None], slack / np.where(rate > 0, rate, 1.0),
-                         np.inf)
+            t = np.where(
+                (rate > 1e-15) & live[:, None], slack / np.where(rate > 0, rate, 1.0), np.inf
+            )
         out = np.minimum(out, t.min(axis=2))
     return out
 
@@ -86,10 +91,10 @@ def project_targets(p, c, radii, env: Environment, vertices, counts, ranges) -> 
 
     def best_on(angles):
         u = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (m, k, 2)
-        reach = np.minimum(_cell_reach(p, u, vertices, counts, ranges),
-                           cast(p, u, radii, walls_of(env)))
-        t = np.clip(u[..., 0] * (cx - p[:, 0, None]) + u[..., 1] * (cy - p[:, 1, None]),
-                    0.0, reach)
+        reach = np.minimum(
+            _cell_reach(p, u, vertices, counts, ranges), cast(p, u, radii, walls_of(env))
+        )
+        t = np.clip(u[..., 0] * (cx - p[:, 0, None]) + u[..., 1] * (cy - p[:, 1, None]), 0.0, reach)
         qx = p[:, 0, None] + t * u[..., 0]
         qy = p[:, 1, None] + t * u[..., 1]
         k = np.argmin(np.hypot(qx - cx, qy - cy), axis=1)[:, None]
@@ -112,8 +117,15 @@ def project_target(p, c, radius, env: Environment, vertices, cell_range=np.inf) 
     if reachable(p, c, radius, env):
         return c.copy()
     v = np.asarray(vertices, float).reshape(1, -1, 2)
-    return project_targets(p[None], c[None], np.array([float(radius)]), env, v,
-                           np.array([v.shape[1]]), np.array([float(cell_range)]))[0]
+    return project_targets(
+        p[None],
+        c[None],
+        np.array([float(radius)]),
+        env,
+        v,
+        np.array([v.shape[1]]),
+        np.array([float(cell_range)]),
+    )[0]
 
 
 def obstacle_targets(
@@ -138,11 +150,17 @@ def obstacle_targets(
     if not len(rows):
         return np.zeros((0, 2))
     if strategy == "paper":
-        return np.array([paper_target(int(i), positions, previous, centroids[i], radii[i], env,
-                                      delta) for i in rows], float).reshape(-1, 2)
+        return np.array(
+            [
+                paper_target(int(i), positions, previous, centroids[i], radii[i], env, delta)
+                for i in rows
+            ],
+            float,
+        ).reshape(-1, 2)
     vertices, counts, ranges = cells
-    return project_targets(positions[rows], centroids[rows], radii[rows], env, vertices, counts,
-                           ranges)
+    return project_targets(
+        positions[rows], centroids[rows], radii[rows], env, vertices, counts, ranges
+    )
 
 
 def paper_target(

@@ -144,8 +144,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError as e:
             return _fail(_os_error(e))
         except MemoryError:
-            return _fail("out of memory: the scenario needs more memory than is available "
-                         "(use a coarser grid.resolution or fewer robots)")
+            return _fail(
+                "out of memory: the scenario needs more memory than is available "
+                "(use a coarser grid.resolution or fewer robots)"
+            )
         except RecursionError:
             return _fail("the input is nested too deeply")
         except KeyboardInterrupt as e:

@@ -11,11 +11,16 @@ from ..scenario import Scenario
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``SCENARIO`` and ``--set KEY=VALUE`` to a command's parser."""
     parser.add_argument(
-        "scenario", metavar="SCENARIO",
+        "scenario",
+        metavar="SCENARIO",
         help="a scenario YAML file or the name of a built-in scenario (buvc scenarios)",
     )
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a scenario value, parsed as YAML (e.g. cells.kind=voronoi); repeatable",
     )
 
@@ -49,9 +54,12 @@ def positive_float(text: str) -> float:
 
 def add_record_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--record FILE.mcap`` (an MCAP file with ROS 2 schemas, docs/robots.md)."""
-    parser.add_argument("--record", metavar="FILE.mcap",
-                        help="record poses, commands, cells, the map and the metrics as MCAP "
-                        "(ROS 2 schemas: Foxglove, ros2 bag)")
+    parser.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help="record poses, commands, cells, the map and the metrics as MCAP "
+        "(ROS 2 schemas: Foxglove, ros2 bag)",
+    )
 
 
 def check_record_path(path: str | None):
@@ -102,12 +110,22 @@ def add_dds_arguments(parser: argparse.ArgumentParser, domain_default: str) -> N
 
     ``domain_default`` completes the help of ``--domain`` ("default: ...").
     """
-    parser.add_argument("--local", action="store_true",
-                        help="loopback only (the packaged cyclonedds-local.xml)")
-    parser.add_argument("--config", default=None, metavar="robots|PATH",
-                        help="Cyclone DDS configuration when not --local (default: Cyclone's)")
-    parser.add_argument("--domain", type=int, default=None, metavar="D",
-                        help=f"DDS domain id 0..231 (default: {domain_default})")
+    parser.add_argument(
+        "--local", action="store_true", help="loopback only (the packaged cyclonedds-local.xml)"
+    )
+    parser.add_argument(
+        "--config",
+        default=None,
+        metavar="robots|PATH",
+        help="Cyclone DDS configuration when not --local (default: Cyclone's)",
+    )
+    parser.add_argument(
+        "--domain",
+        type=int,
+        default=None,
+        metavar="D",
+        help=f"DDS domain id 0..231 (default: {domain_default})",
+    )
 
 
 def domain_from_args(args: argparse.Namespace) -> int:

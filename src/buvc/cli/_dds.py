@@ -19,8 +19,11 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
     from ..comms import dds
 
     out = sys.stdout if out is None else out
-    parser = argparse.ArgumentParser(prog="python -m buvc.cli._dds", description=dds.__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m buvc.cli._dds",
+        description=dds.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     cmd = sub.add_parser("echo", help="send back every message received (for tests)")
     cmd.add_argument("--domain", type=int, required=True, help="DDS domain id (0..231)")
@@ -29,14 +32,20 @@ def main(argv: list[str] | None = None, out: TextIO | None = None) -> int:
     cmd.add_argument("--count", type=int, default=None, help="stop after N messages")
     cmd.add_argument("--lifetime", type=float, default=30.0, help="stop after S seconds")
     cmd.add_argument("--reliable", action="store_true", help="make every topic reliable")
-    cmd.add_argument("--orphan-exit", action="store_true",
-                     help="exit as soon as the parent process dies")
+    cmd.add_argument(
+        "--orphan-exit", action="store_true", help="exit as soon as the parent process dies"
+    )
     args = parser.parse_args(argv)
     qos = {t: dds.TopicQos(reliable=True, depth=q.depth) for t, q in dds.DEFAULT_QOS.items()}
     parent = os.getppid() if args.orphan_exit else None
     try:
-        transport = dds.DdsTransport(args.domain, args.config, namespace=args.namespace,
-                                     qos=qos if args.reliable else None, name="buvc-echo")
+        transport = dds.DdsTransport(
+            args.domain,
+            args.config,
+            namespace=args.namespace,
+            qos=qos if args.reliable else None,
+            name="buvc-echo",
+        )
     except (OSError, ValueError, DDSException) as exc:
         print(f"buvc.comms.dds: error: {exc}", file=sys.stderr)
         return 2

@@ -57,7 +57,6 @@ def parse_delay(text: str | float | Mapping | None) -> tuple[float, float]:
         lo, hi = (float(parts[0]), float(parts[-1])) if len(parts) <= 2 else (None, None)
     except ValueError:
         lo = hi = None
-    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)
-                                        and 0 <= lo <= hi):
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
         raise ValueError(f"a delay is S or LO:HI seconds with 0 <= LO <= HI, got {text!r}")
     return (lo, hi)

@@ -19,10 +19,16 @@ from ._options import parse_join, parse_kill
 def progress_printer(every: int = 50):
     """A ``progress`` callback for :func:`~buvc.runtime.swarm.serve_world`: a line on
     stderr every ``every`` steps."""
+
     def show(world) -> None:
         if world.step % every == 0 or world.done:
-            print(f"buvc world: k={world.step} robots={len(world.live)} "
-                  f"target error={world.target_error:.4g}", file=sys.stderr, flush=True)
+            print(
+                f"buvc world: k={world.step} robots={len(world.live)} "
+                f"target error={world.target_error:.4g}",
+                file=sys.stderr,
+                flush=True,
+            )
+
     return show
 
 
@@ -40,21 +46,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..runtime.swarm import serve_world
     from ..runtime.world import World
 
-    parser = argparse.ArgumentParser(prog="python -m buvc.cli._world",
-                                     description="The world of a distributed buvc run.")
+    parser = argparse.ArgumentParser(
+        prog="python -m buvc.cli._world", description="The world of a distributed buvc run."
+    )
     parser.add_argument("scenario")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--domain", type=int, required=True)
     parser.add_argument("--config", default="local")
     parser.add_argument("--namespace", default="buvc")
-    parser.add_argument("--agents", type=int, default=None,
-                        help="agent processes to wait for (default: robots + joins)")
+    parser.add_argument(
+        "--agents",
+        type=int,
+        default=None,
+        help="agent processes to wait for (default: robots + joins)",
+    )
     parser.add_argument("--kill", action="append", default=[], type=parse_kill)
     parser.add_argument("--join", action="append", default=[], type=parse_join)
-    for flag, kind, default in (("--noise", float, 0.0), ("--seed", int, 0),
-                                ("--cmd-timeout", float, 1.0), ("--startup-timeout", float, 60.0),
-                                ("--join-lead", int, 0), ("--missing-limit", int, 3),
-                                ("--resend", float, 0.2)):
+    for flag, kind, default in (
+        ("--noise", float, 0.0),
+        ("--seed", int, 0),
+        ("--cmd-timeout", float, 1.0),
+        ("--startup-timeout", float, 60.0),
+        ("--join-lead", int, 0),
+        ("--missing-limit", int, 3),
+        ("--resend", float, 0.2),
+    ):
         parser.add_argument(flag, type=kind, default=default)
     parser.add_argument("--out", default=None)
     parser.add_argument("--record", default=None, help="write the run as MCAP (ROS 2 schemas)")
@@ -69,28 +85,46 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         session = os.environ.get("BUVC_SESSION")
         roster = range(scenario.robots.n + len(args.join))
-        transport = DdsTransport(args.domain, args.config or None,
-                                 topics=("control", "pose", "cmd"),
-                                 namespace=args.namespace, name="buvc-world",
-                                 secure=args.secure, roster=roster, role="world",
-                                 session=session.encode() if session else None)
+        transport = DdsTransport(
+            args.domain,
+            args.config or None,
+            topics=("control", "pose", "cmd"),
+            namespace=args.namespace,
+            name="buvc-world",
+            secure=args.secure,
+            roster=roster,
+            role="world",
+            session=session.encode() if session else None,
+        )
     except SystemExit as e:
         return int(e.code or 0)
     except (BuvcError, OSError, ValueError, DDSException) as e:
         print(f"buvc world: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     _interrupt_on_sigterm()  # stopped from outside, the world still writes its results
-    world = World(scenario, joins=args.join, noise=args.noise, seed=args.seed,
-                  join_lead=args.join_lead, missing_limit=args.missing_limit)
+    world = World(
+        scenario,
+        joins=args.join,
+        noise=args.noise,
+        seed=args.seed,
+        join_lead=args.join_lead,
+        missing_limit=args.missing_limit,
+    )
     parent = os.getppid() if args.orphan_exit else None
     ok, failure = True, None
     with transport:
         try:
-            ok = serve_world(world, transport, args.kill, agents=args.agents,
-                             cmd_timeout=args.cmd_timeout, startup_timeout=args.startup_timeout,
-                             resend=args.resend,
-                             progress=None if args.quiet else progress_printer(),
-                             parent_pid=parent)
+            ok = serve_world(
+                world,
+                transport,
+                args.kill,
+                agents=args.agents,
+                cmd_timeout=args.cmd_timeout,
+                startup_timeout=args.startup_timeout,
+                resend=args.resend,
+                progress=None if args.quiet else progress_printer(),
+                parent_pid=parent,
+            )
         except KeyboardInterrupt:
             failure = "interrupted"
         except Exception as e:  # noqa: BLE001 - the run so far is still written below
@@ -104,8 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 pass
         world.rejected.merge(transport.rejections)
     if not ok:
-        print("buvc world: error: agents not discovered within "
-              f"{args.startup_timeout:g} s", file=sys.stderr)
+        print(
+            f"buvc world: error: agents not discovered within {args.startup_timeout:g} s",
+            file=sys.stderr,
+        )
         return 1
     if failure:
         world.events.append(f"k={world.step}: the world stopped early ({failure})")
@@ -137,13 +173,17 @@ def _check_args(args, scenario) -> None:
     """Every option checked like a scenario value (ValueError: one line, exit 2)."""
     import math
 
-    for name, value, lo, strict in (("noise", args.noise, 0.0, False),
-                                    ("cmd-timeout", args.cmd_timeout, 0.0, True),
-                                    ("resend", args.resend, 0.0, True),
-                                    ("startup-timeout", args.startup_timeout, 0.0, True)):
+    for name, value, lo, strict in (
+        ("noise", args.noise, 0.0, False),
+        ("cmd-timeout", args.cmd_timeout, 0.0, True),
+        ("resend", args.resend, 0.0, True),
+        ("startup-timeout", args.startup_timeout, 0.0, True),
+    ):
         if not math.isfinite(value) or value < lo or (strict and value == lo):
-            raise ValueError(f"argument --{name}: must be a finite number "
-                             f"{'>' if strict else '>='} {lo:g}, got {value}")
+            raise ValueError(
+                f"argument --{name}: must be a finite number "
+                f"{'>' if strict else '>='} {lo:g}, got {value}"
+            )
     if args.join_lead < 0:
         raise ValueError(f"argument --join-lead: must be >= 0, got {args.join_lead}")
     if args.missing_limit < 1:

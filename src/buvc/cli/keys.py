@@ -10,7 +10,8 @@ from . import UsageError
 def register(subparsers) -> None:
     """Add the ``keys`` command."""
     p = subparsers.add_parser(
-        "keys", help="create the DDS Security keystore of a team (CA, identities, permissions)",
+        "keys",
+        help="create the DDS Security keystore of a team (CA, identities, permissions)",
         description="Create (or extend) DIR: a team CA, the world/terminal identity and one "
         "X.509 identity per robot, with the signed governance and permissions documents, in "
         "ROS 2's SROS2 layout (DIR/enclaves/buvc/<name>). Then run `buvc swarm --secure DIR`, "
@@ -18,11 +19,20 @@ def register(subparsers) -> None:
         "An existing CA in DIR is kept.",
     )
     p.add_argument("directory", metavar="DIR", help="the keystore folder")
-    p.add_argument("--robots", type=int, required=True, metavar="N",
-                   help="robot identities robot_0..robot_{N-1}")
-    p.add_argument("--ros", default=None, metavar="NS[,NS...]",
-                   help="the robots' ROS 2 namespaces (one per robot): robot_i may publish "
-                   "/NS_i/odom and /NS_i/amcl_pose and read /NS_i/cmd_vel (`buvc ros --secure`)")
+    p.add_argument(
+        "--robots",
+        type=int,
+        required=True,
+        metavar="N",
+        help="robot identities robot_0..robot_{N-1}",
+    )
+    p.add_argument(
+        "--ros",
+        default=None,
+        metavar="NS[,NS...]",
+        help="the robots' ROS 2 namespaces (one per robot): robot_i may publish "
+        "/NS_i/odom and /NS_i/amcl_pose and read /NS_i/cmd_vel (`buvc ros --secure`)",
+    )
     p.set_defaults(run=run)
 
 
@@ -41,8 +51,9 @@ def run(args: argparse.Namespace) -> int:
         except NamespaceError as e:
             raise UsageError(f"keys: --ros: {e}") from None
         if len(spaces) != args.robots or not all(spaces):
-            raise UsageError(f"keys: --ros: expected {args.robots} non-empty namespaces, "
-                             f"got {args.ros!r}")
+            raise UsageError(
+                f"keys: --ros: expected {args.robots} non-empty namespaces, got {args.ros!r}"
+            )
     try:
         names = make_keystore(args.directory, args.robots, ros_namespaces=spaces)
     except OSError as e:

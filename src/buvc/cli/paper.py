@@ -20,28 +20,42 @@ CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
 def register(subparsers) -> None:
     """Add the ``paper`` command."""
     p = subparsers.add_parser(
-        "paper", help="reproduce the paper's scenarios and write a report",
+        "paper",
+        help="reproduce the paper's scenarios and write a report",
         description="Run paper-1..6 and the TurtleBot3 scenarios, compare the obstacle "
         "strategies, run a small localisation-error campaign, and write DIR/report.md with "
         "Table 2, the campaign's table and the figures.",
     )
-    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
-                   help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument(
+        "--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip figures and animations")
     p.add_argument("--no-animations", action="store_true", help="skip the GIF animations")
-    p.add_argument("--only", action="append", metavar="SCENARIO",
-                   help="run only these scenarios (repeatable; 'campaign': the campaign)")
-    p.add_argument("--jobs", type=int, default=2, metavar="N",
-                   help="runs in parallel (default 2)")
+    p.add_argument(
+        "--only",
+        action="append",
+        metavar="SCENARIO",
+        help="run only these scenarios (repeatable; 'campaign': the campaign)",
+    )
+    p.add_argument("--jobs", type=int, default=2, metavar="N", help="runs in parallel (default 2)")
     p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--force", action="store_true",
-                   help="replace an earlier report in DIR (runs not repeated are kept)")
-    p.add_argument("--campaign-trials", type=whole_number(1), metavar="N", default=None,
-                   help="trials per point of the localisation-error campaign (default 4; "
-                   "its figure is skipped with --no-figures, its table kept)")
-    p.add_argument("--no-campaign", action="store_true",
-                   help="skip the localisation-error campaign")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier report in DIR (runs not repeated are kept)",
+    )
+    p.add_argument(
+        "--campaign-trials",
+        type=whole_number(1),
+        metavar="N",
+        default=None,
+        help="trials per point of the localisation-error campaign (default 4; "
+        "its figure is skipped with --no-figures, its table kept)",
+    )
+    p.add_argument(
+        "--no-campaign", action="store_true", help="skip the localisation-error campaign"
+    )
     p.set_defaults(run=run)
 
 
@@ -75,24 +89,32 @@ def _one(job: tuple[str, str, str, bool, bool]) -> dict:
     result.save(folder)
     summary = result.summary()
     summary["substituted_steps"] = int(result.substituted.sum())
-    entry = {"scenario": name, "strategy": strategy, "summary": summary,
-             "dt": scenario.controller.dt}
+    entry = {
+        "scenario": name,
+        "strategy": strategy,
+        "summary": summary,
+        "dt": scenario.controller.dt,
+    }
     if name in LAMBDA_VARIANTS:
         lam = scenario.robots.uncertainties
         order = np.argsort(lam, kind="stable")
         area, mass = result.areas[-1], result.masses[-1]
         entry["extra"] = {
             "density": type(scenario.density).__name__.removesuffix("Density").lower(),
-            "rho_area": rank_correlation(lam, area), "rho_mass": rank_correlation(lam, mass),
-            "areas_by_lambda": area[order].tolist(), "masses_by_lambda": mass[order].tolist(),
+            "rho_area": rank_correlation(lam, area),
+            "rho_mass": rank_correlation(lam, mass),
+            "areas_by_lambda": area[order].tolist(),
+            "masses_by_lambda": mass[order].tolist(),
         }
     if name == WALL_SCENARIO:
         start = hidden_areas(result.engine, scenario.robots, scenario.cells)
-        end = hidden_areas(result.engine, scenario.robots.with_positions(result.positions[-1]),
-                           scenario.cells)
+        end = hidden_areas(
+            result.engine, scenario.robots.with_positions(result.positions[-1]), scenario.cells
+        )
         entry["extra"] = {
             "robots_substituted": int(result.substituted.any(axis=0).sum()),
-            "hidden_area_start": float(start.sum()), "hidden_area_end": float(end.sum()),
+            "hidden_area_start": float(start.sum()),
+            "hidden_area_end": float(end.sum()),
         }
     if figures:
         result.plot(folder / "figure.png")
@@ -137,8 +159,11 @@ def _earlier_entries(out: Path, folder_of) -> list[dict]:
         return []
     keep = []
     for e in entries:
-        if not (isinstance(e, dict) and isinstance(e.get("summary"), dict)
-                and {"scenario", "strategy"} <= e.keys()):
+        if not (
+            isinstance(e, dict)
+            and isinstance(e.get("summary"), dict)
+            and {"scenario", "strategy"} <= e.keys()
+        ):
             continue
         try:
             folder = out / folder_of(e["scenario"], e["strategy"])
@@ -185,21 +210,30 @@ def run(args: argparse.Namespace) -> int:
     from . import UsageError
     from .run import check_plotting
 
-    names = list(PAPER_SCENARIOS + TURTLEBOT_SCENARIOS + LAMBDA_VARIANTS + (WALL_SCENARIO,)
-                 + DETOUR_SCENARIOS)
+    names = list(
+        PAPER_SCENARIOS
+        + TURTLEBOT_SCENARIOS
+        + LAMBDA_VARIANTS
+        + (WALL_SCENARIO,)
+        + DETOUR_SCENARIOS
+    )
     campaign = not args.no_campaign
     if args.only:
         unknown = sorted(set(args.only) - set(names) - {CAMPAIGN})
         if unknown:
-            raise UsageError(f"paper: --only: unknown scenario {unknown[0]!r}; "
-                             f"choose from {', '.join(names)}, {CAMPAIGN}")
+            raise UsageError(
+                f"paper: --only: unknown scenario {unknown[0]!r}; "
+                f"choose from {', '.join(names)}, {CAMPAIGN}"
+            )
         names = [n for n in names if n in args.only]
         campaign = campaign and CAMPAIGN in args.only
     if args.jobs < 1:
         raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
     if args.campaign_trials is not None and not campaign:
-        raise UsageError("paper: argument --campaign-trials: the campaign is not run "
-                         "(--no-campaign, or --only without campaign)")
+        raise UsageError(
+            "paper: argument --campaign-trials: the campaign is not run "
+            "(--no-campaign, or --only without campaign)"
+        )
     out = Path(args.out)
     figures = not args.no_figures
     # Figures for the paper's runs, the wall and the detours, not for the variants.
@@ -211,20 +245,35 @@ def run(args: argparse.Namespace) -> int:
     # for the detours, the clearest pictures of the two strategies).
     own = {n: load(n).obstacle_strategy for n in names}
     jobs = [(n, own[n], str(out), figures and n in drawn, anim and n in drawn) for n in names]
-    jobs += [(n, "project" if own[n] == "paper" else "paper", str(out),
-              figures and n in DETOUR_SCENARIOS, anim and n in DETOUR_SCENARIOS)
-             for n in names if n in OBSTACLE_SCENARIOS]
+    jobs += [
+        (
+            n,
+            "project" if own[n] == "paper" else "paper",
+            str(out),
+            figures and n in DETOUR_SCENARIOS,
+            anim and n in DETOUR_SCENARIOS,
+        )
+        for n in names
+        if n in OBSTACLE_SCENARIOS
+    ]
     # The campaign's points come last: short, they fill the pool's tail.
     points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
     folders = [_folder_name(j[0], j[1], own[j[0]]) for j in jobs]
-    prepare_folder(out, ["report.md", "summary.json", *folders,
-                         *([CAMPAIGN] if campaign else [])], force=args.force)
+    prepare_folder(
+        out,
+        ["report.md", "summary.json", *folders, *([CAMPAIGN] if campaign else [])],
+        force=args.force,
+    )
     if figures:
         check_plotting()
     redo = {(j[0], j[1]) for j in jobs}
-    earlier = [e for e in _earlier_entries(
-        out, lambda n, s: _folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy))
-        if (e["scenario"], e["strategy"]) not in redo]
+    earlier = [
+        e
+        for e in _earlier_entries(
+            out, lambda n, s: _folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy)
+        )
+        if (e["scenario"], e["strategy"]) not in redo
+    ]
     earlier_campaign = None if campaign else _earlier_campaign(out)
     from ..progress import Progress
 
@@ -240,14 +289,18 @@ def run(args: argparse.Namespace) -> int:
             c = result["campaign"]
             cells.append(c)
             bar(k, c["coverage_cost"], 0.0)
-            line = (f"campaign {c['scenario']} {c['kind']} L={c['level']:g}: "
-                    f"{c['contacts']}/{c['trials']} trials with a true contact")
+            line = (
+                f"campaign {c['scenario']} {c['kind']} L={c['level']:g}: "
+                f"{c['contacts']}/{c['trials']} trials with a true contact"
+            )
         else:
             entries.append(result)
             s = result["summary"]
             bar(k, s["cost"], s["mean_position_error"])
-            line = (f"{result['scenario']} ({result['strategy']}): {s['iterations']} "
-                    f"iterations, cost {s['cost']:.4g}, converged {s['converged']}")
+            line = (
+                f"{result['scenario']} ({result['strategy']}): {s['iterations']} "
+                f"iterations, cost {s['cost']:.4g}, converged {s['converged']}"
+            )
         if not args.quiet and not args.json:
             print(f"[{k}/{total}] {line}", flush=True)
 
@@ -265,7 +318,7 @@ def run(args: argparse.Namespace) -> int:
     figure = None
     if cells:
         figure = _write_campaign(out, cells, figures, len(points))
-    camp = ((cells, figure, len(points)) if cells else earlier_campaign)
+    camp = (cells, figure, len(points)) if cells else earlier_campaign
     partial = None if stopped is None else (len(entries) + len(cells), total)
     report = _write_report(out, earlier + entries, seconds, partial, camp)
     if isinstance(stopped, BaseException):
@@ -277,13 +330,17 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(stopped, BrokenProcessPool):
             from ..errors import BuvcError
 
-            raise BuvcError(f"paper: a worker process ended abruptly (killed from outside, or "
-                            f"out of memory); {len(entries) + len(cells)} of {total} runs "
-                            f"finished{kept}")
+            raise BuvcError(
+                f"paper: a worker process ended abruptly (killed from outside, or "
+                f"out of memory); {len(entries) + len(cells)} of {total} runs "
+                f"finished{kept}"
+            )
         assert isinstance(stopped, Interrupted)
         where_ = f"; {report} lists them" if report else ""
-        print(f"buvc: interrupted: {len(entries) + len(cells)} of {total} runs finished"
-              f"{where_}", file=sys.stderr)
+        print(
+            f"buvc: interrupted: {len(entries) + len(cells)} of {total} runs finished{where_}",
+            file=sys.stderr,
+        )
         return 128 + stopped.signum
     if args.json:
         print(json.dumps(entries))
@@ -306,8 +363,9 @@ def _run_pool(work, workers: int, done):
 
     from . import Interrupted
 
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_worker_init)
+    pool = ProcessPoolExecutor(
+        workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init
+    )
     stopped: BaseException | None = None
     pending: set = set()
     try:
@@ -334,8 +392,21 @@ def _point_of(cell: dict, points):
     from ..campaign import Point
 
     try:
-        return Point(**{k: cell[k] for k in ("scenario", "kind", "level", "model", "trials",
-                                             "resolution", "iterations", "delta")})
+        return Point(
+            **{
+                k: cell[k]
+                for k in (
+                    "scenario",
+                    "kind",
+                    "level",
+                    "model",
+                    "trials",
+                    "resolution",
+                    "iterations",
+                    "delta",
+                )
+            }
+        )
     except (KeyError, TypeError):
         return None
 
@@ -360,8 +431,12 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
     from ..campaign import REPORT_LEVELS, REPORT_SCENARIOS, save
 
     folder = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN}.", suffix=".tmp", dir=out))
-    settings = {"scenarios": list(REPORT_SCENARIOS), "levels": list(REPORT_LEVELS),
-                "points": planned, "finished": len(cells)}
+    settings = {
+        "scenarios": list(REPORT_SCENARIOS),
+        "levels": list(REPORT_LEVELS),
+        "points": planned,
+        "finished": len(cells),
+    }
     try:
         names = save(folder, cells, settings, figure=figures)
         mask = os.umask(0o022)
@@ -381,8 +456,9 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
     return f"{CAMPAIGN}/{names[0]}" if names else None
 
 
-def _write_report(out: Path, entries: list[dict], seconds: float,
-                  partial: tuple[int, int] | None, campaign=None) -> Path | None:
+def _write_report(
+    out: Path, entries: list[dict], seconds: float, partial: tuple[int, int] | None, campaign=None
+) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
 
@@ -400,8 +476,10 @@ def _write_report(out: Path, entries: list[dict], seconds: float,
     if not entries and not campaign:
         return None
     fields = {f.name for f in dataclasses.fields(Row)}
-    rows = {(e["scenario"], e["strategy"]): Row(**{k: v for k, v in e.items() if k in fields})
-            for e in entries}
+    rows = {
+        (e["scenario"], e["strategy"]): Row(**{k: v for k, v in e.items() if k in fields})
+        for e in entries
+    }
     present = {e["scenario"] for e in entries}
     own = {n: load(n).obstacle_strategy for n in present}
 
@@ -412,13 +490,18 @@ def _write_report(out: Path, entries: list[dict], seconds: float,
     bots = pick(TURTLEBOT_SCENARIOS)
     lambdas = pick(LAMBDA_VARIANTS)
     wall = rows.get((WALL_SCENARIO, own.get(WALL_SCENARIO, "paper")))
-    pairs = [(rows[(n, "paper")], rows[(n, "project")]) for n in OBSTACLE_SCENARIOS
-             if (n, "paper") in rows and (n, "project") in rows]
+    pairs = [
+        (rows[(n, "paper")], rows[(n, "project")])
+        for n in OBSTACLE_SCENARIOS
+        if (n, "paper") in rows and (n, "project") in rows
+    ]
     text = report_markdown(main, pairs, seconds, bots, lambdas, wall, campaign=campaign)
     if partial is not None:
         head, _, rest = text.partition("\n")
-        text = (f"{head}\n\n> **Interrupted**: {partial[0]} of {partial[1]} runs finished; "
-                f"this report shows those (and earlier runs kept in this folder).\n{rest}")
+        text = (
+            f"{head}\n\n> **Interrupted**: {partial[0]} of {partial[1]} runs finished; "
+            f"this report shows those (and earlier runs kept in this folder).\n{rest}"
+        )
     report = out / "report.md"
     write_text(report, text)
     write_text(out / "summary.json", json.dumps(entries, indent=1))

@@ -24,7 +24,8 @@ from .run import format_summary
 def register(subparsers) -> None:
     """Add the ``ros`` command."""
     p = subparsers.add_parser(
-        "ros", help="drive real (or simulated) TurtleBot3s over ROS 2 topics",
+        "ros",
+        help="drive real (or simulated) TurtleBot3s over ROS 2 topics",
         description="Subscribe each robot's pose (/NS/odom or /NS/amcl_pose), run the same "
         "iteration as `buvc run` (cells, targets, safe steps, stop rule) at --rate, and "
         "publish unicycle commands within the TurtleBot3 Burger's limits on /NS/cmd_vel, "
@@ -33,28 +34,64 @@ def register(subparsers) -> None:
         "convergence, Ctrl-C, --max-time or any error. See docs/robots.md.",
     )
     add_scenario_arguments(p)
-    p.add_argument("--robots", required=True, metavar="NS[,NS...]",
-                   help="the robots' ROS namespaces, in scenario order (e.g. tb3_0,tb3_1)")
-    p.add_argument("--pose", choices=("odom", "amcl"), default="odom",
-                   help="pose source: /NS/odom placed at the scenario start (default), or "
-                   "/NS/amcl_pose in the map frame with lambda from its covariance")
-    p.add_argument("--stamped", action="store_true",
-                   help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)")
-    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
-                   help="control rate (default 10 Hz)")
-    p.add_argument("--max-time", type=float, default=None, metavar="S",
-                   help="stop (all robots to zero) after S seconds")
-    p.add_argument("--pose-timeout", type=float, default=1.0, metavar="S",
-                   help="a robot not heard for S s is sent zero and avoided (default 1)")
-    p.add_argument("--odom-drift", type=float, default=None, metavar="F",
-                   help="odometry error bound as a fraction of the distance driven (default "
-                   "0.05): each robot is planned with its radius grown by 0.01 m + F * path")
-    p.add_argument("--startup-timeout", type=float, default=30.0, metavar="S",
-                   help="wait at most S s for every robot's first pose (default 30)")
+    p.add_argument(
+        "--robots",
+        required=True,
+        metavar="NS[,NS...]",
+        help="the robots' ROS namespaces, in scenario order (e.g. tb3_0,tb3_1)",
+    )
+    p.add_argument(
+        "--pose",
+        choices=("odom", "amcl"),
+        default="odom",
+        help="pose source: /NS/odom placed at the scenario start (default), or "
+        "/NS/amcl_pose in the map frame with lambda from its covariance",
+    )
+    p.add_argument(
+        "--stamped",
+        action="store_true",
+        help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
+    )
+    p.add_argument(
+        "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
+    )
+    p.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop (all robots to zero) after S seconds",
+    )
+    p.add_argument(
+        "--pose-timeout",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="a robot not heard for S s is sent zero and avoided (default 1)",
+    )
+    p.add_argument(
+        "--odom-drift",
+        type=float,
+        default=None,
+        metavar="F",
+        help="odometry error bound as a fraction of the distance driven (default "
+        "0.05): each robot is planned with its radius grown by 0.01 m + F * path",
+    )
+    p.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="wait at most S s for every robot's first pose (default 30)",
+    )
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
-    p.add_argument("--secure", metavar="KEYS", default=None,
-                   help="DDS Security as the keystore's world enclave (`buvc keys KEYS "
-                   "--robots N --ros NS,...`; docs/robots.md)")
+    p.add_argument(
+        "--secure",
+        metavar="KEYS",
+        default=None,
+        help="DDS Security as the keystore's world enclave (`buvc keys KEYS "
+        "--robots N --ros NS,...`; docs/robots.md)",
+    )
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -71,16 +108,20 @@ def settings_from_args(args: argparse.Namespace, n: int):
     from ..ros2.bridge import BridgeError, BridgeSettings
     from ..ros2.topics import NamespaceError, check_namespace
 
-    for value, flag in ((args.rate, "--rate"), (args.max_time, "--max-time"),
-                        (args.pose_timeout, "--pose-timeout"),
-                        (args.startup_timeout, "--startup-timeout")):
+    for value, flag in (
+        (args.rate, "--rate"),
+        (args.max_time, "--max-time"),
+        (args.pose_timeout, "--pose-timeout"),
+        (args.startup_timeout, "--startup-timeout"),
+    ):
         _positive(value, flag)
     try:
         names = tuple(check_namespace(ns) for ns in args.robots.split(","))
     except NamespaceError as e:
         raise UsageError(f"--robots: {e}") from None
-    if args.odom_drift is not None and not (math.isfinite(args.odom_drift)
-                                            and 0 <= args.odom_drift <= 1):
+    if args.odom_drift is not None and not (
+        math.isfinite(args.odom_drift) and 0 <= args.odom_drift <= 1
+    ):
         raise UsageError(f"--odom-drift: must be in [0, 1], got {args.odom_drift}")
     if any(not ns for ns in names):
         raise UsageError("--robots: empty namespace")
@@ -88,9 +129,16 @@ def settings_from_args(args: argparse.Namespace, n: int):
         raise UsageError(f"--robots: {len(names)} namespaces for the scenario's {n} robots")
     try:
         extra = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
-        return BridgeSettings(names, pose=args.pose, stamped=args.stamped, rate=args.rate,
-                              max_time=args.max_time, pose_timeout=args.pose_timeout,
-                              startup_timeout=args.startup_timeout, **extra)
+        return BridgeSettings(
+            names,
+            pose=args.pose,
+            stamped=args.stamped,
+            rate=args.rate,
+            max_time=args.max_time,
+            pose_timeout=args.pose_timeout,
+            startup_timeout=args.startup_timeout,
+            **extra,
+        )
     except BridgeError as e:
         raise UsageError(str(e)) from None
 
@@ -127,8 +175,9 @@ def run(args: argparse.Namespace) -> int:
     recorder = McapRecorder(record) if record is not None else None
     result, bridge = None, None
     try:
-        with RosNode(domain, "local" if args.local else args.config, name="buvc-ros",
-                     secure=secure) as node:
+        with RosNode(
+            domain, "local" if args.local else args.config, name="buvc-ros", secure=secure
+        ) as node:
             bridge = Bridge(scenario, settings, node, recorder=recorder)
             try:
                 result = bridge.run(should_stop)
@@ -139,14 +188,24 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if recorder is not None:
             if result is not None:
-                recorder.attach("metrics.json", json.dumps(_metrics(result, bridge)).encode(),
-                                "application/json", time.time())
+                recorder.attach(
+                    "metrics.json",
+                    json.dumps(_metrics(result, bridge)).encode(),
+                    "application/json",
+                    time.time(),
+                )
             recorder.close()
     status = 130 if bridge.reason == "interrupted" else 0
-    summary = {**result.summary(), "robots": list(settings.namespaces), "stop": bridge.reason,
-               "rejected_poses": bridge.rejected, "held": bridge.held.tolist(),
-               "guard": bridge.guard, "events": bridge.events,
-               "seconds": round(bridge.times[-1], 3)}
+    summary = {
+        **result.summary(),
+        "robots": list(settings.namespaces),
+        "stop": bridge.reason,
+        "rejected_poses": bridge.rejected,
+        "held": bridge.held.tolist(),
+        "guard": bridge.guard,
+        "events": bridge.events,
+        "seconds": round(bridge.times[-1], 3),
+    }
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(_metrics(result, bridge)))
@@ -172,10 +231,14 @@ def _metrics(result, bridge) -> dict:
     """``metrics.json``: the ``buvc run`` layout plus the wall-clock time of each iteration."""
     m = result.metrics()
     m["series"]["time"] = [round(t, 4) for t in bridge.times]
-    m["ros"] = {"robots": list(bridge.settings.namespaces), "pose": bridge.settings.pose,
-                "rate": bridge.settings.rate, "rejected_poses": bridge.rejected,
-                "held": bridge.held.tolist(),
-                "events": bridge.events}
+    m["ros"] = {
+        "robots": list(bridge.settings.namespaces),
+        "pose": bridge.settings.pose,
+        "rate": bridge.settings.rate,
+        "rejected_poses": bridge.rejected,
+        "held": bridge.held.tolist(),
+        "events": bridge.events,
+    }
     return m
 
 
@@ -185,19 +248,42 @@ def _metrics(result, bridge) -> dict:
 def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
     """``buvc agent``'s options for running on a robot's own ROS 2 topics."""
     g = p.add_argument_group("on a robot (docs/robots.md)")
-    g.add_argument("--ros", metavar="NS", default=None,
-                   help="run on ROS namespace NS: pose from /NS/odom or /NS/amcl_pose, "
-                   "commands on /NS/cmd_vel, neighbours over the state topic")
-    g.add_argument("--pose", choices=("odom", "amcl"), default="odom",
-                   help="pose source with --ros (default odom)")
+    g.add_argument(
+        "--ros",
+        metavar="NS",
+        default=None,
+        help="run on ROS namespace NS: pose from /NS/odom or /NS/amcl_pose, "
+        "commands on /NS/cmd_vel, neighbours over the state topic",
+    )
+    g.add_argument(
+        "--pose",
+        choices=("odom", "amcl"),
+        default="odom",
+        help="pose source with --ros (default odom)",
+    )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
-    g.add_argument("--rate", type=float, default=10.0, metavar="HZ",
-                   help="control rate with --ros (default 10)")
-    g.add_argument("--heading", type=float, default=None, metavar="RAD",
-                   help="start heading in the map frame with --ros (default: the scenario's "
-                   "robots[i].heading, else 0)")
-    g.add_argument("--max-time", type=float, default=None, metavar="S",
-                   help="with --ros: stop (robot to zero) after S seconds")
+    g.add_argument(
+        "--rate",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="control rate with --ros (default 10)",
+    )
+    g.add_argument(
+        "--heading",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="start heading in the map frame with --ros (default: the scenario's "
+        "robots[i].heading, else 0)",
+    )
+    g.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --ros: stop (robot to zero) after S seconds",
+    )
 
 
 def run_robot_agent(args: argparse.Namespace, scenario) -> int:
@@ -216,28 +302,46 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
         _positive(value, flag)
     try:
         ns = check_namespace(args.ros)
-        settings = BridgeSettings((ns,), pose=args.pose, stamped=args.stamped,
-                                  rate=args.rate, max_time=args.max_time)
+        settings = BridgeSettings(
+            (ns,), pose=args.pose, stamped=args.stamped, rate=args.rate, max_time=args.max_time
+        )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None
     if not ns:
         raise UsageError("agent: --ros: empty namespace")
     if getattr(args, "secure", None):
-        raise UsageError("agent: --secure with --ros is not supported: the secure state topics "
-                         "are buvc's own (run `buvc ros --secure` on a terminal instead)")
+        raise UsageError(
+            "agent: --secure with --ros is not supported: the secure state topics "
+            "are buvc's own (run `buvc ros --secure` on a terminal instead)"
+        )
     domain = domain_from_args(args)
     should_stop = stop_on_signals()
     p = scenario.robots.positions[args.id]
-    heading = (float(scenario.robots.start_headings()[args.id]) if args.heading is None
-               else args.heading)
+    heading = (
+        float(scenario.robots.start_headings()[args.id]) if args.heading is None else args.heading
+    )
     config = args.config or None
     try:
-        with RosNode(domain, config, name=f"buvc-agent-{ns}") as node, \
-                DdsTransport(domain, config, topics=("state",), namespace=args.namespace,
-                             name=f"buvc-agent-{args.id}") as transport:
-            summary = serve_robot(scenario, args.id, ns, node, transport, settings,
-                                  should_stop=should_stop,
-                                  start=(float(p[0]), float(p[1]), heading))
+        with (
+            RosNode(domain, config, name=f"buvc-agent-{ns}") as node,
+            DdsTransport(
+                domain,
+                config,
+                topics=("state",),
+                namespace=args.namespace,
+                name=f"buvc-agent-{args.id}",
+            ) as transport,
+        ):
+            summary = serve_robot(
+                scenario,
+                args.id,
+                ns,
+                node,
+                transport,
+                settings,
+                should_stop=should_stop,
+                start=(float(p[0]), float(p[1]), heading),
+            )
     except (DDSException, FileNotFoundError, ValueError) as e:
         raise UsageError(f"agent: {e}") from None
     print(json.dumps(summary), flush=True)

@@ -19,19 +19,29 @@ from ._common import (
 def register(subparsers) -> None:
     """Add the ``run`` command."""
     p = subparsers.add_parser(
-        "run", help="run a coverage experiment to convergence",
+        "run",
+        help="run a coverage experiment to convergence",
         description="Drive every robot to its (virtual) centroid, safely, and report "
         "what the paper measures.",
     )
     add_run_arguments(p)
-    p.add_argument("--out", metavar="DIR",
-                   help="write metrics.json and summary.md (and figures) into DIR")
+    p.add_argument(
+        "--out", metavar="DIR", help="write metrics.json and summary.md (and figures) into DIR"
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--plot", action="store_true", help="write DIR/figure.png (paper style)")
-    p.add_argument("--animate", nargs="?", const="gif", choices=("gif", "mp4"),
-                   help="write DIR/animation.gif (or .mp4 with ffmpeg)")
-    p.add_argument("--force", action="store_true",
-                   help="replace the files of an earlier run in DIR (default: refuse)")
+    p.add_argument(
+        "--animate",
+        nargs="?",
+        const="gif",
+        choices=("gif", "mp4"),
+        help="write DIR/animation.gif (or .mp4 with ffmpeg)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the files of an earlier run in DIR (default: refuse)",
+    )
     add_record_argument(p)
     p.set_defaults(run=run)
 
@@ -45,10 +55,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments shared by the commands that run scenarios."""
     add_scenario_arguments(p)
     p.add_argument("--controller", choices=CONTROLLER_TYPES, help="override controller.type")
-    p.add_argument("--obstacle-strategy", choices=OBSTACLE_STRATEGIES,
-                   help="override obstacle_strategy")
-    p.add_argument("--max-iterations", type=whole_number(1), metavar="N",
-                   help="override stop.max_iterations")
+    p.add_argument(
+        "--obstacle-strategy", choices=OBSTACLE_STRATEGIES, help="override obstacle_strategy"
+    )
+    p.add_argument(
+        "--max-iterations", type=whole_number(1), metavar="N", help="override stop.max_iterations"
+    )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -129,8 +141,12 @@ def run(args: argparse.Namespace) -> int:
 
 def run_files(plot: bool, animate: str | None) -> list[str]:
     """The names :func:`write_outputs` writes."""
-    return ["metrics.json", "summary.md", *(["figure.png"] if plot else []),
-            *([f"animation.{animate}"] if animate else [])]
+    return [
+        "metrics.json",
+        "summary.md",
+        *(["figure.png"] if plot else []),
+        *([f"animation.{animate}"] if animate else []),
+    ]
 
 
 def check_plotting(animate: str | None = None) -> None:
@@ -141,14 +157,17 @@ def check_plotting(animate: str | None = None) -> None:
         import matplotlib  # noqa: F401
         import PIL  # noqa: F401
     except ImportError as e:
-        raise BuvcError(f"plotting needs matplotlib and pillow (missing {e.name}): "
-                        "pip install 'buvc[plot]'") from None
+        raise BuvcError(
+            f"plotting needs matplotlib and pillow (missing {e.name}): pip install 'buvc[plot]'"
+        ) from None
     if animate == "mp4":
         from ..viz.animation import find_ffmpeg
 
         if find_ffmpeg() is None:
-            raise BuvcError("--animate mp4 needs ffmpeg on the PATH (or pip install "
-                            "imageio-ffmpeg); install it or use --animate gif")
+            raise BuvcError(
+                "--animate mp4 needs ffmpeg on the PATH (or pip install "
+                "imageio-ffmpeg); install it or use --animate gif"
+            )
 
 
 def write_outputs(result, out: Path, plot: bool, animate: str | None) -> list[Path]:
@@ -172,8 +191,17 @@ def write_outputs(result, out: Path, plot: bool, animate: str | None) -> list[Pa
 def format_summary(s: dict) -> str:
     """The run summary as aligned ``key: value`` lines."""
     lines = []
-    for key in ("scenario", "converged", "iterations", "cost", "mean_position_error",
-                "min_pair_gap", "min_obstacle_clearance", "clipped_steps", "seconds"):
+    for key in (
+        "scenario",
+        "converged",
+        "iterations",
+        "cost",
+        "mean_position_error",
+        "min_pair_gap",
+        "min_obstacle_clearance",
+        "clipped_steps",
+        "seconds",
+    ):
         value = s[key]
         if isinstance(value, float):
             value = f"{value:.6g}"
@@ -181,5 +209,3 @@ def format_summary(s: dict) -> str:
     if s.get("outcome") and not s.get("converged"):
         lines.append(s["outcome"])  # how far a cut-off run was, and which setting to raise
     return "\n".join(lines)
-
-

@@ -9,13 +9,18 @@ import json
 def register(subparsers) -> None:
     """Add the ``scenarios`` command."""
     p = subparsers.add_parser(
-        "scenarios", help="list the built-in scenarios",
+        "scenarios",
+        help="list the built-in scenarios",
         description="List the built-in scenarios, usable by name wherever SCENARIO is asked.",
     )
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON list of {name, description, path}")
-    p.add_argument("--show", metavar="NAME",
-                   help="print one built-in scenario's YAML (a starting point for your own)")
+    p.add_argument(
+        "--json", action="store_true", help="print a JSON list of {name, description, path}"
+    )
+    p.add_argument(
+        "--show",
+        metavar="NAME",
+        help="print one built-in scenario's YAML (a starting point for your own)",
+    )
     p.set_defaults(run=run)
 
 
@@ -26,8 +31,10 @@ def run(args: argparse.Namespace) -> int:
     if args.show:
         print(config.builtin_path(args.show).read_text(encoding="utf-8"), end="")
         return 0
-    rows = [(n, config.builtin_description(n), str(config.builtin_path(n)))
-            for n in config.builtin_names()]
+    rows = [
+        (n, config.builtin_description(n), str(config.builtin_path(n)))
+        for n in config.builtin_names()
+    ]
     if args.json:
         print(json.dumps([{"name": n, "description": d, "path": p} for n, d, p in rows]))
     else:

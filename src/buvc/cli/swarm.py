@@ -26,7 +26,8 @@ SWARM_FILES = ("metrics.json", "summary.md")
 def register(subparsers) -> None:
     """Add the ``swarm`` command."""
     p = subparsers.add_parser(
-        "swarm", help="run a scenario with one agent process per robot over Cyclone DDS",
+        "swarm",
+        help="run a scenario with one agent process per robot over Cyclone DDS",
         description="Start a world process and one `buvc agent` process per robot, talking "
         "Cyclone DDS, run in lock-step to convergence, stop every process, and print the "
         "same summary as `buvc run`. Times (--kill, --join, --delay) are seconds of the "
@@ -34,26 +35,64 @@ def register(subparsers) -> None:
     )
     add_scenario_arguments(p)
     add_dds_arguments(p, "derived from this process id")
-    p.add_argument("--namespace", default=None,
-                   help="topic namespace (default buvc_<pid> with --local, else buvc)")
-    p.add_argument("--drop", type=float, default=0.0, metavar="P",
-                   help="lose each agent-to-agent state with probability P")
-    p.add_argument("--delay", default="0", metavar="S|LO:HI",
-                   help="delay each agent-to-agent state by S seconds (or uniform in LO:HI)")
-    p.add_argument("--kill", action="append", default=[], metavar="I@T",
-                   help="robot I's agent crashes at time T s (repeatable)")
-    p.add_argument("--join", action="append", default=[], metavar="X,Y@T",
-                   help="a new robot appears at (X, Y) at time T s (repeatable)")
-    p.add_argument("--noise", type=float, default=0.0, metavar="R_U",
-                   help="positioning noise: poses off by up to lambda_i * R_U")
+    p.add_argument(
+        "--namespace",
+        default=None,
+        help="topic namespace (default buvc_<pid> with --local, else buvc)",
+    )
+    p.add_argument(
+        "--drop",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="lose each agent-to-agent state with probability P",
+    )
+    p.add_argument(
+        "--delay",
+        default="0",
+        metavar="S|LO:HI",
+        help="delay each agent-to-agent state by S seconds (or uniform in LO:HI)",
+    )
+    p.add_argument(
+        "--kill",
+        action="append",
+        default=[],
+        metavar="I@T",
+        help="robot I's agent crashes at time T s (repeatable)",
+    )
+    p.add_argument(
+        "--join",
+        action="append",
+        default=[],
+        metavar="X,Y@T",
+        help="a new robot appears at (X, Y) at time T s (repeatable)",
+    )
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        metavar="R_U",
+        help="positioning noise: poses off by up to lambda_i * R_U",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated faults")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="S",
-                   help="wall-clock limit of the run (default 600 s)")
-    p.add_argument("--secure", metavar="KEYS",
-                   help="DDS Security with the keystore KEYS (made by `buvc keys KEYS --robots N`)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=600.0,
+        metavar="S",
+        help="wall-clock limit of the run (default 600 s)",
+    )
+    p.add_argument(
+        "--secure",
+        metavar="KEYS",
+        help="DDS Security with the keystore KEYS (made by `buvc keys KEYS --robots N`)",
+    )
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
-    p.add_argument("--force", action="store_true",
-                   help="replace the files of an earlier run in DIR (default: refuse)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the files of an earlier run in DIR (default: refuse)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_record_argument(p)
@@ -93,8 +132,9 @@ def plan_from_args(args: argparse.Namespace):
 
         config_xml(config)
     except ImportError as e:
-        raise UsageError(f"swarm: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'") \
-            from None
+        raise UsageError(
+            f"swarm: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'"
+        ) from None
     except (FileNotFoundError, ValueError) as e:
         raise UsageError(f"swarm: argument --config: {e}") from None
     domain = pid_domain_id() if args.domain is None else args.domain
@@ -121,8 +161,9 @@ def plan_from_args(args: argparse.Namespace):
 
     lead = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
     if not math.isfinite(args.timeout) or args.timeout <= 0:
-        raise UsageError(f"swarm: argument --timeout: must be a finite number > 0, "
-                         f"got {args.timeout}")
+        raise UsageError(
+            f"swarm: argument --timeout: must be a finite number > 0, got {args.timeout}"
+        )
     if args.out:  # as `buvc run --out`: checked (and created) before any process starts
         from ..outputs import prepare_folder
         from .run import RUN_FILES
@@ -132,11 +173,23 @@ def plan_from_args(args: argparse.Namespace):
     if Path(source).exists():
         source = str(Path(source).resolve())
     return SwarmPlan(
-        scenario=source, robots=scenario.robots.n, overrides=tuple(args.overrides),
-        kills=kills, joins=joins, domain=domain, config=config, namespace=namespace,
-        drop=args.drop, delay=delay, noise=args.noise, seed=args.seed,
-        out=str(Path(args.out).resolve()) if args.out else None, quiet=args.quiet or args.json,
-        join_lead=lead, secure=secure, session=secrets.token_hex(16),
+        scenario=source,
+        robots=scenario.robots.n,
+        overrides=tuple(args.overrides),
+        kills=kills,
+        joins=joins,
+        domain=domain,
+        config=config,
+        namespace=namespace,
+        drop=args.drop,
+        delay=delay,
+        noise=args.noise,
+        seed=args.seed,
+        out=str(Path(args.out).resolve()) if args.out else None,
+        quiet=args.quiet or args.json,
+        join_lead=lead,
+        secure=secure,
+        session=secrets.token_hex(16),
         record=str(record.resolve()) if record else None,
     )
 

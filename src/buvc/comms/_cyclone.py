@@ -18,9 +18,13 @@ from cyclonedds.pub import DataWriter
 
 class _MatchedStatus(ctypes.Structure):
     # dds_publication_matched_status_t and dds_subscription_matched_status_t (same layout).
-    _fields_ = [("total_count", ctypes.c_uint32), ("total_count_change", ctypes.c_int32),
-                ("current_count", ctypes.c_uint32), ("current_count_change", ctypes.c_int32),
-                ("last_handle", ctypes.c_int64)]
+    _fields_ = [
+        ("total_count", ctypes.c_uint32),
+        ("total_count_change", ctypes.c_int32),
+        ("current_count", ctypes.c_uint32),
+        ("current_count_change", ctypes.c_int32),
+        ("last_handle", ctypes.c_int64),
+    ]
 
 
 class _Guid(ctypes.Structure):
@@ -29,10 +33,14 @@ class _Guid(ctypes.Structure):
 
 class _Endpoint(ctypes.Structure):
     # The leading fields of dds_builtintopic_endpoint_t (the same in 0.10 and 11).
-    _fields_ = [("key", _Guid), ("participant_key", _Guid),
-                ("participant_instance_handle", ctypes.c_uint64),
-                ("topic_name", ctypes.c_char_p), ("type_name", ctypes.c_char_p),
-                ("qos", ctypes.c_void_p)]
+    _fields_ = [
+        ("key", _Guid),
+        ("participant_key", _Guid),
+        ("participant_instance_handle", ctypes.c_uint64),
+        ("topic_name", ctypes.c_char_p),
+        ("type_name", ctypes.c_char_p),
+        ("qos", ctypes.c_void_p),
+    ]
 
 
 @cache
@@ -44,8 +52,11 @@ def _lib() -> Any:
     lib.dds_get_matched_publication_data.restype = ctypes.POINTER(_Endpoint)
     lib.dds_get_matched_publication_data.argtypes = [ctypes.c_int32, ctypes.c_uint64]
     lib.dds_qget_userdata.restype = ctypes.c_bool
-    lib.dds_qget_userdata.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p),
-                                      ctypes.POINTER(ctypes.c_size_t)]
+    lib.dds_qget_userdata.argtypes = [
+        ctypes.c_void_p,
+        ctypes.POINTER(ctypes.c_void_p),
+        ctypes.POINTER(ctypes.c_size_t),
+    ]
     lib.dds_builtintopic_free_endpoint.argtypes = [ctypes.POINTER(_Endpoint)]
     lib.dds_free.argtypes = [ctypes.c_void_p]
     return lib
@@ -60,8 +71,11 @@ def matched_count(entity: Any) -> int:
         If the entity is no longer valid.
     """
     status = _MatchedStatus()
-    fn = (_lib().dds_get_publication_matched_status if isinstance(entity, DataWriter)
-          else _lib().dds_get_subscription_matched_status)
+    fn = (
+        _lib().dds_get_publication_matched_status
+        if isinstance(entity, DataWriter)
+        else _lib().dds_get_subscription_matched_status
+    )
     ret = fn(ctypes.c_int32(entity._ref), ctypes.byref(status))
     if ret < 0:
         raise DDSException(ret, f"reading the matched status of {entity!r}")
@@ -77,8 +91,9 @@ def writer_user_data(reader: Any, publication_handle: int) -> bytes | None:
         return None
     try:
         value, size = ctypes.c_void_p(), ctypes.c_size_t()
-        if not ep.contents.qos or not lib.dds_qget_userdata(ep.contents.qos, ctypes.byref(value),
-                                                            ctypes.byref(size)):
+        if not ep.contents.qos or not lib.dds_qget_userdata(
+            ep.contents.qos, ctypes.byref(value), ctypes.byref(size)
+        ):
             return b""
         data = ctypes.string_at(value, size.value) if value.value else b""
         if value.value:

@@ -58,10 +58,23 @@ from .messages import (
 )
 from .transport import EndpointBase, TransportError
 
-__all__ = ["CONFIGS", "DEFAULT_QOS", "MAX_DOMAIN_ID", "DdsTransport", "TopicQos", "check_domain_id",
-           "config_xml", "echo", "open_domain", "pid_domain_id", "secure_config_xml", "team_qos"]
+__all__ = [
+    "CONFIGS",
+    "DEFAULT_QOS",
+    "MAX_DOMAIN_ID",
+    "DdsTransport",
+    "TopicQos",
+    "check_domain_id",
+    "config_xml",
+    "echo",
+    "open_domain",
+    "pid_domain_id",
+    "secure_config_xml",
+    "team_qos",
+]
 
 _TAKE_BATCH = 256
+
 
 class DdsTransport(EndpointBase):
     """A :class:`~buvc.comms.transport.Transport` that is one Cyclone DDS participant.
@@ -141,8 +154,9 @@ class DdsTransport(EndpointBase):
         if role is None and self._secure:
             role = "world" if robot_id is None else "agent"
         if role not in (None, "world", "agent") or (role == "agent" and robot_id is None):
-            raise ValueError(f"role must be None, 'world' or 'agent' (with a robot_id), "
-                             f"got {role!r}")
+            raise ValueError(
+                f"role must be None, 'world' or 'agent' (with a robot_id), got {role!r}"
+            )
         self._role = role
         # An agent skips the other robots' poses on the shared topic before decoding.
         self._pose_for = robot_id if role == "agent" and not self._secure else None
@@ -313,8 +327,11 @@ class DdsTransport(EndpointBase):
                 for data, info in batch:
                     if not info.valid_data:
                         continue  # an instance-state notice (a writer left), not data
-                    if topic == "pose" and self._pose_for is not None and \
-                            _cdr_id(data) not in (self._pose_for, None):
+                    if (
+                        topic == "pose"
+                        and self._pose_for is not None
+                        and _cdr_id(data) not in (self._pose_for, None)
+                    ):
                         continue  # another robot's pose: not for us, not decoded
                     try:
                         msg = decode(topic, data)
@@ -322,7 +339,8 @@ class DdsTransport(EndpointBase):
                         self._reject("decode")
                         continue
                     if (rid is not None and msg.id != rid) or (
-                            topic == "control" and not self._trusted_writer(reader, info)):
+                        topic == "control" and not self._trusted_writer(reader, info)
+                    ):
                         self._reject("wrong_sender")
                         continue
                     out.append(msg)
@@ -445,4 +463,3 @@ def echo(
             if (isinstance(msg, Control) and msg.kind == "kill") or echoed == count:
                 return echoed
     return echoed
-

@@ -55,7 +55,7 @@ def config_xml(config: str | os.PathLike[str] | None) -> str | None:
         text = config
     else:
         name = CONFIGS.get(str(config))
-        path = Path(str(files(__package__ or 'buvc.comms') / name)) if name else Path(config)
+        path = Path(str(files(__package__ or "buvc.comms") / name)) if name else Path(config)
         if not path.is_file():
             raise FileNotFoundError(
                 f"Cyclone DDS config {str(config)!r} is neither {sorted(CONFIGS)} nor a file"
@@ -85,8 +85,9 @@ def check_domain_id(domain_id: int) -> int:
     return int(domain_id)
 
 
-def secure_config_xml(xml: str | None, keystore: str | os.PathLike[str], enclave: str,
-                      domain_id: int) -> str:
+def secure_config_xml(
+    xml: str | None, keystore: str | os.PathLike[str], enclave: str, domain_id: int
+) -> str:
     """``xml`` (``None``: Cyclone's defaults) with the DDS Security of ``enclave`` of
     ``keystore`` (:mod:`buvc.comms.security`), for a participant in ``domain_id``.
 

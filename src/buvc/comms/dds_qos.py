@@ -57,8 +57,11 @@ class TopicQos:
             if self.reliable
             else Policy.Reliability.BestEffort,
             Policy.History.KeepLast(int(self.depth)),
-            (Policy.Durability.TransientLocal if self.transient_local
-             else Policy.Durability.Volatile),
+            (
+                Policy.Durability.TransientLocal
+                if self.transient_local
+                else Policy.Durability.Volatile
+            ),
             # XCDR1 ("plain CDR"), the representation ROS 2's rmw_cyclonedds_cpp uses.
             Policy.DataRepresentation(use_cdrv0_representation=True),
         ]
@@ -90,5 +93,7 @@ def team_qos(robots: int, base: Mapping[str, TopicQos] = DEFAULT_QOS) -> dict[st
     (408, 64, 32)
     """
     want = 4 * int(robots) + 8
-    return {t: q if t == "control" or q.depth >= want else replace(q, depth=want)
-            for t, q in base.items()}
+    return {
+        t: q if t == "control" or q.depth >= want else replace(q, depth=want)
+        for t, q in base.items()
+    }

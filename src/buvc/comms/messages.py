@@ -456,4 +456,3 @@ def __getattr__(name: str) -> Any:
     if name in _IDL_NAMES:
         return idl_types()[_IDL_NAMES[name]]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-

@@ -98,11 +98,16 @@ def _cert(subject: str, key, issuer: str, issuer_key, *, ca: bool):
     from cryptography.hazmat.primitives import hashes
 
     now = datetime.datetime.now(datetime.UTC) - datetime.timedelta(days=1)
-    builder = (x509.CertificateBuilder().subject_name(_subject(subject))
-               .issuer_name(_subject(issuer)).public_key(key.public_key())
-               .serial_number(x509.random_serial_number()).not_valid_before(now)
-               .not_valid_after(now + datetime.timedelta(days=365 * VALID_YEARS))
-               .add_extension(x509.BasicConstraints(ca=ca, path_length=None), critical=True))
+    builder = (
+        x509.CertificateBuilder()
+        .subject_name(_subject(subject))
+        .issuer_name(_subject(issuer))
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now)
+        .not_valid_after(now + datetime.timedelta(days=365 * VALID_YEARS))
+        .add_extension(x509.BasicConstraints(ca=ca, path_length=None), critical=True)
+    )
     return builder.sign(issuer_key, hashes.SHA256())
 
 
@@ -110,9 +115,11 @@ def _pem(obj) -> bytes:
     from cryptography.hazmat.primitives import serialization
 
     if hasattr(obj, "private_bytes"):
-        return obj.private_bytes(serialization.Encoding.PEM,
-                                 serialization.PrivateFormat.PKCS8,
-                                 serialization.NoEncryption())
+        return obj.private_bytes(
+            serialization.Encoding.PEM,
+            serialization.PrivateFormat.PKCS8,
+            serialization.NoEncryption(),
+        )
     return obj.public_bytes(serialization.Encoding.PEM)
 
 
@@ -121,10 +128,15 @@ def _sign(text: str, cert, key) -> bytes:
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.serialization import pkcs7
 
-    return (pkcs7.PKCS7SignatureBuilder().set_data(text.encode())
-            .add_signer(cert, key, hashes.SHA256())
-            .sign(serialization.Encoding.SMIME,
-                  [pkcs7.PKCS7Options.Text, pkcs7.PKCS7Options.DetachedSignature]))
+    return (
+        pkcs7.PKCS7SignatureBuilder()
+        .set_data(text.encode())
+        .add_signer(cert, key, hashes.SHA256())
+        .sign(
+            serialization.Encoding.SMIME,
+            [pkcs7.PKCS7Options.Text, pkcs7.PKCS7Options.DetachedSignature],
+        )
+    )
 
 
 def governance_xml() -> str:
@@ -170,15 +182,33 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
     ``cmd_vel``, and nothing of another namespace.
     """
     if enclave == WORLD:
-        return (["rt/*/robot_*/pose", "rt/*/control", "rt/*/cmd_vel", "rt/buvc/cells",
-                 "rt/buvc/poses", "rt/buvc/map"],
-                ["rt/*/robot_*/cmd", "rt/*/robot_*/state", "rt/*/control", "rt/*/odom",
-                 "rt/*/amcl_pose"])
-    ros_pub = [] if ros_namespace is None else [f"rt/{ros_namespace}/odom",
-                                                 f"rt/{ros_namespace}/amcl_pose"]
+        return (
+            [
+                "rt/*/robot_*/pose",
+                "rt/*/control",
+                "rt/*/cmd_vel",
+                "rt/buvc/cells",
+                "rt/buvc/poses",
+                "rt/buvc/map",
+            ],
+            [
+                "rt/*/robot_*/cmd",
+                "rt/*/robot_*/state",
+                "rt/*/control",
+                "rt/*/odom",
+                "rt/*/amcl_pose",
+            ],
+        )
+    ros_pub = (
+        []
+        if ros_namespace is None
+        else [f"rt/{ros_namespace}/odom", f"rt/{ros_namespace}/amcl_pose"]
+    )
     ros_sub = [] if ros_namespace is None else [f"rt/{ros_namespace}/cmd_vel"]
-    return ([f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros_pub],
-            ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros_sub])
+    return (
+        [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros_pub],
+        ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros_sub],
+    )
 
 
 def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
@@ -186,8 +216,9 @@ def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
     ROS 2 topics of ``ros_namespace`` for a robot (:func:`_rules`)."""
     pub, sub = _rules(enclave, ros_namespace)
     start = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%S")
-    end = (datetime.datetime.now(datetime.UTC) + datetime.timedelta(days=365 * VALID_YEARS)
-           ).strftime("%Y-%m-%dT%H:%M:%S")
+    end = (
+        datetime.datetime.now(datetime.UTC) + datetime.timedelta(days=365 * VALID_YEARS)
+    ).strftime("%Y-%m-%dT%H:%M:%S")
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
@@ -207,9 +238,13 @@ def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
 """
 
 
-def make_keystore(directory: str | os.PathLike[str], robots: int,
-                  ca_name: str = "buvc team CA", *,
-                  ros_namespaces: Sequence[str] = ()) -> list[str]:
+def make_keystore(
+    directory: str | os.PathLike[str],
+    robots: int,
+    ca_name: str = "buvc team CA",
+    *,
+    ros_namespaces: Sequence[str] = (),
+) -> list[str]:
     """Create a team CA, the ``world`` identity and ``robots`` robot identities.
 
     Returns the enclave names. An existing CA in ``directory`` is reused (so robots can
@@ -285,12 +320,20 @@ def enclave_dir(keystore: str | os.PathLike[str], enclave: str) -> Path:
         If a file is missing.
     """
     d = Path(keystore) / "enclaves" / "buvc" / enclave
-    need = ("cert.pem", "key.pem", "identity_ca.cert.pem", "permissions_ca.cert.pem",
-            "governance.p7s", "permissions.p7s")
+    need = (
+        "cert.pem",
+        "key.pem",
+        "identity_ca.cert.pem",
+        "permissions_ca.cert.pem",
+        "governance.p7s",
+        "permissions.p7s",
+    )
     missing = [n for n in need if not (d / n).is_file()]
     if missing:
-        raise SecurityError(f"--secure {keystore}: enclave {enclave!r} lacks {', '.join(missing)}"
-                            f" (make the keystore with `buvc keys {keystore} --robots N`)")
+        raise SecurityError(
+            f"--secure {keystore}: enclave {enclave!r} lacks {', '.join(missing)}"
+            f" (make the keystore with `buvc keys {keystore} --robots N`)"
+        )
     return d
 
 
@@ -320,7 +363,8 @@ def plugin_dir() -> Path:
     raise SecurityError(
         "DDS Security needs Cyclone DDS's security plugins (libdds_security_auth/ac/crypto), "
         "which the PyPI cyclonedds wheel lacks: install Debian's cyclonedds-dev and "
-        "libddsc0debian and build the binding against them (docs/dds.md, 'DDS Security')")
+        "libddsc0debian and build the binding against them (docs/dds.md, 'DDS Security')"
+    )
 
 
 def security_xml(keystore: str | os.PathLike[str], enclave: str) -> str:
@@ -332,8 +376,10 @@ def security_xml(keystore: str | os.PathLike[str], enclave: str) -> str:
         return "file:" + escape(str(d / name))
 
     def lib(name: str, init: str) -> str:
-        return (f'<Library path="{escape(str(libs / f"lib{name}.so"))}" '
-                f'initFunction="init_{init}" finalizeFunction="finalize_{init}"/>')
+        return (
+            f'<Library path="{escape(str(libs / f"lib{name}.so"))}" '
+            f'initFunction="init_{init}" finalizeFunction="finalize_{init}"/>'
+        )
 
     return f"""<Security>
       <Authentication>

@@ -108,7 +108,6 @@ class Transport(Protocol):
     ) -> None: ...
 
 
-
 class EndpointBase:
     """What every :class:`Transport` implementation shares: its topics, the closed state,
     the context manager and :meth:`wait_for_peers`.
@@ -263,8 +262,9 @@ class InMemoryBus:
         span: Any = (delay_steps, delay_steps) if np.isscalar(delay_steps) else delay_steps
         lo, hi = span
         if int(lo) != lo or int(hi) != hi or not 0 <= lo <= hi:
-            raise ValueError(f"delay_steps must be d >= 0 or (lo, hi) with 0 <= lo <= hi, "
-                             f"got {delay_steps!r}")
+            raise ValueError(
+                f"delay_steps must be d >= 0 or (lo, hi) with 0 <= lo <= hi, got {delay_steps!r}"
+            )
         if not 0.0 <= drop <= 1.0:
             raise ValueError(f"drop must be a probability in [0, 1], got {drop!r}")
         self._delay = (int(lo), int(hi))
@@ -374,8 +374,9 @@ class InMemoryBus:
         return bool(heap) and heap[0][0] <= self._step
 
     def _peers(self, name: str, topic: str) -> int:
-        return sum(1 for other, box in self._inboxes.items()
-                   if other != name and topic in box.topics)
+        return sum(
+            1 for other, box in self._inboxes.items() if other != name and topic in box.topics
+        )
 
     def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
         """Block (wall clock) until ``ready()`` holds under the lock, at most ``timeout`` s."""
@@ -437,8 +438,10 @@ class InMemoryEndpoint(EndpointBase):
         thread, a ``False`` answer simply costs ``timeout``.
         """
         self._check_open()
-        return self._bus._wait_until(lambda: self._closed or self._bus._has_due(self._name),
-                                     timeout) and not self._closed
+        return (
+            self._bus._wait_until(lambda: self._closed or self._bus._has_due(self._name), timeout)
+            and not self._closed
+        )
 
     def _peered(self, topic: str, count: int) -> bool:
         return self._bus._peers(self._name, topic) >= count

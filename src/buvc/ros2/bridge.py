@@ -112,8 +112,14 @@ class PoseEstimate:
     error: float = POSE_ERROR
 
 
-def read_pose(sample, source: str, start: Sequence[float], uncertainty: float,
-              received: float, sigma_full: float = SIGMA_FULL) -> PoseEstimate | None:
+def read_pose(
+    sample,
+    source: str,
+    start: Sequence[float],
+    uncertainty: float,
+    received: float,
+    sigma_full: float = SIGMA_FULL,
+) -> PoseEstimate | None:
     """The map-frame estimate carried by an ``Odometry`` or ``PoseWithCovarianceStamped``.
 
     ``None`` if any value is not finite (the sample is rejected). With ``odom`` the
@@ -135,12 +141,12 @@ def read_pose(sample, source: str, start: Sequence[float], uncertainty: float,
         error = POSE_ERROR + AMCL_SIGMAS * position_sigma(cov)
     if not all(math.isfinite(v) for v in (x, y, th, speed)):
         return None
-    return PoseEstimate(x, y, th, speed, lam, received,
-                        error if source == "amcl" else POSE_ERROR)
+    return PoseEstimate(x, y, th, speed, lam, received, error if source == "amcl" else POSE_ERROR)
 
 
-def unicycle_command(step: Sequence[float], heading: float, new_heading: float, dt: float,
-                     turn_in_place: bool) -> tuple[float, float]:
+def unicycle_command(
+    step: Sequence[float], heading: float, new_heading: float, dt: float, turn_in_place: bool
+) -> tuple[float, float]:
     """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the Burger's limits.
 
     With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
@@ -183,20 +189,32 @@ class Bridge:
         An open :class:`~buvc.ros2.recording.McapRecorder`, or ``None``.
     """
 
-    def __init__(self, scenario: Scenario, settings: BridgeSettings, node: RosNode,
-                 engine=None, recorder: McapRecorder | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        settings: BridgeSettings,
+        node: RosNode,
+        engine=None,
+        recorder: McapRecorder | None = None,
+    ) -> None:
         from ..engine import make_engine
 
         n = scenario.robots.n
         if len(settings.namespaces) != n:
-            raise BridgeError(f"--robots: {len(settings.namespaces)} namespaces for the "
-                              f"{n} robots of scenario {scenario.name!r}")
+            raise BridgeError(
+                f"--robots: {len(settings.namespaces)} namespaces for the "
+                f"{n} robots of scenario {scenario.name!r}"
+            )
         self.scenario = scenario
         self.settings = settings
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
-        self.starts = [(float(p[0]), float(p[1]), float(h)) for p, h in zip(
-            scenario.robots.positions, scenario.robots.start_headings(), strict=True)]
+        self.starts = [
+            (float(p[0]), float(p[1]), float(h))
+            for p, h in zip(
+                scenario.robots.positions, scenario.robots.start_headings(), strict=True
+            )
+        ]
         source = ODOM if settings.pose == "odom" else AMCL_POSE
         cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
         self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
@@ -226,8 +244,14 @@ class Bridge:
         lam = self.scenario.robots.uncertainties
         for i, sub in enumerate(self.pose_in):
             for sample in sub.take():
-                est = read_pose(sample, self.settings.pose, self.starts[i], float(lam[i]),
-                                now, self.settings.sigma_full)
+                est = read_pose(
+                    sample,
+                    self.settings.pose,
+                    self.starts[i],
+                    float(lam[i]),
+                    now,
+                    self.settings.sigma_full,
+                )
                 if est is None:
                     self.rejected += 1
                     continue
@@ -236,8 +260,10 @@ class Bridge:
                     if last is not None:
                         self.driven[i] += math.hypot(est.x - last.x, est.y - last.y)
                     est = dataclasses.replace(
-                        est, error=self.settings.pose_error
-                        + self.settings.odom_drift * float(self.driven[i]))
+                        est,
+                        error=self.settings.pose_error
+                        + self.settings.odom_drift * float(self.driven[i]),
+                    )
                 self.poses[i] = est
                 if self.record is not None:
                     topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
@@ -250,11 +276,16 @@ class Bridge:
             if should_stop():
                 raise KeyboardInterrupt
             if time.monotonic() >= deadline:
-                missing = [ns for ns, p in zip(self.settings.namespaces, self.poses, strict=True)
-                           if p is None]
-                raise BridgeError(f"no pose from {', '.join(missing)} within "
-                                  f"{self.settings.startup_timeout:g} s (topic "
-                                  f"{self.pose_in[0].topic.name}, domain {self.node.domain_id})")
+                missing = [
+                    ns
+                    for ns, p in zip(self.settings.namespaces, self.poses, strict=True)
+                    if p is None
+                ]
+                raise BridgeError(
+                    f"no pose from {', '.join(missing)} within "
+                    f"{self.settings.startup_timeout:g} s (topic "
+                    f"{self.pose_in[0].topic.name}, domain {self.node.domain_id})"
+                )
             self.node.wait(0.05)
             self.poll_poses()
 
@@ -304,8 +335,9 @@ class Bridge:
         grid = map_msg(sc, time.time())
         self.map_out.write(grid)  # latched: RViz gets it whenever it joins
         if self.record is not None:
-            write_map(self.record, sc, grid.header.stamp.sec + grid.header.stamp.nanosec * 1e-9,
-                      grid)
+            write_map(
+                self.record, sc, grid.header.stamp.sec + grid.header.stamp.nanosec * 1e-9, grid
+            )
         rec = core.Recorder(sc, self.engine)
         stop = core.StopState()
         previous = None
@@ -323,50 +355,80 @@ class Bridge:
             headings = np.array([p.heading for p in est])
             # Plan with each disc grown by its pose error bound (and, for a silent robot,
             # by how far it may have gone since), so the true discs keep clear.
-            radii = base_radii + np.array([p.error for p in est]) + np.where(
-                silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
+            radii = (
+                base_radii
+                + np.array([p.error for p in est])
+                + np.where(silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
+            )
             lambdas = np.where(silent, 1.0, [p.uncertainty for p in est])
             robots = Robots(positions, radii, lambdas)
-            plan = sc.replace(robots=robots,
-                              controller=dataclasses.replace(sc.controller, dt=dt))
+            plan = sc.replace(robots=robots, controller=dataclasses.replace(sc.controller, dt=dt))
             part = self.engine.partition(robots, sc.cells)
-            targets, _ = core.choose_targets(plan, part, positions,
-                                             positions if previous is None else previous)
+            targets, _ = core.choose_targets(
+                plan, part, positions, positions if previous is None else previous
+            )
             # metrics with the real radii, at the measured poses
-            sample = rec.record(Robots(positions, base_radii, lambdas), headings, targets, part,
-                                clipped)
+            sample = rec.record(
+                Robots(positions, base_radii, lambdas), headings, targets, part, clipped
+            )
             self.times.append(now - t0)
             stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
             self._publish_view(part, targets, sample, rec)
             timed_out = st.max_time is not None and now - t0 >= st.max_time
             if stop.done or timed_out or should_stop():
-                self.reason = ("converged" if stop.converged else "stalled" if stop.stalled
-                               else "iteration limit" if stop.done else
-                               "max-time" if timed_out else "interrupted")
+                self.reason = (
+                    "converged"
+                    if stop.converged
+                    else "stalled"
+                    if stop.stalled
+                    else "iteration limit"
+                    if stop.done
+                    else "max-time"
+                    if timed_out
+                    else "interrupted"
+                )
                 break
-            velocities = np.column_stack([[p.speed * math.cos(p.heading) for p in est],
-                                          [p.speed * math.sin(p.heading) for p in est]])
+            velocities = np.column_stack(
+                [
+                    [p.speed * math.cos(p.heading) for p in est],
+                    [p.speed * math.sin(p.heading) for p in est],
+                ]
+            )
             motion = MotionState(positions, velocities, headings)
             # The hold rule of robust cells (docs/method.md): the radii carry the error
             # bounds, so an estimate outside its own cell or too near a wall holds. Not
             # for odometry: its bound only grows, so holding could never release a robot
             # (docs/robots.md, "The hold rule").
-            held = (core.outside_cells(plan, positions, part, radii) & ~silent
-                    if st.pose == "amcl" else np.zeros(len(est), dtype=bool))
+            held = (
+                core.outside_cells(plan, positions, part, radii) & ~silent
+                if st.pose == "amcl"
+                else np.zeros(len(est), dtype=bool)
+            )
             self._note_held(held, rec.iterations)
             new, cut = core.advance(plan, motion, targets, part, radii, hold=held)
             steps = new.positions - positions
             # A command lasts until the next one comes, which may be late: the step must
             # stay safe if driven for the whole horizon, not just one period.
             grow = self.horizon(dt) / dt
-            longer, late = core.safe_steps(sc.environment, positions, steps * grow, radii,
-                                           core.wall_margin(sc), part.polygons, part.ranges)
+            longer, late = core.safe_steps(
+                sc.environment,
+                positions,
+                steps * grow,
+                radii,
+                core.wall_margin(sc),
+                part.polygons,
+                part.ranges,
+            )
             steps = np.where(late[:, None], longer / grow, steps)
             # The world's actuator guard as the last line: speed, non-finite values, and
             # no two robots touching if both drive straight for the whole horizon.
-            vel, why = guard_velocities(steps / dt, positions, radii,
-                                        ActuatorLimits(MAX_SPEED, dt * grow),
-                                        holding=silent | held)
+            vel, why = guard_velocities(
+                steps / dt,
+                positions,
+                radii,
+                ActuatorLimits(MAX_SPEED, dt * grow),
+                holding=silent | held,
+            )
             guarded = np.hypot(*(vel * dt - steps).T) > 1e-12
             steps = np.where(guarded[:, None], vel * dt, steps)
             for reason, count in why.items():
@@ -376,8 +438,9 @@ class Bridge:
                 if silent[i]:
                     self.send(i, 0.0, 0.0)
                     continue
-                self.send(i, *unicycle_command(steps[i], headings[i], new.headings[i], dt,
-                                               turn_in_place))
+                self.send(
+                    i, *unicycle_command(steps[i], headings[i], new.headings[i], dt, turn_in_place)
+                )
             previous = positions
             # Plan the next step over the period the robots will really drive it.
             tick = max(tick + period, time.monotonic())
@@ -405,8 +468,10 @@ class Bridge:
     def _note_held(self, held: np.ndarray, k: int) -> None:
         self.held += held
         for i in np.flatnonzero(held & ~self._held):
-            self.events.append(f"k={k}: {self.settings.namespaces[i]} held: its estimate, "
-                               "grown by its error bound, is outside its cell or near a wall")
+            self.events.append(
+                f"k={k}: {self.settings.namespaces[i]} held: its estimate, "
+                "grown by its error bound, is outside its cell or near a wall"
+            )
         self._held = held.copy()
 
     def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
@@ -418,13 +483,28 @@ class Bridge:
         if self.record is not None:
             self.record.write("/buvc/cells", CELLS.typename, cells, t)
             self.record.write("/buvc/poses", POSES.typename, poses, t)
-            self.record.write("/buvc/metrics", "buvc_msgs/msg/Metrics", metrics_msg(
-                t, sample.iteration, cost=sample.cost,
-                mean_position_error=float(np.mean(sample.errors)),
-                min_pair_gap=rec.rows["pair_gaps"][-1],
-                min_obstacle_clearance=rec.rows["clearances"][-1],
-                coverage_cost=rec.rows["coverage_costs"][-1], clipped=rec.rows["clipped"][-1]), t)
+            self.record.write(
+                "/buvc/metrics",
+                "buvc_msgs/msg/Metrics",
+                metrics_msg(
+                    t,
+                    sample.iteration,
+                    cost=sample.cost,
+                    mean_position_error=float(np.mean(sample.errors)),
+                    min_pair_gap=rec.rows["pair_gaps"][-1],
+                    min_obstacle_clearance=rec.rows["clearances"][-1],
+                    coverage_cost=rec.rows["coverage_costs"][-1],
+                    clipped=rec.rows["clipped"][-1],
+                ),
+                t,
+            )
 
 
-__all__ = ["Bridge", "BridgeError", "BridgeSettings", "PoseEstimate", "read_pose",
-           "unicycle_command"]
+__all__ = [
+    "Bridge",
+    "BridgeError",
+    "BridgeSettings",
+    "PoseEstimate",
+    "read_pose",
+    "unicycle_command",
+]

@@ -56,8 +56,9 @@ _STANDARD = {
     "geometry_msgs/msg/Pose": "Point position\nQuaternion orientation\n",
     "geometry_msgs/msg/PoseArray": "std_msgs/Header header\nPose[] poses\n",
     "geometry_msgs/msg/PoseWithCovariance": "Pose pose\nfloat64[36] covariance\n",
-    "geometry_msgs/msg/PoseWithCovarianceStamped":
-        "std_msgs/Header header\nPoseWithCovariance pose\n",
+    "geometry_msgs/msg/PoseWithCovarianceStamped": (
+        "std_msgs/Header header\nPoseWithCovariance pose\n"
+    ),
     "geometry_msgs/msg/Twist": "Vector3 linear\nVector3 angular\n",
     "geometry_msgs/msg/TwistStamped": "std_msgs/Header header\nTwist twist\n",
     "geometry_msgs/msg/TwistWithCovariance": "Twist twist\nfloat64[36] covariance\n",
@@ -88,13 +89,29 @@ _STANDARD = {
     "visualization_msgs/msg/MarkerArray": "Marker[] markers\n",
 }
 
-_PRIMITIVES = frozenset({
-    "bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-    "int64", "uint64", "float32", "float64", "string",
-})
+_PRIMITIVES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "float32",
+        "float64",
+        "string",
+    }
+)
 
-_FIELD = re.compile(r"^(?P<type>[A-Za-z][\w/]*)(?P<array>\[(?P<size>\d*)\])?\s+(?P<name>\w+)"
-                    r"(?:\s*(?P<const>=)?\s*(?P<value>\S.*))?$")
+_FIELD = re.compile(
+    r"^(?P<type>[A-Za-z][\w/]*)(?P<array>\[(?P<size>\d*)\])?\s+(?P<name>\w+)"
+    r"(?:\s*(?P<const>=)?\s*(?P<value>\S.*))?$"
+)
 
 
 class MessageDefinitionError(BuvcError):
@@ -244,9 +261,19 @@ def idl_type(typename: str) -> type:
     from cyclonedds.idl.annotations import final
 
     primitive = {
-        "bool": bool, "byte": t.uint8, "char": t.uint8, "int8": t.int8, "uint8": t.uint8,
-        "int16": t.int16, "uint16": t.uint16, "int32": t.int32, "uint32": t.uint32,
-        "int64": t.int64, "uint64": t.uint64, "float32": t.float32, "float64": t.float64,
+        "bool": bool,
+        "byte": t.uint8,
+        "char": t.uint8,
+        "int8": t.int8,
+        "uint8": t.uint8,
+        "int16": t.int16,
+        "uint16": t.uint16,
+        "int32": t.int32,
+        "uint32": t.uint32,
+        "int64": t.int64,
+        "uint64": t.uint64,
+        "float32": t.float32,
+        "float64": t.float64,
         "string": str,
     }
     annotations: dict[str, Any] = {}
@@ -265,10 +292,14 @@ def idl_type(typename: str) -> type:
         else:
             annotations[f.name] = t.array[base, f.size]  # type: ignore[misc]
             zero = None if not f.primitive else _scalar_default(f.type, None)
-            namespace[f.name] = dataclasses.field(default_factory=lambda n=f.size, b=base, z=zero: (  # type: ignore[misc]
-                [z] * n if z is not None else [b() for _ in range(n)]))
+            namespace[f.name] = dataclasses.field(
+                default_factory=lambda n=f.size, b=base, z=zero: (  # type: ignore[misc]
+                    [z] * n if z is not None else [b() for _ in range(n)]
+                )
+            )
     namespace["__annotations__"] = annotations
     name = dds_typename(typename)
-    cls = types.new_class(name.rsplit("::", 1)[1], (IdlStruct,), {"typename": name},
-                          lambda ns: ns.update(namespace))
+    cls = types.new_class(
+        name.rsplit("::", 1)[1], (IdlStruct,), {"typename": name}, lambda ns: ns.update(namespace)
+    )
     return final(dataclasses.dataclass(cls))

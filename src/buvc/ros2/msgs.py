@@ -48,8 +48,9 @@ def header(t: float, frame_id: str) -> Any:
 
 def quaternion(theta: float) -> Any:
     """``geometry_msgs/Quaternion`` of the rotation by ``theta`` rad about ``z``."""
-    return new("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(theta / 2),
-               w=math.cos(theta / 2))
+    return new(
+        "geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2)
+    )
 
 
 def yaw(q: Any) -> float:
@@ -59,9 +60,11 @@ def yaw(q: Any) -> float:
 
 def pose(x: float, y: float, theta: float = 0.0) -> Any:
     """``geometry_msgs/Pose`` at ``(x, y)`` with heading ``theta``."""
-    return new("geometry_msgs/msg/Pose",
-               position=new("geometry_msgs/msg/Point", x=float(x), y=float(y), z=0.0),
-               orientation=quaternion(theta))
+    return new(
+        "geometry_msgs/msg/Pose",
+        position=new("geometry_msgs/msg/Point", x=float(x), y=float(y), z=0.0),
+        orientation=quaternion(theta),
+    )
 
 
 def planar(p: Any) -> tuple[float, float, float]:
@@ -96,42 +99,68 @@ def unicycle_of(cmd: Any) -> tuple[float, float]:
     return (tw.linear.x, tw.angular.z)
 
 
-def odometry(t: float, x: float, y: float, theta: float, v: float, w: float, *,
-             frame_id: str = "odom", child_frame_id: str = "base_footprint",
-             pose_cov: Sequence[float] | None = None,
-             twist_cov: Sequence[float] | None = None) -> Any:
+def odometry(
+    t: float,
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    w: float,
+    *,
+    frame_id: str = "odom",
+    child_frame_id: str = "base_footprint",
+    pose_cov: Sequence[float] | None = None,
+    twist_cov: Sequence[float] | None = None,
+) -> Any:
     """``nav_msgs/Odometry`` as ``turtlebot3_node`` publishes it (body-frame twist)."""
     return new(
-        "nav_msgs/msg/Odometry", header=header(t, frame_id), child_frame_id=child_frame_id,
-        pose=new("geometry_msgs/msg/PoseWithCovariance", pose=pose(x, y, theta),
-                 covariance=list(pose_cov or [0.0] * 36)),
-        twist=new("geometry_msgs/msg/TwistWithCovariance", twist=twist(v, w),
-                  covariance=list(twist_cov or [0.0] * 36)),
+        "nav_msgs/msg/Odometry",
+        header=header(t, frame_id),
+        child_frame_id=child_frame_id,
+        pose=new(
+            "geometry_msgs/msg/PoseWithCovariance",
+            pose=pose(x, y, theta),
+            covariance=list(pose_cov or [0.0] * 36),
+        ),
+        twist=new(
+            "geometry_msgs/msg/TwistWithCovariance",
+            twist=twist(v, w),
+            covariance=list(twist_cov or [0.0] * 36),
+        ),
     )
 
 
-def pose_with_covariance_stamped(t: float, x: float, y: float, theta: float,
-                                 cov: Sequence[float], frame_id: str = "map") -> Any:
+def pose_with_covariance_stamped(
+    t: float, x: float, y: float, theta: float, cov: Sequence[float], frame_id: str = "map"
+) -> Any:
     """``geometry_msgs/PoseWithCovarianceStamped`` as AMCL publishes ``amcl_pose``."""
-    return new("geometry_msgs/msg/PoseWithCovarianceStamped", header=header(t, frame_id),
-               pose=new("geometry_msgs/msg/PoseWithCovariance", pose=pose(x, y, theta),
-                        covariance=list(cov)))
+    return new(
+        "geometry_msgs/msg/PoseWithCovarianceStamped",
+        header=header(t, frame_id),
+        pose=new(
+            "geometry_msgs/msg/PoseWithCovariance", pose=pose(x, y, theta), covariance=list(cov)
+        ),
+    )
 
 
-def pose_array(t: float, poses: Iterable[tuple[float, float, float]],
-               frame_id: str = "map") -> Any:
+def pose_array(t: float, poses: Iterable[tuple[float, float, float]], frame_id: str = "map") -> Any:
     """``geometry_msgs/PoseArray`` of ``(x, y, heading)`` poses."""
-    return new("geometry_msgs/msg/PoseArray", header=header(t, frame_id),
-               poses=[pose(*p) for p in poses])
+    return new(
+        "geometry_msgs/msg/PoseArray", header=header(t, frame_id), poses=[pose(*p) for p in poses]
+    )
 
 
 def _color(r: float, g: float, b: float, a: float = 1.0) -> Any:
     return new("std_msgs/msg/ColorRGBA", r=r, g=g, b=b, a=a)
 
 
-def cell_markers(t: float, cells: Sequence[np.ndarray | None],
-                 targets: np.ndarray | None = None, frame_id: str = "map",
-                 width: float = 0.02) -> Any:
+def cell_markers(
+    t: float,
+    cells: Sequence[np.ndarray | None],
+    targets: np.ndarray | None = None,
+    frame_id: str = "map",
+    width: float = 0.02,
+) -> Any:
     """``visualization_msgs/MarkerArray`` of the cells (closed ``LINE_STRIP`` outlines).
 
     The first marker is a ``DELETEALL`` (RViz then forgets the previous iteration's
@@ -144,31 +173,74 @@ def cell_markers(t: float, cells: Sequence[np.ndarray | None],
         if cell is None or len(cell) < 2:
             continue
         ring = np.vstack([cell, cell[:1]])
-        markers.append(new(
-            "visualization_msgs/msg/Marker", header=stamp, ns="cells", id=i, type=LINE_STRIP,
-            action=ADD, pose=pose(0.0, 0.0), scale=_vec3(width),
-            color=_color(*_PALETTE[i % len(_PALETTE)]),
-            points=[new("geometry_msgs/msg/Point", x=float(px), y=float(py), z=0.0)
-                    for px, py in ring]))
+        markers.append(
+            new(
+                "visualization_msgs/msg/Marker",
+                header=stamp,
+                ns="cells",
+                id=i,
+                type=LINE_STRIP,
+                action=ADD,
+                pose=pose(0.0, 0.0),
+                scale=_vec3(width),
+                color=_color(*_PALETTE[i % len(_PALETTE)]),
+                points=[
+                    new("geometry_msgs/msg/Point", x=float(px), y=float(py), z=0.0)
+                    for px, py in ring
+                ],
+            )
+        )
     if targets is not None:
         for i, (tx, ty) in enumerate(np.asarray(targets, dtype=float)):
-            markers.append(new(
-                "visualization_msgs/msg/Marker", header=stamp, ns="targets", id=i, type=SPHERE,
-                action=ADD, pose=pose(tx, ty), scale=_vec3(0.06, 0.06, 0.06),
-                color=_color(*_PALETTE[i % len(_PALETTE)])))
+            markers.append(
+                new(
+                    "visualization_msgs/msg/Marker",
+                    header=stamp,
+                    ns="targets",
+                    id=i,
+                    type=SPHERE,
+                    action=ADD,
+                    pose=pose(tx, ty),
+                    scale=_vec3(0.06, 0.06, 0.06),
+                    color=_color(*_PALETTE[i % len(_PALETTE)]),
+                )
+            )
     return new("visualization_msgs/msg/MarkerArray", markers=markers)
 
 
-_PALETTE = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
-            (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5))
+_PALETTE = (
+    (0.12, 0.47, 0.71),
+    (1.0, 0.5, 0.05),
+    (0.17, 0.63, 0.17),
+    (0.84, 0.15, 0.16),
+    (0.58, 0.4, 0.74),
+    (0.55, 0.34, 0.29),
+    (0.89, 0.47, 0.76),
+    (0.5, 0.5, 0.5),
+)
 
 
-def occupancy_grid(t: float, data: np.ndarray, resolution: float,
-                   origin: tuple[float, float, float], frame_id: str = "map") -> Any:
+def occupancy_grid(
+    t: float,
+    data: np.ndarray,
+    resolution: float,
+    origin: tuple[float, float, float],
+    frame_id: str = "map",
+) -> Any:
     """``nav_msgs/OccupancyGrid`` of an ``(H, W)`` int8 array (row 0 at the origin)."""
     grid = np.asarray(data, dtype=np.int8)
     h, w = grid.shape
-    info = new("nav_msgs/msg/MapMetaData", map_load_time=time_msg(t),
-               resolution=float(resolution), width=w, height=h, origin=pose(*origin))
-    return new("nav_msgs/msg/OccupancyGrid", header=header(t, frame_id), info=info,
-               data=grid.ravel().tolist())
+    info = new(
+        "nav_msgs/msg/MapMetaData",
+        map_load_time=time_msg(t),
+        resolution=float(resolution),
+        width=w,
+        height=h,
+        origin=pose(*origin),
+    )
+    return new(
+        "nav_msgs/msg/OccupancyGrid",
+        header=header(t, frame_id),
+        info=info,
+        data=grid.ravel().tolist(),
+    )

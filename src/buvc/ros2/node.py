@@ -130,16 +130,23 @@ class RosNode:
         The keystore's enclave (``world`` or ``robot_<i>``) with ``secure``.
     """
 
-    def __init__(self, domain_id: int = 0, config: str | os.PathLike[str] | None = "local",
-                 name: str | None = None, *, secure: str | os.PathLike[str] | None = None,
-                 enclave: str = "world") -> None:
+    def __init__(
+        self,
+        domain_id: int = 0,
+        config: str | os.PathLike[str] | None = "local",
+        name: str | None = None,
+        *,
+        secure: str | os.PathLike[str] | None = None,
+        enclave: str = "world",
+    ) -> None:
         self._domain_id = check_domain_id(domain_id)
         xml = config_xml(config)
         if secure is not None:
             xml = secure_config_xml(xml, secure, enclave, self._domain_id)
         self._domain: Any = open_domain(self._domain_id, xml)
         self._participant: DomainParticipant | None = DomainParticipant(
-            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-ros-{os.getpid()}")))
+            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-ros-{os.getpid()}"))
+        )
         if self._domain is None:
             self._domain = self._participant.get_parent()
         self._topics: dict[str, Topic] = {}
@@ -192,8 +199,9 @@ class RosNode:
             return False
         return self._waitset.wait(duration(seconds=max(timeout, 0.0))) > 0
 
-    def wait_matched(self, endpoints: list[Publisher | Subscription], count: int = 1,
-                     timeout: float = 10.0) -> bool:
+    def wait_matched(
+        self, endpoints: list[Publisher | Subscription], count: int = 1, timeout: float = 10.0
+    ) -> bool:
         """Wait until each endpoint has ``count`` remote peers; ``False`` on timeout."""
         deadline = time.monotonic() + timeout
         while not all(e.matched() >= count for e in endpoints):
@@ -219,6 +227,10 @@ class RosNode:
     def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()

@@ -66,9 +66,11 @@ class McapRecorder:
         if key not in self._channels:
             if typename not in self._schemas:
                 self._schemas[typename] = self._writer.register_schema(
-                    name=typename, encoding="ros2msg", data=schema_text(typename).encode())
+                    name=typename, encoding="ros2msg", data=schema_text(typename).encode()
+                )
             self._channels[key] = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
+            )
         return self._channels[key]
 
     def write(self, topic: str, typename: str, sample: Any, t: float) -> None:
@@ -77,15 +79,17 @@ class McapRecorder:
         seq = self._seq.get(channel, 0)
         self._seq[channel] = seq + 1
         ns = int(round(t * _NS))
-        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns,
-                                 data=sample.serialize(), sequence=seq)
+        self._writer.add_message(
+            channel_id=channel, log_time=ns, publish_time=ns, data=sample.serialize(), sequence=seq
+        )
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def attach(self, name: str, data: bytes, media_type: str, t: float) -> None:
         """Store a file (e.g. ``metrics.json``) in the recording."""
         ns = int(round(t * _NS))
-        self._writer.add_attachment(create_time=ns, log_time=ns, name=name,
-                                    media_type=media_type, data=data)
+        self._writer.add_attachment(
+            create_time=ns, log_time=ns, name=name, media_type=media_type, data=data
+        )
 
     def close(self) -> None:
         """Finish the file (summary, index) and move it to its final name. Idempotent."""
@@ -98,14 +102,18 @@ class McapRecorder:
     def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
 
-def environment_grid(env: Any, resolution: float | None = None) -> tuple[np.ndarray, float,
-                                                                          tuple[float, float,
-                                                                                float]]:
+def environment_grid(
+    env: Any, resolution: float | None = None
+) -> tuple[np.ndarray, float, tuple[float, float, float]]:
     """An occupancy grid of an environment: ``(data, resolution, origin)``.
 
     Cells whose centre is free are 0, the others 100, row 0 at the region's lower edge
@@ -129,32 +137,65 @@ def map_msg(scenario: Any, t: float = 0.0) -> Any:
 
 def write_map(rec: McapRecorder, scenario: Any, t: float = 0.0, grid: Any = None) -> None:
     """Record the scenario's map once (``grid``: an ``OccupancyGrid`` already made)."""
-    rec.write("/map", "nav_msgs/msg/OccupancyGrid", map_msg(scenario, t) if grid is None
-              else grid, t)
+    rec.write(
+        "/map", "nav_msgs/msg/OccupancyGrid", map_msg(scenario, t) if grid is None else grid, t
+    )
 
 
 def metrics_msg(t: float, iteration: int, **values: float) -> Any:
     """A ``buvc_msgs/msg/Metrics`` sample (NaN for a value not known)."""
-    fields = {k: (float(v) if v is not None and math.isfinite(float(v)) else math.nan)
-              for k, v in values.items() if k != "clipped"}
-    return msgs.new("buvc_msgs/msg/Metrics", stamp=float(t), iteration=int(iteration),
-                    clipped=int(values.get("clipped", 0) or 0), **fields)
+    fields = {
+        k: (float(v) if v is not None and math.isfinite(float(v)) else math.nan)
+        for k, v in values.items()
+        if k != "clipped"
+    }
+    return msgs.new(
+        "buvc_msgs/msg/Metrics",
+        stamp=float(t),
+        iteration=int(iteration),
+        clipped=int(values.get("clipped", 0) or 0),
+        **fields,
+    )
 
 
-def write_iteration(rec: McapRecorder, t: float, k: int, positions: np.ndarray,
-                    headings: np.ndarray, targets: np.ndarray, velocities: np.ndarray,
-                    cells: Any = None) -> None:
+def write_iteration(
+    rec: McapRecorder,
+    t: float,
+    k: int,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    targets: np.ndarray,
+    velocities: np.ndarray,
+    cells: Any = None,
+) -> None:
     """Record one iteration's poses, commands and (if given) cells."""
-    rec.write("/buvc/poses", "geometry_msgs/msg/PoseArray",
-              msgs.pose_array(t, [(p[0], p[1], h) for p, h in zip(positions, headings,
-                                                                    strict=True)]), t)
+    rec.write(
+        "/buvc/poses",
+        "geometry_msgs/msg/PoseArray",
+        msgs.pose_array(t, [(p[0], p[1], h) for p, h in zip(positions, headings, strict=True)]),
+        t,
+    )
     for i, (target, vel) in enumerate(zip(targets, velocities, strict=True)):
-        rec.write("/buvc/cmd", "buvc_msgs/msg/Command", msgs.new(
-            "buvc_msgs/msg/Command", id=i, target=[float(v) for v in target],
-            velocity=[float(v) for v in vel], stamp=float(t), seq=k), t)
+        rec.write(
+            "/buvc/cmd",
+            "buvc_msgs/msg/Command",
+            msgs.new(
+                "buvc_msgs/msg/Command",
+                id=i,
+                target=[float(v) for v in target],
+                velocity=[float(v) for v in vel],
+                stamp=float(t),
+                seq=k,
+            ),
+            t,
+        )
     if cells is not None:
-        rec.write("/buvc/cells", "visualization_msgs/msg/MarkerArray",
-                  msgs.cell_markers(t, cells, targets), t)
+        rec.write(
+            "/buvc/cells",
+            "visualization_msgs/msg/MarkerArray",
+            msgs.cell_markers(t, cells, targets),
+            t,
+        )
 
 
 def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
@@ -174,17 +215,36 @@ def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
             t = k * dt
             nxt = positions[min(k + 1, k_last)]
             part = kept.get(k)
-            write_iteration(rec, t, k, positions[k], result.headings[k], result.targets[k],
-                            (nxt - positions[k]) / dt,
-                            None if part is None else list(part.polygons) or None)
-            rec.write("/buvc/metrics", "buvc_msgs/msg/Metrics", metrics_msg(
-                t, k, cost=result.costs[k], mean_position_error=result.mean_errors[k],
-                min_pair_gap=result.pair_gaps[k], min_obstacle_clearance=result.clearances[k],
-                coverage_cost=(math.nan if result.coverage_costs is None
-                               else result.coverage_costs[k]),
-                clipped=result.clipped[k]), t)
-        rec.attach("metrics.json", json.dumps(result.metrics()).encode(), "application/json",
-                   k_last * dt)
+            write_iteration(
+                rec,
+                t,
+                k,
+                positions[k],
+                result.headings[k],
+                result.targets[k],
+                (nxt - positions[k]) / dt,
+                None if part is None else list(part.polygons) or None,
+            )
+            rec.write(
+                "/buvc/metrics",
+                "buvc_msgs/msg/Metrics",
+                metrics_msg(
+                    t,
+                    k,
+                    cost=result.costs[k],
+                    mean_position_error=result.mean_errors[k],
+                    min_pair_gap=result.pair_gaps[k],
+                    min_obstacle_clearance=result.clearances[k],
+                    coverage_cost=(
+                        math.nan if result.coverage_costs is None else result.coverage_costs[k]
+                    ),
+                    clipped=result.clipped[k],
+                ),
+                t,
+            )
+        rec.attach(
+            "metrics.json", json.dumps(result.metrics()).encode(), "application/json", k_last * dt
+        )
         counts = dict(rec.counts)
     return counts
 

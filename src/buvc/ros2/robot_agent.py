@@ -41,8 +41,9 @@ from .turtlebot import clip_command
 MAX_GROWTH = 0.5
 
 
-def command_of(velocity, target, position, heading: float, dt: float,
-               max_turn_rate: float) -> tuple[float, float]:
+def command_of(
+    velocity, target, position, heading: float, dt: float, max_turn_rate: float
+) -> tuple[float, float]:
     """``(v, w)`` for an agent's :class:`~buvc.comms.messages.Command`.
 
     The agent sends only the step's velocity; with the unicycle controller that step
@@ -67,25 +68,32 @@ def command_of(velocity, target, position, heading: float, dt: float,
     return clip_command(0.0, max(-max_turn_rate, min(max_turn_rate, rate)))
 
 
-def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode, transport,
-                settings: BridgeSettings, engine=None,
-                should_stop: Callable[[], bool] = lambda: False,
-                start: tuple[float, float, float] | None = None) -> dict:
+def serve_robot(
+    scenario: Scenario,
+    robot_id: int,
+    namespace: str,
+    node: RosNode,
+    transport,
+    settings: BridgeSettings,
+    engine=None,
+    should_stop: Callable[[], bool] = lambda: False,
+    start: tuple[float, float, float] | None = None,
+) -> dict:
     """Drive robot ``robot_id`` (ROS namespace ``namespace``) until stopped; a summary."""
     from ..engine import make_engine
 
     engine = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots
-    start = start or (float(team.positions[robot_id][0]), float(team.positions[robot_id][1]),
-                      0.0)
+    start = start or (float(team.positions[robot_id][0]), float(team.positions[robot_id][1]), 0.0)
     radius, lam = float(team.radii[robot_id]), float(team.uncertainties[robot_id])
     pose_in = node.reader(ODOM if settings.pose == "odom" else AMCL_POSE, namespace)
     cmd_out = node.writer(CMD_VEL_STAMPED if settings.stamped else CMD_VEL, namespace)
     state = AgentState.initial(scenario, robot_id)
     period = 1.0 / settings.rate
     # listen 1 s before moving, so the neighbours are known first
-    agent = AgentSettings(max_speed=scenario.controller.max_speed,
-                          listen_steps=math.ceil(1.0 / period))
+    agent = AgentSettings(
+        max_speed=scenario.controller.max_speed, listen_steps=math.ceil(1.0 / period)
+    )
     est, driven, rejected, steps = None, 0.0, 0, 0
     heard: set[int] = set()
     last = (0.0, 0.0)
@@ -111,8 +119,9 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
     def send(v: float, w: float) -> None:
         nonlocal last
         v, w = clip_command(v, w)
-        cmd_out.write(msgs.twist_stamped(time.time(), v, w) if settings.stamped
-                      else msgs.twist(v, w))
+        cmd_out.write(
+            msgs.twist_stamped(time.time(), v, w) if settings.stamped else msgs.twist(v, w)
+        )
         last = (v, w)
 
     try:
@@ -129,22 +138,38 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
                     driven += math.hypot(new.x - est.x, new.y - est.y)
                     new = replace(new, error=POSE_ERROR + settings.odom_drift * driven)
                 est = new
-            neighbours = [m for m in transport.poll() if isinstance(m, RobotState)
-                          and accept(m, time.time())]
+            neighbours = [
+                m for m in transport.poll() if isinstance(m, RobotState) and accept(m, time.time())
+            ]
             heard.update(m.id for m in neighbours if m.id != robot_id)
             if est is None or now - est.received > settings.pose_timeout:
                 send(0.0, 0.0)  # no pose, no plan
             else:
                 wall = time.time()
-                pose = Pose(robot_id, (est.x, est.y), est.heading, wall, steps,
-                            (est.speed * math.cos(est.heading), est.speed * math.sin(est.heading)))
+                pose = Pose(
+                    robot_id,
+                    (est.x, est.y),
+                    est.heading,
+                    wall,
+                    steps,
+                    (est.speed * math.cos(est.heading), est.speed * math.sin(est.heading)),
+                )
                 state = replace(state, radius=radius + est.error, uncertainty=est.uncertainty)
                 plan = scenario.replace(controller=dataclasses.replace(scenario.controller, dt=dt))
-                state, command, mine = agent_step(state, pose, neighbours, wall, plan, engine,
-                                                  agent)
+                state, command, mine = agent_step(
+                    state, pose, neighbours, wall, plan, engine, agent
+                )
                 transport.publish(mine)
-                send(*command_of(command.velocity, command.target, (est.x, est.y), est.heading,
-                                 dt, scenario.controller.max_turn_rate or 2.84))
+                send(
+                    *command_of(
+                        command.velocity,
+                        command.target,
+                        (est.x, est.y),
+                        est.heading,
+                        dt,
+                        scenario.controller.max_turn_rate or 2.84,
+                    )
+                )
                 steps += 1
             tick = now + period
             transport.wait(max(0.0, tick - time.monotonic()))
@@ -153,13 +178,22 @@ def serve_robot(scenario: Scenario, robot_id: int, namespace: str, node: RosNode
     finally:
         send(0.0, 0.0)
         cmd_out.flush(1.0)
-    return {"id": robot_id, "namespace": namespace, "steps": steps, "rejected_poses": rejected,
-            "rejected_states": rejections.as_dict(),
-            "neighbours_heard": sorted(heard), "last_command": list(last),
-            "position": None if est is None else [est.x, est.y],
-            "seconds": round(time.monotonic() - t0, 3), "area": state.area,
-            "known": list(state.known), "driven": round(driven, 3), "lambda": lam,
-            "error_bound": None if est is None else round(float(est.error), 4)}
+    return {
+        "id": robot_id,
+        "namespace": namespace,
+        "steps": steps,
+        "rejected_poses": rejected,
+        "rejected_states": rejections.as_dict(),
+        "neighbours_heard": sorted(heard),
+        "last_command": list(last),
+        "position": None if est is None else [est.x, est.y],
+        "seconds": round(time.monotonic() - t0, 3),
+        "area": state.area,
+        "known": list(state.known),
+        "driven": round(driven, 3),
+        "lambda": lam,
+        "error_bound": None if est is None else round(float(est.error), 4),
+    }
 
 
 __all__ = ["command_of", "serve_robot"]

@@ -76,9 +76,12 @@ def check_namespace(ns: str) -> str:
     """
     name = ns.strip("/")
     for token in name.split("/") if name else []:
-        if not token or not (token[0].isalpha() or token[0] == "_") or not all(
-            c.isalnum() or c == "_" for c in token
-        ) or not token.isascii():
+        if (
+            not token
+            or not (token[0].isalpha() or token[0] == "_")
+            or not all(c.isalnum() or c == "_" for c in token)
+            or not token.isascii()
+        ):
             raise NamespaceError(
                 f"ROS namespace {ns!r}: each part must start with a letter or '_' and "
                 "hold only letters, digits and '_'"

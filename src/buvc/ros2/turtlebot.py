@@ -61,8 +61,9 @@ def _toward(value: float, goal: float, limit: float) -> float:
     return value + min(max(goal - value, -limit), limit)
 
 
-def unicycle_arc(pose: tuple[float, float, float], v: float, w: float,
-                 dt: float) -> tuple[float, float, float]:
+def unicycle_arc(
+    pose: tuple[float, float, float], v: float, w: float, dt: float
+) -> tuple[float, float, float]:
     """Exact unicycle motion over ``dt`` at constant ``(v, w)``: the pose at its end.
 
     >>> [round(c, 6) for c in unicycle_arc((0.0, 0.0, 0.0), 0.2, 0.0, 0.5)]
@@ -72,8 +73,11 @@ def unicycle_arc(pose: tuple[float, float, float], v: float, w: float,
     if abs(w) < 1e-9:
         return (x + v * dt * math.cos(th), y + v * dt * math.sin(th), th)
     th2 = th + w * dt
-    return (x + v / w * (math.sin(th2) - math.sin(th)),
-            y - v / w * (math.cos(th2) - math.cos(th)), wrap(th2))
+    return (
+        x + v / w * (math.sin(th2) - math.sin(th)),
+        y - v / w * (math.cos(th2) - math.cos(th)),
+        wrap(th2),
+    )
 
 
 @dataclass(frozen=True)
@@ -105,17 +109,24 @@ class Burger:
     rng: np.random.Generator = field(default_factory=np.random.default_rng, compare=False)
 
     @classmethod
-    def at(cls, pose: tuple[float, float, float], seed: int | None = 0, slip: float = 0.02,
-           bias: float = 0.0005) -> Burger:
+    def at(
+        cls,
+        pose: tuple[float, float, float],
+        seed: int | None = 0,
+        slip: float = 0.02,
+        bias: float = 0.0005,
+    ) -> Burger:
         """A robot at rest at map pose ``pose``, its odometry at the origin."""
-        return cls(tuple(float(p) for p in pose), slip=slip, bias=bias,  # type: ignore[arg-type]
-                   rng=np.random.default_rng(seed))
+        x, y, heading = (float(p) for p in pose)
+        return cls((x, y, heading), slip=slip, bias=bias, rng=np.random.default_rng(seed))
 
-    def step(self, dt: float, v_cmd: float = 0.0, w_cmd: float = 0.0, *,
-             commanded: bool = False) -> Burger:
+    def step(
+        self, dt: float, v_cmd: float = 0.0, w_cmd: float = 0.0, *, commanded: bool = False
+    ) -> Burger:
         """The state ``dt`` seconds later; ``commanded``: ``(v_cmd, w_cmd)`` just arrived."""
-        command, idle = (clip_command(v_cmd, w_cmd), 0.0) if commanded else (
-            self.command, self.idle + dt)
+        command, idle = (
+            (clip_command(v_cmd, w_cmd), 0.0) if commanded else (self.command, self.idle + dt)
+        )
         goal = command if idle <= COMMAND_TIMEOUT else (0.0, 0.0)
         v = _toward(self.v, goal[0], MAX_ACCEL * dt)
         w = _toward(self.w, goal[1], MAX_ANGULAR_ACCEL * dt)
@@ -127,11 +138,22 @@ class Burger:
         return replace(self, true=true, odom=odom, v=v, w=w, command=command, idle=idle)
 
 
-def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
-          config: str | None = "local", secure: str | None = None, enclave: str = "robot_0",
-          seed: int = 0, stamped: bool = False,
-          amcl: bool = False, amcl_sigma: float = 0.02, max_time: float | None = None,
-          truth: Path | None = None, should_stop: Callable[[], bool] = lambda: False) -> dict:
+def serve(
+    namespace: str,
+    pose: tuple[float, float, float],
+    *,
+    domain_id: int,
+    config: str | None = "local",
+    secure: str | None = None,
+    enclave: str = "robot_0",
+    seed: int = 0,
+    stamped: bool = False,
+    amcl: bool = False,
+    amcl_sigma: float = 0.02,
+    max_time: float | None = None,
+    truth: Path | None = None,
+    should_stop: Callable[[], bool] = lambda: False,
+) -> dict:
     """Run one simulated TurtleBot3 over DDS until ``max_time`` or ``should_stop()``.
 
     Returns a summary: the true trajectory ``[[t, x, y, heading], ...]`` (every step of
@@ -150,8 +172,9 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
     commands = 0
     last = (0.0, 0.0)
     dt = 1.0 / ODOM_RATE
-    with RosNode(domain_id, config, name=f"turtlebot-{namespace}", secure=secure,
-                 enclave=enclave) as node:
+    with RosNode(
+        domain_id, config, name=f"turtlebot-{namespace}", secure=secure, enclave=enclave
+    ) as node:
         odom_out = node.writer(ODOM, namespace)
         amcl_out = node.writer(AMCL_POSE, namespace) if amcl else None
         cmd_in = node.reader(CMD_VEL_STAMPED if stamped else CMD_VEL, namespace)
@@ -168,18 +191,29 @@ def serve(namespace: str, pose: tuple[float, float, float], *, domain_id: int,
             bot = bot.step(dt, *last, commanded=bool(cmds)) if cmds else bot.step(dt)
             stamp = time.time()
             trajectory.append([stamp, *bot.true])
-            odom_out.write(msgs.odometry(stamp, *bot.odom, bot.v, bot.w,
-                                         pose_cov=msgs.covariance(1e-4, 1e-4, 1e-3)))
+            odom_out.write(
+                msgs.odometry(
+                    stamp, *bot.odom, bot.v, bot.w, pose_cov=msgs.covariance(1e-4, 1e-4, 1e-3)
+                )
+            )
             if amcl_out is not None and k % 6 == 0:  # 5 Hz
                 x, y, th = bot.true
                 e = noise.normal(0.0, amcl_sigma, 2)
                 var = amcl_sigma**2
-                amcl_out.write(msgs.pose_with_covariance_stamped(
-                    stamp, x + e[0], y + e[1], th, msgs.covariance(var, var, 4 * var)))
+                amcl_out.write(
+                    msgs.pose_with_covariance_stamped(
+                        stamp, x + e[0], y + e[1], th, msgs.covariance(var, var, 4 * var)
+                    )
+                )
             k += 1
             time.sleep(max(0.0, t0 + k * dt - time.monotonic()))
-    summary = {"namespace": namespace, "start": list(pose), "commands": commands,
-               "last_command": list(last), "trajectory": trajectory}
+    summary = {
+        "namespace": namespace,
+        "start": list(pose),
+        "commands": commands,
+        "last_command": list(last),
+        "trajectory": trajectory,
+    }
     if truth is not None:
         tmp = truth.with_suffix(truth.suffix + f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps(summary), encoding="utf-8")

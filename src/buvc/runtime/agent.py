@@ -138,11 +138,22 @@ class AgentState:
         """A fresh agent for robot ``robot_id`` (radius and lambda from the scenario)."""
         r, lam = robot_parameters(scenario, robot_id)
         team = scenario.robots
-        roster = tuple((i, float(team.positions[i, 0]), float(team.positions[i, 1]),
-                        float(team.radii[i]), float(team.uncertainties[i]))
-                       for i in range(team.n))
-        return cls(int(robot_id), r if radius is None else float(radius),
-                   lam if uncertainty is None else float(uncertainty), roster=roster)
+        roster = tuple(
+            (
+                i,
+                float(team.positions[i, 0]),
+                float(team.positions[i, 1]),
+                float(team.radii[i]),
+                float(team.uncertainties[i]),
+            )
+            for i in range(team.n)
+        )
+        return cls(
+            int(robot_id),
+            r if radius is None else float(radius),
+            lam if uncertainty is None else float(uncertainty),
+            roster=roster,
+        )
 
 
 def robot_parameters(scenario: Scenario, robot_id: int) -> tuple[float, float]:
@@ -155,8 +166,15 @@ def robot_parameters(scenario: Scenario, robot_id: int) -> tuple[float, float]:
 
 def announce(state: AgentState, pose: Pose) -> RobotState:
     """The state the agent broadcasts for ``pose``: stamped with the world's time and step."""
-    return RobotState(state.id, pose.position, pose.velocity, state.radius, state.uncertainty,
-                      seq=pose.seq, stamp=pose.stamp)
+    return RobotState(
+        state.id,
+        pose.position,
+        pose.velocity,
+        state.radius,
+        state.uncertainty,
+        seq=pose.seq,
+        stamp=pose.stamp,
+    )
 
 
 def merge(
@@ -182,8 +200,7 @@ def timeout_of(settings: AgentSettings, scenario: Scenario) -> float:
     return TIMEOUT_STEPS * scenario.controller.dt
 
 
-def noise_growth(settings: AgentSettings, cells: CellSettings, lam_i: float, lam_j: float
-                 ) -> float:
+def noise_growth(settings: AgentSettings, cells: CellSettings, lam_i: float, lam_j: float) -> float:
     """How much a neighbour grows for the world's positioning noise: ``R_u (lambda_i +
     lambda_j)`` less what the cells' buffer already holds for it.
 
@@ -210,8 +227,9 @@ def noise_growth(settings: AgentSettings, cells: CellSettings, lam_i: float, lam
     return max(0.0, need - float(pair.sum()))
 
 
-def grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int],
-                grow: np.ndarray) -> np.ndarray:
+def grown_cell(
+    polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: list[int], grow: np.ndarray
+) -> np.ndarray:
     """The nominal cell of row 0 cut by the half-planes of the ``stale`` rows with their
     radii grown by ``grow``.
 
@@ -221,9 +239,16 @@ def grown_cell(polygon: np.ndarray, robots: Robots, cells: CellSettings, stale: 
     radii = np.array(cells.effective_radii(robots), float)
     radii[stale] += grow
     lambdas = np.asarray(cells.effective_uncertainties(robots), float)
-    v, count, _ = clip_cells(robots.positions, radii, lambdas, np.array([0]), np.array([stale]),
-                             polygon[None].astype(float), np.array([len(polygon)]),
-                             np.full((1, len(polygon)), BOX, dtype=np.int64))
+    v, count, _ = clip_cells(
+        robots.positions,
+        radii,
+        lambdas,
+        np.array([0]),
+        np.array([stale]),
+        polygon[None].astype(float),
+        np.array([len(polygon)]),
+        np.full((1, len(polygon)), BOX, dtype=np.int64),
+    )
     return v[0, : count[0]]
 
 
@@ -294,8 +319,11 @@ def agent_step(
     heard = {n.state.id for n in table}
     # Robots of the roster never heard from are where they started, grown by what they
     # can have moved since (their "state" is the start, at time 0).
-    unheard = tuple(Neighbour(RobotState(i, (x, y), radius=r, uncertainty=lam))
-                    for i, x, y, r, lam in state.roster if i != state.id and i not in heard)
+    unheard = tuple(
+        Neighbour(RobotState(i, (x, y), radius=r, uncertainty=lam))
+        for i, x, y, r, lam in state.roster
+        if i != state.id and i not in heard
+    )
     v_max = ctrl.max_speed if settings.max_speed is None else settings.max_speed
     rc = np.inf if cells.communication_range is None else float(cells.communication_range)
     chosen, grow, silent = [], [], []
@@ -319,8 +347,10 @@ def agent_step(
     robots = Robots(positions, radii, lambdas)
     part = engine.cell(robots, 0, cells)
     previous = np.array(
-        [state.previous if state.previous is not None else p,
-         *(n.previous if n.previous is not None else n.state.position for n in chosen)],
+        [
+            state.previous if state.previous is not None else p,
+            *(n.previous if n.previous is not None else n.state.position for n in chosen),
+        ],
         float,
     ).reshape(-1, 2)
     local = scenario.replace(robots=robots)
@@ -328,26 +358,35 @@ def agent_step(
     stale = [k for k, g in enumerate(grow, start=1) if g > 0]
     if silent:  # the obstacles join as extra rows, grown by the positioning noise only
         k0 = len(positions)
-        obstacles = Robots(np.vstack([positions, [s.position for s in silent]]),
-                           np.concatenate([radii, [s.radius for s in silent]]),
-                           np.concatenate([lambdas, [s.uncertainty for s in silent]]))
+        obstacles = Robots(
+            np.vstack([positions, [s.position for s in silent]]),
+            np.concatenate([radii, [s.radius for s in silent]]),
+            np.concatenate([lambdas, [s.uncertainty for s in silent]]),
+        )
         stale += list(range(k0, k0 + len(silent)))
-        grow = [*grow, *(noise_growth(settings, cells, state.uncertainty, s.uncertainty)
-                         for s in silent)]
+        grow = [
+            *grow,
+            *(noise_growth(settings, cells, state.uncertainty, s.uncertainty) for s in silent),
+        ]
     else:
         obstacles = robots
     if stale:
         rows = np.array(stale)
-        safe_part = replace(part, polygons=(grown_cell(part.polygons[0], obstacles, cells, stale,
-                                                        np.array(grow)[rows - 1]),))
+        safe_part = replace(
+            part,
+            polygons=(
+                grown_cell(part.polygons[0], obstacles, cells, stale, np.array(grow)[rows - 1]),
+            ),
+        )
     else:
         safe_part = part
     if silent and len(safe_part.polygons[0]) >= 3:
         # A target behind a silent robot's body cannot be reached: aim at the closest
         # point of the safety cell instead (so the robot settles beside the obstacle).
         targets = closest_in(safe_part.polygons[0], targets)
-    motion = MotionState(p[None], np.array(own_pose.velocity, float)[None],
-                         np.array([own_pose.heading], float))
+    motion = MotionState(
+        p[None], np.array(own_pose.velocity, float)[None], np.array([own_pose.heading], float)
+    )
     listening = state.steps < settings.listen_steps
     # Robust cells: an estimate outside its own cell (or too near a wall) holds still.
     radii = cells.safety_radii(robots)[:1]
@@ -364,11 +403,16 @@ def agent_step(
         exact = not cut and ctrl.type in ("single_integrator", "double_integrator")
         velocity = moved.velocities[0] if exact else step / ctrl.dt
     target = (float(targets[0, 0]), float(targets[0, 1]))
-    command = Command(state.id, target, (float(velocity[0]), float(velocity[1])), stamp=now,
-                      seq=own_pose.seq)
+    command = Command(
+        state.id, target, (float(velocity[0]), float(velocity[1])), stamp=now, seq=own_pose.seq
+    )
     new_state = replace(
-        state, neighbours=table, previous=own_pose.position, steps=state.steps + 1,
-        area=float(part.areas[0]), clipped=bool(cut),
+        state,
+        neighbours=table,
+        previous=own_pose.position,
+        steps=state.steps + 1,
+        area=float(part.areas[0]),
+        clipped=bool(cut),
         known=tuple(n.state.id for n in chosen),
     )
     return new_state, command, mine

@@ -61,8 +61,9 @@ class FaultyLink:
         Seed of the loss and delay decisions.
     """
 
-    def __init__(self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0),
-                 seed: int | None = None) -> None:
+    def __init__(
+        self, drop: float = 0.0, delay: tuple[float, float] = (0.0, 0.0), seed: int | None = None
+    ) -> None:
         self._drop = float(drop)
         self._delay = (float(delay[0]), float(delay[1]))
         self._rng = np.random.default_rng(seed)
@@ -92,8 +93,9 @@ class FaultyLink:
         return out
 
 
-def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
-                 settings: AgentSettings) -> list[int]:
+def expected_ids(
+    state: AgentState, pose: Pose, scenario: Scenario, settings: AgentSettings
+) -> list[int]:
     """Neighbours the agent expects to hear from this step (fresh and in range)."""
     rc = scenario.cells.communication_range
     rc = np.inf if rc is None else 1.5 * float(rc)
@@ -101,8 +103,10 @@ def expected_ids(state: AgentState, pose: Pose, scenario: Scenario,
     out = []
     for n in state.neighbours:
         s = n.state
-        if pose.stamp - s.stamp <= limit and np.hypot(
-                s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc:
+        if (
+            pose.stamp - s.stamp <= limit
+            and np.hypot(s.position[0] - pose.position[0], s.position[1] - pose.position[1]) <= rc
+        ):
             out.append(s.id)
     return out
 
@@ -129,8 +133,13 @@ class AgentReport:
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
-        return {"id": int(robot_id), "stopped": self.why, "steps": self.steps,
-                "held": self.held, "rejected": self.rejected.as_dict()}
+        return {
+            "id": int(robot_id),
+            "stopped": self.why,
+            "steps": self.steps,
+            "held": self.held,
+            "rejected": self.rejected.as_dict(),
+        }
 
 
 def serve(
@@ -181,7 +190,7 @@ def serve(
     answer: tuple[RobotState, Command] | None = None
     pending: Pose | None = None
     clock: float | None = None  # world time of the newest accepted pose
-    seen = SeqState()       # neighbours' states (times: world clock)
+    seen = SeqState()  # neighbours' states (times: world clock)
     world_seq = SeqState()  # our poses (times: this process's monotonic clock)
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
@@ -217,8 +226,7 @@ def serve(
                     continue  # another robot's pose on a shared topic: not for us
                 reason = check_pose(msg, limits, clock, step_dt=dt)
                 if reason is None and msg.seq != last_seq:  # a re-sent pose is fine
-                    reason, world_seq = check_seq(world_seq, me, msg.seq, time.monotonic(),
-                                                  limits)
+                    reason, world_seq = check_seq(world_seq, me, msg.seq, time.monotonic(), limits)
                 rejected.add(reason)
                 if reason is None and (pending is None or _newer(msg.seq, pending.seq)):
                     pending = msg
@@ -256,14 +264,16 @@ def serve(
         send(mine)
         expected = expected_ids(state, pose, scenario, settings)
         deadline = time.monotonic() + state_wait
-        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and \
-                (left := deadline - time.monotonic()) > 0:
+        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and (
+            left := deadline - time.monotonic()
+        ) > 0:
             wait(left)
             if (why := drain()) is not None:
                 return _stop(report, why)
         states = link.release(pose.stamp)
-        state, command, mine = agent_step(state, pose, states, pose.stamp, scenario, engine,
-                                          settings)
+        state, command, mine = agent_step(
+            state, pose, states, pose.stamp, scenario, engine, settings
+        )
         if stopped:  # the neighbour table is kept up to date; the robot holds still
             command = Command(me, pose.position, (0.0, 0.0), stamp=pose.stamp, seq=pose.seq)
             report.held += 1

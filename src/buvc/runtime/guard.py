@@ -86,9 +86,14 @@ def min_distance(p: np.ndarray, s: np.ndarray, q: np.ndarray, u: np.ndarray) -> 
     return np.hypot(*(d0 + t[:, None] * dv).T)
 
 
-def limit_motion(velocities: np.ndarray, limits: ActuatorLimits, why: dict[str, int], *,
-                 previous: np.ndarray | None = None,
-                 headings: np.ndarray | None = None) -> np.ndarray:
+def limit_motion(
+    velocities: np.ndarray,
+    limits: ActuatorLimits,
+    why: dict[str, int],
+    *,
+    previous: np.ndarray | None = None,
+    headings: np.ndarray | None = None,
+) -> np.ndarray:
     """``velocities`` made finite and within the turn-rate, acceleration and speed limits
     (each change counted in ``why``); contacts are :func:`separate`'s."""
     vel = np.array(velocities, float, copy=True)
@@ -142,8 +147,15 @@ def _touching(pos, steps, radii, rows):
     return list(zip(a[bad].tolist(), b[bad].tolist(), strict=True))
 
 
-def separate(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray, dt: float,
-             why: dict[str, int], *, holding: np.ndarray | None = None) -> np.ndarray:
+def separate(
+    velocities: np.ndarray,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    dt: float,
+    why: dict[str, int],
+    *,
+    holding: np.ndarray | None = None,
+) -> np.ndarray:
     """``velocities`` shortened (pairwise, by bisection) so that no two robots touch
     during the step; ``holding`` robots (obstacles, wrecks) do not move at all."""
     pos = np.asarray(positions, float)
@@ -176,10 +188,16 @@ def separate(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray, d
     return np.where(shortened[:, None], steps / dt, vel)
 
 
-def guard_velocities(velocities: np.ndarray, positions: np.ndarray, radii: np.ndarray,
-                     limits: ActuatorLimits, *, previous: np.ndarray | None = None,
-                     headings: np.ndarray | None = None,
-                     holding: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, int]]:
+def guard_velocities(
+    velocities: np.ndarray,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    limits: ActuatorLimits,
+    *,
+    previous: np.ndarray | None = None,
+    headings: np.ndarray | None = None,
+    holding: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict[str, int]]:
     """The velocities to execute for one step of every robot, and why any changed
     (:func:`limit_motion` then :func:`separate`).
 

@@ -102,8 +102,14 @@ def run_inmemory(
         settings = AgentSettings(listen_steps=default_listen_steps(drop, delay), noise=noise)
     dt = scenario.controller.dt
     crash = {int(i): step_of(t, dt) for i, t in kills}
-    world = World(scenario, eng, joins=joins, noise=noise, seed=seed,
-                  join_lead=default_listen_steps(drop, delay) if join_lead is None else join_lead)
+    world = World(
+        scenario,
+        eng,
+        joins=joins,
+        noise=noise,
+        seed=seed,
+        join_lead=default_listen_steps(drop, delay) if join_lead is None else join_lead,
+    )
     link = InMemoryBus(delay_steps=delay, drop=drop, seed=seed)
     wire = InMemoryBus()
     to_world = wire.endpoint("world", ("pose", "cmd"))
@@ -119,9 +125,11 @@ def run_inmemory(
         for i in world.expected:
             if i not in started and crash.get(i, k + 1) > k:
                 started.add(i)
-                agents[i] = _Agent(AgentState.initial(scenario, i),
-                                   wire.endpoint(f"agent-{i}", ("pose", "cmd")),
-                                   link.endpoint(f"agent-{i}", ("state",)))
+                agents[i] = _Agent(
+                    AgentState.initial(scenario, i),
+                    wire.endpoint(f"agent-{i}", ("pose", "cmd")),
+                    link.endpoint(f"agent-{i}", ("state",)),
+                )
         for pose in world.poses():
             to_world.publish(pose)
         poses: dict[int, Pose] = {}
@@ -133,8 +141,9 @@ def run_inmemory(
         for i in sorted(poses):
             a = agents[i]
             heard = [m for m in a.link.poll() if isinstance(m, RobotState)]
-            a.state, command, _ = agent_step(a.state, poses[i], heard, poses[i].stamp,
-                                             scenario, eng, settings)
+            a.state, command, _ = agent_step(
+                a.state, poses[i], heard, poses[i].stamp, scenario, eng, settings
+            )
             a.wire.publish(command)
         world.finish_step([m for m in to_world.poll() if isinstance(m, Command)])
         wire.tick()

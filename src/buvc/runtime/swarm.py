@@ -85,8 +85,13 @@ class Timing:
     def for_team(cls, agents: int) -> Timing:
         n = max(int(agents), 1)
         cmd = round(2.0 + 0.05 * n, 3)
-        return cls(cmd, 60.0 + 2.0 * n, 5 + n // 10, round(2.0 * cmd + 5.0, 3),
-                   round(max(0.2, 0.02 * n), 3))
+        return cls(
+            cmd,
+            60.0 + 2.0 * n,
+            5 + n // 10,
+            round(2.0 * cmd + 5.0, 3),
+            round(max(0.2, 0.02 * n), 3),
+        )
 
 
 class SwarmError(BuvcError):
@@ -162,8 +167,15 @@ class SwarmPlan:
         return Timing.for_team(self.agents)
 
     def _common(self) -> list[str]:
-        argv = [self.scenario, "--domain", str(self.domain), "--namespace", self.namespace,
-                "--config", "" if self.config is None else str(self.config)]
+        argv = [
+            self.scenario,
+            "--domain",
+            str(self.domain),
+            "--namespace",
+            self.namespace,
+            "--config",
+            "" if self.config is None else str(self.config),
+        ]
         if self.secure:
             argv += ["--secure", str(self.secure)]
         for o in self.overrides:
@@ -172,13 +184,27 @@ class SwarmPlan:
 
     def world_argv(self) -> list[str]:
         """The world's command line."""
-        argv = [self.python, "-m", "buvc.cli._world", *self._common(),
-                "--agents", str(self.agents), "--seed", str(self.seed),
-                "--noise", repr(self.noise), "--orphan-exit",
-                "--cmd-timeout", repr(self.timing.cmd_timeout),
-                "--startup-timeout", repr(self.timing.startup_timeout),
-                "--missing-limit", str(self.timing.missing_limit),
-                "--resend", repr(self.timing.resend)]
+        argv = [
+            self.python,
+            "-m",
+            "buvc.cli._world",
+            *self._common(),
+            "--agents",
+            str(self.agents),
+            "--seed",
+            str(self.seed),
+            "--noise",
+            repr(self.noise),
+            "--orphan-exit",
+            "--cmd-timeout",
+            repr(self.timing.cmd_timeout),
+            "--startup-timeout",
+            repr(self.timing.startup_timeout),
+            "--missing-limit",
+            str(self.timing.missing_limit),
+            "--resend",
+            repr(self.timing.resend),
+        ]
         for i, t in self.kills:
             argv += ["--kill", f"{i}@{t!r}"]
         for (x, y), t in self.joins:
@@ -196,11 +222,31 @@ class SwarmPlan:
     def agent_argv(self, robot_id: int) -> list[str]:
         """Robot ``robot_id``'s agent command line."""
         lo, hi = self.delay
-        return [self.python, "-m", "buvc", "agent", "--id", str(robot_id), *self._common(),
-                "--drop", repr(self.drop), "--delay", f"{lo!r}:{hi!r}",
-                "--seed", str(self.seed * 1000 + robot_id), "--noise", repr(self.noise),
-                "--roster", str(self.agents), "--idle-timeout", "600", "--orphan-exit",
-                "--world-timeout", repr(self.timing.world_timeout), "--quiet"]
+        return [
+            self.python,
+            "-m",
+            "buvc",
+            "agent",
+            "--id",
+            str(robot_id),
+            *self._common(),
+            "--drop",
+            repr(self.drop),
+            "--delay",
+            f"{lo!r}:{hi!r}",
+            "--seed",
+            str(self.seed * 1000 + robot_id),
+            "--noise",
+            repr(self.noise),
+            "--roster",
+            str(self.agents),
+            "--idle-timeout",
+            "600",
+            "--orphan-exit",
+            "--world-timeout",
+            repr(self.timing.world_timeout),
+            "--quiet",
+        ]
 
     def env(self) -> dict[str, str]:
         """The children's environment (with the session token)."""
@@ -245,8 +291,9 @@ def wait_all(procs: Sequence[subprocess.Popen], timeout: float) -> bool:
     return True
 
 
-def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
-              started: list[subprocess.Popen] | None = None) -> dict:
+def run_swarm(
+    plan: SwarmPlan, timeout: float = 600.0, started: list[subprocess.Popen] | None = None
+) -> dict:
     """Start the world and the agents, wait for the world's summary, stop everything.
 
     Parameters
@@ -274,13 +321,21 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
     restore = _on_sigterm()
     try:
         env = plan.env()
-        world = subprocess.Popen(plan.world_argv(), stdout=subprocess.PIPE, text=True,
-                                 start_new_session=True, env=env)
+        world = subprocess.Popen(
+            plan.world_argv(), stdout=subprocess.PIPE, text=True, start_new_session=True, env=env
+        )
         procs.append(world)
         agents = []
         for i in range(plan.agents):
-            agents.append(subprocess.Popen(plan.agent_argv(i), stdout=subprocess.PIPE,
-                                           text=True, start_new_session=True, env=env))
+            agents.append(
+                subprocess.Popen(
+                    plan.agent_argv(i),
+                    stdout=subprocess.PIPE,
+                    text=True,
+                    start_new_session=True,
+                    env=env,
+                )
+            )
             procs.append(agents[-1])
         try:
             out, _ = world.communicate(timeout=timeout)
@@ -293,8 +348,7 @@ def run_swarm(plan: SwarmPlan, timeout: float = 600.0,
             except subprocess.TimeoutExpired:
                 out = ""
             kept = f"; the run so far is in {plan.out}" if plan.out and _summary(out) else ""
-            raise SwarmError(f"swarm: the run did not finish within {timeout:g} s{kept}") \
-                from None
+            raise SwarmError(f"swarm: the run did not finish within {timeout:g} s{kept}") from None
         if world.returncode != 0:
             raise SwarmError(f"swarm: the world process exited with status {world.returncode}")
         summary = _summary(out)
@@ -366,10 +420,18 @@ def _on_sigterm():
 # -- the world's loop over DDS ---------------------------------------------------------
 
 
-def serve_world(world, transport, kills: Iterable[tuple[int, float]] = (), *,
-                agents: int | None = None, cmd_timeout: float = 1.0, resend: float = 0.2,
-                startup_timeout: float = 60.0, progress=None,
-                parent_pid: int | None = None) -> bool:
+def serve_world(
+    world,
+    transport,
+    kills: Iterable[tuple[int, float]] = (),
+    *,
+    agents: int | None = None,
+    cmd_timeout: float = 1.0,
+    resend: float = 0.2,
+    startup_timeout: float = 60.0,
+    progress=None,
+    parent_pid: int | None = None,
+) -> bool:
     """Run a :class:`~buvc.runtime.world.World` in lock-step with agents over ``transport``.
 
     Each step: send ``Control("kill")`` to robots whose crash is due, publish the poses,

@@ -59,9 +59,21 @@ from typing import Any
 from ..comms.messages import ALL_ROBOTS, CONTROL_KINDS, Command, Control, Pose, RobotState
 
 #: Every reason a message can be rejected for (and ``"decode"``: not a valid sample).
-REASONS = ("decode", "not_finite", "unknown_id", "out_of_bounds", "too_fast", "radius",
-           "uncertainty", "stamp", "seq_old", "seq_jump", "wrong_sender", "bad_control",
-           "dds_error")
+REASONS = (
+    "decode",
+    "not_finite",
+    "unknown_id",
+    "out_of_bounds",
+    "too_fast",
+    "radius",
+    "uncertainty",
+    "stamp",
+    "seq_old",
+    "seq_jump",
+    "wrong_sender",
+    "bad_control",
+    "dds_error",
+)
 
 _WRAP = 2**32
 
@@ -121,11 +133,14 @@ class Limits:
         dt = float(scenario.controller.dt)
         window = max(40 * dt, 2.0)
         values: dict[str, Any] = dict(
-                      bounds=tuple(float(b) for b in scenario.environment.bounds),
-                      max_speed=float(scenario.controller.max_speed),
-                      radii=tuple(float(r) for r in team.radii),
-                      uncertainties=tuple(float(u) for u in team.uncertainties),
-                      joiners=int(joiners), stamp_window=window, reset_after=window)
+            bounds=tuple(float(b) for b in scenario.environment.bounds),
+            max_speed=float(scenario.controller.max_speed),
+            radii=tuple(float(r) for r in team.radii),
+            uncertainties=tuple(float(u) for u in team.uncertainties),
+            joiners=int(joiners),
+            stamp_window=window,
+            reset_after=window,
+        )
         values.update(overrides)
         return cls(**values)
 
@@ -180,8 +195,9 @@ def _step_ok(seq: int, stamp: float, step_dt: float | None) -> bool:
     return step_dt is None or abs(seq * step_dt - stamp) <= 0.5 * step_dt
 
 
-def check_state(msg: RobotState, limits: Limits, now: float,
-                step_dt: float | None = None) -> str | None:
+def check_state(
+    msg: RobotState, limits: Limits, now: float, step_dt: float | None = None
+) -> str | None:
     """Why a neighbour's :class:`RobotState` must be dropped, or ``None``.
 
     ``step_dt``: the run is driven by a world whose step ``k`` is at time ``k dt``, so a
@@ -199,8 +215,10 @@ def check_state(msg: RobotState, limits: Limits, now: float,
             return "uncertainty"
     else:
         r_lo, r_hi = limits.joiner_radius or (min(limits.radii), max(limits.radii))
-        u_lo, u_hi = limits.joiner_uncertainty or (min(limits.uncertainties),
-                                                   max(limits.uncertainties))
+        u_lo, u_hi = limits.joiner_uncertainty or (
+            min(limits.uncertainties),
+            max(limits.uncertainties),
+        )
         if not r_lo <= msg.radius <= r_hi:
             return "radius"
         if not u_lo <= msg.uncertainty <= u_hi:
@@ -216,8 +234,9 @@ def check_state(msg: RobotState, limits: Limits, now: float,
     return None
 
 
-def check_pose(msg: Pose, limits: Limits, now: float | None = None,
-               step_dt: float | None = None) -> str | None:
+def check_pose(
+    msg: Pose, limits: Limits, now: float | None = None, step_dt: float | None = None
+) -> str | None:
     """Why a :class:`Pose` must be dropped, or ``None`` (``now=None``: no stamp check,
     for an agent that has no clock of its own before its first pose; ``step_dt``: as
     for :func:`check_state`)."""
@@ -267,8 +286,9 @@ def check_control(msg: Control, limits: Limits, now: float | None = None) -> str
     return None
 
 
-def check_seq(state: SeqState, sender: int, seq: int, now: float,
-              limits: Limits) -> tuple[str | None, SeqState]:
+def check_seq(
+    state: SeqState, sender: int, seq: int, now: float, limits: Limits
+) -> tuple[str | None, SeqState]:
     """Apply the sequence rule; returns ``(reason or None, updated state)``.
 
     The state changes only when the message is accepted.
@@ -277,8 +297,9 @@ def check_seq(state: SeqState, sender: int, seq: int, now: float,
     if last is not None:
         prev, when = last
         d = (seq - prev) % _WRAP
-        restart = (seq <= limits.max_jump and prev > seq + limits.max_jump) or \
-            now - when >= limits.reset_after
+        restart = (
+            seq <= limits.max_jump and prev > seq + limits.max_jump
+        ) or now - when >= limits.reset_after
         if not (1 <= d <= limits.max_jump or restart):
             if d == 0:
                 return "duplicate", state

@@ -85,9 +85,12 @@ def require_one_range(scenario: Scenario) -> None:
     """Refuse per-robot communication ranges: agents announce no range of their
     own, so each would assume the cells' one (docs/method.md, Range)."""
     if scenario.robots.communication_ranges is not None:
-        raise ScenarioError("per-robot ranges are not supported by the distributed "
-                            "runtime; use one cells.communication_range",
-                            scenario.source, "robots.communication_range")
+        raise ScenarioError(
+            "per-robot ranges are not supported by the distributed "
+            "runtime; use one cells.communication_range",
+            scenario.source,
+            "robots.communication_range",
+        )
 
 
 class World:
@@ -122,20 +125,31 @@ class World:
         survivors may still be avoiding the crashed robot's last known place.
     """
 
-    def __init__(self, scenario: Scenario, engine=None, *,
-                 joins: Iterable[tuple[Sequence[float], float]] = (), noise: float = 0.0,
-                 seed: int | None = 0, missing_limit: int = 3, join_lead: int = 0,
-                 holdoff: int = TIMEOUT_STEPS) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        engine=None,
+        *,
+        joins: Iterable[tuple[Sequence[float], float]] = (),
+        noise: float = 0.0,
+        seed: int | None = 0,
+        missing_limit: int = 3,
+        join_lead: int = 0,
+        holdoff: int = TIMEOUT_STEPS,
+    ) -> None:
         require_one_range(scenario)
         if noise > 0:
-            scenario = scenario.replace(localization=LocalizationSettings(
-                model="uniform", bound=float(noise)))
+            scenario = scenario.replace(
+                localization=LocalizationSettings(model="uniform", bound=float(noise))
+            )
         self.scenario = scenario
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         team = scenario.robots
         dt = scenario.controller.dt
-        self._joins = [_Join(team.n + j, (float(p[0]), float(p[1])), step_of(t, dt))
-                       for j, (p, t) in enumerate(joins)]
+        self._joins = [
+            _Join(team.n + j, (float(p[0]), float(p[1])), step_of(t, dt))
+            for j, (p, t) in enumerate(joins)
+        ]
         n = team.n + len(self._joins)
         params = [robot_parameters(scenario, i) for i in range(n)]
         self.radii = np.array([r for r, _ in params])
@@ -172,7 +186,8 @@ class World:
         self._noise = max(float(self._loc.bound), 3.0 * float(self._loc.sigma))
         #: Per robot: how far from the world's own target it may be at convergence.
         self.tolerances = scenario.stop.tolerance + self._noise * (
-            self.uncertainties + float(np.max(self.uncertainties, initial=0.0)))
+            self.uncertainties + float(np.max(self.uncertainties, initial=0.0))
+        )
         #: Per robot (NaN if absent): distance to the world's own target, last step.
         self.true_errors = np.full(n, np.nan)
         self.step = 0
@@ -215,8 +230,11 @@ class World:
     @property
     def expected(self) -> list[int]:
         """Ids that get a pose this step: the live robots and the announced joiners."""
-        ann = [j.id for j in self._joins if not self._entered[j.id]
-               and self.step >= j.step - self._join_lead]
+        ann = [
+            j.id
+            for j in self._joins
+            if not self._entered[j.id] and self.step >= j.step - self._join_lead
+        ]
         return sorted(self.live + ann)
 
     def begin_step(self) -> list[int]:
@@ -243,8 +261,9 @@ class World:
         out = []
         for i in self.expected:
             p = self._pos[i] + self._fix.errors[i]
-            out.append(Pose(i, tuple(p), float(self._head[i]), self.time, self.step,
-                            tuple(self._vel[i])))
+            out.append(
+                Pose(i, tuple(p), float(self._head[i]), self.time, self.step, tuple(self._vel[i]))
+            )
         return out
 
     def finish_step(self, commands: Mapping[int, Command] | Iterable[Command]) -> bool:
@@ -269,14 +288,19 @@ class World:
                 self._target[i] = self._pos[i]
         robots = Robots(self._pos[live], self.radii[live], self.uncertainties[live])
         part = self.engine.partition(robots, self.scenario.cells)
-        sample = self._rec.record(robots, self._head[live], self._target[live], part,
-                                  self._clipped, alive=self._alive,
-                                  localization_errors=np.hypot(*self._fix.errors[live].T))
+        sample = self._rec.record(
+            robots,
+            self._head[live],
+            self._target[live],
+            part,
+            self._clipped,
+            alive=self._alive,
+            localization_errors=np.hypot(*self._fix.errors[live].T),
+        )
         # Wrecks (removed robots) are still bodies: the true gap counts them.
         wrecks = self.wrecks
         if wrecks:
-            gap = _gap_to(self._pos[live], self.radii[live], self._pos[wrecks],
-                          self.radii[wrecks])
+            gap = _gap_to(self._pos[live], self.radii[live], self._pos[wrecks], self.radii[wrecks])
             rows = self._rec.rows["pair_gaps"]
             rows[-1] = min(rows[-1], gap)
         # Convergence is judged against the targets the world itself computes from the
@@ -285,8 +309,9 @@ class World:
         # live robot must be within its own tolerance, not only the mean.
         self.true_errors[:] = np.nan
         self.true_errors[live] = self._true_errors(robots, part, live)
-        hold = self.step < self._changed + self._holdoff or \
-            bool(np.any(self.true_errors[live] >= self.tolerances[live]))
+        hold = self.step < self._changed + self._holdoff or bool(
+            np.any(self.true_errors[live] >= self.tolerances[live])
+        )
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
             self._rec.keep_last()
@@ -308,19 +333,34 @@ class World:
         rc = np.inf if cells.communication_range is None else float(cells.communication_range)
         for k, i in enumerate(live if wrecks else ()):
             d = np.hypot(*(self._pos[wrecks] - self._pos[i]).T)
-            near = [w for w, dw in zip(wrecks, d, strict=True)
-                    if dw <= rc + self.radii[w] + self.radii[i]]
+            near = [
+                w
+                for w, dw in zip(wrecks, d, strict=True)
+                if dw <= rc + self.radii[w] + self.radii[i]
+            ]
             if not near or len(part.polygons[k]) < 3:
                 continue
             rows = [i, *near]
-            grow = np.array([noise_growth(AgentSettings(noise=self._noise), cells,
-                                          self.uncertainties[i], self.uncertainties[w])
-                             for w in near])
-            poly = grown_cell(part.polygons[k], Robots(self._pos[rows], self.radii[rows],
-                                                       self.uncertainties[rows]),
-                              cells, list(range(1, len(rows))), grow)
+            grow = np.array(
+                [
+                    noise_growth(
+                        AgentSettings(noise=self._noise),
+                        cells,
+                        self.uncertainties[i],
+                        self.uncertainties[w],
+                    )
+                    for w in near
+                ]
+            )
+            poly = grown_cell(
+                part.polygons[k],
+                Robots(self._pos[rows], self.radii[rows], self.uncertainties[rows]),
+                cells,
+                list(range(1, len(rows))),
+                grow,
+            )
             if len(poly) >= 3:
-                targets[k] = closest_in(poly, targets[k:k + 1])[0]
+                targets[k] = closest_in(poly, targets[k : k + 1])[0]
         return np.hypot(*(self._pos[live] - targets).T)
 
     @property
@@ -342,16 +382,22 @@ class World:
         # The actuator guard (buvc.runtime.guard): finite, within the limits ...
         why: dict[str, int] = {}
         unicycle = ctrl.type == "unicycle"
-        vel[has] = limit_motion(vel[has], self._limits, why, previous=self._vel[idx][has],
-                                headings=self._head[idx][has] if unicycle else None)
+        vel[has] = limit_motion(
+            vel[has],
+            self._limits,
+            why,
+            previous=self._vel[idx][has],
+            headings=self._head[idx][has] if unicycle else None,
+        )
         steps = vel * ctrl.dt
         # Obstacle safety from the true position; only robots a step away from the
         # boundary can touch it (the ray cast is the expensive part).
         reach = env.clearance(self._pos[idx]) - self.radii[idx]
         wall = np.zeros(len(idx), dtype=bool)
         near = np.flatnonzero(has & (np.hypot(*steps.T) >= reach))
-        steps[near], wall[near] = safe_steps(env, self._pos[idx[near]], steps[near],
-                                             self.radii[idx[near]], margin=0.0)
+        steps[near], wall[near] = safe_steps(
+            env, self._pos[idx[near]], steps[near], self.radii[idx[near]], margin=0.0
+        )
         vel[wall] = steps[wall] / ctrl.dt
         self._before = self._pos.copy()
         # ... and no contact with another robot or a wreck, whatever was commanded.
@@ -359,8 +405,9 @@ class World:
         every = np.concatenate([idx, wrecks])
         moving = np.concatenate([vel, np.zeros((len(wrecks), 2))])
         holding = np.concatenate([~has, np.ones(len(wrecks), bool)])
-        vel = separate(moving, self._pos[every], self.radii[every], ctrl.dt, why,
-                       holding=holding)[: len(idx)]
+        vel = separate(moving, self._pos[every], self.radii[every], ctrl.dt, why, holding=holding)[
+            : len(idx)
+        ]
         steps = vel * ctrl.dt
         self.guarded.merge(why)
         off = np.hypot(*(steps - want).T) > 1e-9 * np.hypot(*want.T) + 1e-15
@@ -373,19 +420,24 @@ class World:
             if self._missing[i] >= self._missing_limit:
                 self._alive[i] = False
                 self._changed = self.step
-                self.events.append(f"k={self.step}: robot {i} removed "
-                                   f"(no command for {self._missing_limit} steps)")
+                self.events.append(
+                    f"k={self.step}: robot {i} removed (no command for {self._missing_limit} steps)"
+                )
         self.step += 1
 
     def result(self, messages: Mapping | None = None) -> SwarmResult:
         """The run so far as a :class:`SwarmResult`."""
         team = Robots(self._start, self.radii, self.uncertainties)
-        result = self._rec.result(self._stop, self.step, time.perf_counter() - self._t0,
-                                  scenario=self.scenario.replace(robots=team),
-                                  events=tuple(self.events), messages=messages,
-                                  rejected=self.rejected.as_dict(),
-                                  guarded=self.guarded.as_dict(),
-                                  alive_at_end=tuple(self.live))
+        result = self._rec.result(
+            self._stop,
+            self.step,
+            time.perf_counter() - self._t0,
+            scenario=self.scenario.replace(robots=team),
+            events=tuple(self.events),
+            messages=messages,
+            rejected=self.rejected.as_dict(),
+            guarded=self.guarded.as_dict(),
+            alive_at_end=tuple(self.live),
+        )
         assert isinstance(result, SwarmResult)  # the record is masked
         return result
-

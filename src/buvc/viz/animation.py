@@ -36,8 +36,9 @@ HOLD_LAST_SECONDS = 1.5
 """The last frame stays this long before the GIF loops."""
 
 
-def frame_indices(iterations: int, stride: int | None = None,
-                  max_frames: int | None = 60) -> list[int]:
+def frame_indices(
+    iterations: int, stride: int | None = None, max_frames: int | None = 60
+) -> list[int]:
     """The iterations shown as frames: ``0, s, 2s, ...`` and always the last one.
 
     Parameters
@@ -78,22 +79,25 @@ def _series_axes(fig, spec, result):
     cost_ax = fig.add_subplot(spec[0])
     err_ax = fig.add_subplot(spec[1], sharex=cost_ax)
     cost_ax.plot(k, result.costs, color="0.75", linewidth=1.0)
-    (cost_now,) = cost_ax.plot([], [], color="black", linewidth=1.5,
-                               label="F over the cells (Eq. 2)")
+    (cost_now,) = cost_ax.plot(
+        [], [], color="black", linewidth=1.5, label="F over the cells (Eq. 2)"
+    )
     lines = {"cost": cost_now}
     whole = result.coverage_costs
     if whole is not None and not np.allclose(whole, result.costs):
         cost_ax.plot(k, whole, color="0.8", linewidth=1.0, linestyle="--")
-        (lines["whole"],) = cost_ax.plot([], [], color="tab:blue", linewidth=1.3,
-                                         linestyle="--", label="whole free space")
+        (lines["whole"],) = cost_ax.plot(
+            [], [], color="tab:blue", linewidth=1.3, linestyle="--", label="whole free space"
+        )
     cost_ax.set_title("coverage cost")
     cost_ax.legend(loc="upper right", framealpha=0.85)
     series, what = result.stop_series()
     err_ax.plot(k, np.maximum(series, ERROR_FLOOR), color="0.75", linewidth=1.0)
     (lines["error"],) = err_ax.plot([], [], color="black", linewidth=1.5, label=what)
     tol = sc.stop.tolerance
-    err_ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
-                   label=f"stop below {tol:g}")
+    err_ax.axhline(
+        tol, color=style.SAFETY, linestyle="--", linewidth=1.0, label=f"stop below {tol:g}"
+    )
     err_ax.set_yscale("log")
     err_ax.set_title(f"the stop rule: {what}")
     err_ax.set_xlabel("iteration k")
@@ -130,9 +134,15 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
         lines = _series_axes(fig, [spec[0, 1], spec[1, 1]], result)
 
         def legend(hidden: bool | None):
-            return fig.legend(handles=legend_handles(sc, trajectories=True, hidden=hidden),
-                              loc="outside lower center", ncols=4, frameon=False, fontsize=9,
-                              handlelength=1.5, columnspacing=1.2)
+            return fig.legend(
+                handles=legend_handles(sc, trajectories=True, hidden=hidden),
+                loc="outside lower center",
+                ncols=4,
+                frameon=False,
+                fontsize=9,
+                handlelength=1.5,
+                columnspacing=1.2,
+            )
 
         first_legend = legend(True)
         width_px = figsize[0] * dpi * 0.55
@@ -144,12 +154,22 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
                 for artist in art["dynamic"]:
                     artist.remove()
             trails = [result.positions[: k + 1, i] for i in range(n)]
-            art = draw_cells(ax, sc, engine, result.positions[k], result.centroids[k], trails,
-                             world=art is None, raster_step=step, label_size=9,
-                             smooth=True)
+            art = draw_cells(
+                ax,
+                sc,
+                engine,
+                result.positions[k],
+                result.centroids[k],
+                trails,
+                world=art is None,
+                raster_step=step,
+                label_size=9,
+                smooth=True,
+            )
             shown = hidden_shown(art["invisible_mask"], engine, sc.environment)
-            hidden = True if True in (hidden, shown) else (None if None in (hidden, shown)
-                                                              else False)
+            hidden = (
+                True if True in (hidden, shown) else (None if None in (hidden, shown) else False)
+            )
             ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=11)
             _update_series(lines, result, k)
             if count == 0:
@@ -183,13 +203,21 @@ def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     palette = Image.fromarray(sample).quantize(
         colors=PALETTE_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
     )
-    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
-              for f in frames]
+    images = [
+        Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
+    ]
     step = int(round(1000.0 / fps))
     durations = [step] * len(images)
     durations[-1] = max(step, int(HOLD_LAST_SECONDS * 1000))
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
-                   duration=durations, loop=0, optimize=False)
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=durations,
+        loop=0,
+        optimize=False,
+    )
 
 
 def find_ffmpeg() -> str | None:
@@ -207,11 +235,36 @@ def find_ffmpeg() -> str | None:
 def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) -> None:
     h, w = frames[0].shape[:2]
     cmd = [
-        ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-        "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-an",
-        "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
-        "-threads", "1", "-map_metadata", "-1", "-fflags", "+bitexact",
-        "-flags:v", "+bitexact", str(path),
+        ffmpeg,
+        "-y",
+        "-loglevel",
+        "error",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{w}x{h}",
+        "-r",
+        f"{fps:g}",
+        "-i",
+        "-",
+        "-an",
+        "-vf",
+        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuv420p",
+        "-threads",
+        "1",
+        "-map_metadata",
+        "-1",
+        "-fflags",
+        "+bitexact",
+        "-flags:v",
+        "+bitexact",
+        str(path),
     ]
     data = b"".join(np.ascontiguousarray(f).tobytes() for f in frames)
     proc = subprocess.run(cmd, input=data, capture_output=True, check=False)
@@ -220,9 +273,17 @@ def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) ->
         raise BuvcError(f"ffmpeg failed writing {path}: {msg[-1] if msg else proc.returncode}")
 
 
-def animate_run(result, path: str | Path, stride: int | None = None, fps: float = 10,
-                max_frames: int | None = 60, *, figsize: tuple[float, float] = FIGSIZE,
-                dpi: float = DPI, engine=None) -> Path:
+def animate_run(
+    result,
+    path: str | Path,
+    stride: int | None = None,
+    fps: float = 10,
+    max_frames: int | None = 60,
+    *,
+    figsize: tuple[float, float] = FIGSIZE,
+    dpi: float = DPI,
+    engine=None,
+) -> Path:
     """Animate a run: the cells, robots and trails at every ``stride``-th iteration.
 
     Parameters

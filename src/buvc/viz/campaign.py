@@ -12,8 +12,12 @@ from collections.abc import Sequence
 
 from .style import new_figure, rc, save_png
 
-COLOURS = {"voronoi": "tab:gray", "buffered": "tab:blue", "buvc": "tab:orange",
-           "robust": "tab:green"}
+COLOURS = {
+    "voronoi": "tab:gray",
+    "buffered": "tab:blue",
+    "buvc": "tab:orange",
+    "robust": "tab:green",
+}
 MARKERS = {"voronoi": "s", "buffered": "^", "buvc": "o", "robust": "D"}
 LEVEL_AXIS = {
     "uniform": "noise level L (uniform error, |e_i| ≤ λ_i L)",
@@ -49,8 +53,9 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
         fig = new_figure((max(4.6 * len(columns) + 0.6, 7.0), 8.8), dpi)
         axes = fig.subplots(3, len(columns), squeeze=False, sharex="col")
         for col, (name, model) in enumerate(columns):
-            mine = [c for c in cells
-                    if c["scenario"] == name and c.get("model", "uniform") == model]
+            mine = [
+                c for c in cells if c["scenario"] == name and c.get("model", "uniform") == model
+            ]
             top = max((c["level"] for c in mine), default=1.0) or 1.0
             for k, kind in enumerate(kinds):
                 rows = sorted((c for c in mine if c["kind"] == kind), key=lambda c: c["level"])
@@ -59,10 +64,17 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
                 # Side by side at each level, so that equal rates do not hide each other.
                 x = [c["level"] + (k - (len(kinds) - 1) / 2) * 0.015 * top for c in rows]
                 rate = [c["contact_rate"] for c in rows]
-                err = [[r - c["contact_rate_95"][0] for r, c in zip(rate, rows, strict=True)],
-                       [c["contact_rate_95"][1] - r for r, c in zip(rate, rows, strict=True)]]
-                style = {"color": COLOURS[kind], "marker": MARKERS[kind], "label": kind,
-                         "markersize": 5, "linewidth": 1.4}
+                err = [
+                    [r - c["contact_rate_95"][0] for r, c in zip(rate, rows, strict=True)],
+                    [c["contact_rate_95"][1] - r for r, c in zip(rate, rows, strict=True)],
+                ]
+                style = {
+                    "color": COLOURS[kind],
+                    "marker": MARKERS[kind],
+                    "label": kind,
+                    "markersize": 5,
+                    "linewidth": 1.4,
+                }
                 axes[0, col].errorbar(x, rate, yerr=err, capsize=3, elinewidth=0.9, **style)
                 axes[1, col].plot(x, [c["coverage_cost"] for c in rows], **style)
                 axes[2, col].plot(x, [c["settle_median"] for c in rows], **style)
@@ -85,8 +97,10 @@ def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: fl
         axes[2, 0].set_ylabel("iterations until the\ncost settles (median)")
         axes[1, 0].legend(title="cells", fontsize=8, title_fontsize=8, loc="upper left")
         label = "localisation error" if several else f"{models[0]} localisation error"
-        text = title or (f"True contacts and the price of robustness under {label} "
-                         "(bars: Clopper-Pearson 95 % intervals)")
+        text = title or (
+            f"True contacts and the price of robustness under {label} "
+            "(bars: Clopper-Pearson 95 % intervals)"
+        )
         width = int(16 * max(4.6 * len(columns) + 0.6, 7.0))
         fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=10.5)
         save_png(fig, path)

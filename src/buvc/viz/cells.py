@@ -119,8 +119,11 @@ def draw_world(ax, environment, zorder: float = 2.0) -> dict:
         patch.set(facecolor=style.OBSTACLE, edgecolor="black", linewidth=0.8, zorder=zorder)
         ax.add_patch(patch)
     outline = PathPatch(
-        _ring_path([environment.region.exterior]), fill=False, edgecolor=style.REGION_EDGE,
-        linewidth=1.2, zorder=zorder + 0.5,
+        _ring_path([environment.region.exterior]),
+        fill=False,
+        edgecolor=style.REGION_EDGE,
+        linewidth=1.2,
+        zorder=zorder + 0.5,
     )
     ax.add_patch(outline)
     return {"obstacles": patches, "region": outline}
@@ -137,9 +140,20 @@ def frame_axes(ax, environment) -> None:
     ax.set_ylabel("y")
 
 
-def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=None,
-               numbers: bool | None = None, *, world: bool = True,
-               raster_step: int = 1, label_size: float = 7.5, smooth: bool = False) -> dict:
+def draw_cells(
+    ax,
+    scenario,
+    engine,
+    positions,
+    centroids=None,
+    trajectories=None,
+    numbers: bool | None = None,
+    *,
+    world: bool = True,
+    raster_step: int = 1,
+    label_size: float = 7.5,
+    smooth: bool = False,
+) -> dict:
     """Draw cells, world, robots, uncertainty rings, centroids and trails on ``ax``.
 
     The building block of :func:`plot_cells`, :func:`buvc.viz.plot_run` and
@@ -161,13 +175,18 @@ def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=Non
     step = max(int(raster_step), 1) | 1  # odd: the kept points are the blocks' centres
     extent = engine.extent
     if step > 1:
-        rgba = rgba[step // 2::step, step // 2::step]
+        rgba = rgba[step // 2 :: step, step // 2 :: step]
         x0, y0, span = engine.x0, engine.y0, step * engine.h
         extent = (x0, x0 + rgba.shape[1] * span, y0, y0 + rgba.shape[0] * span)
     # ``smooth``: anti-aliased resampling, so cell edges are not stair-stepped when the
     # raster has more points than the image has pixels.
-    art["cells"] = ax.imshow(rgba, origin="lower", extent=extent, zorder=0,
-                             interpolation="antialiased" if smooth else "nearest")
+    art["cells"] = ax.imshow(
+        rgba,
+        origin="lower",
+        extent=extent,
+        zorder=0,
+        interpolation="antialiased" if smooth else "nearest",
+    )
     dynamic = [art["cells"]]
     if world:
         art.update(draw_world(ax, env))
@@ -180,63 +199,116 @@ def draw_cells(ax, scenario, engine, positions, centroids=None, trajectories=Non
         halo = [pe.Stroke(linewidth=2.8, foreground="white", alpha=0.7), pe.Normal()]
         for i, tr in enumerate(trajectories):
             tr = np.asarray(tr, float).reshape(-1, 2)
-            (line,) = ax.plot(tr[:, 0], tr[:, 1], color=colors[i % n], linewidth=1.4,
-                              solid_capstyle="round", zorder=4, path_effects=halo)
-            (first,) = ax.plot(tr[:1, 0], tr[:1, 1], "o", markersize=4, markerfacecolor="white",
-                               markeredgecolor=colors[i % n], markeredgewidth=1.2, zorder=4.5)
+            (line,) = ax.plot(
+                tr[:, 0],
+                tr[:, 1],
+                color=colors[i % n],
+                linewidth=1.4,
+                solid_capstyle="round",
+                zorder=4,
+                path_effects=halo,
+            )
+            (first,) = ax.plot(
+                tr[:1, 0],
+                tr[:1, 1],
+                "o",
+                markersize=4,
+                markerfacecolor="white",
+                markeredgecolor=colors[i % n],
+                markeredgewidth=1.2,
+                zorder=4.5,
+            )
             art["trajectories"].append(line)
             art["starts"].append(first)
     art["uncertainty"] = []
     if scenario.cells.kind == "buvc":
         for i in range(n):
-            rad = style.uncertainty_radius(float(team.radii[i]), float(team.uncertainties[i]),
-                                           env.size)
-            ring = Circle(positions[i], rad, fill=False, edgecolor=style.UNCERTAINTY,
-                          linewidth=1.1, zorder=5)
+            rad = style.uncertainty_radius(
+                float(team.radii[i]), float(team.uncertainties[i]), env.size
+            )
+            ring = Circle(
+                positions[i], rad, fill=False, edgecolor=style.UNCERTAINTY, linewidth=1.1, zorder=5
+            )
             ax.add_patch(ring)
             art["uncertainty"].append(ring)
     art["robots"] = []
     for i in range(n):
         if team.radii[i] > 0:
-            body = Circle(positions[i], float(team.radii[i]), facecolor=style.ROBOT,
-                          edgecolor="white", linewidth=0.6, zorder=6)
+            body = Circle(
+                positions[i],
+                float(team.radii[i]),
+                facecolor=style.ROBOT,
+                edgecolor="white",
+                linewidth=0.6,
+                zorder=6,
+            )
             ax.add_patch(body)
             art["robots"].append(body)
     # A dot at every centre keeps robots visible however small they are.
-    (art["robot_markers"],) = ax.plot(positions[:, 0], positions[:, 1], "o", color=style.ROBOT,
-                                      markersize=2.5, markeredgewidth=0.0, zorder=6.5)
+    (art["robot_markers"],) = ax.plot(
+        positions[:, 0],
+        positions[:, 1],
+        "o",
+        color=style.ROBOT,
+        markersize=2.5,
+        markeredgewidth=0.0,
+        zorder=6.5,
+    )
     art["centroids"] = None
     if centroids is not None:
         c = np.asarray(centroids, float)
-        (art["centroids"],) = ax.plot(c[:, 0], c[:, 1], "x", color=style.CENTROID,
-                                      markersize=6, markeredgewidth=1.6, zorder=7)
+        (art["centroids"],) = ax.plot(
+            c[:, 0], c[:, 1], "x", color=style.CENTROID, markersize=6, markeredgewidth=1.6, zorder=7
+        )
         dynamic.append(art["centroids"])
     art["numbers"] = []
     if numbers if numbers is not None else n <= NUMBERS_UP_TO:
         import matplotlib.patheffects as pe
 
         halo = [pe.withStroke(linewidth=2.0, foreground="white")]
-        rings = np.array([style.uncertainty_radius(float(team.radii[i]),
-                                                   float(team.uncertainties[i]), env.size)
-                          if scenario.cells.kind == "buvc" else float(team.radii[i])
-                          for i in range(n)])
+        rings = np.array(
+            [
+                style.uncertainty_radius(
+                    float(team.radii[i]), float(team.uncertainties[i]), env.size
+                )
+                if scenario.cells.kind == "buvc"
+                else float(team.radii[i])
+                for i in range(n)
+            ]
+        )
         anchors, dirs = label_places(positions, rings, centroids, env.size)
         for i in range(n):
             ha = "left" if dirs[i, 0] > 0.3 else ("right" if dirs[i, 0] < -0.3 else "center")
             va = "bottom" if dirs[i, 1] > 0.3 else ("top" if dirs[i, 1] < -0.3 else "center")
-            txt = ax.text(anchors[i, 0], anchors[i, 1], str(i), fontsize=label_size,
-                          color="black", zorder=8, path_effects=halo, ha=ha, va=va)
+            txt = ax.text(
+                anchors[i, 0],
+                anchors[i, 1],
+                str(i),
+                fontsize=label_size,
+                color="black",
+                zorder=8,
+                path_effects=halo,
+                ha=ha,
+                va=va,
+            )
             art["numbers"].append(txt)
-    dynamic += [*art["trajectories"], *art["starts"], *art["uncertainty"], *art["robots"],
-                art["robot_markers"], *art["numbers"]]
+    dynamic += [
+        *art["trajectories"],
+        *art["starts"],
+        *art["uncertainty"],
+        *art["robots"],
+        art["robot_markers"],
+        *art["numbers"],
+    ]
     art["dynamic"] = dynamic
     if world:
         frame_axes(ax, env)
     return art
 
 
-_DIRECTIONS = np.array([[np.cos(a), np.sin(a)] for a in np.deg2rad(
-    [45, 135, -45, -135, 90, 0, 180, -90])])
+_DIRECTIONS = np.array(
+    [[np.cos(a), np.sin(a)] for a in np.deg2rad([45, 135, -45, -135, 90, 0, 180, -90])]
+)
 """Where a robot's number may go, in order of preference (upper right first)."""
 
 
@@ -294,11 +366,10 @@ def hidden_shown(invisible: np.ndarray, engine, environment) -> bool | None:
     count = int(np.count_nonzero(invisible))
     if count == 0:
         return False
-    return True if count * engine.h ** 2 >= (environment.size / 60.0) ** 2 else None
+    return True if count * engine.h**2 >= (environment.size / 60.0) ** 2 else None
 
 
-def legend_handles(scenario, trajectories: bool = False,
-                   hidden: bool | None | str = True) -> list:
+def legend_handles(scenario, trajectories: bool = False, hidden: bool | None | str = True) -> list:
     """Legend entries for a cell panel of ``scenario`` (only what it shows)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -306,41 +377,98 @@ def legend_handles(scenario, trajectories: bool = False,
     c = scenario.cells
     handles: list[Patch | Line2D] = []
     if c.kind != "voronoi" or c.communication_range is not None or c.cell_range is not None:
-        handles.append(Patch(facecolor=tuple(style.rgb(style.BUFFER)), edgecolor="none",
-                             label="buffer / no cell (free space)"))
+        handles.append(
+            Patch(
+                facecolor=tuple(style.rgb(style.BUFFER)),
+                edgecolor="none",
+                label="buffer / no cell (free space)",
+            )
+        )
     env = scenario.environment
     if env.obstacles or env.region.holes:
         handles.append(Patch(facecolor=style.OBSTACLE, edgecolor="black", label="obstacle"))
     # ``hidden``: True hatching shown, False nothing hidden, None hidden but too small to
     # see. Say which, rather than list a hatching nobody can find (paper-5, paper-6).
     if scenario.cells.visibility and hidden is True:
-        handles.append(Patch(facecolor=tuple(style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5)),
-                             edgecolor=style.INVISIBLE_STRIPE, hatch="////",
-                             label="not visible (shadowed)"))
+        handles.append(
+            Patch(
+                facecolor=tuple(style.lighten(style.rgb(style.INVISIBLE_STRIPE), 0.5)),
+                edgecolor=style.INVISIBLE_STRIPE,
+                hatch="////",
+                label="not visible (shadowed)",
+            )
+        )
     elif scenario.cells.visibility:
-        text = ("no cell point hidden here" if hidden is False
-                else "hidden parts too small to show")
+        text = "no cell point hidden here" if hidden is False else "hidden parts too small to show"
         handles.append(Patch(facecolor="none", edgecolor="none", label=f"visibility on: {text}"))
-    handles.append(Line2D([], [], linestyle="none", marker="o", markersize=8,
-                          color=style.ROBOT, markeredgecolor="white",
-                          label="robot (true radius r)"))
+    handles.append(
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="o",
+            markersize=8,
+            color=style.ROBOT,
+            markeredgecolor="white",
+            label="robot (true radius r)",
+        )
+    )
     if scenario.cells.kind == "buvc":
-        handles.append(Line2D([], [], linestyle="none", marker="o", markersize=11,
-                              markerfacecolor="none", markeredgecolor=style.UNCERTAINTY,
-                              label="uncertainty ring r(1+λ)"))
-    handles.append(Line2D([], [], linestyle="none", marker="x", markersize=7,
-                          markeredgewidth=1.6, color=style.CENTROID, label="centroid"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                markersize=11,
+                markerfacecolor="none",
+                markeredgecolor=style.UNCERTAINTY,
+                label="uncertainty ring r(1+λ)",
+            )
+        )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="x",
+            markersize=7,
+            markeredgewidth=1.6,
+            color=style.CENTROID,
+            label="centroid",
+        )
+    )
     if trajectories:
-        handles.append(Line2D([], [], color="0.3", linewidth=1.3, marker="o", markevery=[0],
-                              markerfacecolor="white", markersize=4,
-                              label="trajectory (from its start)"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="0.3",
+                linewidth=1.3,
+                marker="o",
+                markevery=[0],
+                markerfacecolor="white",
+                markersize=4,
+                label="trajectory (from its start)",
+            )
+        )
     return handles
 
 
-def plot_cells(partition, scenario, path: str | Path | None = None, ax=None, engine=None,
-               trajectories=None, title: str | None = None, *, legend: bool = True,
-               numbers: bool | None = None, figsize: tuple[float, float] = (7.6, 5.4),
-               dpi: float = 120):
+def plot_cells(
+    partition,
+    scenario,
+    path: str | Path | None = None,
+    ax=None,
+    engine=None,
+    trajectories=None,
+    title: str | None = None,
+    *,
+    legend: bool = True,
+    numbers: bool | None = None,
+    figsize: tuple[float, float] = (7.6, 5.4),
+    dpi: float = 120,
+):
     """Plot one partition: cells, buffers, obstacles, robots, centroids.
 
     Parameters
@@ -397,19 +525,24 @@ def plot_cells(partition, scenario, path: str | Path | None = None, ax=None, eng
             ax = fig.add_subplot()
         else:
             fig = ax.figure
-        art = draw_cells(ax, scenario, eng, partition.positions, partition.centroids,
-                         trajectories, numbers)
+        art = draw_cells(
+            ax, scenario, eng, partition.positions, partition.centroids, trajectories, numbers
+        )
         if title is None:
             title = f"{scenario.name}: {scenario.cells.kind} cells"
         art["title"] = ax.set_title(title)
         art["legend"] = None
         if legend:
             art["legend"] = ax.legend(
-                handles=legend_handles(scenario, bool(trajectories),
-                                       hidden=hidden_shown(art["invisible_mask"], eng,
-                                                           scenario.environment)),
+                handles=legend_handles(
+                    scenario,
+                    bool(trajectories),
+                    hidden=hidden_shown(art["invisible_mask"], eng, scenario.environment),
+                ),
                 loc="upper left",
-                bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
+                bbox_to_anchor=(1.02, 1.0),
+                borderaxespad=0.0,
+                frameon=False,
             )
         if path is not None:
             style.save_png(fig, path)

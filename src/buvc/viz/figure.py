@@ -70,9 +70,11 @@ def _title(result, width: int) -> str:
         bits.append(f"stalled after {result.iterations} iterations")
     else:
         series, what = result.stop_series()
-        bits.append(f"NOT converged: stopped at stop.max_iterations = {result.iterations}, "
-                    f"{what} {float(series[-1]):.2g} "
-                    f"(tolerance {sc.stop.tolerance:g})")
+        bits.append(
+            f"NOT converged: stopped at stop.max_iterations = {result.iterations}, "
+            f"{what} {float(series[-1]):.2g} "
+            f"(tolerance {sc.stop.tolerance:g})"
+        )
     return "\n".join(textwrap.wrap(f"{sc.name}: " + ", ".join(bits), width))
 
 
@@ -94,8 +96,11 @@ def neighbour_switches(scenario, positions) -> np.ndarray | None:
     """
     cells = scenario.cells
     n = scenario.robots.n
-    rc = (cells.link_ranges(scenario.robots) if hasattr(cells, "link_ranges")
-          else cells.communication_range)
+    rc = (
+        cells.link_ranges(scenario.robots)
+        if hasattr(cells, "link_ranges")
+        else cells.communication_range
+    )
     if rc is None or n < 2 or n > PAIRS_FOR_SWITCHES:
         return None
     rc = np.broadcast_to(np.asarray(rc, float), (n,))
@@ -113,9 +118,16 @@ def _switch_rug(ax, switches) -> None:
     if switches is None or not switches.any():
         return
     ks = np.flatnonzero(switches)
-    ax.vlines(ks, 0.0, 0.04, transform=ax.get_xaxis_transform(), color=SWITCH_COLOR,
-              linewidth=0.6, zorder=3,
-              label=f"a pair crosses $r_c$: cells switch ({len(ks)}×, last k = {ks[-1]})")
+    ax.vlines(
+        ks,
+        0.0,
+        0.04,
+        transform=ax.get_xaxis_transform(),
+        color=SWITCH_COLOR,
+        linewidth=0.6,
+        zorder=3,
+        label=f"a pair crosses $r_c$: cells switch ({len(ks)}×, last k = {ks[-1]})",
+    )
 
 
 def _cells_panel(ax, result, engine, k: int, label: str, trails: bool) -> dict:
@@ -130,8 +142,16 @@ def _cells_panel(ax, result, engine, k: int, label: str, trails: bool) -> dict:
 def _density_panel(ax, result, engine) -> None:
     rho = np.where(engine.free, engine.rho, np.nan)
     top = float(np.nanmax(rho)) if np.isfinite(rho).any() else 1.0
-    im = ax.imshow(rho, origin="lower", extent=engine.extent, cmap="viridis",
-                   vmin=0.0, vmax=top if top > 0 else 1.0, interpolation="nearest", zorder=0)
+    im = ax.imshow(
+        rho,
+        origin="lower",
+        extent=engine.extent,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=top if top > 0 else 1.0,
+        interpolation="nearest",
+        zorder=0,
+    )
     draw_world(ax, result.scenario.environment)
     frame_axes(ax, result.scenario.environment)
     ax.figure.colorbar(im, ax=ax, shrink=0.85, label="ρ(q)")
@@ -145,15 +165,28 @@ def _cost_panel(ax, result, switches=None) -> None:
     whole = getattr(result, "coverage_costs", None)
     if whole is not None and not np.allclose(whole, result.costs):
         # With buffers or a range the cells leave points out; this one charges every point.
-        ax.plot(k, whole, color="tab:blue", linestyle="--", linewidth=1.2,
-                label="whole free space (nearest robot, capped at range)")
+        ax.plot(
+            k,
+            whole,
+            color="tab:blue",
+            linestyle="--",
+            linewidth=1.2,
+            label="whole free space (nearest robot, capped at range)",
+        )
     _switch_rug(ax, switches)
     if switches is not None and switches.mean() > FLICKER_SHARE:
-        ax.text(0.97, 0.45, f"pairs sit at $r_c$ (see h): the cells switch in\n"
-                f"{int(switches.sum())} of {len(switches) - 1} steps, so F over the cells "
-                "and\nthe errors jump; the whole-space cost is flat",
-                transform=ax.transAxes, ha="right", va="center", fontsize="small",
-                bbox={"facecolor": "white", "edgecolor": SWITCH_COLOR, "alpha": 0.9})
+        ax.text(
+            0.97,
+            0.45,
+            f"pairs sit at $r_c$ (see h): the cells switch in\n"
+            f"{int(switches.sum())} of {len(switches) - 1} steps, so F over the cells "
+            "and\nthe errors jump; the whole-space cost is flat",
+            transform=ax.transAxes,
+            ha="right",
+            va="center",
+            fontsize="small",
+            bbox={"facecolor": "white", "edgecolor": SWITCH_COLOR, "alpha": 0.9},
+        )
     if len(ax.get_legend_handles_labels()[0]) > 1:
         ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
     ax.set_xlabel("iteration k")
@@ -177,16 +210,26 @@ def _error_panel(ax, result, switches=None) -> None:
     mean = np.maximum(series, ERROR_FLOOR)
     ax.plot(k, mean, color="black", linewidth=1.6, label=f"{what}: what the stop rule tests")
     tol = result.scenario.stop.tolerance
-    ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0,
-               label=f"tolerance {tol:g}")
+    ax.axhline(tol, color=style.SAFETY, linestyle="--", linewidth=1.0, label=f"tolerance {tol:g}")
     if result.converged:
-        ax.axvspan(k[-1] - STABLE_ITERATIONS + 1 - 0.5, k[-1] + 0.5, color="tab:green",
-                   alpha=0.25, linewidth=0,
-                   label=f"below it {STABLE_ITERATIONS} iterations: converged")
+        ax.axvspan(
+            k[-1] - STABLE_ITERATIONS + 1 - 0.5,
+            k[-1] + 0.5,
+            color="tab:green",
+            alpha=0.25,
+            linewidth=0,
+            label=f"below it {STABLE_ITERATIONS} iterations: converged",
+        )
     else:
         why = "stalled" if result.stalled else "iteration limit reached"
-        ax.plot([k[-1]], [mean[-1]], "o", color=style.SAFETY, markersize=5,
-                label=f"{why}: {float(series[-1]):.2g}")
+        ax.plot(
+            [k[-1]],
+            [mean[-1]],
+            "o",
+            color=style.SAFETY,
+            markersize=5,
+            label=f"{why}: {float(series[-1]):.2g}",
+        )
     _switch_rug(ax, switches)
     ax.set_yscale("log")
     ax.set_xlabel("iteration k")
@@ -226,8 +269,13 @@ def _pairs_panel(ax, result) -> None:
         ax.set_title("(h) distances (one robot)")
         return
     if n > PAIRS_UP_TO:
-        ax.plot(k, result.pair_gaps, color="black", linewidth=1.4,
-                label=r"min$_{ij}$ $|p_i-p_j| - r_i - r_j$")
+        ax.plot(
+            k,
+            result.pair_gaps,
+            color="black",
+            linewidth=1.4,
+            label=r"min$_{ij}$ $|p_i-p_j| - r_i - r_j$",
+        )
         ax.axhline(0.0, color=style.SAFETY, linestyle="--", linewidth=1.0, label="contact (0)")
         ax.set_ylabel("smallest gap between bodies")
         ax.set_title("(h) smallest gap between robots")
@@ -239,28 +287,51 @@ def _pairs_panel(ax, result) -> None:
     ax.plot(k, d, color="0.55", linewidth=0.6, alpha=0.5)
     ax.plot([], [], color="0.55", linewidth=0.6, label="each pair")
     gap = float(np.min(result.pair_gaps))
-    ax.plot(k, d.min(axis=1), color="black", linewidth=1.5,
-            label=f"closest pair (smallest $|p_i - p_j| - r_i - r_j$ = {gap:.3g})")
+    ax.plot(
+        k,
+        d.min(axis=1),
+        color="black",
+        linewidth=1.5,
+        label=f"closest pair (smallest $|p_i - p_j| - r_i - r_j$ = {gap:.3g})",
+    )
     safety = np.unique(np.round(team.radii[i] + team.radii[j], 12))
     shown = safety if len(safety) <= 3 else safety[[0, -1]]
     for s in shown:
         ax.axhline(s, color=style.SAFETY, linestyle="--", linewidth=1.0)
     lab = ", ".join(f"{s:g}" for s in shown)
-    ax.plot([], [], color=style.SAFETY, linestyle="--", linewidth=1.0,
-            label=f"safety $r_i + r_j$ = {lab}")
+    ax.plot(
+        [],
+        [],
+        color=style.SAFETY,
+        linestyle="--",
+        linewidth=1.0,
+        label=f"safety $r_i + r_j$ = {lab}",
+    )
     rc = result.scenario.cells.communication_range
     top = float(d.max())
     if rc is not None and rc < 1.3 * top:
-        ax.axhline(rc, color=SWITCH_COLOR, linestyle=":", linewidth=1.1,
-                   label=f"communication range $r_c$ = {rc:g}")
+        ax.axhline(
+            rc,
+            color=SWITCH_COLOR,
+            linestyle=":",
+            linewidth=1.1,
+            label=f"communication range $r_c$ = {rc:g}",
+        )
     ax.set_ylim(0.0, 1.4 * top)  # headroom keeps the legend off the curves
     ax.set_ylabel(r"distance $|p_i - p_j|$")
     ax.set_title("(h) distances between robots")
     ax.legend(loc="upper right", frameon=True, framealpha=0.85, ncols=1)
 
 
-def plot_run(result, path: str | Path | None = None, intermediate: int | None = None, *,
-             layout: str = "2x4", dpi: float = 100, engine=None):
+def plot_run(
+    result,
+    path: str | Path | None = None,
+    intermediate: int | None = None,
+    *,
+    layout: str = "2x4",
+    dpi: float = 100,
+    engine=None,
+):
     """The paper-style eight-panel figure of a run, panels (a)-(h).
 
     Parameters
@@ -310,9 +381,11 @@ def plot_run(result, path: str | Path | None = None, intermediate: int | None = 
         maps, plots = fig.subfigures(2, 1, height_ratios=(1.08, 1.0) if wide else (1.05, 1.0))
         axes = maps.subplot_mosaic("abcd" if wide else "ab;cd")
         axes.update(plots.subplot_mosaic("efgh" if wide else "ef;gh"))
-        drawn = [_cells_panel(axes["a"], result, eng, 0, "a", trails=False),
-                 _cells_panel(axes["b"], result, eng, mid, "b", trails=True),
-                 _cells_panel(axes["c"], result, eng, last, "c", trails=True)]
+        drawn = [
+            _cells_panel(axes["a"], result, eng, 0, "a", trails=False),
+            _cells_panel(axes["b"], result, eng, mid, "b", trails=True),
+            _cells_panel(axes["c"], result, eng, last, "c", trails=True),
+        ]
         axes["a"].set_title("(a) initial cells, k = 0")
         axes["c"].set_title(f"(c) final cells, k = {last}")
         _density_panel(axes["d"], result, eng)
@@ -323,8 +396,12 @@ def plot_run(result, path: str | Path | None = None, intermediate: int | None = 
         _pairs_panel(axes["h"], result)
         union = np.logical_or.reduce([a["invisible_mask"] for a in drawn])
         hidden = hidden_shown(union, eng, result.scenario.environment)
-        maps.legend(handles=legend_handles(result.scenario, trajectories=True, hidden=hidden),
-                    loc="outside lower center", ncols=8 if wide else 4, frameon=False)
+        maps.legend(
+            handles=legend_handles(result.scenario, trajectories=True, hidden=hidden),
+            loc="outside lower center",
+            ncols=8 if wide else 4,
+            frameon=False,
+        )
         fig.suptitle(_title(result, 160 if wide else 80))
         if path is not None:
             style.save_png(fig, path)

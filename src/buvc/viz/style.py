@@ -44,25 +44,37 @@ TINT = 0.5
 """How far a cell's fill is pulled from the robot colour toward white."""
 
 _STRONG = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
-    "#e377c2", "#bcbd22", "#17becf", "#e6ab02", "#7b4173", "#637939",
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#bcbd22",
+    "#17becf",
+    "#e6ab02",
+    "#7b4173",
+    "#637939",
 )
 """Distinct robot colours (tab10 without its grey, plus a few); tuples are immutable."""
 
-_RC = MappingProxyType({
-    "font.size": 9.0,
-    "axes.titlesize": 10.0,
-    "axes.labelsize": 9.0,
-    "legend.fontsize": 8.0,
-    "xtick.labelsize": 8.0,
-    "ytick.labelsize": 8.0,
-    "figure.titlesize": 12.0,
-    "axes.grid": False,
-    "hatch.linewidth": 0.6,
-    "image.interpolation": "nearest",
-    "svg.hashsalt": "buvc",
-    "path.simplify": True,
-})
+_RC = MappingProxyType(
+    {
+        "font.size": 9.0,
+        "axes.titlesize": 10.0,
+        "axes.labelsize": 9.0,
+        "legend.fontsize": 8.0,
+        "xtick.labelsize": 8.0,
+        "ytick.labelsize": 8.0,
+        "figure.titlesize": 12.0,
+        "axes.grid": False,
+        "hatch.linewidth": 0.6,
+        "image.interpolation": "nearest",
+        "svg.hashsalt": "buvc",
+        "path.simplify": True,
+    }
+)
 
 
 def rc() -> dict:
@@ -75,9 +87,7 @@ def require_matplotlib():
     try:
         import matplotlib
     except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise BuvcError(
-            "plotting needs matplotlib and pillow: pip install 'buvc[plot]'"
-        ) from exc
+        raise BuvcError("plotting needs matplotlib and pillow: pip install 'buvc[plot]'") from exc
     return matplotlib
 
 
@@ -114,7 +124,7 @@ def save_png(fig, path) -> None:
 
 def _hex_rgb(color: str) -> np.ndarray:
     c = color.lstrip("#")
-    return np.array([int(c[k:k + 2], 16) for k in (0, 2, 4)], float) / 255.0
+    return np.array([int(c[k : k + 2], 16) for k in (0, 2, 4)], float) / 255.0
 
 
 def robot_colors(n: int) -> np.ndarray:
