@@ -38,7 +38,9 @@ def scenario(n: int, spacing: float, grid: float) -> dict:
         "cells": {"kind": "buvc"},
         "grid": {"resolution": grid},
         "controller": {"type": "single_integrator", "dt": 0.1, "max_speed": 1.0},
-        "stop": {"tolerance": 0.02, "max_iterations": 600},
+        # Every robot must come within tolerance of its target (the distributed
+        # world's rule): one grid step, since centroids move by about that much.
+        "stop": {"tolerance": grid, "max_iterations": 600},
     }
 
 
