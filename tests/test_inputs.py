@@ -401,10 +401,9 @@ def test_interrupted_run_exits_fast_and_keeps_earlier_outputs(tmp_path, sig):
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
-def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
-    """A worker that dies (SIGKILL) ends ``buvc paper`` with one line, not a hang; the
-    finished run is kept and reported."""
-    out = tmp_path / "rep"
+def _paper_one_of_two(out):
+    """``buvc paper`` of paper-1 and paper-2 on one worker, after its first run finished:
+    the process, that run's line and the worker processes (the other run is going)."""
     proc = _cli(
         "paper",
         "--out",
@@ -421,6 +420,14 @@ def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
     assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
     workers = _children(proc.pid)
     assert workers
+    return proc, first, workers
+
+
+def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
+    """A worker that dies (SIGKILL) ends ``buvc paper`` with one line, not a hang; the
+    finished run is kept and reported."""
+    out = tmp_path / "rep"
+    proc, first, workers = _paper_one_of_two(out)
     t0 = time.perf_counter()
     for w in workers:
         os.kill(w, signal.SIGKILL)
@@ -435,22 +442,7 @@ def test_paper_worker_killed_from_outside_is_one_error_line(tmp_path):
 
 def test_interrupted_paper_stops_workers_and_keeps_finished_runs(tmp_path):
     out = tmp_path / "rep"
-    proc = _cli(
-        "paper",
-        "--out",
-        str(out),
-        "--only",
-        "paper-1",
-        "--only",
-        "paper-2",
-        "--jobs",
-        "1",
-        "--no-figures",
-    )
-    first = proc.stdout.readline()  # a run finished; the other one runs
-    assert first.startswith("[1/2]"), (first, proc.stderr.read() if not first else "")
-    workers = _children(proc.pid)
-    assert workers
+    proc, first, workers = _paper_one_of_two(out)  # the other run is going
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)

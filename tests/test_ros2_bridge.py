@@ -16,7 +16,8 @@ import pytest
 
 from buvc.cli import main
 from buvc.ros2 import msgs
-from buvc.ros2.bridge import read_pose, unicycle_command
+from buvc.ros2.bridge import unicycle_command
+from buvc.ros2.frames import read_pose
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, unicycle_arc
 from ros2_support import (
     BUVC,

@@ -20,13 +20,14 @@ import copy
 import math
 from collections.abc import Mapping
 from dataclasses import replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import _config_checks as ck
+from .builtin_scenarios import builtin_description as builtin_description
+from .builtin_scenarios import builtin_names, builtin_path
 from .density import (
     ArrayDensity,
     ConstantDensity,
@@ -42,7 +43,7 @@ from .localization import MODELS as LOCALIZATION_MODELS
 from .localization import LocalizationSettings
 from .overrides import OVERRIDE, apply_overrides, apply_overrides_paths
 from .robots import Robots
-from .safe_yaml import load_text, parse_yaml
+from .safe_yaml import parse_yaml
 from .scenario import (
     CELL_KINDS,
     CONTROLLER_TYPES,
@@ -73,39 +74,6 @@ TOP_KEYS = (
 DENSITY_KINDS = ("constant", "gaussian", "mixture", "linear", "array")
 OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 MAX_ITERATIONS = 10**8
-
-
-# --------------------------------------------------------------------------- built-ins
-
-
-def _scenario_dir():
-    return resources.files("buvc") / "scenarios"
-
-
-def builtin_names() -> list[str]:
-    """The names of the built-in scenarios, sorted (``buvc scenarios`` lists them)."""
-    return sorted(p.name[:-5] for p in _scenario_dir().iterdir() if p.name.endswith(".yaml"))
-
-
-def builtin_path(name: str) -> Path:
-    """The YAML file of a built-in scenario.
-
-    Raises
-    ------
-    ScenarioError
-        If there is no built-in scenario of that name.
-    """
-    if name not in builtin_names():
-        raise ScenarioError(
-            f"unknown built-in scenario {name!r}{ck.suggest(name, builtin_names())}", key=None
-        )
-    return Path(str(_scenario_dir() / f"{name}.yaml"))
-
-
-def builtin_description(name: str) -> str:
-    """The ``description:`` line of a built-in scenario ("" if it has none)."""
-    raw = load_text(builtin_path(name).read_text(encoding="utf-8"))
-    return str(raw.get("description", "")) if isinstance(raw, dict) else ""
 
 
 def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:

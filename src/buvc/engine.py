@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .environment import Environment
-from .errors import BuvcError, ContractError
+from .errors import BuvcError, ContractError, ResourceError
 from .partition import Partition
 from .robots import Robots
 from .scenario import CellSettings, Scenario
@@ -85,6 +85,22 @@ def make_engine(
 
         return ExactEngine(scenario.environment, scenario.density)
     raise BuvcError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+
+
+def checked_grid_engine(scenario: Scenario):
+    """A run's grid engine, built only after its memory is checked, and then its density
+    (:mod:`buvc.preflight`): a clear :class:`~buvc.errors.ResourceError` otherwise."""
+    from .preflight import check_grid, check_mass
+
+    check_grid(scenario)
+    try:
+        engine = make_engine(scenario, "grid")
+    except MemoryError:
+        raise ResourceError(
+            "out of memory building the grid; use a coarser grid.resolution"
+        ) from None
+    check_mass(engine)
+    return engine
 
 
 def compute_partition(

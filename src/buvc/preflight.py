@@ -169,27 +169,11 @@ def check_mass(engine) -> None:
         )
 
 
-def check_run(scenario: Scenario):
-    """Check a run's memory and density, then build its grid engine (returned)."""
-    from .engine import make_engine
-
-    check_grid(scenario)
-    try:
-        engine = make_engine(scenario, "grid")
-    except MemoryError:
-        raise ResourceError(
-            "out of memory building the grid; use a coarser grid.resolution"
-        ) from None
-    check_mass(engine)
-    return engine
-
-
 __all__ = [
     "check_exact",
     "check_exact_world",
     "check_grid",
     "check_mass",
-    "check_run",
     "grid_bytes",
     "memory_budget",
 ]

@@ -75,10 +75,10 @@ def _progress(total: int, label: str, quiet: bool):
 def run(args: argparse.Namespace) -> int:
     """Run the campaign, print its aggregate; return the exit status."""
     from .. import montecarlo as mc
-    from ..preflight import check_run
+    from ..engine import checked_grid_engine
 
     scenario = load_scenario(args)
-    check_run(scenario)  # memory and the density's mass, before any trial or file
+    checked_grid_engine(scenario)  # memory and the density's mass, before any trial or file
     out = Path(args.out) if args.out else Path("buvc-out") / f"montecarlo-{scenario.name}"
     store = mc.TrialStore(out, mc.campaign_config(scenario, args.overrides), resume=args.resume)
     seeds = range(args.seed, args.seed + args.trials)

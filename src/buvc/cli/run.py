@@ -97,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
     memory the grid needs, the plotting libraries and the output folder
     (created, written to, and free of an earlier run's files unless ``--force``).
     """
+    from ..engine import checked_grid_engine
     from ..outputs import prepare_folder, safe_name
-    from ..preflight import check_grid, check_run
+    from ..preflight import check_grid
     from ..sim import run as simulate
 
     args.overrides = apply_run_arguments(args)
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     files = run_files(args.plot, args.animate)
     if out is not None:
         prepare_folder(out, RUN_FILES, force=args.force)
-    engine = check_run(scenario)
+    engine = checked_grid_engine(scenario)
     progress = make_progress(scenario.name, scenario.stop.max_iterations, args.quiet)
     try:
         result = simulate(scenario, engine=engine, progress=progress)

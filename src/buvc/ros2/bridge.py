@@ -51,7 +51,7 @@ from ..robots import Robots
 from ..runtime.guard import ActuatorLimits, guard_velocities
 from ..scenario import Scenario
 from . import msgs
-from .frames import SIGMA_FULL, odom_to_map, position_sigma, uncertainty_from_covariance, wrap
+from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
 from .node import RosNode
 from .recording import McapRecorder, map_msg, metrics_msg, write_map
 from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
@@ -59,10 +59,6 @@ from .turtlebot import MAX_SPEED, clip_command
 
 #: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
 ODOM_DRIFT = 0.05
-#: Smallest position error assumed for any pose source (m).
-POSE_ERROR = 0.01
-#: AMCL error bound in standard deviations of its position covariance.
-AMCL_SIGMAS = 3.0
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
 #: Time added to the horizon for the robot's speed to follow a command: a speed change
@@ -97,51 +93,6 @@ class BridgeSettings:
             raise BridgeError(f"--robots: namespaces repeat: {','.join(self.namespaces)}")
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise BridgeError(f"--rate must be a finite number > 0, got {self.rate}")
-
-
-@dataclass(frozen=True)
-class PoseEstimate:
-    """One robot's latest pose in the map frame, and when it came (monotonic s)."""
-
-    x: float
-    y: float
-    heading: float
-    speed: float
-    uncertainty: float
-    received: float
-    error: float = POSE_ERROR
-
-
-def read_pose(
-    sample,
-    source: str,
-    start: Sequence[float],
-    uncertainty: float,
-    received: float,
-    sigma_full: float = SIGMA_FULL,
-) -> PoseEstimate | None:
-    """The map-frame estimate carried by an ``Odometry`` or ``PoseWithCovarianceStamped``.
-
-    ``None`` if any value is not finite (the sample is rejected). With ``odom`` the
-    pose is placed at ``start`` (:func:`~buvc.ros2.frames.odom_to_map`) and the
-    scenario's ``uncertainty`` kept; with ``amcl`` it is already in the map frame and
-    λ comes from the covariance (:func:`~buvc.ros2.frames.uncertainty_from_covariance`).
-    """
-    x, y, th = msgs.planar(sample.pose.pose)
-    if source == "odom":
-        speed = sample.twist.twist.linear.x
-        lam = uncertainty
-        x, y, th = odom_to_map(start, (x, y, th))
-    else:
-        speed = 0.0
-        cov = list(sample.pose.covariance)
-        if not all(math.isfinite(c) for c in cov):
-            return None
-        lam = uncertainty_from_covariance(cov, sigma_full)
-        error = POSE_ERROR + AMCL_SIGMAS * position_sigma(cov)
-    if not all(math.isfinite(v) for v in (x, y, th, speed)):
-        return None
-    return PoseEstimate(x, y, th, speed, lam, received, error if source == "amcl" else POSE_ERROR)
 
 
 def unicycle_command(
@@ -504,7 +455,5 @@ __all__ = [
     "Bridge",
     "BridgeError",
     "BridgeSettings",
-    "PoseEstimate",
-    "read_pose",
     "unicycle_command",
 ]

@@ -1,4 +1,5 @@
-"""Planar frames: a robot's ``odom`` frame in the ``map`` frame, and λ from a covariance.
+"""Planar frames: a robot's ``odom`` frame in the ``map`` frame, λ from a covariance, and
+the map-frame pose estimate read from an ``Odometry`` or AMCL message (:func:`read_pose`).
 
 A TurtleBot3's ``odom`` frame is where the robot was at power-up; ``buvc ros`` places it
 in the map at the robot's scenario start ``s = (x_s, y_s, theta_s)`` (heading 0 unless
@@ -20,11 +21,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from . import msgs
+
 #: The standard deviation (m) of an AMCL pose that gives the uncertainty factor λ = 1.
 SIGMA_FULL = 0.1
+#: Smallest position error assumed for any pose source (m).
+POSE_ERROR = 0.01
+#: AMCL error bound in standard deviations of its position covariance.
+AMCL_SIGMAS = 3.0
 
 
 def wrap(theta: float) -> float:
@@ -79,3 +87,48 @@ def uncertainty_from_covariance(cov: Sequence[float], sigma_full: float = SIGMA_
     if not np.all(np.isfinite(np.asarray(cov, dtype=float))):
         return 1.0
     return float(min(1.0, position_sigma(cov) / sigma_full))
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """One robot's latest pose in the map frame, and when it came (monotonic s)."""
+
+    x: float
+    y: float
+    heading: float
+    speed: float
+    uncertainty: float
+    received: float
+    error: float = POSE_ERROR
+
+
+def read_pose(
+    sample,
+    source: str,
+    start: Sequence[float],
+    uncertainty: float,
+    received: float,
+    sigma_full: float = SIGMA_FULL,
+) -> PoseEstimate | None:
+    """The map-frame estimate carried by an ``Odometry`` or ``PoseWithCovarianceStamped``.
+
+    ``None`` if any value is not finite (the sample is rejected). With ``odom`` the
+    pose is placed at ``start`` (:func:`~buvc.ros2.frames.odom_to_map`) and the
+    scenario's ``uncertainty`` kept; with ``amcl`` it is already in the map frame and
+    λ comes from the covariance (:func:`~buvc.ros2.frames.uncertainty_from_covariance`).
+    """
+    x, y, th = msgs.planar(sample.pose.pose)
+    if source == "odom":
+        speed = sample.twist.twist.linear.x
+        lam = uncertainty
+        x, y, th = odom_to_map(start, (x, y, th))
+    else:
+        speed = 0.0
+        cov = list(sample.pose.covariance)
+        if not all(math.isfinite(c) for c in cov):
+            return None
+        lam = uncertainty_from_covariance(cov, sigma_full)
+        error = POSE_ERROR + AMCL_SIGMAS * position_sigma(cov)
+    if not all(math.isfinite(v) for v in (x, y, th, speed)):
+        return None
+    return PoseEstimate(x, y, th, speed, lam, received, error if source == "amcl" else POSE_ERROR)

@@ -5,7 +5,7 @@ cell from the neighbours it hears, the core's target and safe step) with the rob
 own pose and velocity topics instead of a world process:
 
 - its pose from ``/<ns>/odom`` (placed at the scenario start) or ``/<ns>/amcl_pose``,
-  read as by ``buvc ros`` (:func:`~buvc.ros2.bridge.read_pose`);
+  read as by ``buvc ros`` (:func:`~buvc.ros2.frames.read_pose`);
 - its neighbours over the project's ``state`` topic (``rt/buvc/state``, best effort),
   stamped with wall-clock time, so the robots' clocks must agree (NTP) to within a
   fraction of the neighbour timeout, and checked by the world's validation
@@ -31,8 +31,8 @@ from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, check_state
 from ..scenario import Scenario
 from . import msgs
-from .bridge import POSE_ERROR, BridgeSettings, read_pose
-from .frames import wrap
+from .bridge import BridgeSettings
+from .frames import POSE_ERROR, read_pose, wrap
 from .node import RosNode
 from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
 from .turtlebot import clip_command

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 from ..comms.messages import ALL_ROBOTS, Command, Control
 from ..errors import BuvcError
+from .processes import stop_processes, wait_all
 
 
 def step_of(t: float, dt: float) -> int:
@@ -254,41 +255,6 @@ class SwarmPlan:
         if self.session:
             env["BUVC_SESSION"] = self.session
         return env
-
-
-def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> None:
-    """Terminate every process still running, wait ``grace`` s, kill the rest, and reap all."""
-    for p in procs:
-        if p.poll() is None:
-            try:
-                p.terminate()
-            except ProcessLookupError:
-                pass
-    deadline = time.monotonic() + grace
-    for p in procs:
-        try:
-            p.wait(max(deadline - time.monotonic(), 0.01))
-        except subprocess.TimeoutExpired:
-            p.kill()
-    for p in procs:
-        try:
-            p.wait(5.0)
-        except subprocess.TimeoutExpired:  # pragma: no cover - a process ignoring SIGKILL
-            pass
-        for pipe in (p.stdout, p.stderr):
-            if pipe is not None:
-                pipe.close()
-
-
-def wait_all(procs: Sequence[subprocess.Popen], timeout: float) -> bool:
-    """Wait up to ``timeout`` s for every process to exit; ``True`` if they all did."""
-    deadline = time.monotonic() + timeout
-    for p in procs:
-        try:
-            p.wait(max(deadline - time.monotonic(), 0.01))
-        except subprocess.TimeoutExpired:
-            return False
-    return True
 
 
 def run_swarm(
