@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -72,8 +73,12 @@ def main(argv: list[str] | None = None) -> int:
         ]
         if args.out:
             cmd += ["--out", args.out]
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         run = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - start
+        # Every process of the run (world and agents) has been waited for by now.
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     if run.returncode != 0:
         print(run.stderr[-3000:], file=sys.stderr)
         return run.returncode
@@ -90,7 +95,10 @@ def main(argv: list[str] | None = None) -> int:
                 "rejected": s["rejected"],
                 "agents_rejected": s["agents_rejected"],
                 "guarded": s["guarded"],
+                "agents": s.get("agents"),
+                "events": s.get("events", [])[:20],
                 "wall_seconds": round(wall, 1),
+                "cpu_seconds": round(cpu, 1),
                 "load_before": load,
                 "load_after": os.getloadavg(),
             },

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import buvc
-from buvc.comms.transport import InMemoryBus, Transport, check_transport
+from buvc.comms.bus import InMemoryBus
+from buvc.comms.transport import Transport, check_transport
 from buvc.engine import make_engine
 from buvc.errors import ContractError
 from buvc.runtime.agent import AgentState

@@ -11,6 +11,7 @@ This layer has no dependency on the geometry code.
 
 from typing import Any
 
+from .bus import BusStats, InMemoryBus, InMemoryEndpoint
 from .messages import (
     ALL_ROBOTS,
     CONTROL_KINDS,
@@ -23,7 +24,7 @@ from .messages import (
     dds_topic_name,
     topic_of,
 )
-from .transport import BusStats, InMemoryBus, InMemoryEndpoint, Transport, TransportClosedError
+from .transport import Transport, TransportClosedError
 
 _DDS_NAMES = frozenset({"DdsTransport", "TopicQos", "DEFAULT_QOS", "pid_domain_id"})
 

@@ -17,6 +17,11 @@
     a world, up to ~115 agents and a few tools). 119 is the largest index whose ports
     (10 + 2*119 + 1 = 249) stay inside the domain's block of 250 ports.
   - Domain ids up to 231 keep every port below 65536 with these settings.
+  - SPDPInterval 1 s (Cyclone's default is 30 s): a participant announcement lost while
+    100 processes start (a full socket buffer) is sent again a second later, not half a
+    minute later. Measured with 100 participants on two cores: with the default, 20 to
+    65 s after start only a third had matched every other participant's endpoints and
+    some pairs never did; with 1 s, all had within 20 s.
 -->
 <CycloneDDS xmlns="https://cdds.io/config"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
@@ -31,6 +36,7 @@
     <Discovery>
       <ParticipantIndex>auto</ParticipantIndex>
       <MaxAutoParticipantIndex>119</MaxAutoParticipantIndex>
+      <SPDPInterval>1s</SPDPInterval>
       <Peers>
         <Peer address="127.0.0.1"/>
       </Peers>

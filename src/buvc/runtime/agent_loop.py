@@ -123,6 +123,14 @@ class AgentReport:
         Commands computed.
     held
         Poses answered with "hold still" because of a ``stop`` control.
+    stale
+        Steps computed before the state of every expected neighbour had arrived (the
+        missing ones then count with their older states, grown by what they can have
+        moved): a lossy link, or a machine too loaded for ``state_wait``.
+    silent
+        After the last step: the robots of the roster this agent had not heard from
+        within its neighbour timeout (never, or not lately); they count as obstacles
+        where last seen (:mod:`buvc.runtime.agent`).
     rejected
         Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
     """
@@ -130,6 +138,8 @@ class AgentReport:
     why: str = ""
     steps: int = 0
     held: int = 0
+    stale: int = 0
+    silent: tuple[int, ...] = ()
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
@@ -138,6 +148,8 @@ class AgentReport:
             "stopped": self.why,
             "steps": self.steps,
             "held": self.held,
+            "stale": self.stale,
+            "silent": list(self.silent),
             "rejected": self.rejected.as_dict(),
         }
 
@@ -156,6 +168,7 @@ def serve(
     limits: Limits | None = None,
     world_timeout: float = 5.0,
     report: AgentReport | None = None,
+    batch: float | None = None,
 ) -> str:
     """Run one agent over a transport until told to stop; returns why it stopped.
 
@@ -172,6 +185,11 @@ def serve(
         Exit (``"world_gone"``) after this many seconds without a pose, once poses came.
     report
         Filled in with the counts (rejections by reason, steps, why it stopped).
+    batch
+        After a wake-up, let messages gather this long before taking them (seconds;
+        default :func:`batch_window` of the roster). Each step brings a state from
+        every neighbour, one by one: taken one at a time, 100 agents on two cores
+        spent their CPU on wake-ups.
 
     Returns
     -------
@@ -204,9 +222,12 @@ def serve(
         except TransportError:
             rejected.add("dds_error")
 
+    gather = batch_window(len(state.roster)) if batch is None else float(batch)
+
     def wait(timeout: float) -> None:
         try:
-            transport.wait(timeout)
+            if transport.wait(timeout) and gather > 0:
+                time.sleep(gather)
         except TransportError:
             rejected.add("dds_error")
             time.sleep(max(min(timeout, 0.1), 0.0))
@@ -270,6 +291,8 @@ def serve(
             wait(left)
             if (why := drain()) is not None:
                 return _stop(report, why)
+        if state.steps and not link.has_all(expected, pose.seq):
+            report.stale += 1
         states = link.release(pose.stamp)
         state, command, mine = agent_step(
             state, pose, states, pose.stamp, scenario, engine, settings
@@ -279,7 +302,28 @@ def serve(
             report.held += 1
         send(command)
         report.steps += 1
+        report.silent = silent_ids(state, pose.stamp, timeout_of(settings, scenario))
         answer, last_seq = (mine, command), pose.seq
+
+
+def silent_ids(state: AgentState, now: float, timeout: float) -> tuple[int, ...]:
+    """Robots of ``state``'s roster not heard from within ``timeout`` s before ``now``."""
+    fresh = {n.state.id for n in state.neighbours if now - n.state.stamp <= timeout}
+    return tuple(i for i, *_ in state.roster if i != state.id and i not in fresh)
+
+
+def batch_window(team: int) -> float:
+    """How long an agent lets messages gather after a wake-up: 0.1 ms per robot of the
+    team, at most 10 ms (:func:`serve`'s ``batch``).
+
+    A step's states arrive one by one; a wake-up per state costs more CPU than the
+    step itself once the team is large and shares a machine, while waiting a little
+    costs the team only that little per step.
+
+    >>> batch_window(4), batch_window(100), batch_window(1000)
+    (0.0004, 0.01, 0.01)
+    """
+    return min(1e-4 * max(int(team), 0), 0.01)
 
 
 def _newer(a: int, b: int) -> bool:

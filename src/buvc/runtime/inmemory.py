@@ -1,5 +1,5 @@
 """A whole distributed run in one process: a :class:`~buvc.runtime.world.World` and one
-agent per robot over :class:`~buvc.comms.transport.InMemoryBus` es, stepped in lock-step.
+agent per robot over :class:`~buvc.comms.bus.InMemoryBus` es, stepped in lock-step.
 
 Two buses carry the messages:
 
@@ -28,8 +28,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 
+from ..comms.bus import InMemoryBus, InMemoryEndpoint
 from ..comms.messages import Command, Pose, RobotState
-from ..comms.transport import InMemoryBus, InMemoryEndpoint
 from ..engine import make_engine
 from ..scenario import Scenario
 from .agent import AgentSettings, AgentState, agent_step, announce
@@ -95,7 +95,7 @@ def run_inmemory(
     Returns
     -------
     SwarmResult
-        The run, with ``messages`` the link's :class:`~buvc.comms.transport.BusStats`.
+        The run, with ``messages`` the link's :class:`~buvc.comms.bus.BusStats`.
     """
     eng = make_engine(scenario, "grid") if engine is None else engine
     if settings is None:

@@ -67,13 +67,23 @@ class Timing:
         re-sent pose; re-sending 100 poses every 0.2 s to 100 agents (50,000 samples a
         second) starved the agents of the CPU they needed to answer (measured: after
         step 0 no agent answered again).
+    state_wait
+        How long an agent waits each step for its neighbours' states of that step:
+        ``max(0.2, 0.02 n)`` s. Each state reaches ``n - 1`` agents that all share the
+        machine; an agent that computes before the states are in uses the older ones,
+        grown by what the neighbours can have moved. That is safe but not what the
+        centralized run computes. Measured with 100 agents on two cores over 60 steps:
+        with 0.2 s, 5142 of the 6000 agent steps were computed stale; with 2 s, 31, and
+        a step still took about 1.7 s (an agent stops waiting as soon as the states are
+        in).
 
     Examples
     --------
-    >>> Timing.for_team(4)
-    Timing(cmd_timeout=2.2, startup_timeout=68.0, missing_limit=5, world_timeout=9.4, resend=0.2)
-    >>> Timing.for_team(100).missing_limit
-    15
+    >>> t = Timing.for_team(4)
+    >>> t.cmd_timeout, t.startup_timeout, t.missing_limit, t.resend, t.state_wait
+    (2.2, 68.0, 5, 0.2, 0.2)
+    >>> Timing.for_team(100).state_wait
+    2.0
     """
 
     cmd_timeout: float
@@ -81,6 +91,7 @@ class Timing:
     missing_limit: int
     world_timeout: float
     resend: float
+    state_wait: float
 
     @classmethod
     def for_team(cls, agents: int) -> Timing:
@@ -91,6 +102,7 @@ class Timing:
             60.0 + 2.0 * n,
             5 + n // 10,
             round(2.0 * cmd + 5.0, 3),
+            round(max(0.2, 0.02 * n), 3),
             round(max(0.2, 0.02 * n), 3),
         )
 
@@ -246,6 +258,8 @@ class SwarmPlan:
             "--orphan-exit",
             "--world-timeout",
             repr(self.timing.world_timeout),
+            "--state-wait",
+            repr(self.timing.state_wait),
             "--quiet",
         ]
 
@@ -274,7 +288,12 @@ def run_swarm(
     Returns
     -------
     dict
-        The world's summary (the ``buvc run --json`` keys plus ``alive``, ``events``).
+        The world's summary (the ``buvc run --json`` keys plus ``alive``, ``events``),
+        with the agents' reports: ``agents_rejected`` (their rejections by reason,
+        summed) and ``agents`` (``stopped``: how many stopped for each reason;
+        ``stale``: steps computed before every neighbour's state was in, summed;
+        ``silent``: per agent that had any, the robots it had not heard from lately
+        at its last step).
 
     Raises
     ------
@@ -321,9 +340,9 @@ def run_swarm(
         if summary is None:
             raise SwarmError("swarm: the world process printed no summary")
         wait_all(agents, 5.0 + 0.1 * len(agents))  # they were sent Control("kill") at the end
-        summary["agents_rejected"] = _agent_rejections(agents)
+        summary["agents_rejected"], summary["agents"] = _agent_reports(agents)
         if plan.out:
-            _add_to_metrics(plan.out, summary["agents_rejected"])
+            _add_to_metrics(plan.out, {k: summary[k] for k in ("agents_rejected", "agents")})
         return summary
     finally:
         stop_processes(procs)
@@ -341,31 +360,44 @@ def _summary(out: str) -> dict | None:
     return None
 
 
-def _agent_rejections(agents: Sequence[subprocess.Popen]) -> dict[str, int]:
-    """The agents' rejected messages by reason, summed (from their last JSON line)."""
+def _agent_reports(agents: Sequence[subprocess.Popen]) -> tuple[dict[str, int], dict]:
+    """The agents' rejected messages by reason (summed), and how they did: why they
+    stopped (counts by reason, ``"no_report"`` for one that printed none) and their
+    stale steps, summed (from each agent's last JSON line)."""
     total: dict[str, int] = {}
+    stopped: dict[str, int] = {}
+    stale = 0
+    silent: dict[str, list[int]] = {}
     for p in agents:
-        if p.poll() is None or p.stdout is None:
-            continue
-        try:
-            lines = [ln for ln in p.stdout.read().splitlines() if ln.startswith("{")]
-            counts = json.loads(lines[-1]).get("rejected", {}) if lines else {}
-        except (OSError, ValueError):
-            continue
-        for k, v in counts.items():
+        report: dict = {}
+        if p.poll() is not None and p.stdout is not None:
+            try:
+                lines = [ln for ln in p.stdout.read().splitlines() if ln.startswith("{")]
+                report = json.loads(lines[-1]) if lines else {}
+            except (OSError, ValueError):
+                report = {}
+        if not isinstance(report, dict):
+            report = {}
+        why = str(report.get("stopped") or "no_report")
+        stopped[why] = stopped.get(why, 0) + 1
+        stale += int(report.get("stale", 0) or 0)
+        if report.get("silent"):
+            silent[str(report.get("id"))] = [int(i) for i in report["silent"]]
+        for k, v in (report.get("rejected") or {}).items():
             total[k] = total.get(k, 0) + int(v)
-    return dict(sorted(total.items()))
+    how = {"stopped": dict(sorted(stopped.items())), "stale": stale, "silent": silent}
+    return dict(sorted(total.items())), how
 
 
-def _add_to_metrics(out: str, counts: dict[str, int]) -> None:
-    """Add the agents' rejections to ``metrics.json`` (written by the world)."""
+def _add_to_metrics(out: str, extra: dict) -> None:
+    """Add the agents' figures to ``metrics.json``'s summary (written by the world)."""
     path = os.path.join(out, "metrics.json")
     try:
         with open(path, encoding="utf-8") as f:
             metrics = json.load(f)
     except (OSError, ValueError):
         return
-    metrics.setdefault("summary", {})["agents_rejected"] = counts
+    metrics.setdefault("summary", {}).update(extra)
     from ..outputs import write_text
 
     write_text(path, json.dumps(metrics))
