@@ -262,6 +262,9 @@ class SwarmResult(RunResult):
     alive_at_end
         The robots in the world when the run ended (the summary's ``alive``; default:
         those of the last recorded row).
+    stopped_early
+        Why the world stopped before the run's end (``"interrupted"``: SIGTERM or
+        Ctrl-C; or the error), or ``None``. Then the summary's ``outcome`` says so.
     """
 
     alive: np.ndarray | None = None
@@ -271,6 +274,14 @@ class SwarmResult(RunResult):
     rejected: Mapping | None = None
     guarded: Mapping | None = None
     alive_at_end: tuple[int, ...] | None = None
+    stopped_early: str | None = None
+
+    def outcome(self) -> str:
+        """:meth:`RunResult.outcome`, or, for a run cut off from outside, that it was."""
+        if not self.stopped_early:
+            return super().outcome()
+        done = "it had converged" if self.converged else "not converged"
+        return f"stopped early ({self.stopped_early}) after {self.iterations} iterations; {done}"
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -308,6 +319,7 @@ class SwarmResult(RunResult):
         s["messages"] = None if self.messages is None else dict(self.messages)
         s["rejected"] = dict(self.rejected or {})
         s["guarded"] = dict(self.guarded or {})
+        s["stopped_early"] = self.stopped_early
         return s
 
     def metrics(self) -> dict:

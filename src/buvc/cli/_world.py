@@ -146,6 +146,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if failure:
         world.events.append(f"k={world.step}: the world stopped early ({failure})")
     result = world.result()
+    if failure:
+        from dataclasses import replace
+
+        result = replace(result, stopped_early=failure)
     if args.out:
         result.save(args.out)
     if args.record:

@@ -19,7 +19,8 @@ def register(subparsers) -> None:
         help="run one robot's agent over DDS (used by buvc swarm, or on a robot)",
         description="Answer the world's poses with safe commands: broadcast this robot's "
         "state, hear the neighbours', compute its own BUVC cell and step. Runs until a "
-        "Control 'kill' arrives (or no pose for --idle-timeout seconds).",
+        "Control 'kill' arrives, or its world is gone (--world-grace), or no pose came "
+        "for --idle-timeout seconds.",
     )
     add_scenario_arguments(p)
     p.add_argument("--id", type=int, required=True, metavar="I", help="this robot's id")
@@ -82,11 +83,21 @@ def register(subparsers) -> None:
         help="exit after S seconds without any pose (default 300)",
     )
     p.add_argument(
+        "--world-grace",
+        type=float,
+        default=1.5,
+        metavar="S",
+        help="exit when DDS has matched no writer of our poses (the world) for S seconds, "
+        "once it had one (default 1.5; a killed world is unmatched when its 3 s lease "
+        "runs out)",
+    )
+    p.add_argument(
         "--world-timeout",
         type=float,
-        default=5.0,
+        default=30.0,
         metavar="S",
-        help="exit S seconds after the last pose: the world is gone (default 5)",
+        help="fallback: exit S seconds after the last pose, even if the world still "
+        "seems matched (default 30)",
     )
     p.add_argument(
         "--roster",
@@ -148,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
     _check("state-wait", args.state_wait, 0.0, 60.0)
     _check("idle-timeout", args.idle_timeout, 0.0, open_lo=True)
     _check("world-timeout", args.world_timeout, 0.0, open_lo=True)
+    _check("world-grace", args.world_grace, 0.0, open_lo=True)
     if args.id < team:
         for name, given, declared in (
             ("radius", args.radius, scenario.robots.radii[args.id]),
@@ -206,6 +218,7 @@ def run(args: argparse.Namespace) -> int:
                 parent_pid=parent,
                 limits=limits,
                 world_timeout=args.world_timeout,
+                world_grace=args.world_grace,
                 report=report,
             )
         except KeyboardInterrupt:

@@ -63,6 +63,7 @@ __all__ = [
     "DEFAULT_QOS",
     "MAX_DOMAIN_ID",
     "DdsTransport",
+    "WORLD_LEASE",
     "TopicQos",
     "check_domain_id",
     "config_xml",
@@ -74,6 +75,10 @@ __all__ = [
 ]
 
 _TAKE_BATCH = 256
+
+#: The lease (seconds) of a world's participant: an agent notices a killed world this
+#: long after its last sign of life at most (``docs/runtime.md``, "The world is gone").
+WORLD_LEASE = 3.0
 
 
 class DdsTransport(EndpointBase):
@@ -108,6 +113,12 @@ class DdsTransport(EndpointBase):
     role
         ``"world"``, ``"agent"`` (with ``robot_id``) or ``None``: which endpoints exist
         (see :meth:`_endpoints`; ``None``: a reader and a writer on every topic).
+    lease
+        The participant's lease in seconds: how soon its peers drop it if it dies
+        without saying goodbye (killed, frozen; a closed participant is dropped at
+        once). Default: the configuration's ``Discovery/LeaseDuration`` (10 s), but
+        :data:`WORLD_LEASE` for a ``world``, whose agents exit when it is gone. Cyclone's
+        own threads renew it, so a busy Python process does not lose it.
 
     Examples
     --------
@@ -137,9 +148,12 @@ class DdsTransport(EndpointBase):
         roster: Iterable[int] = (),
         session: bytes | None = None,
         role: str | None = None,
+        lease: float | None = None,
     ) -> None:
         self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
+        if lease is not None and not 0 < lease < float("inf"):
+            raise ValueError(f"lease must be a finite number of seconds > 0, got {lease!r}")
         overrides = dict(qos or {})
         check_topics(overrides)
         ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
@@ -169,8 +183,11 @@ class DdsTransport(EndpointBase):
         # Entity handles; close() drops them (None) so that DDS deletes the entities.
         self._domain: Any = self._open_domain(xml)
         user = [Policy.Userdata(session)] if session else []
+        lease = WORLD_LEASE if lease is None and role == "world" else lease
+        # A participant's Liveliness QoS is its lease (SPDP is sent about twice per lease).
+        alive = [Policy.Liveliness.Automatic(duration(seconds=lease))] if lease else []
         self._participant: Any = DomainParticipant(
-            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"))
+            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"), *alive)
         )
         if self._domain is None:
             # Joined a domain opened earlier in this process. Keep its Python handle alive

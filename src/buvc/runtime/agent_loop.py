@@ -13,9 +13,16 @@ from the run's own world: the transport checks the sender):
 - ``start``: move again (the next pose is answered with a computed command);
 - ``kill``: exit.
 
-An agent whose world is gone exits by itself: after ``world_timeout`` seconds (wall
-clock) without a pose *once it has had one*, or ``idle_timeout`` seconds without any
-pose at all (an agent started before its world).
+An agent whose world is gone exits by itself (``"world_gone"``). Over DDS it asks the
+middleware: once a writer of its poses (the world) has been matched, the agent exits when
+no pose writer has been matched for ``world_grace`` seconds. A world that closes its
+participant is unmatched at once; a killed or frozen one when its participant's lease
+(:data:`buvc.comms.dds.WORLD_LEASE`) runs out. The lease is renewed by Cyclone's own
+threads, so a world that is merely slow (a long step on a loaded machine) keeps it. The
+fallbacks: ``world_timeout`` seconds (wall clock) without a pose once it has had one (a
+transport without matched counts, a world that hangs, another pose writer left on the
+domain), and ``idle_timeout`` seconds without any pose at all (an agent started before
+its world). See ``docs/runtime.md``, "The world is gone".
 """
 
 from __future__ import annotations
@@ -154,7 +161,8 @@ def serve(
     parent_pid: int | None = None,
     *,
     limits: Limits | None = None,
-    world_timeout: float = 5.0,
+    world_timeout: float = 30.0,
+    world_grace: float = 1.5,
     report: AgentReport | None = None,
 ) -> str:
     """Run one agent over a transport until told to stop; returns why it stopped.
@@ -169,7 +177,11 @@ def serve(
     limits
         What a valid message is (default: :meth:`Limits.from_scenario`, no joiners).
     world_timeout
-        Exit (``"world_gone"``) after this many seconds without a pose, once poses came.
+        Exit (``"world_gone"``) after this many seconds without a pose, once poses came
+        (the fallback; see the module docstring).
+    world_grace
+        Exit (``"world_gone"``) once the transport has matched no pose writer for this
+        many seconds, after it had one (a transport with :func:`pose_writers`).
     report
         Filled in with the counts (rejections by reason, steps, why it stopped).
 
@@ -195,6 +207,7 @@ def serve(
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
     stopped = False  # a valid Control("stop") and no "start" since
+    gone = WorldWatch(world_grace)
 
     # A failing middleware call is counted (dds_error) and the loop goes on: a lost
     # command or state is what the world and the neighbours already tolerate.
@@ -243,8 +256,10 @@ def serve(
     while True:
         if parent_pid is not None and os.getppid() != parent_pid:
             return _stop(report, "orphan")
-        idle = time.monotonic() - heard
-        if clock is not None and idle > world_timeout:
+        now = time.monotonic()
+        if (clock is not None and now - heard > world_timeout) or gone.update(
+            pose_writers(transport), now
+        ):
             return _stop(report, "world_gone")
         if clock is None and time.monotonic() - started > idle_timeout:
             return _stop(report, "idle")
@@ -280,6 +295,51 @@ def serve(
         send(command)
         report.steps += 1
         answer, last_seq = (mine, command), pose.seq
+
+
+def pose_writers(transport) -> int | None:
+    """How many remote writers of poses ``transport`` has matched (``None``: unknown, a
+    transport without matched counts or a failed status call).
+
+    >>> from buvc.comms.transport import InMemoryBus
+    >>> pose_writers(InMemoryBus().endpoint("agent-0")) is None
+    True
+    """
+    matched = getattr(transport, "matched", None)
+    if matched is None:
+        return None
+    try:
+        return int(matched("pose")[1])
+    except (ValueError, RuntimeError):  # TransportError, TransportClosedError
+        return None
+
+
+class WorldWatch:
+    """Whether the world is gone, from the count of matched pose writers over time.
+
+    Gone: a writer was matched once, and none has been for ``grace`` seconds since (a
+    falsely expired lease is re-matched at the world's next announcement, within that).
+    An unknown count (``None``) changes nothing.
+
+    >>> w = WorldWatch(grace=1.5)
+    >>> w.update(0, now=0.0), w.update(1, now=1.0), w.update(0, now=2.0), w.update(0, now=3.4)
+    (False, False, False, False)
+    >>> w.update(0, now=3.6), w.update(None, now=9.0)
+    (True, True)
+    """
+
+    def __init__(self, grace: float) -> None:
+        self.grace = float(grace)
+        self._armed = False
+        self._since: float | None = None  # since when no writer is matched
+
+    def update(self, writers: int | None, now: float) -> bool:
+        """Take the count at time ``now`` (seconds, monotonic); ``True`` if gone."""
+        if writers:
+            self._armed, self._since = True, None
+        elif writers == 0 and self._armed and self._since is None:
+            self._since = now
+        return self._since is not None and now - self._since >= self.grace
 
 
 def _newer(a: int, b: int) -> bool:

@@ -56,11 +56,13 @@ class Timing:
         Steps without a command after which the world removes a robot: ``5 + n // 10``
         (a loaded machine can delay a live agent's first answers by seconds).
     world_timeout
-        How long an agent waits for its next pose before it decides that its world is
-        gone: ``2 cmd_timeout + 5`` s. An agent that answered early waits for the whole
-        step (up to ``cmd_timeout``) and the world's record of it; with 100 agents on
-        two cores that took more than ``cmd_timeout + 4`` s (measured: every agent left
-        after step 0 as "world gone").
+        The agents' fallback: how long an agent waits for its next pose before it
+        decides that its world is gone even though DDS still matches a pose writer:
+        ``2 cmd_timeout + 30`` s. The agents notice a world that exits or dies from
+        DDS itself within a few seconds (``--world-grace``, the world's lease), whatever
+        the team; a pose timeout is no such signal, since with 100 agents on two cores
+        a step took more than ``cmd_timeout + 4`` s (measured: every agent left after
+        step 0 as "world gone" with a shorter one).
     resend
         How often the world re-sends the poses of robots that have not answered:
         ``max(0.2, 0.02 n)`` s. The pose topic is shared, so every agent takes every
@@ -71,7 +73,7 @@ class Timing:
     Examples
     --------
     >>> Timing.for_team(4)
-    Timing(cmd_timeout=2.2, startup_timeout=68.0, missing_limit=5, world_timeout=9.4, resend=0.2)
+    Timing(cmd_timeout=2.2, startup_timeout=68.0, missing_limit=5, world_timeout=34.4, resend=0.2)
     >>> Timing.for_team(100).missing_limit
     15
     """
@@ -90,7 +92,7 @@ class Timing:
             cmd,
             60.0 + 2.0 * n,
             5 + n // 10,
-            round(2.0 * cmd + 5.0, 3),
+            round(2.0 * cmd + 30.0, 3),
             round(max(0.2, 0.02 * n), 3),
         )
 

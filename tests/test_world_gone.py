@@ -1,0 +1,181 @@
+"""The world's end, seen from its agents and from its results, over real Cyclone DDS.
+
+An agent knows from DDS that its world is gone (the world's pose writer is unmatched: at
+once when the world closes its participant, when its lease runs out when it is killed),
+not from a pose timeout, so it exits within seconds whatever the team size; a world
+whose Python is merely busy keeps its lease. A world stopped by SIGTERM still writes
+``metrics.json`` and its summary, which say that the run was interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from buvc.comms.dds import WORLD_LEASE, DdsTransport, pid_domain_id
+from buvc.comms.messages import Command, Pose, RobotState
+from buvc.runtime.swarm import SwarmPlan
+
+pytestmark = pytest.mark.dds
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+GRACE = 1.5  # buvc agent's default --world-grace
+
+# One slow robot on a coarse grid: cheap steps, and a run far longer than the tests need.
+ALONE = """\
+name: alone
+domain: {rectangle: [0, 0, 5, 5]}
+robots: {defaults: {radius: 0.15}, positions: [[0.5, 0.5]]}
+cells: {kind: buvc}
+grid: {resolution: 0.1}
+controller: {type: single_integrator, dt: 0.1, max_speed: 0.2}
+stop: {tolerance: 0.001, max_iterations: 5000}
+"""
+
+
+def _start(tmp_path: Path, name: str) -> tuple[SwarmPlan, subprocess.Popen, list]:
+    """A real world process and its agent (as ``buvc swarm`` starts them)."""
+    scenario = tmp_path / "alone.yaml"
+    scenario.write_text(ALONE)
+    plan = SwarmPlan(
+        str(scenario),
+        robots=1,
+        domain=pid_domain_id(),
+        namespace=f"{name}{os.getpid()}",
+        out=str(tmp_path / "out"),
+        session=f"{name}-session",
+        quiet=True,
+    )
+    env = {**plan.env(), "PYTHONPATH": SRC}
+    world = subprocess.Popen(plan.world_argv(), stdout=subprocess.PIPE, text=True, env=env)
+    agents = [
+        subprocess.Popen(plan.agent_argv(i), stdout=subprocess.PIPE, text=True, env=env)
+        for i in range(plan.agents)
+    ]
+    return plan, world, agents
+
+
+def _wait_for_step(plan: SwarmPlan, step: int, timeout: float = 60.0) -> None:
+    """Block until an agent broadcasts its state of ``step`` (the run is under way)."""
+    with DdsTransport(plan.domain, namespace=plan.namespace, topics=("state",)) as ear:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            ear.wait(0.2)
+            if any(isinstance(m, RobotState) and m.seq >= step for m in ear.poll()):
+                return
+    raise AssertionError(f"no agent reached step {step} within {timeout:g} s")
+
+
+def _exits(procs: list[subprocess.Popen], since: float, timeout: float) -> list[float]:
+    """Each process's exit time (seconds after ``since``), waiting up to ``timeout``."""
+    times: dict[int, float] = {}
+    deadline = time.monotonic() + timeout
+    while len(times) < len(procs) and time.monotonic() < deadline:
+        for i, p in enumerate(procs):
+            if i not in times and p.poll() is not None:
+                times[i] = time.monotonic() - since
+        time.sleep(0.02)
+    return [times.get(i, float("inf")) for i in range(len(procs))]
+
+
+def _report(agent: subprocess.Popen) -> dict:
+    out = agent.stdout.read() if agent.stdout else ""
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _stop_all(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.wait(10)
+
+
+def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
+    plan, world, agents = _start(tmp_path, "term")
+    try:
+        _wait_for_step(plan, 2)
+        world.send_signal(signal.SIGTERM)
+        out, _ = world.communicate(timeout=60)
+        # Its last act is a Control("kill") to every agent.
+        assert max(_exits(agents, time.monotonic(), 15)) < 15
+    finally:
+        _stop_all([world, *agents])
+    assert world.returncode == 1  # an interrupted run is not a success
+    summary = json.loads(out.strip().splitlines()[-1])
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["summary"] == summary
+    assert summary["stopped_early"] == "interrupted" and not summary["converged"]
+    assert summary["outcome"].startswith("stopped early (interrupted) after ")
+    assert any("stopped early (interrupted)" in e for e in summary["events"])
+    k, rows = summary["iterations"], len(metrics["series"]["cost"])
+    assert k >= 2 and rows in (k, k + 1)  # every step so far (k + 1: stopped as it advanced)
+    assert len(metrics["trajectories"]) == len(metrics["alive"]) == rows
+    assert summary["alive"] == [0]
+    text = (tmp_path / "out" / "summary.md").read_text()
+    assert "stopped early (interrupted)" in text and "stop.max_iterations" not in text
+    assert [_report(a)["stopped"] for a in agents] == ["kill"]
+
+
+def test_agents_of_a_killed_world_exit_when_its_lease_runs_out(tmp_path):
+    plan, world, agents = _start(tmp_path, "kill9")
+    # The pose timeout cannot explain an exit within the bound below.
+    assert plan.timing.world_timeout > 4 * (WORLD_LEASE + GRACE)
+    try:
+        _wait_for_step(plan, 1)
+        world.kill()  # SIGKILL: no goodbye, no Control("kill")
+        killed = time.monotonic()
+        world.wait(10)
+        times = _exits(agents, killed, plan.timing.world_timeout)
+    finally:
+        _stop_all([world, *agents])
+    print(f"\nagents exited {', '.join(f'{t:.2f}' for t in times)} s after SIGKILL")
+    assert [_report(a)["stopped"] for a in agents] == ["world_gone"]
+    # The decision: the lease's rest (at most WORLD_LEASE) + the grace; then the process
+    # exits (closing its participant, Python's teardown: seconds on a loaded machine).
+    assert max(times) < WORLD_LEASE + GRACE + 5.0, times
+
+
+def _answered(world: DdsTransport, k: int, timeout: float = 30.0) -> bool:
+    """Publish robot 0's pose of step ``k`` until its command for ``k`` comes back."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        world.publish(Pose(0, (0.5, 0.5), 0.0, round(0.1 * k, 10), k))
+        world.wait(0.3)
+        if any(isinstance(m, Command) and m.seq == k for m in world.poll()):
+            return True
+    return False
+
+
+def test_a_busy_world_keeps_its_agents_and_one_that_closes_loses_them_at_once(tmp_path):
+    scenario = tmp_path / "alone.yaml"
+    scenario.write_text(ALONE)
+    domain, ns = pid_domain_id(), f"close{os.getpid()}"
+    argv = [sys.executable, "-m", "buvc", "agent", str(scenario), "--id", "0"]
+    argv += ["--domain", str(domain), "--namespace", ns, "--world-timeout", "120", "--quiet"]
+    agent = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": SRC}
+    )
+    try:
+        with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
+            assert world.wait_for_peers(1, timeout=60, topics=("pose",))
+            assert _answered(world, 0)
+            # The world's Python holds the GIL, longer than lease and grace together:
+            # Cyclone's own threads keep the lease, so the agent is still there.
+            busy = time.monotonic() + WORLD_LEASE + GRACE + 0.5
+            while time.monotonic() < busy:
+                pass
+            assert agent.poll() is None and _answered(world, 1)
+        closed = time.monotonic()  # the participant is deleted: unmatched at once
+        (gone,) = _exits([agent], closed, 60)
+    finally:
+        _stop_all([agent])
+    print(f"\nagent exited {gone:.2f} s after its world closed")
+    assert _report(agent)["stopped"] == "world_gone"
+    assert gone < GRACE + 4.0  # the grace, then the process's own exit
