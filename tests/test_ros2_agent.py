@@ -69,9 +69,13 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
 
 
-def test_agent_on_ros_topics_refuses_secure(capsys):
+def test_agent_on_ros_topics_checks_its_keystore_first(tmp_path, capsys):
+    """``--secure`` on ROS topics (tests/test_ros2_secure.py runs it): a keystore without
+    this robot's enclave is one line before any DDS entity exists."""
     from buvc.cli import main
 
-    assert main(["agent", "turtlebot-room", "--id", "0", "--ros", "tb3_0", "--secure", "keys"]) == 2
+    keys = str(tmp_path / "keys")
+    assert main(["agent", "turtlebot-room", "--id", "0", "--ros", "tb3_0", "--secure", keys]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("buvc: error: agent: --secure with --ros") and err.count("\n") == 1
+    assert err.startswith(f"buvc: error: --secure {keys}: enclave 'robot_0' lacks cert.pem")
+    assert err.count("\n") == 1

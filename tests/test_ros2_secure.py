@@ -1,4 +1,5 @@
-"""``buvc ros --secure``: the terminal and the robots' ROS 2 topics under DDS Security.
+"""``buvc ros --secure`` and ``buvc agent --ros --secure``: the ROS 2 topics under DDS
+Security.
 
 The secure processes run under ``$BUVC_SECURE_PYTHON`` (a ``cyclonedds`` binding with the
 security plugins, see tests/test_dds_security.py); without it the end-to-end test is
@@ -10,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +19,7 @@ import pytest
 
 from buvc.cli import main
 from buvc.comms.security import SecurityError, make_keystore, permissions_xml
-from ros2_support import finish, truths, turtlebot, two_room
+from ros2_support import TWO_STARTS, finish, true_safety, truths, turtlebot, two_room
 
 SECURE_PYTHON = os.environ.get("BUVC_SECURE_PYTHON")
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -28,13 +30,24 @@ needs_secure = pytest.mark.skipif(
 )
 
 
+def _secure_domain() -> int:
+    """A secure domain id of this test process (xdist's two workers apart)."""
+    from buvc.comms.dds import pid_domain_id
+    from buvc.comms.security import MAX_SECURE_DOMAIN
+
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    return pid_domain_id(low=120, high=MAX_SECURE_DOMAIN - 2) + (1 if worker.endswith("1") else 0)
+
+
 def test_permissions_bind_each_robot_to_its_namespace():
     robot = permissions_xml("robot_0", "tb3_0")
-    for topic in ("rt/tb3_0/odom", "rt/tb3_0/amcl_pose", "rt/tb3_0/cmd_vel"):
-        assert f"<topic>{topic}</topic>" in robot
-    assert "tb3_1" not in robot and "rt/*/odom" not in robot
     pub = robot.split("<publish>")[1].split("</publish>")[0]
-    assert "cmd_vel" not in pub  # a robot reads its commands, never sends any
+    sub = robot.split("<subscribe>")[1].split("</subscribe>")[0]
+    # the robot's drivers and its own agent (buvc agent --ros): both ways, its namespace
+    for topic in ("rt/tb3_0/odom", "rt/tb3_0/amcl_pose", "rt/tb3_0/cmd_vel"):
+        assert f"<topic>{topic}</topic>" in pub and f"<topic>{topic}</topic>" in sub
+    assert "tb3_1" not in robot and "rt/*/odom" not in robot and "rt/*/cmd_vel" not in robot
+    assert "<topic>rt/*/robot_0/state</topic>" in pub and "robot_*" not in pub
     world = permissions_xml("world")
     pub = world.split("<publish>")[1].split("</publish>")[0]
     assert "<topic>rt/*/cmd_vel</topic>" in pub and "odom" not in pub
@@ -54,14 +67,10 @@ def test_keys_ros_namespaces_are_one_per_robot(tmp_path, capsys):
 def test_secure_terminal_drives_a_secure_turtlebot(tmp_path):
     """Both sides authenticated by the team CA: the terminal hears the robot's odom and
     drives it; the robot's identity cannot publish another namespace's odom."""
-    from buvc.comms.dds import pid_domain_id
-    from buvc.comms.security import MAX_SECURE_DOMAIN
-
     assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (.ci/run builds it)"
     keys = tmp_path / "keys"
     make_keystore(keys, 1, ros_namespaces=["tb"])
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    domain = pid_domain_id(low=120, high=MAX_SECURE_DOMAIN - 2) + (1 if worker.endswith("1") else 0)
+    domain = _secure_domain()
     python = [SECURE_PYTHON, "-m", "buvc"]
     env = {**os.environ, "PYTHONPATH": SRC}
     secure = ("--secure", str(keys), "--id", "0")
@@ -125,3 +134,114 @@ def test_secure_terminal_drives_a_secure_turtlebot(tmp_path):
     assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1
     # robot_0 may publish only /tb/odom: its writer of /other/odom is refused
     assert spoof.returncode == 2 and "NOT_ALLOWED_BY_SECURITY" in spoofed[1], spoofed
+
+
+# Robot 0's identity, in the secure venv: its own cmd_vel is granted, robot 1's is not.
+_SPOOF = """
+import json, sys
+from cyclonedds.core import DDSException
+from buvc.ros2.node import RosNode
+from buvc.ros2.topics import CMD_VEL, ODOM
+out = {}
+with RosNode(int(sys.argv[1]), "local", secure=sys.argv[2], enclave="robot_0") as node:
+    for what, make in (("own", lambda: node.writer(CMD_VEL, "ta")),
+                       ("cmd_vel", lambda: node.writer(CMD_VEL, "tb")),
+                       ("odom", lambda: node.reader(ODOM, "tb"))):
+        try:
+            make()
+            out[what] = "created"
+        except DDSException as e:
+            out[what] = str(e)
+print(json.dumps(out))
+"""
+
+
+@needs_secure
+@pytest.mark.dds
+def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
+    """``buvc agent --ros NS --secure KEYS`` on two secure simulated TurtleBot3s: each
+    agent drives its robot and hears the other's state. An agent with an identity of
+    another CA, or with none, hears nothing and reaches no robot; robot 0's identity is
+    refused robot 1's cmd_vel (and the agent of robot 0 on robot 1's namespace exits 2)."""
+    assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (.ci/run builds it)"
+    keys, rogue = tmp_path / "keys", tmp_path / "rogue"
+    make_keystore(keys, 2, ros_namespaces=["ta", "tb"])
+    make_keystore(rogue, 1, ros_namespaces=["ta"])  # a CA of its own
+    domain = _secure_domain()
+    python = [SECURE_PYTHON, "-m", "buvc"]
+    env = {**os.environ, "PYTHONPATH": SRC}
+    scenario = str(two_room(tmp_path))
+    bots = [
+        turtlebot(
+            ns,
+            domain,
+            tmp_path,
+            "--pose",
+            ",".join(map(str, start)),
+            "--secure",
+            str(keys),
+            "--id",
+            str(i),
+            "--max-time",
+            "60",
+            python=python,
+            env=env,
+        )
+        for i, (ns, start) in enumerate(zip(("ta", "tb"), TWO_STARTS, strict=True))
+    ]
+
+    def agent(i: int, ns: str, *secure: str, py=python) -> subprocess.Popen:
+        cmd = [*py, "agent", scenario, "--id", str(i), "--ros", ns, "--domain", str(domain)]
+        return subprocess.Popen(
+            [*cmd, "--max-time", "6", *secure],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+
+    agents = [
+        agent(0, "ta", "--secure", str(keys)),
+        agent(1, "tb", "--secure", str(keys)),
+        agent(0, "ta", "--secure", str(rogue)),  # another CA's robot_0
+        agent(0, "ta", py=[sys.executable, "-m", "buvc"]),  # no credentials at all
+        agent(0, "tb", "--secure", str(keys)),  # robot 0's identity on robot 1's topics
+    ]
+    try:
+        spoof = subprocess.run(
+            [SECURE_PYTHON, "-c", _SPOOF, str(domain), str(keys)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
+        outs = [p.communicate(timeout=90) for p in agents]
+    finally:
+        finish(agents + bots)
+    codes = [p.returncode for p in agents]
+    assert codes == [0, 0, 0, 0, 2], outs
+    summaries = [json.loads(out) for out, _ in outs[:4]]
+    for i, summary in enumerate(summaries[:2]):  # robot i's agent on its own robot
+        assert summary["steps"] > 10 and summary["cmd_vel_readers"] == 1, summary
+        assert summary["neighbours_heard"] == [1 - i] and summary["rejected_states"] == {}
+        assert summary["last_command"] == [0.0, 0.0]
+    for summary in summaries[2:]:  # not authenticated: no pose, no robot, no team
+        assert summary["poses_received"] == 0 and summary["cmd_vel_readers"] == 0, summary
+        assert summary["steps"] == 0 and summary["neighbours_heard"] == []
+    # (Cyclone logs the rogue's failed handshakes before it; ours is the one last line)
+    err = outs[4][1].splitlines()[-1]
+    assert err.startswith("buvc: error: agent:") and "NOT_ALLOWED_BY_SECURITY" in err, err
+    assert spoof.returncode == 0, spoof.stderr
+    refused = json.loads(spoof.stdout)
+    assert refused["own"] == "created", refused
+    assert "NOT_ALLOWED_BY_SECURITY" in refused["cmd_vel"], refused
+    assert "NOT_ALLOWED_BY_SECURITY" in refused["odom"], refused
+    # the robots moved under their agents' non-zero commands, and never touched
+    trajectories = []
+    for truth in truths(tmp_path, ["ta", "tb"]):
+        traj = np.array(truth["trajectory"])
+        assert truth["commands"] > 10 and truth["last_command"] == [0.0, 0.0]
+        assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1, truth["start"]
+        trajectories.append(traj)
+    gap, _, _ = true_safety(trajectories, 0.15)
+    assert gap > 0, gap

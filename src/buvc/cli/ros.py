@@ -291,6 +291,8 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     from cyclonedds.core import DDSException
 
     from ..comms.dds import DdsTransport
+    from ..comms.security import robot_enclave
+    from ..errors import BuvcError
     from ..ros2.bridge import BridgeError, BridgeSettings
     from ..ros2.node import RosNode
     from ..ros2.robot_agent import serve_robot
@@ -309,11 +311,8 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
         raise UsageError(f"agent: --ros: {e}") from None
     if not ns:
         raise UsageError("agent: --ros: empty namespace")
-    if getattr(args, "secure", None):
-        raise UsageError(
-            "agent: --secure with --ros is not supported: the secure state topics "
-            "are buvc's own (run `buvc ros --secure` on a terminal instead)"
-        )
+    enclave = robot_enclave(args.id)
+    secure = secure_from_args(args, enclave)  # robot I's identity, from `buvc keys --ros`
     domain = domain_from_args(args)
     should_stop = stop_on_signals()
     p = scenario.robots.positions[args.id]
@@ -323,13 +322,20 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     config = args.config or None
     try:
         with (
-            RosNode(domain, config, name=f"buvc-agent-{ns}") as node,
+            RosNode(
+                domain, config, name=f"buvc-agent-{ns}", secure=secure, enclave=enclave
+            ) as node,
             DdsTransport(
                 domain,
                 config,
                 topics=("state",),
                 namespace=args.namespace,
                 name=f"buvc-agent-{args.id}",
+                # secure: its own state out, the team's in, on the per-robot topics
+                secure=secure,
+                robot_id=args.id if secure else None,
+                roster=range(scenario.robots.n) if secure else (),
+                role="agent" if secure else None,
             ) as transport,
         ):
             summary = serve_robot(
@@ -342,7 +348,13 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
                 should_stop=should_stop,
                 start=(float(p[0]), float(p[1]), heading),
             )
-    except (DDSException, FileNotFoundError, ValueError) as e:
-        raise UsageError(f"agent: {e}") from None
+    except (DDSException, FileNotFoundError, ValueError, BuvcError) as e:
+        why = ""
+        if secure and "NOT_ALLOWED_BY_SECURITY" in str(e):
+            why = (
+                f" ({enclave}'s permissions grant the ROS topics of the namespace that "
+                f"`buvc keys --ros` gave it, not /{ns}'s)"
+            )
+        raise UsageError(f"agent: {e}{why}") from None
     print(json.dumps(summary), flush=True)
     return 0

@@ -178,8 +178,11 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
 
     The world is also ``buvc ros``, the terminal of ROS 2 robots: it reads every robot's
     ``odom`` and ``amcl_pose``, sends ``cmd_vel`` and publishes its views. A robot given
-    a ROS namespace may publish that namespace's ``odom`` and ``amcl_pose`` and read its
-    ``cmd_vel``, and nothing of another namespace.
+    a ROS namespace is everything buvc runs on that robot: its drivers (``buvc
+    turtlebot``: publish ``odom`` and ``amcl_pose``, read ``cmd_vel``) and its own agent
+    (``buvc agent --ros``: read ``odom`` and ``amcl_pose``, publish ``cmd_vel``, besides
+    its ``state``), so it may publish and read those three topics of that namespace, and
+    nothing of another namespace.
     """
     if enclave == WORLD:
         return (
@@ -199,15 +202,14 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
                 "rt/*/amcl_pose",
             ],
         )
-    ros_pub = (
+    ros = (
         []
         if ros_namespace is None
-        else [f"rt/{ros_namespace}/odom", f"rt/{ros_namespace}/amcl_pose"]
+        else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel")]
     )
-    ros_sub = [] if ros_namespace is None else [f"rt/{ros_namespace}/cmd_vel"]
     return (
-        [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros_pub],
-        ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros_sub],
+        [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros],
+        ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros],
     )
 
 

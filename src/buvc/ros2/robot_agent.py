@@ -13,6 +13,11 @@ own pose and velocity topics instead of a world process:
   is accepted);
 - its command on ``/<ns>/cmd_vel`` (:func:`~buvc.ros2.bridge.unicycle_command`).
 
+With DDS Security (``buvc agent --ros NS --secure KEYS``) ``node`` and ``transport`` join
+as the robot's enclave ``robot_<i>`` and the states travel on the per-robot topics of
+:mod:`buvc.comms.security` (``rt/buvc/robot_<i>/state``): the robot's permissions let it
+publish only its own state and the ROS topics of its own namespace.
+
 The radius it announces is its own grown by its pose-error bound (as ``buvc ros`` plans
 with), so every neighbour keeps clear of where it really may be. It runs until
 ``max_time`` or ``should_stop()``; on the way out it sends its robot zero velocity.
@@ -79,7 +84,9 @@ def serve_robot(
     should_stop: Callable[[], bool] = lambda: False,
     start: tuple[float, float, float] | None = None,
 ) -> dict:
-    """Drive robot ``robot_id`` (ROS namespace ``namespace``) until stopped; a summary."""
+    """Drive robot ``robot_id`` (ROS namespace ``namespace``) until stopped; a summary
+    (with ``poses_received`` and ``cmd_vel_readers``, the robot's matched command
+    readers at the end: 0 and 0 when nothing of the robot was heard)."""
     from ..engine import make_engine
 
     engine = make_engine(scenario, "grid") if engine is None else engine
@@ -182,6 +189,8 @@ def serve_robot(
         "id": robot_id,
         "namespace": namespace,
         "steps": steps,
+        "poses_received": pose_in.received,
+        "cmd_vel_readers": cmd_out.matched(),
         "rejected_poses": rejected,
         "rejected_states": rejections.as_dict(),
         "neighbours_heard": sorted(heard),
