@@ -144,9 +144,10 @@ from buvc.ros2.node import RosNode
 from buvc.ros2.topics import CMD_VEL, ODOM
 out = {}
 with RosNode(int(sys.argv[1]), "local", secure=sys.argv[2], enclave="robot_0") as node:
-    for what, make in (("own", lambda: node.writer(CMD_VEL, "ta")),
-                       ("cmd_vel", lambda: node.writer(CMD_VEL, "tb")),
-                       ("odom", lambda: node.reader(ODOM, "tb"))):
+    own, other = sys.argv[3:5]
+    for what, make in (("own", lambda: node.writer(CMD_VEL, own)),
+                       ("cmd_vel", lambda: node.writer(CMD_VEL, other)),
+                       ("odom", lambda: node.reader(ODOM, other))):
         try:
             make()
             out[what] = "created"
@@ -165,8 +166,9 @@ def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
     refused robot 1's cmd_vel (and the agent of robot 0 on robot 1's namespace exits 2)."""
     assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (.ci/run builds it)"
     keys, rogue = tmp_path / "keys", tmp_path / "rogue"
-    make_keystore(keys, 2, ros_namespaces=["ta", "tb"])
-    make_keystore(rogue, 1, ros_namespaces=["ta"])  # a CA of its own
+    ta, tb, team = (f"{n}{os.getpid()}" for n in ("ta", "tb", "team"))  # this test's own
+    make_keystore(keys, 2, ros_namespaces=[ta, tb])
+    make_keystore(rogue, 1, ros_namespaces=[ta])  # a CA of its own
     domain = _secure_domain()
     python = [SECURE_PYTHON, "-m", "buvc"]
     env = {**os.environ, "PYTHONPATH": SRC}
@@ -187,13 +189,13 @@ def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
             python=python,
             env=env,
         )
-        for i, (ns, start) in enumerate(zip(("ta", "tb"), TWO_STARTS, strict=True))
+        for i, (ns, start) in enumerate(zip((ta, tb), TWO_STARTS, strict=True))
     ]
 
     def agent(i: int, ns: str, *secure: str, py=python) -> subprocess.Popen:
         cmd = [*py, "agent", scenario, "--id", str(i), "--ros", ns, "--domain", str(domain)]
         return subprocess.Popen(
-            [*cmd, "--max-time", "6", *secure],
+            [*cmd, "--namespace", team, "--max-time", "6", *secure],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -201,15 +203,15 @@ def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
         )
 
     agents = [
-        agent(0, "ta", "--secure", str(keys)),
-        agent(1, "tb", "--secure", str(keys)),
-        agent(0, "ta", "--secure", str(rogue)),  # another CA's robot_0
-        agent(0, "ta", py=[sys.executable, "-m", "buvc"]),  # no credentials at all
-        agent(0, "tb", "--secure", str(keys)),  # robot 0's identity on robot 1's topics
+        agent(0, ta, "--secure", str(keys)),
+        agent(1, tb, "--secure", str(keys)),
+        agent(0, ta, "--secure", str(rogue)),  # another CA's robot_0
+        agent(0, ta, py=[sys.executable, "-m", "buvc"]),  # no credentials at all
+        agent(0, tb, "--secure", str(keys)),  # robot 0's identity on robot 1's topics
     ]
     try:
         spoof = subprocess.run(
-            [SECURE_PYTHON, "-c", _SPOOF, str(domain), str(keys)],
+            [SECURE_PYTHON, "-c", _SPOOF, str(domain), str(keys), ta, tb],
             capture_output=True,
             text=True,
             timeout=60,
@@ -238,7 +240,7 @@ def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
     assert "NOT_ALLOWED_BY_SECURITY" in refused["odom"], refused
     # the robots moved under their agents' non-zero commands, and never touched
     trajectories = []
-    for truth in truths(tmp_path, ["ta", "tb"]):
+    for truth in truths(tmp_path, [ta, tb]):
         traj = np.array(truth["trajectory"])
         assert truth["commands"] > 10 and truth["last_command"] == [0.0, 0.0]
         assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1, truth["start"]
