@@ -1,20 +1,18 @@
-"""BUVC half-planes and the convex cells they cut, for many robots at once.
+"""The convex pre-obstacle cells of a team, for many robots at once.
 
-Robot ``i``'s cell before obstacles is the intersection of one half-plane per
-neighbour ``j`` (docs/method.md, "Cells, weights and buffers")::
+Robot ``i``'s cell before obstacles is the intersection of its BUVC half-planes
+(:mod:`buvc.halfplanes`; docs/method.md, "Cells, weights and buffers") with the
+region's bounding box (and, with a cell range, a disc). Everything here is
+vectorised over robots: the polygons are padded ``(n, M, 2)`` vertex arrays,
+clipped by :func:`clip_cells` (compiled or numpy, as :func:`buvc.kernels.chosen`
+decides).
 
-    (q - p_i) . u_ij <= t_ij,   u_ij = (p_j - p_i) / D,
-    t_ij = (1 + (lambda_i - lambda_j) / 2) (D - r_i - r_j) / 2
-
-with the region's bounding box (and, with a cell range, a disc). Everything
-here is vectorised over robots: the polygons are clipped by Sutherland-Hodgman
-on padded ``(n, M, 2)`` vertex arrays, one constraint slot at a time.
-
-Neighbours come from a KD-tree. A robot only needs the neighbours whose
-half-plane can reach its cell: because ``t_ij >= (1 + (lambda_i - lambda_max)/2)
-(D - r_i - r_max) / 2``, a robot farther than ``D`` cannot cut a cell of radius
-``R_i`` once that bound reaches ``R_i``; robots failing the test are redone
-with more neighbours.
+Neighbours come from a Delaunay triangulation (or a KD-tree). A robot only needs
+the neighbours whose half-plane can reach its cell: because ``t_ij >= (1 +
+(lambda_i - lambda_max)/2) (D - r_i - r_max) / 2``, a robot farther than ``D``
+cannot cut a cell of radius ``R_i`` once that bound reaches ``R_i``; the cut
+certificate (:mod:`buvc.certificate`) finds the robots still cutting a cell and
+they are clipped by in turn.
 """
 
 from __future__ import annotations
@@ -26,37 +24,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import kernels
+from .certificate import kd_tree, spatial
+from .halfplanes import BOX as BOX
+from .halfplanes import boundary_offset as boundary_offset
+from .halfplanes import box_cells as box_cells
+from .halfplanes import clip_columns as clip_columns
+from .halfplanes import clip_polygons as clip_polygons
+from .halfplanes import halfplanes as halfplanes
+from .halfplanes import pair_weight as pair_weight
+from .kernels import FIRST as FIRST
 from .robots import per_robot
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
-
-BOX = -1  # edge source: the region's bounding box
-FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
-
-
-def pair_weight(pi, pj, ri, rj, li, lj):
-    """The BUVC weight ``w_ij`` (paper Eq. 6).
-
-    Examples
-    --------
-    >>> float(pair_weight([0, 0], [2, 0], 0.2, 0.2, 0.5, 0.5))  # Eq. 5: (r_i + r_j) D
-    0.8
-    """
-    d = np.hypot(*(np.asarray(pj, float) - np.asarray(pi, float)).T)
-    delta = np.asarray(li, float) - np.asarray(lj, float)
-    return (1 + delta / 2) * (np.asarray(ri) + np.asarray(rj)) * d - delta / 2 * d * d
-
-
-def boundary_offset(d, ri, rj, li, lj):
-    """Distance ``t_ij`` from ``p_i`` to its side of the buffer toward ``p_j``.
-
-    Examples
-    --------
-    >>> float(boundary_offset(2.0, 0.0, 0.0, 0.0, 0.0))  # plain Voronoi: the bisector
-    1.0
-    """
-    return (1 + (np.asarray(li) - np.asarray(lj)) / 2) * (np.asarray(d) - ri - rj) / 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,71 +111,6 @@ def _segment_point_distance(a, b, p):
     return np.hypot(*(a + t[:, None] * ab - p).T)
 
 
-def halfplanes(positions, radii, lambdas, rows, cols):
-    """Half-planes ``a . q <= b`` of robots ``rows`` from neighbours ``cols``.
-
-    ``rows`` and ``cols`` are ``(m, k)`` index arrays (``cols = -1`` pads).
-    Returns ``a (m, k, 2)``, ``b (m, k)`` and a validity mask; coincident
-    robots give no constraint.
-    """
-    valid = cols >= 0
-    c = np.where(valid, cols, rows)
-    d = positions[c] - positions[rows]
-    dist = np.hypot(d[..., 0], d[..., 1])
-    valid &= dist > 0
-    u = d / np.where(valid, dist, 1.0)[..., None]
-    t = boundary_offset(dist, radii[rows], radii[c], lambdas[rows], lambdas[c])
-    b = np.einsum("mkj,mkj->mk", u, positions[rows]) + t
-    return u, b, valid
-
-
-def clip_polygons(vertices, counts, sources, a, b, valid, source):
-    """Clip padded convex polygons by one half-plane each (vectorised).
-
-    Parameters
-    ----------
-    vertices, counts, sources
-        Padded CCW polygons ``(m, M, 2)``, ``(m,)``, ``(m, M)``.
-    a, b, valid
-        Half-plane ``a . q <= b`` per polygon (``(m, 2)``, ``(m,)``, ``(m,)``);
-        invalid ones leave the polygon as it is.
-    source
-        ``(m,)`` label recorded for the new edge.
-    """
-    m, cap = counts.shape[0], vertices.shape[1]
-    idx = np.arange(cap)[None, :]
-    live = idx < counts[:, None]
-    s = np.einsum("mvk,mk->mv", vertices, a) - b[:, None]
-    s = np.where(valid[:, None], s, -1.0)
-    nxt = np.where(idx + 1 < counts[:, None], idx + 1, 0)
-    rows = np.arange(m)[:, None]
-    vn = vertices[rows, nxt]
-    sn = s[rows, nxt]
-    ins = (s <= 0) & live
-    insn = (sn <= 0) & live
-    cross = live & (ins != insn)
-    denom = np.where(cross, s - sn, 1.0)
-    x = vertices + (s / denom)[..., None] * (vn - vertices)
-    emit = ins.astype(np.int64) + cross
-    offset = np.cumsum(emit, axis=1) - emit
-    new_counts = emit.sum(axis=1)
-    new_cap = cap + 1
-    out_v = np.zeros((m, new_cap, 2))
-    out_s = np.full((m, new_cap), BOX, dtype=np.int64)
-    r1, c1 = np.nonzero(emit > 0)
-    pos = offset[r1, c1]
-    first = np.where(ins[r1, c1][:, None], vertices[r1, c1], x[r1, c1])
-    out_v[r1, pos] = first
-    out_s[r1, pos] = sources[r1, c1]
-    r2, c2 = np.nonzero(emit == 2)
-    out_v[r2, offset[r2, c2] + 1] = x[r2, c2]
-    out_s[r2, offset[r2, c2] + 1] = source[r2]
-    new_counts = np.where(new_counts >= 3, new_counts, 0)
-    # Trim the padding to the widest polygon so later steps stay small.
-    width = max(int(new_counts.max(initial=0)), 1)
-    return out_v[:, :width], new_counts, out_s[:, :width]
-
-
 def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
     """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
 
@@ -212,29 +127,6 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
         return vertices, counts, sources
     return kernels.chosen().clip_cells(
         positions, radii, lambdas, who, table, vertices, counts, sources
-    )
-
-
-def clip_columns(positions, radii, lambdas, who, table, vertices, counts, sources):
-    """The numpy :func:`clip_cells`: :func:`clip_polygons` one column of ``table`` at a
-    time (``who`` and ``table`` int64, ``table`` ``(len(who), k)``)."""
-    a, b, valid = halfplanes(
-        positions, radii, lambdas, np.repeat(who[:, None], table.shape[1], 1), table
-    )
-    v, cnt, src = vertices, counts, sources
-    for k in range(table.shape[1]):
-        v, cnt, src = clip_polygons(v, cnt, src, a[:, k], b[:, k], valid[:, k], table[:, k])
-    return v, cnt, src
-
-
-def box_cells(bounds, m: int):
-    """``m`` copies of the region's bounding box as padded polygons ``(v, counts, sources)``."""
-    xmin, ymin, xmax, ymax = bounds
-    box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)
-    return (
-        np.tile(box, (m, 1, 1)),
-        np.full(m, 4, dtype=np.int64),
-        np.full((m, 4), BOX, dtype=np.int64),
     )
 
 
@@ -405,8 +297,6 @@ def _initial_neighbours(
             True,
             False,
         )
-    from .certificate import kd_tree, spatial  # it builds on this module
-
     scipy_spatial = spatial()
     try:
         if n < 4:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cells import boundary_offset
+from .halfplanes import boundary_offset
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree

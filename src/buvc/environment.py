@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 import shapely
 
+from .boundary import BoundaryPart, Walls, boundary_pieces
 from .geometry import point_segment_distance, polygon_edges
 
 QUAD_SEGS = 64
@@ -142,32 +143,33 @@ class Environment:
         )
 
     @cached_property
+    def rings(self) -> tuple[np.ndarray, ...]:
+        """Every ring of F's boundary: the region's, then each polygon obstacle's."""
+        rings = list(self.region.rings)
+        for o in self.obstacles:
+            if isinstance(o, Polygon):
+                rings.extend(o.rings)
+        return tuple(rings)
+
+    @cached_property
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
         """Every straight boundary edge of F: the region's rings and polygon obstacles.
 
         Returns ``(a, b)``, each ``(s, 2)``.
         """
-        rings = list(self.region.rings)
-        for o in self.obstacles:
-            if isinstance(o, Polygon):
-                rings.extend(o.rings)
-        starts, ends = zip(*(polygon_edges(r) for r in rings), strict=True)
+        starts, ends = zip(*(polygon_edges(r) for r in self.rings), strict=True)
         return np.concatenate(starts), np.concatenate(ends)
 
     @cached_property
-    def walls(self):
-        """The boundary prepared for ray casts (:class:`buvc.motion.Walls`), built once."""
-        from .motion import Walls
-
+    def walls(self) -> Walls:
+        """The boundary prepared for ray casts (:class:`buvc.boundary.Walls`), built once."""
         return Walls.of(self)
 
     @cached_property
-    def boundary_parts(self):
-        """The connected pieces of the boundary (:func:`buvc.virtual_centroid.boundary_parts`),
-        built once."""
-        from .virtual_centroid import split_boundary
-
-        return split_boundary(self)
+    def boundary_parts(self) -> tuple[BoundaryPart, ...]:
+        """The connected pieces of the boundary (:func:`buvc.boundary.boundary_pieces`):
+        rings, then circles, built once."""
+        return boundary_pieces(self.rings, self.circles)
 
     @cached_property
     def _region_prepared(self):

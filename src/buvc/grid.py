@@ -24,10 +24,13 @@ import numpy as np
 from . import kernels
 from .cells import CellPolygons, ConvexCells, convex_cells
 from .environment import Environment
+from .grid_sums import hidden_pieces
+from .grid_sums import prefix_rows_numpy as prefix_rows_numpy
+from .grid_sums import row_sums_numpy as row_sums_numpy
 from .partition import Partition
 from .robots import Robots
 from .scenario import CellSettings
-from .shadows import blocker_table, shadow_halfplanes, shadow_pieces
+from .shadows import blocker_table, shadow_halfplanes
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,7 +269,7 @@ class GridEngine:
         ``labels`` raster when asked (``None`` otherwise).
 
         The sums come from :func:`buvc.kernels.chosen` (compiled or
-        :func:`row_sums_numpy`); the raster, for plots, from the numpy rows.
+        :func:`buvc.grid_sums.row_sums_numpy`); the raster, for plots, from the numpy rows.
         """
         shadows = self.shadows(cc) if visibility else None
         sums = kernels.chosen().row_sums(self, cc, shadows)
@@ -293,48 +296,11 @@ class GridEngine:
         lab = np.full((self.ny, self.nx), -1, dtype=np.int32)
         _fill_labels(lab, robot, row, k0, k1, self.free)
         if shadows is not None:
-            pair, s0, s1 = _hidden_pieces(self, robot, row, k0, k1, shadows)
+            pair, s0, s1 = hidden_pieces(self, robot, row, k0, k1, shadows)
             keep = s1 > s0
             pr = np.broadcast_to(row[pair][:, None], s0.shape)[keep]
             _clear_labels(lab, pr, s0[keep], s1[keep])
         return lab
-
-
-def prefix_rows_numpy(free, rho, dx, dy, out) -> None:
-    """Running sums of ``free, rho, rho x, rho y, rho |q|^2`` along each grid row into
-    ``out[:, 1:]`` (``out`` is ``(rows, nx + 1, 5)``; ``q = (dx[k], dy[j])`` from the
-    grid's centre): the numpy prefix sums of :class:`buvc.kernels.Kernels`."""
-    X, Y = dx[None, :], dy[:, None]
-    block = out[:, 1:]
-    for q, val in enumerate((free, rho, rho * X, rho * Y, rho * (X * X + Y * Y))):
-        np.cumsum(val, axis=1, out=block[..., q])
-
-
-def row_sums_numpy(engine: GridEngine, cc: ConvexCells, shadows=None) -> np.ndarray:
-    """The numpy row sums of :class:`buvc.kernels.Kernels`: each cell's rows
-    (:meth:`GridEngine.rows`) from the prefix sums, less its shadows' pieces."""
-    robot, row, k0, k1 = engine.rows(cc)
-    base = row * (engine.nx + 1)
-    vals = engine.prefix[base + k1] - engine.prefix[base + k0]
-    sums = np.zeros((cc.n, 5))
-    _group_sum(sums, robot, vals)
-    if shadows is not None:
-        pair, s0, s1 = _hidden_pieces(engine, robot, row, k0, k1, shadows)
-        base = (row[pair] * (engine.nx + 1))[:, None]
-        hidden = (engine.prefix[base + s1] - engine.prefix[base + s0]).sum(axis=1)
-        _group_sum(sums, robot[pair], -hidden)
-    return sums
-
-
-def _hidden_pieces(engine: GridEngine, robot, row, k0, k1, shadows):
-    """The rows (indices into ``robot``) of robots with a blocker, and each row's
-    disjoint shadowed column ranges (:func:`buvc.shadows.shadow_pieces`)."""
-    planes, valid = shadows
-    pair = np.flatnonzero(valid.any(axis=1)[robot])
-    r = robot[pair]
-    y = engine.y0 + (row[pair] + 0.5) * engine.h
-    s0, s1 = shadow_pieces(y, k0[pair], k1[pair], planes[r], valid[r], engine.x0, engine.h)
-    return pair, s0, s1
 
 
 def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float, origin=(0.0, 0.0)):
@@ -367,14 +333,6 @@ def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # Every vertex of the outer ring on one side: the edge's line supports Q.
         shade[k] = not (np.all(side >= -1e-12) or np.all(side <= 1e-12))
     return shade
-
-
-def _group_sum(out, group, vals):
-    """``out[g] += sum of vals over group == g`` for a sorted ``group``."""
-    if not len(group):
-        return
-    starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
-    out[group[starts]] += np.add.reduceat(vals, starts, axis=0)
 
 
 def _clear_labels(lab, row, k0, k1) -> None:

@@ -10,10 +10,12 @@ contract:
 * in C (``buvc._kernels``, a small file built at install time by ``setup.py``,
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
-* in numpy, beside the code it belongs to (:func:`buvc.cells.clip_columns`,
-  :func:`buvc.grid.row_sums_numpy`, :func:`buvc.certificate.intruders`,
-  :func:`buvc.motion.cast_numpy`, :func:`buvc.grid.prefix_rows_numpy`): the
-  reference the tests compare the C with.
+* in numpy, in modules below this one that need nothing above them
+  (:func:`buvc.halfplanes.clip_columns`, :func:`buvc.grid_sums.row_sums_numpy`,
+  :func:`buvc.certificate.intruders`, :func:`buvc.boundary.cast_numpy`,
+  :func:`buvc.grid_sums.prefix_rows_numpy`): the reference the tests compare the C
+  with. The modules that call the loops (cells, grid, motion) import this one, and
+  this one imports only downward.
 
 :func:`chosen` picks one :class:`Kernels` once per process: the compiled loops when
 they are built (from these sources: a stale in-place build, whose ``ABI`` differs, is
@@ -40,7 +42,13 @@ from typing import Any
 
 import numpy as np
 
+from .boundary import cast_numpy
+from .certificate import intruders, kd_tree
+from .grid_sums import prefix_rows_numpy, row_sums_numpy
+from .halfplanes import clip_columns
+
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
+FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
 ABI = 5  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used
 
 
@@ -67,10 +75,10 @@ class Kernels:
         index) -> (len(rows), batch)``: :func:`buvc.certificate.intruders`.
     cast
         ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
-        (:func:`buvc.motion.cast_numpy`).
+        (:func:`buvc.boundary.cast_numpy`).
     prefix_rows
         ``(free, rho, dx, dy, out)``: the grid engine's prefix sums of a block of rows
-        (:func:`buvc.grid.prefix_rows_numpy`).
+        (:func:`buvc.grid_sums.prefix_rows_numpy`).
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
@@ -103,11 +111,6 @@ def _library():
 @lru_cache(maxsize=1)
 def numpy_kernels() -> Kernels:
     """The numpy loops (always there)."""
-    from .cells import FIRST, clip_columns
-    from .certificate import intruders, kd_tree
-    from .grid import prefix_rows_numpy, row_sums_numpy
-    from .motion import cast_numpy
-
     return Kernels(
         "numpy",
         clip_columns,
@@ -151,7 +154,7 @@ def _i(a) -> np.ndarray:
 
 
 def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
-    """The compiled :func:`buvc.cells.clip_columns` (same arguments, same result)."""
+    """The compiled :func:`buvc.halfplanes.clip_columns` (same arguments, same result)."""
     lib = _library()
     m, k = table.shape
     cap = vertices.shape[1] + k + 1
@@ -166,7 +169,7 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
 
 
 def row_sums(grid, cc, shadows=None) -> np.ndarray:
-    """The compiled :func:`buvc.grid.row_sums_numpy` (same arguments, same result)."""
+    """The compiled :func:`buvc.grid_sums.row_sums_numpy` (same arguments, same result)."""
     lib = _library()
     m = cc.n
     v = _f(cc.vertices)
@@ -253,7 +256,7 @@ def cut_candidates(
 
 
 def cast(p, u, radius, walls) -> np.ndarray:
-    """The compiled :func:`buvc.motion.cast_numpy` (same arguments, same result)."""
+    """The compiled :func:`buvc.boundary.cast_numpy` (same arguments, same result)."""
     m, k = u.shape[:2]
     out = np.empty((m, k))
     _library().cast(
@@ -277,6 +280,6 @@ def cast(p, u, radius, walls) -> np.ndarray:
 
 
 def prefix_rows(free, rho, dx, dy, out) -> None:
-    """The compiled :func:`buvc.grid.prefix_rows_numpy` (same arguments, same sums)."""
+    """The compiled :func:`buvc.grid_sums.prefix_rows_numpy` (same arguments, same sums)."""
     rows, nx = np.shape(rho)
     _library().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)

@@ -11,68 +11,26 @@ Two limits, both exact:
 
 Everything is vectorised over robots (and directions): ``(m, k, s)`` arrays for
 ``m`` robots, ``k`` directions each and ``s`` boundary elements, in blocks of
-about :data:`BLOCK` numbers. The boundary's normals, tangents and lengths depend
-only on the world and are computed once (:class:`Walls`, cached on the
-environment as ``environment.walls``). Dot products are written out per
-component, so a robot's result does not depend on how many robots are in the
+about :data:`buvc.boundary.BLOCK` numbers. The boundary's normals, tangents and
+lengths depend only on the world and are computed once (:class:`buvc.boundary.Walls`,
+cached on the environment as ``environment.walls``). Dot products are written out
+per component, so a robot's result does not depend on how many robots are in the
 call: an agent computing its own step gets the simulation's step bit for bit. The
-ray casts run compiled when :func:`buvc.kernels.chosen` says so (the same operations,
-element by element: the same results).
+ray casts run compiled when :func:`buvc.kernels.chosen` says so, else as
+:func:`buvc.boundary.cast_numpy` (the same operations, element by element: the same
+results).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import kernels
+from .boundary import BLOCK as BLOCK
+from .boundary import Walls as Walls
+from .boundary import cast_numpy as cast_numpy
+from .boundary import walls_of as walls_of
 from .robots import per_robot
-
-BLOCK = 1 << 20  # numbers per temporary array in the ray casts
-
-
-@dataclass(frozen=True, eq=False)
-class Walls:
-    """The boundary of the free space, prepared for ray casts (one per world).
-
-    Attributes
-    ----------
-    a, b
-        ``(s, 2)`` straight boundary edges (region rings and polygon obstacles).
-    tangent, normal, length, ok
-        Per edge: unit tangent, unit normal, length, and whether it has one.
-    centres, radii
-        ``(c, 2)`` and ``(c,)`` circle obstacles.
-    """
-
-    a: np.ndarray
-    b: np.ndarray
-    tangent: np.ndarray
-    normal: np.ndarray
-    length: np.ndarray
-    ok: np.ndarray
-    centres: np.ndarray
-    radii: np.ndarray
-
-    @classmethod
-    def of(cls, env) -> Walls:
-        """The walls of an :class:`~buvc.environment.Environment`."""
-        a, b = env.segments
-        centres, radii = env.circles
-        ab = b - a
-        length = np.hypot(ab[:, 0], ab[:, 1])
-        ok = length > 0
-        tang = ab / np.where(ok, length, 1.0)[:, None]
-        normal = np.column_stack([-tang[:, 1], tang[:, 0]])
-        return cls(a, b, tang, normal, length, ok, centres, radii)
-
-
-def walls_of(env) -> Walls:
-    """The :class:`Walls` of ``env``: its cached ones, or built from anything with the
-    ``segments`` and ``circles`` of an :class:`~buvc.environment.Environment`."""
-    walls = getattr(env, "walls", None)
-    return walls if isinstance(walls, Walls) else Walls.of(env)
 
 
 def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
@@ -109,67 +67,6 @@ def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.n
     if not (len(walls.a) or len(walls.radii)):
         return np.full(u.shape[:2], np.inf)
     return kernels.chosen().cast(p, u, radius, walls)
-
-
-def cast_numpy(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
-    """The numpy :func:`cast` (``p (m, 2)``, ``u (m, k, 2)``, ``radius (m,)``), in blocks."""
-    m, k = u.shape[:2]
-    best = np.full((m, k), np.inf)
-    s = len(walls.a) * 2 + len(walls.radii)
-    if s == 0 or m == 0:
-        return best
-    rows = max(1, BLOCK // max(k * s, 1))
-    for lo in range(0, m, rows):
-        sl = slice(lo, lo + rows)
-        pp, uu, rr = p[sl], u[sl], radius[sl]
-        out = best[sl]
-        if len(walls.a):
-            np.minimum(out, _hit_capsules(pp, uu, rr, walls), out=out)
-            np.minimum(out, _hit_discs(pp, uu, walls.a, rr[:, None]), out=out)
-        if len(walls.radii):
-            np.minimum(
-                out, _hit_discs(pp, uu, walls.centres, walls.radii[None] + rr[:, None]), out=out
-            )
-    return best
-
-
-def _hit_discs(p, u, centres, radii) -> np.ndarray:
-    """First ``t >= 0`` at which ``p + t u`` enters each disc, minimised over discs.
-
-    ``radii`` is ``(m, s)``: per robot and disc.
-    """
-    wx = p[:, 0, None] - centres[None, :, 0]  # (m, s)
-    wy = p[:, 1, None] - centres[None, :, 1]
-    bq = u[..., 0, None] * wx[:, None] + u[..., 1, None] * wy[:, None]  # (m, k, s)
-    cq = (wx * wx + wy * wy - radii * radii)[:, None]
-    disc = bq * bq - cq
-    root = -bq - np.sqrt(np.maximum(disc, 0.0))
-    # Only approaching hits count; a start on the rim moving outward is free.
-    hit = (disc > 0) & (bq < 0) & (root >= -1e-12)
-    t = np.where(hit, np.maximum(root, 0.0), np.inf)
-    t = np.where((cq < 0) & (bq < 0), 0.0, t)
-    return t.min(axis=2, initial=np.inf)
-
-
-def _hit_capsules(p, u, r, walls: Walls) -> np.ndarray:
-    """First contact with the flat sides of each segment's capsule."""
-    a, n, tang = walls.a, walls.normal, walls.tangent
-    dx = p[:, 0, None] - a[None, :, 0]  # (m, s)
-    dy = p[:, 1, None] - a[None, :, 1]
-    dist0 = dx * n[None, :, 0] + dy * n[None, :, 1]
-    speed = u[..., 0, None] * n[None, None, :, 0] + u[..., 1, None] * n[None, None, :, 1]
-    # Move toward the segment's line: touch when |signed distance| = r.
-    approaching = speed * np.sign(dist0)[:, None] < 0
-    with np.errstate(over="ignore", invalid="ignore"):
-        t = (np.abs(dist0) - r[:, None])[:, None] / np.where(approaching, np.abs(speed), 1.0)
-    t = np.maximum(t, 0.0)
-    qx = dx[:, None] + t * u[..., 0, None]  # q - a
-    qy = dy[:, None] + t * u[..., 1, None]
-    along = (qx * tang[None, None, :, 0] + qy * tang[None, None, :, 1]) / np.where(
-        walls.ok, walls.length, 1.0
-    )
-    valid = approaching & walls.ok & (along >= 0) & (along <= 1)
-    return np.where(valid, t, np.inf).min(axis=2, initial=np.inf)
 
 
 def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.ndarray:

@@ -40,48 +40,16 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import cached_property
 from typing import cast
 
 import numpy as np
 
-from .environment import Circle, Environment, Polygon
-from .geometry import point_segment_distance, polygon_edges
-from .motion import Walls, ray_cast
+from .boundary import BoundaryPart as BoundaryPart
+from .boundary import boundary_pieces
+from .environment import Environment
+from .motion import ray_cast
 
 PERPENDICULAR_DEG = 5.0  # a motion this close to the normal has no tangential sense
-
-
-@dataclass(frozen=True, eq=False)
-class BoundaryPart:
-    """One connected piece of the free space's boundary: a ring or a circle.
-
-    It has the ``segments`` and ``circles`` attributes of an
-    :class:`~buvc.environment.Environment`, so ``ray_cast`` works on it alone.
-    """
-
-    segments: tuple[np.ndarray, np.ndarray]
-    circles: tuple[np.ndarray, np.ndarray]
-
-    @cached_property
-    def walls(self) -> Walls:
-        """This piece prepared for ray casts, built once."""
-        return Walls.of(self)
-
-    def nearest(self, p: np.ndarray) -> tuple[np.ndarray, float]:
-        """The point of this piece closest to ``p`` and its distance."""
-        a, b = self.segments
-        if len(a):
-            d = point_segment_distance(p[None], a, b)[0]
-            k = int(np.argmin(d))
-            ab = b[k] - a[k]
-            t = float(np.clip((p - a[k]) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0))
-            return a[k] + t * ab, float(d[k])
-        (c,), (r,) = self.circles
-        off = p - c
-        dist = float(np.hypot(*off))
-        rim = c + off / dist * r if dist > 0 else c + np.array([r, 0.0])
-        return rim, abs(dist - float(r))
 
 
 @dataclass(frozen=True)
@@ -104,6 +72,7 @@ def boundary_parts(env: Environment) -> tuple[BoundaryPart, ...]:
 
     Examples
     --------
+    >>> from buvc.environment import Circle, Polygon
     >>> env = Environment(Polygon.rectangle(0, 0, 4, 4), (Circle((2.0, 2.0), 1.0),))
     >>> parts = boundary_parts(env)
     >>> len(parts), parts is boundary_parts(env)
@@ -114,19 +83,9 @@ def boundary_parts(env: Environment) -> tuple[BoundaryPart, ...]:
 
 
 def split_boundary(env) -> tuple[BoundaryPart, ...]:
-    """:func:`boundary_parts` computed afresh (region rings, polygon rings, circles)."""
-    empty = np.zeros((0, 2))
-    no_circle = (empty, np.zeros(0))
-    rings = list(env.region.rings)
-    for o in env.obstacles:
-        if isinstance(o, Polygon):
-            rings.extend(o.rings)
-    parts = [BoundaryPart(polygon_edges(r), no_circle) for r in rings]
-    for o in env.obstacles:
-        if isinstance(o, Circle):
-            circ = (np.array([o.center], float), np.array([o.radius], float))
-            parts.append(BoundaryPart((empty, empty), circ))
-    return tuple(parts)
+    """:func:`boundary_parts` computed afresh (:func:`buvc.boundary.boundary_pieces` of
+    the world's rings and circles)."""
+    return boundary_pieces(env.rings, env.circles)
 
 
 def blocking_part(p, c, radius: float, env: Environment, parts=None) -> int:
