@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import selectors
 import signal
 import subprocess
 import sys
@@ -40,7 +41,7 @@ stop: {tolerance: 0.001, max_iterations: 5000}
 """
 
 
-def _start(tmp_path: Path, name: str) -> tuple[SwarmPlan, subprocess.Popen, list]:
+def _start(tmp_path: Path, name: str) -> tuple[SwarmPlan, subprocess.Popen, subprocess.Popen]:
     """A real world process and its agent (as ``buvc swarm`` starts them)."""
     scenario = tmp_path / "alone.yaml"
     scenario.write_text(ALONE)
@@ -55,11 +56,8 @@ def _start(tmp_path: Path, name: str) -> tuple[SwarmPlan, subprocess.Popen, list
     )
     env = {**plan.env(), "PYTHONPATH": SRC}
     world = subprocess.Popen(plan.world_argv(), stdout=subprocess.PIPE, text=True, env=env)
-    agents = [
-        subprocess.Popen(plan.agent_argv(i), stdout=subprocess.PIPE, text=True, env=env)
-        for i in range(plan.agents)
-    ]
-    return plan, world, agents
+    agent = subprocess.Popen(plan.agent_argv(0), stdout=subprocess.PIPE, text=True, env=env)
+    return plan, world, agent
 
 
 def _wait_for_step(plan: SwarmPlan, step: int, timeout: float = 60.0) -> None:
@@ -73,21 +71,27 @@ def _wait_for_step(plan: SwarmPlan, step: int, timeout: float = 60.0) -> None:
     raise AssertionError(f"no agent reached step {step} within {timeout:g} s")
 
 
-def _exits(procs: list[subprocess.Popen], since: float, timeout: float) -> list[float]:
-    """Each process's exit time (seconds after ``since``), waiting up to ``timeout``."""
-    times: dict[int, float] = {}
-    deadline = time.monotonic() + timeout
-    while len(times) < len(procs) and time.monotonic() < deadline:
-        for i, p in enumerate(procs):
-            if i not in times and p.poll() is not None:
-                times[i] = time.monotonic() - since
-        time.sleep(0.02)
-    return [times.get(i, float("inf")) for i in range(len(procs))]
+def _stopped(agent: subprocess.Popen, since: float, timeout: float) -> tuple[float, dict]:
+    """When (seconds after ``since``) the agent printed its report (after it closed its
+    participant, before Python's teardown), and the report."""
+    assert agent.stdout is not None
+    with selectors.DefaultSelector() as sel:
+        sel.register(agent.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0 and sel.select(left):
+            line = agent.stdout.readline()
+            if not line:
+                break  # it exited without a report
+            if line.startswith("{"):
+                return time.monotonic() - since, json.loads(line)
+    return float("inf"), {}
 
 
 def _report(agent: subprocess.Popen) -> dict:
+    """The report of an agent that has exited."""
     out = agent.stdout.read() if agent.stdout else ""
-    return json.loads(out.strip().splitlines()[-1])
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    return json.loads(lines[-1]) if lines else {}
 
 
 def _stop_all(procs: list[subprocess.Popen]) -> None:
@@ -98,15 +102,15 @@ def _stop_all(procs: list[subprocess.Popen]) -> None:
 
 
 def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
-    plan, world, agents = _start(tmp_path, "term")
+    plan, world, agent = _start(tmp_path, "term")
     try:
         _wait_for_step(plan, 2)
         world.send_signal(signal.SIGTERM)
         out, _ = world.communicate(timeout=60)
         # Its last act is a Control("kill") to every agent.
-        assert max(_exits(agents, time.monotonic(), 15)) < 15
+        _, report = _stopped(agent, time.monotonic(), 15)
     finally:
-        _stop_all([world, *agents])
+        _stop_all([world, agent])
     assert world.returncode == 1  # an interrupted run is not a success
     summary = json.loads(out.strip().splitlines()[-1])
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
@@ -120,11 +124,11 @@ def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
     assert summary["alive"] == [0]
     text = (tmp_path / "out" / "summary.md").read_text()
     assert "stopped early (interrupted)" in text and "stop.max_iterations" not in text
-    assert [_report(a)["stopped"] for a in agents] == ["kill"]
+    assert report["stopped"] == "kill", report
 
 
 def test_agents_of_a_killed_world_exit_when_its_lease_runs_out(tmp_path):
-    plan, world, agents = _start(tmp_path, "kill9")
+    plan, world, agent = _start(tmp_path, "kill9")
     # The pose timeout cannot explain an exit within the bound below.
     assert plan.timing.world_timeout > 4 * (WORLD_LEASE + GRACE)
     try:
@@ -132,14 +136,13 @@ def test_agents_of_a_killed_world_exit_when_its_lease_runs_out(tmp_path):
         world.kill()  # SIGKILL: no goodbye, no Control("kill")
         killed = time.monotonic()
         world.wait(10)
-        times = _exits(agents, killed, plan.timing.world_timeout)
+        gone, report = _stopped(agent, killed, plan.timing.world_timeout)
     finally:
-        _stop_all([world, *agents])
-    print(f"\nagents exited {', '.join(f'{t:.2f}' for t in times)} s after SIGKILL")
-    assert [_report(a)["stopped"] for a in agents] == ["world_gone"]
-    # The decision: the lease's rest (at most WORLD_LEASE) + the grace; then the process
-    # exits (closing its participant, Python's teardown: seconds on a loaded machine).
-    assert max(times) < WORLD_LEASE + GRACE + 5.0, times
+        _stop_all([world, agent])
+    print(f"\nthe agent stopped {gone:.2f} s after its world's SIGKILL")
+    assert report["stopped"] == "world_gone", report
+    # The lease's rest (at most WORLD_LEASE), the grace, the participant's deletion.
+    assert gone < WORLD_LEASE + GRACE + 3.0
 
 
 def _answered(world: DdsTransport, k: int, timeout: float = 30.0) -> bool:
@@ -165,17 +168,18 @@ def test_a_busy_world_keeps_its_agents_and_one_that_closes_loses_them_at_once(tm
     try:
         with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
             assert world.wait_for_peers(1, timeout=60, topics=("pose",))
-            assert _answered(world, 0)
+            assert _answered(world, 0), "the agent never answered its first pose"
             # The world's Python holds the GIL, longer than lease and grace together:
             # Cyclone's own threads keep the lease, so the agent is still there.
             busy = time.monotonic() + WORLD_LEASE + GRACE + 0.5
             while time.monotonic() < busy:
                 pass
-            assert agent.poll() is None and _answered(world, 1)
+            assert agent.poll() is None, _report(agent)  # it did not leave
+            assert _answered(world, 1)
         closed = time.monotonic()  # the participant is deleted: unmatched at once
-        (gone,) = _exits([agent], closed, 60)
+        gone, report = _stopped(agent, closed, 60)
     finally:
         _stop_all([agent])
-    print(f"\nagent exited {gone:.2f} s after its world closed")
-    assert _report(agent)["stopped"] == "world_gone"
-    assert gone < GRACE + 4.0  # the grace, then the process's own exit
+    print(f"\nthe agent stopped {gone:.2f} s after its world closed")
+    assert report["stopped"] == "world_gone", report
+    assert gone < GRACE + 3.0
