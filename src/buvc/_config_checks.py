@@ -1,7 +1,8 @@
 """Typed value checks for :mod:`buvc.config`: each returns a clean value or raises.
 
 Every check takes a :class:`Ctx` (where the values came from) and the dotted
-key of the value, so that errors name the file, key and line.
+key of the value, so that errors name the file, key and line. Where the robots
+start is checked in :mod:`buvc._placement_checks`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import shapely
 from shapely.validation import explain_validity
 
-from .environment import Circle, Environment
+from .environment import Environment
 from .errors import ScenarioError
 from .robots import Robots
 
@@ -32,8 +33,6 @@ MIN_RELATIVE_SIZE = 1e-8
 MIN_DENSITY, MAX_DENSITY = 1e-100, 1e100
 """Range the largest density value over the region must fall in."""
 MAX_SEED = 2**63 - 1
-
-_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -415,10 +414,6 @@ def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
     )
 
 
-def _where(p) -> str:
-    return f"({p[0]:g}, {p[1]:g})"
-
-
 def map_environment(ctx: Ctx, value: Any, key: str, positions: np.ndarray) -> Environment:
     """The free space of a nav2 map file (path relative to the scenario) holding the robots."""
     from .errors import MapError
@@ -431,101 +426,3 @@ def map_environment(ctx: Ctx, value: Any, key: str, positions: np.ndarray) -> En
         return environment_of(read_map(path), positions)
     except MapError as e:
         raise ctx.error(key, f"map {name}: {e.message}") from None
-
-
-def check_placement(ctx: Ctx, env: Environment, robots: Robots, keys: Sequence[str]) -> None:
-    """Each robot's disc lies in the free space, and no two robots overlap."""
-    pts = robots.positions
-    xs, ys = pts[:, 0], pts[:, 1]
-    region = env.region.to_shapely()
-    inside = shapely.intersects_xy(region, xs, ys)
-    problems: list[list[str]] = [[] for _ in pts]
-    for i in np.flatnonzero(~inside).tolist():
-        problems[i].append("is outside the region")
-    edge = shapely.distance(region.boundary, shapely.points(pts))
-    for i in np.flatnonzero(inside & (edge < robots.radii - _TOL)).tolist():
-        problems[i].append(
-            f"overlaps the region's boundary (clearance {edge[i]:.4g} < radius {robots.radii[i]:g})"
-        )
-    for k, obst in enumerate(env.obstacles):
-        if isinstance(obst, Circle):
-            gap = np.hypot(xs - obst.center[0], ys - obst.center[1]) - obst.radius
-            within = gap < 0
-        else:
-            geom = obst.to_shapely()
-            within = shapely.contains_xy(geom, xs, ys)
-            gap = shapely.distance(geom.boundary, shapely.points(pts))
-        for i in np.flatnonzero(within).tolist():
-            problems[i].append(f"is inside obstacles[{k}]")
-        for i in np.flatnonzero(~within & (gap < robots.radii - _TOL)).tolist():
-            problems[i].append(
-                f"overlaps obstacles[{k}] (clearance {gap[i]:.4g} < radius {robots.radii[i]:g})"
-            )
-    for i, found in enumerate(problems):
-        if found:
-            raise ctx.error(keys[i], f"robot {i} at {_where(pts[i])} {found[0]}")
-    pair = _first_overlap(pts, robots.radii)
-    if pair is not None:
-        i, j, dist = pair
-        if dist <= _TOL:
-            msg = f"robots {i} and {j} are both at {_where(pts[i])}"
-        else:
-            msg = (
-                f"robots {i} and {j} overlap: distance {dist:.4g} < r_{i} + r_{j} = "
-                f"{robots.radii[i] + robots.radii[j]:.4g}"
-            )
-        raise ctx.error(keys[i], f"{msg} (see {keys[j]})", related=(keys[j],))
-
-
-def _first_overlap(pts: np.ndarray, radii: np.ndarray) -> tuple[int, int, float] | None:
-    """The first pair ``(i, j, distance)``, ``i < j``, closer than ``r_i + r_j`` or coincident.
-
-    Memory stays O(n) for any placement: big teams are searched with a k-d
-    tree, nearest neighbours first (which finds coincident robots without
-    listing the n^2 pairs of a pile), then in chunks of bounded size.
-    """
-    n = len(pts)
-    if n <= 2000:
-        ii, jj = np.triu_indices(n, 1)
-        return _overlapping(pts, radii, ii, jj)
-    from scipy.spatial import cKDTree
-
-    # Exact duplicates first: a k-d tree cannot split a pile of equal points.
-    _, first, inverse = np.unique(pts, axis=0, return_index=True, return_inverse=True)
-    twin = np.flatnonzero(first[inverse.ravel()] != np.arange(n))
-    if len(twin):
-        j = int(twin[0])
-        i = int(first[inverse.ravel()[j]])
-        return i, j, 0.0
-    tree = cKDTree(pts)
-    dist, idx = tree.query(pts, k=2)
-    found = _overlapping(pts, radii, np.arange(n), idx[:, 1])
-    if found is not None or radii.max() <= 0:
-        return found
-    reach = radii + radii.max()
-    counts = tree.query_ball_point(pts, reach, return_length=True)
-    start = 0
-    while start < n:  # chunks of about a million candidate pairs
-        stop = start + max(1, int(np.searchsorted(np.cumsum(counts[start:]), 10**6)))
-        lists = tree.query_ball_point(pts[start:stop], reach[start:stop])
-        ii = np.repeat(np.arange(start, stop), [len(c) for c in lists])
-        jj = np.fromiter((j for c in lists for j in c), int, len(ii))
-        found = _overlapping(pts, radii, ii, jj)
-        if found is not None:
-            return found
-        start = stop
-    return None
-
-
-def _overlapping(pts, radii, ii, jj) -> tuple[int, int, float] | None:
-    """The first candidate pair (ordered ``i < j``) that overlaps or coincides."""
-    keep = ii != jj
-    ii, jj = np.minimum(ii, jj)[keep], np.maximum(ii, jj)[keep]
-    if not len(ii):
-        return None
-    d = np.hypot(*(pts[ii] - pts[jj]).T)
-    bad = np.flatnonzero((d < radii[ii] + radii[jj] - _TOL) | (d <= _TOL))
-    if not len(bad):
-        return None
-    k = bad[np.lexsort((jj[bad], ii[bad]))[0]]
-    return int(ii[k]), int(jj[k]), float(d[k])

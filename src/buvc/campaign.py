@@ -154,7 +154,7 @@ def run_point(
     """Run one point's trials (seeds ``0 .. trials - 1``); its summary as a plain dict.
 
     With ``out``, the rows go to ``out/<scenario>/<kind>-<model>-<level>/`` as
-    trials finish (:class:`buvc.montecarlo.TrialStore`) and a rerun resumes.
+    trials finish (:class:`buvc.trial_store.TrialStore`) and a rerun resumes.
     """
     from . import montecarlo as mc
     from .variants import load

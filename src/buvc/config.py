@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from . import _config_checks as ck
+from ._placement_checks import check_placement
 from .builtin_scenarios import builtin_description as builtin_description
 from .builtin_scenarios import builtin_names, builtin_path
 from .density import (
@@ -160,7 +161,7 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     robots, keys = _robots(ctx, raw["robots"])
     region, walls = _domain(ctx, raw["domain"], robots.positions)
     env = Environment(region, walls + _obstacles(ctx, raw.get("obstacles"), region))
-    ck.check_placement(ctx, env, robots, keys)
+    check_placement(ctx, env, robots, keys)
     grid = ck.mapping(ctx, raw.get("grid", {}), "grid", ("resolution",))
     resolution = 0.005
     if grid.get("resolution") is not None:

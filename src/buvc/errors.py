@@ -84,3 +84,7 @@ class PartitionError(BuvcError):
     def __init__(self, message: str, robots: tuple[int, ...] = ()):
         self.robots = tuple(int(i) for i in robots)
         super().__init__(message)
+
+
+class MonteCarloError(BuvcError):
+    """A campaign that cannot run (crowded starts, a mismatched resume, a bad scheduler)."""

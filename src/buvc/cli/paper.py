@@ -1,17 +1,19 @@
-"""``buvc paper``: the paper's six scenarios and the TurtleBot3 runs, with a report."""
+"""``buvc paper``: the paper's six scenarios and the TurtleBot3 runs, with a report.
+
+This module plans the runs, keeps what an earlier report left and writes the
+report; the runs themselves, in worker processes, are :mod:`buvc.cli._paper_jobs`.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
-import signal
 import sys
 import time
 from pathlib import Path
 
 from ._common import whole_number
+from ._paper_jobs import campaign_job, folder_name, remove_partial, run_job, run_pool, swap_in
 
 DEFAULT_OUT = "paper-out"
 CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
@@ -59,96 +61,6 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _folder_name(name: str, strategy: str, own: str) -> str:
-    """A run's folder: the scenario's name, with the strategy when not the file's own."""
-    return name if strategy == own else f"{name}-{strategy}"
-
-
-def _one(job: tuple[str, str, str, bool, bool]) -> dict:
-    """Run one scenario with one strategy and write its folder (a worker process).
-
-    The files are written into a hidden temporary folder that then replaces
-    the run's folder, so a folder is always one whole run (or absent).
-    """
-    import shutil
-    import tempfile
-
-    import numpy as np
-
-    from ..report import WALL_SCENARIO
-    from ..sim import run as simulate
-    from ..variants import LAMBDA_VARIANTS, load, rank_correlation
-    from ..virtual_centroid import hidden_areas
-
-    name, strategy, out, figures, animations = job
-    scenario = load(name, [f"obstacle_strategy={strategy}"])
-    result = simulate(scenario)
-    own = load(name).obstacle_strategy  # its file's default: the plain folder name
-    final = Path(out) / _folder_name(name, strategy, own)
-    folder = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=out))
-    result.save(folder)
-    summary = result.summary()
-    summary["substituted_steps"] = int(result.substituted.sum())
-    entry = {
-        "scenario": name,
-        "strategy": strategy,
-        "summary": summary,
-        "dt": scenario.controller.dt,
-    }
-    if name in LAMBDA_VARIANTS:
-        lam = scenario.robots.uncertainties
-        order = np.argsort(lam, kind="stable")
-        area, mass = result.areas[-1], result.masses[-1]
-        entry["extra"] = {
-            "density": type(scenario.density).__name__.removesuffix("Density").lower(),
-            "rho_area": rank_correlation(lam, area),
-            "rho_mass": rank_correlation(lam, mass),
-            "areas_by_lambda": area[order].tolist(),
-            "masses_by_lambda": mass[order].tolist(),
-        }
-    if name == WALL_SCENARIO:
-        start = hidden_areas(result.engine, scenario.robots, scenario.cells)
-        end = hidden_areas(
-            result.engine, scenario.robots.with_positions(result.positions[-1]), scenario.cells
-        )
-        entry["extra"] = {
-            "robots_substituted": int(result.substituted.any(axis=0).sum()),
-            "hidden_area_start": float(start.sum()),
-            "hidden_area_end": float(end.sum()),
-        }
-    if figures:
-        result.plot(folder / "figure.png")
-        entry["figure"] = f"{final.name}/figure.png"
-        if animations:
-            result.animate(folder / "animation.gif")
-            entry["animation"] = f"{final.name}/animation.gif"
-    mask = os.umask(0o022)
-    os.umask(mask)
-    folder.chmod(0o777 & ~mask)
-    trash = None
-    if final.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".old", dir=out))
-        final.rename(trash / "run")
-    folder.rename(final)
-    if trash is not None:
-        shutil.rmtree(trash, ignore_errors=True)
-    return entry
-
-
-def _campaign_point(point) -> dict:
-    """One point of the report's campaign (a worker process): its summary."""
-    from ..campaign import run_point
-
-    return {"campaign": run_point(point)}
-
-
-def _worker_init() -> None:
-    # Ctrl-C reaches the whole process group: only the parent handles it, and
-    # stops the workers with SIGTERM (default action: end at once).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def _earlier_entries(out: Path, folder_of) -> list[dict]:
     """Entries of an earlier report in ``out`` whose run folders are still there."""
     try:
@@ -172,19 +84,6 @@ def _earlier_entries(out: Path, folder_of) -> list[dict]:
         if (folder / "metrics.json").is_file():
             keep.append(e)
     return keep
-
-
-def _remove_partial(out: Path) -> None:
-    """Remove the temporary folders of runs that were stopped."""
-    import shutil
-
-    for tmp in out.glob(".*.tmp"):
-        shutil.rmtree(tmp, ignore_errors=True)
-    for old in out.glob(".*.old"):
-        final = out / old.name[1:].rsplit(".", 2)[0]
-        if (old / "run").is_dir() and not final.exists():  # stopped between the renames
-            (old / "run").rename(final)
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -258,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     # The campaign's points come last: short, they fill the pool's tail.
     points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
-    folders = [_folder_name(j[0], j[1], own[j[0]]) for j in jobs]
+    folders = [folder_name(j[0], j[1], own[j[0]]) for j in jobs]
     prepare_folder(
         out,
         ["report.md", "summary.json", *folders, *([CAMPAIGN] if campaign else [])],
@@ -270,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     earlier = [
         e
         for e in _earlier_entries(
-            out, lambda n, s: _folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy)
+            out, lambda n, s: folder_name(n, s, own[n] if n in own else load(n).obstacle_strategy)
         )
         if (e["scenario"], e["strategy"]) not in redo
     ]
@@ -304,12 +203,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet and not args.json:
             print(f"[{k}/{total}] {line}", flush=True)
 
-    work = [(_one, j) for j in jobs] + [(_campaign_point, p) for p in points]
+    work = [(run_job, j) for j in jobs] + [(campaign_job, p) for p in points]
     try:
         with bar:
-            stopped = _run_pool(work, min(args.jobs, total) or 1, done)
+            stopped = run_pool(work, min(args.jobs, total) or 1, done)
     finally:
-        _remove_partial(out)
+        remove_partial(out)
     seconds = time.perf_counter() - t0
     order = {(j[0], j[1]): i for i, j in enumerate(jobs)}
     entries.sort(key=lambda e: order[(e["scenario"], e["strategy"])])
@@ -347,45 +246,6 @@ def run(args: argparse.Namespace) -> int:
     elif not args.quiet:
         print(f"wrote {report} ({seconds:.0f} s)")
     return 0
-
-
-def _run_pool(work, workers: int, done):
-    """Run ``work`` (``(function, argument)`` pairs) in ``workers`` processes, calling
-    ``done(k, result)`` as each finishes; return ``None``, or the
-    :class:`~buvc.cli.Interrupted` / ``BrokenProcessPool`` that stopped it.
-
-    :class:`concurrent.futures.ProcessPoolExecutor` notices a worker that dies
-    (``BrokenProcessPool``) where ``multiprocessing.Pool`` would wait for it
-    forever. On an interrupt the workers are ended at once with SIGTERM.
-    """
-    from concurrent.futures import FIRST_COMPLETED, wait
-    from concurrent.futures.process import BrokenProcessPool, ProcessPoolExecutor
-
-    from . import Interrupted
-
-    pool = ProcessPoolExecutor(
-        workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init
-    )
-    stopped: BaseException | None = None
-    pending: set = set()
-    try:
-        pending = {pool.submit(fn, arg) for fn, arg in work}
-        k = 0
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                k += 1
-                done(k, f.result())
-    except (Interrupted, BrokenProcessPool) as e:
-        stopped = e
-    finally:
-        if stopped is not None or pending:
-            # End the workers now (the executor would let each finish its task first).
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                if proc.is_alive():
-                    proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
-    return stopped
 
 
 def _point_of(cell: dict, points):
@@ -439,17 +299,7 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
     }
     try:
         names = save(folder, cells, settings, figure=figures)
-        mask = os.umask(0o022)
-        os.umask(mask)
-        folder.chmod(0o777 & ~mask)
-        final = out / CAMPAIGN
-        trash = None
-        if final.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN}.", suffix=".old", dir=out))
-            final.rename(trash / "run")
-        folder.rename(final)
-        if trash is not None:
-            shutil.rmtree(trash, ignore_errors=True)
+        swap_in(folder, out / CAMPAIGN)
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise

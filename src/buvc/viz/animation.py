@@ -21,8 +21,9 @@ import numpy as np
 
 from ..errors import BuvcError
 from . import style
-from .cells import draw_cells, grid_engine, hidden_shown, legend_handles
+from .cells import draw_cells, grid_engine
 from .figure import ERROR_FLOOR
+from .legend import hidden_shown, legend_handles
 
 FIGSIZE = (12.0, 8.0)
 DPI = 100

@@ -15,14 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from . import style
-from .cells import (
-    draw_cells,
-    draw_world,
-    frame_axes,
-    grid_engine,
-    hidden_shown,
-    legend_handles,
-)
+from .cells import draw_cells, draw_world, frame_axes, grid_engine
+from .legend import hidden_shown, legend_handles
 
 PAIRS_UP_TO = 12
 """Panel (h) draws every pair's distance for teams up to this size, else the gaps."""
