@@ -10,7 +10,6 @@ import math
 import os
 import selectors
 import subprocess
-import sys
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import fields
@@ -38,6 +37,7 @@ from buvc.comms.dds import (  # noqa: E402
     pid_domain_id,
 )
 from buvc.comms.messages import TOPICS, idl_types  # noqa: E402
+from processes import echo_command  # noqa: E402
 
 DOMAIN = pid_domain_id()
 # Two runs whose pids map to the same domain are still kept apart by their topic names.
@@ -220,21 +220,8 @@ def _children() -> list[int]:
 @pytest.mark.dds
 def test_two_processes_exchange_robot_states_over_loopback():
     before = set(_children())
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        str(DOMAIN),
-        "--config",
-        "local",
-        "--namespace",
-        NS,
-        "--lifetime",
-        str(CHILD_TIMEOUT),
-        "--orphan-exit",
-    ]
+    options = ["--config", "local", "--namespace", NS, "--lifetime", str(CHILD_TIMEOUT)]
+    cmd = echo_command(DOMAIN, *options, "--orphan-exit")
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -270,18 +257,7 @@ def test_two_processes_exchange_robot_states_over_loopback():
 
 @pytest.mark.dds
 def test_echo_exits_by_itself():
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        str(DOMAIN),
-        "--namespace",
-        NS,
-        "--lifetime",
-        "0.5",
-    ]
+    cmd = echo_command(DOMAIN, "--namespace", NS, "--lifetime", "0.5")
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
@@ -289,16 +265,7 @@ def test_echo_exits_by_itself():
 
 
 def test_echo_reports_bad_config():
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        "1",
-        "--config",
-        "/nonexistent.xml",
-    ]
+    cmd = echo_command(1, "--config", "/nonexistent.xml")
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 2
     assert "nonexistent" in done.stderr and "Traceback" not in done.stderr

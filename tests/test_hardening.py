@@ -3,10 +3,7 @@ agents that outlive their world, the summary's truth."""
 
 import json
 import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +13,7 @@ from buvc.cli import main as cli
 from buvc.comms.dds import DdsTransport, pid_domain_id
 from buvc.comms.messages import Pose
 from buvc.runtime.inmemory import run_inmemory
-
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+from processes import echo_command, start, start_agent
 
 
 @pytest.mark.parametrize(
@@ -96,28 +92,8 @@ def test_a_crashed_robot_stays_a_body_nobody_drives_into():
 @pytest.mark.dds
 def test_an_agent_whose_world_is_gone_exits_within_seconds():
     domain, ns = pid_domain_id(), f"gone{os.getpid()}"
-    agent = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "buvc",
-            "agent",
-            "turtlebot-buvc",
-            "--id",
-            "0",
-            "--domain",
-            str(domain),
-            "--namespace",
-            ns,
-            "--world-timeout",
-            "1.5",
-            "--quiet",
-            "--set",
-            "grid.resolution=0.05",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": SRC},
+    agent = start_agent(
+        "turtlebot-buvc", domain, ns, "--world-timeout", "1.5", "--set", "grid.resolution=0.05"
     )
     try:
         with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
@@ -157,27 +133,7 @@ def test_stop_holds_the_robot_and_start_moves_it_again(tmp_path):
     scenario = tmp_path / "alone.yaml"
     scenario.write_text(ALONE)
     domain, ns, token = pid_domain_id(), f"stop{os.getpid()}", "stop-test-session"
-    agent = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "buvc",
-            "agent",
-            str(scenario),
-            "--id",
-            "0",
-            "--domain",
-            str(domain),
-            "--namespace",
-            ns,
-            "--quiet",
-            "--world-timeout",
-            "20",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": SRC, "BUVC_SESSION": token},
-    )
+    agent = start_agent(str(scenario), domain, ns, "--world-timeout", "20", BUVC_SESSION=token)
     speeds: dict[str, list[float]] = {"go": [], "stopped": [], "started": []}
     try:
         with DdsTransport(
@@ -236,23 +192,7 @@ def test_close_survives_a_reader_that_never_acknowledges():
     from buvc.comms.messages import Control
 
     domain, ns = pid_domain_id(), f"acks{os.getpid()}"
-    echo = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "buvc.cli._dds",
-            "echo",
-            "--domain",
-            str(domain),
-            "--namespace",
-            ns,
-            "--lifetime",
-            "30",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": SRC},
-    )
+    echo = start(echo_command(domain, "--namespace", ns, "--lifetime", "30"))
     try:
         t = DdsTransport(domain, namespace=ns, topics=("control",))
         assert t.wait_for_peers(1, timeout=30)

@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import os
 import time
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 from cyclonedds.core import (
     DDSException,
@@ -38,6 +37,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from ..closing import Closing
 from ..comms._cyclone import matched_count
 from ..comms.dds import check_domain_id, config_xml, open_domain, pid_domain_id, secure_config_xml
 from .msgdefs import idl_type
@@ -110,7 +110,7 @@ class Subscription(_Endpoint):
         return out
 
 
-class RosNode:
+class RosNode(Closing):
     """One DDS participant holding ROS 2 publishers and subscriptions.
 
     Parameters
@@ -223,14 +223,3 @@ class RosNode:
         self._topics = {}
         self._participant = None
         self._domain = None
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -27,18 +27,18 @@ import math
 import os
 import time
 from pathlib import Path
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 
+from ..closing import Closing
 from . import msgs
 from .msgdefs import schema_text
 
 _NS = 10**9
 
 
-class McapRecorder:
+class McapRecorder(Closing):
     """An MCAP file being written; one channel per (topic, type), made on first use.
 
     Parameters
@@ -98,17 +98,6 @@ class McapRecorder:
         self._writer.finish()
         self._file.close()
         self._tmp.replace(self.path)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 def environment_grid(
