@@ -38,6 +38,8 @@ from .localization import describe
 from .robots import Robots
 from .scenario import Scenario
 from .trial_store import COLUMNS as COLUMNS
+from .trial_store import FLUSH_ROWS as FLUSH_ROWS
+from .trial_store import FLUSH_SECONDS as FLUSH_SECONDS
 from .trial_store import TrialStore as TrialStore
 from .trial_store import campaign_config as campaign_config
 
