@@ -17,6 +17,11 @@
     a world, up to ~115 agents and a few tools). 119 is the largest index whose ports
     (10 + 2*119 + 1 = 249) stay inside the domain's block of 250 ports.
   - Domain ids up to 231 keep every port below 65536 with these settings.
+  - Leases: Cyclone's default of 10 s (Discovery/LeaseDuration), but a buvc world
+    announces 3 s (a participant QoS, buvc.comms.dds.WORLD_LEASE), so that its agents
+    notice within seconds that it was killed. Only the world: a short lease for every
+    participant would multiply the discovery traffic of a 100-agent swarm (each
+    participant announces itself to every other every 0.8 lease).
 -->
 <CycloneDDS xmlns="https://cdds.io/config"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"

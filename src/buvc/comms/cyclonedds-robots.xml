@@ -58,7 +58,11 @@
       <!-- A peer silent for this long is declared gone (its readers and writers unmatch;
            discovery resumes when it is heard again). 10 s is Cyclone's default, written
            out to be tuned: shorter notices a dead robot sooner, but a Wi-Fi blip longer
-           than the lease then costs a rediscovery. Keep it well above SPDPInterval. -->
+           than the lease then costs a rediscovery. Keep it well above SPDPInterval.
+           A buvc world announces a shorter lease of its own (3 s, a participant QoS:
+           buvc.comms.dds.WORLD_LEASE); its agents exit when it has been unmatched for
+           their world grace (buvc agent option, 1.5 s): raise it on the robots to ride out
+           longer Wi-Fi outages. -->
       <LeaseDuration>10s</LeaseDuration>
     </Discovery>
   </Domain>
