@@ -10,7 +10,6 @@ import math
 import os
 import selectors
 import subprocess
-import sys
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import fields
@@ -22,6 +21,7 @@ import pytest
 pytest.importorskip("cyclonedds")
 
 from buvc.comms import (  # noqa: E402
+    ALL_ROBOTS,
     Command,
     Control,
     Pose,
@@ -38,6 +38,7 @@ from buvc.comms.dds import (  # noqa: E402
     pid_domain_id,
 )
 from buvc.comms.messages import TOPICS, idl_types  # noqa: E402
+from processes import echo_command  # noqa: E402
 
 DOMAIN = pid_domain_id()
 # Two runs whose pids map to the same domain are still kept apart by their topic names.
@@ -220,21 +221,8 @@ def _children() -> list[int]:
 @pytest.mark.dds
 def test_two_processes_exchange_robot_states_over_loopback():
     before = set(_children())
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        str(DOMAIN),
-        "--config",
-        "local",
-        "--namespace",
-        NS,
-        "--lifetime",
-        str(CHILD_TIMEOUT),
-        "--orphan-exit",
-    ]
+    options = ["--config", "local", "--namespace", NS, "--lifetime", str(CHILD_TIMEOUT)]
+    cmd = echo_command(DOMAIN, *options, "--orphan-exit")
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -270,18 +258,7 @@ def test_two_processes_exchange_robot_states_over_loopback():
 
 @pytest.mark.dds
 def test_echo_exits_by_itself():
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        str(DOMAIN),
-        "--namespace",
-        NS,
-        "--lifetime",
-        "0.5",
-    ]
+    cmd = echo_command(DOMAIN, "--namespace", NS, "--lifetime", "0.5")
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
@@ -289,16 +266,29 @@ def test_echo_exits_by_itself():
 
 
 def test_echo_reports_bad_config():
-    cmd = [
-        sys.executable,
-        "-m",
-        "buvc.cli._dds",
-        "echo",
-        "--domain",
-        "1",
-        "--config",
-        "/nonexistent.xml",
-    ]
+    cmd = echo_command(1, "--config", "/nonexistent.xml")
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 2
     assert "nonexistent" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.dds
+def test_a_worlds_last_kill_is_obeyed_after_the_world_is_gone():
+    # The world's last act is a kill, then it deletes its participant: the agent takes
+    # the sample only afterwards, when the writer (and its session USER_DATA) is gone.
+    domain, ns, token = pid_domain_id(), f"last{os.getpid()}", b"last-kill-session"
+    with DdsTransport(domain, namespace=ns, robot_id=0, role="agent", session=token) as agent:
+        world = DdsTransport(
+            domain, namespace=ns, topics=("control", "pose", "cmd"), role="world", session=token
+        )
+        assert world.wait_for_peers(1, timeout=20) and agent.wait_for_peers(1, 20, ("pose",))
+        deadline = time.monotonic() + 10
+        while agent.matched("control")[1] < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        agent.poll()  # the agent's loop polls all along
+        world.publish(Control("kill", ALL_ROBOTS, 1.0))
+        world.close()
+        time.sleep(1.0)
+        got = agent.poll()
+        assert Control("kill", ALL_ROBOTS, 1.0) in got, (got, agent.rejections)
+        assert "wrong_sender" not in agent.rejections

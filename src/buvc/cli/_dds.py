@@ -1,7 +1,8 @@
 """``python -m buvc.cli._dds echo``: a process that sends back every message it receives.
 
-Used by the DDS tests and ``benchmarks/dds_latency.py``; the transport and
-:func:`~buvc.comms.dds.echo` are :mod:`buvc.comms.dds`, the command line is parsed here.
+Used by the DDS tests and ``benchmarks/dds_latency.py``; the transport is
+:mod:`buvc.comms.dds`, the loop :func:`buvc.comms.echo.echo`; the command line is parsed
+here.
 """
 
 from __future__ import annotations

@@ -58,6 +58,12 @@ def _lib() -> Any:
         ctypes.POINTER(ctypes.c_size_t),
     ]
     lib.dds_builtintopic_free_endpoint.argtypes = [ctypes.POINTER(_Endpoint)]
+    lib.dds_get_matched_publications.restype = ctypes.c_int32
+    lib.dds_get_matched_publications.argtypes = [
+        ctypes.c_int32,
+        ctypes.POINTER(ctypes.c_uint64),
+        ctypes.c_size_t,
+    ]
     lib.dds_free.argtypes = [ctypes.c_void_p]
     return lib
 
@@ -80,6 +86,22 @@ def matched_count(entity: Any) -> int:
     if ret < 0:
         raise DDSException(ret, f"reading the matched status of {entity!r}")
     return int(status.current_count)
+
+
+def matched_publications(reader: Any, limit: int = 1024) -> list[int]:
+    """Handles of the remote writers ``reader`` matches now (at most ``limit``), in one
+    C call (the binding's own listing takes two, which race with discovery).
+
+    Raises
+    ------
+    DDSException
+        If the reader is no longer valid.
+    """
+    handles = (ctypes.c_uint64 * limit)()
+    ret = _lib().dds_get_matched_publications(ctypes.c_int32(reader._ref), handles, limit)
+    if ret < 0:
+        raise DDSException(ret, f"listing the writers matched by {reader!r}")
+    return [int(h) for h in handles[: min(int(ret), limit)]]
 
 
 def writer_user_data(reader: Any, publication_handle: int) -> bytes | None:

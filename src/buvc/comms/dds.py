@@ -35,7 +35,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._cyclone import matched_count, take_raw, writer_user_data
+from ._cyclone import matched_count, matched_publications, take_raw, writer_user_data
 from .dds_config import (
     CONFIGS,
     MAX_DOMAIN_ID,
@@ -46,8 +46,8 @@ from .dds_config import (
     secure_config_xml,
 )
 from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
+from .echo import echo
 from .messages import (
-    Control,
     Message,
     MessageError,
     check_topics,
@@ -63,6 +63,7 @@ __all__ = [
     "DEFAULT_QOS",
     "MAX_DOMAIN_ID",
     "DdsTransport",
+    "WORLD_LEASE",
     "TopicQos",
     "check_domain_id",
     "config_xml",
@@ -74,6 +75,10 @@ __all__ = [
 ]
 
 _TAKE_BATCH = 256
+
+#: The lease (seconds) of a world's participant: an agent notices a killed world this
+#: long after its last sign of life at most (``docs/runtime.md``, "The world is gone").
+WORLD_LEASE = 3.0
 
 
 class DdsTransport(EndpointBase):
@@ -108,6 +113,12 @@ class DdsTransport(EndpointBase):
     role
         ``"world"``, ``"agent"`` (with ``robot_id``) or ``None``: which endpoints exist
         (see :meth:`_endpoints`; ``None``: a reader and a writer on every topic).
+    lease
+        The participant's lease in seconds: how soon its peers drop it if it dies
+        without saying goodbye (killed, frozen; a closed participant is dropped at
+        once). Default: the configuration's ``Discovery/LeaseDuration`` (10 s), but
+        :data:`WORLD_LEASE` for a ``world``, whose agents exit when it is gone. Cyclone's
+        own threads renew it, so a busy Python process does not lose it.
 
     Examples
     --------
@@ -137,9 +148,12 @@ class DdsTransport(EndpointBase):
         roster: Iterable[int] = (),
         session: bytes | None = None,
         role: str | None = None,
+        lease: float | None = None,
     ) -> None:
         self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
+        if lease is not None and not 0 < lease < float("inf"):
+            raise ValueError(f"lease must be a finite number of seconds > 0, got {lease!r}")
         overrides = dict(qos or {})
         check_topics(overrides)
         ids = sorted({int(i) for i in roster} | ({robot_id} if robot_id is not None else set()))
@@ -150,6 +164,7 @@ class DdsTransport(EndpointBase):
         self._rejections: dict[str, int] = {}
         self._session = session
         self._trusted: dict[int, bool] = {}
+        self._control_writers = -1  # matched control writers at the last _learn_senders
         self._secure = secure is not None
         if role is None and self._secure:
             role = "world" if robot_id is None else "agent"
@@ -169,8 +184,11 @@ class DdsTransport(EndpointBase):
         # Entity handles; close() drops them (None) so that DDS deletes the entities.
         self._domain: Any = self._open_domain(xml)
         user = [Policy.Userdata(session)] if session else []
+        lease = WORLD_LEASE if lease is None and role == "world" else lease
+        # A participant's Liveliness QoS is its lease (SPDP is sent about twice per lease).
+        alive = [Policy.Liveliness.Automatic(duration(seconds=lease))] if lease else []
         self._participant: Any = DomainParticipant(
-            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"))
+            self._domain_id, qos=Qos(Policy.EntityName(name or f"buvc-{os.getpid()}"), *alive)
         )
         if self._domain is None:
             # Joined a domain opened earlier in this process. Keep its Python handle alive
@@ -313,6 +331,7 @@ class DdsTransport(EndpointBase):
         robot's topic are dropped and counted in :attr:`rejections`.
         """
         self._check_open()
+        self._learn_senders()
         out: list[Message] = []
         for (topic, rid), reader in self._readers.items():
             while True:
@@ -347,6 +366,30 @@ class DdsTransport(EndpointBase):
                 if len(batch) < _TAKE_BATCH:
                     break
         return out
+
+    def _learn_senders(self) -> None:
+        """Note, while they are matched, whether the control writers carry the session.
+
+        A world's last act is a ``kill`` before it deletes its participant: by the time
+        the sample is taken, its writer may be unmatched and its USER_DATA gone (seen:
+        the final ``kill`` rejected as from a wrong sender). So the writers are checked
+        as soon as they are matched (only when the matched count changed).
+        """
+        reader = self._readers.get(("control", None))
+        if reader is None or self._session is None or self._secure:
+            return
+        try:
+            count = matched_count(reader)
+            if count == self._control_writers:
+                return
+            self._control_writers = count
+            for handle in matched_publications(reader):
+                if handle not in self._trusted:
+                    data = writer_user_data(reader, handle)
+                    if data is not None:
+                        self._trusted[handle] = data == self._session
+        except Exception:  # noqa: BLE001 - unknown: decided when a control arrives
+            self._control_writers = -1
 
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
         """Whether a control sample comes from a writer of this run's session."""
@@ -434,32 +477,3 @@ def _cdr_id(data: bytes) -> int | None:
     if len(data) < 8:
         return None
     return int.from_bytes(data[4:8], "little" if data[1] & 1 else "big", signed=True)
-
-
-def echo(
-    transport: DdsTransport,
-    *,
-    count: int | None = None,
-    lifetime: float = 30.0,
-    parent_pid: int | None = None,
-) -> int:
-    """Publish back every message ``transport`` receives; return how many were echoed.
-
-    Stops after ``count`` messages, after ``lifetime`` seconds, when a ``Control('kill')``
-    arrives (it is echoed first, as an acknowledgement), or when the process whose pid is
-    ``parent_pid`` is no longer this process's parent (it died), so an echo never outlives
-    the test or benchmark that started it.
-    """
-    deadline = time.monotonic() + lifetime
-    echoed = 0
-    while time.monotonic() < deadline:
-        if parent_pid is not None and os.getppid() != parent_pid:
-            break
-        if not transport.wait(0.1):
-            continue
-        for msg in transport.poll():
-            transport.publish(msg)
-            echoed += 1
-            if (isinstance(msg, Control) and msg.kind == "kill") or echoed == count:
-                return echoed
-    return echoed

@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
+from ..closing import Closing
 from .messages import Message, check_topics
 
 
@@ -89,9 +90,9 @@ class Transport(Protocol):
     ) -> None: ...
 
 
-class EndpointBase:
+class EndpointBase(Closing):
     """What every :class:`Transport` implementation shares: its topics, the closed state,
-    the context manager and :meth:`wait_for_peers`.
+    the context manager (:class:`~buvc.closing.Closing`) and :meth:`wait_for_peers`.
 
     A subclass sets ``_topics`` and ``_closed`` and provides ``_peered(topic, count)``
     (whether ``count`` other participants are discovered on ``topic``) and
@@ -151,20 +152,6 @@ class EndpointBase:
         if unknown:
             raise ValueError(f"{self!r} has no topic {sorted(unknown)[0]!r}")
         return self._wait_until(lambda: all(self._peered(t, count) for t in chosen), timeout)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def close(self) -> None:
-        raise NotImplementedError
 
     def _check_open(self) -> None:
         if self._closed:
