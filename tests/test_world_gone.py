@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from buvc.comms.dds import WORLD_LEASE, DdsTransport, pid_domain_id
-from buvc.comms.messages import Command, Pose, RobotState
+from buvc.comms.messages import ALL_ROBOTS, Command, Control, Pose, RobotState
 from buvc.runtime.swarm import SwarmPlan
 
 pytestmark = pytest.mark.dds
@@ -183,3 +183,21 @@ def test_a_busy_world_keeps_its_agents_and_one_that_closes_loses_them_at_once(tm
     print(f"\nthe agent stopped {gone:.2f} s after its world closed")
     assert report["stopped"] == "world_gone", report
     assert gone < GRACE + 3.0
+
+
+def test_a_kill_taken_after_its_world_left_is_still_obeyed():
+    # A world's last act is a Control("kill") and closing: an agent that takes the
+    # sample only after the world left can no longer read the writer's session, so it
+    # must have noted it while the writer was matched.
+    domain, ns, token = pid_domain_id(), f"late{os.getpid()}", b"late-session"
+    with DdsTransport(domain, namespace=ns, topics=("control",), session=token) as agent:
+        with DdsTransport(domain, namespace=ns, topics=("control",), session=token) as world:
+            assert agent.wait_for_peers(1, timeout=30)
+            assert agent.poll() == []  # the agent's loop polls all along
+            world.publish(Control("kill", ALL_ROBOTS, 1.0))
+        deadline = time.monotonic() + 10
+        while agent.matched("control")[1] and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert agent.matched("control")[1] == 0  # the world has left
+        assert agent.poll() == [Control("kill", ALL_ROBOTS, 1.0)]
+        assert agent.rejections == {}

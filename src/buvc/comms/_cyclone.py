@@ -57,6 +57,11 @@ def _lib() -> Any:
         ctypes.POINTER(ctypes.c_void_p),
         ctypes.POINTER(ctypes.c_size_t),
     ]
+    lib.dds_get_matched_publications.argtypes = [
+        ctypes.c_int32,
+        ctypes.POINTER(ctypes.c_uint64),
+        ctypes.c_size_t,
+    ]
     lib.dds_builtintopic_free_endpoint.argtypes = [ctypes.POINTER(_Endpoint)]
     lib.dds_free.argtypes = [ctypes.c_void_p]
     return lib
@@ -80,6 +85,25 @@ def matched_count(entity: Any) -> int:
     if ret < 0:
         raise DDSException(ret, f"reading the matched status of {entity!r}")
     return int(status.current_count)
+
+
+def matched_writers(reader: Any) -> list[int]:
+    """Instance handles of the remote writers currently matched with ``reader``.
+
+    Raises
+    ------
+    DDSException
+        If the reader is no longer valid.
+    """
+    size = 8
+    while True:
+        handles = (ctypes.c_uint64 * size)()
+        ret = _lib().dds_get_matched_publications(ctypes.c_int32(reader._ref), handles, size)
+        if ret < 0:
+            raise DDSException(ret, f"listing the writers matched with {reader!r}")
+        if ret <= size:
+            return [int(h) for h in handles[:ret]]
+        size = ret  # more than room for: ask again with enough
 
 
 def writer_user_data(reader: Any, publication_handle: int) -> bytes | None:

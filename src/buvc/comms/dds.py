@@ -35,7 +35,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._cyclone import matched_count, take_raw, writer_user_data
+from ._cyclone import matched_count, matched_writers, take_raw, writer_user_data
 from .dds_config import (
     CONFIGS,
     MAX_DOMAIN_ID,
@@ -332,6 +332,8 @@ class DdsTransport(EndpointBase):
         self._check_open()
         out: list[Message] = []
         for (topic, rid), reader in self._readers.items():
+            if topic == "control":
+                self._learn_writers(reader)
             while True:
                 try:
                     batch = take_raw(reader, _TAKE_BATCH)
@@ -364,6 +366,23 @@ class DdsTransport(EndpointBase):
                 if len(batch) < _TAKE_BATCH:
                     break
         return out
+
+    def _learn_writers(self, reader: DataReader) -> None:
+        """Note whether each control writer matched now carries this run's session.
+
+        Read while the writer is matched: a world's last ``kill`` may be taken after the
+        world has left (its writer unmatched, its USER_DATA gone).
+        """
+        if self._session is None or self._secure:
+            return
+        try:
+            handles = [h for h in matched_writers(reader) if h not in self._trusted]
+            for handle in handles:
+                data = writer_user_data(reader, handle)
+                if data is not None:
+                    self._trusted[handle] = data == self._session
+        except Exception:  # noqa: BLE001 - unknown writers are asked again at their sample
+            pass
 
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
         """Whether a control sample comes from a writer of this run's session."""
