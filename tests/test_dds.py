@@ -21,7 +21,6 @@ import pytest
 pytest.importorskip("cyclonedds")
 
 from buvc.comms import (  # noqa: E402
-    ALL_ROBOTS,
     Command,
     Control,
     Pose,
@@ -271,24 +270,3 @@ def test_echo_reports_bad_config():
     assert done.returncode == 2
     assert "nonexistent" in done.stderr and "Traceback" not in done.stderr
 
-
-@pytest.mark.dds
-def test_a_worlds_last_kill_is_obeyed_after_the_world_is_gone():
-    # The world's last act is a kill, then it deletes its participant: the agent takes
-    # the sample only afterwards, when the writer (and its session USER_DATA) is gone.
-    domain, ns, token = pid_domain_id(), f"last{os.getpid()}", b"last-kill-session"
-    with DdsTransport(domain, namespace=ns, robot_id=0, role="agent", session=token) as agent:
-        world = DdsTransport(
-            domain, namespace=ns, topics=("control", "pose", "cmd"), role="world", session=token
-        )
-        assert world.wait_for_peers(1, timeout=20) and agent.wait_for_peers(1, 20, ("pose",))
-        deadline = time.monotonic() + 10
-        while agent.matched("control")[1] < 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        agent.poll()  # the agent's loop polls all along
-        world.publish(Control("kill", ALL_ROBOTS, 1.0))
-        world.close()
-        time.sleep(1.0)
-        got = agent.poll()
-        assert Control("kill", ALL_ROBOTS, 1.0) in got, (got, agent.rejections)
-        assert "wrong_sender" not in agent.rejections

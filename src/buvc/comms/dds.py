@@ -35,7 +35,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._cyclone import matched_count, matched_publications, take_raw, writer_user_data
+from ._cyclone import matched_count, matched_writers, take_raw, writer_user_data
 from .dds_config import (
     CONFIGS,
     MAX_DOMAIN_ID,
@@ -46,8 +46,8 @@ from .dds_config import (
     secure_config_xml,
 )
 from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
-from .echo import echo
 from .messages import (
+    Control,
     Message,
     MessageError,
     check_topics,
@@ -56,6 +56,7 @@ from .messages import (
     idl_types,
     topic_of,
 )
+from .echo import echo
 from .transport import EndpointBase, TransportError
 
 __all__ = [
@@ -164,7 +165,6 @@ class DdsTransport(EndpointBase):
         self._rejections: dict[str, int] = {}
         self._session = session
         self._trusted: dict[int, bool] = {}
-        self._control_writers = -1  # matched control writers at the last _learn_senders
         self._secure = secure is not None
         if role is None and self._secure:
             role = "world" if robot_id is None else "agent"
@@ -331,9 +331,10 @@ class DdsTransport(EndpointBase):
         robot's topic are dropped and counted in :attr:`rejections`.
         """
         self._check_open()
-        self._learn_senders()
         out: list[Message] = []
         for (topic, rid), reader in self._readers.items():
+            if topic == "control":
+                self._learn_writers(reader)
             while True:
                 try:
                     batch = take_raw(reader, _TAKE_BATCH)
@@ -367,29 +368,22 @@ class DdsTransport(EndpointBase):
                     break
         return out
 
-    def _learn_senders(self) -> None:
-        """Note, while they are matched, whether the control writers carry the session.
+    def _learn_writers(self, reader: DataReader) -> None:
+        """Note whether each control writer matched now carries this run's session.
 
-        A world's last act is a ``kill`` before it deletes its participant: by the time
-        the sample is taken, its writer may be unmatched and its USER_DATA gone (seen:
-        the final ``kill`` rejected as from a wrong sender). So the writers are checked
-        as soon as they are matched (only when the matched count changed).
+        Read while the writer is matched: a world's last ``kill`` may be taken after the
+        world has left (its writer unmatched, its USER_DATA gone).
         """
-        reader = self._readers.get(("control", None))
-        if reader is None or self._session is None or self._secure:
+        if self._session is None or self._secure:
             return
         try:
-            count = matched_count(reader)
-            if count == self._control_writers:
-                return
-            self._control_writers = count
-            for handle in matched_publications(reader):
-                if handle not in self._trusted:
-                    data = writer_user_data(reader, handle)
-                    if data is not None:
-                        self._trusted[handle] = data == self._session
-        except Exception:  # noqa: BLE001 - unknown: decided when a control arrives
-            self._control_writers = -1
+            handles = [h for h in matched_writers(reader) if h not in self._trusted]
+            for handle in handles:
+                data = writer_user_data(reader, handle)
+                if data is not None:
+                    self._trusted[handle] = data == self._session
+        except Exception:  # noqa: BLE001 - unknown writers are asked again at their sample
+            pass
 
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
         """Whether a control sample comes from a writer of this run's session."""
