@@ -269,4 +269,3 @@ def test_echo_reports_bad_config():
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=CHILD_TIMEOUT)
     assert done.returncode == 2
     assert "nonexistent" in done.stderr and "Traceback" not in done.stderr
-

@@ -46,8 +46,8 @@ from .dds_config import (
     secure_config_xml,
 )
 from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
+from .echo import echo
 from .messages import (
-    Control,
     Message,
     MessageError,
     check_topics,
@@ -56,7 +56,6 @@ from .messages import (
     idl_types,
     topic_of,
 )
-from .echo import echo
 from .transport import EndpointBase, TransportError
 
 __all__ = [
