@@ -24,8 +24,6 @@ from buvc.comms.dds import WORLD_LEASE, DdsTransport, pid_domain_id
 from buvc.comms.messages import ALL_ROBOTS, Command, Control, Pose, RobotState
 from buvc.runtime.swarm import SwarmPlan
 
-pytestmark = pytest.mark.dds
-
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 GRACE = 1.5  # buvc agent's default --world-grace
 
@@ -101,6 +99,7 @@ def _stop_all(procs: list[subprocess.Popen]) -> None:
         p.wait(10)
 
 
+@pytest.mark.dds
 def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
     plan, world, agent = _start(tmp_path, "term")
     try:
@@ -127,6 +126,7 @@ def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
     assert report["stopped"] == "kill", report
 
 
+@pytest.mark.dds
 def test_agents_of_a_killed_world_exit_when_its_lease_runs_out(tmp_path):
     plan, world, agent = _start(tmp_path, "kill9")
     # The pose timeout cannot explain an exit within the bound below.
@@ -156,6 +156,7 @@ def _answered(world: DdsTransport, k: int, timeout: float = 30.0) -> bool:
     return False
 
 
+@pytest.mark.dds
 def test_a_busy_world_keeps_its_agents_and_one_that_closes_loses_them_at_once(tmp_path):
     scenario = tmp_path / "alone.yaml"
     scenario.write_text(ALONE)
@@ -185,6 +186,7 @@ def test_a_busy_world_keeps_its_agents_and_one_that_closes_loses_them_at_once(tm
     assert gone < GRACE + 3.0
 
 
+@pytest.mark.dds
 def test_a_kill_taken_after_its_world_left_is_still_obeyed():
     # A world's last act is a Control("kill") and closing: an agent that takes the
     # sample only after the world left can no longer read the writer's session, so it
@@ -201,3 +203,13 @@ def test_a_kill_taken_after_its_world_left_is_still_obeyed():
         assert agent.matched("control")[1] == 0  # the world has left
         assert agent.poll() == [Control("kill", ALL_ROBOTS, 1.0)]
         assert agent.rejections == {}
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_the_world_grace_is_checked_like_a_scenario_value(value, capsys):
+    from buvc.cli import main
+
+    argv = ["agent", "turtlebot-buvc", "--id", "0", "--domain", "5", "--world-grace", value]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("buvc: error: agent: argument --world-grace: ") and "\n" not in err
