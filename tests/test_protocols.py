@@ -15,8 +15,8 @@ from buvc.engine import make_engine
 from buvc.errors import ContractError
 from buvc.runtime.agent import AgentState
 from buvc.runtime.agent_loop import serve
-from buvc.runtime.swarm import serve_world
 from buvc.runtime.world import World
+from buvc.runtime.world_loop import serve_world
 
 # Three robots, all-to-all, a coarse grid: a few lock-step steps are enough to compare.
 TINY = [

@@ -136,8 +136,13 @@ def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
         "seconds",
     ):
         assert key in summary
+    # Every agent heard every other to the end, and was stopped by the world's kill.
+    agents = summary["agents"]
+    assert agents["stopped"] == {"kill": 4} and agents["silent"] == {}, agents
+    assert 0 <= agents["stale"] <= 4 * summary["iterations"]
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["summary"]["iterations"] == summary["iterations"]
+    assert metrics["summary"]["agents"] == agents
     assert not (tmp_path / "out" / "figure.png").exists()
     assert _processes_with(namespace) == []
 
@@ -168,6 +173,11 @@ def test_total_loss_over_dds_never_touches_and_never_converges(tmp_path):
     assert any("robot 3 removed" in e for e in s["events"])
     for key in ("rejected", "agents_rejected", "guarded", "clipped_steps"):
         assert key in s
+    # Nobody heard anybody: each agent reports the three others silent at its last step.
+    assert s["agents"]["stopped"] == {"kill": 4}, s["agents"]
+    assert s["agents"]["silent"] == {str(i): [j for j in range(4) if j != i] for i in range(4)}, s[
+        "agents"
+    ]
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert m["summary"]["alive"] == [0, 1, 2] and m["summary"]["guarded"] == s["guarded"]
     assert _processes_with(namespace) == []

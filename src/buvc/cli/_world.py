@@ -17,7 +17,7 @@ from ._options import parse_join, parse_kill
 
 
 def progress_printer(every: int = 50):
-    """A ``progress`` callback for :func:`~buvc.runtime.swarm.serve_world`: a line on
+    """A ``progress`` callback for :func:`~buvc.runtime.world_loop.serve_world`: a line on
     stderr every ``every`` steps."""
 
     def show(world) -> None:
@@ -43,8 +43,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..config import load
     from ..errors import BuvcError
     from ..result import nan_to_none
-    from ..runtime.swarm import serve_world
     from ..runtime.world import World
+    from ..runtime.world_loop import serve_world
 
     parser = argparse.ArgumentParser(
         prog="python -m buvc.cli._world", description="The world of a distributed buvc run."

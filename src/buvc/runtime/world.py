@@ -28,7 +28,7 @@ a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots ar
 the series and ``null`` in ``metrics.json``).
 
 ``python -m buvc.cli._world SCENARIO --domain D ...`` runs a world over Cyclone DDS
-(``buvc swarm`` starts it; the loop is :func:`buvc.runtime.swarm.serve_world`, the
+(``buvc swarm`` starts it; the loop is :func:`buvc.runtime.world_loop.serve_world`, the
 command line :mod:`buvc.cli._world`).
 """
 
