@@ -181,7 +181,7 @@ def serve(
         (the fallback; see the module docstring).
     world_grace
         Exit (``"world_gone"``) once the transport has matched no pose writer for this
-        many seconds, after it had one (a transport with :func:`pose_writers`).
+        many seconds, after it had one (:func:`pose_writers`, :func:`world_gone`).
     report
         Filled in with the counts (rejections by reason, steps, why it stopped).
 
@@ -207,7 +207,7 @@ def serve(
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
     stopped = False  # a valid Control("stop") and no "start" since
-    gone = WorldWatch(world_grace)
+    watch = WorldWatch()  # the world's presence in DDS
 
     # A failing middleware call is counted (dds_error) and the loop goes on: a lost
     # command or state is what the world and the neighbours already tolerate.
@@ -257,9 +257,8 @@ def serve(
         if parent_pid is not None and os.getppid() != parent_pid:
             return _stop(report, "orphan")
         now = time.monotonic()
-        if (clock is not None and now - heard > world_timeout) or gone.update(
-            pose_writers(transport), now
-        ):
+        gone, watch = world_gone(watch, pose_writers(transport), now, world_grace)
+        if gone or (clock is not None and now - heard > world_timeout):
             return _stop(report, "world_gone")
         if clock is None and time.monotonic() - started > idle_timeout:
             return _stop(report, "idle")
@@ -314,32 +313,43 @@ def pose_writers(transport) -> int | None:
         return None
 
 
+@dataclass(frozen=True)
 class WorldWatch:
-    """Whether the world is gone, from the count of matched pose writers over time.
+    """What an agent knows of its world's presence (see :func:`world_gone`).
 
-    Gone: a writer was matched once, and none has been for ``grace`` seconds since (a
-    falsely expired lease is re-matched at the world's next announcement, within that).
-    An unknown count (``None``) changes nothing.
-
-    >>> w = WorldWatch(grace=1.5)
-    >>> w.update(0, now=0.0), w.update(1, now=1.0), w.update(0, now=2.0), w.update(0, now=3.4)
-    (False, False, False, False)
-    >>> w.update(0, now=3.6), w.update(None, now=9.0)
-    (True, True)
+    Attributes
+    ----------
+    armed
+        A writer of its poses has been matched once.
+    since
+        Since when (monotonic seconds) none has been, or ``None``.
     """
 
-    def __init__(self, grace: float) -> None:
-        self.grace = float(grace)
-        self._armed = False
-        self._since: float | None = None  # since when no writer is matched
+    armed: bool = False
+    since: float | None = None
 
-    def update(self, writers: int | None, now: float) -> bool:
-        """Take the count at time ``now`` (seconds, monotonic); ``True`` if gone."""
-        if writers:
-            self._armed, self._since = True, None
-        elif writers == 0 and self._armed and self._since is None:
-            self._since = now
-        return self._since is not None and now - self._since >= self.grace
+
+def world_gone(
+    watch: WorldWatch, writers: int | None, now: float, grace: float
+) -> tuple[bool, WorldWatch]:
+    """Whether the world is gone, from the count of matched pose writers at time ``now``.
+
+    Gone: a writer was matched once, and none has been for ``grace`` seconds since (a
+    lease that ran out while a process was starved is matched again at the world's next
+    sign of life, within that). An unknown count (``None``) changes nothing.
+
+    >>> w, out = WorldWatch(), []
+    >>> for writers, now in [(0, 0.0), (1, 1.0), (0, 2.0), (0, 3.4), (0, 3.6), (None, 9.0)]:
+    ...     gone, w = world_gone(w, writers, now, grace=1.5)
+    ...     out.append(gone)
+    >>> out
+    [False, False, False, False, True, True]
+    """
+    if writers:
+        watch = WorldWatch(armed=True)
+    elif writers == 0 and watch.armed and watch.since is None:
+        watch = WorldWatch(armed=True, since=now)
+    return watch.since is not None and now - watch.since >= grace, watch
 
 
 def _newer(a: int, b: int) -> bool:
