@@ -22,6 +22,11 @@
     notice within seconds that it was killed. Only the world: a short lease for every
     participant would multiply the discovery traffic of a 100-agent swarm (each
     participant announces itself to every other every 0.8 lease).
+  - SPDPInterval 1 s (Cyclone's default is 30 s): a participant announcement lost while
+    100 processes start (a full socket buffer) is sent again a second later, not half a
+    minute later. Measured with 100 participants on two cores: with the default, 20 to
+    65 s after start only a third had matched every other participant's endpoints and
+    some pairs never did; with 1 s, all had within 20 s.
 -->
 <CycloneDDS xmlns="https://cdds.io/config"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
@@ -36,6 +41,7 @@
     <Discovery>
       <ParticipantIndex>auto</ParticipantIndex>
       <MaxAutoParticipantIndex>119</MaxAutoParticipantIndex>
+      <SPDPInterval>1s</SPDPInterval>
       <Peers>
         <Peer address="127.0.0.1"/>
       </Peers>

@@ -46,8 +46,8 @@ from .dds_config import (
     secure_config_xml,
 )
 from .dds_qos import DEFAULT_QOS, TopicQos, team_qos
+from .echo import echo
 from .messages import (
-    Control,
     Message,
     MessageError,
     check_topics,
@@ -470,32 +470,3 @@ def _cdr_id(data: bytes) -> int | None:
     if len(data) < 8:
         return None
     return int.from_bytes(data[4:8], "little" if data[1] & 1 else "big", signed=True)
-
-
-def echo(
-    transport: DdsTransport,
-    *,
-    count: int | None = None,
-    lifetime: float = 30.0,
-    parent_pid: int | None = None,
-) -> int:
-    """Publish back every message ``transport`` receives; return how many were echoed.
-
-    Stops after ``count`` messages, after ``lifetime`` seconds, when a ``Control('kill')``
-    arrives (it is echoed first, as an acknowledgement), or when the process whose pid is
-    ``parent_pid`` is no longer this process's parent (it died), so an echo never outlives
-    the test or benchmark that started it.
-    """
-    deadline = time.monotonic() + lifetime
-    echoed = 0
-    while time.monotonic() < deadline:
-        if parent_pid is not None and os.getppid() != parent_pid:
-            break
-        if not transport.wait(0.1):
-            continue
-        for msg in transport.poll():
-            transport.publish(msg)
-            echoed += 1
-            if (isinstance(msg, Control) and msg.kind == "kill") or echoed == count:
-                return echoed
-    return echoed

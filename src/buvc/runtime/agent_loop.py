@@ -130,6 +130,14 @@ class AgentReport:
         Commands computed.
     held
         Poses answered with "hold still" because of a ``stop`` control.
+    stale
+        Steps computed before the state of every expected neighbour had arrived (the
+        missing ones then count with their older states, grown by what they can have
+        moved): a lossy link, or a machine too loaded for ``state_wait``.
+    silent
+        After the last step: the robots of the roster this agent had not heard from
+        within its neighbour timeout (never, or not lately); they count as obstacles
+        where last seen (:mod:`buvc.runtime.agent`).
     rejected
         Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
     """
@@ -137,6 +145,8 @@ class AgentReport:
     why: str = ""
     steps: int = 0
     held: int = 0
+    stale: int = 0
+    silent: tuple[int, ...] = ()
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
@@ -145,6 +155,8 @@ class AgentReport:
             "stopped": self.why,
             "steps": self.steps,
             "held": self.held,
+            "stale": self.stale,
+            "silent": list(self.silent),
             "rejected": self.rejected.as_dict(),
         }
 
@@ -164,6 +176,7 @@ def serve(
     world_timeout: float = 30.0,
     world_grace: float = 1.5,
     report: AgentReport | None = None,
+    batch: float | None = None,
 ) -> str:
     """Run one agent over a transport until told to stop; returns why it stopped.
 
@@ -184,6 +197,11 @@ def serve(
         many seconds, after it had one (:func:`pose_writers`, :func:`world_gone`).
     report
         Filled in with the counts (rejections by reason, steps, why it stopped).
+    batch
+        After a wake-up, let messages gather this long before taking them (seconds;
+        default :func:`batch_window` of the roster). Each step brings a state from
+        every neighbour, one by one: taken one at a time, 100 agents on two cores
+        spent their CPU on wake-ups.
 
     Returns
     -------
@@ -217,9 +235,12 @@ def serve(
         except TransportError:
             rejected.add("dds_error")
 
+    gather = batch_window(len(state.roster)) if batch is None else float(batch)
+
     def wait(timeout: float) -> None:
         try:
-            transport.wait(timeout)
+            if transport.wait(timeout) and gather > 0:
+                time.sleep(gather)
         except TransportError:
             rejected.add("dds_error")
             time.sleep(max(min(timeout, 0.1), 0.0))
@@ -284,6 +305,8 @@ def serve(
             wait(left)
             if (why := drain()) is not None:
                 return _stop(report, why)
+        if state.steps and not link.has_all(expected, pose.seq):
+            report.stale += 1
         states = link.release(pose.stamp)
         state, command, mine = agent_step(
             state, pose, states, pose.stamp, scenario, engine, settings
@@ -293,14 +316,35 @@ def serve(
             report.held += 1
         send(command)
         report.steps += 1
+        report.silent = silent_ids(state, pose.stamp, timeout_of(settings, scenario))
         answer, last_seq = (mine, command), pose.seq
+
+
+def silent_ids(state: AgentState, now: float, timeout: float) -> tuple[int, ...]:
+    """Robots of ``state``'s roster not heard from within ``timeout`` s before ``now``."""
+    fresh = {n.state.id for n in state.neighbours if now - n.state.stamp <= timeout}
+    return tuple(i for i, *_ in state.roster if i != state.id and i not in fresh)
+
+
+def batch_window(team: int) -> float:
+    """How long an agent lets messages gather after a wake-up: 0.1 ms per robot of the
+    team, at most 10 ms (:func:`serve`'s ``batch``).
+
+    A step's states arrive one by one; a wake-up per state costs more CPU than the
+    step itself once the team is large and shares a machine, while waiting a little
+    costs the team only that little per step.
+
+    >>> batch_window(4), batch_window(100), batch_window(1000)
+    (0.0004, 0.01, 0.01)
+    """
+    return min(1e-4 * max(int(team), 0), 0.01)
 
 
 def pose_writers(transport) -> int | None:
     """How many remote writers of poses ``transport`` has matched (``None``: unknown, a
     transport without matched counts or a failed status call).
 
-    >>> from buvc.comms.transport import InMemoryBus
+    >>> from buvc.comms.bus import InMemoryBus
     >>> pose_writers(InMemoryBus().endpoint("agent-0")) is None
     True
     """
