@@ -126,6 +126,9 @@ def test_local_config_is_loopback_only():
     assert [i.get("address") for i in interfaces] == ["127.0.0.1"]
     peers = root.findall("c:Domain/c:Discovery/c:Peers/c:Peer", ns)
     assert [p.get("address") for p in peers] == ["127.0.0.1"]
+    # Re-announced every second, not Cyclone's 30 s: with 100 processes starting at
+    # once, lost announcements otherwise left pairs of agents unmatched for minutes.
+    assert root.find("c:Domain/c:Discovery/c:SPDPInterval", ns).text == "1s"
 
 
 def test_config_arguments(tmp_path: Path):
