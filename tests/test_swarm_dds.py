@@ -59,6 +59,22 @@ def test_bad_arguments_give_one_line_and_status_2(argv, words, capsys):
     assert err.startswith("buvc: error:") and err.count("\n") == 1 and words in err
 
 
+def test_swarm_local_refuses_more_agents_than_participant_indices(tmp_path, capsys):
+    crowd = tmp_path / "crowd.yaml"
+    positions = [[0.5 + (k % 12), 0.5 + (k // 12)] for k in range(120)]
+    crowd.write_text(
+        "name: crowd\ndomain: {rectangle: [0, 0, 12, 10]}\n"
+        f"robots: {{defaults: {{radius: 0.1}}, positions: {positions}}}\n"
+        "grid: {resolution: 0.1}\n"
+    )
+    started = time.monotonic()
+    assert main(["swarm", str(crowd), "--local"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("buvc: error:") and err.count("\n") == 1, err
+    assert "at most 119 agent processes" in err and "has 120" in err, err
+    assert time.monotonic() - started < 10  # refused before any process starts
+
+
 def test_swarm_out_refuses_an_earlier_run_before_any_process_starts(tmp_path, capsys):
     # The same policy as `buvc run --out` (buvc.outputs): refused before the work, one line.
     out = tmp_path / "out"

@@ -129,6 +129,7 @@ def plan_from_args(args: argparse.Namespace):
     config = "local" if args.local else args.config
     try:
         from ..comms.dds import MAX_DOMAIN_ID, config_xml, pid_domain_id
+        from ..comms.dds_config import LOCAL_PARTICIPANTS
 
         config_xml(config)
     except ImportError as e:
@@ -137,6 +138,12 @@ def plan_from_args(args: argparse.Namespace):
         ) from None
     except (FileNotFoundError, ValueError) as e:
         raise UsageError(f"swarm: argument --config: {e}") from None
+    if config == "local" and total + 1 > LOCAL_PARTICIPANTS:
+        raise UsageError(
+            f"swarm: --local runs at most {LOCAL_PARTICIPANTS - 1} agent processes (the "
+            f"local Cyclone configuration has {LOCAL_PARTICIPANTS} participant indices, "
+            f"one for the world); this run has {total}"
+        )
     domain = pid_domain_id() if args.domain is None else args.domain
     if not 0 <= domain <= MAX_DOMAIN_ID:
         raise UsageError(f"swarm: argument --domain: must be in 0..{MAX_DOMAIN_ID}, got {domain}")

@@ -27,6 +27,11 @@ CONFIGS: Mapping[str, str] = MappingProxyType(
 #: indices up to 119 as in cyclonedds-local.xml) fit below 65536.
 MAX_DOMAIN_ID = 231
 
+#: Participants one domain can hold on one machine with the ``local`` configuration: the
+#: participant indices 0..119 of cyclonedds-local.xml (``buvc swarm --local``: a world
+#: and at most 119 agents).
+LOCAL_PARTICIPANTS = 120
+
 # A configuration with nothing but a domain, to which <Security> is added (Cyclone's
 # defaults otherwise).
 _EMPTY_CONFIG = '<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"></Domain></CycloneDDS>'
