@@ -14,7 +14,7 @@
     indices 0..MaxAutoParticipantIndex (RTPS port mapping: 7400 + 250*domain + 10 + 2*index).
   - ParticipantIndex "auto": each process takes the first free index, so at most
     MaxAutoParticipantIndex + 1 processes per domain can run on this machine (120 here:
-    a world and up to 119 agents: `buvc swarm --local` refuses more, and every
+    a world and up to 119 agents: a local buvc swarm refuses more, and every
     extra tool on the domain takes one index). 119 is the largest index whose ports
     (10 + 2*119 + 1 = 249) stay inside the domain's block of 250 ports.
   - Domain ids up to 231 keep every port below 65536 with these settings.
