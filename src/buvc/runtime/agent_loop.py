@@ -200,8 +200,7 @@ def serve(
     batch
         After a wake-up, let messages gather this long before taking them (seconds;
         default :func:`batch_window` of the roster). Each step brings a state from
-        every neighbour, one by one: taken one at a time, 100 agents on two cores
-        spent their CPU on wake-ups.
+        every neighbour, one by one; taking them together saves wake-ups.
 
     Returns
     -------
@@ -330,9 +329,10 @@ def batch_window(team: int) -> float:
     """How long an agent lets messages gather after a wake-up: 0.1 ms per robot of the
     team, at most 10 ms (:func:`serve`'s ``batch``).
 
-    A step's states arrive one by one; a wake-up per state costs more CPU than the
-    step itself once the team is large and shares a machine, while waiting a little
-    costs the team only that little per step.
+    A step's states (and, on the shared pose topic, the other robots' poses) arrive
+    one by one: profiled with 100 agents on two cores, one agent woke 163 times a step
+    without gathering. Waiting a little costs the team only that little per step. (The
+    CPU saved was not measured apart from the other changes of that run.)
 
     >>> batch_window(4), batch_window(100), batch_window(1000)
     (0.0004, 0.01, 0.01)
