@@ -90,10 +90,13 @@ def test_a_crashed_robot_stays_a_body_nobody_drives_into():
 
 
 @pytest.mark.dds
-def test_an_agent_whose_world_is_gone_exits_within_seconds():
+def test_a_world_still_matched_but_silent_is_left_after_the_pose_timeout():
+    # The fallback of docs/runtime.md, "The world is gone": DDS still matches the
+    # world (tests/test_world_gone.py covers a world that closes or dies), but no pose
+    # comes any more: the agent leaves after --world-timeout, not --world-grace.
     domain, ns = pid_domain_id(), f"gone{os.getpid()}"
     agent = start_agent(
-        "turtlebot-buvc", domain, ns, "--world-timeout", "1.5", "--set", "grid.resolution=0.05"
+        "turtlebot-buvc", domain, ns, "--world-timeout", "2.5", "--set", "grid.resolution=0.05"
     )
     try:
         with DdsTransport(domain, namespace=ns, topics=("pose", "cmd"), role="world") as world:
@@ -105,12 +108,14 @@ def test_an_agent_whose_world_is_gone_exits_within_seconds():
                 world.wait(0.3)
                 got = any(m.id == 0 for m in world.poll())
             assert got  # the agent answered: it has had its pose
-        gone = time.monotonic()
-        out, _ = agent.communicate(timeout=15)
-        assert time.monotonic() - gone < 6
+            silent = time.monotonic()
+            out, _ = agent.communicate(timeout=15)  # the world stays open meanwhile
+            waited = time.monotonic() - silent
     finally:
         if agent.poll() is None:
             agent.kill()
+    # Not before the pose timeout (the world is still matched), and soon after it.
+    assert 2.0 < waited < 8, waited
     report = json.loads(out.strip().splitlines()[-1])
     assert agent.returncode == 0 and report["stopped"] == "world_gone", report
 

@@ -27,7 +27,7 @@
     100 processes start (a full socket buffer) is sent again a second later, not half a
     minute later. Measured with 100 participants on two cores: with the default, 20 to
     65 s after start only a third had matched every other participant's endpoints and
-    some pairs never did; with 1 s, all had within 20 s.
+    some pairs had not even after 65 s; with 1 s, all had within 20 s.
 -->
 <CycloneDDS xmlns="https://cdds.io/config"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"

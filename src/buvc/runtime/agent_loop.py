@@ -273,18 +273,26 @@ def serve(
                     link.receive(msg)
         return None
 
+    stepped_at: float | None = None  # world time of the last step computed
+
+    def stop(why: str) -> str:
+        if stepped_at is not None:  # who had gone silent by the last step
+            report.silent = silent_ids(state, stepped_at, timeout_of(settings, scenario))
+        report.why = why
+        return why
+
     while True:
         if parent_pid is not None and os.getppid() != parent_pid:
-            return _stop(report, "orphan")
+            return stop("orphan")
         now = time.monotonic()
         gone, watch = world_gone(watch, pose_writers(transport), now, world_grace)
         if gone or (clock is not None and now - heard > world_timeout):
-            return _stop(report, "world_gone")
+            return stop("world_gone")
         if clock is None and time.monotonic() - started > idle_timeout:
-            return _stop(report, "idle")
+            return stop("idle")
         wait(0.1)
         if (why := drain()) is not None:
-            return _stop(report, why)
+            return stop(why)
         if pending is None:
             continue
         pose, pending = pending, None
@@ -298,13 +306,13 @@ def serve(
         send(mine)
         expected = expected_ids(state, pose, scenario, settings)
         deadline = time.monotonic() + state_wait
-        while (state.steps == 0 or not link.has_all(expected, pose.seq)) and (
-            left := deadline - time.monotonic()
-        ) > 0:
+        complete = link.has_all(expected, pose.seq)
+        while (state.steps == 0 or not complete) and (left := deadline - time.monotonic()) > 0:
             wait(left)
             if (why := drain()) is not None:
-                return _stop(report, why)
-        if state.steps and not link.has_all(expected, pose.seq):
+                return stop(why)
+            complete = link.has_all(expected, pose.seq)
+        if state.steps and not complete:
             report.stale += 1
         states = link.release(pose.stamp)
         state, command, mine = agent_step(
@@ -315,7 +323,7 @@ def serve(
             report.held += 1
         send(command)
         report.steps += 1
-        report.silent = silent_ids(state, pose.stamp, timeout_of(settings, scenario))
+        stepped_at = pose.stamp
         answer, last_seq = (mine, command), pose.seq
 
 
@@ -401,8 +409,3 @@ def world_gone(
 def _newer(a: int, b: int) -> bool:
     """Whether sequence number ``a`` is after ``b`` (modulo 2³²)."""
     return 0 < (a - b) % 2**32 < 2**31
-
-
-def _stop(report: AgentReport, why: str) -> str:
-    report.why = why
-    return why
