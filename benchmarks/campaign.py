@@ -1,6 +1,6 @@
 """The localisation-error campaign of the README: true contacts against noise level.
 
-For each scenario, noise model, cell kind and noise level ``L`` (:mod:`buvc.campaign`:
+For each scenario, noise model, cell kind and noise level ``L`` (:mod:`buvc.experiments.campaign`:
 ``uniform`` error ``|e_i| <= lambda_i L``; ``drift``, odometry drift reset by fixes,
 with the same bound; ``gaussian`` with ``sigma_i = lambda_i L / 2``, where the robust
 kind uses the chance constraint of risk ``--delta``), run ``--trials`` seeded Monte
@@ -27,7 +27,7 @@ import json
 import time
 from pathlib import Path
 
-from buvc import campaign as cp
+from buvc.experiments import campaign as cp
 
 
 def run_campaign(

@@ -24,12 +24,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from buvc.density import ArrayDensity, MixtureComponent, MixtureDensity  # noqa: E402
-from buvc.environment import Environment, Polygon  # noqa: E402
-from buvc.exact import ExactEngine  # noqa: E402
-from buvc.grid import GridEngine  # noqa: E402
-from buvc.robots import Robots  # noqa: E402
-from buvc.scenario import CellSettings  # noqa: E402
+from buvc.config.scenario import CellSettings  # noqa: E402
+from buvc.engines.exact import ExactEngine  # noqa: E402
+from buvc.engines.grid import GridEngine  # noqa: E402
+from buvc.world.density import ArrayDensity, MixtureComponent, MixtureDensity  # noqa: E402
+from buvc.world.environment import Environment, Polygon  # noqa: E402
+from buvc.world.robots import Robots  # noqa: E402
 
 
 def median_ms(fn, repeats: int) -> float:

@@ -209,7 +209,7 @@ def peer_density_map(
     Returns a float64 copy of the float32 map after the peer's normalisation
     (``max == 1``). With the default ``layout="yx"``, ``values[j, k]`` belongs
     to pixel ``[k r, (k+1) r] x [j r, (j+1) r]`` (row 0 at the bottom), which is
-    the layout of ``buvc.density.ArrayDensity``: use
+    the layout of ``buvc.world.density.ArrayDensity``: use
     ``ArrayDensity(values, bounds=(0, 0, map_size * r, map_size * r))``, which
     samples each value at its pixel centre, the point the peer's centroid sums
     use. ``layout="xy"`` returns the peer's own ``[x, y]`` indexing.

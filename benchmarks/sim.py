@@ -48,17 +48,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from buvc.density import ArrayDensity, MixtureComponent, MixtureDensity  # noqa: E402
-from buvc.environment import Circle, Environment, Polygon  # noqa: E402
-from buvc.grid import GridEngine  # noqa: E402
-from buvc.robots import Robots  # noqa: E402
-from buvc.scenario import (  # noqa: E402
+from buvc.config.scenario import (  # noqa: E402
     CellSettings,
     ControllerSettings,
     Scenario,
     StopSettings,
 )
+from buvc.engines.grid import GridEngine  # noqa: E402
 from buvc.sim import run  # noqa: E402
+from buvc.world.density import ArrayDensity, MixtureComponent, MixtureDensity  # noqa: E402
+from buvc.world.environment import Circle, Environment, Polygon  # noqa: E402
+from buvc.world.robots import Robots  # noqa: E402
 
 
 def gaussians(seed: int = 0, k: int = 4, size: float = 1024.0):

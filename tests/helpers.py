@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from buvc.environment import Circle, Environment, Polygon
-from buvc.robots import Robots
+from buvc.world.environment import Circle, Environment, Polygon
+from buvc.world.robots import Robots
 
 
 def random_team(

@@ -1,6 +1,6 @@
 """The per-robot reference of the vectorised motion and strategies (test code only).
 
-These are the loops ``buvc.motion`` and ``buvc.strategies`` had before they were
+These are the loops ``buvc.motion.safe`` and ``buvc.motion.strategies`` had before they were
 vectorised over robots, kept verbatim as an independent computation: the tests
 compare the vectorised step, reachability and ``project`` targets with them.
 """

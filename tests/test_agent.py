@@ -9,8 +9,8 @@ import pytest
 import buvc
 from buvc.cli._options import parse_delay, parse_join, parse_kill
 from buvc.comms.messages import Pose, RobotState
-from buvc.controllers import MotionState
-from buvc.core import advance, choose_targets
+from buvc.core.iteration import advance, choose_targets
+from buvc.motion.controllers import MotionState
 from buvc.runtime.agent import (
     AgentSettings,
     AgentState,

@@ -1,4 +1,4 @@
-"""buvc.cells: the BUVC weight and offsets, half-plane clipping and the convex cells,
+"""buvc.cells.convex: the BUVC weight and offsets, half-plane clipping and the convex cells,
 against independent computations (the cell formula point by point, shapely, scipy's
 half-space intersection)."""
 
@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from buvc.cells import (
+from buvc.cells.convex import (
     BOX,
     boundary_offset,
     clip_polygons,

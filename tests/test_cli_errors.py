@@ -19,7 +19,7 @@ import pytest
 
 import buvc
 from buvc.cli import main
-from buvc.partition import Partition
+from buvc.engines.partition import Partition
 
 GOOD = """\
 name: good
@@ -431,7 +431,7 @@ def test_cells_table(monkeypatch, capsys):
 
 
 def test_cells_with_the_real_grid_engine(capsys):
-    pytest.importorskip("buvc.grid")
+    pytest.importorskip("buvc.engines.grid")
     assert main(["cells", "paper-2", "--json", "--resolution", "0.05"]) == 0
     data = json.loads(capsys.readouterr().out)
     areas = [r["area"] for r in data["robots"]]
@@ -441,7 +441,7 @@ def test_cells_with_the_real_grid_engine(capsys):
 def test_scenarios_lists_builtins_with_descriptions(capsys):
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [ln.split()[0] for ln in lines] == buvc.config.builtin_names()
+    assert [ln.split()[0] for ln in lines] == buvc.config.load.builtin_names()
     assert all(len(ln.split()) > 3 for ln in lines)
     assert main(["scenarios", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)

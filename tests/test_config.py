@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 
 import buvc
-from buvc import config
-from buvc.density import (
+from buvc.config import load as config
+from buvc.config.scenario import CellSettings, ControllerSettings, StopSettings
+from buvc.errors import BuvcError, ScenarioError
+from buvc.world.density import (
     ArrayDensity,
     ConstantDensity,
     GaussianDensity,
     LinearDensity,
     MixtureDensity,
 )
-from buvc.environment import Circle, Polygon
-from buvc.errors import BuvcError, ScenarioError
-from buvc.scenario import CellSettings, ControllerSettings, StopSettings
+from buvc.world.environment import Circle, Polygon
 
 TABLE_1 = [(0.4, 1), (1, 0.5), (2, 1), (2.5, 2), (3, 0.5), (1, 4), (1, 3), (3.7, 3), (3, 4)]
 PAPER = [f"paper-{i}" for i in range(1, 7)]

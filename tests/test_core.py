@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import buvc
-from buvc import core
-from buvc.controllers import MotionState, desired_steps
-from buvc.scenario import StopSettings
+from buvc.config.scenario import StopSettings
+from buvc.core import iteration as core
+from buvc.motion.controllers import MotionState, desired_steps
 
 COARSE = ["grid.resolution=0.05"]
 
@@ -118,7 +118,7 @@ def test_absent_robots_are_nan_and_moved_counts_only_robots_present_twice(paper6
     second = rec.record(team, np.zeros(n), part2.centroids, part2, 2, alive=alive2)
     assert second.moved == pytest.approx(0.01)
     res = rec.result(core.StopState(), 1, 0.0, events=("x",))
-    assert isinstance(res, buvc.result.SwarmResult)
+    assert isinstance(res, buvc.core.result.SwarmResult)
     assert np.isnan(res.positions[1, 0]).all() and np.isnan(res.areas[0, n])
     assert res.alive.tolist() == [alive.tolist(), alive2.tolist()]
     assert res.clipped.tolist() == [0, 2] and res.events == ("x",)

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from buvc.density import GaussianDensity, LinearDensity, MixtureComponent, MixtureDensity
-from buvc.exact import ExactEngine
-from buvc.grid import GridEngine
-from buvc.scenario import CellSettings
+from buvc.config.scenario import CellSettings
+from buvc.engines.exact import ExactEngine
+from buvc.engines.grid import GridEngine
+from buvc.world.density import GaussianDensity, LinearDensity, MixtureComponent, MixtureDensity
 from helpers import WORLDS, random_team
 
 H = 0.01

@@ -11,7 +11,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import Voronoi
 
-from buvc.density import (
+from buvc.config.scenario import CellSettings
+from buvc.engines.exact import ExactEngine, clip_convex, convex_cell, round_polygon, triangulate
+from buvc.world.density import (
     ArrayDensity,
     ConstantDensity,
     GaussianDensity,
@@ -19,10 +21,8 @@ from buvc.density import (
     MixtureComponent,
     MixtureDensity,
 )
-from buvc.environment import Circle, Environment, Polygon
-from buvc.exact import ExactEngine, clip_convex, convex_cell, round_polygon, triangulate
-from buvc.robots import Robots
-from buvc.scenario import CellSettings
+from buvc.world.environment import Circle, Environment, Polygon
+from buvc.world.robots import Robots
 
 BOX = Environment(Polygon.rectangle(0, 0, 5, 5))
 UNIT = ConstantDensity()
@@ -445,8 +445,8 @@ def test_nearly_coincident_edges_issue_16():
 
 
 def test_the_self_check_names_the_robots_whose_cells_overlap():
+    from buvc.engines.partition_check import check_cells
     from buvc.errors import PartitionError
-    from buvc.partition_check import check_cells
 
     left, right = shapely.box(0, 0, 3, 5), shapely.box(2, 0, 5, 5)
     with pytest.raises(PartitionError, match="robots 0 and 1 overlap") as err:

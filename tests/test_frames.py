@@ -16,12 +16,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from buvc import config
-from buvc.density import ArrayDensity, GaussianDensity, LinearDensity, MixtureDensity
-from buvc.engine import compute_partition
-from buvc.environment import Circle, Environment, Polygon
-from buvc.geometry import polygon_edges
+from buvc.config import load as config
+from buvc.engines.protocol import compute_partition
 from buvc.sim import run
+from buvc.world.density import ArrayDensity, GaussianDensity, LinearDensity, MixtureDensity
+from buvc.world.environment import Circle, Environment, Polygon
+from buvc.world.geometry import polygon_edges
 
 SHIFT = np.array([5e5, 4e6])
 

@@ -25,8 +25,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from buvc import config
 from buvc.cli import main
+from buvc.config import load as config
 
 NAMES = config.builtin_names()
 HOSTILE = [

@@ -10,13 +10,13 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 from buvc import kernels
-from buvc.cells import boundary_offset, box_cells, clip_cells, convex_cells, pair_weight
-from buvc.density import ConstantDensity, GaussianDensity, LinearDensity
-from buvc.environment import Environment, Polygon
-from buvc.grid import GridEngine
-from buvc.robots import Robots
-from buvc.scenario import CellSettings
-from buvc.shadows import visible_from
+from buvc.cells.convex import boundary_offset, box_cells, clip_cells, convex_cells, pair_weight
+from buvc.config.scenario import CellSettings
+from buvc.engines.grid import GridEngine
+from buvc.engines.shadows import visible_from
+from buvc.world.density import ConstantDensity, GaussianDensity, LinearDensity
+from buvc.world.environment import Environment, Polygon
+from buvc.world.robots import Robots
 from helpers import WORLDS, random_team
 
 H = 0.025

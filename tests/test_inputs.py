@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from buvc import config
 from buvc.cli import main
+from buvc.config import load as config
 from buvc.errors import ScenarioError
 from buvc.outputs import atomic_path, safe_name, write_text
 

@@ -9,10 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import buvc
-from buvc import localization as loc
-from buvc.cells import convex_cells
+from buvc.cells.convex import convex_cells
+from buvc.config.scenario import CellSettings
 from buvc.errors import ScenarioError
-from buvc.scenario import CellSettings
+from buvc.world import localization as loc
 
 LAM = np.array([0.2, 0.5, 1.0])
 
@@ -139,7 +139,7 @@ def test_noisy_run_records_errors_and_true_metrics():
     res = buvc.run(sc, seed=4)
     e = res.localization_errors
     assert e.shape == (11, 9) and 0 < e.max() <= 0.1 + 1e-12
-    gaps = [buvc.metrics.min_pair_gap(p, sc.robots.radii) for p in res.positions]
+    gaps = [buvc.core.metrics.min_pair_gap(p, sc.robots.radii) for p in res.positions]
     assert np.array_equal(gaps, res.pair_gaps)  # measured on the true positions
     m = res.metrics()
     assert len(m["series"]["localization_error"]) == 11
@@ -263,8 +263,8 @@ def test_agent_applies_the_noise_margin_once(tmp_path):
 @pytest.mark.parametrize("level", [0.0, 0.1, 0.35])
 def test_campaign_noise_levels_mean_the_same_error_in_every_model(level):
     """One noise level L: bounded models reach |e_i| <= lambda_i L exactly, Gaussian has
-    sigma_i = lambda_i L / 2 (buvc.campaign, docs/method.md)."""
-    from buvc.campaign import noise_overrides
+    sigma_i = lambda_i L / 2 (buvc.experiments.campaign, docs/method.md)."""
+    from buvc.experiments.campaign import noise_overrides
 
     for model in ("uniform", "drift", "gaussian"):
         sc = buvc.load("paper-2", noise_overrides(model, level, delta=0.02))

@@ -14,10 +14,10 @@ import pytest
 import shapely
 from PIL import Image
 
-from buvc import config
 from buvc.cli import main
+from buvc.config import load as config
+from buvc.config.maps import OccupancyMap, map_environment, paper_room, read_map, write_map
 from buvc.errors import MapError
-from buvc.maps import OccupancyMap, map_environment, paper_room, read_map, write_map
 from buvc.sim import run
 
 SHIPPED = Path(config.builtin_path("turtlebot-room")).parent / "maps" / "paper-room.yaml"

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from buvc.density import GaussianDensity
-from buvc.grid import GridEngine
-from buvc.metrics import clearances, coverage_cost, min_pair_gap
-from buvc.scenario import CellSettings
+from buvc.config.scenario import CellSettings
+from buvc.core.metrics import clearances, coverage_cost, min_pair_gap
+from buvc.engines.grid import GridEngine
+from buvc.world.density import GaussianDensity
 from helpers import WORLDS, random_team
 
 ENG = GridEngine.build(WORLDS["obstacles"], GaussianDensity((3.5, 3.5)), 0.02)

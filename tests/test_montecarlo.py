@@ -14,9 +14,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import buvc
-from buvc import montecarlo as mc
 from buvc.cli import main
-from buvc.engine import make_engine
+from buvc.engines.protocol import make_engine
+from buvc.experiments import montecarlo as mc
 
 # A CI-sized world: 4 robots in a 2 x 2 room, 10 x 10 grid, one Lloyd jump of up
 # to 0.3 (about a whole cell) from a random start, uniform localisation error up to 0.15.
@@ -72,7 +72,7 @@ def test_starts_are_free_apart_and_seeded():
     a = mc.random_starts(sc, np.random.default_rng(1))
     b = mc.random_starts(sc, np.random.default_rng(1))
     assert np.array_equal(a, b)
-    assert buvc.metrics.min_pair_gap(a, sc.robots.radii) > 0
+    assert buvc.core.metrics.min_pair_gap(a, sc.robots.radii) > 0
     assert (sc.environment.clearance(a) > sc.robots.radii).all()
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import buvc
-from buvc.density import ConstantDensity
-from buvc.report import PAPER_SCENARIOS, PAPER_TABLE2
+from buvc.experiments.report import PAPER_SCENARIOS, PAPER_TABLE2
+from buvc.experiments.variants import DISTINCT_LAMBDAS, LAMBDA_VARIANTS, load, rank_correlation
 from buvc.sim import run
-from buvc.variants import DISTINCT_LAMBDAS, LAMBDA_VARIANTS, load, rank_correlation
+from buvc.world.density import ConstantDensity
 
 FACTOR = 1.5
 
@@ -62,8 +62,8 @@ def test_more_uncertainty_larger_share(lambda_run):
 
 
 def test_paper_stop_rule_waits_for_every_robot():
-    from buvc.core import Sample, StopState, update_stop
-    from buvc.scenario import StopSettings
+    from buvc.config.scenario import StopSettings
+    from buvc.core.iteration import Sample, StopState, update_stop
 
     # Mean 0.0034 < 5e-3, but one robot 0.01 from its centroid.
     errors = np.array([0.0, 0.0, 0.01])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-import buvc.config
+import buvc.config.load
 import buvc.sim
 from buvc.progress import Progress
 
@@ -74,7 +74,7 @@ def test_default_stream_is_stderr_at_construction(capsys):
 
 def test_as_the_progress_callback_of_a_run():
     out = io.StringIO()
-    sc = buvc.config.load("paper-2", ["stop.max_iterations=3", "grid.resolution=0.1"])
+    sc = buvc.config.load.load("paper-2", ["stop.max_iterations=3", "grid.resolution=0.1"])
     bar = Progress(sc.stop.max_iterations, sc.name, stream=out, enabled=True)
     buvc.sim.run(sc, progress=bar)
     bar.close()

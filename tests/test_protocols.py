@@ -11,7 +11,7 @@ import pytest
 import buvc
 from buvc.comms.bus import InMemoryBus
 from buvc.comms.transport import Transport, check_transport
-from buvc.engine import make_engine
+from buvc.engines.protocol import make_engine
 from buvc.errors import ContractError
 from buvc.runtime.agent import AgentState
 from buvc.runtime.agent_loop import serve
@@ -132,10 +132,10 @@ def test_the_transport_check_names_a_broken_rule():
     [("voronoi", None, False), ("buvc", 2.0, False), ("buffered", None, True)],
 )
 def test_both_engines_keep_the_contract_and_mean_the_same(kind, rc, visibility):
-    from buvc.cells import convex_cells
-    from buvc.engine import check_engine
-    from buvc.metrics import coverage_cost
-    from buvc.scenario import CellSettings
+    from buvc.cells.convex import convex_cells
+    from buvc.config.scenario import CellSettings
+    from buvc.core.metrics import coverage_cost
+    from buvc.engines.protocol import check_engine
 
     sc = buvc.load("paper-6", ["grid.resolution=0.02"])
     cells = CellSettings(kind, communication_range=rc, visibility=visibility)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from buvc.quadrature import (
+from buvc.engines.quadrature import (
     bisect,
     collapsed_gauss,
     integrate_adaptive,

@@ -8,11 +8,11 @@ import pytest
 import shapely
 
 import buvc
-from buvc.cells import convex_cells
-from buvc.engine import make_engine
-from buvc.robots import Robots
-from buvc.scenario import CellSettings, Scenario
+from buvc.cells.convex import convex_cells
+from buvc.config.scenario import CellSettings, Scenario
+from buvc.engines.protocol import make_engine
 from buvc.sim import run
+from buvc.world.robots import Robots
 from helpers import SQUARE, random_team
 
 
@@ -24,7 +24,7 @@ def _team(seed, n=9):
 
 def _brute_cell(team, i, rho):
     """Robot i's cell from the definition: the box, every mutual-range pair's
-    half-plane, the range disc (shapely, independent of buvc.cells)."""
+    half-plane, the range disc (shapely, independent of buvc.cells.convex)."""
     p, r, lam, rc = team.positions, team.radii, team.uncertainties, team.communication_ranges
     cell = shapely.box(0, 0, 5, 5)
     big = 20.0

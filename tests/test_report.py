@@ -4,7 +4,7 @@ obstacle strategies; `buvc paper --no-figures` end to end."""
 from __future__ import annotations
 
 from buvc.cli import main
-from buvc.report import Row, figures_markdown, report_markdown
+from buvc.experiments.report import Row, figures_markdown, report_markdown
 
 SUMMARY = {
     "iterations": 10,
@@ -84,7 +84,7 @@ def test_paper_campaign_table_without_figures(tmp_path, capsys):
     cited as separate; --no-figures keeps the table and draws nothing."""
     import json
 
-    from buvc.campaign import KINDS, REPORT_LEVELS, REPORT_SCENARIOS
+    from buvc.experiments.campaign import KINDS, REPORT_LEVELS, REPORT_SCENARIOS
 
     assert (
         main(
@@ -186,8 +186,8 @@ def test_campaign_folder_figure_and_report_link(tmp_path):
     """The campaign's folder holds its JSON, table and figure; the report links the figure."""
     import json
 
-    from buvc.campaign import save
-    from buvc.report import campaign_section
+    from buvc.experiments.campaign import save
+    from buvc.experiments.report import campaign_section
 
     cells = [
         {

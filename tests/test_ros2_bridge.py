@@ -123,7 +123,7 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
     from mcap_ros2.decoder import DecoderFactory
 
     from buvc.comms.dds import pid_domain_id
-    from buvc.config import load
+    from buvc.config.load import load
 
     scenario = load("turtlebot-room", HEADINGS)
     sets = [arg for h in HEADINGS for arg in ("--set", h)]
@@ -223,7 +223,7 @@ def test_amcl_pose_too_uncertain_holds(tmp_path):
     """--pose amcl in-process: a robot whose AMCL covariance grows its disc into the wall
     is held (zero speed, an event, counted), while a well-localised one drives."""
     from buvc.comms.dds import pid_domain_id
-    from buvc.config import load
+    from buvc.config.load import load
     from buvc.ros2.bridge import Bridge, BridgeSettings
     from buvc.ros2.node import RosNode
     from buvc.ros2.topics import AMCL_POSE, CMD_VEL

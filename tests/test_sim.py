@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import buvc
-from buvc.scenario import CellSettings, ControllerSettings, Scenario, StopSettings
+from buvc.config.scenario import CellSettings, ControllerSettings, Scenario, StopSettings
 from buvc.sim import run
 from helpers import WORLDS, random_team
 

@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 
 import buvc
 import per_robot
-from buvc import core
-from buvc.cells import convex_cells
-from buvc.strategies import project_targets, reachable_all
+from buvc.cells.convex import convex_cells
+from buvc.core import iteration as core
+from buvc.motion.strategies import project_targets, reachable_all
 from helpers import random_team
 from test_motion import random_world
 

@@ -29,7 +29,7 @@ def paper6():
 def _within_tolerance(sc, eng, run) -> np.ndarray:
     """Each robot's distance to the target buvc's own partition gives it at the end (an
     independent computation of the world's per-robot convergence test)."""
-    from buvc.core import choose_targets
+    from buvc.core.iteration import choose_targets
 
     p = run.final_positions
     robots = buvc.Robots(p, sc.robots.radii, sc.robots.uncertainties)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import rankdata, spearmanr
 
-from buvc.variants import mean_ranks, rank_correlation
+from buvc.experiments.variants import mean_ranks, rank_correlation
 
 values = st.lists(st.integers(0, 4) | st.floats(0, 1), min_size=2, max_size=12)
 

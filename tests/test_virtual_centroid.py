@@ -8,9 +8,9 @@ import pytest
 import shapely
 
 import buvc
-from buvc.environment import Circle, Environment, Polygon
+from buvc.motion.virtual_centroid import hidden_areas, virtual_centroid
 from buvc.sim import run
-from buvc.virtual_centroid import hidden_areas, virtual_centroid
+from buvc.world.environment import Circle, Environment, Polygon
 
 SAMPLES = 600  # points along p -> c for the independent blocking test
 

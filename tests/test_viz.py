@@ -13,8 +13,8 @@ pytest.importorskip("matplotlib")
 PIL = pytest.importorskip("PIL")
 from PIL import Image  # noqa: E402
 
-import buvc.config  # noqa: E402
-import buvc.engine  # noqa: E402
+import buvc.config.load  # noqa: E402
+import buvc.engines.protocol  # noqa: E402
 import buvc.sim  # noqa: E402
 from buvc import viz  # noqa: E402
 from buvc.errors import BuvcError  # noqa: E402
@@ -25,7 +25,7 @@ MIN_STD = 10.0  # grey-level standard deviation of a non-blank image
 
 
 def short_run(name: str = "paper-6", extra: tuple[str, ...] = ()):
-    return buvc.sim.run(buvc.config.load(name, [*SHORT, *extra]))
+    return buvc.sim.run(buvc.config.load.load(name, [*SHORT, *extra]))
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +66,8 @@ def test_plot_cells_writes_a_sized_nonblank_png(tmp_path, result):
 
 
 def test_plot_cells_builds_an_engine_and_draws_into_given_axes():
-    sc = buvc.config.load("paper-2", ["grid.resolution=0.05"])
-    part = buvc.engine.compute_partition(sc)
+    sc = buvc.config.load.load("paper-2", ["grid.resolution=0.05"])
+    part = buvc.engines.protocol.compute_partition(sc)
     fig = style.new_figure((4, 4), 50)
     ax = fig.add_subplot()
     fig2, art = viz.plot_cells(part, sc, ax=ax, legend=False, title="mine")
@@ -83,9 +83,9 @@ def obstacle_pixel(path, ax, xy) -> np.ndarray:
 
 
 def test_obstacle_colour_at_obstacle_centre_with_visibility(tmp_path):
-    sc = buvc.config.load("paper-6", ["grid.resolution=0.02", "cells.visibility=true"])
+    sc = buvc.config.load.load("paper-6", ["grid.resolution=0.02", "cells.visibility=true"])
     (ob,) = sc.environment.obstacles
-    part = buvc.engine.compute_partition(sc)
+    part = buvc.engines.protocol.compute_partition(sc)
     out = tmp_path / "vis.png"
     _, art = viz.plot_cells(part, sc, out)
     rgb = obstacle_pixel(out, art["axes"], ob.center)
@@ -93,10 +93,10 @@ def test_obstacle_colour_at_obstacle_centre_with_visibility(tmp_path):
 
 
 def test_invisible_points_are_marked():
-    sc = buvc.config.load(
+    sc = buvc.config.load.load(
         "turtlebot-buvc-obstacle", ["grid.resolution=0.05", "cells.visibility=true"]
     )
-    part = buvc.engine.compute_partition(sc)
+    part = buvc.engines.protocol.compute_partition(sc)
     _, art = viz.plot_cells(part, sc)
     hidden = art["invisible_mask"]
     assert hidden.sum() > 100  # the square casts a large shadow from the corner
@@ -138,7 +138,9 @@ def stop_rule_iteration(result) -> int | None:
 
 
 def test_panel_f_draws_what_the_stop_rule_tests():
-    r = buvc.sim.run(buvc.config.load("paper-2", ["grid.resolution=0.05", "stop.tolerance=0.02"]))
+    r = buvc.sim.run(
+        buvc.config.load.load("paper-2", ["grid.resolution=0.05", "stop.tolerance=0.02"])
+    )
     assert r.converged and stop_rule_iteration(r) == r.iterations
     _, axes = viz.plot_run(r, dpi=40)
     [mean] = [ln for ln in axes["f"].lines if "stop rule" in ln.get_label()]
@@ -167,8 +169,8 @@ def test_a_run_cut_off_says_how_far_and_what_to_raise(tmp_path, result):
 
 
 def test_legend_lists_hidden_areas_only_when_there_are_some():
-    sc = buvc.config.load("paper-6", ["grid.resolution=0.02"])  # visibility on
-    fig, art = viz.plot_cells(buvc.engine.compute_partition(sc), sc)
+    sc = buvc.config.load.load("paper-6", ["grid.resolution=0.02"])  # visibility on
+    fig, art = viz.plot_cells(buvc.engines.protocol.compute_partition(sc), sc)
     assert not art["invisible_mask"].any()
     labels = [h.get_label() for h in art["legend"].legend_handles]
     assert not any(lab.startswith("not visible") for lab in labels)
@@ -194,7 +196,7 @@ def test_plot_run_many_robots_draws_gaps():
         "grid": {"resolution": 0.04},
         "stop": {"max_iterations": 3},
     }
-    r = buvc.sim.run(buvc.config.load(raw))
+    r = buvc.sim.run(buvc.config.load.load(raw))
     _, axes = viz.plot_run(r, dpi=40)
     assert len(axes["h"].lines) == 2  # the smallest gap and the zero line
 
@@ -294,9 +296,9 @@ def test_core_and_viz_import_without_matplotlib():
     code = textwrap.dedent("""
         import sys
         sys.modules["matplotlib"] = None   # any import of it fails
-        import buvc.config, buvc.sim, buvc.viz
+        import buvc.config.load, buvc.sim, buvc.viz
         from buvc.errors import BuvcError
-        r = buvc.sim.run(buvc.config.load("paper-2", ["stop.max_iterations=2",
+        r = buvc.sim.run(buvc.config.load.load("paper-2", ["stop.max_iterations=2",
                                                       "grid.resolution=0.1"]))
         try:
             r.plot()
@@ -311,8 +313,8 @@ def test_core_and_viz_import_without_matplotlib():
 def test_plotting_does_not_load_pyplot():
     code = textwrap.dedent("""
         import sys
-        import buvc.config, buvc.sim
-        r = buvc.sim.run(buvc.config.load("paper-2", ["stop.max_iterations=2",
+        import buvc.config.load, buvc.sim
+        r = buvc.sim.run(buvc.config.load.load("paper-2", ["stop.max_iterations=2",
                                                       "grid.resolution=0.1"]))
         r.plot(dpi=20)
         print("pyplot" if "matplotlib.pyplot" in sys.modules else "clean")
@@ -324,7 +326,7 @@ def test_plotting_does_not_load_pyplot():
 
 def test_panel_f_follows_the_paper_stop_rule():
     r = buvc.sim.run(
-        buvc.config.load(
+        buvc.config.load.load(
             "paper-2", ["grid.resolution=0.05", "stop.rule=paper", "stop.max_iterations=4"]
         )
     )

@@ -18,16 +18,23 @@ Examples
 
 from __future__ import annotations
 
-from .config import builtin_names, load
-from .density import ArrayDensity, ConstantDensity, GaussianDensity, LinearDensity, MixtureDensity
-from .engine import compute_partition as partition
-from .engine import make_engine
-from .environment import Circle, Environment, Polygon
+from buvc.config.load import builtin_names, load
+from buvc.config.scenario import CellSettings, ControllerSettings, Scenario, StopSettings
+from buvc.core.result import RunResult
+from buvc.engines.partition import Partition
+from buvc.engines.protocol import compute_partition as partition
+from buvc.engines.protocol import make_engine
+from buvc.world.density import (
+    ArrayDensity,
+    ConstantDensity,
+    GaussianDensity,
+    LinearDensity,
+    MixtureDensity,
+)
+from buvc.world.environment import Circle, Environment, Polygon
+from buvc.world.robots import Robots
+
 from .errors import BuvcError, ScenarioError
-from .partition import Partition
-from .result import RunResult
-from .robots import Robots
-from .scenario import CellSettings, ControllerSettings, Scenario, StopSettings
 from .sim import run
 
 __all__ = [

@@ -65,7 +65,7 @@ class ResourceError(BuvcError):
 class ContractError(BuvcError):
     """An engine or a transport does not keep its protocol.
 
-    Raised by the conformance checks :func:`buvc.engine.check_engine` and
+    Raised by the conformance checks :func:`buvc.engines.protocol.check_engine` and
     :func:`buvc.comms.transport.check_transport`, naming the first broken rule.
     """
 

@@ -11,9 +11,9 @@ contract:
   ``optional=True``: without a compiler buvc still installs), whose entry points
   take numpy arrays through the buffer protocol;
 * in numpy, in modules below this one that need nothing above them
-  (:func:`buvc.halfplanes.clip_columns`, :func:`buvc.grid_sums.row_sums_numpy`,
-  :func:`buvc.certificate.intruders`, :func:`buvc.boundary.cast_numpy`,
-  :func:`buvc.grid_sums.prefix_rows_numpy`): the reference the tests compare the C
+  (:func:`buvc.cells.halfplanes.clip_columns`, :func:`buvc.engines.grid_sums.row_sums_numpy`,
+  :func:`buvc.cells.certificate.intruders`, :func:`buvc.world.boundary.cast_numpy`,
+  :func:`buvc.engines.grid_sums.prefix_rows_numpy`): the reference the tests compare the C
   with. The modules that call the loops (cells, grid, motion) import this one, and
   this one imports only downward.
 
@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from .boundary import cast_numpy
-from .certificate import intruders, kd_tree
-from .grid_sums import prefix_rows_numpy, row_sums_numpy
-from .halfplanes import clip_columns
+from buvc.cells.certificate import intruders, kd_tree
+from buvc.cells.halfplanes import clip_columns
+from buvc.engines.grid_sums import prefix_rows_numpy, row_sums_numpy
+from buvc.world.boundary import cast_numpy
 
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
 FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
@@ -62,23 +62,23 @@ class Kernels:
         ``"c"`` or ``"numpy"``.
     clip_cells
         ``(positions, radii, lambdas, who, table, vertices, counts, sources) ->
-        (vertices, counts, sources)``: :func:`buvc.cells.clip_cells`.
+        (vertices, counts, sources)``: :func:`buvc.cells.convex.clip_cells`.
     row_sums
         ``(engine, cells, shadows) -> (m, 5)`` per cell ``(count, sum rho, sum x rho,
         sum y rho, sum rho |q|^2)`` over its grid rows; ``shadows`` is ``None`` or the
-        ``(planes, valid)`` of :func:`buvc.shadows.shadow_halfplanes`, whose points
+        ``(planes, valid)`` of :func:`buvc.engines.shadows.shadow_halfplanes`, whose points
         are left out.
     neighbour_index
         ``(positions, tree) -> index``: what ``cut_candidates`` searches.
     cut_candidates
         ``(cells, rows, positions, radii, lambdas, who, used, sigma, r_max, rc,
-        index) -> (len(rows), batch)``: :func:`buvc.certificate.intruders`.
+        index) -> (len(rows), batch)``: :func:`buvc.cells.certificate.intruders`.
     cast
         ``(p, u, radius, walls) -> (m, k)``: the safe step's ray casts
-        (:func:`buvc.boundary.cast_numpy`).
+        (:func:`buvc.world.boundary.cast_numpy`).
     prefix_rows
         ``(free, rho, dx, dy, out)``: the grid engine's prefix sums of a block of rows
-        (:func:`buvc.grid_sums.prefix_rows_numpy`).
+        (:func:`buvc.engines.grid_sums.prefix_rows_numpy`).
     first_neighbours
         How many of a robot's nearest Delaunay neighbours to clip by before the
         certificate asks for more (``None``: all of them; cheap in C).
@@ -154,7 +154,7 @@ def _i(a) -> np.ndarray:
 
 
 def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
-    """The compiled :func:`buvc.halfplanes.clip_columns` (same arguments, same result)."""
+    """The compiled :func:`buvc.cells.halfplanes.clip_columns` (same arguments, same result)."""
     lib = _library()
     m, k = table.shape
     cap = vertices.shape[1] + k + 1
@@ -169,7 +169,7 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
 
 
 def row_sums(grid, cc, shadows=None) -> np.ndarray:
-    """The compiled :func:`buvc.grid_sums.row_sums_numpy` (same arguments, same result)."""
+    """The compiled :func:`buvc.engines.grid_sums.row_sums_numpy` (same arguments, same result)."""
     lib = _library()
     m = cc.n
     v = _f(cc.vertices)
@@ -222,7 +222,7 @@ def bucket_index(positions: np.ndarray, tree=None) -> tuple:
 def cut_candidates(
     cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index, batch: int = 8
 ) -> np.ndarray:
-    """The compiled :func:`buvc.certificate.intruders` over a :func:`bucket_index`."""
+    """The compiled :func:`buvc.cells.certificate.intruders` over a :func:`bucket_index`."""
     lib = _library()
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
@@ -256,7 +256,7 @@ def cut_candidates(
 
 
 def cast(p, u, radius, walls) -> np.ndarray:
-    """The compiled :func:`buvc.boundary.cast_numpy` (same arguments, same result)."""
+    """The compiled :func:`buvc.world.boundary.cast_numpy` (same arguments, same result)."""
     m, k = u.shape[:2]
     out = np.empty((m, k))
     _library().cast(
@@ -280,6 +280,6 @@ def cast(p, u, radius, walls) -> np.ndarray:
 
 
 def prefix_rows(free, rho, dx, dy, out) -> None:
-    """The compiled :func:`buvc.grid_sums.prefix_rows_numpy` (same arguments, same sums)."""
+    """The compiled :func:`buvc.engines.grid_sums.prefix_rows_numpy` (same arguments, same sums)."""
     rows, nx = np.shape(rho)
     _library().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)

@@ -9,8 +9,8 @@ when set.
 
 Examples
 --------
->>> import buvc.config
->>> sc = buvc.config.load("paper-1")
+>>> import buvc.config.load
+>>> sc = buvc.config.load.load("paper-1")
 >>> round(grid_bytes(sc.environment, 0.005) / 2**20)
 57
 >>> check_grid(sc, 5e-4, budget=2**30)  # doctest: +ELLIPSIS
@@ -27,9 +27,10 @@ import resource
 
 import numpy as np
 
-from .environment import Environment
+from buvc.config.scenario import Scenario
+from buvc.world.environment import Environment
+
 from .errors import ResourceError
-from .scenario import Scenario
 
 GRID_BYTES_PER_POINT = 48
 """Grid engine: free mask, float32 density and five float64 prefix sums per point
@@ -129,7 +130,7 @@ def check_exact(scenario: Scenario, *, budget: int | None = None) -> None:
 
     Non-polynomial densities are integrated on triangles first refined to the
     density's length scale ``s``: about ``4 A / s^2`` of them over area ``A``.
-    :class:`buvc.exact.ExactEngine` runs this check when it is built, so
+    :class:`buvc.engines.exact.ExactEngine` runs this check when it is built, so
     every command and library call that uses it refuses before the work.
     """
     check_exact_world(scenario.environment, scenario.density, budget=budget)

@@ -4,7 +4,7 @@ Each iteration ``k``: partition the free space at the current positions (grid
 engine), record the metrics, choose each robot's target (its centroid, or the
 obstacle strategy's substitute), ask the controller for a step, and shorten
 that step so the robot stays inside its own convex cell and its safe set.
-Every part of the iteration is :mod:`buvc.core`'s; this module is its
+Every part of the iteration is :mod:`buvc.core.iteration`'s; this module is its
 centralized driver.
 """
 
@@ -15,9 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from . import localization
-from .controllers import MotionState
-from .core import (
+from buvc.config.scenario import Scenario
+from buvc.core.iteration import (
     COST_SETTLED,
     KEEP_ALL_PARTITIONS,
     STABLE_ITERATIONS,
@@ -31,9 +30,10 @@ from .core import (
     update_stop,
     wall_margin,
 )
-from .engine import make_engine
-from .result import RunResult
-from .scenario import Scenario
+from buvc.core.result import RunResult
+from buvc.engines.protocol import make_engine
+from buvc.motion.controllers import MotionState
+from buvc.world import localization
 
 __all__ = [
     "COST_SETTLED",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..scenario import Scenario
+from buvc.config.scenario import Scenario
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +30,8 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
 
     Errors caused by an override name ``--set`` as their source.
     """
-    from .. import config
+    from buvc.config import load as config
+
     from ..errors import ScenarioError
 
     try:

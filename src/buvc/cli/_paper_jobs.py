@@ -34,10 +34,11 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
     """
     import numpy as np
 
-    from ..report import WALL_SCENARIO
+    from buvc.experiments.report import WALL_SCENARIO
+    from buvc.experiments.variants import LAMBDA_VARIANTS, load, rank_correlation
+    from buvc.motion.virtual_centroid import hidden_areas
+
     from ..sim import run as simulate
-    from ..variants import LAMBDA_VARIANTS, load, rank_correlation
-    from ..virtual_centroid import hidden_areas
 
     name, strategy, out, figures, animations = job
     scenario = load(name, [f"obstacle_strategy={strategy}"])
@@ -87,7 +88,7 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
 
 def campaign_job(point) -> dict:
     """One point of the report's campaign (a worker process): its summary."""
-    from ..campaign import run_point
+    from buvc.experiments.campaign import run_point
 
     return {"campaign": run_point(point)}
 

@@ -40,9 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from cyclonedds.core import DDSException
 
-    from ..config import load
+    from buvc.config.load import load
+    from buvc.core.result import nan_to_none
+
     from ..errors import BuvcError
-    from ..result import nan_to_none
     from ..runtime.world import World
     from ..runtime.world_loop import serve_world
 

@@ -135,7 +135,8 @@ def _check(
 
 def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
-    from ..engine import make_engine
+    from buvc.engines.protocol import make_engine
+
     from ..runtime.agent import AgentSettings, AgentState
     from ..runtime.agent_loop import AgentReport, FaultyLink, serve
     from ..runtime.inmemory import default_listen_steps

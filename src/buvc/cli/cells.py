@@ -7,10 +7,11 @@ import json
 import os
 from pathlib import Path
 
-from ..engine import ENGINES, compute_partition
+from buvc.config.scenario import Scenario
+from buvc.engines.partition import Partition
+from buvc.engines.protocol import ENGINES, compute_partition
+
 from ..errors import BuvcError
-from ..partition import Partition
-from ..scenario import Scenario
 from . import UsageError
 from ._common import add_scenario_arguments, load_scenario, positive_float
 
@@ -42,7 +43,8 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print the partition; return the exit status."""
-    from ..config import check_resolution
+    from buvc.config.load import check_resolution
+
     from ..preflight import check_exact, check_grid
 
     scenario = load_scenario(args)

@@ -74,8 +74,8 @@ def _progress(total: int, label: str, quiet: bool):
 
 def run(args: argparse.Namespace) -> int:
     """Run the campaign, print its aggregate; return the exit status."""
-    from .. import montecarlo as mc
-    from ..engine import checked_grid_engine
+    from buvc.engines.protocol import checked_grid_engine
+    from buvc.experiments import montecarlo as mc
 
     scenario = load_scenario(args)
     checked_grid_engine(scenario)  # memory and the density's mass, before any trial or file

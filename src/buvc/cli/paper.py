@@ -96,16 +96,17 @@ def run(args: argparse.Namespace) -> int:
     that finished; a worker killed from outside ends the command with one
     error line (the finished runs are kept the same way).
     """
-    from ..campaign import REPORT_TRIALS, report_points
-    from ..outputs import prepare_folder
-    from ..report import (
+    from buvc.experiments.campaign import REPORT_TRIALS, report_points
+    from buvc.experiments.report import (
         DETOUR_SCENARIOS,
         OBSTACLE_SCENARIOS,
         PAPER_SCENARIOS,
         TURTLEBOT_SCENARIOS,
         WALL_SCENARIO,
     )
-    from ..variants import LAMBDA_VARIANTS, load
+    from buvc.experiments.variants import LAMBDA_VARIANTS, load
+
+    from ..outputs import prepare_folder
     from . import UsageError
     from .run import check_plotting
 
@@ -249,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _point_of(cell: dict, points):
-    from ..campaign import Point
+    from buvc.experiments.campaign import Point
 
     try:
         return Point(
@@ -288,7 +289,7 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
     import shutil
     import tempfile
 
-    from ..campaign import REPORT_LEVELS, REPORT_SCENARIOS, save
+    from buvc.experiments.campaign import REPORT_LEVELS, REPORT_SCENARIOS, save
 
     folder = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN}.", suffix=".tmp", dir=out))
     settings = {
@@ -312,8 +313,7 @@ def _write_report(
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
 
-    from ..outputs import write_text
-    from ..report import (
+    from buvc.experiments.report import (
         OBSTACLE_SCENARIOS,
         PAPER_SCENARIOS,
         TURTLEBOT_SCENARIOS,
@@ -321,7 +321,9 @@ def _write_report(
         Row,
         report_markdown,
     )
-    from ..variants import LAMBDA_VARIANTS, load
+    from buvc.experiments.variants import LAMBDA_VARIANTS, load
+
+    from ..outputs import write_text
 
     if not entries and not campaign:
         return None

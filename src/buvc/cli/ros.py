@@ -209,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(_metrics(result, bridge)))
-        from ..result import summary_markdown
+        from buvc.core.result import summary_markdown
 
         (out / "summary.md").write_text(summary_markdown(result))
     if args.json:

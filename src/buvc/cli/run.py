@@ -6,7 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ..scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
+from buvc.config.scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
+
 from ._common import (
     add_record_argument,
     add_scenario_arguments,
@@ -97,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     memory the grid needs, the plotting libraries and the output folder
     (created, written to, and free of an earlier run's files unless ``--force``).
     """
-    from ..engine import checked_grid_engine
+    from buvc.engines.protocol import checked_grid_engine
+
     from ..outputs import prepare_folder, safe_name
     from ..preflight import check_grid
     from ..sim import run as simulate

@@ -26,7 +26,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the list, or one scenario's file; return the exit status."""
-    from .. import config
+    from buvc.config import load as config
 
     if args.show:
         print(config.builtin_path(args.show).read_text(encoding="utf-8"), end="")

@@ -5,15 +5,15 @@ Every period (``--rate``) the bridge
 1. takes the robots' poses: ``/<ns>/odom`` (placed in the map frame at the robot's
    scenario start, :mod:`~buvc.ros2.frames`) or ``/<ns>/amcl_pose`` (map frame; λ_i
    from its covariance); a non-finite pose is rejected and counted;
-2. runs the iteration of :mod:`buvc.core` on them, as ``buvc run`` does: the cells
-   (the scenario's engine), :func:`~buvc.core.choose_targets`,
-   :meth:`~buvc.core.Recorder.record`, :func:`~buvc.core.update_stop` and
-   :func:`~buvc.core.advance` (the controller's step, shortened to the robot's cell and
+2. runs the iteration of :mod:`buvc.core.iteration` on them, as ``buvc run`` does: the cells
+   (the scenario's engine), :func:`~buvc.core.iteration.choose_targets`,
+   :meth:`~buvc.core.iteration.Recorder.record`, :func:`~buvc.core.iteration.update_stop` and
+   :func:`~buvc.core.iteration.advance` (the controller's step, shortened to the robot's cell and
    safe set), planned over the period actually measured between iterations;
 3. checks that step once more as if driven for a whole *horizon* (a command lasts until
    the next arrives: at least 0.5 s, 1.5 times the longest recent period, at most
    ``pose_timeout``, plus 0.25 s for the robot's speed to follow), shortening it with
-   :func:`~buvc.core.safe_steps` where needed, then passes it through the world's
+   :func:`~buvc.core.iteration.safe_steps` where needed, then passes it through the world's
    actuator guard (:func:`buvc.runtime.guard.guard_velocities`: speed, non-finite
    values, no pair touching over the horizon), turns each robot's safe step into a
    unicycle command within the Burger's limits (:func:`unicycle_command`) and
@@ -44,12 +44,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import core
-from ..controllers import MotionState
+from buvc.config.scenario import Scenario
+from buvc.core import iteration as core
+from buvc.motion.controllers import MotionState
+from buvc.world.robots import Robots
+
 from ..errors import BuvcError
-from ..robots import Robots
 from ..runtime.guard import ActuatorLimits, guard_velocities
-from ..scenario import Scenario
 from . import msgs
 from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
 from .node import RosNode
@@ -148,7 +149,7 @@ class Bridge:
         engine=None,
         recorder: McapRecorder | None = None,
     ) -> None:
-        from ..engine import make_engine
+        from buvc.engines.protocol import make_engine
 
         n = scenario.robots.n
         if len(settings.namespaces) != n:
@@ -268,7 +269,7 @@ class Bridge:
     def run(self, should_stop: Callable[[], bool] = lambda: False):
         """Drive the robots until the stop rule, ``max_time`` or ``should_stop()``.
 
-        Returns the run's :class:`~buvc.result.RunResult` (poses as measured). Every
+        Returns the run's :class:`~buvc.core.result.RunResult` (poses as measured). Every
         robot is sent zero velocity on the way out, whatever the reason.
         """
         try:

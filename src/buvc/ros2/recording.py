@@ -15,7 +15,7 @@ so Foxglove and ``ros2 bag`` read it. Topics:
 ``/buvc/metrics``      ``buvc_msgs/msg/Metrics``               every iteration
 =====================  ======================================  ==========================
 
-and ``metrics.json`` (the run's :meth:`~buvc.result.RunResult.metrics`) as an attachment.
+and ``metrics.json`` (the run's :meth:`~buvc.core.result.RunResult.metrics`) as an attachment.
 :func:`record_result` writes a finished ``buvc run`` / ``buvc swarm`` result after the
 run, so a run without ``--record`` does no recording work at all.
 """
@@ -188,7 +188,7 @@ def write_iteration(
 
 
 def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
-    """Write a finished run (:class:`~buvc.result.RunResult`) as an MCAP file.
+    """Write a finished run (:class:`~buvc.core.result.RunResult`) as an MCAP file.
 
     Time is the simulated time (iteration ``k`` at ``k * dt``). Returns the message count
     per topic.

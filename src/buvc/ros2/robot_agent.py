@@ -31,10 +31,11 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from buvc.config.scenario import Scenario
+
 from ..comms.messages import Pose, RobotState
 from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, check_state
-from ..scenario import Scenario
 from . import msgs
 from .bridge import BridgeSettings
 from .frames import POSE_ERROR, read_pose, wrap
@@ -87,7 +88,7 @@ def serve_robot(
     """Drive robot ``robot_id`` (ROS namespace ``namespace``) until stopped; a summary
     (with ``poses_received`` and ``cmd_vel_readers``, the robot's matched command
     readers at the end: 0 and 0 when nothing of the robot was heard)."""
-    from ..engine import make_engine
+    from buvc.engines.protocol import make_engine
 
     engine = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots

@@ -11,12 +11,12 @@ Each control step ``k`` the agent
    broadcasts its :class:`~buvc.comms.messages.RobotState` (:func:`announce`);
 2. merges the neighbours' states that reached it (through a lossy, delayed link),
    forgets those older than a timeout and ignores those out of communication range;
-3. computes **only its own cell** with :meth:`buvc.grid.GridEngine.cell` (itself plus
+3. computes **only its own cell** with :meth:`buvc.engines.grid.GridEngine.cell` (itself plus
    the neighbours it knows), picks its target with the simulation's own code
-   (:func:`buvc.core.choose_targets` for its row: the obstacle strategies of
-   :mod:`buvc.strategies`) and takes the simulation's control step for its robot
-   (:func:`buvc.core.advance`: :func:`buvc.controllers.desired_steps`, shortened by
-   :func:`buvc.core.safe_steps` to the cell and the safe set);
+   (:func:`buvc.core.iteration.choose_targets` for its row: the obstacle strategies of
+   :mod:`buvc.motion.strategies`) and takes the simulation's control step for its robot
+   (:func:`buvc.core.iteration.advance`: :func:`buvc.motion.controllers.desired_steps`, shortened by
+   :func:`buvc.core.iteration.safe_steps` to the cell and the safe set);
 4. sends a :class:`~buvc.comms.messages.Command`: the target and the velocity
    ``step / dt`` that the world applies for one ``dt``.
 
@@ -47,13 +47,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..cells import BOX, clip_cells
+from buvc.cells.convex import BOX, clip_cells
+from buvc.config.scenario import CellSettings, Scenario
+from buvc.core.iteration import advance, choose_targets, outside_own_cells
+from buvc.motion.controllers import MotionState, desired_steps
+from buvc.world.localization import robust_margins
+from buvc.world.robots import Robots
+
 from ..comms.messages import Command, Pose, RobotState, Vec2
-from ..controllers import MotionState, desired_steps
-from ..core import advance, choose_targets, outside_own_cells
-from ..localization import robust_margins
-from ..robots import Robots
-from ..scenario import CellSettings, Scenario
 
 #: Default neighbour timeout, in control steps (``timeout = TIMEOUT_STEPS * dt``).
 TIMEOUT_STEPS = 20
@@ -205,12 +206,12 @@ def noise_growth(settings: AgentSettings, cells: CellSettings, lam_i: float, lam
     lambda_j)`` less what the cells' buffer already holds for it.
 
     ``robust`` cells widen the pair's buffer by their own error margins (from the
-    scenario's ``localization``, :func:`buvc.localization.robust_margins`); growing the
+    scenario's ``localization``, :func:`buvc.world.localization.robust_margins`); growing the
     neighbour by the whole noise as well would count the same error twice.
 
     Examples
     --------
-    >>> from buvc.localization import LocalizationSettings
+    >>> from buvc.world.localization import LocalizationSettings
     >>> loc = LocalizationSettings(model="uniform", bound=0.1)
     >>> s = AgentSettings(noise=0.1)
     >>> round(noise_growth(s, CellSettings(kind="buvc", localization=loc), 0.5, 1.0), 12)
@@ -289,7 +290,7 @@ def agent_step(
     scenario
         The experiment (cells, controller, obstacle strategy, environment).
     engine
-        The scenario's :class:`~buvc.grid.GridEngine`.
+        The scenario's :class:`~buvc.engines.grid.GridEngine`.
     settings
         Timeout, listening and noise settings (:class:`AgentSettings`).
 

@@ -35,9 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from buvc.config.scenario import Scenario
+
 from ..comms.messages import Command, Control, Message, Pose, RobotState
 from ..comms.transport import TransportError
-from ..scenario import Scenario
 from .agent import AgentSettings, AgentState, agent_step, announce, timeout_of
 from .validate import (
     Limits,

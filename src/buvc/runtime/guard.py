@@ -13,7 +13,7 @@ only what :func:`guard_velocities` lets through:
   (both, by the same factor, found by bisection) until no pair does. A pair already in
   contact may only move apart. Braking to avoid contact (or to hold still for want of a
   valid command) takes priority over the acceleration limit. Obstacles are handled by
-  the world's own :func:`buvc.motion.safe_step` from the true positions.
+  the world's own :func:`buvc.motion.safe.safe_step` from the true positions.
 
 Each change is recorded by reason (:data:`CLIP_REASONS`); the world counts them into
 the summary's ``guard`` entry. A stale command (one not answering the current step) is
@@ -64,7 +64,7 @@ class ActuatorLimits:
 
     @classmethod
     def from_controller(cls, ctrl) -> ActuatorLimits:
-        """The limits of a scenario's :class:`~buvc.scenario.ControllerSettings`."""
+        """The limits of a scenario's :class:`~buvc.config.scenario.ControllerSettings`."""
         turn = float(ctrl.max_turn_rate) if ctrl.type == "unicycle" else None
         accel = None if ctrl.max_accel is None else float(ctrl.max_accel)
         return cls(float(ctrl.max_speed), float(ctrl.dt), accel, turn)

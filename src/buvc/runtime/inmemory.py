@@ -28,10 +28,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 
+from buvc.config.scenario import Scenario
+from buvc.engines.protocol import make_engine
+
 from ..comms.bus import InMemoryBus, InMemoryEndpoint
 from ..comms.messages import Command, Pose, RobotState
-from ..engine import make_engine
-from ..scenario import Scenario
 from .agent import AgentSettings, AgentState, agent_step, announce
 from .swarm import step_of
 from .world import SwarmResult, World

@@ -7,13 +7,14 @@ command's ``velocity * dt``, shortened where the robot would touch an obstacle o
 region's edge (the world enforces obstacle safety itself, from the *true* position,
 so positioning noise cannot push a robot into a wall). A unicycle's heading turns
 toward the commanded target as its base controller would
-(:func:`buvc.controllers.desired_steps`). A missing command means "hold still"; a robot
+(:func:`buvc.motion.controllers.desired_steps`). A missing command means "hold still"; a robot
 without a command for ``missing_limit`` consecutive steps is declared crashed and
 removed. Joins put a new robot at a given point at a given time.
 
 It records the same series as :func:`buvc.sim.run` (from its own full partition of the
-live robots) and stops with the same rule, both from :mod:`buvc.core`
-(:class:`~buvc.core.Recorder`, :func:`~buvc.core.update_stop`): mean distance to the
+live robots) and stops with the same rule, both from :mod:`buvc.core.iteration`
+(:class:`~buvc.core.iteration.Recorder`, :func:`~buvc.core.iteration.update_stop`):
+mean distance to the
 commanded targets below ``stop.tolerance`` with the cost no longer falling
 (``COST_SETTLED``) for ``STABLE_ITERATIONS`` steps, or ``stop.max_iterations``, or no
 motion for ``STALL_ITERATIONS`` steps. On top of it, convergence is never declared while
@@ -23,8 +24,8 @@ team that is misled (a phantom, total loss) may well reach its own targets and s
 still. Without faults the run is the centralized one step for step, bit for bit; it
 only goes on until *every* robot, not the mean, is within tolerance.
 
-The result is a :class:`~buvc.result.SwarmResult`,
-a :class:`~buvc.result.RunResult` whose robots may come and go (absent robots are NaN in
+The result is a :class:`~buvc.core.result.SwarmResult`,
+a :class:`~buvc.core.result.RunResult` whose robots may come and go (absent robots are NaN in
 the series and ``null`` in ``metrics.json``).
 
 ``python -m buvc.cli._world SCENARIO --domain D ...`` runs a world over Cyclone DDS
@@ -40,17 +41,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import localization
+from buvc.config.scenario import Scenario
+from buvc.core.iteration import Recorder, StopState, choose_targets, safe_steps, update_stop
+from buvc.core.metrics import clearances
+from buvc.core.result import SwarmResult
+from buvc.engines.protocol import make_engine
+from buvc.motion.controllers import MotionState, desired_steps
+from buvc.world import localization
+from buvc.world.localization import LocalizationSettings
+from buvc.world.robots import Robots
+
 from ..comms.messages import Command, Pose
-from ..controllers import MotionState, desired_steps
-from ..core import Recorder, StopState, choose_targets, safe_steps, update_stop
-from ..engine import make_engine
 from ..errors import ScenarioError
-from ..localization import LocalizationSettings
-from ..metrics import clearances
-from ..result import SwarmResult
-from ..robots import Robots
-from ..scenario import Scenario
 from .agent import (
     TIMEOUT_STEPS,
     AgentSettings,
@@ -109,7 +111,7 @@ class World:
         ``R_u``: a shortcut for the scenario section ``localization: {model: uniform,
         bound: R_u}`` (each published position is off by a uniform point of the disc
         of radius ``lambda_i R_u``); 0 keeps the scenario's own ``localization``
-        (:mod:`buvc.localization`; default exact poses).
+        (:mod:`buvc.world.localization`; default exact poses).
     seed
         Seed of the noise (``localization.seed`` wins when set).
     missing_limit

@@ -2,8 +2,8 @@
 # map, as the real robots would run it: the environment comes from a nav2 map
 # (maps/paper-room.yaml + .pgm, 0.05 m cells), not from shapes.
 #
-# The map was made by this project (buvc.maps.paper_room, written with
-# buvc.maps.write_map in nav2 map_saver's format): the 5 m x 5 m room with its
+# The map was made by this project (buvc.config.maps.paper_room, written with
+# buvc.config.maps.write_map in nav2 map_saver's format): the 5 m x 5 m room with its
 # 1 m box in the middle ([2, 3] x [2, 3]), 0.1 m occupied walls, unknown space
 # outside the walls and inside the box, as a SLAM map shows them. The free cells
 # holding the robots are the region; the box is an obstacle.

@@ -290,7 +290,7 @@ def animate_run(
     Parameters
     ----------
     result
-        A :class:`buvc.result.RunResult`.
+        A :class:`buvc.core.result.RunResult`.
     path
         ``.gif`` (pillow) or ``.mp4`` (needs ``ffmpeg`` on the ``PATH``).
     stride
@@ -317,8 +317,8 @@ def animate_run(
 
     Examples
     --------
-    >>> import buvc.config, buvc.sim, tempfile, pathlib
-    >>> sc = buvc.config.load("paper-2", ["stop.max_iterations=4", "grid.resolution=0.05"])
+    >>> import buvc.config.load, buvc.sim, tempfile, pathlib
+    >>> sc = buvc.config.load.load("paper-2", ["stop.max_iterations=4", "grid.resolution=0.05"])
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "run.gif"
     >>> animate_run(buvc.sim.run(sc), out).suffix
     '.gif'

@@ -3,7 +3,7 @@
 One column per scenario, three rows: the share of trials with a true contact
 (with its Clopper-Pearson 95 % interval), the whole-space coverage cost at the
 end and the iterations until that cost settles, each against the noise level
-``L`` (:mod:`buvc.campaign`), one line per cell kind.
+``L`` (:mod:`buvc.experiments.campaign`), one line per cell kind.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ LEVEL_AXIS = {
 
 
 def plot_campaign(cells: Sequence[dict], path, title: str | None = None, dpi: float = 100) -> None:
-    """Draw ``cells`` (:func:`buvc.campaign.run_point` summaries of one noise model) to a PNG.
+    """Draw ``cells`` (:func:`buvc.experiments.campaign.run_point` summaries of one noise model).
 
     Examples
     --------

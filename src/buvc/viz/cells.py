@@ -27,14 +27,14 @@ def grid_engine(scenario, engine=None):
 
     Examples
     --------
-    >>> import buvc.config
-    >>> sc = buvc.config.load("paper-2", ["grid.resolution=0.05"])
+    >>> import buvc.config.load
+    >>> sc = buvc.config.load.load("paper-2", ["grid.resolution=0.05"])
     >>> grid_engine(sc).nx
     100
     """
     if engine is not None and hasattr(engine, "free") and hasattr(engine, "partition"):
         return engine
-    from ..engine import make_engine
+    from buvc.engines.protocol import make_engine
 
     return make_engine(scenario, "grid")
 
@@ -106,7 +106,7 @@ def draw_world(ax, environment, zorder: float = 2.0) -> dict:
     """Obstacles and region holes (solid) and the region's outline on ``ax``."""
     from matplotlib.patches import Circle, PathPatch
 
-    from ..environment import Circle as CircleShape
+    from buvc.world.environment import Circle as CircleShape
 
     patches: list[Circle | PathPatch] = []
     for ob in environment.obstacles:
@@ -381,7 +381,7 @@ def plot_cells(
     Parameters
     ----------
     partition
-        A :class:`buvc.partition.Partition` (either engine); its ``positions``
+        A :class:`buvc.engines.partition.Partition` (either engine); its ``positions``
         and ``centroids`` are drawn. The cells themselves are recomputed as a
         label raster with the grid ``engine`` at those positions.
     scenario
@@ -391,7 +391,7 @@ def plot_cells(
     ax
         Draw into these axes instead of a new figure.
     engine
-        A :class:`buvc.grid.GridEngine` for the scenario's world (e.g.
+        A :class:`buvc.engines.grid.GridEngine` for the scenario's world (e.g.
         ``result.engine``); built from the scenario when missing.
     trajectories
         Optional list of ``(K, 2)`` arrays, one per robot, drawn in the
@@ -415,9 +415,9 @@ def plot_cells(
 
     Examples
     --------
-    >>> import buvc.config, buvc.engine
-    >>> sc = buvc.config.load("paper-6", ["grid.resolution=0.05"])
-    >>> part = buvc.engine.compute_partition(sc)
+    >>> import buvc.config.load, buvc.engines.protocol
+    >>> sc = buvc.config.load.load("paper-6", ["grid.resolution=0.05"])
+    >>> part = buvc.engines.protocol.compute_partition(sc)
     >>> fig, art = plot_cells(part, sc)
     >>> len(art["robots"])
     9

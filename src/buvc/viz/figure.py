@@ -81,8 +81,8 @@ def neighbour_switches(scenario, positions) -> np.ndarray | None:
 
     Examples
     --------
-    >>> import buvc.config
-    >>> sc = buvc.config.load("paper-3")
+    >>> import buvc.config.load
+    >>> sc = buvc.config.load.load("paper-3")
     >>> p = np.repeat(sc.robots.positions[None], 3, axis=0)
     >>> p[2, 0] = (9.0, 9.0)
     >>> neighbour_switches(sc, p).tolist()
@@ -192,7 +192,7 @@ def _cost_panel(ax, result, switches=None) -> None:
 
 def _error_panel(ax, result, switches=None) -> None:
     """What the stop rule tests: the mean distance to the pursued targets, and the tolerance."""
-    from ..stop_rule import STABLE_ITERATIONS
+    from buvc.core.stop_rule import STABLE_ITERATIONS
 
     k = np.arange(len(result.target_errors))
     colors = style.robot_colors(result.scenario.robots.n)
@@ -331,7 +331,7 @@ def plot_run(
     Parameters
     ----------
     result
-        A :class:`buvc.result.RunResult`.
+        A :class:`buvc.core.result.RunResult`.
     path
         Write a PNG here (``figsize * dpi`` pixels: 2000 x 1050 at the
         default ``"2x4"`` layout and dpi 100; 1000 x 2000 for ``"4x2"``).
@@ -351,8 +351,8 @@ def plot_run(
 
     Examples
     --------
-    >>> import buvc.config, buvc.sim
-    >>> sc = buvc.config.load("paper-2", ["stop.max_iterations=4", "grid.resolution=0.05"])
+    >>> import buvc.config.load, buvc.sim
+    >>> sc = buvc.config.load.load("paper-2", ["stop.max_iterations=4", "grid.resolution=0.05"])
     >>> fig, axes = plot_run(buvc.sim.run(sc))
     >>> sorted(axes)
     ['a', 'b', 'c', 'd', 'e', 'f', 'g', 'h']
