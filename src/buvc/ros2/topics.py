@@ -14,6 +14,8 @@ topic              type                                        QoS (as the robot
 ``buvc/poses``     ``geometry_msgs/msg/PoseArray``             reliable, volatile, last 10
 ``buvc/map``       ``nav_msgs/msg/OccupancyGrid``              as ``map`` (the scenario's
                                                                free space, once)
+``<ns>/buvc/       ``geometry_msgs/msg/TwistStamped``          reliable, volatile, last 10
+cmd_vel``          (always stamped: the watchdog's freshness)  (terminal/agent -> watchdog)
 =================  ==========================================  ===========================
 
 The first two are what ``turtlebot3_node`` creates (``rclcpp::QoS(KeepLast(10))``, i.e.
@@ -62,6 +64,10 @@ CELLS = RosTopic("buvc/cells", "visualization_msgs/msg/MarkerArray", DEFAULT)
 #: The scenario's free space as ``buvc ros`` publishes it (not ``/map``: nav2's own).
 BUVC_MAP = RosTopic("buvc/map", "nav_msgs/msg/OccupancyGrid", LATCHED)
 POSES = RosTopic("buvc/poses", "geometry_msgs/msg/PoseArray", DEFAULT)
+#: The relay of ``buvc ros --watchdog`` / ``buvc agent --ros NS --watchdog``: the
+#: commands go here and ``buvc watchdog NS``, the only writer of ``<ns>/cmd_vel``,
+#: passes them on (docs/robots.md).
+RELAY_CMD_VEL = RosTopic("buvc/cmd_vel", "geometry_msgs/msg/TwistStamped", DEFAULT)
 
 
 def check_namespace(ns: str) -> str:
