@@ -93,8 +93,8 @@ def test_a_driver_made_of_the_core_equals_the_simulation(paper6):
     rec.keep_last()
     mine = rec.result(stop, rec.iterations, 0.0).metrics()
     ref = buvc.run(sc, engine=eng).metrics()
-    mine["summary"].pop("seconds")
-    ref["summary"].pop("seconds")
+    mine["summary"].pop("compute_seconds")
+    ref["summary"].pop("compute_seconds")
     assert mine == ref
 
 

@@ -65,7 +65,7 @@ def test_runs_are_deterministic():
     a, b = run(sc, seed=3), run(sc, seed=3)
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.costs, b.costs)
-    assert a.summary() | {"seconds": 0} == b.summary() | {"seconds": 0}
+    assert a.summary() | {"compute_seconds": 0} == b.summary() | {"compute_seconds": 0}
 
 
 def _random_scenario(world: str, seed: int, kind: str, ctrl: str, rc) -> Scenario:

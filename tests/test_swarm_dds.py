@@ -149,7 +149,8 @@ def test_swarm_over_dds_converges_and_leaves_no_process(tmp_path):
         "final_positions",
         "areas",
         "clipped_steps",
-        "seconds",
+        "compute_seconds",
+        "simulated_seconds",
     ):
         assert key in summary
     # Every agent heard every other to the end, and was stopped by the world's kill.

@@ -37,7 +37,11 @@ def register(subparsers) -> None:
         help="grid spacing for the grid engine (default: the scenario's)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--plot", metavar="FILE.png", help="also draw the cells to an image file")
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="also draw the cells to an image file (.png, .svg or .pdf, by its suffix)",
+    )
     p.set_defaults(run=run)
 
 
@@ -84,6 +88,8 @@ def _plot_function(path: str):
         raise UsageError(f"cells: argument --plot: no such directory: {parent}")
     if target.is_dir():
         raise UsageError(f"cells: argument --plot: {path} is a folder, not an image file")
+    if target.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise UsageError(f"cells: argument --plot: {path} must end in .png, .svg or .pdf")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UsageError(f"cells: argument --plot: cannot write into {parent}")
     try:

@@ -220,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
         figure = _write_campaign(out, cells, figures, len(points))
     camp = (cells, figure, len(points)) if cells else earlier_campaign
     partial = None if stopped is None else (len(entries) + len(cells), total)
-    report = _write_report(out, earlier + entries, seconds, partial, camp)
+    report = _write_report(out, earlier + entries, seconds, partial, camp, kept=len(earlier))
     if isinstance(stopped, BaseException):
         from concurrent.futures.process import BrokenProcessPool
 
@@ -308,7 +308,12 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
 
 
 def _write_report(
-    out: Path, entries: list[dict], seconds: float, partial: tuple[int, int] | None, campaign=None
+    out: Path,
+    entries: list[dict],
+    seconds: float,
+    partial: tuple[int, int] | None,
+    campaign=None,
+    kept: int = 0,
 ) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
@@ -347,7 +352,17 @@ def _write_report(
         for n in OBSTACLE_SCENARIOS
         if (n, "paper") in rows and (n, "project") in rows
     ]
-    text = report_markdown(main, pairs, seconds, bots, lambdas, wall, campaign=campaign)
+    text = report_markdown(
+        main,
+        pairs,
+        seconds,
+        bots,
+        lambdas,
+        wall,
+        campaign=campaign,
+        ran=len(entries) - kept,
+        kept=kept,
+    )
     if partial is not None:
         head, _, rest = text.partition("\n")
         text = (

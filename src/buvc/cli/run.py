@@ -203,7 +203,8 @@ def format_summary(s: dict) -> str:
         "min_pair_gap",
         "min_obstacle_clearance",
         "clipped_steps",
-        "seconds",
+        "simulated_seconds",
+        "compute_seconds",
     ):
         value = s[key]
         if isinstance(value, float):

@@ -162,7 +162,14 @@ class RunResult:
             "controller": self.scenario.controller.type,
             "obstacle_strategy": self.scenario.obstacle_strategy,
             "cell_kind": self.scenario.cells.kind,
-            "seconds": round(self.seconds, 3),
+            # Two clocks, never one name: the computer's time, and the robots'
+            # time the run stands for (iterations x dt; Lloyd has no time step).
+            "compute_seconds": round(self.seconds, 3),
+            "simulated_seconds": (
+                None
+                if self.scenario.controller.type == "lloyd"
+                else round(self.iterations * self.scenario.controller.dt, 3)
+            ),
             "outcome": self.outcome(),
             **(
                 {}
@@ -350,6 +357,31 @@ def _show(x: float | None) -> str:
     return "none" if x is None else f"{x:.4g}"
 
 
+def _ranges_text(sc: Scenario) -> str:
+    """The communication and cell ranges that apply, and where they come from.
+
+    >>> import buvc
+    >>> _ranges_text(buvc.load("paper-6"))
+    'communication range 2, cell range 0.8 (default r_c/2 - r_i)'
+    >>> _ranges_text(buvc.load("paper-1"))
+    'communication range unlimited, cells unlimited'
+    """
+    rc = sc.cells.link_ranges(sc.robots)
+    if rc is None:
+        comm = "communication range unlimited"
+    elif np.ndim(rc) == 0:
+        comm = f"communication range {float(rc):g}"
+    else:
+        comm = f"communication ranges {float(np.min(rc)):g}-{float(np.max(rc)):g} (per robot)"
+    rho = sc.cells.ranges(sc.robots)
+    if rho is None:
+        return f"{comm}, cells unlimited"
+    lo, hi = float(np.min(rho)), float(np.max(rho))
+    value = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+    how = "cells.cell_range" if sc.cells.cell_range is not None else "default r_c/2 - r_i"
+    return f"{comm}, cell range {value} ({how})"
+
+
 def summary_markdown(result: RunResult) -> str:
     """A short human-readable report of one run."""
     s = result.summary()
@@ -357,8 +389,7 @@ def summary_markdown(result: RunResult) -> str:
     lines = [
         f"# {s['scenario']}",
         "",
-        f"- cells: {sc.cells.kind}, communication range {sc.cells.communication_range}, "
-        f"cell range {sc.cells.cell_range}, visibility {sc.cells.visibility}",
+        f"- cells: {sc.cells.kind}, {_ranges_text(sc)}, visibility {sc.cells.visibility}",
         f"- controller: {sc.controller.type}, obstacle strategy: {sc.obstacle_strategy}",
         f"- converged: {s['converged']} after {s['iterations']} iterations",
         f"- {s['outcome']}",

@@ -41,7 +41,7 @@ class Row:
     summary: dict
     figure: str | None = None
     animation: str | None = None
-    dt: float | None = None  # the controller's time step: seconds = iterations x dt
+    dt: float | None = None  # the controller's time step: simulated s = iterations x dt
     extra: dict | None = None  # per-run numbers some tables need (masses, hidden area, ...)
 
 
@@ -61,7 +61,7 @@ def table2(rows: Sequence[Row]) -> str:
     which falls with the cell range, is kept beside it.
     """
     head = (
-        "| scenario | iterations (paper) | iterations (ours) | seconds (ours) | ratio "
+        "| scenario | iterations (paper) | iterations (ours) | simulated s (ours) | ratio "
         "| cost (paper) | cost (ours, whole space) | cost over cells (ours) "
         "| mean error (paper) | mean error (ours) | converged | min pair gap | min clearance |\n"
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|---:|---:|"
@@ -84,7 +84,7 @@ def table2(rows: Sequence[Row]) -> str:
 def turtlebot_table(rows: Sequence[Row]) -> str:
     """Markdown: the simulated TurtleBot3 runs in seconds beside the paper's 26 s and 41 s."""
     lines = [
-        "| scenario | seconds (paper) | iterations (ours) | seconds (ours) | converged "
+        "| scenario | simulated s (paper) | iterations (ours) | simulated s (ours) | converged "
         "| min pair gap | min clearance |",
         "|---|---:|---:|---:|:---:|---:|---:|",
     ]
@@ -105,7 +105,7 @@ def lambda_table(rows: Sequence[Row]) -> str:
     ``rho`` is Spearman's rank correlation with lambda (1: the same order).
     """
     lines = [
-        "| variant | density | iterations | seconds | rho(lambda, area) | rho(lambda, mass) "
+        "| variant | density | iterations | simulated s | rho(lambda, area) | rho(lambda, mass) "
         "| areas, lambda = 0.1 .. 0.9 | masses, lambda = 0.1 .. 0.9 |",
         "|---|---|---:|---:|---:|---:|---|---|",
     ]
@@ -216,9 +216,14 @@ def report_markdown(
     lambdas: Sequence[Row] = (),
     wall: Row | None = None,
     campaign: tuple[Sequence[dict], str | None, int] | None = None,
+    *,
+    ran: int = 0,
+    kept: int = 0,
 ) -> str:
     """The whole ``report.md``.
 
+    ``seconds`` is the wall time of the job that wrote it, which ran ``ran``
+    runs; ``kept`` more were finished by an earlier job into the same folder.
     ``campaign``: ``(cells, figure, points planned)`` of the localisation-error
     campaign (:func:`campaign_section`).
     """
@@ -275,8 +280,24 @@ def report_markdown(
     if campaign is not None:
         parts += campaign_section(*campaign)
     parts += figures_markdown([*rows, *turtlebot], pairs)
-    parts += [f"_All runs took {seconds:.0f} s in total._", ""]
+    parts += [footer(seconds, ran, kept), ""]
     return "\n".join(parts)
+
+
+def footer(seconds: float, ran: int, kept: int = 0) -> str:
+    """The report's last line: what the job that wrote it ran, in how long.
+
+    >>> footer(30.4, 12)
+    '_This job ran all 12 runs in 30 s (wall time)._'
+    >>> footer(3.2, 1, kept=11)
+    '_This job ran 1 of these 12 runs, in 3 s (wall time); 11 were kept from an earlier job._'
+    """
+    if kept <= 0:
+        return f"_This job ran all {ran} runs in {seconds:.0f} s (wall time)._"
+    return (
+        f"_This job ran {ran} of these {ran + kept} runs, in {seconds:.0f} s (wall time); "
+        f"{kept} were kept from an earlier job._"
+    )
 
 
 FIGURES_NOTE = """\

@@ -427,8 +427,12 @@ def plot_cells(
 
     eng = grid_engine(scenario, engine)
     with matplotlib.rc_context(style.rc()):
+        own_figure = ax is None
         if ax is None:
-            fig = style.new_figure(figsize, dpi)
+            # "compressed": the constrained layout made for fixed-aspect axes.
+            fig = style.new_figure(figsize, dpi, layout="compressed")
+            # Its default pad let the y label's left edge fall 3 px outside the image.
+            fig.get_layout_engine().set(w_pad=0.1)
             ax = fig.add_subplot()
         else:
             fig = ax.figure
@@ -440,17 +444,25 @@ def plot_cells(
         art["title"] = ax.set_title(title)
         art["legend"] = None
         if legend:
-            art["legend"] = ax.legend(
-                handles=legend_handles(
-                    scenario,
-                    bool(trajectories),
-                    hidden=hidden_shown(art["invisible_mask"], eng, scenario.environment),
-                ),
-                loc="upper left",
-                bbox_to_anchor=(1.02, 1.0),
-                borderaxespad=0.0,
-                frameon=False,
+            handles = legend_handles(
+                scenario,
+                bool(trajectories),
+                hidden=hidden_shown(art["invisible_mask"], eng, scenario.environment),
             )
+            if own_figure:
+                # A figure legend "outside" gets its room from the constrained
+                # layout; an axes legend anchored outside the axes was cut off.
+                art["legend"] = fig.legend(
+                    handles=handles, loc="outside right upper", frameon=False
+                )
+            else:
+                art["legend"] = ax.legend(
+                    handles=handles,
+                    loc="upper left",
+                    bbox_to_anchor=(1.02, 1.0),
+                    borderaxespad=0.0,
+                    frameon=False,
+                )
         if path is not None:
             style.save_png(fig, path)
     return fig, art

@@ -109,17 +109,49 @@ def new_figure(figsize: tuple[float, float], dpi: float, layout: str | None = "c
     return fig
 
 
-def save_png(fig, path) -> None:
-    """Write ``fig`` as a PNG at its own dpi, with no time stamp or software tag.
+#: The image formats a figure is written in, by file suffix.
+IMAGE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 
-    The pixel size is exactly ``figsize * dpi`` (no tight bounding box), and
-    identical figures give identical bytes.
+
+def image_format(path) -> str:
+    """The format a figure at ``path`` is written in, from its suffix.
+
+    A suffix other than ``.png``, ``.svg`` or ``.pdf`` is refused (a file named
+    ``x.jpg`` holding PNG bytes would be a silent wrong answer).
+
+    Examples
+    --------
+    >>> image_format("cells.svg"), image_format("run.PDF")
+    ('svg', 'pdf')
+    >>> image_format("cells.jpg")
+    Traceback (most recent call last):
+    ...
+    ValueError: cells.jpg: an image file must end in .png, .svg or .pdf
+    """
+    from pathlib import Path
+
+    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise ValueError(f"{Path(path).name}: an image file must end in .png, .svg or .pdf")
+    return fmt
+
+
+def save_png(fig, path) -> None:
+    """Write ``fig`` at its own dpi in the format its suffix names (PNG, SVG, PDF).
+
+    The pixel size of a PNG is exactly ``figsize * dpi`` (no tight bounding
+    box); no time stamp or software tag is written, so identical figures give
+    identical bytes.
     """
     from pathlib import Path
 
     p = Path(path)
+    fmt = image_format(p)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, format="png", dpi=fig.dpi, metadata={"Software": None})
+    # Each backend names its reproducibility keys differently.
+    meta = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}}
+    meta["pdf"] = {"CreationDate": None, "Creator": None, "Producer": None}
+    fig.savefig(p, format=fmt, dpi=fig.dpi, metadata=meta[fmt])
 
 
 def _hex_rgb(color: str) -> np.ndarray:
