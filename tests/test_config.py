@@ -226,7 +226,7 @@ def test_overrides_parse_values_as_yaml():
             "robots.defaults.radius=0.1",
             "controller.kp=2",
             "robots.positions[0]=[0.5, 0.5]",
-            "cells.communication_range=",
+            "cells.communication_range=null",  # an empty value is refused (test_newcomer)
             "name=my run",
         ],
     )

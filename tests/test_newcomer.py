@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import buvc
@@ -56,3 +57,69 @@ def test_seconds_are_two_named_clocks(capsys):
     dt = buvc.load("paper-2").controller.dt
     assert s["simulated_seconds"] == pytest.approx(7 * dt)
     assert 0 < s["compute_seconds"] < 60
+
+
+def test_empty_override_value_refused(capsys):
+    assert main(["run", "paper-2", "--set", "grid.resolution="]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grid.resolution=null" in err[0]
+
+
+def test_map_with_swapped_thresholds_refused(tmp_path, capsys):
+    from buvc.config.maps import paper_room, write_map
+
+    write_map(paper_room(), tmp_path / "room.yaml")
+    text = (tmp_path / "room.yaml").read_text()
+    text = text.replace("occupied_thresh: 0.65", "occupied_thresh: 0.1")
+    text = text.replace("free_thresh: 0.196", "free_thresh: 0.9")
+    assert "occupied_thresh: 0.1" in text and "free_thresh: 0.9" in text
+    (tmp_path / "room.yaml").write_text(text)
+    sc = tmp_path / "s.yaml"
+    sc.write_text("domain: {map: room.yaml}\nrobots: {positions: [[1, 1]]}\n")
+    assert main(["cells", str(sc)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "free_thresh" in err[0] and "below" in err[0]
+
+
+def test_api_checks_placement_as_the_cli():
+    from buvc.errors import ScenarioError
+    from buvc.world.robots import Robots
+
+    sc = buvc.load("paper-6")
+    with pytest.raises(ScenarioError, match="inside obstacles"):
+        buvc.partition(sc, robots=Robots.make([[2.5, 3.0], [1.0, 1.0]]))
+    with pytest.raises(ScenarioError, match="overlap"):
+        buvc.partition(sc, robots=Robots.make([[1.0, 1.0], [1.1, 1.0]], radius=0.1))
+    assert buvc.partition(sc, robots=Robots.make([[1.0, 1.0], [4.0, 1.0]])).n == 2
+
+
+def test_many_tiny_circle_obstacles_are_fast(tmp_path):
+    import time
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0.5, 9.5, (20_000, 2))
+    lines = ["domain: {rectangle: [0, 0, 10, 10]}", "robots: {positions: [[1, 1], [5, 5]]}"]
+    lines += ["grid: {resolution: 0.05}", "obstacles:"]
+    lines += [f"  - circle: {{center: [{x:.6f}, {y:.6f}], radius: 1.0e-9}}" for x, y in pts]
+    path = tmp_path / "dust.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    sc = buvc.load(str(path))
+    t0 = time.process_time()
+    part = buvc.partition(sc)
+    assert time.process_time() - t0 < 10.0
+    assert part.areas.sum() == pytest.approx(100.0, rel=1e-2)  # grid points
+
+
+def test_circle_test_by_tree_equals_the_loop():
+    from buvc.world.environment import _in_circles
+
+    rng = np.random.default_rng(1)
+    centres = rng.uniform(0, 10, (300, 2))
+    radii = rng.uniform(0.01, 0.6, 300)
+    x, y = rng.uniform(0, 10, (2, 5000))
+    # points exactly on a circle count as outside, as the loop's >= says
+    x[:300], y[:300] = centres[:, 0] + radii, centres[:, 1]
+    loop = np.zeros(x.shape, bool)
+    for c, r in zip(centres, radii, strict=True):
+        loop |= (x - c[0]) ** 2 + (y - c[1]) ** 2 < r * r
+    assert np.array_equal(_in_circles(x, y, centres, radii), loop)

@@ -90,6 +90,26 @@ class Progress:
         self._last = text
         self._drawn = True
 
+    def clear(self) -> None:
+        """Blank the bar's line, so that a message printed next starts on a clean line.
+
+        The bar is redrawn by the next call. A terminal shows stdout and stderr
+        on one screen: without this a line printed to stdout would continue
+        the bar's text.
+
+        >>> import io
+        >>> out = io.StringIO()
+        >>> bar = Progress(4, "demo", stream=out, enabled=True, width=4)
+        >>> bar(1, 1.0, 0.5); bar.clear()
+        >>> out.getvalue().rsplit(chr(13), 2)[1].strip() == ""  # a blank line, then CR
+        True
+        """
+        if self._drawn:
+            self.stream.write("\r" + " " * len(self._last) + "\r")
+            self.stream.flush()
+            self._drawn = False
+            self._last = ""
+
     def close(self) -> None:
         """End the line (once; nothing is written if the bar was never drawn)."""
         if self._drawn:

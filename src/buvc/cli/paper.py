@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         if "campaign" in result:
             c = result["campaign"]
             cells.append(c)
-            bar(k, c["coverage_cost"], 0.0)
+            point = (c["coverage_cost"], 0.0)
             line = (
                 f"campaign {c['scenario']} {c['kind']} L={c['level']:g}: "
                 f"{c['contacts']}/{c['trials']} trials with a true contact"
@@ -196,13 +196,15 @@ def run(args: argparse.Namespace) -> int:
         else:
             entries.append(result)
             s = result["summary"]
-            bar(k, s["cost"], s["mean_position_error"])
+            point = (s["cost"], s["mean_position_error"])
             line = (
                 f"{result['scenario']} ({result['strategy']}): {s['iterations']} "
                 f"iterations, cost {s['cost']:.4g}, converged {s['converged']}"
             )
         if not args.quiet and not args.json:
+            bar.clear()  # on a terminal the line would otherwise continue the bar's text
             print(f"[{k}/{total}] {line}", flush=True)
+        bar(k, *point)  # redrawn below the line
 
     work = [(run_job, j) for j in jobs] + [(campaign_job, p) for p in points]
     try:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
 from buvc.config import checks as ck
 from buvc.config.builtins import builtin_description as builtin_description
@@ -257,7 +258,8 @@ def _region(ctx: ck.Ctx, raw) -> Polygon:
 
 
 def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
-    out = []
+    out: list[Circle | Polygon] = []
+    circles: list[int] = []  # checked against the region all at once, below
     area = region.to_shapely()
     for i, item in enumerate(ck.sequence(ctx, raw if raw is not None else [], "obstacles")):
         key = f"obstacles[{i}]"
@@ -275,9 +277,21 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
             shape = Polygon.rectangle(*ck.rectangle(ctx, d[kind], key))
         else:
             shape = Polygon(ck.ring(ctx, d[kind], key))
-        if shape.to_shapely().intersection(area).area <= 0:
+        if isinstance(shape, Circle):
+            circles.append(i)
+        elif shape.to_shapely().intersection(area).area <= 0:
             raise ctx.error(key, "the obstacle lies entirely outside the region")
         out.append(shape)
+    if circles:
+        # A disc misses the region iff its centre is at least its radius away
+        # from it (one vectorised distance, not a polygon per circle).
+        centres = np.array([out[i].center for i in circles], float)  # type: ignore[union-attr]
+        radii = np.array([out[i].radius for i in circles], float)  # type: ignore[union-attr]
+        gap = shapely.distance(area, shapely.points(centres))
+        outside = np.flatnonzero(gap >= radii)
+        if len(outside):
+            key = f"obstacles[{circles[int(outside[0])]}].circle"
+            raise ctx.error(key, "the obstacle lies entirely outside the region")
     return tuple(out)
 
 

@@ -208,6 +208,14 @@ def _read_yaml(path: Path) -> dict:
         out[key] = _number(doc[key], key, path)
         if not 0 <= out[key] <= 1:
             raise MapError(f"{key!r} must be in [0, 1], got {doc[key]!r}", path)
+    if not out["free_thresh"] < out["occupied_thresh"]:
+        # Otherwise a grey level would be both free and occupied (map_server's
+        # trinary rule tests occupied first, so the map would read as walls).
+        raise MapError(
+            f"'free_thresh' ({doc['free_thresh']!r}) must be below 'occupied_thresh' "
+            f"({doc['occupied_thresh']!r}); swapped?",
+            path,
+        )
     negate = doc["negate"]
     if isinstance(negate, bool) or (isinstance(negate, int) and negate in (0, 1)):
         out["negate"] = bool(negate)

@@ -70,6 +70,13 @@ def _split_override(text: str) -> tuple[str, Any]:
         )
     key, _, value = text.partition("=")
     key = key.strip()
+    if not value.strip():
+        # YAML reads nothing as null, which would quietly mean "the default".
+        raise ScenarioError(
+            f"override {text!r} has no value: write {key}=null to ask for the default",
+            source=OVERRIDE,
+            key=key,
+        )
     try:
         parsed, _ = parse_yaml(value, OVERRIDE)
     except ScenarioError as e:

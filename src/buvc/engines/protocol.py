@@ -110,8 +110,30 @@ def compute_partition(
     robots: Robots | None = None,
     labels: bool = False,
 ) -> Partition:
-    """The cells of ``robots`` (default: the scenario's) in the scenario's world."""
+    """The cells of ``robots`` (default: the scenario's) in the scenario's world.
+
+    A team passed as ``robots`` is checked as a scenario's robots are (every disc
+    in the free space, no two overlapping): :class:`~buvc.errors.ScenarioError`
+    otherwise, as ``buvc cells`` refuses the same team.
+
+    Examples
+    --------
+    >>> import buvc
+    >>> from buvc.world.robots import Robots
+    >>> sc = buvc.load("paper-6")
+    >>> compute_partition(sc, robots=Robots.make([[2.5, 3.0], [1.0, 1.0]]))
+    Traceback (most recent call last):
+    ...
+    buvc.errors.ScenarioError: robots[0]: robot 0 at (2.5, 3) is inside obstacles[0]
+    """
+    from buvc.config.checks import Ctx
+    from buvc.config.placement import check_placement
+
     eng = make_engine(scenario, engine, resolution)
+    if robots is not None:
+        check_placement(
+            Ctx(), scenario.environment, robots, [f"robots[{i}]" for i in range(robots.n)]
+        )
     team = scenario.robots if robots is None else robots
     return eng.partition(team, scenario.cells, labels=labels)
 

@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import BuvcError
 from . import style
 from .cells import draw_cells, grid_engine
-from .figure import ERROR_FLOOR
+from .figure import ERROR_FLOOR, strategy_matters
 from .legend import hidden_shown, legend_handles
 
 FIGSIZE = (12.0, 8.0)
@@ -171,7 +171,8 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
             hidden = (
                 True if True in (hidden, shown) else (None if None in (hidden, shown) else False)
             )
-            ax.set_title(f"{sc.name}: k = {k} / {result.iterations}", fontsize=11)
+            strategy = f" ({sc.obstacle_strategy} strategy)" if strategy_matters(sc) else ""
+            ax.set_title(f"{sc.name}{strategy}: k = {k} / {result.iterations}", fontsize=11)
             _update_series(lines, result, k)
             if count == 0:
                 ax.set_xlabel("")

@@ -47,6 +47,22 @@ def default_intermediate(iterations: int) -> int:
     return int(round(iterations / 4))
 
 
+def strategy_matters(scenario) -> bool:
+    """Whether the obstacle strategy can change a run: obstacles, holes or a dented region.
+
+    The two strategies' figures of one scenario must not carry the same title.
+
+    >>> import buvc
+    >>> strategy_matters(buvc.load("u-turn")), strategy_matters(buvc.load("paper-1"))
+    (True, False)
+    """
+    env = scenario.environment
+    if env.obstacles or env.region.holes:
+        return True
+    free = env.free_geometry
+    return bool(free.convex_hull.area - free.area > 1e-9 * max(free.area, 1.0))
+
+
 def _title(result, width: int) -> str:
     sc = result.scenario
     c = sc.cells
@@ -56,7 +72,7 @@ def _title(result, width: int) -> str:
     if c.visibility:
         bits.append("visibility")
     bits.append(f"{sc.controller.type.replace('_', ' ')} controller")
-    if sc.environment.obstacles or sc.environment.region.holes:
+    if strategy_matters(sc):
         bits.append(f"obstacles: {sc.obstacle_strategy} strategy")
     if result.converged:
         bits.append(f"converged after {result.iterations} iterations")

@@ -66,6 +66,35 @@ class Polygon:
 Shape = Circle | Polygon
 
 
+#: Up to this many circle obstacles a loop over them is fastest; beyond, a k-d tree
+#: of the points finds each circle's few points (100,000 dust-sized circles: a
+#: loop took minutes).
+_LOOP_CIRCLES = 64
+
+
+def _in_circles(x, y, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Whether each point lies strictly inside one of the circles (boundary: outside).
+
+    >>> _in_circles(np.array([0.0, 1.0, 3.0]), np.zeros(3), np.array([[0.0, 0.0]]), np.ones(1))
+    array([ True, False, False])
+    """
+    from scipy.spatial import cKDTree
+
+    shape = np.shape(x)
+    pts = np.column_stack([np.ravel(x), np.ravel(y)])
+    hit = np.zeros(len(pts), dtype=bool)
+    if len(pts) == 0:
+        return hit.reshape(shape)
+    near = cKDTree(pts).query_ball_point(centres, radii)
+    sizes = np.fromiter((len(n) for n in near), int, len(near))
+    if sizes.sum():
+        idx = np.concatenate([np.asarray(n, int) for n in near if n])
+        owner = np.repeat(np.arange(len(radii)), sizes)
+        d2 = ((pts[idx] - centres[owner]) ** 2).sum(axis=1)
+        hit[idx[d2 < radii[owner] ** 2]] = True  # strictly inside, as the loop's test
+    return hit.reshape(shape)
+
+
 def _open_ring(ring) -> np.ndarray:
     r = np.array(ring, dtype=float).reshape(-1, 2)
     if len(r) > 1 and np.array_equal(r[0], r[-1]):
@@ -196,8 +225,11 @@ class Environment:
         else:
             inside = shapely.intersects_xy(self._region_prepared, x, y)
         centres, radii = self.circles
-        for c, r in zip(centres, radii, strict=True):
-            inside &= (x - c[0]) ** 2 + (y - c[1]) ** 2 >= r * r
+        if len(radii) <= _LOOP_CIRCLES:
+            for c, r in zip(centres, radii, strict=True):
+                inside &= (x - c[0]) ** 2 + (y - c[1]) ** 2 >= r * r
+        else:
+            inside &= ~_in_circles(x, y, centres, radii)
         obst = self._polygon_obstacles_prepared
         if obst is not None:
             inside &= ~shapely.contains_xy(obst, x, y)
