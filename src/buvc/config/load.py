@@ -285,8 +285,9 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
     if circles:
         # A disc misses the region iff its centre is at least its radius away
         # from it (one vectorised distance, not a polygon per circle).
-        centres = np.array([out[i].center for i in circles], float)  # type: ignore[union-attr]
-        radii = np.array([out[i].radius for i in circles], float)  # type: ignore[union-attr]
+        discs = [o for o in out if isinstance(o, Circle)]
+        centres = np.array([d.center for d in discs], dtype=float)
+        radii = np.array([d.radius for d in discs], dtype=float)
         gap = shapely.distance(area, shapely.points(centres))
         outside = np.flatnonzero(gap >= radii)
         if len(outside):
