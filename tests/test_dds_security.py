@@ -15,12 +15,11 @@ from pathlib import Path
 import pytest
 
 from buvc.comms.dds import pid_domain_id
+from buvc.comms.keystore import make_keystore
 from buvc.comms.security import (
     MAX_SECURE_DOMAIN,
     SecurityError,
     enclave_dir,
-    make_keystore,
-    permissions_xml,
     with_security,
 )
 
@@ -64,42 +63,6 @@ def keystores(tmp_path_factory):
     assert make_keystore(team, 2) == ["world", "robot_0", "robot_1"]
     make_keystore(other, 2)  # same names, another CA
     return team, other
-
-
-def test_keystore_layout_is_sroS2s_and_signed_by_the_ca(keystores):
-    team, _ = keystores
-    from cryptography import x509
-    from cryptography.hazmat.primitives.asymmetric import ec
-
-    ca = x509.load_pem_x509_certificate((team / "public/ca.cert.pem").read_bytes())
-    for name in ("world", "robot_0", "robot_1"):
-        d = enclave_dir(team, name)
-        cert = x509.load_pem_x509_certificate((d / "cert.pem").read_bytes())
-        assert cert.subject.rfc4514_string() == f"CN=/buvc/{name}"
-        cert.verify_directly_issued_by(ca)  # raises if not signed by the team CA
-        assert isinstance(ca.public_key(), ec.EllipticCurvePublicKey)
-        assert (d / "key.pem").stat().st_mode & 0o077 == 0
-        assert "<default>DENY</default>" in (d / "permissions.xml").read_text()
-    # openssl, an independent implementation, verifies the S/MIME signatures.
-    d = enclave_dir(team, "robot_0")
-    for doc in ("governance.p7s", "permissions.p7s"):
-        run = subprocess.run(
-            [
-                "openssl",
-                "smime",
-                "-verify",
-                "-in",
-                str(d / doc),
-                "-CAfile",
-                str(team / "public/ca.cert.pem"),
-                "-text",
-            ],
-            capture_output=True,
-            text=True,
-        )
-        assert run.returncode == 0 and "Verification successful" in run.stderr
-    assert "rt/*/robot_0/cmd" in permissions_xml("robot_0")
-    assert "rt/*/robot_1/cmd" not in permissions_xml("robot_0")
 
 
 def test_incomplete_keystore_is_one_clear_error(tmp_path):

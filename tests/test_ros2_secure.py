@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from buvc.cli import main
-from buvc.comms.security import SecurityError, make_keystore, permissions_xml
+from buvc.comms.keystore import make_keystore
+from buvc.comms.security import SecurityError, permissions_xml
 from ros2_support import TWO_STARTS, finish, true_safety, truths, turtlebot, two_room
 
 SECURE_PYTHON = os.environ.get("BUVC_SECURE_PYTHON")

@@ -1,17 +1,14 @@
-"""DDS Security for the runtime: a team keystore and the Cyclone ``<Security>`` settings.
+"""DDS Security for the runtime: the permissions documents and the Cyclone ``<Security>``.
 
-The keystore follows the layout of ROS 2's SROS2 (``ros2 security create_keystore``),
-so a ROS 2 node can use the same files (``ROS_SECURITY_KEYSTORE=DIR``,
-``ROS_SECURITY_ENCLAVE=/buvc/robot_0``; see ``docs/dds.md``)::
-
-    DIR/public/ca.cert.pem                 the team CA (identity CA = permissions CA;
-                                           also as identity_ca/permissions_ca.cert.pem)
-    DIR/private/ca.key.pem                 its key (keep it off the robots)
-    DIR/enclaves/governance.p7s (+ .xml)   the signed governance
-    DIR/enclaves/buvc/<name>/cert.pem      the enclave's X.509 identity, signed by the CA
-    DIR/enclaves/buvc/<name>/key.pem       its private key
-    DIR/enclaves/buvc/<name>/governance.p7s, permissions.p7s (+ .xml)   signed by the CA
-    DIR/enclaves/buvc/<name>/identity_ca.cert.pem, permissions_ca.cert.pem
+A team keystore (made by :func:`buvc.comms.keystore.make_keystore`, ``buvc keys``) has
+ROS 2's SROS2 layout, so a ROS 2 node can use the same files (``ROS_SECURITY_KEYSTORE=DIR``,
+``ROS_SECURITY_ENCLAVE=/buvc/robot_0``; see ``docs/dds.md``). It holds **two
+authorities**: the identity CA signs each enclave's certificate (who a participant is),
+the permissions CA signs the governance and each enclave's permissions (what it may
+publish and read). Cyclone's access-control plugin accepts a permissions document only
+if its S/MIME signature verifies against the permissions CA, so a robot, whose
+certificate comes from the identity CA, cannot sign permissions of its own. An enclave
+holds both CAs' certificates and neither CA's key.
 
 Enclaves are ``world`` (the world, which is also the operator's terminal: the only
 identity allowed to publish ``pose`` and ``control``) and ``robot_<i>`` for each robot.
@@ -21,11 +18,8 @@ identity allowed to publish ``pose`` and ``control``) and ``robot_<i>`` for each
 the permissions say that only ``robot_<i>`` may publish its ``state`` and ``cmd`` and
 only ``world`` may publish poses and controls; receivers check that a message's ``id`` is
 the one of the topic it came on. A robot's identity therefore cannot speak for another
-robot, and a participant without a certificate of the team CA is not authenticated at
-all (the governance allows no unauthenticated participant and encrypts every topic).
-
-Everything cryptographic is done by the ``cryptography`` package (EC P-256 keys, X.509,
-S/MIME signatures as SROS2 makes them); nothing here implements crypto itself.
+robot, and a participant without a certificate of the identity CA is not authenticated
+at all (the governance allows no unauthenticated participant and encrypts every topic).
 
 Examples
 --------
@@ -39,7 +33,7 @@ from __future__ import annotations
 
 import datetime
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -81,64 +75,6 @@ def secure_topic_name(topic: str, robot_id: int | None, namespace: str = "buvc")
     return f"{base}/{robot_enclave(robot_id)}/{topic}"
 
 
-def _subject(name: str):
-    from cryptography import x509
-    from cryptography.x509.oid import NameOID
-
-    return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)])
-
-
-def _subject_dn(name: str) -> str:
-    # The DN as written in the permissions document (RFC 4514, as SROS2 writes it).
-    return f"CN={name}"
-
-
-def _cert(subject: str, key, issuer: str, issuer_key, *, ca: bool):
-    from cryptography import x509
-    from cryptography.hazmat.primitives import hashes
-
-    now = datetime.datetime.now(datetime.UTC) - datetime.timedelta(days=1)
-    builder = (
-        x509.CertificateBuilder()
-        .subject_name(_subject(subject))
-        .issuer_name(_subject(issuer))
-        .public_key(key.public_key())
-        .serial_number(x509.random_serial_number())
-        .not_valid_before(now)
-        .not_valid_after(now + datetime.timedelta(days=365 * VALID_YEARS))
-        .add_extension(x509.BasicConstraints(ca=ca, path_length=None), critical=True)
-    )
-    return builder.sign(issuer_key, hashes.SHA256())
-
-
-def _pem(obj) -> bytes:
-    from cryptography.hazmat.primitives import serialization
-
-    if hasattr(obj, "private_bytes"):
-        return obj.private_bytes(
-            serialization.Encoding.PEM,
-            serialization.PrivateFormat.PKCS8,
-            serialization.NoEncryption(),
-        )
-    return obj.public_bytes(serialization.Encoding.PEM)
-
-
-def _sign(text: str, cert, key) -> bytes:
-    """An S/MIME (PKCS#7, text mode, detached) signature of ``text`` by the CA."""
-    from cryptography.hazmat.primitives import hashes, serialization
-    from cryptography.hazmat.primitives.serialization import pkcs7
-
-    return (
-        pkcs7.PKCS7SignatureBuilder()
-        .set_data(text.encode())
-        .add_signer(cert, key, hashes.SHA256())
-        .sign(
-            serialization.Encoding.SMIME,
-            [pkcs7.PKCS7Options.Text, pkcs7.PKCS7Options.DetachedSignature],
-        )
-    )
-
-
 def governance_xml() -> str:
     """The governance document: authenticated, access-controlled and encrypted everything."""
     return f"""<?xml version="1.0" encoding="UTF-8"?>
@@ -173,6 +109,43 @@ def _topics_xml(names: Iterable[str]) -> str:
     return "".join(f"<topic>{escape(t)}</topic>" for t in names)
 
 
+#: The services every rclcpp node offers (``~/<name>``): its parameters and, from Iron
+#: on, its type descriptions. rmw_cyclonedds names their DDS topics
+#: ``rq/<node>/<name>Request`` and ``rr/<node>/<name>Reply``.
+NODE_SERVICES = (
+    "describe_parameters",
+    "get_parameter_types",
+    "get_parameters",
+    "list_parameters",
+    "set_parameters",
+    "set_parameters_atomically",
+    "get_type_description",
+)
+
+
+def ros_node_topics(ros_namespace: str) -> tuple[list[str], list[str]]:
+    """``(publish, subscribe)`` DDS topics a ROS 2 node in ``ros_namespace`` needs to start.
+
+    As SROS2's node profile (logging, time, parameters) grants them, with
+    ``ros_discovery_info`` (rmw_cyclonedds's graph topic, no ``rt/`` prefix) both ways: a
+    node serves and may call its own services, publishes ``/rosout``, publishes and reads
+    ``/parameter_events`` and reads ``/clock``. ``ros_namespace`` ``""`` is the root
+    namespace, where any node name is granted (the world's terminal); otherwise the
+    services of any node under ``/<ros_namespace>/``.
+
+    >>> pub, sub = ros_node_topics("tb3_0")
+    >>> "rt/rosout" in pub and "rt/rosout" not in sub
+    True
+    >>> "rq/tb3_0/*/get_parametersRequest" in pub and "ros_discovery_info" in sub
+    True
+    """
+    node = f"{ros_namespace}/*" if ros_namespace else "*"
+    services = [f"rq/{node}/{s}Request" for s in NODE_SERVICES]
+    services += [f"rr/{node}/{s}Reply" for s in NODE_SERVICES]
+    both = ["ros_discovery_info", "rt/parameter_events", *services]
+    return [*both, "rt/rosout"], [*both, "rt/clock"]
+
+
 def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], list[str]]:
     """``(publish, subscribe)`` topic patterns of an enclave (any namespace: ``*``).
 
@@ -182,8 +155,12 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
     turtlebot``: publish ``odom`` and ``amcl_pose``, read ``cmd_vel``) and its own agent
     (``buvc agent --ros``: read ``odom`` and ``amcl_pose``, publish ``cmd_vel``, besides
     its ``state``), so it may publish and read those three topics of that namespace, and
-    nothing of another namespace.
+    nothing of another namespace. With a ROS namespace (``""`` for the world) an enclave
+    also gets what a ROS 2 node needs to start (:func:`ros_node_topics`).
     """
+    node: tuple[list[str], list[str]] = (
+        ([], []) if ros_namespace is None else ros_node_topics(ros_namespace)
+    )
     if enclave == WORLD:
         return (
             [
@@ -193,6 +170,7 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
                 "rt/buvc/cells",
                 "rt/buvc/poses",
                 "rt/buvc/map",
+                *node[0],
             ],
             [
                 "rt/*/robot_*/cmd",
@@ -200,22 +178,23 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
                 "rt/*/control",
                 "rt/*/odom",
                 "rt/*/amcl_pose",
+                *node[1],
             ],
         )
     ros = (
         []
-        if ros_namespace is None
+        if not ros_namespace
         else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel")]
     )
     return (
-        [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros],
-        ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros],
+        [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros, *node[0]],
+        ["rt/*/robot_*/state", f"rt/*/{enclave}/pose", "rt/*/control", *ros, *node[1]],
     )
 
 
 def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
     """The permissions document of one enclave (subject ``CN=/buvc/<enclave>``), with the
-    ROS 2 topics of ``ros_namespace`` for a robot (:func:`_rules`)."""
+    ROS 2 topics of ``ros_namespace`` (:func:`_rules`)."""
     pub, sub = _rules(enclave, ros_namespace)
     start = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%S")
     end = (
@@ -226,7 +205,7 @@ def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
      xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
   <permissions>
     <grant name="/buvc/{enclave}">
-      <subject_name>{_subject_dn("/buvc/" + enclave)}</subject_name>
+      <subject_name>CN=/buvc/{enclave}</subject_name>
       <validity><not_before>{start}</not_before><not_after>{end}</not_after></validity>
       <allow_rule>
         <domains><id_range><min>0</min><max>{MAX_SECURE_DOMAIN}</max></id_range></domains>
@@ -240,86 +219,40 @@ def permissions_xml(enclave: str, ros_namespace: str | None = None) -> str:
 """
 
 
-def make_keystore(
-    directory: str | os.PathLike[str],
-    robots: int,
-    ca_name: str = "buvc team CA",
-    *,
-    ros_namespaces: Sequence[str] = (),
-) -> list[str]:
-    """Create a team CA, the ``world`` identity and ``robots`` robot identities.
-
-    Returns the enclave names. An existing CA in ``directory`` is reused (so robots can
-    be added later); existing enclaves are overwritten. ``ros_namespaces`` (one per
-    robot, or none) are the robots' ROS 2 namespaces for ``buvc ros --secure``.
+def grants(permissions: str) -> frozenset[str]:
+    """What a permissions document allows, as ``"publish <topic>"``/``"subscribe <topic>"``.
 
     Raises
     ------
     SecurityError
-        If ``robots`` is not an integer >= 1, or the namespaces are not one per robot.
+        If ``permissions`` is not XML.
+
+    >>> sorted(grants(permissions_xml("robot_1")))[:2]
+    ['publish rt/*/robot_1/cmd', 'publish rt/*/robot_1/state']
     """
-    from cryptography import x509
-    from cryptography.hazmat.primitives import serialization
-    from cryptography.hazmat.primitives.asymmetric import ec
+    import xml.etree.ElementTree as ET
 
-    if isinstance(robots, bool) or int(robots) != robots or robots < 1:
-        raise SecurityError(f"keys: --robots must be an integer >= 1, got {robots!r}")
-    if ros_namespaces and len(ros_namespaces) != robots:
-        raise SecurityError(f"keys: --ros: {len(ros_namespaces)} namespaces for {robots} robots")
-    root = Path(directory)
-    (root / "public").mkdir(parents=True, exist_ok=True)
-    (root / "private").mkdir(parents=True, exist_ok=True)
-    ca_cert_path, ca_key_path = root / "public/ca.cert.pem", root / "private/ca.key.pem"
-    if ca_cert_path.is_file() and ca_key_path.is_file():
-        ca_cert = x509.load_pem_x509_certificate(ca_cert_path.read_bytes())
-        ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), None)
-    else:
-        ca_key = ec.generate_private_key(ec.SECP256R1())
-        ca_cert = _cert(ca_name, ca_key, ca_name, ca_key, ca=True)
-        _write(ca_key_path, _pem(ca_key), private=True)
-        _write(ca_cert_path, _pem(ca_cert))
-    for link in ("identity_ca", "permissions_ca"):  # SROS2's names for the same CA
-        _write(root / "public" / f"{link}.cert.pem", _pem(ca_cert))
-        _write(root / "private" / f"{link}.key.pem", _pem(ca_key), private=True)
-    governance = governance_xml()
-    signed_gov = _sign(governance, ca_cert, ca_key)
-    (root / "enclaves").mkdir(exist_ok=True)
-    _write(root / "enclaves/governance.xml", governance.encode())
-    _write(root / "enclaves/governance.p7s", signed_gov)
-    names = [WORLD, *(robot_enclave(i) for i in range(int(robots)))]
-    spaces: list[str | None] = [None]  # the world's
-    spaces += list(ros_namespaces) if ros_namespaces else [None] * int(robots)
-    for name, ros_namespace in zip(names, spaces, strict=True):
-        d = root / "enclaves" / "buvc" / name
-        d.mkdir(parents=True, exist_ok=True)
-        key = ec.generate_private_key(ec.SECP256R1())
-        cert = _cert("/buvc/" + name, key, ca_name, ca_key, ca=False)
-        _write(d / "key.pem", _pem(key), private=True)
-        _write(d / "cert.pem", _pem(cert))
-        for link in ("identity_ca.cert.pem", "permissions_ca.cert.pem"):
-            _write(d / link, _pem(ca_cert))
-        _write(d / "governance.p7s", signed_gov)
-        perms = permissions_xml(name, ros_namespace)
-        _write(d / "permissions.xml", perms.encode())
-        _write(d / "permissions.p7s", _sign(perms, ca_cert, ca_key))
-    return names
-
-
-def _write(path: Path, data: bytes, private: bool = False) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    if private:
-        tmp.chmod(0o600)
-    tmp.replace(path)
+    try:
+        root = ET.fromstring(permissions)
+    except ET.ParseError as e:
+        raise SecurityError(f"a permissions document is not XML: {e}") from None
+    return frozenset(
+        f"{kind} {(t.text or '').strip()}"
+        for kind in ("publish", "subscribe")
+        for t in root.iterfind(f".//allow_rule/{kind}/topics/topic")
+    )
 
 
 def enclave_dir(keystore: str | os.PathLike[str], enclave: str) -> Path:
-    """The folder of ``enclave`` in ``keystore``, checked to hold every file Cyclone needs.
+    """The folder of ``enclave`` in ``keystore``, checked to hold every file Cyclone needs
+    and to come from a keystore with two authorities.
 
     Raises
     ------
     SecurityError
-        If a file is missing.
+        If a file is missing, or the enclave's identity CA is its permissions CA (a
+        keystore of the earlier ``buvc keys``, where a robot's key could sign permissions
+        that the team accepted).
     """
     d = Path(keystore) / "enclaves" / "buvc" / enclave
     need = (
@@ -336,7 +269,18 @@ def enclave_dir(keystore: str | os.PathLike[str], enclave: str) -> Path:
             f"--secure {keystore}: enclave {enclave!r} lacks {', '.join(missing)}"
             f" (make the keystore with `buvc keys {keystore} --robots N`)"
         )
+    identity = (d / "identity_ca.cert.pem").read_bytes().strip()
+    if identity == (d / "permissions_ca.cert.pem").read_bytes().strip():
+        raise SecurityError(f"--secure {keystore}: {ONE_CA_REFUSAL.format(keys=keystore)}")
     return d
+
+
+#: Why a keystore with one CA for identities and permissions is refused, and the remedy.
+ONE_CA_REFUSAL = (
+    "made by an earlier `buvc keys`, with one CA for identities and permissions (a robot's "
+    "key can sign permissions the team accepts); remake it with `buvc keys {keys} "
+    "--robots N --force` (and --ros as before) and copy each enclave to its robot again"
+)
 
 
 def plugin_dir() -> Path:
