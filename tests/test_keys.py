@@ -189,7 +189,7 @@ def test_ros_enclaves_get_what_a_ros2_node_needs(tmp_path):
             assert f"{kind} rr/tb3_0/*/{srv}Reply" in robot
             assert f"{kind} rq/*/{srv}Request" in world
     assert "publish rt/rosout" in robot and "subscribe rt/clock" in robot
-    assert "subscribe rt/rosout" not in robot
+    assert "subscribe rt/rosout" not in robot and "subscribe rt/rosout" in world
     # nothing of the other robot's namespace, and no node grants without --ros
     assert not any("tb3_1" in g for g in robot)
     plain = grants(permissions_xml("robot_0"))

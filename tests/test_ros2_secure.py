@@ -248,3 +248,127 @@ def test_secure_robot_agents_drive_their_own_robots_only(tmp_path):
         trajectories.append(traj)
     gap, _, _ = true_safety(trajectories, 0.15)
     assert gap > 0, gap
+
+
+# A ROS 2 node's start-up traffic under its enclave (run in the secure venv): the graph
+# (rmw_dds_common/ParticipantEntitiesInfo on ros_discovery_info) and the log
+# (rcl_interfaces/Log on rt/rosout), as rmw_cyclonedds names, types and QoS them. The
+# writer also tries another namespace's parameter service (refused).
+_ROS_NODE = """
+import json, sys, time
+from dataclasses import dataclass
+from cyclonedds.core import DDSException, Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import array, bounded_str, char, sequence, uint8, uint32, int32
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+from buvc.comms.dds import config_xml
+from buvc.comms.security import with_security
+
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[char, 16]
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: bounded_str[256]
+    node_name: bounded_str[256]
+    reader_gid_seq: sequence[Gid]
+    writer_gid_seq: sequence[Gid]
+
+@dataclass
+class ParticipantEntitiesInfo(
+    IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
+):
+    gid: Gid
+    node_entities_info_seq: sequence[NodeEntitiesInfo]
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+@dataclass
+class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time
+    level: uint8
+    name: str
+    msg: str
+    file: str
+    function: str
+    line: uint32
+
+role, dom, keys, ns = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
+enclave = "robot_0" if role == "node" else "world"
+domain = Domain(dom, with_security(config_xml("local"), keys, enclave))
+p = DomainParticipant(dom)
+graph_qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)),
+                Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+rosout_qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)),
+                 Policy.Durability.TransientLocal, Policy.History.KeepLast(1000))
+graph = Topic(p, "ros_discovery_info", ParticipantEntitiesInfo)
+rosout = Topic(p, "rt/rosout", Log)
+out = {}
+if role == "node":
+    g = Gid(data=[chr(0)] * 16)
+    info = ParticipantEntitiesInfo(gid=g, node_entities_info_seq=[NodeEntitiesInfo(
+        node_namespace="/" + ns, node_name="buvc_agent", reader_gid_seq=[], writer_gid_seq=[g])])
+    writers = [(DataWriter(p, graph, qos=graph_qos), info),
+               (DataWriter(p, rosout, qos=rosout_qos), Log(stamp=Time(sec=1, nanosec=0),
+                level=20, name=ns + ".buvc_agent", msg="started", file="", function="",
+                line=0))]
+    try:
+        DataWriter(p, Topic(p, "rq/other/buvc_agent/get_parametersRequest", Log))
+        out["other_namespace"] = "created"
+    except DDSException as e:
+        out["other_namespace"] = str(e)
+    end = time.monotonic() + 5
+    while time.monotonic() < end:
+        for w, sample in writers:
+            w.write(sample)
+        time.sleep(0.1)
+else:
+    readers = {"graph": DataReader(p, graph, qos=graph_qos),
+               "rosout": DataReader(p, rosout, qos=rosout_qos)}
+    got = {k: [] for k in readers}
+    end = time.monotonic() + 6
+    while time.monotonic() < end:
+        for k, r in readers.items():
+            got[k] += r.take(N=64)
+        time.sleep(0.05)
+    out = {"graph": [[n.node_namespace, n.node_name] for s in got["graph"]
+                     for n in s.node_entities_info_seq],
+           "rosout": [s.msg for s in got["rosout"]]}
+print(json.dumps(out))
+"""
+
+
+@needs_secure
+@pytest.mark.dds
+def test_a_ros2_node_announces_itself_and_logs_in_its_enclave(tmp_path):
+    """``buvc keys --ros``: robot 0's enclave publishes the ROS 2 graph and rosout, the
+    world's terminal reads them, and another namespace's services stay refused."""
+    assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (.ci/run builds it)"
+    keys = tmp_path / "keys"
+    make_keystore(keys, 2, ros_namespaces=["tb3_0", "other"])
+    env = {**os.environ, "PYTHONPATH": SRC}
+    domain = str(_secure_domain())
+    procs = [
+        subprocess.Popen(
+            [SECURE_PYTHON, "-c", _ROS_NODE, role, domain, str(keys), "tb3_0"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for role in ("terminal", "node")
+    ]
+    outs = [p.communicate(timeout=60) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [e[-2000:] for _, e in outs]
+    terminal, node = (json.loads(o.strip().splitlines()[-1]) for o, _ in outs)
+    assert ["/tb3_0", "buvc_agent"] in terminal["graph"], terminal
+    assert "started" in terminal["rosout"], terminal
+    assert "NOT_ALLOWED_BY_SECURITY" in node["other_namespace"], node

@@ -130,8 +130,9 @@ def ros_node_topics(ros_namespace: str) -> tuple[list[str], list[str]]:
     ``ros_discovery_info`` (rmw_cyclonedds's graph topic, no ``rt/`` prefix) both ways: a
     node serves and may call its own services, publishes ``/rosout``, publishes and reads
     ``/parameter_events`` and reads ``/clock``. ``ros_namespace`` ``""`` is the root
-    namespace, where any node name is granted (the world's terminal); otherwise the
-    services of any node under ``/<ros_namespace>/``.
+    namespace of the world's terminal, where any node name is granted and ``/rosout`` is
+    also read (the operator's console of every node's log); otherwise the services of
+    any node under ``/<ros_namespace>/``.
 
     >>> pub, sub = ros_node_topics("tb3_0")
     >>> "rt/rosout" in pub and "rt/rosout" not in sub
@@ -143,7 +144,8 @@ def ros_node_topics(ros_namespace: str) -> tuple[list[str], list[str]]:
     services = [f"rq/{node}/{s}Request" for s in NODE_SERVICES]
     services += [f"rr/{node}/{s}Reply" for s in NODE_SERVICES]
     both = ["ros_discovery_info", "rt/parameter_events", *services]
-    return [*both, "rt/rosout"], [*both, "rt/clock"]
+    console = [] if ros_namespace else ["rt/rosout"]
+    return [*both, "rt/rosout"], [*both, "rt/clock", *console]
 
 
 def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], list[str]]:
