@@ -150,7 +150,10 @@ def test_keys_never_overwrites_silently(tmp_path, capsys):
     assert (
         err.startswith(f"buvc: error: keys: {keys} exists; --force would:") and err.count("\n") == 1
     )
-    assert "robot_0 loses 21 topics (rt/tb3_0/amcl_pose, rt/tb3_0/cmd_vel, rt/tb3_0/odom" in err
+    assert (
+        "robot_0 loses 22 topics (rt/tb3_0/amcl_pose, rt/tb3_0/buvc/cmd_vel, rt/tb3_0/cmd_vel"
+        in err
+    )
     assert "robot_1 loses" in err and "world loses" in err
     assert {p: p.read_bytes() for p in keys.rglob("*") if p.is_file()} == files
     # another robot: "add robot_2"; the API refuses the same way

@@ -45,7 +45,12 @@ def test_permissions_bind_each_robot_to_its_namespace():
     pub = robot.split("<publish>")[1].split("</publish>")[0]
     sub = robot.split("<subscribe>")[1].split("</subscribe>")[0]
     # the robot's drivers and its own agent (buvc agent --ros): both ways, its namespace
-    for topic in ("rt/tb3_0/odom", "rt/tb3_0/amcl_pose", "rt/tb3_0/cmd_vel"):
+    for topic in (
+        "rt/tb3_0/odom",
+        "rt/tb3_0/amcl_pose",
+        "rt/tb3_0/cmd_vel",
+        "rt/tb3_0/buvc/cmd_vel",
+    ):
         assert f"<topic>{topic}</topic>" in pub and f"<topic>{topic}</topic>" in sub
     assert "tb3_1" not in robot and "rt/*/odom" not in robot and "rt/*/cmd_vel" not in robot
     assert "<topic>rt/*/robot_0/state</topic>" in pub and "robot_*" not in pub

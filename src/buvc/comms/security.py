@@ -157,7 +157,10 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
     turtlebot``: publish ``odom`` and ``amcl_pose``, read ``cmd_vel``) and its own agent
     (``buvc agent --ros``: read ``odom`` and ``amcl_pose``, publish ``cmd_vel``, besides
     its ``state``), so it may publish and read those three topics of that namespace, and
-    nothing of another namespace. With a ROS namespace (``""`` for the world) an enclave
+    the watchdog's relay ``<ns>/buvc/cmd_vel`` (the agent writes it, ``buvc watchdog``
+    reads it), and nothing of another namespace. The world may write every robot's
+    ``cmd_vel`` and relay (``rt/*/cmd_vel`` matches both: Cyclone's ``*`` spans ``/``) and
+    read them (to see who else writes there). With a ROS namespace (``""`` for the world) an enclave
     also gets what a ROS 2 node needs to start (:func:`ros_node_topics`).
     """
     node: tuple[list[str], list[str]] = (
@@ -180,13 +183,14 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
                 "rt/*/control",
                 "rt/*/odom",
                 "rt/*/amcl_pose",
+                "rt/*/cmd_vel",
                 *node[1],
             ],
         )
     ros = (
         []
         if not ros_namespace
-        else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel")]
+        else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel", "buvc/cmd_vel")]
     )
     return (
         [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros, *node[0]],
