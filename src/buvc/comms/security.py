@@ -273,7 +273,8 @@ def enclave_dir(keystore: str | os.PathLike[str], enclave: str) -> Path:
     if missing:
         raise SecurityError(
             f"--secure {keystore}: enclave {enclave!r} lacks {', '.join(missing)}"
-            f" (make the keystore with `buvc keys {keystore} --robots N`)"
+            f" (make the keystore with `buvc keys {keystore} --robots N`, --force to remake"
+            " an existing one, and copy each robot its enclave)"
         )
     identity = (d / "identity_ca.cert.pem").read_bytes().strip()
     if identity == (d / "permissions_ca.cert.pem").read_bytes().strip():
