@@ -123,3 +123,29 @@ def test_circle_test_by_tree_equals_the_loop():
     for c, r in zip(centres, radii, strict=True):
         loop |= (x - c[0]) ** 2 + (y - c[1]) ** 2 < r * r
     assert np.array_equal(_in_circles(x, y, centres, radii), loop)
+
+
+def test_a_500_m_site_with_default_settings(tmp_path, capsys):
+    path = tmp_path / "site.yaml"
+    path.write_text(
+        "domain: {rectangle: [0, 0, 500, 300]}\n"
+        "robots: {positions: [[50, 50], [250, 150], [400, 250]]}\n"
+    )
+    sc = buvc.load(str(path))
+    assert sc.resolution == 0.5 and sc.stop.tolerance == pytest.approx(0.1)
+    assert main(["run", str(path), "--quiet", "--max-iterations", "20", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["iterations"] == 20 and s["min_pair_gap"] > 0
+
+
+def test_too_fine_a_grid_names_one_that_fits(capsys):
+    from buvc.config.checks import MAX_GRID_POINTS
+
+    assert main(["cells", "paper-2", "--set", "grid.resolution=1e-5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "or coarser" in err[0]
+    fit = float(err[0].split("use ")[1].split()[0])
+    sc = buvc.load("paper-2")
+    w = sc.environment.bounds[2] - sc.environment.bounds[0]
+    d = sc.environment.bounds[3] - sc.environment.bounds[1]
+    assert np.ceil(w / fit) * np.ceil(d / fit) <= MAX_GRID_POINTS

@@ -164,7 +164,7 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
     env = Environment(region, walls + _obstacles(ctx, raw.get("obstacles"), region))
     check_placement(ctx, env, robots, keys)
     grid = ck.mapping(ctx, raw.get("grid", {}), "grid", ("resolution",))
-    resolution = 0.005
+    resolution = default_resolution(env)
     if grid.get("resolution") is not None:
         resolution = ck.length(ctx, grid["resolution"], "grid.resolution", gt=0)
     check_resolution(resolution, env, ctx=ctx)
@@ -194,11 +194,39 @@ def build(raw: Mapping, ctx: ck.Ctx | None = None, default_name: str = "scenario
             if raw.get("obstacle_step") is None
             else ck.length(ctx, raw["obstacle_step"], "obstacle_step", gt=0)
         ),
-        stop=_stop(ctx, raw.get("stop", {})),
+        stop=_stop(ctx, raw.get("stop", {}), env),
         localization=_localization(ctx, raw.get("localization", {})),
         seed=ck.integer(ctx, raw.get("seed", 0), "seed", ge=0, le=ck.MAX_SEED),
         source=ctx.path,
     )
+
+
+def default_resolution(environment: Environment) -> float:
+    """``grid.resolution`` when a scenario gives none: 1/1000 of the region's size.
+
+    Two significant digits; the paper's 5 x 5 region gets its 0.005 (a 1000 x
+    1000 grid), a 500 m site 0.5.
+
+    >>> from buvc.world.environment import Environment, Polygon
+    >>> default_resolution(Environment(Polygon.rectangle(0, 0, 5, 5)))
+    0.005
+    >>> default_resolution(Environment(Polygon.rectangle(0, 0, 500, 300)))
+    0.5
+    """
+    return float(f"{environment.size / 1000.0:.2g}")
+
+
+def default_tolerance(environment: Environment) -> float:
+    """``stop.tolerance`` when a scenario gives none: 2e-4 of the region's size.
+
+    The paper's 5 x 5 region gets 1e-3; the tolerance is a distance, so it
+    scales with the region as the resolution does.
+
+    >>> from buvc.world.environment import Environment, Polygon
+    >>> default_tolerance(Environment(Polygon.rectangle(0, 0, 5, 5)))
+    0.001
+    """
+    return float(f"{environment.size * 2e-4:.2g}")
 
 
 def check_resolution(
@@ -219,11 +247,15 @@ def check_resolution(
         )
     points = float(np.ceil((xmax - xmin) / h)) * float(np.ceil((ymax - ymin) / h))  # may be inf
     if points > ck.MAX_GRID_POINTS:
+        w, d = xmax - xmin, ymax - ymin
+        fit = float(f"{math.sqrt(w * d / ck.MAX_GRID_POINTS):.2g}")
+        while math.ceil(w / fit) * math.ceil(d / fit) > ck.MAX_GRID_POINTS:
+            fit = float(f"{fit * 1.05:.2g}") if fit * 1.05 > fit else fit * 2
         raise ctx.error(
             key,
             f"resolution {h:g} gives {points:.3g} grid points over the "
-            f"{xmax - xmin:g} x {ymax - ymin:g} region; at most "
-            f"{ck.MAX_GRID_POINTS:.0e} are allowed",
+            f"{w:g} x {d:g} region; at most {ck.MAX_GRID_POINTS:.0e} are allowed: "
+            f"use {fit:g} or coarser",
         )
     return h
 
@@ -460,12 +492,12 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     return ControllerSettings(**kw)
 
 
-def _stop(ctx: ck.Ctx, raw) -> StopSettings:
+def _stop(ctx: ck.Ctx, raw, env: Environment) -> StopSettings:
     d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations", "rule"))
-    kw: dict[str, Any] = {}
+    kw: dict[str, Any] = {"tolerance": default_tolerance(env)}
     if "rule" in d:
         kw["rule"] = ck.choice(ctx, d["rule"], "stop.rule", STOP_RULES, "stop rule")
-    if "tolerance" in d:
+    if d.get("tolerance") is not None:
         kw["tolerance"] = ck.number(ctx, d["tolerance"], "stop.tolerance", gt=0)
     if "max_iterations" in d:
         kw["max_iterations"] = ck.integer(
