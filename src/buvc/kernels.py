@@ -153,19 +153,41 @@ def _i(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
+#: Cells clipped per call of the compiled loop: its work arrays hold room for every
+#: half-plane's vertex (``cap`` ~ 65 a cell), while a finished cell has ~10; in
+#: blocks, a team of 100,000 never holds the full-width arrays at once.
+CLIP_BLOCK = 4096
+
+
 def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
-    """The compiled :func:`buvc.cells.halfplanes.clip_columns` (same arguments, same result)."""
+    """The compiled :func:`buvc.cells.halfplanes.clip_columns` (same arguments, same result).
+
+    The result is compact: as wide as the largest cell, in its own memory.
+    """
     lib = _library()
     m, k = table.shape
     cap = vertices.shape[1] + k + 1
-    v = np.zeros((m, cap, 2))
-    v[:, : vertices.shape[1]] = vertices
-    s = np.full((m, cap), -1, dtype=np.int64)
-    s[:, : sources.shape[1]] = sources
+    pos, rad, lam, ids, tab = _f(positions), _f(radii), _f(lambdas), _i(who), _i(table)
     c = _i(counts).copy()
-    lib.clip_cells(m, k, cap, _f(positions), _f(radii), _f(lambdas), _i(who), _i(table), v, s, c)
+    blocks = []
+    for a in range(0, m, CLIP_BLOCK):
+        b = min(a + CLIP_BLOCK, m)
+        v = np.zeros((b - a, cap, 2))
+        v[:, : vertices.shape[1]] = vertices[a:b]
+        s = np.full((b - a, cap), -1, dtype=np.int64)
+        s[:, : sources.shape[1]] = sources[a:b]
+        cb = c[a:b].copy()
+        lib.clip_cells(b - a, k, cap, pos, rad, lam, ids[a:b].copy(), tab[a:b].copy(), v, s, cb)
+        c[a:b] = cb
+        w = max(int(cb.max(initial=0)), 1)
+        blocks.append((v[:, :w].copy(), s[:, :w].copy()))
     width = max(int(c.max(initial=0)), 1)
-    return v[:, :width], c, s[:, :width]
+    v_out = np.zeros((m, width, 2))
+    s_out = np.full((m, width), -1, dtype=np.int64)
+    for (v, s), a in zip(blocks, range(0, m, CLIP_BLOCK), strict=True):
+        v_out[a : a + len(v), : v.shape[1]] = v
+        s_out[a : a + len(s), : s.shape[1]] = s
+    return v_out, c, s_out
 
 
 def row_sums(grid, cc, shadows=None) -> np.ndarray:
