@@ -267,7 +267,7 @@ def test_amcl_stamped_silent_robot_and_interrupt(tmp_path):
     domain = pid_domain_id(os.getpid() + 89)
     # (domain from the pid: another test run on this machine will not share it)
     bots = [
-        SimulatedBot(ns, pose, domain, stamped=True, amcl=True)
+        SimulatedBot(ns, pose, domain, stamped=True, amcl=True, amcl_rate=5.0)
         for ns, pose in zip("ab", TWO_STARTS, strict=True)
     ]
     ros = subprocess.Popen(

@@ -13,7 +13,18 @@ from hypothesis import strategies as st
 
 from buvc.cli import main
 from buvc.ros2 import frames
-from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, Burger, clip_command
+from buvc.ros2.turtlebot import (
+    FIRMWARE_MAX_SPEED,
+    FIRMWARE_MAX_TURN_RATE,
+    MAX_ACCEL,
+    MAX_SPEED,
+    MAX_TURN_RATE,
+    AmclRule,
+    Burger,
+    Drift,
+    clip_command,
+    firmware_goal,
+)
 from ros2_support import SimulatedBot
 
 finite = st.floats(-10, 10, allow_nan=False)
@@ -27,12 +38,12 @@ def test_model_keeps_the_burger_limits(commands, seed):
         before = bot
         bot = bot.step(0.05, v, w, commanded=True)
         assert abs(bot.v) <= MAX_SPEED + 1e-12 and abs(bot.w) <= MAX_TURN_RATE + 1e-12
-        assert abs(bot.v - before.v) <= 1.0 * 0.05 + 1e-12  # acceleration limit
+        assert abs(bot.v - before.v) <= MAX_ACCEL * 0.05 + 1e-12  # acceleration limit
         assert math.dist(bot.true[:2], before.true[:2]) <= MAX_SPEED * 0.05 * 1.2
 
 
-def test_model_stops_when_commands_stop():
-    bot = Burger.at((0.0, 0.0, 0.0), seed=0)
+def test_model_with_brake_after_stops_when_commands_stop():
+    bot = Burger.at((0.0, 0.0, 0.0), seed=0, brake_after=0.5)
     for _ in range(40):
         bot = bot.step(0.05, 0.2, 0.5, commanded=True)
     assert bot.v > 0.15
@@ -135,7 +146,7 @@ def test_simulated_turtlebot_speaks_ros2():
     from buvc.ros2.topics import CMD_VEL, ODOM
 
     domain = frames_domain()
-    bot = SimulatedBot("tb3_7", (1.0, 1.0, math.pi / 2), domain)
+    bot = SimulatedBot("tb3_7", (1.0, 1.0, math.pi / 2), domain, brake_after=0.5)
     try:
         with RosNode(domain) as node:
             cmd = node.writer(CMD_VEL, "tb3_7")
@@ -151,7 +162,7 @@ def test_simulated_turtlebot_speaks_ros2():
             moving = got[-1]
             assert moving.header.frame_id == "odom" and moving.child_frame_id == "base_footprint"
             assert 0.1 < moving.pose.pose.position.x < 0.25 and moving.twist.twist.linear.x > 0.09
-            time.sleep(1.0)  # no commands: it stops by itself (0.5 s, then brakes)
+            time.sleep(1.0)  # no commands: --brake-after 0.5 stops it (0.5 s, then brakes)
             odom.take()
             time.sleep(0.5)
             still = odom.take()
@@ -191,3 +202,131 @@ def _ros_default_reader(node, topic_name):
     participant = node.participant
     topic = Topic(participant, topic_name, idl_type("nav_msgs/msg/Odometry"))
     return DataReader(participant, topic, qos=qos)
+
+
+def test_model_keeps_its_last_command_when_commands_stop():
+    """As a real TurtleBot3: no command timeout; 60 s later it still drives."""
+    bot = Burger.at((0.0, 0.0, 0.0), seed=0, drift=Drift())
+    for _ in range(20):
+        bot = bot.step(0.05, 0.15, 0.0, commanded=True)
+    x = bot.true[0]
+    for _ in range(1200):  # 60 s, no command
+        bot = bot.step(0.05)
+    assert bot.v == pytest.approx(0.15) and bot.true[0] - x == pytest.approx(0.15 * 60)
+
+
+@settings(max_examples=200, deadline=None)
+@given(finite, finite)
+def test_firmware_goal_is_whole_centimetres_toward_zero(v, w):
+    from decimal import Decimal
+
+    gv, gw = firmware_goal(v, w)
+    for asked, got, top in ((v, gv, FIRMWARE_MAX_SPEED), (w, gw, FIRMWARE_MAX_TURN_RATE)):
+        # independent: the exact decimal value of v * 100 (as a double), truncated
+        cents = int(Decimal(asked * 100).to_integral_value(rounding="ROUND_DOWN"))
+        assert got == pytest.approx(max(-top, min(top, cents / 100)), abs=1e-12)
+        assert abs(got) <= abs(asked) + 1e-12 and got * asked >= 0
+
+
+def test_firmware_goal_examples():
+    assert firmware_goal(0.219, 0.0) == (0.21, 0.0)
+    assert firmware_goal(-0.019, 0.009) == (-0.01, 0.0)
+    assert firmware_goal(0.22, -2.84) == (FIRMWARE_MAX_SPEED, -FIRMWARE_MAX_TURN_RATE)
+    assert round(FIRMWARE_MAX_SPEED, 4) == 0.2108 and round(FIRMWARE_MAX_TURN_RATE, 3) == 2.635
+    assert firmware_goal(float("nan"), float("inf")) == (0.0, FIRMWARE_MAX_TURN_RATE)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(finite, finite, st.floats(-4, 4)), min_size=1, max_size=40))
+def test_amcl_rule_is_nav2s_should_update_filter(odoms):
+    """Against a direct transcription of shouldUpdateFilter's test on each axis."""
+    rule, ref, count = AmclRule(), None, 0
+    for pose in odoms:
+        rule, published = rule.scan(pose)
+        expect = ref is None or (
+            abs(pose[0] - ref[0]) > 0.25
+            or abs(pose[1] - ref[1]) > 0.25
+            or abs(math.remainder(pose[2] - ref[2], 2 * math.pi)) > 0.2
+        )
+        assert published == expect
+        if expect:
+            ref, count = pose, count + 1
+    assert count >= 1
+
+
+def test_drift_is_seeded_bounded_and_off_switchable():
+    drifts = [Drift.seeded(s) for s in range(200)]
+    assert all(abs(d.scale) <= 0.02 and abs(d.heading_rate) <= 0.001 for d in drifts)
+    assert np.std([d.scale for d in drifts]) == pytest.approx(0.01, rel=0.25)
+    assert len({d.scale for d in drifts}) > 150 and Drift.seeded(5) == Drift.seeded(5)
+    bot = Burger.at((0.0, 0.0, 0.3), seed=4, drift=Drift())
+    for _ in range(200):
+        bot = bot.step(0.05, 0.2, 0.3, commanded=True)
+    assert np.allclose(frames.odom_to_map((0.0, 0.0, 0.3), bot.odom), bot.true, atol=1e-9)
+
+
+@pytest.mark.dds
+def test_process_keeps_its_last_command_truncates_and_publishes_amcl_by_nav2s_rule(tmp_path):
+    """A real ``buvc turtlebot --amcl`` process: it stands (AMCL publishes once), takes
+    0.219 m/s as 0.21 (odometry), drives on at it after commands stop (measured motion),
+    and publishes AMCL again only after > 0.25 m of odometry."""
+    from buvc.ros2 import msgs
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import AMCL_POSE, CMD_VEL, ODOM
+    from ros2_support import finish, turtlebot
+
+    domain = frames_domain() + 1
+    ns = f"tbk_{os.getpid()}"
+    bot = turtlebot(
+        ns,
+        domain,
+        tmp_path,
+        "--amcl",
+        "--amcl-sigma",
+        "0",
+        "--amcl-sigma-yaw",
+        "0",
+        "--no-drift",
+        "--pose",
+        "1,1,0",
+        "--max-time",
+        "60",
+    )
+    try:
+        with RosNode(domain) as node:
+            cmd = node.writer(CMD_VEL, ns)
+            odom = node.reader(ODOM, ns)
+            amcl = node.reader(AMCL_POSE, ns)
+            assert node.wait_matched([cmd, odom, amcl], timeout=60)
+            time.sleep(1.5)  # standing: the first scan's pose only
+            standing = amcl.take()
+            odom.take()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 0.5:  # then commands for 0.5 s, then none
+                cmd.write(msgs.twist(0.219, 0.0))
+                time.sleep(0.05)
+            stopped = time.monotonic()
+            got: list = []
+            poses: list = []
+            while time.monotonic() - stopped < 2.5:  # (amcl_pose keeps only its last)
+                node.wait(0.02)
+                got += odom.take()
+                poses += amcl.take()
+            cmd.write(msgs.twist(0.0, 0.0))
+            cmd.flush()
+    finally:
+        finish([bot])
+    assert len(standing) == 1 and standing[0].pose.pose.position.x == pytest.approx(1.0)
+    assert standing[0].pose.covariance[0] == 0.0
+    speeds = [o.twist.twist.linear.x for o in got]
+    assert speeds[-1] == pytest.approx(0.21, abs=1e-12) and max(speeds) < 0.2100001
+    # 2.5 s without a command: it drove on at 0.21 m/s (about 0.5 m)
+    moved = got[-1].pose.pose.position.x - got[0].pose.pose.position.x
+    span = (got[-1].header.stamp.sec + got[-1].header.stamp.nanosec * 1e-9) - (
+        got[0].header.stamp.sec + got[0].header.stamp.nanosec * 1e-9
+    )
+    assert span > 2.0 and moved == pytest.approx(0.21 * span, rel=0.05)
+    # AMCL: each new pose only once the odometry moved more than 0.25 m since the last
+    xs = [1.0] + [p.pose.pose.position.x for p in poses]
+    steps = np.diff(xs)
+    assert len(poses) >= 2 and np.all(steps > 0.25) and np.all(steps < 0.25 + 0.21 / 5 + 0.01)

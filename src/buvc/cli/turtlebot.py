@@ -6,10 +6,14 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import UsageError
 from ._common import add_dds_arguments, domain_from_args, load_scenario, stop_on_signals
 from .ros import secure_from_args
+
+if TYPE_CHECKING:
+    from ..ros2.turtlebot import Drift
 
 
 def parse_pose(text: str) -> tuple[float, float, float]:
@@ -29,9 +33,11 @@ def register(subparsers) -> None:
         "turtlebot",
         help="a simulated TurtleBot3 Burger (cmd_vel in, odom out) over DDS",
         description="Subscribe /NS/cmd_vel and publish /NS/odom (30 Hz, frame odom from the "
-        "power-up pose) with the topics, types and QoS of a real TurtleBot3; a unicycle with "
-        "the Burger's limits and accelerations, seeded wheel slip and odometry drift; stops "
-        "when commands stop. Ends on SIGINT/SIGTERM or --max-time.",
+        "power-up pose) with the topics, types and QoS of a real TurtleBot3. It behaves as "
+        "the real one: it keeps its last command until the next (no timeout), truncates "
+        "commands as turtlebot3_node does (whole cm/s and 0.01 rad/s, toward zero) to the "
+        "OpenCR firmware's limits, and its odometry drifts (seeded scale and heading "
+        "error); --amcl publishes by nav2's rule. Ends on SIGINT/SIGTERM or --max-time.",
     )
     p.add_argument("--namespace", required=True, metavar="NS", help="ROS namespace, e.g. tb3_0")
     p.add_argument(
@@ -74,16 +80,68 @@ def register(subparsers) -> None:
         help="take cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
     )
     p.add_argument(
+        "--brake-after",
+        type=float,
+        default=None,
+        metavar="S",
+        help="brake to a stop after S seconds without a command (the old simulated robot: "
+        "0.5); default: never, as a real TurtleBot3",
+    )
+    p.add_argument(
         "--amcl",
         action="store_true",
-        help="also publish /NS/amcl_pose (true pose + noise, 5 Hz, map frame)",
+        help="also publish /NS/amcl_pose (map frame) as nav2's AMCL does: once at the start, "
+        "then at a 5 Hz scan only after the odometry moved > 0.25 m on an axis or turned "
+        "> 0.2 rad since the last update; the true pose plus a seeded error",
+    )
+    p.add_argument(
+        "--amcl-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="with --amcl: publish at HZ whatever the motion instead (the old simulated AMCL)",
     )
     p.add_argument(
         "--amcl-sigma",
         type=float,
         default=0.02,
         metavar="M",
-        help="standard deviation of the simulated AMCL pose (default 0.02 m)",
+        help="standard deviation of the AMCL position error per axis (default 0.02 m)",
+    )
+    p.add_argument(
+        "--amcl-sigma-yaw",
+        type=float,
+        default=0.02,
+        metavar="RAD",
+        help="standard deviation of the AMCL heading error (default 0.02 rad)",
+    )
+    p.add_argument(
+        "--slip",
+        type=float,
+        default=0.02,
+        metavar="SIGMA",
+        help="per-step relative wheel slip (standard deviation, default 0.02)",
+    )
+    p.add_argument(
+        "--odom-scale-error",
+        type=float,
+        default=0.01,
+        metavar="SIGMA",
+        help="standard deviation of the robot's seeded constant distance scale error "
+        "(default 0.01; drawn once, clipped to 2 sigma)",
+    )
+    p.add_argument(
+        "--odom-heading-error",
+        type=float,
+        default=0.0005,
+        metavar="RAD_S",
+        help="standard deviation of the robot's seeded constant heading-rate error while "
+        "moving (default 0.0005 rad/s; drawn once, clipped to 2 sigma)",
+    )
+    p.add_argument(
+        "--no-drift",
+        action="store_true",
+        help="odometry equals the truth: no slip, scale or heading error",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the slip and noise")
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
@@ -113,6 +171,25 @@ def start_pose(args: argparse.Namespace) -> tuple[float, float, float]:
     return (float(x), float(y), float(robots.start_headings()[args.id]))
 
 
+def drift_from_args(args: argparse.Namespace) -> Drift:
+    """The robot's :class:`~buvc.ros2.turtlebot.Drift` from ``--seed`` and the drift flags."""
+    from ..ros2.turtlebot import Drift
+
+    sizes = {
+        "--slip": args.slip,
+        "--odom-scale-error": args.odom_scale_error,
+        "--odom-heading-error": args.odom_heading_error,
+        "--amcl-sigma": args.amcl_sigma,
+        "--amcl-sigma-yaw": args.amcl_sigma_yaw,
+    }
+    for flag, value in sizes.items():
+        if not (math.isfinite(value) and 0 <= value < 1):
+            raise UsageError(f"{flag}: must be in [0, 1), got {value}")
+    if args.no_drift:
+        return Drift()
+    return Drift.seeded(args.seed, args.slip, args.odom_scale_error, args.odom_heading_error)
+
+
 def run(args: argparse.Namespace) -> int:
     from cyclonedds.core import DDSException
 
@@ -124,6 +201,11 @@ def run(args: argparse.Namespace) -> int:
     if not ns:
         raise UsageError("--namespace: must not be empty")
     pose = start_pose(args)
+    drift = drift_from_args(args)
+    for name in ("brake_after", "amcl_rate"):
+        value = getattr(args, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"--{name.replace('_', '-')}: must be > 0, got {value}")
     domain = domain_from_args(args)
     secure = secure_from_args(args, robot_enclave(args.id))
     should_stop = stop_on_signals()
@@ -137,8 +219,12 @@ def run(args: argparse.Namespace) -> int:
             enclave=robot_enclave(args.id),
             seed=args.seed,
             stamped=args.stamped,
+            drift=drift,
+            brake_after=args.brake_after,
             amcl=args.amcl,
             amcl_sigma=args.amcl_sigma,
+            amcl_sigma_yaw=args.amcl_sigma_yaw,
+            amcl_rate=args.amcl_rate,
             max_time=args.max_time,
             truth=Path(args.truth) if args.truth else None,
             should_stop=should_stop,
