@@ -53,6 +53,12 @@ def register(subparsers) -> None:
         help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
     )
     p.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="command each robot through its `buvc watchdog NS` (/NS/buvc/cmd_vel); "
+        "refuse to start while a robot has none (docs/robots.md)",
+    )
+    p.add_argument(
         "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
     )
     p.add_argument(
@@ -133,6 +139,7 @@ def settings_from_args(args: argparse.Namespace, n: int):
             names,
             pose=args.pose,
             stamped=args.stamped,
+            watchdog=args.watchdog,
             rate=args.rate,
             max_time=args.max_time,
             pose_timeout=args.pose_timeout,
@@ -263,6 +270,12 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
     g.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="with --ros: command the robot through its `buvc watchdog NS` "
+        "(/NS/buvc/cmd_vel); refuse to start without one",
+    )
+    g.add_argument(
         "--rate",
         type=float,
         default=10.0,
@@ -305,7 +318,12 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         ns = check_namespace(args.ros)
         settings = BridgeSettings(
-            (ns,), pose=args.pose, stamped=args.stamped, rate=args.rate, max_time=args.max_time
+            (ns,),
+            pose=args.pose,
+            stamped=args.stamped,
+            rate=args.rate,
+            max_time=args.max_time,
+            watchdog=args.watchdog,
         )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None

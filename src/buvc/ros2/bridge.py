@@ -55,8 +55,9 @@ from . import msgs
 from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
 from .node import RosNode
 from .recording import McapRecorder, map_msg, metrics_msg, write_map
-from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
+from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES, RELAY_CMD_VEL
 from .turtlebot import MAX_SPEED, clip_command
+from .watchdog import wait_for_watchdogs
 
 #: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
 ODOM_DRIFT = 0.05
@@ -86,6 +87,8 @@ class BridgeSettings:
     odom_drift: float = ODOM_DRIFT
     pose_error: float = POSE_ERROR
     latency: float = LATENCY
+    #: commands to each robot's watchdog (RELAY_CMD_VEL, stamped), not to its cmd_vel
+    watchdog: bool = False
 
     def __post_init__(self) -> None:
         if self.pose not in ("odom", "amcl"):
@@ -169,6 +172,7 @@ class Bridge:
         ]
         source = ODOM if settings.pose == "odom" else AMCL_POSE
         cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
+        cmd = RELAY_CMD_VEL if settings.watchdog else cmd
         self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
         self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
         self.cells_out = node.writer(CELLS)
@@ -247,11 +251,12 @@ class Bridge:
         """Publish ``(v, w)`` to robot ``i`` (clipped to the Burger's limits)."""
         v, w = clip_command(v, w)
         t = time.time()
-        msg = msgs.twist_stamped(t, v, w) if self.settings.stamped else msgs.twist(v, w)
+        stamped = self.settings.stamped or self.settings.watchdog
+        msg = msgs.twist_stamped(t, v, w) if stamped else msgs.twist(v, w)
         self.cmd_out[i].write(msg)
         self.last_commands[i] = (v, w)
         if self.record is not None:
-            topic = f"/{self.settings.namespaces[i]}/cmd_vel"
+            topic = f"/{self.settings.namespaces[i]}/{self.cmd_out[i].topic.name}"
             self.record.write(topic, self.cmd_out[i].topic.typename, msg, t)
 
     def stop_all(self, ack_timeout: float = 1.0) -> None:
@@ -283,6 +288,8 @@ class Bridge:
         period = 1.0 / st.rate
         base_radii = sc.robots.radii.astype(float)
         turn_in_place = sc.controller.type != "unicycle"
+        if st.watchdog:  # refuse to drive a robot no watchdog guards
+            wait_for_watchdogs(self.cmd_out, st.namespaces, should_stop=should_stop)
         self.wait_for_robots(should_stop)
         grid = map_msg(sc, time.time())
         self.map_out.write(grid)  # latched: RViz gets it whenever it joins

@@ -40,8 +40,9 @@ from . import msgs
 from .bridge import BridgeSettings
 from .frames import POSE_ERROR, read_pose, wrap
 from .node import RosNode
-from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
+from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM, RELAY_CMD_VEL
 from .turtlebot import clip_command
+from .watchdog import wait_for_watchdogs
 
 #: The most a neighbour may grow its announced radius by (its pose-error bound, m).
 MAX_GROWTH = 0.5
@@ -95,7 +96,10 @@ def serve_robot(
     start = start or (float(team.positions[robot_id][0]), float(team.positions[robot_id][1]), 0.0)
     radius, lam = float(team.radii[robot_id]), float(team.uncertainties[robot_id])
     pose_in = node.reader(ODOM if settings.pose == "odom" else AMCL_POSE, namespace)
-    cmd_out = node.writer(CMD_VEL_STAMPED if settings.stamped else CMD_VEL, namespace)
+    cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
+    cmd_out = node.writer(RELAY_CMD_VEL if settings.watchdog else cmd, namespace)
+    if settings.watchdog:  # to the robot's watchdog; refuse to start without one
+        wait_for_watchdogs([cmd_out], [namespace], should_stop=should_stop)
     state = AgentState.initial(scenario, robot_id)
     period = 1.0 / settings.rate
     # listen 1 s before moving, so the neighbours are known first
@@ -127,9 +131,8 @@ def serve_robot(
     def send(v: float, w: float) -> None:
         nonlocal last
         v, w = clip_command(v, w)
-        cmd_out.write(
-            msgs.twist_stamped(time.time(), v, w) if settings.stamped else msgs.twist(v, w)
-        )
+        stamped = settings.stamped or settings.watchdog
+        cmd_out.write(msgs.twist_stamped(time.time(), v, w) if stamped else msgs.twist(v, w))
         last = (v, w)
 
     try:
