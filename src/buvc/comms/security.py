@@ -205,7 +205,9 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
     ros = (
         []
         if ros_namespace is None
-        else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel")]
+        # buvc/cmd_vel: the relay its `buvc watchdog` reads (the world's rt/*/cmd_vel
+        # pattern already covers it: fnmatch's * matches '/')
+        else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel", "buvc/cmd_vel")]
     )
     return (
         [f"rt/*/{enclave}/state", f"rt/*/{enclave}/cmd", *ros],
