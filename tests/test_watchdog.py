@@ -225,6 +225,7 @@ def test_watchdog_clamps_zeroes_after_a_kill_and_on_sigterm(tmp_path):
 @pytest.mark.dds
 def test_watchdog_exits_3_on_a_foreign_cmd_vel_writer(tmp_path):
     from buvc.comms.dds import pid_domain_id
+    from buvc.ros2 import msgs
     from buvc.ros2.node import RosNode
     from buvc.ros2.topics import CMD_VEL, RELAY_CMD_VEL
 
@@ -234,15 +235,22 @@ def test_watchdog_exits_3_on_a_foreign_cmd_vel_writer(tmp_path):
     try:
         with RosNode(domain) as node:
             relay = node.writer(RELAY_CMD_VEL, ns)
-            assert node.wait_matched([relay], timeout=60)  # the watchdog is up
+            seen = node.reader(CMD_VEL, ns)
+            assert node.wait_matched([relay, seen], timeout=60)  # the watchdog is up
+            relay.write(msgs.twist_stamped(time.time(), 0.1, 0.0))
+            node.wait(0.5)
             node.writer(CMD_VEL, ns)  # the intruder (kept by the node until it closes)
             guid = str(node.participant.guid)
             out, err = dog.communicate(timeout=30)
+            node.wait(0.2)
+            written = [msgs.unicycle_of(m) for m in seen.take()]
     finally:
         finish([dog])
     assert dog.returncode == 3, err
     line = [x for x in err.splitlines() if "error" in x]
     assert len(line) == 1 and f"/{ns}/cmd_vel" in line[0] and guid in line[0], err
+    assert json.loads(out)["zeros"] >= 1  # its summary, the zero on the way out counted
+    assert (0.1, 0.0) in written and written[-1] == (0.0, 0.0)  # relayed, then zero
 
 
 @pytest.mark.dds
@@ -363,3 +371,60 @@ def test_secure_watchdog_relays_the_worlds_commands(tmp_path):
     traj = np.array(robot["trajectory"])
     assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1
     assert robot["last_command"] == [0.0, 0.0]
+
+
+@pytest.mark.dds
+def test_commanders_refuse_to_start_without_watchdogs(tmp_path):
+    """`buvc ros --watchdog` and `buvc agent --ros NS --watchdog` with no watchdog
+    reading the relay topic: one line, exit status 2 (after the 5 s wait)."""
+    from buvc.comms.dds import pid_domain_id
+
+    domain = pid_domain_id(os.getpid() + 149)
+    scenario = str(two_room(tmp_path))
+    common = ["--domain", str(domain)]
+    runs = [
+        subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for argv in (
+            [*BUVC, "ros", scenario, "--robots", "nw_a,nw_b", "--watchdog", "--local", *common],
+            [*BUVC, "agent", scenario, "--id", "0", "--ros", "nw_a", "--watchdog", *common]
+            + ["--config", "local", "--quiet"],
+        )
+    ]
+    ends = [p.communicate(timeout=60) for p in runs]
+    assert [p.returncode for p in runs] == [2, 2], ends
+    for _, err in ends:
+        assert err.startswith("buvc: error:") and err.count("\n") == 1, err
+        assert "no watchdog reads /nw_a/buvc/cmd_vel" in err
+    assert "/nw_b/buvc/cmd_vel" in ends[0][1]
+
+
+@pytest.mark.dds
+def test_agent_drives_its_robot_through_the_watchdog(tmp_path):
+    """`buvc agent --ros NS --watchdog`: a lone robot spreads toward its centroid through
+    its watchdog; the agent's end leaves it at zero."""
+    from buvc.comms.dds import pid_domain_id
+
+    domain = pid_domain_id(os.getpid() + 151)
+    ns = f"wa_{os.getpid()}"
+    bot = turtlebot(ns, domain, tmp_path, "--pose", "0.5,0.5,0.785")
+    dog = watchdog(domain, ns)
+    agent = subprocess.Popen(
+        [*BUVC, "agent", str(two_room(tmp_path)), "--set", "robots.positions=[[0.5, 0.5]]"]
+        + ["--id", "0", "--ros", ns, "--watchdog", "--domain", str(domain)]
+        + ["--config", "local", "--quiet", "--max-time", "4", "--namespace", f"wa{os.getpid()}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        out, err = agent.communicate(timeout=90)
+        time.sleep(0.3)
+    finally:
+        ends = finish([agent, dog, bot])
+    assert agent.returncode == 0, err
+    assert json.loads(out)["cmd_vel_readers"] == 1  # the watchdog, on the relay topic
+    assert dog.returncode == 0, ends[1][1]
+    assert json.loads(ends[1][0])["relayed"] > 10
+    robot = truths(tmp_path, [ns])[0]
+    traj = np.array(robot["trajectory"])
+    assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.2 and robot["last_command"] == [0, 0]

@@ -150,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except watchdog.Intrusion as e:
         print(f"buvc: error: watchdog: {e}", file=sys.stderr, flush=True)
+        print(json.dumps({"namespace": ns, "intrusion": e.topic, **e.summary}), flush=True)
         return watchdog.EXIT_INTRUSION
     except DDSException as e:  # e.g. a topic the keystore's permissions do not grant
         raise UsageError(f"DDS: {e}") from None

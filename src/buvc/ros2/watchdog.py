@@ -67,6 +67,7 @@ class Intrusion(BuvcError):
         )
         self.topic = topic
         self.participant = participant
+        self.summary: dict = {}
 
 
 @dataclass(frozen=True)
@@ -281,6 +282,9 @@ def run(
                     due = max(due + period, now)
                 wake = due if not relay.live or expiry is None else min(due, expiry + 1e-3)
                 node.wait(max(0.0, wake - time.monotonic()))
+        except Intrusion as e:
+            e.summary = stop(relay)[0].summary()  # the counts once the zero below is out
+            raise
         finally:
             relay, vw = stop(relay)
             write(vw)
