@@ -330,3 +330,17 @@ def test_process_keeps_its_last_command_truncates_and_publishes_amcl_by_nav2s_ru
     xs = [1.0] + [p.pose.pose.position.x for p in poses]
     steps = np.diff(xs)
     assert len(poses) >= 2 and np.all(steps > 0.25) and np.all(steps < 0.25 + 0.21 / 5 + 0.01)
+
+
+def test_amcl_error_matches_its_covariance():
+    """The drawn errors' spread is what the published covariance says."""
+    from buvc.ros2.turtlebot import amcl_sample
+
+    rng = np.random.default_rng(3)
+    samples = [amcl_sample((1.0, 2.0, 3.0), rng, 0.05, 0.03) for _ in range(4000)]
+    poses = np.array([p for p, _ in samples])
+    err = poses - (1.0, 2.0, 3.0)
+    err[:, 2] = [frames.wrap(e) for e in err[:, 2]]
+    cov = samples[0][1]
+    assert np.allclose(err.var(axis=0), (cov[0], cov[7], cov[35]), rtol=0.1)
+    assert abs(np.corrcoef(err[:, 0], err[:, 1])[0, 1]) < 0.05 and cov[1] == 0.0

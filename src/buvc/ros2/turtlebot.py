@@ -298,6 +298,26 @@ class AmclRule:
         return replace(self, reference=tuple(float(c) for c in odom)), True  # type: ignore[arg-type]
 
 
+def amcl_sample(
+    true: tuple[float, float, float],
+    rng: np.random.Generator,
+    sigma: float = 0.02,
+    sigma_yaw: float = 0.02,
+) -> tuple[tuple[float, float, float], list[float]]:
+    """A simulated AMCL pose of a robot at ``true``: Gaussian errors of standard
+    deviations ``sigma`` (m, per axis) and ``sigma_yaw`` (rad), and their 6×6 covariance.
+
+    >>> pose, cov = amcl_sample((1.0, 2.0, 0.0), np.random.default_rng(0), 0.0, 0.0)
+    >>> pose, cov[0], cov[35]
+    ((1.0, 2.0, 0.0), 0.0, 0.0)
+    """
+    from . import msgs
+
+    e = rng.normal(0.0, 1.0, 3) * (sigma, sigma, sigma_yaw)
+    pose = (true[0] + float(e[0]), true[1] + float(e[1]), wrap(true[2] + float(e[2])))
+    return pose, msgs.covariance(sigma**2, sigma**2, sigma_yaw**2)
+
+
 def serve(
     namespace: str,
     pose: tuple[float, float, float],
@@ -344,7 +364,6 @@ def serve(
     last = (0.0, 0.0)
     dt = 1.0 / ODOM_RATE
     every = max(1, round(ODOM_RATE / (amcl_rate if amcl_rate else SCAN_RATE)))
-    cov = msgs.covariance(amcl_sigma**2, amcl_sigma**2, amcl_sigma_yaw**2)
     with RosNode(
         domain_id, config, name=f"turtlebot-{namespace}", secure=secure, enclave=enclave
     ) as node:
@@ -374,13 +393,8 @@ def serve(
                 if not amcl_rate:
                     rule, publish = rule.scan(bot.odom)
                 if publish:
-                    x, y, th = bot.true
-                    e = noise.normal(0.0, 1.0, 3) * (amcl_sigma, amcl_sigma, amcl_sigma_yaw)
-                    amcl_out.write(
-                        msgs.pose_with_covariance_stamped(
-                            stamp, x + e[0], y + e[1], wrap(th + e[2]), cov
-                        )
-                    )
+                    est, cov = amcl_sample(bot.true, noise, amcl_sigma, amcl_sigma_yaw)
+                    amcl_out.write(msgs.pose_with_covariance_stamped(stamp, *est, cov))
                     published += 1
             k += 1
             time.sleep(max(0.0, t0 + k * dt - time.monotonic()))
