@@ -237,6 +237,10 @@ def test_watchdog_exits_3_on_a_foreign_cmd_vel_writer(tmp_path):
             relay = node.writer(RELAY_CMD_VEL, ns)
             seen = node.reader(CMD_VEL, ns)
             assert node.wait_matched([relay, seen], timeout=60)  # the watchdog is up
+            time.sleep(0.2)
+            seen.take()
+            time.sleep(1.0)
+            rate = len(seen.take())  # samples in 1 s (no command yet: zeros)
             relay.write(msgs.twist_stamped(time.time(), 0.1, 0.0))
             node.wait(0.5)
             node.writer(CMD_VEL, ns)  # the intruder (kept by the node until it closes)
@@ -251,6 +255,7 @@ def test_watchdog_exits_3_on_a_foreign_cmd_vel_writer(tmp_path):
     assert len(line) == 1 and f"/{ns}/cmd_vel" in line[0] and guid in line[0], err
     assert json.loads(out)["zeros"] >= 1  # its summary, the zero on the way out counted
     assert (0.1, 0.0) in written and written[-1] == (0.0, 0.0)  # relayed, then zero
+    assert rate >= 10  # it writes at 20 Hz, zeros too
 
 
 @pytest.mark.dds
