@@ -433,3 +433,41 @@ def test_agent_drives_its_robot_through_the_watchdog(tmp_path):
     robot = truths(tmp_path, [ns])[0]
     traj = np.array(robot["trajectory"])
     assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.2 and robot["last_command"] == [0, 0]
+
+
+@pytest.mark.dds
+def test_a_killed_watchdog_leaves_its_robot_at_the_last_command(tmp_path):
+    """What docs/robots.md warns of: the watchdog SIGKILLed, nothing zeroes the robot;
+    it drives on at its last command (measured in its odometry)."""
+    from buvc.comms.dds import pid_domain_id
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import ODOM
+
+    domain = pid_domain_id(os.getpid() + 157)
+    ns = f"wz_{os.getpid()}"
+    bot = turtlebot(ns, domain, tmp_path, "--no-drift", "--pose", "1,1,0")
+    dog = watchdog(domain, ns)
+    procs = [bot, dog]
+    try:
+        with RosNode(domain) as node:
+            odom = node.reader(ODOM, ns)
+            assert node.wait_matched([odom], timeout=60)
+            procs.append(commander(domain, ns, 0.1))
+            got: list = []
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and (not got or got[-1].twist.twist.linear.x < 0.1):
+                node.wait(0.05)
+                got += odom.take()
+            dog.kill()
+            dog.wait(10)
+            odom.take()
+            after: list = []
+            killed = time.monotonic()
+            while time.monotonic() - killed < 1.5:  # (odom keeps its last 10 only)
+                node.wait(0.05)
+                after += odom.take()
+    finally:
+        finish(procs)
+    assert len(after) > 10 and all(o.twist.twist.linear.x == pytest.approx(0.1) for o in after)
+    moved = after[-1].pose.pose.position.x - after[0].pose.pose.position.x
+    assert moved == pytest.approx(0.1 * (_t(after[-1]) - _t(after[0])), rel=0.05)
