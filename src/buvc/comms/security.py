@@ -190,6 +190,7 @@ def _rules(enclave: str, ros_namespace: str | None = None) -> tuple[list[str], l
     ros = (
         []
         if not ros_namespace
+        # buvc/cmd_vel: the relay its `buvc watchdog` reads
         else [f"rt/{ros_namespace}/{t}" for t in ("odom", "amcl_pose", "cmd_vel", "buvc/cmd_vel")]
     )
     return (
