@@ -23,8 +23,19 @@ from buvc.comms import messages  # noqa: E402
 from buvc.ros2 import msgdefs  # noqa: E402
 
 STORES = {"humble": rosbags_typesys.Stores.ROS2_HUMBLE, "jazzy": rosbags_typesys.Stores.ROS2_JAZZY}
-STANDARD = [n for n in msgdefs.definitions() if not n.startswith("buvc_msgs/")]
-PROJECT = [n for n in msgdefs.definitions() if n.startswith("buvc_msgs/")]
+USED = sorted(set(msgdefs.used_types("jazzy")) | set(msgdefs.used_types("humble")))
+STANDARD = [n for n in USED if not n.startswith("buvc_msgs/")]
+PROJECT = [n for n in USED if n.startswith("buvc_msgs/")]
+#: Hashes printed by ``ros2 topic info --verbose`` on Jazzy (docs.ros.org's turtlesim
+#: tutorial and others): rosidl's own, not rosbags'.
+JAZZY_HASHES = {
+    "geometry_msgs/msg/Twist": (
+        "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
+    ),
+    "std_msgs/msg/String": (
+        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+    ),
+}
 INTS = {
     "int8": (-128, 127),
     "uint8": (0, 255),
@@ -35,7 +46,8 @@ INTS = {
     "int64": (-(2**63), 2**63 - 1),
     "uint64": (0, 2**64 - 1),
     "byte": (0, 255),
-    "char": (0, 255),
+    # rosidl maps char to uint8; mcap-ros2-support decodes it as int8: values both read alike
+    "char": (0, 127),
 }
 NUMPY = {
     "float32": np.float32,
@@ -47,14 +59,31 @@ NUMPY = {
 }
 
 
+class Ref:
+    """A distro's reference type store: rosbags' own, with buvc_msgs registered from the
+    interface package's .msg files here (not through buvc.ros2.msgdefs)."""
+
+    def __init__(self, distro: str) -> None:
+        self.distro = distro
+        self.store = rosbags_typesys.get_typestore(STORES[distro])
+        types = {}
+        for path in sorted((msgdefs.INTERFACE_DIR / "msg").glob("*.msg")):
+            types.update(
+                rosbags_typesys.get_types_from_msg(path.read_text(), f"buvc_msgs/msg/{path.stem}")
+            )
+        self.store.register(types)
+
+
 @pytest.fixture(scope="module", params=sorted(STORES))
-def store(request):
-    return rosbags_typesys.get_typestore(STORES[request.param])
+def ref(request):
+    return Ref(request.param)
 
 
-def _scalar(typ: str, rng: np.random.Generator):
+def _scalar(f, rng: np.random.Generator):
+    typ = f.type
     if typ == "string":
-        return "".join(rng.choice(list("abcxyz_/ é"), size=int(rng.integers(0, 9))))
+        n = int(rng.integers(0, min(9, f.bound or 9)))
+        return "".join(rng.choice(list("abcxyz_/ é"), size=n))
     if typ == "bool":
         return bool(rng.integers(0, 2))
     if typ.startswith("float"):
@@ -63,13 +92,13 @@ def _scalar(typ: str, rng: np.random.Generator):
     return int(rng.integers(lo, hi, endpoint=True))
 
 
-def _value(typename: str, rng: np.random.Generator) -> dict:
+def _value(typename: str, rng: np.random.Generator, distro: str = "jazzy") -> dict:
     """Random field values of ``typename`` as nested dicts and lists."""
     out = {}
-    for f in msgdefs.fields(typename):
+    for f in msgdefs.fields(typename, distro):
 
         def one(f=f):
-            return _scalar(f.type, rng) if f.primitive else _value(f.type, rng)
+            return _scalar(f, rng) if f.primitive else _value(f.type, rng, distro)
 
         if f.size is None:
             out[f.name] = one()
@@ -78,30 +107,34 @@ def _value(typename: str, rng: np.random.Generator) -> dict:
     return out
 
 
-def _ours(typename: str, value: dict):
+def _ours(typename: str, value: dict, distro: str = "jazzy"):
     kwargs = {}
-    for f in msgdefs.fields(typename):
+    for f in msgdefs.fields(typename, distro):
         v = value[f.name]
         if not f.primitive:
-            v = [_ours(f.type, x) for x in v] if f.size is not None else _ours(f.type, v)
+            v = (
+                [_ours(f.type, x, distro) for x in v]
+                if f.size is not None
+                else _ours(f.type, v, distro)
+            )
         kwargs[f.name] = v
-    return msgdefs.idl_type(typename)(**kwargs)
+    return msgdefs.idl_type(typename, distro)(**kwargs)
 
 
-def _rosbags(store, typename: str, value: dict):
+def _rosbags(ref: Ref, typename: str, value: dict):
     kwargs = {}
-    for f in msgdefs.fields(typename):
+    for f in msgdefs.fields(typename, ref.distro):
         v = value[f.name]
         if f.primitive and f.size is not None and f.type != "string":
             v = np.array(v, dtype=NUMPY[f.type])
         elif not f.primitive:
             v = (
-                [_rosbags(store, f.type, x) for x in v]
+                [_rosbags(ref, f.type, x) for x in v]
                 if f.size is not None
-                else _rosbags(store, f.type, v)
+                else _rosbags(ref, f.type, v)
             )
         kwargs[f.name] = v
-    return store.types[typename](**kwargs)
+    return ref.store.types[typename](**kwargs)
 
 
 def _plain(obj):
@@ -124,57 +157,81 @@ def _plain(obj):
     return obj
 
 
-def _reference_text(store, typename: str) -> str:
-    return store.generate_msgdef(typename, ros_version=2)[0]
+def _reference_text(ref: Ref, typename: str) -> str:
+    return ref.store.generate_msgdef(typename, ros_version=2)[0]
 
 
-def _fields_of(text: str, typename: str) -> list[tuple[str, str, int | None]]:
-    main = text.split("=" * 80)[0]
-    fields, _ = msgdefs.parse(main, typename.split("/")[0])
-    return [(f.type, f.name, f.size) for f in fields]
+@pytest.mark.parametrize("typename", USED)
+def test_structs_have_the_fields_of_ros(ref, typename):
+    """Our struct's fields: the names, in order, of the distro's definition; fixed arrays
+    of its length (``Gid``: 16 bytes on Jazzy, 24 on Humble)."""
+    struct = msgdefs.idl_type(typename, ref.distro)
+    reference = ref.store.fielddefs[typename][1]
+    assert list(struct.__annotations__) == [name for name, _ in reference]
+    zero = struct()
+    for name, (kind, arg) in reference:
+        if kind == 3:  # Nodetype.ARRAY
+            assert len(getattr(zero, name)) == arg[1]
+    if typename == "rmw_dds_common/msg/Gid":
+        assert len(zero.data) == {"jazzy": 16, "humble": 24}[ref.distro]
+    assert struct.__idl_typename__ == msgdefs.dds_typename(typename)
+
+
+@pytest.mark.parametrize("typename", USED)
+def test_type_hashes_are_rosidls(ref, typename):
+    """RIHS01 of every type used, both distros: rosbags' hash of its own store (buvc_msgs
+    registered here from the .msg files); two checked against a real Jazzy's output."""
+    ours = msgdefs.type_hash(typename, ref.distro)
+    assert ours == ref.store.hash_rihs01(typename)
+    assert re.fullmatch(r"RIHS01_[0-9a-f]{64}", ours)
+
+
+def test_type_hashes_known_from_jazzy():
+    for typename, expected in JAZZY_HASHES.items():
+        assert msgdefs.type_hash(typename, "jazzy") == expected
+    # Gid differs between the distros, so its hash does; Marker only by a constant
+    # (ARROW_STRIP, Jazzy), which the hash leaves out
+    gid, marker = "rmw_dds_common/msg/Gid", "visualization_msgs/msg/Marker"
+    assert msgdefs.type_hash(gid, "jazzy") != msgdefs.type_hash(gid, "humble")
+    assert msgdefs.type_hash(marker, "jazzy") == msgdefs.type_hash(marker, "humble")
+    assert msgdefs.schema_text(marker, "jazzy") != msgdefs.schema_text(marker, "humble")
 
 
 @pytest.mark.parametrize("typename", STANDARD)
-def test_definitions_match_ros(store, typename):
-    """Field names, types and array sizes are those of ROS 2's definitions, in order."""
-    ours = [(f.type, f.name, f.size) for f in msgdefs.fields(typename)]
-    assert ours == _fields_of(_reference_text(store, typename), typename)
-
-
-@pytest.mark.parametrize("typename", STANDARD)
-def test_our_bytes_decode_with_ros_definitions(store, typename):
+def test_our_bytes_decode_with_ros_definitions(ref, typename):
     """Our wire bytes: decoded by mcap-ros2-support, and equal to rosbags' own CDR."""
     rng = np.random.default_rng(zlib.crc32(typename.encode()))
+    decode = mcap_dynamic.generate_dynamic(typename, _reference_text(ref, typename))
     for _ in range(3):
-        value = _value(typename, rng)
-        data = _ours(typename, value).serialize()
-        decode = mcap_dynamic.generate_dynamic(typename, _reference_text(store, typename))
+        value = _value(typename, rng, ref.distro)
+        data = _ours(typename, value, ref.distro).serialize()
         assert _plain(decode[typename](data)) == value
-        assert bytes(store.serialize_cdr(_rosbags(store, typename, value), typename)) == data
+        assert bytes(ref.store.serialize_cdr(_rosbags(ref, typename, value), typename)) == data
 
 
 @pytest.mark.parametrize("typename", STANDARD)
-def test_ros_bytes_decode_as_ours(store, typename):
+def test_ros_bytes_decode_as_ours(ref, typename):
     """The reverse: bytes encoded from ROS 2's definitions decode as our structs."""
     rng = np.random.default_rng(zlib.crc32(typename.encode()) + 1)
-    encode = mcap_dynamic.serialize_dynamic(typename, _reference_text(store, typename))
-    value = _value(typename, rng)
-    decoded = msgdefs.idl_type(typename).deserialize(encode[typename](value))
-    assert _plain(decoded) == value
-    decoded = msgdefs.idl_type(typename).deserialize(
-        bytes(store.serialize_cdr(_rosbags(store, typename, value), typename))
-    )
-    assert _plain(decoded) == value
+    encode = mcap_dynamic.serialize_dynamic(typename, _reference_text(ref, typename))
+    value = _value(typename, rng, ref.distro)
+    struct = msgdefs.idl_type(typename, ref.distro)
+    assert _plain(struct.deserialize(encode[typename](value))) == value
+    raw = bytes(ref.store.serialize_cdr(_rosbags(ref, typename, value), typename))
+    assert _plain(struct.deserialize(raw)) == value
 
 
-@pytest.mark.parametrize("typename", STANDARD)
-def test_our_mcap_schema_decodes_like_ros(store, typename):
+@pytest.mark.parametrize("typename", USED)
+def test_our_mcap_schema_decodes_like_ros(ref, typename):
     """The ``ros2msg`` schema text we store in MCAP files decodes as ROS 2's does."""
-    value = _value(typename, np.random.default_rng(7))
-    data = _ours(typename, value).serialize()
-    ours = mcap_dynamic.generate_dynamic(typename, msgdefs.schema_text(typename))[typename]
-    ref = mcap_dynamic.generate_dynamic(typename, _reference_text(store, typename))[typename]
-    assert _plain(ours(data)) == _plain(ref(data)) == value
+    value = _value(typename, np.random.default_rng(7), ref.distro)
+    data = _ours(typename, value, ref.distro).serialize()
+    schema = msgdefs.schema_text(typename, ref.distro)
+    ours = mcap_dynamic.generate_dynamic(typename, schema)[typename]
+    theirs = mcap_dynamic.generate_dynamic(typename, _reference_text(ref, typename))[typename]
+    assert _plain(ours(data)) == _plain(theirs(data)) == value
+    if not typename.startswith("buvc_msgs/"):
+        assert schema == _reference_text(ref, typename)
 
 
 def test_dds_type_names_follow_ros():
@@ -184,6 +241,20 @@ def test_dds_type_names_follow_ros():
     assert msgdefs.dds_typename("visualization_msgs/msg/MarkerArray") == (
         "visualization_msgs::msg::dds_::MarkerArray_"
     )
+    # a type alike in both distros has one struct; Gid has one per distro
+    assert msgdefs.idl_type("nav_msgs/msg/Odometry", "humble") is msgdefs.idl_type(
+        "nav_msgs/msg/Odometry"
+    )
+    gid = "rmw_dds_common/msg/Gid"
+    assert msgdefs.idl_type(gid, "humble") is not msgdefs.idl_type(gid, "jazzy")
+    assert msgdefs.idl_type("geometry_msgs/msg/Quaternion")().w == 1.0  # the .msg default
+
+
+def test_unknown_types_and_distros_are_one_error():
+    with pytest.raises(msgdefs.MessageDefinitionError, match="unknown message type"):
+        msgdefs.idl_type("nav_msgs/msg/Nope")
+    with pytest.raises(msgdefs.MessageDefinitionError, match="unknown ROS 2 distro"):
+        msgdefs.type_hash("nav_msgs/msg/Odometry", "rolling")
 
 
 # -- the project's own package buvc_msgs ------------------------------------------------

@@ -1,18 +1,21 @@
-"""ROS 2 message definitions: the ``.msg`` text, its parser, and the DDS types built from it.
+"""ROS 2 message definitions, per distro, and the DDS types built from them.
 
-One text per message type is the single source of truth here: the ROS 2 ``.msg``
-definitions of the standard messages the TurtleBot3 experiment needs (fields and
-constants only; comments dropped) and those of the project's own package ``buvc_msgs``
-(the ``.msg`` files of the interface package, :data:`INTERFACE_DIR`). From it come
+The definitions are those ``rosbags`` ships for each ROS 2 distro (its type stores
+``ROS2_JAZZY`` and ``ROS2_HUMBLE``, generated from the distros' own interface packages),
+plus the project's package ``buvc_msgs``, registered from the ``.msg`` files of the
+interface package (:data:`INTERFACE_DIR`). From one type store per distro come
 
-- :func:`schema_text`, the ``ros2msg`` schema an MCAP file stores for a type (the type's
-  text, then every type it uses, each after a line of ``=`` and ``MSG: pkg/Name``);
+- :func:`fields`, a type's fields in wire order;
+- :func:`schema_text`, the ``ros2msg`` schema a bag stores for a type (the type's fields
+  and constants, then every type it uses, each after a line of ``=`` and
+  ``MSG: pkg/Name``);
+- :func:`type_hash`, the type's ``RIHS01_…`` hash (REP-2011), as rosidl computes it;
 - :func:`idl_type`, the Cyclone DDS struct with ROS 2's wire name
   (``nav_msgs::msg::dds_::Odometry_``) and layout (``@final``: plain CDR, XCDR1, what
   ``rmw_cyclonedds_cpp`` writes), so its ``serialize()`` bytes are what a ROS 2 node sends.
 
-The tests compare both with independent implementations (the Humble and Jazzy definitions
-that ``rosbags`` ships, decoded and encoded by ``mcap-ros2-support``).
+Most types are the same in both distros; ``rmw_dds_common/msg/Gid`` is not (16 bytes on
+Jazzy, 24 on Humble), and each distro then gets its own struct.
 
 Examples
 --------
@@ -25,70 +28,50 @@ string frame_id
 MSG: builtin_interfaces/Time
 int32 sec
 uint32 nanosec
+>>> type_hash("std_msgs/msg/String")
+'RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18'
+>>> [f.size for f in fields("rmw_dds_common/msg/Gid", "humble")]
+[24]
 """
 
 from __future__ import annotations
 
 import dataclasses
-import re
 import types
-from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib.resources import files
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 from ..errors import BuvcError
 
 #: The ROS 2 interface package of the project's own messages (package.xml, msg/*.msg).
 INTERFACE_DIR = Path(str(files(__package__) / "buvc_msgs"))
+#: The ROS 2 distros whose definitions are known, newest first (the default first).
+DISTROS = ("jazzy", "humble")
+DEFAULT_DISTRO = DISTROS[0]
 
-_STANDARD = {
-    "builtin_interfaces/msg/Time": "int32 sec\nuint32 nanosec\n",
-    "builtin_interfaces/msg/Duration": "int32 sec\nuint32 nanosec\n",
-    "std_msgs/msg/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
-    "std_msgs/msg/ColorRGBA": "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
-    "geometry_msgs/msg/Point": "float64 x\nfloat64 y\nfloat64 z\n",
-    "geometry_msgs/msg/Vector3": "float64 x\nfloat64 y\nfloat64 z\n",
-    "geometry_msgs/msg/Quaternion": "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
-    "geometry_msgs/msg/Pose": "Point position\nQuaternion orientation\n",
-    "geometry_msgs/msg/PoseArray": "std_msgs/Header header\nPose[] poses\n",
-    "geometry_msgs/msg/PoseWithCovariance": "Pose pose\nfloat64[36] covariance\n",
-    "geometry_msgs/msg/PoseWithCovarianceStamped": (
-        "std_msgs/Header header\nPoseWithCovariance pose\n"
-    ),
-    "geometry_msgs/msg/Twist": "Vector3 linear\nVector3 angular\n",
-    "geometry_msgs/msg/TwistStamped": "std_msgs/Header header\nTwist twist\n",
-    "geometry_msgs/msg/TwistWithCovariance": "Twist twist\nfloat64[36] covariance\n",
-    "nav_msgs/msg/Odometry": (
-        "std_msgs/Header header\nstring child_frame_id\n"
-        "geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n"
-    ),
-    "nav_msgs/msg/MapMetaData": (
-        "builtin_interfaces/Time map_load_time\nfloat32 resolution\nuint32 width\n"
-        "uint32 height\ngeometry_msgs/Pose origin\n"
-    ),
-    "nav_msgs/msg/OccupancyGrid": "std_msgs/Header header\nMapMetaData info\nint8[] data\n",
-    "sensor_msgs/msg/CompressedImage": "std_msgs/Header header\nstring format\nuint8[] data\n",
-    "visualization_msgs/msg/UVCoordinate": "float32 u\nfloat32 v\n",
-    "visualization_msgs/msg/MeshFile": "string filename\nuint8[] data\n",
-    "visualization_msgs/msg/Marker": (
-        "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n"
-        "int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n"
-        "int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n"
-        "int32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n"
-        "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n"
-        "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n"
-        "builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n"
-        "std_msgs/ColorRGBA[] colors\nstring texture_resource\n"
-        "sensor_msgs/CompressedImage texture\nUVCoordinate[] uv_coordinates\nstring text\n"
-        "string mesh_resource\nMeshFile mesh_file\nbool mesh_use_embedded_materials\n"
-    ),
-    "visualization_msgs/msg/MarkerArray": "Marker[] markers\n",
-}
+#: The standard types the project puts on the wire or in bags (and, through them, every
+#: type they use).
+STANDARD_TYPES = (
+    "geometry_msgs/msg/PoseArray",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "geometry_msgs/msg/Twist",
+    "geometry_msgs/msg/TwistStamped",
+    "nav_msgs/msg/Odometry",
+    "nav_msgs/msg/OccupancyGrid",
+    "visualization_msgs/msg/MarkerArray",
+    "tf2_msgs/msg/TFMessage",
+    "rmw_dds_common/msg/ParticipantEntitiesInfo",
+)
 
+# Field defaults of the .msg files that the type stores do not keep (common_interfaces:
+# geometry_msgs/msg/Quaternion.msg gives ``float64 w 1``, the identity rotation).
+_DEFAULTS = {("geometry_msgs/msg/Quaternion", "w"): 1.0}
+
+# rosbags' names of the primitive types; ``char`` and ``byte`` are ``uint8`` and
+# ``octet`` in ROS 2's IDL, both one unsigned byte on the wire.
 _PRIMITIVES = frozenset(
     {
         "bool",
@@ -108,14 +91,9 @@ _PRIMITIVES = frozenset(
     }
 )
 
-_FIELD = re.compile(
-    r"^(?P<type>[A-Za-z][\w/]*)(?P<array>\[(?P<size>\d*)\])?\s+(?P<name>\w+)"
-    r"(?:\s*(?P<const>=)?\s*(?P<value>\S.*))?$"
-)
-
 
 class MessageDefinitionError(BuvcError):
-    """A ``.msg`` text that cannot be parsed, or an unknown message type."""
+    """An unknown message type or distro, or a ``.msg`` file that does not parse."""
 
 
 @dataclass(frozen=True)
@@ -131,82 +109,103 @@ class Field:
     size
         ``None`` for a single value, ``-1`` for an unbounded sequence ``T[]``, ``N`` for a
         fixed array ``T[N]``.
-    default
-        The default value's text (``None`` when the definition gives none).
+    bound
+        The largest length of a bounded string (``string<=N``), else 0.
     """
 
     type: str
     name: str
     size: int | None = None
-    default: str | None = None
+    bound: int = 0
 
     @property
     def primitive(self) -> bool:
         return self.type in _PRIMITIVES
 
 
-def _full_name(typ: str, package: str) -> str:
-    if typ in _PRIMITIVES:
-        return typ
-    parts = typ.split("/")
-    if len(parts) == 1:
-        return f"{package}/msg/{typ}"
-    if len(parts) == 2:
-        return f"{parts[0]}/msg/{parts[1]}"
-    return typ
+def check_distro(distro: str) -> str:
+    """``distro`` if it is one of :data:`DISTROS`.
 
-
-def parse(text: str, package: str) -> tuple[list[Field], dict[str, str]]:
-    """The fields and constants of a ``.msg`` text of package ``package``.
-
-    >>> parse("int32 A=1\\nfloat64[2] p  # position\\nPose q", "buvc_msgs")
-    ([Field(type='float64', name='p', size=2, default=None), \
-Field(type='buvc_msgs/msg/Pose', name='q', size=None, default=None)], {'A': '1'})
+    >>> check_distro("iron")
+    Traceback (most recent call last):
+    ...
+    buvc.ros2.msgdefs.MessageDefinitionError: unknown ROS 2 distro 'iron' (jazzy, humble)
     """
-    out: list[Field] = []
-    constants: dict[str, str] = {}
-    for number, raw in enumerate(text.splitlines(), 1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        m = _FIELD.match(line)
-        if m is None:
-            raise MessageDefinitionError(f"{package}: line {number}: cannot parse {raw!r}")
-        if m["const"]:
-            constants[m["name"]] = m["value"].strip()
-            continue
-        size = None if m["array"] is None else (int(m["size"]) if m["size"] else -1)
-        out.append(Field(_full_name(m["type"], package), m["name"], size, m["value"]))
-    return out, constants
+    if distro not in DISTROS:
+        raise MessageDefinitionError(f"unknown ROS 2 distro {distro!r} ({', '.join(DISTROS)})")
+    return distro
 
 
 @cache
-def definitions() -> Mapping[str, str]:
-    """Full type name → ``.msg`` text, for every type this package knows."""
-    defs = dict(_STANDARD)
-    for path in sorted((INTERFACE_DIR / "msg").glob("*.msg")):
-        defs[f"buvc_msgs/msg/{path.stem}"] = path.read_text(encoding="utf-8")
-    return MappingProxyType(defs)
+def typestore(distro: str = DEFAULT_DISTRO) -> Any:
+    """The ``rosbags`` type store of ``distro`` with ``buvc_msgs`` registered in it.
+
+    Raises
+    ------
+    ImportError
+        If ``rosbags`` is not installed (the ``ros`` extra).
+    """
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from rosbags.typesys.base import TypesysError
+
+    store = get_typestore({"jazzy": Stores.ROS2_JAZZY, "humble": Stores.ROS2_HUMBLE}[distro])
+    project: dict[str, Any] = {}
+    for name, text in project_definitions().items():
+        try:
+            project.update(get_types_from_msg(text, name))
+        except TypesysError as e:
+            raise MessageDefinitionError(f"{name}: {e}") from None
+    store.register(project)
+    return store
 
 
-def _text(typename: str) -> str:
+@cache
+def project_definitions() -> dict[str, str]:
+    """``buvc_msgs/msg/Name`` → the text of ``msg/Name.msg`` of the interface package."""
+    return {
+        f"buvc_msgs/msg/{path.stem}": path.read_text(encoding="utf-8")
+        for path in sorted((INTERFACE_DIR / "msg").glob("*.msg"))
+    }
+
+
+def _fielddefs(typename: str, distro: str) -> Any:
     try:
-        return definitions()[typename]
+        return typestore(check_distro(distro)).fielddefs[typename]
     except KeyError:
-        raise MessageDefinitionError(f"unknown message type {typename!r}") from None
+        raise MessageDefinitionError(f"unknown message type {typename!r} in {distro}") from None
 
 
-def fields(typename: str) -> list[Field]:
-    """The fields of message type ``typename`` (``pkg/msg/Name``), in wire order."""
-    return parse(_text(typename), typename.split("/")[0])[0]
+def _field(name: str, desc: Any) -> Field:
+    from rosbags.interfaces import Nodetype
+
+    kind, arg = desc
+    size = None
+    if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+        (kind, arg), count = arg
+        size = count if Nodetype(desc[0]) == Nodetype.ARRAY else -1
+        if Nodetype(desc[0]) == Nodetype.SEQUENCE and count:
+            raise MessageDefinitionError(f"field {name!r}: bounded sequences are not supported")
+    if kind == Nodetype.NAME:
+        return Field(arg, name, size)
+    base, bound = arg
+    return Field(base, name, size, int(bound or 0) if base == "string" else 0)
 
 
-def _dependencies(typename: str) -> list[str]:
-    """The message types used by ``typename``, depth first, each once."""
+def fields(typename: str, distro: str = DEFAULT_DISTRO) -> list[Field]:
+    """The fields of message type ``typename`` (``pkg/msg/Name``) in ``distro``, in order."""
+    return [_field(name, desc) for name, desc in _fielddefs(typename, distro)[1]]
+
+
+def dependencies(typename: str, distro: str = DEFAULT_DISTRO) -> list[str]:
+    """The message types ``typename`` uses, depth first, each once.
+
+    >>> dependencies("geometry_msgs/msg/Pose")
+    ['geometry_msgs/msg/Point', 'geometry_msgs/msg/Quaternion']
+    """
     seen: list[str] = []
 
     def visit(name: str) -> None:
-        for f in fields(name):
+        for f in fields(name, distro):
             if not f.primitive and f.type not in seen:
                 seen.append(f.type)
                 visit(f.type)
@@ -215,13 +214,39 @@ def _dependencies(typename: str) -> list[str]:
     return seen
 
 
-def schema_text(typename: str) -> str:
+def used_types(distro: str = DEFAULT_DISTRO) -> list[str]:
+    """Every type the project uses: :data:`STANDARD_TYPES`, ``buvc_msgs`` and theirs."""
+    top = [*STANDARD_TYPES, *project_definitions()]
+    out = list(top)
+    for name in top:
+        out += [d for d in dependencies(name, distro) if d not in out]
+    return sorted(out)
+
+
+def schema_text(typename: str, distro: str = DEFAULT_DISTRO) -> str:
     """The ``ros2msg`` schema of ``typename`` as ROS 2 bags and MCAP files store it."""
-    parts = [_text(typename).rstrip("\n")]
-    for dep in _dependencies(typename):
+    parts = [_own_text(typename, distro)]
+    for dep in dependencies(typename, distro):
         pkg, _, name = dep.split("/")
-        parts.append("=" * 80 + f"\nMSG: {pkg}/{name}\n" + _text(dep).rstrip("\n"))
+        parts.append("=" * 80 + f"\nMSG: {pkg}/{name}\n" + _own_text(dep, distro))
     return "\n".join(parts) + "\n"
+
+
+def _own_text(typename: str, distro: str) -> str:
+    """The definition of ``typename`` alone: its ``.msg`` file for ``buvc_msgs``, else the
+    field and constant lines ``rosbags`` generates from its type store (no comments)."""
+    _fielddefs(typename, distro)
+    if typename in project_definitions():
+        return project_definitions()[typename].rstrip("\n")
+    text = str(typestore(distro).generate_msgdef(typename, ros_version=2)[0])
+    return text.split("\n" + "=" * 80)[0].rstrip("\n")
+
+
+def type_hash(typename: str, distro: str = DEFAULT_DISTRO) -> str:
+    """``RIHS01_<sha256>``: the type hash of REP-2011 (the same text in both distros; a
+    Humble node announces none, but the hash of Humble's definition is still defined)."""
+    _fielddefs(typename, distro)
+    return str(typestore(distro).hash_rihs01(typename))
 
 
 def dds_typename(typename: str) -> str:
@@ -234,28 +259,37 @@ def dds_typename(typename: str) -> str:
     return f"{pkg}::{sub}::dds_::{name}_"
 
 
-def _scalar_default(typ: str, text: str | None) -> Any:
-    if typ == "string":
-        return "" if text is None else text.strip("'\"")
-    if typ == "bool":
-        return text is not None and text.lower() in ("true", "1")
-    if typ.startswith("float"):
-        return 0.0 if text is None else float(text)
-    return 0 if text is None else int(text)
+def _same_everywhere(typename: str) -> bool:
+    """Whether ``typename`` and every type it uses are defined alike in all distros."""
+    names = [typename, *dependencies(typename, DEFAULT_DISTRO)]
+    return all(
+        _fielddefs(n, d)[1] == _fielddefs(n, DEFAULT_DISTRO)[1] for n in names for d in DISTROS
+    )
 
 
-@cache
-def idl_type(typename: str) -> type:
-    """The Cyclone DDS struct of ``typename``, built once from its definition.
+def idl_type(typename: str, distro: str = DEFAULT_DISTRO) -> type:
+    """The Cyclone DDS struct of ``typename`` in ``distro``, built once.
 
-    Every field has a default (zero, empty, the ``.msg`` default, or a default nested
-    message), so ``idl_type("geometry_msgs/msg/Twist")()`` is a valid zero command.
+    A type defined alike in every distro has one struct (so samples of either distro are
+    interchangeable). Every field has a default (zero, empty, the ``.msg`` default, or a
+    default nested message), so ``idl_type("geometry_msgs/msg/Twist")()`` is a valid zero
+    command.
 
     Raises
     ------
     ImportError
-        If ``cyclonedds`` is not installed.
+        If ``cyclonedds`` or ``rosbags`` is not installed.
     """
+    _fielddefs(typename, distro)
+    return _idl_type(typename, DEFAULT_DISTRO if _same_everywhere(typename) else distro)
+
+
+def _scalar_default(typ: str) -> Any:
+    return "" if typ == "string" else False if typ == "bool" else 0.0 if "float" in typ else 0
+
+
+@cache
+def _idl_type(typename: str, distro: str) -> type:
     from cyclonedds.idl import IdlStruct
     from cyclonedds.idl import types as t
     from cyclonedds.idl.annotations import final
@@ -278,12 +312,15 @@ def idl_type(typename: str) -> type:
     }
     annotations: dict[str, Any] = {}
     namespace: dict[str, Any] = {"__module__": __name__}
-    for f in fields(typename):
-        base = primitive[f.type] if f.primitive else idl_type(f.type)
+    for f in fields(typename, distro):
+        if f.primitive:
+            base: Any = t.bounded_str[f.bound] if f.bound else primitive[f.type]  # type: ignore[misc]
+        else:
+            base = idl_type(f.type, distro)
         if f.size is None:
             annotations[f.name] = base
             if f.primitive:
-                namespace[f.name] = _scalar_default(f.type, f.default)
+                namespace[f.name] = _DEFAULTS.get((typename, f.name), _scalar_default(f.type))
             else:
                 namespace[f.name] = dataclasses.field(default_factory=base)
         elif f.size < 0:
@@ -291,7 +328,7 @@ def idl_type(typename: str) -> type:
             namespace[f.name] = dataclasses.field(default_factory=list)
         else:
             annotations[f.name] = t.array[base, f.size]  # type: ignore[misc]
-            zero = None if not f.primitive else _scalar_default(f.type, None)
+            zero = _scalar_default(f.type) if f.primitive else None
             namespace[f.name] = dataclasses.field(
                 default_factory=lambda n=f.size, b=base, z=zero: (  # type: ignore[misc]
                     [z] * n if z is not None else [b() for _ in range(n)]
