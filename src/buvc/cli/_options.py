@@ -1,14 +1,39 @@
-"""Parsers of the runtime's flag values: ``--kill I@T``, ``--join X,Y@T``, ``--delay S|LO:HI``.
+"""Shared options: the runtime's flag values (``--kill I@T``, ``--join X,Y@T``, ``--delay
+S|LO:HI``) and ``--distro`` of the commands that speak ROS 2 types.
 
-Shared by ``buvc swarm``, ``buvc agent`` and the world process (:mod:`buvc.cli._world`).
-Each raises :class:`ValueError` with the expected form; the callers turn it into one
-``error:`` line and exit status 2.
+The parsers are shared by ``buvc swarm``, ``buvc agent`` and the world process
+(:mod:`buvc.cli._world`); each raises :class:`ValueError` with the expected form, and the
+callers turn it into one ``error:`` line and exit status 2. :func:`add_distro_argument`
+is shared by ``buvc ros``, ``buvc turtlebot``, ``buvc agent --ros`` and ``buvc watchdog``.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Mapping
+
+from ..ros2.msgdefs import DEFAULT_DISTRO, DISTROS
+
+
+def add_distro_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """Add ``--distro jazzy|humble``: the robots' ROS 2 distro (default jazzy).
+
+    It sets the message definitions, the type hashes announced in USER_DATA (Jazzy only,
+    as its rmw does), the GID size of ``ros_discovery_info`` and the bag format.
+
+    >>> p = argparse.ArgumentParser()
+    >>> add_distro_argument(p)
+    >>> p.parse_args([]).distro, p.parse_args(["--distro", "humble"]).distro
+    ('jazzy', 'humble')
+    """
+    p.add_argument(
+        "--distro",
+        choices=DISTROS,
+        default=DEFAULT_DISTRO,
+        help=f"the robots' ROS 2 distro: message definitions, type hashes, GID size and bag "
+        f"format (default {DEFAULT_DISTRO})",
+    )
 
 
 def parse_kill(text: str) -> tuple[int, float]:

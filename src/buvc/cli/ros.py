@@ -18,6 +18,7 @@ from ._common import (
     load_scenario,
     stop_on_signals,
 )
+from ._options import add_distro_argument
 from .run import format_summary
 
 
@@ -85,6 +86,7 @@ def register(subparsers) -> None:
         help="wait at most S s for every robot's first pose (default 30)",
     )
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument(
         "--secure",
         metavar="KEYS",
@@ -172,11 +174,16 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
 
     should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
-    recorder = McapRecorder(record) if record is not None else None
+    recorder = McapRecorder(record, distro=args.distro) if record is not None else None
     result, bridge = None, None
     try:
         with RosNode(
-            domain, "local" if args.local else args.config, name="buvc-ros", secure=secure
+            domain,
+            "local" if args.local else args.config,
+            name="buvc-ros",
+            secure=secure,
+            distro=args.distro,
+            node="/buvc_terminal",
         ) as node:
             bridge = Bridge(scenario, settings, node, recorder=recorder)
             try:
@@ -262,6 +269,7 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         help="pose source with --ros (default odom)",
     )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    add_distro_argument(g)
     g.add_argument(
         "--rate",
         type=float,
@@ -323,7 +331,13 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         with (
             RosNode(
-                domain, config, name=f"buvc-agent-{ns}", secure=secure, enclave=enclave
+                domain,
+                config,
+                name=f"buvc-agent-{ns}",
+                secure=secure,
+                enclave=enclave,
+                distro=args.distro,
+                node=f"/{ns}/buvc_agent",
             ) as node,
             DdsTransport(
                 domain,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from . import UsageError
 from ._common import add_dds_arguments, domain_from_args, load_scenario, stop_on_signals
+from ._options import add_distro_argument
 from .ros import secure_from_args
 
 
@@ -87,6 +88,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the slip and noise")
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="exit after S seconds")
     p.add_argument(
         "--truth",
@@ -137,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
             enclave=robot_enclave(args.id),
             seed=args.seed,
             stamped=args.stamped,
+            distro=args.distro,
             amcl=args.amcl,
             amcl_sigma=args.amcl_sigma,
             max_time=args.max_time,

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..closing import Closing
 from . import msgs
-from .msgdefs import schema_text
+from .msgdefs import DEFAULT_DISTRO, check_distro, schema_text
 
 _NS = 10**9
 
@@ -48,9 +48,10 @@ class McapRecorder(Closing):
         run never leaves a truncated file under the final name.
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], distro: str = DEFAULT_DISTRO) -> None:
         from mcap.writer import CompressionType, Writer
 
+        self.distro = check_distro(distro)
         self.path = Path(path)
         self._tmp = self.path.with_name(self.path.name + ".partial")
         self._file = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()
@@ -66,7 +67,9 @@ class McapRecorder(Closing):
         if key not in self._channels:
             if typename not in self._schemas:
                 self._schemas[typename] = self._writer.register_schema(
-                    name=typename, encoding="ros2msg", data=schema_text(typename).encode()
+                    name=typename,
+                    encoding="ros2msg",
+                    data=schema_text(typename, self.distro).encode(),
                 )
             self._channels[key] = self._writer.register_channel(
                 topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]

@@ -148,6 +148,7 @@ def serve(
     enclave: str = "robot_0",
     seed: int = 0,
     stamped: bool = False,
+    distro: str = "jazzy",
     amcl: bool = False,
     amcl_sigma: float = 0.02,
     max_time: float | None = None,
@@ -173,7 +174,13 @@ def serve(
     last = (0.0, 0.0)
     dt = 1.0 / ODOM_RATE
     with RosNode(
-        domain_id, config, name=f"turtlebot-{namespace}", secure=secure, enclave=enclave
+        domain_id,
+        config,
+        name=f"turtlebot-{namespace}",
+        secure=secure,
+        enclave=enclave,
+        distro=distro,
+        node=f"/{namespace}/turtlebot3_node",
     ) as node:
         odom_out = node.writer(ODOM, namespace)
         amcl_out = node.writer(AMCL_POSE, namespace) if amcl else None
