@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mcap_ros2")
+import yaml  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
@@ -62,6 +63,7 @@ def _check_recording(rec, summary):
         "/buvc/cmd": "buvc_msgs/msg/Command",
         "/buvc/cells": "visualization_msgs/msg/MarkerArray",
         "/buvc/metrics": "buvc_msgs/msg/Metrics",
+        "/tf": "tf2_msgs/msg/TFMessage",
     }
     counts = Counter(topic for topic, *_ in messages)
     assert counts == {
@@ -70,6 +72,7 @@ def _check_recording(rec, summary):
         "/buvc/cmd": 3 * k,
         "/buvc/cells": k,
         "/buvc/metrics": k,
+        "/tf": k,
     }
     by_topic: dict[str, list] = {}
     for topic, _, _, _, msg in messages:
@@ -98,6 +101,101 @@ def _check_recording(rec, summary):
         min(m.min_pair_gap for m in by_topic["/buvc/metrics"]), summary["min_pair_gap"]
     )
     assert json.loads(attachments["metrics.json"])["summary"]["iterations"] == k - 1
+    # /tf: map -> each robot's frame, where /buvc/poses puts it
+    for tf, poses in zip(by_topic["/tf"], by_topic["/buvc/poses"], strict=True):
+        assert [x.header.frame_id for x in tf.transforms] == ["map"] * 3
+        assert [x.child_frame_id for x in tf.transforms] == [
+            f"robot_{i}/base_footprint" for i in range(3)
+        ]
+        got = [(x.transform.translation.x, x.transform.translation.y) for x in tf.transforms]
+        assert got == [(p.position.x, p.position.y) for p in poses.poses]
+    check_bag(rec, "jazzy", dict(counts))
+
+
+QOS_FIELDS = {
+    "history",
+    "depth",
+    "reliability",
+    "durability",
+    "deadline",
+    "lifespan",
+    "liveliness",
+    "liveliness_lease_duration",
+    "avoid_ros_namespace_conventions",
+}
+LATCHED_TOPICS = {"/map", "/buvc/map"}
+
+
+def _check_qos(profiles: list, topic: str, distro: str) -> None:
+    """A channel's offered QoS as rosbag2 reads it back (rosbag2_storage's qos.cpp)."""
+    (qos,) = profiles
+    assert set(qos) == QOS_FIELDS, topic
+    for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+        assert set(qos[key]) == {"sec", "nsec"}
+    latched = topic in LATCHED_TOPICS or topic.endswith("/amcl_pose")
+    if distro == "jazzy":  # by name: rmw's *_to_str
+        assert (qos["history"], qos["reliability"]) == ("keep_last", "reliable")
+        assert qos["durability"] == ("transient_local" if latched else "volatile"), topic
+    else:  # Humble: rmw's enum values
+        assert (qos["history"], qos["reliability"]) == (1, 1)
+        assert qos["durability"] == (1 if latched else 2), topic
+    assert qos["depth"] == (1 if latched else 100 if topic == "/tf" else 10)
+
+
+def check_bag(path, distro: str, counts: dict[str, int]) -> None:
+    """The file as a rosbag2 MCAP bag: channel metadata, the ``rosbag2`` record, and
+    rosbags' AnyReader (its own decoder, the bag's schemas) reading every message."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore({"jazzy": Stores.ROS2_JAZZY, "humble": Stores.ROS2_HUMBLE}[distro])
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = list(summary.channels.values())
+        records = list(reader.iter_metadata())
+    for ch in channels:
+        _check_qos(yaml.safe_load(ch.metadata["offered_qos_profiles"]), ch.topic, distro)
+        schema = summary.schemas[ch.schema_id].name
+        if distro == "jazzy":
+            if not schema.startswith("buvc_msgs/"):
+                assert ch.metadata["topic_type_hash"] == store.hash_rihs01(schema)
+        else:
+            assert "topic_type_hash" not in ch.metadata
+    (record,) = [r for r in records if r.name == "rosbag2"]
+    if distro == "humble":
+        assert record.metadata == {"ROS_DISTRO": "humble"}
+    else:
+        meta = yaml.safe_load(record.metadata["serialized_metadata"])
+        assert (meta["version"], meta["storage_identifier"], meta["ros_distro"]) == (
+            9,
+            "mcap",
+            "jazzy",
+        )
+        assert meta["message_count"] == sum(counts.values())
+        assert meta["relative_file_paths"] == [path.name]
+        assert meta["files"][0]["message_count"] == sum(counts.values())
+        listed = {
+            t["topic_metadata"]["name"]: t["message_count"]
+            for t in meta["topics_with_message_count"]
+        }
+        assert listed == counts
+        for t in meta["topics_with_message_count"]:
+            m = t["topic_metadata"]
+            _check_qos(m["offered_qos_profiles"], m["name"], "jazzy")
+            assert m["serialization_format"] == "cdr"
+            assert m["type_description_hash"].startswith("RIHS01_")
+    with AnyReader([path], default_typestore=store) as bag:
+        decoded = Counter()
+        for conn, _, raw in bag.messages():
+            bag.deserialize(raw, conn.msgtype)
+            decoded[conn.topic] += 1
+        assert dict(decoded) == counts
+        durability = {c.topic: c.ext.offered_qos_profiles[0].durability for c in bag.connections}
+        for topic, value in durability.items():
+            latched = topic in LATCHED_TOPICS or topic.endswith("/amcl_pose")
+            assert value == (QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE)
 
 
 def test_run_record_decodes_with_the_expected_topics_types_and_counts(tmp_path, capsys):
@@ -140,3 +238,91 @@ def test_record_into_a_missing_folder_is_one_error_line(tmp_path, capsys):
     assert main(["run", "paper-1", "--record", str(tmp_path / "no" / "x.mcap")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("buvc: error: --record") and err.count("\n") == 1
+
+
+def _counts(path) -> dict[str, int]:
+    with open(path, "rb") as f:
+        return dict(Counter(ch.topic for _, ch, _ in make_reader(f).iter_messages()))
+
+
+@pytest.mark.dds
+def test_ros_record_is_a_bag_with_tf(tmp_path):
+    """``buvc ros --record --distro humble`` with two simulated TurtleBot3s: a Humble bag
+    (QoS by number, no hash), /tf to each robot's frame, read back by rosbags."""
+    import os
+
+    from buvc.comms.dds import pid_domain_id
+    from ros2_support import BUVC, TWO_STARTS, finish, turtlebot, two_room
+
+    domain = pid_domain_id(os.getpid() + 41)
+    names = [f"rec{os.getpid()}_{i}" for i in range(2)]
+    bots = [
+        turtlebot(ns, domain, tmp_path, "--pose", ",".join(map(str, start)), "--max-time", "30")
+        for ns, start in zip(names, TWO_STARTS, strict=True)
+    ]
+    record = tmp_path / "ros.mcap"
+    try:
+        ros = subprocess.run(
+            [
+                *BUVC,
+                "ros",
+                str(two_room(tmp_path)),
+                "--robots",
+                ",".join(names),
+                "--local",
+                "--domain",
+                str(domain),
+                "--max-time",
+                "3",
+                "--distro",
+                "humble",
+                "--record",
+                str(record),
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    finally:
+        finish(bots)
+    assert ros.returncode == 0, ros.stderr
+    counts = _counts(record)
+    assert counts["/tf"] == counts["/buvc/poses"] > 0
+    check_bag(record, "humble", counts)
+    messages, _, _ = read_mcap(record)
+    frames = {
+        x.child_frame_id for topic, *_, tf in messages if topic == "/tf" for x in tf.transforms
+    }
+    assert frames == {f"{ns}/base_footprint" for ns in names}
+
+
+@pytest.mark.parametrize("distro", ["jazzy", "humble"])
+def test_recorder_writes_each_distros_bag(tmp_path, distro):
+    """McapRecorder alone: a latched map, /tf, a project type; explicit QoS kept."""
+    from buvc.ros2 import msgs
+    from buvc.ros2.recording import McapRecorder, write_tf
+    from buvc.ros2.topics import LATCHED
+
+    path = tmp_path / f"{distro}.mcap"
+    with McapRecorder(path, distro=distro) as rec:
+        grid = msgs.occupancy_grid(1.0, np.zeros((2, 3), dtype=np.int8), 0.5, (0, 0, 0))
+        rec.write("/map", "nav_msgs/msg/OccupancyGrid", grid, 1.0)
+        for k in range(3):
+            write_tf(
+                rec, 1.0 + k, {"a/base_footprint": (k, 0.0, 0.1), "b/base_footprint": (0, k, 0)}
+            )
+        rec.write(
+            "/x/amcl_pose",
+            "geometry_msgs/msg/PoseWithCovarianceStamped",
+            msgs.pose_with_covariance_stamped(2.0, 0, 0, 0, [0.0] * 36),
+            2.0,
+            qos=LATCHED,
+        )
+    check_bag(path, distro, {"/map": 1, "/tf": 3, "/x/amcl_pose": 1})
+    if distro == "jazzy":
+        with open(path, "rb") as f:
+            (record,) = list(make_reader(f).iter_metadata())
+        meta = yaml.safe_load(record.metadata["serialized_metadata"])
+        assert meta["starting_time"] == {"nanoseconds_since_epoch": 10**9}
+        assert meta["duration"] == {"nanoseconds": 2 * 10**9}

@@ -54,7 +54,7 @@ from ..runtime.guard import ActuatorLimits, guard_velocities
 from . import msgs
 from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
 from .node import RosNode
-from .recording import McapRecorder, map_msg, metrics_msg, write_map
+from .recording import McapRecorder, map_msg, metrics_msg, write_map, write_tf
 from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
 from .turtlebot import MAX_SPEED, clip_command
 
@@ -435,6 +435,9 @@ class Bridge:
         if self.record is not None:
             self.record.write("/buvc/cells", CELLS.typename, cells, t)
             self.record.write("/buvc/poses", POSES.typename, poses, t)
+            ns_poses = zip(self.settings.namespaces, self.poses, strict=True)
+            frames = {f"{n}/base_footprint": (p.x, p.y, p.heading) for n, p in ns_poses if p}
+            write_tf(self.record, t, frames)
             self.record.write(
                 "/buvc/metrics",
                 "buvc_msgs/msg/Metrics",

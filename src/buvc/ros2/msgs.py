@@ -220,6 +220,32 @@ _PALETTE = (
 )
 
 
+def tf_message(t: float, frames: dict[str, tuple[float, float, float]], parent: str = "map") -> Any:
+    """``tf2_msgs/msg/TFMessage``: ``parent`` → each child frame at ``(x, y, heading)``.
+
+    >>> tf = tf_message(0.0, {"tb3_0/base_footprint": (1.0, 2.0, 0.0)}).transforms[0]
+    >>> tf.header.frame_id, tf.child_frame_id, tf.transform.translation.y
+    ('map', 'tb3_0/base_footprint', 2.0)
+    """
+    stamp = header(t, parent)
+    return new(
+        "tf2_msgs/msg/TFMessage",
+        transforms=[
+            new(
+                "geometry_msgs/msg/TransformStamped",
+                header=stamp,
+                child_frame_id=child,
+                transform=new(
+                    "geometry_msgs/msg/Transform",
+                    translation=_vec3(x, y),
+                    rotation=quaternion(theta),
+                ),
+            )
+            for child, (x, y, theta) in frames.items()
+        ],
+    )
+
+
 def occupancy_grid(
     t: float,
     data: np.ndarray,

@@ -1,9 +1,12 @@
 """MCAP recording with ROS 2 schemas: what ``--record FILE.mcap`` writes.
 
-An MCAP file of profile ``ros2`` whose schemas are ``ros2msg`` texts
-(:func:`~buvc.ros2.msgdefs.schema_text`) and whose messages are the CDR bytes a ROS 2
-node would send (the same :func:`~buvc.ros2.msgdefs.idl_type` structs as on the wire),
-so Foxglove and ``ros2 bag`` read it. Topics:
+An MCAP file as ``ros2 bag record -s mcap`` writes it: profile ``ros2``, schemas as
+``ros2msg`` texts with every type they use (:func:`~buvc.ros2.msgdefs.schema_text`),
+messages the CDR bytes a ROS 2 node would send (the same
+:func:`~buvc.ros2.msgdefs.idl_type` structs as on the wire), each channel's
+``offered_qos_profiles`` and ``topic_type_hash`` and a ``rosbag2`` metadata record
+(:mod:`buvc.ros2.bagmeta`), so ``ros2 bag play`` replays ``/map`` latched, and Foxglove,
+RViz and ``rosbags`` read it. Topics:
 
 =====================  ======================================  ==========================
 ``/map``               ``nav_msgs/msg/OccupancyGrid``          once, at the start
@@ -13,7 +16,15 @@ so Foxglove and ``ros2 bag`` read it. Topics:
 ``/<ns>/cmd_vel``      ``Twist`` / ``TwistStamped``            ``buvc ros``: as sent
 ``/<ns>/odom`` ...     as received                             ``buvc ros``: as received
 ``/buvc/metrics``      ``buvc_msgs/msg/Metrics``               every iteration
+``/tf``                ``tf2_msgs/msg/TFMessage``              every iteration: ``map`` →
+                                                               each robot's frame
 =====================  ======================================  ==========================
+
+A robot's frame is ``<ns>/base_footprint`` (``buvc ros``) or ``robot_<i>/base_footprint``
+(``buvc run`` / ``buvc swarm``). The QoS recorded for a channel is that of the topic's
+writers: latched (reliable, transient local, keep last 1) for ``/map``, ``/buvc/map``
+and ``amcl_pose``, ``/tf`` as tf2's broadcaster (reliable, volatile, keep last 100), the
+others ROS 2's default (:func:`offered_qos`).
 
 and ``metrics.json`` (the run's :meth:`~buvc.core.result.RunResult.metrics`) as an attachment.
 :func:`record_result` writes a finished ``buvc run`` / ``buvc swarm`` result after the
@@ -32,10 +43,25 @@ from typing import Any
 import numpy as np
 
 from ..closing import Closing
-from . import msgs
-from .msgdefs import DEFAULT_DISTRO, check_distro, schema_text
+from ..comms.dds_qos import TopicQos
+from . import bagmeta, msgs
+from .msgdefs import DEFAULT_DISTRO, check_distro, schema_text, type_hash
+from .topics import DEFAULT, LATCHED
 
 _NS = 10**9
+#: tf2_ros's ``DynamicBroadcasterQoS``: reliable, volatile, keep last 100.
+TF_QOS = TopicQos(reliable=True, depth=100)
+
+
+def offered_qos(topic: str) -> TopicQos:
+    """The QoS the writers of ROS topic ``topic`` offer (what a bag records for it).
+
+    >>> offered_qos("/map").transient_local, offered_qos("/tb3_0/odom").depth
+    (True, 10)
+    """
+    if topic in ("/map", "/buvc/map") or topic.endswith("/amcl_pose"):
+        return LATCHED
+    return TF_QOS if topic == "/tf" else DEFAULT
 
 
 class McapRecorder(Closing):
@@ -46,6 +72,8 @@ class McapRecorder(Closing):
     path
         The file; written to ``path.partial`` and renamed on :meth:`close`, so a crashed
         run never leaves a truncated file under the final name.
+    distro
+        The ROS 2 distro whose definitions, hashes and bag metadata to write.
     """
 
     def __init__(self, path: str | os.PathLike[str], distro: str = DEFAULT_DISTRO) -> None:
@@ -60,9 +88,11 @@ class McapRecorder(Closing):
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._seq: dict[int, int] = {}
+        self._topics: dict[int, dict[str, Any]] = {}
+        self._span: list[int] = []
         self.counts: dict[str, int] = {}
 
-    def _channel(self, topic: str, typename: str) -> int:
+    def _channel(self, topic: str, typename: str, qos: TopicQos | None) -> int:
         key = (topic, typename)
         if key not in self._channels:
             if typename not in self._schemas:
@@ -71,17 +101,38 @@ class McapRecorder(Closing):
                     encoding="ros2msg",
                     data=schema_text(typename, self.distro).encode(),
                 )
-            self._channels[key] = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
+            qos = offered_qos(topic) if qos is None else qos
+            digest = type_hash(typename, self.distro)
+            channel = self._writer.register_channel(
+                topic=topic,
+                message_encoding="cdr",
+                schema_id=self._schemas[typename],
+                metadata=bagmeta.channel_metadata(qos, digest, self.distro),
             )
+            self._channels[key] = channel
+            self._topics[channel] = {
+                "name": topic,
+                "type": typename,
+                "qos": qos,
+                "type_hash": digest,
+                "count": 0,
+            }
         return self._channels[key]
 
-    def write(self, topic: str, typename: str, sample: Any, t: float) -> None:
-        """Record ``sample`` (a struct of ``typename``) on ``topic`` at time ``t`` (s)."""
-        channel = self._channel(topic, typename)
+    def write(
+        self, topic: str, typename: str, sample: Any, t: float, qos: TopicQos | None = None
+    ) -> None:
+        """Record ``sample`` (a struct of ``typename``) on ``topic`` at time ``t`` (s).
+
+        ``qos``: the QoS its writer offers, if not :func:`offered_qos` of the topic (read
+        on the channel's first message only).
+        """
+        channel = self._channel(topic, typename, qos)
         seq = self._seq.get(channel, 0)
         self._seq[channel] = seq + 1
+        self._topics[channel]["count"] += 1
         ns = int(round(t * _NS))
+        self._span = [min(self._span[0], ns), max(self._span[1], ns)] if self._span else [ns, ns]
         self._writer.add_message(
             channel_id=channel, log_time=ns, publish_time=ns, data=sample.serialize(), sequence=seq
         )
@@ -98,6 +149,17 @@ class McapRecorder(Closing):
         """Finish the file (summary, index) and move it to its final name. Idempotent."""
         if self._file.closed:
             return
+        start, end = self._span or [0, 0]
+        self._writer.add_metadata(
+            "rosbag2",
+            bagmeta.rosbag2_record(
+                self.distro,
+                file_name=self.path.name,
+                topics=list(self._topics.values()),
+                start_ns=start,
+                end_ns=end,
+            ),
+        )
         self._writer.finish()
         self._file.close()
         self._tmp.replace(self.path)
@@ -134,6 +196,21 @@ def write_map(rec: McapRecorder, scenario: Any, t: float = 0.0, grid: Any = None
     )
 
 
+def write_tf(rec: McapRecorder, t: float, frames: dict[str, tuple[float, float, float]]) -> None:
+    """Record ``/tf``: ``map`` → each frame of ``frames`` (child frame → ``(x, y, heading)``
+    in the map frame), one ``tf2_msgs/msg/TFMessage`` at time ``t``."""
+    rec.write("/tf", "tf2_msgs/msg/TFMessage", msgs.tf_message(t, frames), t)
+
+
+def robot_frame(i: int) -> str:
+    """The frame of robot ``i`` of a ``buvc run`` / ``buvc swarm`` recording.
+
+    >>> robot_frame(2)
+    'robot_2/base_footprint'
+    """
+    return f"robot_{i}/base_footprint"
+
+
 def metrics_msg(t: float, iteration: int, **values: float) -> Any:
     """A ``buvc_msgs/msg/Metrics`` sample (NaN for a value not known)."""
     fields = {
@@ -160,13 +237,13 @@ def write_iteration(
     velocities: np.ndarray,
     cells: Any = None,
 ) -> None:
-    """Record one iteration's poses, commands and (if given) cells."""
-    rec.write(
-        "/buvc/poses",
-        "geometry_msgs/msg/PoseArray",
-        msgs.pose_array(t, [(p[0], p[1], h) for p, h in zip(positions, headings, strict=True)]),
-        t,
-    )
+    """Record one iteration's poses (``/buvc/poses`` and ``/tf``), commands and (if given)
+    cells."""
+    planar = [
+        (float(p[0]), float(p[1]), float(h)) for p, h in zip(positions, headings, strict=True)
+    ]
+    rec.write("/buvc/poses", "geometry_msgs/msg/PoseArray", msgs.pose_array(t, planar), t)
+    write_tf(rec, t, {robot_frame(i): pose for i, pose in enumerate(planar)})
     for i, (target, vel) in enumerate(zip(targets, velocities, strict=True)):
         rec.write(
             "/buvc/cmd",
