@@ -100,7 +100,7 @@ class Watcher:
         qos = Qos(
             Policy.Reliability.Reliable(duration(seconds=1)),
             Policy.Durability.TransientLocal,
-            Policy.History.KeepLast(1),
+            Policy.History.KeepAll,  # as rmw's reader: the topic is keyless
             Policy.DataRepresentation(use_cdrv0_representation=True),
         )
         self.info = DataReader(self.p, topic, qos=qos)
@@ -112,11 +112,16 @@ class Watcher:
         self.subs = BuiltinDataReader(self.p, BuiltinTopicDcpsSubscription)
         self.seen: dict[str, dict] = {"participants": {}, "pubs": {}, "subs": {}}
         self.latest = None
+        self.nodes: dict[bytes, list[str]] = {}  # participant GID -> its nodes
 
     def poll(self) -> None:
         for raw in self.info.take(N=64):
             if isinstance(raw, Raw):
                 self.latest = self.decode(raw)
+                self.nodes[_unsigned(self.latest.gid.data)] = [
+                    f"{n.node_namespace.rstrip('/')}/{n.node_name}"
+                    for n in self.latest.node_entities_info_seq
+                ]
         for key, reader in (
             ("participants", self.participants),
             ("pubs", self.pubs),
@@ -211,3 +216,44 @@ def test_node_announces_every_endpoint():
     with RosNode(pid_domain_id(os.getpid() + 34)) as anonymous:
         anonymous.reader(ODOM, "x")
         assert anonymous.announced == 0 and anonymous.entities() is None
+
+
+def test_terminal_and_robots_are_listed(tmp_path):
+    """``buvc ros`` and two ``buvc turtlebot`` (Humble): ``ros2 node list`` would show
+    ``/buvc_terminal`` and each ``/<ns>/turtlebot3_node``."""
+    import subprocess
+
+    from ros2_support import BUVC, TWO_STARTS, two_room
+
+    domain = pid_domain_id(os.getpid() + 35)
+    names = [f"g{os.getpid()}_{i}" for i in range(2)]
+    watcher = Watcher(domain, "humble")
+    bots = [
+        turtlebot(ns, domain, tmp_path, "--pose", ",".join(map(str, p)), "--distro", "humble")
+        for ns, p in zip(names, TWO_STARTS, strict=True)
+    ]
+    argv = [*BUVC, "ros", str(two_room(tmp_path)), "--robots", ",".join(names), "--local"]
+    argv += ["--domain", str(domain), "--max-time", "2", "--distro", "humble"]
+    ros = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while ros.poll() is None:
+            watcher.poll()
+            time.sleep(0.05)
+    finally:
+        ends = finish([ros, *bots])
+        watcher.node.close()
+    assert ros.returncode == 0, ends[0][1]
+    listed = sorted(n for nodes in watcher.nodes.values() for n in nodes)
+    assert listed == sorted(["/buvc_terminal", *(f"/{ns}/turtlebot3_node" for ns in names)])
+
+
+def test_unknown_distro_is_one_error_line(capsys):
+    from buvc.cli import main
+
+    for argv in (
+        ["turtlebot", "--namespace", "a", "--pose", "0,0,0", "--distro", "iron"],
+        ["ros", "paper-1", "--robots", "a", "--distro", "rolling"],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("buvc: error:") and "--distro" in err and err.count("\n") == 1
