@@ -267,6 +267,7 @@ def _same_everywhere(typename: str) -> bool:
     )
 
 
+@cache
 def idl_type(typename: str, distro: str = DEFAULT_DISTRO) -> type:
     """The Cyclone DDS struct of ``typename`` in ``distro``, built once.
 
