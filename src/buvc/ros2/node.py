@@ -46,7 +46,14 @@ from cyclonedds.util import duration
 
 from ..closing import Closing
 from ..comms._cyclone import matched_count
-from ..comms.dds import check_domain_id, config_xml, open_domain, pid_domain_id, secure_config_xml
+from ..comms.dds import (
+    TopicQos,
+    check_domain_id,
+    config_xml,
+    open_domain,
+    pid_domain_id,
+    secure_config_xml,
+)
 from . import graph
 from .msgdefs import DEFAULT_DISTRO, check_distro, idl_type
 from .topics import RosTopic, dds_topic
@@ -123,6 +130,16 @@ class Subscription(_Endpoint):
                 break
         self.received += len(out)
         return out
+
+
+def _endpoint_qos(qos: TopicQos, typename: str, distro: str, *, writer: bool) -> Qos:
+    """A reader's or writer's QoS as rmw_cyclonedds_cpp makes it: the topic's policies,
+    USER_DATA with the type hash (Jazzy), and writers that do not dispose on deletion."""
+    user = graph.endpoint_user_data(typename, distro)
+    extra: list[Any] = [Policy.Userdata(user)] if user else []
+    if writer:
+        extra.append(Policy.WriterDataLifecycle(autodispose=False))
+    return qos.qos(extra=extra)
 
 
 class RosNode(Closing):
@@ -207,14 +224,13 @@ class RosNode(Closing):
             self._topics[name] = Topic(participant, name, idl_type(topic.typename, self.distro))
         return self._topics[name], name
 
-    def _qos(self, topic: RosTopic) -> Qos:
-        user = graph.endpoint_user_data(topic.typename, self.distro)
-        return topic.qos.qos(extra=[Policy.Userdata(user)] if user else [])
+    def _qos(self, topic: RosTopic, *, writer: bool) -> Qos:
+        return _endpoint_qos(topic.qos, topic.typename, self.distro, writer=writer)
 
     def writer(self, topic: RosTopic, namespace: str = "") -> Publisher:
         """A publisher of ``topic`` under ``namespace`` (ROS topic ``/<ns>/<name>``)."""
         dds, name = self._topic(topic, namespace)
-        writer = DataWriter(self.participant, dds, qos=self._qos(topic))
+        writer = DataWriter(self.participant, dds, qos=self._qos(topic, writer=True))
         pub = Publisher(writer, topic, name, self.distro)
         self._publishers.append(pub)
         self._update()
@@ -223,7 +239,7 @@ class RosNode(Closing):
     def reader(self, topic: RosTopic, namespace: str = "") -> Subscription:
         """A subscription to ``topic`` under ``namespace``."""
         dds, name = self._topic(topic, namespace)
-        reader = DataReader(self.participant, dds, qos=self._qos(topic))
+        reader = DataReader(self.participant, dds, qos=self._qos(topic, writer=False))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         assert self._waitset is not None
         self._waitset.attach(condition)
@@ -262,8 +278,7 @@ class RosNode(Closing):
         if entities is None:
             return False
         if self._discovery is None:
-            user = graph.endpoint_user_data(graph.DISCOVERY_TYPE, self.distro)
-            qos = graph.DISCOVERY_QOS.qos(extra=[Policy.Userdata(user)] if user else [])
+            qos = _endpoint_qos(graph.DISCOVERY_QOS, graph.DISCOVERY_TYPE, self.distro, writer=True)
             struct = idl_type(graph.DISCOVERY_TYPE, self.distro)
             try:
                 topic: Any = Topic(self.participant, graph.DISCOVERY_TOPIC, struct)
