@@ -219,11 +219,14 @@ def test_node_announces_every_endpoint():
 
 
 def test_terminal_and_robots_are_listed(tmp_path):
-    """``buvc ros`` and two ``buvc turtlebot`` (Humble): ``ros2 node list`` would show
-    ``/buvc_terminal`` and each ``/<ns>/turtlebot3_node``."""
+    """``buvc ros --distro humble --record`` and two ``buvc turtlebot --distro humble``:
+    ``ros2 node list`` would show ``/buvc_terminal`` and each ``/<ns>/turtlebot3_node``;
+    the recording is a Humble bag (QoS by number, no hash) with /tf to each robot's
+    frame, read back by rosbags and mcap-ros2-support."""
     import subprocess
 
     from ros2_support import BUVC, TWO_STARTS, two_room
+    from test_ros2_recording import check_bag, counts_of, read_mcap
 
     domain = pid_domain_id(os.getpid() + 35)
     names = [f"g{os.getpid()}_{i}" for i in range(2)]
@@ -233,7 +236,9 @@ def test_terminal_and_robots_are_listed(tmp_path):
         for ns, p in zip(names, TWO_STARTS, strict=True)
     ]
     argv = [*BUVC, "ros", str(two_room(tmp_path)), "--robots", ",".join(names), "--local"]
+    record = tmp_path / "ros.mcap"
     argv += ["--domain", str(domain), "--max-time", "2", "--distro", "humble"]
+    argv += ["--record", str(record)]
     ros = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         while ros.poll() is None:
@@ -245,6 +250,14 @@ def test_terminal_and_robots_are_listed(tmp_path):
     assert ros.returncode == 0, ends[0][1]
     listed = sorted(n for nodes in watcher.nodes.values() for n in nodes)
     assert listed == sorted(["/buvc_terminal", *(f"/{ns}/turtlebot3_node" for ns in names)])
+    counts = counts_of(record)
+    assert counts["/tf"] == counts["/buvc/poses"] > 0
+    check_bag(record, "humble", counts)
+    messages, _, _ = read_mcap(record)
+    tfs = [tf for topic, *_, tf in messages if topic == "/tf"]
+    assert {x.child_frame_id for tf in tfs for x in tf.transforms} == {
+        f"{ns}/base_footprint" for ns in names
+    }
 
 
 def test_unknown_distro_is_one_error_line(capsys):

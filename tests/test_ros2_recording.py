@@ -240,61 +240,10 @@ def test_record_into_a_missing_folder_is_one_error_line(tmp_path, capsys):
     assert err.startswith("buvc: error: --record") and err.count("\n") == 1
 
 
-def _counts(path) -> dict[str, int]:
+def counts_of(path) -> dict[str, int]:
+    """Messages per topic of an MCAP file."""
     with open(path, "rb") as f:
         return dict(Counter(ch.topic for _, ch, _ in make_reader(f).iter_messages()))
-
-
-@pytest.mark.dds
-def test_ros_record_is_a_bag_with_tf(tmp_path):
-    """``buvc ros --record --distro humble`` with two simulated TurtleBot3s: a Humble bag
-    (QoS by number, no hash), /tf to each robot's frame, read back by rosbags."""
-    import os
-
-    from buvc.comms.dds import pid_domain_id
-    from ros2_support import BUVC, TWO_STARTS, finish, turtlebot, two_room
-
-    domain = pid_domain_id(os.getpid() + 41)
-    names = [f"rec{os.getpid()}_{i}" for i in range(2)]
-    bots = [
-        turtlebot(ns, domain, tmp_path, "--pose", ",".join(map(str, start)), "--max-time", "30")
-        for ns, start in zip(names, TWO_STARTS, strict=True)
-    ]
-    record = tmp_path / "ros.mcap"
-    try:
-        ros = subprocess.run(
-            [
-                *BUVC,
-                "ros",
-                str(two_room(tmp_path)),
-                "--robots",
-                ",".join(names),
-                "--local",
-                "--domain",
-                str(domain),
-                "--max-time",
-                "3",
-                "--distro",
-                "humble",
-                "--record",
-                str(record),
-                "--json",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-    finally:
-        finish(bots)
-    assert ros.returncode == 0, ros.stderr
-    counts = _counts(record)
-    assert counts["/tf"] == counts["/buvc/poses"] > 0
-    check_bag(record, "humble", counts)
-    messages, _, _ = read_mcap(record)
-    frames = {
-        x.child_frame_id for topic, *_, tf in messages if topic == "/tf" for x in tf.transforms
-    }
-    assert frames == {f"{ns}/base_footprint" for ns in names}
 
 
 @pytest.mark.parametrize("distro", ["jazzy", "humble"])
