@@ -9,6 +9,7 @@ import sys
 
 from . import UsageError
 from ._common import add_dds_arguments, domain_from_args, load_scenario, stop_on_signals
+from ._options import add_distro_argument
 from .ros import secure_from_args
 
 
@@ -88,6 +89,7 @@ def register(subparsers) -> None:
         help="DDS Security as the keystore's enclave robot_I (`buvc keys`)",
     )
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="exit after S seconds")
     p.set_defaults(run=run)
 
@@ -147,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
             max_time=args.max_time,
             should_stop=should_stop,
             log=log,
+            distro=args.distro,
         )
     except watchdog.Intrusion as e:
         print(f"buvc: error: watchdog: {e}", file=sys.stderr, flush=True)
