@@ -149,3 +149,15 @@ def test_too_fine_a_grid_names_one_that_fits(capsys):
     w = sc.environment.bounds[2] - sc.environment.bounds[0]
     d = sc.environment.bounds[3] - sc.environment.bounds[1]
     assert np.ceil(w / fit) * np.ceil(d / fit) <= MAX_GRID_POINTS
+
+
+def test_robust_example_converges_with_a_tolerance_above_the_error(capsys):
+    args = ["run", "paper-2", "--quiet", "--json", "--set", "localization.model=uniform"]
+    args += ["--set", "localization.bound=0.4", "--set", "cells.kind=robust"]
+    assert main([*args, "--set", "stop.tolerance=0.15"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["converged"] and s["iterations"] < 200 and s["min_pair_gap"] >= 0
+    # The default tolerance is below what the error lets the stop rule see.
+    assert main([*args, "--max-iterations", "150"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert not s["converged"] and "0.005" in s["outcome"]
