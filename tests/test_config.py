@@ -135,8 +135,9 @@ def test_defaults_come_from_the_dataclasses():
     assert sc.density == ConstantDensity(1.0)
     assert sc.cells == CellSettings()
     assert sc.controller == ControllerSettings()
-    assert sc.stop == StopSettings()
-    assert sc.resolution == 0.005 and sc.obstacle_strategy == "project"
+    # lengths scale with the region (its larger side 2): 1/1000 and 2e-4 of it
+    assert sc.stop == StopSettings(tolerance=4e-4)
+    assert sc.resolution == 0.002 and sc.obstacle_strategy == "project"
     assert sc.robots.radii[0] == 0 and sc.robots.uncertainties[0] == 0
     # cell_range None keeps the safe default r_c / 2 - r_i
     sc = config.load(BASE, ["cells.communication_range=2"])
