@@ -28,6 +28,7 @@
 // --truth gets {"namespace", "start", "commands", "last_command", "trajectory": [[t, x, y,
 // heading], ...]} (t: seconds since the epoch), as `buvc turtlebot --truth` writes.
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -54,6 +55,7 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastrtps/config.h>
 #include <fastrtps/utils/IPLocator.h>
 
 #include "tb3PubSubTypes.h"
@@ -305,7 +307,8 @@ int main(int argc, char** argv) {
   DataWriter* odom_out = publisher->create_datawriter(odom_topic, wqos, &odom_listener);
   DataReader* cmd_in = subscriber->create_datareader(cmd_topic, rqos, &cmd_listener);
   if (odom_out == nullptr || cmd_in == nullptr) usage("cannot create the odom writer / cmd_vel reader");
-  event("ready " + o.ns + " " + odom_type.get_type_name() + " " + cmd_type.get_type_name());
+  event("ready " + o.ns + " " + odom_type.get_type_name() + " " + cmd_type.get_type_name() +
+        " fastdds " FASTRTPS_VERSION_STR);
 
   const double dt = 1.0 / ODOM_RATE;
   Pose truth = o.start, odom{0, 0, 0};
