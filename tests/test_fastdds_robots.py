@@ -13,8 +13,10 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -370,3 +372,117 @@ def test_buvc_ros_drives_four_fastdds_turtlebots_to_convergence(tmp_path):
         f"buvc ros, {wall:.1f} s wall, true gap {gap:.3f} m, wall clearance {clear:.3f} m"
     )
     assert gap > 0 and clear > 0 and span > 5.0, (gap, clear, summary)
+
+
+def _netns_available() -> str | None:
+    """Why a two-host lab in network namespaces cannot run here (``None``: it can)."""
+    if os.geteuid() != 0 or not shutil.which("ip"):
+        return "needs root and iproute2 (ip netns) for a two-host lab"
+    probe = f"bfdp{os.getpid()}"
+    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
+    if made.returncode:
+        return f"ip netns add failed: {made.stderr.strip()}"
+    subprocess.run(["ip", "netns", "del", probe], capture_output=True)
+    return None
+
+
+class TwoHosts:
+    """A robot host and a terminal host: two network namespaces joined by a veth link
+    (10.231.0.2 and 10.231.0.1), multicast on the link or not (Wi-Fi that drops it)."""
+
+    def __init__(self, tag: str, multicast: bool) -> None:
+        self.robot, self.terminal = f"bfd{tag}r", f"bfd{tag}t"
+        cmds = [
+            ["netns", "add", self.robot],
+            ["netns", "add", self.terminal],
+            ["link", "add", "vr", "netns", self.robot, "type", "veth", "peer", "vt", "netns"]
+            + [self.terminal],
+            ["-n", self.robot, "addr", "add", "10.231.0.2/24", "dev", "vr"],
+            ["-n", self.terminal, "addr", "add", "10.231.0.1/24", "dev", "vt"],
+        ]
+        for ns, dev in ((self.robot, "vr"), (self.terminal, "vt")):
+            cmds += [["-n", ns, "link", "set", "lo", "up"], ["-n", ns, "link", "set", dev, "up"]]
+            if not multicast:
+                cmds.append(["-n", ns, "link", "set", dev, "multicast", "off"])
+        try:
+            for c in cmds:
+                subprocess.run(["ip", *c], check=True, capture_output=True)
+        except subprocess.CalledProcessError:
+            self.close()
+            raise
+
+    def run_in(self, host: str) -> list[str]:
+        return ["ip", "netns", "exec", host]
+
+    def close(self) -> None:
+        for ns in (self.robot, self.terminal):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+#: buvc's cyclonedds-robots.xml as a lab fills it in: the terminal's interface, no
+#: multicast, one peer per robot machine, 10 participant indices pinged per peer.
+UNICAST = (
+    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface '
+    'address="10.231.0.1"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
+    "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>9"
+    '</MaxAutoParticipantIndex><Peers><Peer address="10.231.0.2"/></Peers><SPDPInterval>'
+    "2s</SPDPInterval></Discovery></Domain></CycloneDDS>"
+)
+
+
+@needs_robot
+@pytest.mark.dds
+@pytest.mark.parametrize(
+    "case, multicast, config, robots, found",
+    [
+        ("defaults", True, "-", 2, 2),  # Fast DDS's and Cyclone's defaults on a LAN
+        ("unicast", False, UNICAST, 3, 3),  # no multicast: buvc's robots.xml filled in
+        # ... but only participants 0..MaxAutoParticipantIndex of a robot host are pinged
+        ("indices", False, UNICAST.replace(">9<", ">1<"), 3, 2),
+    ],
+)
+def test_two_host_lab(case, multicast, config, robots, found, tmp_path):
+    """Fast DDS robots on their defaults (multicast discovery, no --local) on one host,
+    buvc on another: with multicast on the link nothing needs setting but the domain;
+    without it, buvc's unicast configuration naming the robot's address is enough, if
+    its MaxAutoParticipantIndex covers every DDS process of the robot."""
+    why = _netns_available()
+    if why:
+        pytest.skip(why)
+    domain = 7  # the namespaces are private: no other run shares them
+    lab = TwoHosts(f"{os.getpid() % 100000}{case[0]}", multicast)
+    names = [f"lab_{i}" for i in range(robots)]
+    bots = []
+    try:
+        for ns in names:
+            argv = [*lab.run_in(lab.robot), str(ROBOT), "--namespace", ns, "--domain"]
+            bots.append(
+                subprocess.Popen(
+                    [*argv, str(domain), "--max-time", "30"],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                )
+            )
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "src")])}
+        peer = subprocess.run(
+            [*lab.run_in(lab.terminal), sys.executable, str(HERE / "fastdds" / "lab_peer.py")]
+            + [str(domain), config, ",".join(names), "15" if found == robots else "5"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=env,
+        )
+    finally:
+        for b in bots:
+            b.send_signal(signal.SIGTERM)
+        logs = [b.communicate(timeout=20)[1] for b in bots]
+        lab.close()
+    assert peer.returncode == 0, peer.stderr
+    out = json.loads(peer.stdout)
+    if found == robots:
+        assert out["matched"] and out["readers"] == [1] * robots, (out, logs)
+        assert out["speed"] == {ns: 0.1 for ns in names}, out
+        print(f"two-host lab {case}: {robots} Fast DDS robots matched in {out['seconds']} s")
+    else:  # the robot whose participant index is not pinged is never found
+        assert not out["matched"] and sorted(out["readers"]) == [0] + [1] * found, out
