@@ -486,3 +486,44 @@ def test_two_host_lab(case, multicast, config, robots, found, tmp_path):
         print(f"two-host lab {case}: {robots} Fast DDS robots matched in {out['seconds']} s")
     else:  # the robot whose participant index is not pinged is never found
         assert not out["matched"] and sorted(out["readers"]) == [0] + [1] * found, out
+
+
+@needs_robot
+@pytest.mark.dds
+def test_buvc_agents_on_fastdds_robots(tmp_path):
+    """``buvc agent --ros NS``, one per Fast DDS robot (Jazzy's: TwistStamped), hear each
+    other and spread out over the robots' own topics, never touching."""
+    from ros2_support import TWO_STARTS, two_room
+
+    scenario = two_room(tmp_path)
+    domain = domain_for(51)
+    jazzy = ("--distro", "jazzy", "--stamped")
+    bots = [
+        FastBot(ns, domain, tmp_path, *jazzy, "--pose", ",".join(map(str, pose)))
+        for ns, pose in zip(("fa", "fb"), TWO_STARTS, strict=True)
+    ]
+    agents = [
+        subprocess.Popen(
+            [*BUVC, "agent", str(scenario), "--id", str(i), "--ros", ns, "--stamped"]
+            + ["--domain", str(domain), "--max-time", "4", "--quiet", "--namespace"]
+            + [f"buvc_fastdds_agents_{os.getpid()}"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i, ns in enumerate(("fa", "fb"))
+    ]
+    try:
+        ends = [a.communicate(timeout=60) for a in agents]
+    finally:
+        for a in agents:
+            if a.poll() is None:
+                a.kill()
+        found = [b.stop() for b in bots]
+    assert [a.returncode for a in agents] == [0, 0], [e[1] for e in ends]
+    summaries = [json.loads(out) for out, _ in ends]
+    assert summaries[0]["neighbours_heard"] == [1] and summaries[1]["neighbours_heard"] == [0]
+    assert all(t["last_command"] == [0.0, 0.0] for t in found)
+    a, b = (np.array(t["trajectory"]) for t in found)
+    assert true_safety([a, b], 0.15)[0] > 0
+    assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
