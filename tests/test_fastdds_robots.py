@@ -527,3 +527,85 @@ def test_buvc_agents_on_fastdds_robots(tmp_path):
     a, b = (np.array(t["trajectory"]) for t in found)
     assert true_safety([a, b], 0.15)[0] > 0
     assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
+
+
+@needs_robot
+@pytest.mark.dds
+@pytest.mark.parametrize("distro", DISTROS)
+def test_watchdogs_stop_fastdds_robots_when_the_terminal_is_killed(distro, tmp_path):
+    """`buvc ros --watchdog` drives two Fast DDS robots (which, as a real TurtleBot3,
+    keep their last command) through `buvc watchdog` (Cyclone) and is SIGKILLed
+    mid-run: each robot stands still, by its true trajectory, within the watchdog's
+    timeout + 0.2 s, and nothing touched."""
+    from buvc.config.load import load
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import ODOM
+    from ros2_support import TWO_STARTS, two_room
+
+    timeout = 0.3
+    scenario = two_room(tmp_path)
+    env = load(str(scenario)).environment
+    domain = domain_for(61 + DISTROS.index(distro))
+    names = [f"fw_{distro}_{i}" for i in range(2)]
+    stamped = ["--stamped"] if distro == "jazzy" else []
+    bots = [
+        FastBot(ns, domain, tmp_path, "--distro", distro, *stamped, "--pose", ",".join(map(str, p)))
+        for ns, p in zip(names, TWO_STARTS, strict=True)
+    ]
+    dogs = [
+        subprocess.Popen(
+            [*BUVC, "watchdog", ns, "--local", "--domain", str(domain), *stamped]
+            + ["--scenario", str(scenario), "--timeout", str(timeout)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for ns in names
+    ]
+    ros = None
+    try:
+        with RosNode(domain) as node:
+            odoms = [node.reader(ODOM, ns) for ns in names]
+            assert node.wait_matched(odoms, timeout=30)
+            ros = subprocess.Popen(
+                [*BUVC, "ros", str(scenario), "--robots", ",".join(names), "--watchdog"]
+                + ["--local", "--domain", str(domain), "--max-time", "60"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            fastest = 0.0
+            deadline = time.monotonic() + 40
+            while fastest < 0.1 and time.monotonic() < deadline and ros.poll() is None:
+                time.sleep(0.05)
+                for r in odoms:
+                    fastest = max([fastest, *(o.twist.twist.linear.x for o in r.take())])
+            assert fastest >= 0.1, (ros.poll(), ros.stderr.read() if ros.poll() else "")
+            time.sleep(0.3)
+            killed = time.time()
+            ros.kill()  # SIGKILL: no last word from the terminal
+            time.sleep(1.5)
+    finally:
+        if ros is not None and ros.poll() is None:
+            ros.kill()
+        for d in dogs:
+            d.send_signal(signal.SIGTERM)
+        ends = [d.communicate(timeout=30) for d in dogs]
+        found = [b.stop() for b in bots]
+    assert [d.returncode for d in dogs] == [0, 0], [e[1] for e in ends]
+    assert all(json.loads(out)["cmd_vel_readers"] == 1 for out, _ in ends)  # the Fast DDS one
+    trajectories = [np.array(t["trajectory"]) for t in found]
+    latencies, at_kill = [], []
+    for t in trajectories:
+        assert np.hypot(*(t[-1, 1:3] - t[0, 1:3])) > 0.05  # the commands reached it
+        k = int(np.searchsorted(t[:, 0], killed))
+        at_kill.append(
+            float(np.hypot(*(t[k, 1:4] - t[k - 3, 1:4])[:2])) + abs(t[k, 3] - t[k - 3, 3])
+        )
+        moved = np.nonzero(np.abs(np.diff(t[:, 1:4], axis=0)).max(axis=1) > 1e-9)[0]
+        latencies.append(float(t[moved[-1] + 1, 0]) - killed)
+    assert max(at_kill) > 0.005, at_kill  # killed mid-motion
+    assert all(0 < lat < timeout + 0.2 for lat in latencies), latencies
+    gap, clear, _ = true_safety(trajectories, 0.15, env)
+    assert gap > 0 and clear > 0, (gap, clear)
+    print(f"fastdds watchdog {distro}: stop latencies {[round(x, 3) for x in latencies]} s")
