@@ -439,13 +439,16 @@ UNICAST = (
         ("unicast", False, UNICAST, 3, 3),  # no multicast: buvc's robots.xml filled in
         # ... but only participants 0..MaxAutoParticipantIndex of a robot host are pinged
         ("indices", False, UNICAST.replace(">9<", ">1<"), 3, 2),
+        # one machine (a Gazebo TurtleBot3 and the terminal): buvc --local's config
+        ("one-host", False, "local", 2, 2),
     ],
 )
 def test_two_host_lab(case, multicast, config, robots, found, tmp_path):
     """Fast DDS robots on their defaults (multicast discovery, no --local) on one host,
     buvc on another: with multicast on the link nothing needs setting but the domain;
     without it, buvc's unicast configuration naming the robot's address is enough, if
-    its MaxAutoParticipantIndex covers every DDS process of the robot."""
+    its MaxAutoParticipantIndex covers every DDS process of the robot. On the robots'
+    own host, ``--local`` is enough."""
     why = _netns_available()
     if why:
         pytest.skip(why)
@@ -466,7 +469,8 @@ def test_two_host_lab(case, multicast, config, robots, found, tmp_path):
             )
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "src")])}
         peer = subprocess.run(
-            [*lab.run_in(lab.terminal), sys.executable, str(HERE / "fastdds" / "lab_peer.py")]
+            [*lab.run_in(lab.robot if case == "one-host" else lab.terminal), sys.executable]
+            + [str(HERE / "fastdds" / "lab_peer.py")]
             + [str(domain), config, ",".join(names), "15" if found == robots else "5"],
             capture_output=True,
             text=True,
@@ -531,7 +535,7 @@ def test_buvc_agents_on_fastdds_robots(tmp_path):
 
 @needs_robot
 @pytest.mark.dds
-@pytest.mark.parametrize("distro", DISTROS)
+@pytest.mark.parametrize("distro", ["jazzy"])  # Humble's Twist: the tests above (time)
 def test_watchdogs_stop_fastdds_robots_when_the_terminal_is_killed(distro, tmp_path):
     """`buvc ros --watchdog` drives two Fast DDS robots (which, as a real TurtleBot3,
     keep their last command) through `buvc watchdog` (Cyclone) and is SIGKILLed

@@ -1,11 +1,11 @@
 """The terminal's side of tests/test_fastdds_robots.py's two-host lab: a buvc ROS node
 (Cyclone DDS) in its own network namespace, talking to Fast DDS robots in another.
 
-``python lab_peer.py DOMAIN CONFIG NS[,NS...] TIMEOUT``: CONFIG is Cyclone XML text, or
-``-`` for Cyclone's defaults (multicast discovery). Waits up to TIMEOUT s for every
-robot's odom writer and cmd_vel reader, sends each robot 0.1 m/s, and prints one JSON
-line: the seconds to match, the matched counts, and the speed each robot's odometry
-then reports.
+``python lab_peer.py DOMAIN CONFIG NS[,NS...] TIMEOUT``: CONFIG is Cyclone XML text,
+``local`` (buvc's loopback configuration) or ``-`` (Cyclone's defaults: multicast
+discovery). Waits up to TIMEOUT s for every robot's odom writer and cmd_vel reader,
+sends each robot 0.1 m/s, and prints one JSON line: the seconds to match, the matched
+counts, and the speed each robot's odometry then reports.
 """
 
 from __future__ import annotations
