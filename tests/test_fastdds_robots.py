@@ -131,12 +131,14 @@ def test_discovery_both_ways(distro, tmp_path):
     stamped = distro == "jazzy"  # Jazzy's TurtleBot3: enable_stamped_cmd_vel
     bot = FastBot(ns, domain, tmp_path, "--distro", distro, *(["--stamped"] if stamped else []))
     try:
-        with RosNode(domain) as node:
+        # (the other type from another participant: a RosNode keys its topics by name)
+        with RosNode(domain) as node, RosNode(domain) as other:
             pubs = BuiltinDataReader(node.participant, BuiltinTopicDcpsPublication)
             subs = BuiltinDataReader(node.participant, BuiltinTopicDcpsSubscription)
             parts = BuiltinDataReader(node.participant, BuiltinTopicDcpsParticipant)
             odom = node.reader(ODOM, ns)
             cmd = node.writer(CMD_VEL_STAMPED if stamped else CMD_VEL, ns)
+            wrong = other.writer(CMD_VEL if stamped else CMD_VEL_STAMPED, ns)
             assert node.wait_matched([odom, cmd], timeout=15)
             writers = {s.topic_name: s for s in pubs.take(N=100)}
             readers = {s.topic_name: s for s in subs.take(N=100)}
@@ -144,6 +146,8 @@ def test_discovery_both_ways(distro, tmp_path):
             # and the Fast DDS side matched buvc's reader and writer
             assert bot.wait_for("odom matched readers 1"), bot.log
             assert bot.wait_for("cmd_vel matched writers 1"), bot.log
+            # the other cmd_vel type matches on neither side
+            assert not bot.wait_for("cmd_vel matched writers 2", 1.0) and wrong.matched() == 0
     finally:
         truth = bot.stop()
     w, r = writers[f"rt/{ns}/odom"], readers[f"rt/{ns}/cmd_vel"]
