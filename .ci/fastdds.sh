@@ -10,6 +10,7 @@ missing=()
 for p in "${pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+command -v java >/dev/null || missing+=(default-jre-headless)  # fastddsgen runs on Java
 if ((${#missing[@]})); then
     if ! DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null 2>&1; then
         apt-get update -qq >/dev/null 2>&1
