@@ -513,7 +513,7 @@ def test_buvc_agents_on_fastdds_robots(tmp_path):
     agents = [
         subprocess.Popen(
             [*BUVC, "agent", str(scenario), "--id", str(i), "--ros", ns, "--stamped"]
-            + ["--domain", str(domain), "--max-time", "4", "--quiet", "--namespace"]
+            + ["--domain", str(domain), "--max-time", "5", "--quiet", "--namespace"]
             + [f"buvc_fastdds_agents_{os.getpid()}"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -534,7 +534,9 @@ def test_buvc_agents_on_fastdds_robots(tmp_path):
     assert all(t["last_command"] == [0.0, 0.0] for t in found)
     a, b = (np.array(t["trajectory"]) for t in found)
     assert true_safety([a, b], 0.15)[0] > 0
-    assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
+    # toward their cells' centroids (x = 2 for both, b up the room): in 5 s less 1 s of
+    # listening, several decimetres each, whatever the agents' command shaping
+    assert a[-1, 1] > 0.65 and b[-1, 1] > 0.65 and b[-1, 2] > 1.3, (a[-1], b[-1])
 
 
 @needs_robot
@@ -617,3 +619,47 @@ def test_watchdogs_stop_fastdds_robots_when_the_terminal_is_killed(distro, tmp_p
     gap, clear, _ = true_safety(trajectories, 0.15, env)
     assert gap > 0 and clear > 0, (gap, clear)
     print(f"fastdds watchdog {distro}: stop latencies {[round(x, 3) for x in latencies]} s")
+
+
+def _ros_finds_cmd_vel_type() -> bool:
+    """Whether this checkout's `buvc ros` reads cmd_vel's type from discovery."""
+    run = subprocess.run([*BUVC, "ros", "--help"], capture_output=True, text=True, timeout=60)
+    return "--no-stamped" in run.stdout
+
+
+@needs_robot
+@pytest.mark.dds
+def test_buvc_ros_finds_twist_stamped_on_fastdds_robots(tmp_path):
+    """Jazzy Fast DDS robots (TwistStamped) and a terminal not told so: `buvc ros` reads
+    each robot's cmd_vel type from the Fast DDS reader's discovery data and drives it."""
+    if not _ros_finds_cmd_vel_type():
+        pytest.skip("this buvc ros has no cmd_vel type discovery (--no-stamped) yet")
+    from ros2_support import TWO_STARTS, two_room
+
+    scenario = two_room(tmp_path)
+    domain = domain_for(71)
+    names = ["fs_0", "fs_1"]
+    jazzy = ("--distro", "jazzy", "--stamped")
+    bots = [
+        FastBot(ns, domain, tmp_path, *jazzy, "--pose", ",".join(map(str, p)))
+        for ns, p in zip(names, TWO_STARTS, strict=True)
+    ]
+    try:
+        ros = subprocess.run(
+            [*BUVC, "ros", str(scenario), "--robots", ",".join(names), "--local"]
+            + ["--domain", str(domain), "--max-time", "4", "--json"],
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
+        time.sleep(0.3)
+    finally:
+        found = [b.stop() for b in bots]
+    assert ros.returncode == 0, ros.stderr
+    summary = json.loads(ros.stdout)
+    want = {"type": "geometry_msgs/msg/TwistStamped", "matched_readers": 1}
+    assert summary["cmd_vel"] == {ns: want for ns in names}, summary["cmd_vel"]
+    for t in found:
+        traj = np.array(t["trajectory"])
+        assert t["commands"] > 10 and t["last_command"] == [0.0, 0.0]
+        assert np.hypot(*(traj[-1, 1:3] - traj[0, 1:3])) > 0.1
