@@ -1,6 +1,7 @@
 """Fast DDS robots: buvc (Cyclone DDS) against a simulated TurtleBot3 built on Debian's
 eProsima Fast DDS 2.x with rmw_fastrtps's names, types, QoS and participant settings
-(tests/fastdds/tb3_fastdds.cpp; docs/robots.md, "Fast DDS robots").
+(tests/fastdds/tb3_fastdds.cpp; docs/robots.md, "Fast DDS robots"); the two-host lab is
+tests/test_fastdds_lab.py.
 
 Discovery both ways, every message both ways (odometry decoded by buvc against the
 robot's own log of its poses; cmd_vel judged by the robot's motion), the data
@@ -13,77 +14,17 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import subprocess
-import sys
-import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from fastdds_support import ROBOT, SOURCE, FastBot, domain_for, drive, needs_robot
 from ros2_support import BUVC, true_safety
 
-HERE = Path(__file__).resolve().parent
-SOURCE = HERE / "fastdds" / "tb3_fastdds.cpp"
-ROBOT = Path(os.environ.get("BUVC_FASTDDS_ROBOT", HERE / "fastdds" / "build" / "tb3_fastdds"))
-needs_robot = pytest.mark.skipif(
-    not os.access(ROBOT, os.X_OK),
-    reason=f"the Fast DDS robot {ROBOT} is not built: run .ci/fastdds.sh (Debian's "
-    "libfastrtps-dev, libfastcdr-dev, fastddsgen, cmake, g++)",
-)
 DISTROS = ["humble", "jazzy"]
-
-
-class FastBot:
-    """One ``tb3_fastdds`` process on loopback; its truth in ``tmp_path/NS.json``."""
-
-    def __init__(self, ns: str, domain: int, tmp_path: Path, *options: str) -> None:
-        self.ns = ns
-        self.truth = tmp_path / f"{ns}.json"
-        argv = [str(ROBOT), "--namespace", ns, "--local", "--domain", str(domain)]
-        self.proc = subprocess.Popen(
-            [*argv, "--truth", str(self.truth), *options],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self.lines: list[str] = []  # its event lines, as they come
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            self.lines.append(line.rstrip("\n"))
-
-    @property
-    def log(self) -> str:
-        return "\n".join(self.lines)
-
-    def wait_for(self, line: str, timeout: float = 10.0) -> bool:
-        """Wait until the robot has printed ``line``."""
-        end = time.monotonic() + timeout
-        while line not in self.lines and time.monotonic() < end:
-            time.sleep(0.02)
-        return line in self.lines
-
-    def stop(self) -> dict:
-        """SIGTERM it; its truth summary."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        self.proc.wait(timeout=20)
-        self._reader.join(5)
-        assert self.proc.returncode == 0, self.log
-        return json.loads(self.truth.read_text())
-
-
-def domain_for(offset: int) -> int:
-    from buvc.comms.dds import pid_domain_id
-
-    return pid_domain_id(os.getpid() + offset)
 
 
 def test_robot_type_hashes_are_rosidls():
@@ -167,20 +108,6 @@ def test_discovery_both_ways(distro, tmp_path):
     assert truth["commands"] == 0
 
 
-def _drive(odom, cmd, stamped: bool, v: float, w: float, seconds: float) -> list:
-    """Send one command, then take the odometry for ``seconds`` (every 0.1 s: the
-    reader keeps the last 10)."""
-    from buvc.ros2 import msgs
-
-    cmd.write(msgs.twist_stamped(time.time(), v, w) if stamped else msgs.twist(v, w))
-    got: list = []
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        time.sleep(0.1)
-        got += odom.take()
-    return got
-
-
 @needs_robot
 @pytest.mark.dds
 @pytest.mark.parametrize("distro", DISTROS)
@@ -216,7 +143,7 @@ def test_every_message_both_ways(distro, tmp_path):
             cmd = node.writer(CMD_VEL_STAMPED if stamped else CMD_VEL, ns)
             assert node.wait_matched([odom, cmd], timeout=15)
             for (v, w), _ in plan:  # one command, then a second of none
-                seen.append(_drive(odom, cmd, stamped, v, w, 1.0))
+                seen.append(drive(odom, cmd, stamped, v, w, 1.0))
     finally:
         truth = bot.stop()
     traj = np.array(truth["trajectory"])
@@ -291,7 +218,7 @@ def test_data_representation(distro, tmp_path):
             odom, cmd = node.reader(ODOM, ns), node.writer(CMD_VEL, ns)
             assert node.wait_matched([odom, cmd], timeout=15)
             before = time.time()
-            got = _drive(odom, cmd, False, 0.1, 0.0, 1.0)
+            got = drive(odom, cmd, False, 0.1, 0.0, 1.0)
     finally:
         truth = bot.stop()
     assert unmatched == (0, 0, 0)
@@ -376,124 +303,6 @@ def test_buvc_ros_drives_four_fastdds_turtlebots_to_convergence(tmp_path):
         f"buvc ros, {wall:.1f} s wall, true gap {gap:.3f} m, wall clearance {clear:.3f} m"
     )
     assert gap > 0 and clear > 0 and span > 5.0, (gap, clear, summary)
-
-
-def _netns_available() -> str | None:
-    """Why a two-host lab in network namespaces cannot run here (``None``: it can)."""
-    if os.geteuid() != 0 or not shutil.which("ip"):
-        return "needs root and iproute2 (ip netns) for a two-host lab"
-    probe = f"bfdp{os.getpid()}"
-    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
-    if made.returncode:
-        return f"ip netns add failed: {made.stderr.strip()}"
-    subprocess.run(["ip", "netns", "del", probe], capture_output=True)
-    return None
-
-
-class TwoHosts:
-    """A robot host and a terminal host: two network namespaces joined by a veth link
-    (10.231.0.2 and 10.231.0.1), multicast on the link or not (Wi-Fi that drops it)."""
-
-    def __init__(self, tag: str, multicast: bool) -> None:
-        self.robot, self.terminal = f"bfd{tag}r", f"bfd{tag}t"
-        cmds = [
-            ["netns", "add", self.robot],
-            ["netns", "add", self.terminal],
-            ["link", "add", "vr", "netns", self.robot, "type", "veth", "peer", "vt", "netns"]
-            + [self.terminal],
-            ["-n", self.robot, "addr", "add", "10.231.0.2/24", "dev", "vr"],
-            ["-n", self.terminal, "addr", "add", "10.231.0.1/24", "dev", "vt"],
-        ]
-        for ns, dev in ((self.robot, "vr"), (self.terminal, "vt")):
-            cmds += [["-n", ns, "link", "set", "lo", "up"], ["-n", ns, "link", "set", dev, "up"]]
-            if not multicast:
-                cmds.append(["-n", ns, "link", "set", dev, "multicast", "off"])
-        try:
-            for c in cmds:
-                subprocess.run(["ip", *c], check=True, capture_output=True)
-        except subprocess.CalledProcessError:
-            self.close()
-            raise
-
-    def run_in(self, host: str) -> list[str]:
-        return ["ip", "netns", "exec", host]
-
-    def close(self) -> None:
-        for ns in (self.robot, self.terminal):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
-
-
-#: buvc's cyclonedds-robots.xml as a lab fills it in: the terminal's interface, no
-#: multicast, one peer per robot machine, 10 participant indices pinged per peer.
-UNICAST = (
-    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface '
-    'address="10.231.0.1"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
-    "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>9"
-    '</MaxAutoParticipantIndex><Peers><Peer address="10.231.0.2"/></Peers><SPDPInterval>'
-    "2s</SPDPInterval></Discovery></Domain></CycloneDDS>"
-)
-
-
-@needs_robot
-@pytest.mark.dds
-@pytest.mark.parametrize(
-    "case, multicast, config, robots, found",
-    [
-        ("defaults", True, "-", 2, 2),  # Fast DDS's and Cyclone's defaults on a LAN
-        ("unicast", False, UNICAST, 3, 3),  # no multicast: buvc's robots.xml filled in
-        # ... but only participants 0..MaxAutoParticipantIndex of a robot host are pinged
-        ("indices", False, UNICAST.replace(">9<", ">1<"), 3, 2),
-        # one machine (a Gazebo TurtleBot3 and the terminal): buvc --local's config
-        ("one-host", False, "local", 2, 2),
-    ],
-)
-def test_two_host_lab(case, multicast, config, robots, found, tmp_path):
-    """Fast DDS robots on their defaults (multicast discovery, no --local) on one host,
-    buvc on another: with multicast on the link nothing needs setting but the domain;
-    without it, buvc's unicast configuration naming the robot's address is enough, if
-    its MaxAutoParticipantIndex covers every DDS process of the robot. On the robots'
-    own host, ``--local`` is enough."""
-    why = _netns_available()
-    if why:
-        pytest.skip(why)
-    domain = 7  # the namespaces are private: no other run shares them
-    lab = TwoHosts(f"{os.getpid() % 100000}{case[0]}", multicast)
-    names = [f"lab_{i}" for i in range(robots)]
-    bots = []
-    try:
-        for ns in names:
-            argv = [*lab.run_in(lab.robot), str(ROBOT), "--namespace", ns, "--domain"]
-            bots.append(
-                subprocess.Popen(
-                    [*argv, str(domain), "--max-time", "30"],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.PIPE,
-                    text=True,
-                )
-            )
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE.parent / "src")])}
-        peer = subprocess.run(
-            [*lab.run_in(lab.robot if case == "one-host" else lab.terminal), sys.executable]
-            + [str(HERE / "fastdds" / "lab_peer.py")]
-            + [str(domain), config, ",".join(names), "15" if found == robots else "5"],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            env=env,
-        )
-    finally:
-        for b in bots:
-            b.send_signal(signal.SIGTERM)
-        logs = [b.communicate(timeout=20)[1] for b in bots]
-        lab.close()
-    assert peer.returncode == 0, peer.stderr
-    out = json.loads(peer.stdout)
-    if found == robots:
-        assert out["matched"] and out["readers"] == [1] * robots, (out, logs)
-        assert out["speed"] == {ns: 0.1 for ns in names}, out
-        print(f"two-host lab {case}: {robots} Fast DDS robots matched in {out['seconds']} s")
-    else:  # the robot whose participant index is not pinged is never found
-        assert not out["matched"] and sorted(out["readers"]) == [0] + [1] * found, out
 
 
 @needs_robot
