@@ -5,7 +5,7 @@
 # exits 0, and those tests skip with the reason. A second run takes seconds.
 set -uo pipefail
 cd "$(dirname "$0")/.."
-pkgs=(libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools cmake g++)
+pkgs=(libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools cmake g++ iproute2)  # ip: the lab tests
 missing=()
 for p in "${pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
