@@ -270,3 +270,16 @@ def test_unknown_distro_is_one_error_line(capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("buvc: error:") and "--distro" in err and err.count("\n") == 1
+
+
+def test_one_topic_one_type_in_a_node():
+    """Opening cmd_vel as Twist then as TwistStamped in one node is refused, not mixed."""
+    from buvc.errors import BuvcError
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import CMD_VEL, CMD_VEL_STAMPED
+
+    with RosNode(pid_domain_id(os.getpid() + 34), "local", name="buvc-test-types") as node:
+        node.writer(CMD_VEL, "tb3_0")
+        node.writer(CMD_VEL, "tb3_0")  # the same type again is fine
+        with pytest.raises(BuvcError, match="already open as geometry_msgs/msg/Twist"):
+            node.writer(CMD_VEL_STAMPED, "tb3_0")

@@ -54,6 +54,7 @@ from ..comms.dds import (
     pid_domain_id,
     secure_config_xml,
 )
+from ..errors import BuvcError
 from . import graph
 from .msgdefs import DEFAULT_DISTRO, check_distro, idl_type
 from .topics import RosTopic, dds_topic
@@ -196,7 +197,7 @@ class RosNode(Closing):
         )
         if self._domain is None:
             self._domain = self._participant.get_parent()
-        self._topics: dict[str, Topic] = {}
+        self._topics: dict[str, tuple[str, Topic]] = {}
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         self._waitset: WaitSet | None = WaitSet(self._participant)
@@ -221,8 +222,17 @@ class RosNode(Closing):
         participant = self.participant
         name = dds_topic(topic.name, namespace)
         if name not in self._topics:
-            self._topics[name] = Topic(participant, name, idl_type(topic.typename, self.distro))
-        return self._topics[name], name
+            dds: Topic = Topic(participant, name, idl_type(topic.typename, self.distro))
+            self._topics[name] = (topic.typename, dds)
+        typename, dds = self._topics[name]
+        if typename != topic.typename:
+            # One DDS topic has one type in a participant: a second type would be
+            # announced as the first and fail only when written.
+            raise BuvcError(
+                f"ROS topic {name[2:]} is already open as {typename} in this node; "
+                f"it cannot also be {topic.typename}"
+            )
+        return dds, name
 
     def _qos(self, topic: RosTopic, *, writer: bool) -> Qos:
         return _endpoint_qos(topic.qos, topic.typename, self.distro, writer=writer)
