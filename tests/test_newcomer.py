@@ -161,3 +161,31 @@ def test_robust_example_converges_with_a_tolerance_above_the_error(capsys):
     assert main([*args, "--max-iterations", "150"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert not s["converged"] and "0.005" in s["outcome"]
+
+
+def test_a_team_too_large_for_the_memory_is_refused_before_work(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    k = 70  # 4900 robots on a 1 m lattice
+    g = np.arange(k) + 0.5
+    xy = np.array(np.meshgrid(g, g)).reshape(2, -1).T
+    lines = [f"domain: {{rectangle: [0, 0, {k}, {k}]}}", "grid: {resolution: 0.5}"]
+    lines += ["robots:", "  positions:"] + [f"    - [{x}, {y}]" for x, y in xy]
+    path = tmp_path / "crowd.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    env = {**os.environ, "BUVC_MEMORY_LIMIT": "200M"}
+    t0 = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-m", "buvc", "run", str(path)], env=env, capture_output=True, text=True
+    )
+    assert time.monotonic() - t0 < 30  # the load; no iteration runs
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    err = done.stderr.strip().splitlines()
+    assert len(err) == 1 and "a team of 4900 robots" in err[0] and "robots fit" in err[0]
+    fit = int(err[0].split("at most ")[1].split()[0])
+    from buvc.preflight import team_bytes
+
+    assert team_bytes(fit, 500) <= 200 * 2**20 < team_bytes(4900, 500)

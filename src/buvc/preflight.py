@@ -39,6 +39,13 @@ GRID_BLOCK_ROWS = 128
 EXACT_BYTES_PER_TRIANGLE = 2048
 """Exact engine's adaptive quadrature: corners plus both rules' points and values."""
 _BASE_BYTES = 64 * 2**20  # the interpreter, numpy, shapely
+TEAM_BYTES_PER_ROBOT = 6 * 2**10
+"""A robot's share of one iteration's working set: its padded convex cell, neighbour
+tables, the certificate, row sums, targets and the safe step (measured 3.6-5.1 KB a
+robot at 10^4-10^5 robots; docs/benchmarks.md, "Memory per robot")."""
+RECORD_BYTES_PER_ROBOT_ITERATION = 128
+"""The run's record of one robot in one iteration: position, estimate, target,
+centroid, area, mass, errors, flags (measured 104-129 bytes)."""
 
 
 def _parse_size(text: str) -> int:
@@ -79,10 +86,16 @@ def _used_bytes() -> int:
 
 
 def _show(nbytes: float) -> str:
-    for unit, scale in (("GB", 2**30), ("MB", 2**20)):
-        if nbytes >= scale:
-            return f"{nbytes / scale:.2g} {unit}"
-    return f"{nbytes / 2**10:.2g} KB"
+    """Bytes for a person: two significant digits, never an exponent.
+
+    >>> _show(113 * 2**20), _show(1.5 * 2**30), _show(2048)
+    ('113 MB', '1.5 GB', '2 KB')
+    """
+    for unit, scale in (("GB", 2**30), ("MB", 2**20), ("KB", 2**10)):
+        if nbytes >= scale or unit == "KB":
+            v = nbytes / scale
+            return f"{v:.0f} {unit}" if v >= 10 else f"{v:.2g} {unit}"
+    raise AssertionError  # pragma: no cover
 
 
 def grid_bytes(environment: Environment, resolution: float) -> float:
@@ -92,6 +105,51 @@ def grid_bytes(environment: Environment, resolution: float) -> float:
     ny = math.ceil((ymax - ymin) / resolution)
     block = 12 * 8 * nx * min(ny, GRID_BLOCK_ROWS)  # meshgrid, mask, density, products
     return float(nx) * ny * GRID_BYTES_PER_POINT + block
+
+
+def team_bytes(robots: int, iterations: int) -> float:
+    """Estimated peak bytes a team of ``robots`` costs a run of ``iterations`` (no grid).
+
+    >>> round(team_bytes(100_000, 3) / 2**20)
+    623
+    """
+    return float(robots) * (TEAM_BYTES_PER_ROBOT + RECORD_BYTES_PER_ROBOT_ITERATION * iterations)
+
+
+def check_team(scenario: Scenario, *, budget: int | None = None) -> None:
+    """Refuse a team whose run, grid included, would not fit in memory.
+
+    The record is counted for ``stop.max_iterations`` (a run may need them all); the
+    error names the largest team that fits and the iteration limit that would.
+
+    >>> import buvc
+    >>> sc = buvc.load("paper-2", ["stop.max_iterations=100000"])
+    >>> check_team(sc, budget=2**30)
+    >>> check_team(sc, budget=100 * 2**20)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    buvc.errors.ResourceError: a team of 9 robots needs about 110 MB for 100000 iterations, ...
+    """
+    budget = memory_budget() if budget is None else budget
+    n, its = scenario.robots.n, scenario.stop.max_iterations
+    grid = grid_bytes(scenario.environment, scenario.resolution)
+    team = team_bytes(n, its)
+    if grid + team <= budget:
+        return
+    room = budget - grid
+    if room <= 0:
+        raise ResourceError(
+            f"the grid alone needs about {_show(grid)} ({scenario.resolution:g} spacing), "
+            f"more than the {_show(budget)} available; use a coarser grid.resolution"
+        )
+    fit = int(room // (TEAM_BYTES_PER_ROBOT + RECORD_BYTES_PER_ROBOT_ITERATION * its))
+    iters = int((room - n * TEAM_BYTES_PER_ROBOT) // (n * RECORD_BYTES_PER_ROBOT_ITERATION))
+    other = f", or stop.max_iterations {iters} for this team" if iters >= 1 else ""
+    raise ResourceError(
+        f"a team of {n} robots needs about {_show(team)} for {its} iterations, plus "
+        f"{_show(grid)} for the grid: more than the {_show(budget)} available; at most "
+        f"{fit} robots fit{other}"
+    )
 
 
 def _nice_up(x: float) -> float:
@@ -174,6 +232,7 @@ __all__ = [
     "check_exact",
     "check_exact_world",
     "check_grid",
+    "check_team",
     "check_mass",
     "grid_bytes",
     "memory_budget",

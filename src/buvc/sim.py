@@ -77,6 +77,10 @@ def run(
     t0 = time.perf_counter()
     if seed is not None:
         scenario = scenario.replace(seed=int(seed))
+    if engine is None:
+        from buvc.preflight import check_team
+
+        check_team(scenario)  # the grid and the team's record, before any of it
     eng = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots
     motion = MotionState.at_rest(team.positions, team.start_headings())

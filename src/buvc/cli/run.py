@@ -101,12 +101,13 @@ def run(args: argparse.Namespace) -> int:
     from buvc.engines.protocol import checked_grid_engine
 
     from ..outputs import prepare_folder, safe_name
-    from ..preflight import check_grid
+    from ..preflight import check_grid, check_team
     from ..sim import run as simulate
 
     args.overrides = apply_run_arguments(args)
     scenario = load_scenario(args)
     check_grid(scenario)
+    check_team(scenario)
     record = check_record_path(args.record)
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):

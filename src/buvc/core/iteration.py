@@ -454,7 +454,9 @@ class Recorder:
         """The run as a :class:`~buvc.core.result.RunResult` (a
         :class:`~buvc.core.result.SwarmResult` when ``masked``; ``extra`` are its further
         fields, e.g. ``events``)."""
-        arr = {k: np.array(v) for k, v in self.rows.items()}
+        # Each series' per-iteration rows are released as it is stacked: the record
+        # is held once, not twice, at the end of a long run.
+        arr = {k: np.array(self.rows.pop(k)) for k in list(self.rows)}
         fields = dict(
             scenario=self.scenario if scenario is None else scenario,
             converged=stop.converged,
