@@ -27,9 +27,11 @@ Examples
 >>> state = reset_state(model, np.random.default_rng(0))
 >>> state.iteration, state.positions.shape
 (0, (9, 2))
->>> nxt = step_state(model, state, np.ones((9, 2)))
->>> nxt.iteration, bool(nxt.clipped.any()), bool(nxt.partition.cost != state.partition.cost)
-(1, True, True)
+>>> from buvc.core.metrics import min_pair_gap
+>>> for _ in range(20):   # everybody pushes to the upper right: the safe step clips
+...     state = step_state(model, state, np.ones((9, 2)))
+>>> state.iteration, bool(state.clipped.any()), min_pair_gap(state.positions, 0.2 + 0 * state.positions[:, 0]) > 0
+(20, True, True)
 """
 
 from __future__ import annotations
