@@ -52,6 +52,7 @@ def run(
     seed: int | None = None,
     engine=None,
     progress: Callable[[int, float, float], None] | None = None,
+    observe: Callable[[Recorder, object], None] | None = None,
 ) -> RunResult:
     """Run a scenario to convergence or to its iteration limit.
 
@@ -66,6 +67,9 @@ def run(
         A prebuilt grid engine for the scenario's world (saves the set-up).
     progress
         Called as ``progress(iteration, cost, mean_error)`` after each iteration.
+    observe
+        Called as ``observe(recorder, partition)`` after each recorded iteration (the
+        live view, :meth:`buvc.live.server.LiveView.observe`).
 
     Examples
     --------
@@ -104,6 +108,8 @@ def run(
             clipped,
             localization_errors=np.hypot(*fix.errors.T),
         )
+        if observe is not None:
+            observe(rec, part)
         if progress is not None:
             progress(sample.iteration, part.cost, float(sample.errors.mean()))
         stop = update_stop(stop, scenario.stop, sample)

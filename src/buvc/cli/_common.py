@@ -53,6 +53,34 @@ def positive_float(text: str) -> float:
     return value
 
 
+def foxglove_address(text: str) -> tuple[str, int]:
+    """An ``argparse`` type: ``[HOST:]PORT`` (host default 127.0.0.1)."""
+    from ..live import parse_address
+
+    try:
+        return parse_address(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_foxglove_argument(parser: argparse.ArgumentParser, realtime: bool = False) -> None:
+    """Add ``--foxglove [HOST:]PORT`` (the live view, docs/robots.md) and, for commands
+    that run as fast as they can, ``--realtime``."""
+    parser.add_argument(
+        "--foxglove",
+        type=foxglove_address,
+        metavar="[HOST:]PORT",
+        help="serve a live view to Foxglove (foxglove.websocket.v1) on HOST:PORT "
+        "(HOST default 127.0.0.1; needs buvc[live])",
+    )
+    if realtime:
+        parser.add_argument(
+            "--realtime",
+            action="store_true",
+            help="with --foxglove: pace iterations at the controller's dt of wall time",
+        )
+
+
 def add_record_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--record FILE.mcap`` (an MCAP file with ROS 2 schemas, docs/robots.md)."""
     parser.add_argument(

@@ -9,6 +9,7 @@ from pathlib import Path
 from buvc.config.scenario import CONTROLLER_TYPES, OBSTACLE_STRATEGIES
 
 from ._common import (
+    add_foxglove_argument,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -44,6 +45,7 @@ def register(subparsers) -> None:
         help="replace the files of an earlier run in DIR (default: refuse)",
     )
     add_record_argument(p)
+    add_foxglove_argument(p, realtime=True)
     p.set_defaults(run=run)
 
 
@@ -108,6 +110,10 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args)
     check_grid(scenario)
     record = check_record_path(args.record)
+    if args.realtime and args.foxglove is None:
+        from ..errors import BuvcError
+
+        raise BuvcError("--realtime paces the live view: give --foxglove [HOST:]PORT too")
     out = Path(args.out) if args.out else None
     if out is None and (args.plot or args.animate):
         out = Path("buvc-out") / safe_name(scenario.name)
@@ -117,12 +123,16 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         prepare_folder(out, RUN_FILES, force=args.force)
     engine = checked_grid_engine(scenario)
+    view = open_live_view(scenario, args.foxglove, args.realtime)
     progress = make_progress(scenario.name, scenario.stop.max_iterations, args.quiet)
     try:
-        result = simulate(scenario, engine=engine, progress=progress)
+        observe = None if view is None else view.observe
+        result = simulate(scenario, engine=engine, progress=progress, observe=observe)
     finally:
         if progress is not None:
             progress.close()
+        if view is not None:
+            view.close()
     written = write_outputs(result, out, args.plot, args.animate) if out else []
     if out is not None:
         from ..outputs import remove_stale
@@ -140,6 +150,23 @@ def run(args: argparse.Namespace) -> int:
         for path in written:
             print(f"wrote {path}")
     return 0
+
+
+def open_live_view(scenario, address, realtime: bool = False):
+    """The started live view for ``--foxglove`` (``None`` without it); says where on stderr."""
+    if address is None:
+        return None
+    import sys
+
+    from ..live import open_view
+
+    view = open_view(scenario, address, realtime)
+    print(
+        f"live view: ws://{address[0]}:{view.port} (foxglove.websocket.v1; open it in Foxglove)",
+        file=sys.stderr,
+        flush=True,
+    )
+    return view
 
 
 def run_files(plot: bool, animate: str | None) -> list[str]:
