@@ -135,7 +135,7 @@ def test_seeding_and_episode_end():
     c, _ = env.reset()
     assert all(np.array_equal(a[k], b[k]) for k in a)
     assert not all(np.array_equal(a[k], c[k]) for k in a)
-    for k in range(4):
+    for _ in range(4):
         _, _, term, trunc, _ = env.step({x: np.zeros(2) for x in env.agents})
     assert trunc == dict.fromkeys(env.possible_agents, True) and not any(term.values())
     assert env.agents == []

@@ -30,7 +30,8 @@ Examples
 >>> from buvc.core.metrics import min_pair_gap
 >>> for _ in range(20):   # everybody pushes to the upper right: the safe step clips
 ...     state = step_state(model, state, np.ones((9, 2)))
->>> state.iteration, bool(state.clipped.any()), min_pair_gap(state.positions, 0.2 + 0 * state.positions[:, 0]) > 0
+>>> gap = min_pair_gap(state.positions, model.scenario.robots.radii)
+>>> state.iteration, bool(state.clipped.any()), gap >= 0
 (20, True, True)
 """
 
@@ -43,7 +44,8 @@ import numpy as np
 from buvc.config.scenario import Scenario
 from buvc.core import iteration as core
 from buvc.core.stop_rule import Sample, StopState
-from buvc.engines.protocol import make_engine
+from buvc.engines.partition import Partition
+from buvc.engines.protocol import Engine, make_engine
 from buvc.world import localization
 from buvc.world.localization import LocalizationState
 from buvc.world.robots import Robots
@@ -78,7 +80,7 @@ class Model:
     """
 
     scenario: Scenario
-    engine: object
+    engine: Engine
     radii: np.ndarray
     neighbors: int = 6
     reward: str = "cost"
@@ -135,7 +137,7 @@ class EnvState:
     errors: np.ndarray
     velocities: np.ndarray
     headings: np.ndarray
-    partition: object
+    partition: Partition
     targets: np.ndarray
     clipped: np.ndarray
     stop: StopState

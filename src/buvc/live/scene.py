@@ -141,7 +141,7 @@ def world_update(scenario, t: float) -> SceneUpdate:
             d = 2 * float(ob.radius)
             cylinders.append(
                 CylinderPrimitive(
-                    pose=_pose(*ob.center, z=0.005),
+                    pose=_pose(float(ob.center[0]), float(ob.center[1]), z=0.005),
                     size=Vector3(x=d, y=d, z=0.01),
                     bottom_scale=1.0,
                     top_scale=1.0,
@@ -176,7 +176,7 @@ def clipped_cell(cell: np.ndarray | None, center, rng: float) -> np.ndarray | No
     return np.asarray(part.exterior.coords, float)[:-1]
 
 
-def robots_update(frame: Frame, trails: Sequence[np.ndarray], t: float) -> SceneUpdate:
+def robots_update(frame: Frame, trails: Sequence[np.ndarray | None], t: float) -> SceneUpdate:
     """Every present robot's cell, disc, ring, target, trail and number (the previous
     frame's entities are replaced: absent robots disappear)."""
     entities = []
@@ -242,7 +242,10 @@ def poses(frame: Frame, t: float) -> PosesInFrame:
     return PosesInFrame(
         timestamp=stamp(t),
         frame_id=FRAME,
-        poses=[_pose(*frame.positions[i], float(frame.headings[i])) for i in frame.present],
+        poses=[
+            _pose(frame.positions[i, 0], frame.positions[i, 1], float(frame.headings[i]))
+            for i in frame.present
+        ],
     )
 
 

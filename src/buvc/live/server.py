@@ -61,6 +61,7 @@ class LiveView(Closing):
     ) -> None:
         import foxglove
         from foxglove import channels as ch
+        from foxglove.websocket import ServerListener
 
         self.scenario = scenario
         self.realtime = bool(realtime)
@@ -82,10 +83,11 @@ class LiveView(Closing):
         self._all = (self._world, self._scene, self._robots, self._targets, self._tf)
         view = self
 
-        class Listener:
+        class Listener(ServerListener):
             def on_subscribe(self, client, channel) -> None:
                 view._resend = True  # a new subscriber gets the world at the next frame
 
+        self.server: foxglove.WebSocketServer | None = None
         try:
             self.server = foxglove.start_server(
                 name=name or f"buvc {scenario.name}",
@@ -100,8 +102,8 @@ class LiveView(Closing):
 
     @property
     def port(self) -> int:
-        """The port listened on."""
-        return int(self.server.port)
+        """The port listened on (0 once closed)."""
+        return 0 if self.server is None else int(self.server.port)
 
     @property
     def watched(self) -> bool:
@@ -158,7 +160,6 @@ class LiveView(Closing):
 
     def close(self) -> None:
         """Stop the server (clients are disconnected)."""
-        server = getattr(self, "server", None)
-        if server is not None:
-            server.stop()
+        if self.server is not None:
+            self.server.stop()
             self.server = None
