@@ -260,8 +260,8 @@ def desired_steps(model: Model, actions) -> np.ndarray:
     >>> desired_steps(m, np.tile([[3.0, 4.0]], (9, 1)))[0].tolist()   # dt 0.25, speed 1
     [0.15, 0.2]
     """
-    a = np.asarray(actions, float).reshape(model.n, 2)
-    a = np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0)
+    a = np.clip(np.asarray(actions, float).reshape(model.n, 2), -1.0, 1.0)
+    a[np.isnan(a)] = 0.0  # a NaN action stands still
     norm = np.hypot(a[:, 0], a[:, 1])
     a = a / np.maximum(norm, 1.0)[:, None]
     ctrl = model.scenario.controller

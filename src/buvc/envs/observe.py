@@ -94,10 +94,9 @@ def neighbor_block(model: Model, estimates: np.ndarray) -> np.ndarray:
         r = np.broadcast_to(np.asarray(rc, float), (n,))
         dist = np.where(dist <= np.minimum(r[:, None], r[None, :]), dist, np.inf)
     order = np.argsort(dist, axis=1, kind="stable")[:, :k]
-    d = np.take_along_axis(dist, order, axis=1)
-    picked = np.take_along_axis(rel, order[..., None], axis=1)
-    ok = np.isfinite(d)
-    block = np.concatenate([picked, ok[..., None].astype(float)], axis=2)
+    rows = np.arange(n)[:, None]
+    ok = np.isfinite(dist[rows, order])
+    block = np.concatenate([rel[rows, order], ok[..., None].astype(float)], axis=2)
     block[~ok] = 0.0
     width = block.shape[1]
     out[:, : 3 * width] = block.reshape(n, 3 * width)
