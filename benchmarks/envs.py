@@ -120,7 +120,8 @@ def main() -> None:
         print(f"{name}: {ratio:.2f}x a run iteration (goal <= 1.5x: {verdict})")
     live = rows["run + live view"][0] / base - 1
     print(f"live view open, no client: {100 * live:+.1f} % per iteration (run to run noise)")
-    print(f"  its observe() call alone: {observe_us:.1f} us ({observe_us / base / 1e4:.2f} % of one)")
+    share = observe_us / base / 1e4
+    print(f"  its observe() call alone: {observe_us:.1f} us ({share:.2f} % of an iteration)")
     steps = 1 / rows["env random"][0]
     print(f"random steps/s (CPU): {steps:.0f} (aim >= 1000: {'ok' if steps >= 1000 else 'below'})")
     print(f"uptime: {os.getloadavg()}")
