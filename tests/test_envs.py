@@ -172,3 +172,16 @@ def test_bad_options():
         parallel_env("paper-2", overrides=COARSE, reward="fun")
     with pytest.raises(ValueError, match="start"):
         parallel_env("paper-2", overrides=COARSE, start="anywhere")
+
+
+def test_docs_training_example_runs(capsys):
+    """docs/learning.md's training example runs as written, and learns to move."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "learning.md").read_text()
+    section = text.split("## Train a policy in seconds", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "docs/learning.md", "exec"), {"__name__": "docs_example"})
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "standing still: 0.000" and len(lines) == 5
+    assert float(lines[-1].rsplit(" ", 1)[1]) > 5.0
