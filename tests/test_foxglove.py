@@ -160,3 +160,18 @@ def test_port_in_use_is_one_line(served):
     p = buvc("run", "paper-2", "--foxglove", f"127.0.0.1:{port}", "--quiet")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 2 and "Traceback" not in err and f"127.0.0.1:{port}" in err
+
+
+def test_layout_file_is_current_and_names_served_topics():
+    from buvc.live.layout import layout_json
+    from buvc.live.scene import TOPICS
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "foxglove-layout.json"
+    text = path.read_text()
+    assert text == layout_json(), "regenerate: python -m buvc.live.layout > " + str(path)
+    doc = json.loads(text)
+    three_d = doc["content"]["items"][0]["content"]
+    assert three_d["panelType"] == "ThreeDee" and three_d["config"]["fixedFrame"] == "map"
+    assert {TOPICS["world"], TOPICS["scene"], TOPICS["robots"]} <= set(three_d["config"]["topics"])
+    plots = re.findall(r'"value": "([^"]+)"', text)
+    assert plots and all(p.startswith(TOPICS["metrics"] + ".") for p in plots)
