@@ -78,6 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--orphan-exit", action="store_true")
     parser.add_argument("--secure", default=None, metavar="KEYS")
+    parser.add_argument("--foxglove", default=None, metavar="[HOST:]PORT")
+    view = None
     try:
         args = parser.parse_args(argv)
         scenario = load(args.scenario, args.overrides)
@@ -97,6 +99,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             role="world",
             session=session.encode() if session else None,
         )
+        if args.foxglove:  # the live view (docs/robots.md)
+            from ..cli.run import open_live_view
+            from ..live import parse_address
+
+            view = open_live_view(scenario, parse_address(args.foxglove))
     except SystemExit as e:
         return int(e.code or 0)
     except (BuvcError, OSError, ValueError, DDSException) as e:
@@ -123,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cmd_timeout=args.cmd_timeout,
                 startup_timeout=args.startup_timeout,
                 resend=args.resend,
-                progress=None if args.quiet else progress_printer(),
+                progress=_with_view(None if args.quiet else progress_printer(), view),
                 parent_pid=parent,
             )
         except KeyboardInterrupt:
@@ -138,6 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception:  # noqa: BLE001 - best effort; they also time out
                 pass
         world.rejected.merge(transport.rejections)
+    if view is not None:
+        view.close()
     if not ok:
         print(
             f"buvc world: error: agents not discovered within {args.startup_timeout:g} s",
@@ -162,6 +171,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"buvc world: error: {' '.join(failure.split())}", file=sys.stderr)
         return 1
     return 0
+
+
+def _with_view(progress, view):
+    """``progress``, and the live view shown each step (``view.observe``)."""
+    if view is None:
+        return progress
+
+    def step(world) -> None:
+        view.observe(world.recorder, None, world.time)
+        if progress is not None:
+            progress(world)
+
+    return step
 
 
 def _interrupt_on_sigterm() -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 from . import UsageError
 from ._common import (
     add_dds_arguments,
+    add_foxglove_argument,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -94,6 +95,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
+    add_foxglove_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=run)
 
@@ -172,13 +174,17 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
 
     should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
+    from .run import open_live_view
+
+    view = open_live_view(scenario, args.foxglove)
     recorder = McapRecorder(record) if record is not None else None
     result, bridge = None, None
     try:
         with RosNode(
             domain, "local" if args.local else args.config, name="buvc-ros", secure=secure
         ) as node:
-            bridge = Bridge(scenario, settings, node, recorder=recorder)
+            observe = None if view is None else view.observe
+            bridge = Bridge(scenario, settings, node, recorder=recorder, observe=observe)
             try:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
@@ -186,6 +192,8 @@ def run(args: argparse.Namespace) -> int:
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
+        if view is not None:
+            view.close()
         if recorder is not None:
             if result is not None:
                 recorder.attach(

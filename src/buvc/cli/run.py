@@ -162,7 +162,8 @@ def open_live_view(scenario, address, realtime: bool = False):
 
     view = open_view(scenario, address, realtime)
     print(
-        f"live view: ws://{address[0]}:{view.port} (foxglove.websocket.v1; open it in Foxglove)",
+        f"live view: ws://{address[0]}:{view.port} (Foxglove WebSocket protocol; open it "
+        "in Foxglove: Open connection, Foxglove WebSocket)",
         file=sys.stderr,
         flush=True,
     )

@@ -12,6 +12,7 @@ from pathlib import Path
 from . import UsageError
 from ._common import (
     add_dds_arguments,
+    add_foxglove_argument,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -96,6 +97,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_record_argument(p)
+    add_foxglove_argument(p)  # the live view, served by the world process
     p.set_defaults(run=run)
 
 
@@ -198,6 +200,7 @@ def plan_from_args(args: argparse.Namespace):
         secure=secure,
         session=secrets.token_hex(16),
         record=str(record.resolve()) if record else None,
+        foxglove="{}:{}".format(*args.foxglove) if args.foxglove else None,
     )
 
 

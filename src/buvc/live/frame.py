@@ -102,22 +102,26 @@ def _last(rows: Mapping[str, list], key: str) -> float:
     return v if math.isfinite(v) else math.nan
 
 
-def frame_of(recorder, partition, time: float | None = None) -> Frame:
+def frame_of(recorder, partition=None, time: float | None = None) -> Frame:
     """The frame of the iteration ``recorder`` recorded last, with its ``partition``.
 
     ``time`` defaults to ``k dt`` (the scenario's controller step). Works for a masked
     recorder (``buvc swarm``'s world): the partition's rows are the robots present.
+    ``partition=None``: the one the recorder kept for this iteration, if any (it keeps
+    every one for teams up to 64 robots), else no cells.
     """
     sc = recorder.scenario
     rows = recorder.rows
     k = recorder.iterations
+    if partition is None and recorder.partition_iterations[-1:] == [k]:
+        partition = recorder.partitions[-1]
     team = sc.robots
     n = recorder.n
     positions = np.asarray(rows["positions"][-1], float).reshape(n, 2)
     live = np.flatnonzero(recorder.alive[-1]) if recorder.masked else np.arange(n)
     cells: list[np.ndarray | None] = [None] * n
     ranges = np.full(n, np.inf)
-    for row, col in enumerate(live):
+    for row, col in enumerate(live if partition is not None else ()):
         if row < len(partition.polygons):
             cells[int(col)] = np.asarray(partition.polygons[row], float)
         if partition.ranges is not None and row < len(partition.ranges):

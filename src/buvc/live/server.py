@@ -125,9 +125,11 @@ class LiveView(Closing):
             if not np.isnan(positions[i, 0]):
                 self._trails[i].append(positions[i].copy())
 
-    def observe(self, recorder, partition, time_s: float | None = None) -> None:
-        """The iteration ``recorder`` recorded last (with its ``partition``): keep the
-        trails, pace (``realtime``), and publish if anybody watches."""
+    def observe(self, recorder, partition=None, time_s: float | None = None) -> None:
+        """The iteration ``recorder`` recorded last (with its ``partition``; ``None``:
+        the one the recorder kept, :func:`~buvc.live.frame.frame_of`): keep the trails,
+        pace (``realtime``), and publish if anybody watches. ``time_s``: the run's time
+        of it (default ``k dt``)."""
         k = recorder.iterations
         t = k * float(self.scenario.controller.dt) if time_s is None else float(time_s)
         self._trail(np.asarray(recorder.rows["positions"][-1], float))

@@ -139,6 +139,9 @@ class Bridge:
         The partition engine (default: the scenario's grid engine).
     recorder
         An open :class:`~buvc.ros2.recording.McapRecorder`, or ``None``.
+    observe
+        Called as ``observe(recorder, partition, t)`` after each recorded iteration
+        (the live view, :meth:`buvc.live.server.LiveView.observe`), or ``None``.
     """
 
     def __init__(
@@ -148,6 +151,7 @@ class Bridge:
         node: RosNode,
         engine=None,
         recorder: McapRecorder | None = None,
+        observe=None,
     ) -> None:
         from buvc.engines.protocol import make_engine
 
@@ -161,6 +165,7 @@ class Bridge:
         self.settings = settings
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
+        self.observe = observe
         self.starts = [
             (float(p[0]), float(p[1]), float(h))
             for p, h in zip(
@@ -324,6 +329,8 @@ class Bridge:
                 Robots(positions, base_radii, lambdas), headings, targets, part, clipped
             )
             self.times.append(now - t0)
+            if self.observe is not None:
+                self.observe(rec, part, now - t0)
             stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
             self._publish_view(part, targets, sample, rec)
             timed_out = st.max_time is not None and now - t0 >= st.max_time

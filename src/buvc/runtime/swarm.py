@@ -167,6 +167,7 @@ class SwarmPlan:
     secure: str | None = None
     session: str | None = None
     record: str | None = None
+    foxglove: str | None = None  # HOST:PORT of the world's live view
     python: str = field(default=sys.executable)
 
     @property
@@ -228,6 +229,8 @@ class SwarmPlan:
             argv += ["--out", str(self.out)]
         if self.record:
             argv += ["--record", str(self.record)]
+        if self.foxglove:
+            argv += ["--foxglove", self.foxglove]
         if self.quiet:
             argv.append("--quiet")
         return argv

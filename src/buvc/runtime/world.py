@@ -197,6 +197,11 @@ class World:
         self._t0 = time.perf_counter()
 
     @property
+    def recorder(self) -> Recorder:
+        """The run's record so far (the live view reads its last row)."""
+        return self._rec
+
+    @property
     def n(self) -> int:
         """Robots ever in the run (the scenario's team plus the joiners)."""
         return len(self._pos)
