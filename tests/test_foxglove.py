@@ -175,3 +175,46 @@ def test_layout_file_is_current_and_names_served_topics():
     assert {TOPICS["world"], TOPICS["scene"], TOPICS["robots"]} <= set(three_d["config"]["topics"])
     plots = re.findall(r'"value": "([^"]+)"', text)
     assert plots and all(p.startswith(TOPICS["metrics"] + ".") for p in plots)
+
+
+def test_live_channels_in_an_mcap_file(tmp_path):
+    """The live view's channels for a finished run, written with the mcap library and
+    read back, decode to the run's own positions (what --record can add)."""
+    mcap_writer = pytest.importorskip("mcap.writer")
+    from mcap.reader import make_reader
+
+    import buvc
+    from buvc.live.replay import frames_of_result, live_messages
+
+    result = buvc.run(buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=6"]))
+    path = tmp_path / "live.mcap"
+    with open(path, "wb") as f:
+        w = mcap_writer.Writer(f)
+        w.start()
+        schemas: dict = {}
+        channels: dict = {}
+        for m in live_messages(result.scenario, frames_of_result(result), metrics=False):
+            if m.schema_name not in schemas:
+                schemas[m.schema_name] = w.register_schema(
+                    m.schema_name, m.schema_encoding, m.schema_data
+                )
+            if m.topic not in channels:
+                channels[m.topic] = w.register_channel(
+                    m.topic, m.message_encoding, schemas[m.schema_name]
+                )
+            ns = int(m.t * 1e9)
+            w.add_message(channels[m.topic], ns, m.data, ns)
+        w.finish()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        poses, scenes = [], 0
+        for schema, channel, message in reader.iter_messages():
+            decode = decoder({"schema": base64.b64encode(schema.data), "schemaName": schema.name})
+            msg = decode(message.data)
+            if channel.topic == "/buvc/robots":
+                poses.append([[q.position.x, q.position.y] for q in msg.poses])
+            elif channel.topic == "/buvc/scene":
+                scenes += 1
+                assert [e.id for e in msg.entities] == [f"robot_{i}" for i in range(9)]
+    assert np.array_equal(np.array(poses), result.positions)
+    assert scenes == len(result.positions)
