@@ -185,3 +185,34 @@ def test_docs_training_example_runs(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "standing still: 0.000" and len(lines) == 5
     assert float(lines[-1].rsplit(" ", 1)[1]) > 5.0
+
+
+def test_any_action_is_at_most_max_speed():
+    """Whatever numbers a policy returns (huge, infinite, NaN), no robot is asked to go
+    faster than max_speed, and a finite action keeps its direction."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from buvc.envs.core import desired_steps
+
+    model = parallel_env("paper-2", overrides=COARSE).model
+    limit = model.scenario.controller.max_speed * model.scenario.controller.dt
+    value = st.floats(allow_nan=True, allow_infinity=True)
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(value, min_size=18, max_size=18))
+    def check(values):
+        a = np.array(values, float).reshape(9, 2)
+        steps = desired_steps(model, a)
+        assert np.isfinite(steps).all()
+        assert (np.hypot(*steps.T) <= limit * (1 + 1e-12)).all()
+        ok = np.isfinite(a).all(axis=1) & (np.abs(a).max(axis=1) > 1e-150)
+        cross = a[ok, 0] * steps[ok, 1] - a[ok, 1] * steps[ok, 0]
+        dot = (a[ok] * steps[ok]).sum(axis=1)
+        scale = np.abs(a[ok]).max(axis=1, initial=0.0)
+        assert (np.abs(cross) <= 1e-9 * np.maximum(scale, 1.0)).all()
+        assert (dot >= 0).all()
+        big = ok & (np.abs(a).max(axis=1) >= 1.0)
+        assert np.allclose(np.hypot(*steps[big].T), limit)  # long actions: full speed
+
+    check()

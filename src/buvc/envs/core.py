@@ -251,7 +251,8 @@ def reset_state(
 
 
 def desired_steps(model: Model, actions) -> np.ndarray:
-    """``(n, 2)`` steps the actions ask for: ``a * max_speed * dt``, ``|a|`` capped at 1.
+    """``(n, 2)`` steps the actions ask for: ``a * max_speed * dt``, ``|a|`` scaled down
+    to 1 (the direction kept).
 
     Examples
     --------
@@ -260,8 +261,12 @@ def desired_steps(model: Model, actions) -> np.ndarray:
     >>> desired_steps(m, np.tile([[3.0, 4.0]], (9, 1)))[0].tolist()   # dt 0.25, speed 1
     [0.15, 0.2]
     """
-    a = np.clip(np.asarray(actions, float).reshape(model.n, 2), -1.0, 1.0)
-    a[np.isnan(a)] = 0.0  # a NaN action stands still
+    a = np.array(actions, float).reshape(model.n, 2)
+    bad = ~np.isfinite(a)
+    if bad.any():  # NaN: stand still; an infinite component: full speed that way
+        a[bad] = np.where(np.isnan(a[bad]), 0.0, np.sign(a[bad]))
+    big = np.abs(a).max(axis=1, keepdims=True)
+    a = np.where(big > 1.0, a / np.where(big > 1.0, big, 1.0), a)  # no overflow below
     norm = np.hypot(a[:, 0], a[:, 1])
     a = a / np.maximum(norm, 1.0)[:, None]
     ctrl = model.scenario.controller
