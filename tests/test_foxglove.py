@@ -218,3 +218,33 @@ def test_live_channels_in_an_mcap_file(tmp_path):
                 assert [e.id for e in msg.entities] == [f"robot_{i}" for i in range(9)]
     assert np.array_equal(np.array(poses), result.positions)
     assert scenes == len(result.positions)
+
+
+def test_swarm_frames_leave_out_a_crashed_robot():
+    """The world's masked record (``buvc swarm``): after a crash the robot's column is
+    empty and the scene draws only the robots left, each inside its own cell."""
+    import buvc
+    from buvc.cli._world import _with_view
+    from buvc.live import scene
+    from buvc.live.frame import frame_of
+    from buvc.runtime.inmemory import run_inmemory
+
+    sc = buvc.load("turtlebot-buvc", ["grid.resolution=0.05", "stop.max_iterations=40"])
+    seen = []
+
+    class View:  # stands in for LiveView.observe: keeps the frames it is handed
+        def observe(self, recorder, partition, t):
+            seen.append((frame_of(recorder, partition, t), t))
+
+    run_inmemory(sc, kills=[(2, 1.0)], progress=_with_view(None, View()))
+    frames = [f for f, _ in seen]
+    assert [f.iteration for f in frames] == list(range(len(frames)))
+    last = frames[-1]
+    assert 2 not in last.present and len(last.present) == 3 and last.cells[2] is None
+    update = scene.robots_update(last, [], seen[-1][1])
+    schema = type(update).get_schema()
+    decode = decoder({"schema": base64.b64encode(schema.data), "schemaName": schema.name})
+    assert [e.id for e in decode(update.encode()).entities] == ["robot_0", "robot_1", "robot_3"]
+    for i in last.present:
+        cell = shapely.Polygon(last.cells[i])
+        assert cell.buffer(1e-9).contains(shapely.Point(last.positions[i]))
