@@ -19,6 +19,7 @@ from ._common import (
     load_scenario,
     stop_on_signals,
 )
+from ._options import add_distro_argument
 from .run import format_summary
 
 
@@ -54,6 +55,12 @@ def register(subparsers) -> None:
         help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
     )
     p.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="command each robot through its `buvc watchdog NS` (/NS/buvc/cmd_vel); "
+        "refuse to start while a robot has none (docs/robots.md)",
+    )
+    p.add_argument(
         "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
     )
     p.add_argument(
@@ -86,6 +93,7 @@ def register(subparsers) -> None:
         help="wait at most S s for every robot's first pose (default 30)",
     )
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument(
         "--secure",
         metavar="KEYS",
@@ -135,6 +143,7 @@ def settings_from_args(args: argparse.Namespace, n: int):
             names,
             pose=args.pose,
             stamped=args.stamped,
+            watchdog=args.watchdog,
             rate=args.rate,
             max_time=args.max_time,
             pose_timeout=args.pose_timeout,
@@ -177,11 +186,16 @@ def run(args: argparse.Namespace) -> int:
     from .run import open_live_view
 
     view = open_live_view(scenario, args.foxglove)
-    recorder = McapRecorder(record) if record is not None else None
+    recorder = McapRecorder(record, distro=args.distro) if record is not None else None
     result, bridge = None, None
     try:
         with RosNode(
-            domain, "local" if args.local else args.config, name="buvc-ros", secure=secure
+            domain,
+            "local" if args.local else args.config,
+            name="buvc-ros",
+            secure=secure,
+            distro=args.distro,
+            node="/buvc_terminal",
         ) as node:
             observe = None if view is None else view.observe
             bridge = Bridge(scenario, settings, node, recorder=recorder, observe=observe)
@@ -270,6 +284,13 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         help="pose source with --ros (default odom)",
     )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    add_distro_argument(g)
+    g.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="with --ros: command the robot through its `buvc watchdog NS` "
+        "(/NS/buvc/cmd_vel); refuse to start without one",
+    )
     g.add_argument(
         "--rate",
         type=float,
@@ -313,7 +334,12 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         ns = check_namespace(args.ros)
         settings = BridgeSettings(
-            (ns,), pose=args.pose, stamped=args.stamped, rate=args.rate, max_time=args.max_time
+            (ns,),
+            pose=args.pose,
+            stamped=args.stamped,
+            rate=args.rate,
+            max_time=args.max_time,
+            watchdog=args.watchdog,
         )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None
@@ -331,7 +357,13 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         with (
             RosNode(
-                domain, config, name=f"buvc-agent-{ns}", secure=secure, enclave=enclave
+                domain,
+                config,
+                name=f"buvc-agent-{ns}",
+                secure=secure,
+                enclave=enclave,
+                distro=args.distro,
+                node=f"/{ns}/buvc_agent",
             ) as node,
             DdsTransport(
                 domain,
