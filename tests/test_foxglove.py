@@ -117,7 +117,7 @@ def test_independent_client_decodes_cells_and_poses(served):
 
     frames = 0
     for k, (topic, payload) in enumerate(got):
-        if topic != "/buvc/robots" or k + 2 >= len(got):
+        if topic != "/buvc/robots" or k + 2 >= len(got) or k < 2:
             continue
         poses = decode[topic](payload)
         assert poses.frame_id == "map"
@@ -136,6 +136,13 @@ def test_independent_client_decodes_cells_and_poses(served):
         for i in range(9):
             for j in range(i + 1, 9):
                 assert cells[i].intersection(cells[j]).area < 1e-9  # cells never overlap
+        # the transforms of the frame came first: map -> robot_<i>/base_footprint at pose i
+        tf = decode["/tf"](got[k - 2][1])
+        assert [x.child_frame_id for x in tf.transforms] == [
+            f"robot_{i}/base_footprint" for i in range(9)
+        ]
+        assert all(x.parent_frame_id == "map" for x in tf.transforms)
+        assert [(x.translation.x, x.translation.y) for x in tf.transforms] == [tuple(q) for q in p]
         # the metrics of the frame agree with the pair gap computed here from the poses
         m = json.loads(got[k + 2][1])
         d = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1)) + np.eye(9) * 99
@@ -184,7 +191,7 @@ def test_live_channels_in_an_mcap_file(tmp_path):
     from mcap.reader import make_reader
 
     import buvc
-    from buvc.live.replay import frames_of_result, live_messages
+    from buvc.live.replay import RECORDED, frames_of_result, live_messages
 
     result = buvc.run(buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=6"]))
     path = tmp_path / "live.mcap"
@@ -193,7 +200,7 @@ def test_live_channels_in_an_mcap_file(tmp_path):
         w.start()
         schemas: dict = {}
         channels: dict = {}
-        for m in live_messages(result.scenario, frames_of_result(result), metrics=False):
+        for m in live_messages(result.scenario, frames_of_result(result), skip=RECORDED):
             if m.schema_name not in schemas:
                 schemas[m.schema_name] = w.register_schema(
                     m.schema_name, m.schema_encoding, m.schema_data
@@ -217,6 +224,7 @@ def test_live_channels_in_an_mcap_file(tmp_path):
                 scenes += 1
                 assert [e.id for e in msg.entities] == [f"robot_{i}" for i in range(9)]
     assert np.array_equal(np.array(poses), result.positions)
+    assert set(channels) == {"/buvc/world", "/buvc/scene", "/buvc/robots", "/buvc/targets"}
     assert scenes == len(result.positions)
 
 

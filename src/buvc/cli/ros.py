@@ -185,7 +185,8 @@ def run(args: argparse.Namespace) -> int:
     should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
     from .run import open_live_view
 
-    view = open_live_view(scenario, args.foxglove)
+    frames = [f"{ns}/base_footprint" for ns in settings.namespaces]  # as --record's /tf
+    view = open_live_view(scenario, args.foxglove, frames=frames)
     recorder = McapRecorder(record, distro=args.distro) if record is not None else None
     result, bridge = None, None
     try:

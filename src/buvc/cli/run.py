@@ -152,15 +152,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def open_live_view(scenario, address, realtime: bool = False):
-    """The started live view for ``--foxglove`` (``None`` without it); says where on stderr."""
+def open_live_view(scenario, address, realtime: bool = False, frames=None):
+    """The started live view for ``--foxglove`` (``None`` without it); says where on stderr.
+    ``frames``: the robots' ``/tf`` frame names (default ``robot_<i>/base_footprint``)."""
     if address is None:
         return None
     import sys
 
     from ..live import open_view
 
-    view = open_view(scenario, address, realtime)
+    view = open_view(scenario, address, realtime, frames)
     print(
         f"live view: ws://{address[0]}:{view.port} (Foxglove WebSocket protocol; open it "
         "in Foxglove: Open connection, Foxglove WebSocket)",

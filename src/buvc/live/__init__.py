@@ -31,9 +31,9 @@ def parse_address(text: str) -> tuple[str, int]:
     return host, value
 
 
-def open_view(scenario, address: tuple[str, int], realtime: bool = False):
+def open_view(scenario, address: tuple[str, int], realtime: bool = False, frames=None):
     """A started :class:`~buvc.live.server.LiveView` (one error line if foxglove-sdk
-    is missing or the address cannot be served)."""
+    is missing or the address cannot be served); ``frames``: the robots' ``/tf`` names."""
     try:
         from buvc.live.server import LiveView
     except ImportError as e:
@@ -41,4 +41,4 @@ def open_view(scenario, address: tuple[str, int], realtime: bool = False):
             f"the live view needs foxglove-sdk (missing {e.name}): pip install 'buvc[live]'"
         ) from None
     host, port = address
-    return LiveView(scenario, host=host, port=port, realtime=realtime)
+    return LiveView(scenario, host=host, port=port, realtime=realtime, frames=frames)

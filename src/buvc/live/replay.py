@@ -85,16 +85,27 @@ def _proto(topic: str, msg, t: float) -> Message:
     )
 
 
+RECORDED = ("/buvc/metrics", "/tf")
+"""The live topics a ``--record`` file already has in its own ROS 2 types, with the
+same fields (``buvc_msgs/msg/Metrics``) and frames (``tf2_msgs/msg/TFMessage``)."""
+
+
 def live_messages(
-    scenario, frames: Iterable[Frame], world_every: int = 0, metrics: bool = True
+    scenario, frames: Iterable[Frame], world_every: int = 0, skip: Iterable[str] = ()
 ) -> Iterator[Message]:
     """The live view's messages for ``frames``, in the order the server sends them.
 
     The world comes first (and every ``world_every`` frames if > 0); trails grow as in
-    the live view (the last :data:`buvc.live.server.TRAIL` positions). ``metrics=False``
-    leaves out ``/buvc/metrics`` (a recording has its own ``buvc_msgs/msg/Metrics``
-    there, with the same fields).
+    the live view (the last :data:`buvc.live.server.TRAIL` positions). Topics in
+    ``skip`` are left out (a recording passes :data:`RECORDED`).
     """
+    skipped = set(skip)
+    for m in _all_messages(scenario, frames, world_every):
+        if m.topic not in skipped:
+            yield m
+
+
+def _all_messages(scenario, frames: Iterable[Frame], world_every: int) -> Iterator[Message]:
     topics = scene.TOPICS
     metrics_schema = json.dumps(scene.METRICS_SCHEMA).encode()
     trails: list[list[np.ndarray]] = []
@@ -111,8 +122,6 @@ def live_messages(
         yield _proto(topics["scene"], scene.robots_update(frame, drawn, t), t)
         yield _proto(topics["robots"], scene.poses(frame, t), t)
         yield _proto(topics["targets"], scene.target_poses(frame, t), t)
-        if not metrics:
-            continue
         yield Message(
             topics["metrics"],
             "buvc.Metrics",

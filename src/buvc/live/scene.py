@@ -11,7 +11,8 @@ topic               schema                    content
                                               uncertainty ring, target, trail and number
 ``/buvc/robots``    ``foxglove.PosesInFrame``  the true poses
 ``/buvc/targets``   ``foxglove.PosesInFrame``  the targets (heading: from robot to target)
-``/tf``             ``foxglove.FrameTransforms``  ``map -> robot_<i>`` per robot
+``/tf``             ``foxglove.FrameTransforms``  ``map -> robot_<i>/base_footprint`` per
+                                              robot (the ``--record`` file's frames)
 ``/buvc/metrics``   JSON (``buvc.Metrics``)   the ``buvc_msgs/msg/Metrics`` fields: plot
                                               ``/buvc/metrics.cost`` or ``.min_pair_gap``
 ==================  ========================  ===============================================
@@ -258,8 +259,21 @@ def target_poses(frame: Frame, t: float) -> PosesInFrame:
     return PosesInFrame(timestamp=stamp(t), frame_id=FRAME, poses=out)
 
 
-def transforms(frame: Frame, t: float) -> FrameTransforms:
-    """``map -> robot_<i>`` for every present robot (its true pose)."""
+def robot_frame(i: int) -> str:
+    """Robot ``i``'s frame: ``robot_<i>/base_footprint``, as ``--record`` names it
+    (:func:`buvc.ros2.recording.robot_frame`; ``buvc ros`` uses ``<ns>/base_footprint``).
+
+    Examples
+    --------
+    >>> robot_frame(3)
+    'robot_3/base_footprint'
+    """
+    return f"robot_{i}/base_footprint"
+
+
+def transforms(frame: Frame, t: float, names: Sequence[str] | None = None) -> FrameTransforms:
+    """``map -> names[i]`` (default :func:`robot_frame`) for every present robot (its
+    true pose)."""
     ts = stamp(t)
     out = []
     for i in frame.present:
@@ -269,7 +283,7 @@ def transforms(frame: Frame, t: float) -> FrameTransforms:
             FrameTransform(
                 timestamp=ts,
                 parent_frame_id=FRAME,
-                child_frame_id=f"robot_{i}",
+                child_frame_id=robot_frame(i) if names is None else names[i],
                 translation=Vector3(x=float(x), y=float(y), z=0.0),
                 rotation=Quaternion(x=0.0, y=0.0, z=math.sin(h / 2), w=math.cos(h / 2)),
             )

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -49,6 +50,9 @@ class LiveView(Closing):
         Pace :meth:`observe` at one iteration per ``controller.dt`` of wall time.
     name
         The server's name (shown by Foxglove).
+    frames
+        Each robot's frame name in ``/tf`` (default ``robot_<i>/base_footprint``, as a
+        ``--record`` file of ``buvc run`` names them; ``buvc ros``: ``<ns>/base_footprint``).
     """
 
     def __init__(
@@ -58,6 +62,7 @@ class LiveView(Closing):
         port: int = 8765,
         realtime: bool = False,
         name: str | None = None,
+        frames: Sequence[str] | None = None,
     ) -> None:
         import foxglove
         from foxglove import channels as ch
@@ -65,6 +70,7 @@ class LiveView(Closing):
 
         self.scenario = scenario
         self.realtime = bool(realtime)
+        self.frames = None if frames is None else tuple(frames)
         self.context = foxglove.Context()
         self._resend = True
         self._world_sent = -np.inf
@@ -154,7 +160,7 @@ class LiveView(Closing):
             self._world_sent = now
             self._world.log(scene.world_update(self.scenario, now), log_time=ns)
         trails = [np.array(tr) if tr else None for tr in self._trails]
-        self._tf.log(scene.transforms(frame, now), log_time=ns)
+        self._tf.log(scene.transforms(frame, now, self.frames), log_time=ns)
         self._scene.log(scene.robots_update(frame, trails, now), log_time=ns)
         self._robots.log(scene.poses(frame, now), log_time=ns)
         self._targets.log(scene.target_poses(frame, now), log_time=ns)
