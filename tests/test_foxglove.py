@@ -184,38 +184,24 @@ def test_layout_file_is_current_and_names_served_topics():
     assert plots and all(p.startswith(TOPICS["metrics"] + ".") for p in plots)
 
 
-def test_live_channels_in_an_mcap_file(tmp_path):
-    """The live view's channels for a finished run, written with the mcap library and
-    read back, decode to the run's own positions (what --record can add)."""
-    mcap_writer = pytest.importorskip("mcap.writer")
+def test_record_writes_the_live_channels_beside_the_bag(tmp_path):
+    """`buvc run --record run.mcap` also writes run.scene.mcap, the live view's channels,
+    which decode (independently, from their own descriptors) to the run's positions; the
+    bag itself stays readable by rosbags."""
+    pytest.importorskip("mcap")
     from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
 
-    import buvc
-    from buvc.live.replay import RECORDED, frames_of_result, live_messages
+    from buvc.cli import main
 
-    result = buvc.run(buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=6"]))
-    path = tmp_path / "live.mcap"
-    with open(path, "wb") as f:
-        w = mcap_writer.Writer(f)
-        w.start()
-        schemas: dict = {}
-        channels: dict = {}
-        for m in live_messages(result.scenario, frames_of_result(result), skip=RECORDED):
-            if m.schema_name not in schemas:
-                schemas[m.schema_name] = w.register_schema(
-                    m.schema_name, m.schema_encoding, m.schema_data
-                )
-            if m.topic not in channels:
-                channels[m.topic] = w.register_channel(
-                    m.topic, m.message_encoding, schemas[m.schema_name]
-                )
-            ns = int(m.t * 1e9)
-            w.add_message(channels[m.topic], ns, m.data, ns)
-        w.finish()
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        poses, scenes = [], 0
-        for schema, channel, message in reader.iter_messages():
+    rec, out = tmp_path / "run.mcap", tmp_path / "out"
+    args = ["run", "paper-2", "--quiet", "--set", "grid.resolution=0.05"]
+    assert main([*args, "--max-iterations", "6", "--record", str(rec), "--out", str(out)]) == 0
+    positions = np.array(json.loads((out / "metrics.json").read_text())["trajectories"])
+    with open(tmp_path / "run.scene.mcap", "rb") as f:
+        poses, scenes, topics = [], 0, set()
+        for schema, channel, message in make_reader(f).iter_messages():
+            topics.add(channel.topic)
             decode = decoder({"schema": base64.b64encode(schema.data), "schemaName": schema.name})
             msg = decode(message.data)
             if channel.topic == "/buvc/robots":
@@ -223,9 +209,11 @@ def test_live_channels_in_an_mcap_file(tmp_path):
             elif channel.topic == "/buvc/scene":
                 scenes += 1
                 assert [e.id for e in msg.entities] == [f"robot_{i}" for i in range(9)]
-    assert np.array_equal(np.array(poses), result.positions)
-    assert set(channels) == {"/buvc/world", "/buvc/scene", "/buvc/robots", "/buvc/targets"}
-    assert scenes == len(result.positions)
+    assert np.allclose(np.array(poses), positions)
+    assert topics == {"/buvc/world", "/buvc/scene", "/buvc/robots", "/buvc/targets"}
+    assert scenes == len(positions)
+    with AnyReader([rec]) as bag:
+        assert sum(1 for _ in bag.messages()) > 0
 
 
 def test_swarm_frames_leave_out_a_crashed_robot():

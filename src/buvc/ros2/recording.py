@@ -270,8 +270,9 @@ def write_iteration(
 def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
     """Write a finished run (:class:`~buvc.core.result.RunResult`) as an MCAP file.
 
-    Time is the simulated time (iteration ``k`` at ``k * dt``). Returns the message count
-    per topic.
+    Time is the simulated time (iteration ``k`` at ``k * dt``). With the ``live`` extra,
+    the live view's scene channels go beside it (:func:`record_scene`). Returns the
+    message count per topic of the recording.
     """
     sc = result.scenario
     dt = float(sc.controller.dt)
@@ -315,7 +316,67 @@ def record_result(path: str | os.PathLike[str], result: Any) -> dict[str, int]:
             "metrics.json", json.dumps(result.metrics()).encode(), "application/json", k_last * dt
         )
         counts = dict(rec.counts)
+    record_scene(path, result)
     return counts
+
+
+def scene_path(path: str | os.PathLike[str]) -> Path:
+    """Where :func:`record_scene` writes beside a recording ``run.mcap``: ``run.scene.mcap``.
+
+    >>> scene_path("out/run.mcap").as_posix()
+    'out/run.scene.mcap'
+    """
+    p = Path(path)
+    return p.with_name(p.stem + ".scene" + p.suffix)
+
+
+def record_scene(path: str | os.PathLike[str], result: Any) -> Path | None:
+    """Write the live view's scene channels (``buvc run --foxglove``) of a finished run
+    to their own MCAP file beside the recording (:func:`scene_path`).
+
+    Opened together with the recording in Foxglove (and docs/foxglove-layout.json), the
+    run looks as the live view did. A file of its own, because those channels are
+    protobuf (Foxglove's schemas) and readers of ROS 2 bags (rosbags, ``ros2 bag``)
+    refuse a bag that holds them. Needs the ``live`` extra (foxglove-sdk): returns
+    ``None`` without it.
+    """
+    try:
+        from buvc.live.replay import RECORDED, frames_of_result, live_messages
+    except ImportError:
+        return None
+    from mcap.writer import CompressionType, Writer
+
+    from ..outputs import atomic_path
+
+    out = scene_path(path)
+    with atomic_path(out) as tmp, open(tmp, "wb") as f:
+        writer = Writer(f, compression=CompressionType.ZSTD)
+        writer.start(profile="", library="buvc")
+        schemas: dict[str, int] = {}
+        channels: dict[str, int] = {}
+        for seq, m in enumerate(
+            live_messages(result.scenario, frames_of_result(result), skip=RECORDED)
+        ):
+            if m.schema_name not in schemas:
+                schemas[m.schema_name] = writer.register_schema(
+                    name=m.schema_name, encoding=m.schema_encoding, data=m.schema_data
+                )
+            if m.topic not in channels:
+                channels[m.topic] = writer.register_channel(
+                    topic=m.topic,
+                    message_encoding=m.message_encoding,
+                    schema_id=schemas[m.schema_name],
+                )
+            ns = int(round(m.t * _NS))
+            writer.add_message(
+                channel_id=channels[m.topic],
+                log_time=ns,
+                publish_time=ns,
+                data=m.data,
+                sequence=seq,
+            )
+        writer.finish()
+    return out
 
 
 def wall_time() -> float:
