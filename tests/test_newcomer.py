@@ -189,3 +189,55 @@ def test_a_team_too_large_for_the_memory_is_refused_before_work(tmp_path):
     from buvc.preflight import team_bytes
 
     assert team_bytes(fit, 500) <= 200 * 2**20 < team_bytes(4900, 500)
+
+
+def test_report_footer_counts_the_runs_kept(tmp_path, capsys):
+    out = tmp_path / "p"
+    base = ["paper", "--out", str(out), "--no-figures", "--no-campaign", "--quiet", "--jobs", "1"]
+    assert main([*base, "--only", "paper-2", "--only", "paper-1"]) == 0
+    assert "_This job ran all 2 runs in" in (out / "report.md").read_text()
+    assert main([*base, "--force", "--only", "paper-1"]) == 0
+    footer = (out / "report.md").read_text().strip().splitlines()[-1]
+    assert footer.startswith("_This job ran 1 of these 2 runs, in ") and "1 were kept" in footer
+
+
+def test_the_two_strategies_figures_have_different_titles():
+    from buvc.viz.figure import _title
+
+    titles = {
+        s: _title(
+            buvc.run(buvc.load("u-turn", [f"obstacle_strategy={s}", "stop.max_iterations=2"])), 200
+        )
+        for s in ("paper", "project")
+    }
+    assert titles["paper"] != titles["project"] and "paper strategy" in titles["paper"]
+
+
+def test_progress_bar_and_run_lines_do_not_share_a_terminal_line(tmp_path):
+    """In a terminal (a pty: stdout and stderr on one screen) each run's line starts on a
+    line of its own, not after the bar's text."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    leader, follower = pty.openpty()
+    cmd = [sys.executable, "-m", "buvc", "paper", "--out", str(tmp_path / "p"), "--no-figures"]
+    cmd += ["--no-campaign", "--only", "paper-2", "--only", "paper-1", "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdin=follower, stdout=follower, stderr=follower)
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    assert proc.wait(timeout=120) == 0
+    screen = b"".join(chunks).decode()
+    # What a terminal shows of each line: the text after its last carriage return.
+    lines = [line.rsplit("\r", 1)[-1] for line in screen.replace("\r\n", "\n").split("\n")]
+    runs = [line for line in lines if "iterations, cost" in line]
+    assert len(runs) == 2 and all(line.startswith("[") for line in runs), lines
