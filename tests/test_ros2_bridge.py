@@ -221,12 +221,14 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
 @pytest.mark.dds
 def test_amcl_pose_too_uncertain_holds(tmp_path):
     """--pose amcl in-process: a robot whose AMCL covariance grows its disc into the wall
-    is held (zero speed, an event, counted), while a well-localised one drives."""
+    is held (zero speed, an event, counted), while a well-localised one drives. AMCL is
+    quiet after its initial pose (nav2 publishes after motion only): the robots are heard
+    by their odometry."""
     from buvc.comms.dds import pid_domain_id
     from buvc.config.load import load
     from buvc.ros2.bridge import Bridge, BridgeSettings
     from buvc.ros2.node import RosNode
-    from buvc.ros2.topics import AMCL_POSE, CMD_VEL
+    from buvc.ros2.topics import AMCL_POSE, CMD_VEL, ODOM
 
     scenario = load(str(two_room(tmp_path)), ["robots.positions=[[0.3, 0.3], [2.5, 2.5]]"])
     domain = pid_domain_id(os.getpid() + 113)
@@ -243,8 +245,12 @@ def test_amcl_pose_too_uncertain_holds(tmp_path):
                 )
             )
         cmds = {ns: robots.reader(CMD_VEL, ns) for ns in "ab"}
+        odom = [robots.writer(ODOM, ns) for ns in "ab"]
         bridge = Bridge(scenario, settings, terminal)
         assert terminal.wait_matched(bridge.cmd_out, timeout=20)
+        assert robots.wait_matched(odom, timeout=20)
+        for out in odom:  # one odometry sample each (the pose timeout is 30 s)
+            out.write(msgs.odometry(time.time(), 0.0, 0.0, 0.0, 0.0, 0.0))
         bridge.run()
         robots.wait(0.5)
         sent = {ns: [msgs.unicycle_of(c) for c in r.take()] for ns, r in cmds.items()}

@@ -2,9 +2,11 @@
 
 Every period (``--rate``) the bridge
 
-1. takes the robots' poses: ``/<ns>/odom`` (placed in the map frame at the robot's
-   scenario start, :mod:`~buvc.ros2.frames`) or ``/<ns>/amcl_pose`` (map frame; λ_i
-   from its covariance); a non-finite pose is rejected and counted;
+1. takes the robots' poses (:mod:`~buvc.ros2.pose_input`): ``/<ns>/odom`` placed in the
+   map frame at the robot's scenario start, or, with ``--pose amcl``, the latest
+   ``/<ns>/amcl_pose`` correction composed with the odometry since (tf's ``map ->
+   odom``; λ_i from its covariance); a sample that is not finite, in the wrong frame,
+   from another writer than the topic's, or an impossible jump is rejected and counted;
 2. runs the iteration of :mod:`buvc.core.iteration` on them, as ``buvc run`` does: the cells
    (the scenario's engine), :func:`~buvc.core.iteration.choose_targets`,
    :meth:`~buvc.core.iteration.Recorder.record`, :func:`~buvc.core.iteration.update_stop` and
@@ -21,12 +23,14 @@ Every period (``--rate``) the bridge
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
 Each robot is planned with its radius grown by a bound on its pose error: 0.01 m plus
-``odom_drift`` (5 %) of the distance it has driven for odometry, 0.01 m plus three
-standard deviations of the covariance for AMCL. Keeping the grown disc of the estimate
-clear keeps the true disc clear while the real error stays within the bound; the
-metrics are recorded with the real radii at the measured poses.
+``odom_drift`` (5 %) of the distance it has driven for odometry; for AMCL the
+correction's 0.01 m plus three standard deviations of its covariance, grown with the
+distance and turn driven since (:func:`~buvc.ros2.frames.fused_error`). Keeping the
+grown disc of the estimate clear keeps the true disc clear while the real error stays
+within the bound; the metrics are recorded with the real radii at the measured poses.
 
-A robot whose pose has not come for ``pose_timeout`` seconds is sent zero and stays in
+A robot whose odometry has not come for ``pose_timeout`` seconds (AMCL may be quiet:
+it publishes only after motion) is sent zero and stays in
 the partition at its last pose with its radius grown by ``MAX_SPEED`` times its silence,
 so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
 Convergence is not declared while a robot is silent. On convergence, the iteration
@@ -52,14 +56,13 @@ from buvc.world.robots import Robots
 from ..errors import BuvcError
 from ..runtime.guard import ActuatorLimits, guard_velocities
 from . import msgs
-from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
+from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, wrap
 from .node import RosNode
+from .pose_input import ODOM_DRIFT, PoseConfig, PoseTrack, estimate, take_amcl, take_odom, writer_of
 from .recording import McapRecorder, map_msg, metrics_msg, write_map
 from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
 from .turtlebot import MAX_SPEED, clip_command
 
-#: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
-ODOM_DRIFT = 0.05
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
 #: Time added to the horizon for the robot's speed to follow a command: a speed change
@@ -167,17 +170,35 @@ class Bridge:
                 scenario.robots.positions, scenario.robots.start_headings(), strict=True
             )
         ]
-        source = ODOM if settings.pose == "odom" else AMCL_POSE
         cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
-        self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
+        self.odom_in = [node.reader(ODOM, ns) for ns in settings.namespaces]
+        self.amcl_in = (
+            [node.reader(AMCL_POSE, ns) for ns in settings.namespaces]
+            if settings.pose == "amcl"
+            else []
+        )
+        lam = scenario.robots.uncertainties
+        self.pose_config = [
+            PoseConfig(
+                settings.pose,
+                start,
+                float(lam[i]),
+                scenario.controller.max_speed,
+                settings.sigma_full,
+                settings.odom_drift,
+                settings.pose_error,
+            )
+            for i, start in enumerate(self.starts)
+        ]
+        self.tracks = [PoseTrack() for _ in settings.namespaces]
         self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
         self.cells_out = node.writer(CELLS)
         self.poses_out = node.writer(POSES)
         self.map_out = node.writer(BUVC_MAP)
         self.node = node
         self.poses: list[PoseEstimate | None] = [None] * n
-        self.driven = np.zeros(n)  # odometry path length per robot (m)
         self.rejected = 0
+        self.rejections: dict[str, int] = {}  # rejected pose samples by reason
         self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
         self.times: list[float] = []
         self.events: list[str] = []
@@ -191,35 +212,26 @@ class Bridge:
     # -- pose input ----------------------------------------------------------------
 
     def poll_poses(self) -> None:
-        """Take every pose that came; keep each robot's newest valid one."""
+        """Take every odometry and AMCL sample that came; keep each robot's estimate."""
         now = time.monotonic()
-        lam = self.scenario.robots.uncertainties
-        for i, sub in enumerate(self.pose_in):
-            for sample in sub.take():
-                est = read_pose(
-                    sample,
-                    self.settings.pose,
-                    self.starts[i],
-                    float(lam[i]),
-                    now,
-                    self.settings.sigma_full,
-                )
-                if est is None:
-                    self.rejected += 1
+        for i, odom in enumerate(self.odom_in):
+            amcl = self.amcl_in[i] if self.amcl_in else None
+            # AMCL first: its stamp is placed in the odometry already held
+            for sub, take in ((amcl, take_amcl), (odom, take_odom)):
+                if sub is None:
                     continue
-                last = self.poses[i]
-                if self.settings.pose == "odom":
-                    if last is not None:
-                        self.driven[i] += math.hypot(est.x - last.x, est.y - last.y)
-                    est = dataclasses.replace(
-                        est,
-                        error=self.settings.pose_error
-                        + self.settings.odom_drift * float(self.driven[i]),
+                for sample in sub.take():
+                    self.tracks[i], why = take(
+                        self.tracks[i], self.pose_config[i], sample, writer_of(sample), now
                     )
-                self.poses[i] = est
-                if self.record is not None:
-                    topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
-                    self.record.write(topic, sub.topic.typename, sample, time.time())
+                    if why is not None:
+                        self.rejected += 1
+                        self.rejections[why] = self.rejections.get(why, 0) + 1
+                        continue
+                    if self.record is not None:
+                        topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
+                        self.record.write(topic, sub.topic.typename, sample, time.time())
+            self.poses[i] = estimate(self.tracks[i], self.pose_config[i])
 
     def wait_for_robots(self, should_stop: Callable[[], bool]) -> None:
         """Block until every robot's pose has come once (``startup_timeout``)."""
@@ -233,10 +245,11 @@ class Bridge:
                     for ns, p in zip(self.settings.namespaces, self.poses, strict=True)
                     if p is None
                 ]
+                topics = "odom" if self.settings.pose == "odom" else "odom and amcl_pose"
                 raise BridgeError(
                     f"no pose from {', '.join(missing)} within "
-                    f"{self.settings.startup_timeout:g} s (topic "
-                    f"{self.pose_in[0].topic.name}, domain {self.node.domain_id})"
+                    f"{self.settings.startup_timeout:g} s (topics {topics}, "
+                    f"domain {self.node.domain_id})"
                 )
             self.node.wait(0.05)
             self.poll_poses()

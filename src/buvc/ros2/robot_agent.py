@@ -4,8 +4,9 @@ The agent of :mod:`buvc.runtime.agent` (:func:`~buvc.runtime.agent.agent_step`: 
 cell from the neighbours it hears, the core's target and safe step) with the robot's
 own pose and velocity topics instead of a world process:
 
-- its pose from ``/<ns>/odom`` (placed at the scenario start) or ``/<ns>/amcl_pose``,
-  read as by ``buvc ros`` (:func:`~buvc.ros2.frames.read_pose`);
+- its pose from ``/<ns>/odom`` (placed at the scenario start) or, with ``--pose amcl``,
+  ``/<ns>/amcl_pose`` composed with the odometry since, read as by ``buvc ros``
+  (:mod:`~buvc.ros2.pose_input`);
 - its neighbours over the project's ``state`` topic (``rt/buvc/state``, best effort),
   stamped with wall-clock time, so the robots' clocks must agree (NTP) to within a
   fraction of the neighbour timeout, and checked by the world's validation
@@ -38,8 +39,9 @@ from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, check_state
 from . import msgs
 from .bridge import BridgeSettings
-from .frames import POSE_ERROR, read_pose, wrap
+from .frames import wrap
 from .node import RosNode
+from .pose_input import PoseConfig, PoseTrack, estimate, odom_path, take_amcl, take_odom, writer_of
 from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
 from .turtlebot import clip_command
 
@@ -94,7 +96,19 @@ def serve_robot(
     team = scenario.robots
     start = start or (float(team.positions[robot_id][0]), float(team.positions[robot_id][1]), 0.0)
     radius, lam = float(team.radii[robot_id]), float(team.uncertainties[robot_id])
-    pose_in = node.reader(ODOM if settings.pose == "odom" else AMCL_POSE, namespace)
+    odom_in = node.reader(ODOM, namespace)
+    amcl_in = node.reader(AMCL_POSE, namespace) if settings.pose == "amcl" else None
+    pose_cfg = PoseConfig(
+        settings.pose,
+        start,
+        lam,
+        scenario.controller.max_speed,
+        settings.sigma_full,
+        settings.odom_drift,
+        settings.pose_error,
+    )
+    track = PoseTrack()
+    rejected_poses: dict[str, int] = {}
     cmd_out = node.writer(CMD_VEL_STAMPED if settings.stamped else CMD_VEL, namespace)
     state = AgentState.initial(scenario, robot_id)
     period = 1.0 / settings.rate
@@ -102,7 +116,7 @@ def serve_robot(
     agent = AgentSettings(
         max_speed=scenario.controller.max_speed, listen_steps=math.ceil(1.0 / period)
     )
-    est, driven, rejected, steps = None, 0.0, 0, 0
+    est, steps = None, 0
     heard: set[int] = set()
     last = (0.0, 0.0)
     t0 = time.monotonic()
@@ -137,15 +151,12 @@ def serve_robot(
             now = time.monotonic()
             if settings.max_time is not None and now - t0 >= settings.max_time:
                 break
-            for sample in pose_in.take():
-                new = read_pose(sample, settings.pose, start, lam, now, settings.sigma_full)
-                if new is None:
-                    rejected += 1
-                    continue
-                if est is not None and settings.pose == "odom":
-                    driven += math.hypot(new.x - est.x, new.y - est.y)
-                    new = replace(new, error=POSE_ERROR + settings.odom_drift * driven)
-                est = new
+            for sub, take in ((amcl_in, take_amcl), (odom_in, take_odom)):
+                for sample in sub.take() if sub is not None else []:
+                    track, why = take(track, pose_cfg, sample, writer_of(sample), now)
+                    if why is not None:
+                        rejected_poses[why] = rejected_poses.get(why, 0) + 1
+            est = estimate(track, pose_cfg)
             neighbours = [
                 m for m in transport.poll() if isinstance(m, RobotState) and accept(m, time.time())
             ]
@@ -190,9 +201,10 @@ def serve_robot(
         "id": robot_id,
         "namespace": namespace,
         "steps": steps,
-        "poses_received": pose_in.received,
+        "poses_received": odom_in.received + (amcl_in.received if amcl_in else 0),
         "cmd_vel_readers": cmd_out.matched(),
-        "rejected_poses": rejected,
+        "rejected_poses": sum(rejected_poses.values()),
+        "rejected_pose_reasons": rejected_poses,
         "rejected_states": rejections.as_dict(),
         "neighbours_heard": sorted(heard),
         "last_command": list(last),
@@ -200,7 +212,7 @@ def serve_robot(
         "seconds": round(time.monotonic() - t0, 3),
         "area": state.area,
         "known": list(state.known),
-        "driven": round(driven, 3),
+        "driven": round(odom_path(track), 3),
         "lambda": lam,
         "error_bound": None if est is None else round(float(est.error), 4),
     }
