@@ -18,8 +18,11 @@ Every period (``--rate``) the bridge
    :func:`~buvc.core.iteration.safe_steps` where needed, then passes it through the world's
    actuator guard (:func:`buvc.runtime.guard.guard_velocities`: speed, non-finite
    values, no pair touching over the horizon), turns each robot's safe step into a
-   unicycle command within the Burger's limits (:func:`unicycle_command`) and
-   publishes it on ``/<ns>/cmd_vel``;
+   unicycle command within the scenario's ``controller.max_speed`` and
+   ``max_turn_rate`` (:func:`unicycle_command`), shaped for the robot's resolution
+   (:mod:`~buvc.ros2.shaping`: zero within the dead band of its target, one quantum
+   at least when farther, sent as the robot will truncate it) and publishes it on
+   ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
 Each robot is planned with its radius grown by a bound on its pose error: 0.01 m plus
@@ -31,7 +34,7 @@ within the bound; the metrics are recorded with the real radii at the measured p
 
 A robot whose odometry has not come for ``pose_timeout`` seconds (AMCL may be quiet:
 it publishes only after motion) is sent zero and stays in
-the partition at its last pose with its radius grown by ``MAX_SPEED`` times its silence,
+the partition at its last pose with its radius grown by its speed limit times its silence,
 so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
 Convergence is not declared while a robot is silent. On convergence, the iteration
 limit, ``max_time``, Ctrl-C or any error every robot is sent zero velocity before the
@@ -60,13 +63,22 @@ from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, wrap
 from .node import RosNode
 from .pose_input import ODOM_DRIFT, PoseConfig, PoseTrack, estimate, take_amcl, take_odom, writer_of
 from .recording import McapRecorder, map_msg, metrics_msg, write_map
+from .shaping import (
+    TURTLEBOT3_QUANTUM,
+    Actuator,
+    clip,
+    dead_band,
+    realised,
+    round_up_steps,
+    stop_tolerance,
+    to_send,
+)
 from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
-from .turtlebot import MAX_SPEED, clip_command
 
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
 #: Time added to the horizon for the robot's speed to follow a command: a speed change
-#: of up to MAX_SPEED at the Burger's (modelled) 1 m/s² takes 0.22 s (s).
+#: of up to a Burger's 0.22 m/s at its (modelled) 1 m/s² takes 0.22 s (s).
 BRAKING = 0.25
 
 
@@ -89,6 +101,7 @@ class BridgeSettings:
     odom_drift: float = ODOM_DRIFT
     pose_error: float = POSE_ERROR
     latency: float = LATENCY
+    quantum: float = TURTLEBOT3_QUANTUM
 
     def __post_init__(self) -> None:
         if self.pose not in ("odom", "amcl"):
@@ -97,34 +110,42 @@ class BridgeSettings:
             raise BridgeError(f"--robots: namespaces repeat: {','.join(self.namespaces)}")
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise BridgeError(f"--rate must be a finite number > 0, got {self.rate}")
+        if not (math.isfinite(self.quantum) and 0 <= self.quantum <= 0.1):
+            raise BridgeError(f"--quantum must be in [0, 0.1], got {self.quantum}")
 
 
 def unicycle_command(
-    step: Sequence[float], heading: float, new_heading: float, dt: float, turn_in_place: bool
+    step: Sequence[float],
+    heading: float,
+    new_heading: float,
+    dt: float,
+    turn_in_place: bool,
+    limits: Actuator,
 ) -> tuple[float, float]:
-    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the Burger's limits.
+    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the robot's ``limits``.
 
     With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
     along the mean of ``heading`` and ``new_heading``: ``v`` is its length over ``dt`` and
     ``w`` the heading change over ``dt``. For point-mass controllers the robot turns
     toward the step and drives only the part of it along its heading.
 
-    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False)
+    >>> waffle = Actuator(0.26, 1.82)  # a Waffle's limits
+    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False, waffle)
     >>> round(v, 6), w
     (0.11, 0.0)
-    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True)[1]  # a quarter turn: the rate limit
-    2.84
+    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True, waffle)[1]  # the rate limit
+    1.82
     """
     sx, sy = float(step[0]), float(step[1])
     length = math.hypot(sx, sy)
     if not turn_in_place:
         mid = heading + wrap(new_heading - heading) / 2
         v = (sx * math.cos(mid) + sy * math.sin(mid)) / dt
-        return clip_command(max(v, 0.0), wrap(new_heading - heading) / dt)
+        return clip(max(v, 0.0), wrap(new_heading - heading) / dt, limits)
     if length < 1e-12:
         return (0.0, 0.0)
     err = wrap(math.atan2(sy, sx) - heading)
-    return clip_command(length / dt * max(math.cos(err), 0.0), err / dt)
+    return clip(length / dt * max(math.cos(err), 0.0), err / dt, limits)
 
 
 class Bridge:
@@ -162,6 +183,7 @@ class Bridge:
             )
         self.scenario = scenario
         self.settings = settings
+        self.actuator = Actuator.of(scenario, settings.quantum)
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
         self.starts = [
@@ -257,10 +279,12 @@ class Bridge:
     # -- command output ------------------------------------------------------------
 
     def send(self, i: int, v: float, w: float) -> None:
-        """Publish ``(v, w)`` to robot ``i`` (clipped to the Burger's limits)."""
-        v, w = clip_command(v, w)
+        """Publish ``(v, w)`` to robot ``i``: clipped to its limits and truncated to its
+        resolution (:func:`~buvc.ros2.shaping.realised`), sent as it will truncate it."""
+        v, w = realised(v, w, self.actuator)
+        sv, sw = to_send(v, w, self.actuator)
         t = time.time()
-        msg = msgs.twist_stamped(t, v, w) if self.settings.stamped else msgs.twist(v, w)
+        msg = msgs.twist_stamped(t, sv, sw) if self.settings.stamped else msgs.twist(sv, sw)
         self.cmd_out[i].write(msg)
         self.last_commands[i] = (v, w)
         if self.record is not None:
@@ -305,6 +329,13 @@ class Bridge:
             )
         rec = core.Recorder(sc, self.engine)
         stop = core.StopState()
+        act = self.actuator
+        band = dead_band(act, st.latency)
+        # the stop rule reachable with truncated commands (docs/robots.md)
+        stop_rule = dataclasses.replace(
+            sc.stop, tolerance=stop_tolerance(sc.stop.tolerance, act, st.latency)
+        )
+        self.stop_tolerance = stop_rule.tolerance
         previous = None
         clipped = 0
         t0 = time.monotonic()
@@ -323,7 +354,7 @@ class Bridge:
             radii = (
                 base_radii
                 + np.array([p.error for p in est])
-                + np.where(silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
+                + np.where(silent, act.max_speed * np.array([now - p.received for p in est]), 0.0)
             )
             lambdas = np.where(silent, 1.0, [p.uncertainty for p in est])
             robots = Robots(positions, radii, lambdas)
@@ -337,7 +368,7 @@ class Bridge:
                 Robots(positions, base_radii, lambdas), headings, targets, part, clipped
             )
             self.times.append(now - t0)
-            stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
+            stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
             self._publish_view(part, targets, sample, rec)
             timed_out = st.max_time is not None and now - t0 >= st.max_time
             if stop.done or timed_out or should_stop():
@@ -372,6 +403,11 @@ class Bridge:
             self._note_held(held, rec.iterations)
             new, cut = core.advance(plan, motion, targets, part, radii, hold=held)
             steps = new.positions - positions
+            # Truncated commands: at rest within the dead band, one quantum at least
+            # outside it; the checks below vet the lengthened steps as any other.
+            distances = np.hypot(*(targets - positions).T)
+            resting = (distances <= band) & (band > 0)
+            steps = round_up_steps(np.where(resting[:, None], 0.0, steps), distances, act, band, dt)
             # A command lasts until the next one comes, which may be late: the step must
             # stay safe if driven for the whole horizon, not just one period.
             grow = self.horizon(dt) / dt
@@ -391,7 +427,7 @@ class Bridge:
                 steps / dt,
                 positions,
                 radii,
-                ActuatorLimits(MAX_SPEED, dt * grow),
+                ActuatorLimits(act.max_speed, dt * grow),
                 holding=silent | held,
             )
             guarded = np.hypot(*(vel * dt - steps).T) > 1e-12
@@ -400,11 +436,14 @@ class Bridge:
                 self.guard[reason] = self.guard.get(reason, 0) + count
             clipped = int((cut | late | guarded).sum())
             for i in range(len(est)):
-                if silent[i]:
+                if silent[i] or resting[i]:
                     self.send(i, 0.0, 0.0)
                     continue
                 self.send(
-                    i, *unicycle_command(steps[i], headings[i], new.headings[i], dt, turn_in_place)
+                    i,
+                    *unicycle_command(
+                        steps[i], headings[i], new.headings[i], dt, turn_in_place, act
+                    ),
                 )
             previous = positions
             # Plan the next step over the period the robots will really drive it.

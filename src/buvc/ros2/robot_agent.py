@@ -42,15 +42,15 @@ from .bridge import BridgeSettings
 from .frames import wrap
 from .node import RosNode
 from .pose_input import PoseConfig, PoseTrack, estimate, odom_path, take_amcl, take_odom, writer_of
+from .shaping import Actuator, clip, dead_band, realised, to_send
 from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
-from .turtlebot import clip_command
 
 #: The most a neighbour may grow its announced radius by (its pose-error bound, m).
 MAX_GROWTH = 0.5
 
 
 def command_of(
-    velocity, target, position, heading: float, dt: float, max_turn_rate: float
+    velocity, target, position, heading: float, dt: float, limits: Actuator
 ) -> tuple[float, float]:
     """``(v, w)`` for an agent's :class:`~buvc.comms.messages.Command`.
 
@@ -59,21 +59,21 @@ def command_of(
     from the heading to the step. A zero step (turning toward the target first, or
     held for safety) turns in place toward the target, which moves no part of a disc.
 
-    >>> command_of((0.1, 0.0), (1.0, 0.0), (0.0, 0.0), 0.0, 0.1, 2.84)
+    >>> waffle = Actuator(0.26, 1.82)  # a Waffle's limits
+    >>> command_of((0.1, 0.0), (1.0, 0.0), (0.0, 0.0), 0.0, 0.1, waffle)
     (0.1, 0.0)
-    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, 2.84)  # turn in place
-    (0.0, 2.84)
+    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, waffle)  # turn in place
+    (0.0, 1.82)
     """
     vx, vy = float(velocity[0]), float(velocity[1])
     speed = math.hypot(vx, vy)
     if speed > 1e-9:
         turn = 2.0 * wrap(math.atan2(vy, vx) - heading)
-        return clip_command(speed * max(math.cos(turn / 2), 0.0), turn / dt)
+        return clip(speed * max(math.cos(turn / 2), 0.0), turn / dt, limits)
     d = (float(target[0]) - position[0], float(target[1]) - position[1])
     if math.hypot(*d) < 1e-9:
         return (0.0, 0.0)
-    rate = wrap(math.atan2(d[1], d[0]) - heading) / dt
-    return clip_command(0.0, max(-max_turn_rate, min(max_turn_rate, rate)))
+    return clip(0.0, wrap(math.atan2(d[1], d[0]) - heading) / dt, limits)
 
 
 def serve_robot(
@@ -138,11 +138,15 @@ def serve_robot(
         rejections.add(why)
         return why is None
 
+    act = Actuator.of(scenario, settings.quantum)
+    band = dead_band(act, settings.latency)
+
     def send(v: float, w: float) -> None:
         nonlocal last
-        v, w = clip_command(v, w)
+        v, w = realised(v, w, act)
+        sv, sw = to_send(v, w, act)
         cmd_out.write(
-            msgs.twist_stamped(time.time(), v, w) if settings.stamped else msgs.twist(v, w)
+            msgs.twist_stamped(time.time(), sv, sw) if settings.stamped else msgs.twist(sv, sw)
         )
         last = (v, w)
 
@@ -179,16 +183,17 @@ def serve_robot(
                     state, pose, neighbours, wall, plan, engine, agent
                 )
                 transport.publish(mine)
-                send(
-                    *command_of(
-                        command.velocity,
-                        command.target,
-                        (est.x, est.y),
-                        est.heading,
-                        dt,
-                        scenario.controller.max_turn_rate or 2.84,
-                    )
+                v, w = command_of(
+                    command.velocity, command.target, (est.x, est.y), est.heading, dt, act
                 )
+                far = math.dist(command.target, (est.x, est.y))
+                if far <= band:
+                    v, w = 0.0, 0.0  # arrived: at rest within the dead band
+                elif 0.0 < v < act.speed_quantum:
+                    # one quantum at least (docs/robots.md): 1 mm in a 0.1 s period,
+                    # within the 0.01 m least growth of the radius announced
+                    v = act.speed_quantum * (1 + 1e-6)
+                send(v, w)
                 steps += 1
             tick = now + period
             transport.wait(max(0.0, tick - time.monotonic()))
