@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 
 from buvc.ros2.robot_agent import command_of
+from buvc.ros2.shaping import Actuator
 from ros2_support import BUVC, TWO_STARTS, SimulatedBot, finish, true_safety, two_room
 
 
 def test_command_of_turns_in_place_toward_the_target_and_never_reverses():
-    assert command_of((0, 0), (0.5, 0.5), (0.5, 0.5), 1.0, 0.1, 2.84) == (0.0, 0.0)
-    v, w = command_of((0, 0), (-1, 0), (0, 0), 0.0, 0.1, 2.84)
+    assert command_of((0, 0), (0.5, 0.5), (0.5, 0.5), 1.0, 0.1, Actuator(0.22, 2.84)) == (0.0, 0.0)
+    v, w = command_of((0, 0), (-1, 0), (0, 0), 0.0, 0.1, Actuator(0.22, 2.84))
     assert v == 0.0 and abs(w) == pytest.approx(2.84)
-    v, w = command_of((-0.1, 0.0), (-1, 0), (0, 0), 0.0, 0.1, 2.84)
+    v, w = command_of((-0.1, 0.0), (-1, 0), (0, 0), 0.0, 0.1, Actuator(0.22, 2.84))
     assert v == 0.0  # a step behind the robot: turn, do not reverse
 
 

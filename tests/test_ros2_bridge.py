@@ -18,6 +18,7 @@ from buvc.cli import main
 from buvc.ros2 import msgs
 from buvc.ros2.bridge import unicycle_command
 from buvc.ros2.frames import read_pose
+from buvc.ros2.shaping import Actuator
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, unicycle_arc
 from ros2_support import (
     BUVC,
@@ -30,6 +31,8 @@ from ros2_support import (
     two_room,
 )
 
+BURGER = Actuator(MAX_SPEED, MAX_TURN_RATE)
+
 
 def test_unicycle_command_reproduces_the_cores_unicycle_step():
     """Driving (v, w) for dt from the old pose lands where the core's step said."""
@@ -40,7 +43,7 @@ def test_unicycle_command_reproduces_the_cores_unicycle_step():
         speed = rng.uniform(0, 0.2)
         mid = h + turn / 2
         step = speed * 0.1 * np.array([math.cos(mid), math.sin(mid)])
-        v, w = unicycle_command(step, h, h + turn, 0.1, turn_in_place=False)
+        v, w = unicycle_command(step, h, h + turn, 0.1, False, BURGER)
         assert 0 <= v <= MAX_SPEED and abs(w) <= MAX_TURN_RATE
         x, y, th = unicycle_arc((0.0, 0.0, h), v, w, 0.1)
         # the arc and the chord along the mean heading differ by O(turn^2) of the step
@@ -49,11 +52,11 @@ def test_unicycle_command_reproduces_the_cores_unicycle_step():
 
 
 def test_unicycle_command_for_point_mass_steps_turns_first():
-    v, w = unicycle_command((0.0, 0.01), 0.0, 0.0, 0.1, turn_in_place=True)
+    v, w = unicycle_command((0.0, 0.01), 0.0, 0.0, 0.1, True, BURGER)
     assert v < 1e-9 and w == MAX_TURN_RATE
-    v, w = unicycle_command((-0.01, 0.0), 0.0, 0.0, 0.1, turn_in_place=True)
+    v, w = unicycle_command((-0.01, 0.0), 0.0, 0.0, 0.1, True, BURGER)
     assert v == 0.0  # never backwards
-    assert unicycle_command((0.0, 0.0), 1.0, 1.0, 0.1, turn_in_place=True) == (0.0, 0.0)
+    assert unicycle_command((0.0, 0.0), 1.0, 1.0, 0.1, True, BURGER) == (0.0, 0.0)
 
 
 def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():

@@ -78,6 +78,15 @@ def register(subparsers) -> None:
         "0.05): each robot is planned with its radius grown by 0.01 m + F * path",
     )
     p.add_argument(
+        "--quantum",
+        type=float,
+        default=None,
+        metavar="Q",
+        help="the robots' command resolution, m/s and rad/s (default 0.01: turtlebot3_node "
+        "truncates to whole cm/s); 0 for robots that drive any speed. Sets the dead band "
+        "(Q x 0.5 s) and the least stop tolerance (twice it); docs/robots.md",
+    )
+    p.add_argument(
         "--startup-timeout",
         type=float,
         default=30.0,
@@ -128,7 +137,9 @@ def settings_from_args(args: argparse.Namespace, n: int):
     if len(names) != n:
         raise UsageError(f"--robots: {len(names)} namespaces for the scenario's {n} robots")
     try:
-        extra = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
+        extra: dict = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
+        if args.quantum is not None:
+            extra["quantum"] = args.quantum
         return BridgeSettings(
             names,
             pose=args.pose,
@@ -201,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
         "robots": list(settings.namespaces),
         "stop": bridge.reason,
         "rejected_poses": bridge.rejected,
+        "rejected_pose_reasons": bridge.rejections,
+        "stop_tolerance": bridge.stop_tolerance,
         "held": bridge.held.tolist(),
         "guard": bridge.guard,
         "events": bridge.events,
@@ -263,6 +276,13 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
     g.add_argument(
+        "--quantum",
+        type=float,
+        default=0.01,
+        metavar="Q",
+        help="with --ros: the robot's command resolution (default 0.01, turtlebot3_node's)",
+    )
+    g.add_argument(
         "--rate",
         type=float,
         default=10.0,
@@ -305,7 +325,12 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         ns = check_namespace(args.ros)
         settings = BridgeSettings(
-            (ns,), pose=args.pose, stamped=args.stamped, rate=args.rate, max_time=args.max_time
+            (ns,),
+            pose=args.pose,
+            stamped=args.stamped,
+            rate=args.rate,
+            max_time=args.max_time,
+            quantum=args.quantum,
         )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None

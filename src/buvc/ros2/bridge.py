@@ -230,6 +230,7 @@ class Bridge:
         self._silent = np.zeros(n, dtype=bool)
         self._held = np.zeros(n, dtype=bool)
         self.held = np.zeros(n, dtype=int)  # iterations each robot was held
+        self.stop_tolerance = float(scenario.stop.tolerance)
 
     # -- pose input ----------------------------------------------------------------
 
