@@ -42,7 +42,7 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
                 "--domain",
                 str(domain),
                 "--max-time",
-                "4",
+                "5",
                 "--quiet",
                 "--namespace",
                 f"buvc_agent_test_{os.getpid()}",
@@ -65,8 +65,8 @@ def test_two_robot_agents_spread_out_over_their_own_topics(tmp_path):
     assert all(t["last_command"] == [0.0, 0.0] for t in found)
     a, b = (np.array(t["trajectory"]) for t in found)
     assert true_safety([a, b], 0.15)[0] > 0
-    # they spread toward their cells' centroids (x = 2 for both, b up the room): in 4 s
-    # less 1 s of listening, about 0.6 m each
+    # they spread toward their cells' centroids (x = 2 for both, b up the room): in 5 s
+    # less 1 s of listening, about 0.8 m each (the real firmware: 0.21 m/s at most)
     assert a[-1, 1] > 0.8 and b[-1, 1] > 0.8 and b[-1, 2] > 1.4, (a[-1], b[-1])
 
 

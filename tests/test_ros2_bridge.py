@@ -250,7 +250,8 @@ def test_amcl_pose_too_uncertain_holds(tmp_path):
         cmds = {ns: robots.reader(CMD_VEL, ns) for ns in "ab"}
         odom = [robots.writer(ODOM, ns) for ns in "ab"]
         bridge = Bridge(scenario, settings, terminal)
-        assert terminal.wait_matched(bridge.cmd_out, timeout=20)
+        bridge.commands.find(lambda: False, timeout=20)
+        assert terminal.wait_matched(bridge.commands.writers, timeout=20)
         assert robots.wait_matched(odom, timeout=20)
         for out in odom:  # one odometry sample each (the pose timeout is 30 s)
             out.write(msgs.odometry(time.time(), 0.0, 0.0, 0.0, 0.0, 0.0))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -49,8 +50,11 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--stamped",
-        action="store_true",
-        help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy), or "
+        "--no-stamped as Twist; default: the type each robot's cmd_vel reader announces "
+        "in DDS discovery",
     )
     p.add_argument(
         "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
@@ -171,7 +175,7 @@ def secure_from_args(args: argparse.Namespace, enclave: str = "world") -> str | 
 def run(args: argparse.Namespace) -> int:
     from cyclonedds.core import DDSException
 
-    from ..ros2.bridge import Bridge
+    from ..ros2.bridge import Bridge, IntrusionError
     from ..ros2.node import RosNode
     from ..ros2.recording import McapRecorder
 
@@ -194,6 +198,10 @@ def run(args: argparse.Namespace) -> int:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
                 return 130
+            except IntrusionError as e:  # before the first iteration
+                print(f"buvc: {e}", file=sys.stderr)
+                return 3
+            cmd_vel = bridge.commands.summary()
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
@@ -206,7 +214,8 @@ def run(args: argparse.Namespace) -> int:
                     time.time(),
                 )
             recorder.close()
-    status = 130 if bridge.reason == "interrupted" else 0
+    # 3: the run ended unsafe (a foreign writer on a robot's topics, or contact)
+    status = {"interrupted": 130, "intrusion": 3, "contact": 3}.get(bridge.reason, 0)
     summary = {
         **result.summary(),
         "robots": list(settings.namespaces),
@@ -215,6 +224,8 @@ def run(args: argparse.Namespace) -> int:
         "rejected_pose_reasons": bridge.rejections,
         "stop_tolerance": bridge.stop_tolerance,
         "held": bridge.held.tolist(),
+        "cmd_vel": cmd_vel,
+        "intrusion": None if bridge.intrusion is None else bridge.intrusion.line(),
         "guard": bridge.guard,
         "events": bridge.events,
         "seconds": round(bridge.times[-1], 3),
@@ -225,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
         from buvc.core.result import summary_markdown
 
         (out / "summary.md").write_text(summary_markdown(result))
+    if bridge.intrusion is not None:
+        print(f"buvc: {bridge.intrusion.line()}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -233,6 +246,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'robots:':<24}{','.join(summary['robots'])}")
         for event in summary["events"]:
             print(f"event: {event}")
+        for ns, c in summary["cmd_vel"].items():
+            print(f"cmd_vel {ns}: {c['type']}, {c['matched_readers']} matched reader(s)")
         if out is not None:
             print(f"wrote {out / 'metrics.json'}")
         if record is not None:
@@ -274,7 +289,13 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         default="odom",
         help="pose source with --ros (default odom)",
     )
-    g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    g.add_argument(
+        "--stamped",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="with --ros: cmd_vel as TwistStamped (--no-stamped: Twist); default: the "
+        "type the robot's cmd_vel reader announces",
+    )
     g.add_argument(
         "--quantum",
         type=float,
@@ -382,4 +403,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
             )
         raise UsageError(f"agent: {e}{why}") from None
     print(json.dumps(summary), flush=True)
+    if summary["intrusion"] is not None:  # a foreign writer on the robot's topics
+        print(f"buvc: {summary['intrusion']}", file=sys.stderr)
+        return 3
     return 0

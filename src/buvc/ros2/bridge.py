@@ -59,6 +59,8 @@ from buvc.world.robots import Robots
 from ..errors import BuvcError
 from ..runtime.guard import ActuatorLimits, guard_velocities
 from . import msgs
+from .commands import CommandLink, CommandTypeError
+from .discovery import Intrusion
 from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, wrap
 from .node import RosNode
 from .pose_input import ODOM_DRIFT, PoseConfig, PoseTrack, estimate, take_amcl, take_odom, writer_of
@@ -68,12 +70,10 @@ from .shaping import (
     Actuator,
     clip,
     dead_band,
-    realised,
     round_up_steps,
     stop_tolerance,
-    to_send,
 )
-from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES
+from .topics import AMCL_POSE, BUVC_MAP, CELLS, ODOM, POSES, dds_topic
 
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
@@ -86,13 +86,17 @@ class BridgeError(BuvcError):
     """The bridge cannot run (robots not heard at start-up, bad settings)."""
 
 
+class IntrusionError(BuvcError):
+    """A foreign writer on a robot's topics before the run began (exit status 3)."""
+
+
 @dataclass(frozen=True)
 class BridgeSettings:
     """How ``buvc ros`` talks to the robots (see the command's help)."""
 
     namespaces: tuple[str, ...]
     pose: str = "odom"
-    stamped: bool = False
+    stamped: bool | None = None
     rate: float = 10.0
     max_time: float | None = None
     pose_timeout: float = 1.0
@@ -192,7 +196,6 @@ class Bridge:
                 scenario.robots.positions, scenario.robots.start_headings(), strict=True
             )
         ]
-        cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
         self.odom_in = [node.reader(ODOM, ns) for ns in settings.namespaces]
         self.amcl_in = (
             [node.reader(AMCL_POSE, ns) for ns in settings.namespaces]
@@ -213,7 +216,10 @@ class Bridge:
             for i, start in enumerate(self.starts)
         ]
         self.tracks = [PoseTrack() for _ in settings.namespaces]
-        self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
+        self.commands = CommandLink(
+            node, settings.namespaces, self.actuator, settings.stamped, recorder
+        )
+        self.intrusion: Intrusion | None = None
         self.cells_out = node.writer(CELLS)
         self.poses_out = node.writer(POSES)
         self.map_out = node.writer(BUVC_MAP)
@@ -221,7 +227,6 @@ class Bridge:
         self.poses: list[PoseEstimate | None] = [None] * n
         self.rejected = 0
         self.rejections: dict[str, int] = {}  # rejected pose samples by reason
-        self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
         self.times: list[float] = []
         self.events: list[str] = []
         self.reason = "not started"
@@ -257,11 +262,17 @@ class Bridge:
             self.poses[i] = estimate(self.tracks[i], self.pose_config[i])
 
     def wait_for_robots(self, should_stop: Callable[[], bool]) -> None:
-        """Block until every robot's pose has come once (``startup_timeout``)."""
+        """Block until every robot's pose has come once (``startup_timeout``).
+
+        Raises :class:`IntrusionError` on a foreign writer, :class:`BridgeError` if a
+        robot is not heard."""
         deadline = time.monotonic() + self.settings.startup_timeout
         while any(p is None for p in self.poses):
             if should_stop():
                 raise KeyboardInterrupt
+            hit = self.check_intrusion()
+            if hit is not None:
+                raise IntrusionError(hit.line())
             if time.monotonic() >= deadline:
                 missing = [
                     ns
@@ -280,27 +291,27 @@ class Bridge:
     # -- command output ------------------------------------------------------------
 
     def send(self, i: int, v: float, w: float) -> None:
-        """Publish ``(v, w)`` to robot ``i``: clipped to its limits and truncated to its
-        resolution (:func:`~buvc.ros2.shaping.realised`), sent as it will truncate it."""
-        v, w = realised(v, w, self.actuator)
-        sv, sw = to_send(v, w, self.actuator)
-        t = time.time()
-        msg = msgs.twist_stamped(t, sv, sw) if self.settings.stamped else msgs.twist(sv, sw)
-        self.cmd_out[i].write(msg)
-        self.last_commands[i] = (v, w)
-        if self.record is not None:
-            topic = f"/{self.settings.namespaces[i]}/cmd_vel"
-            self.record.write(topic, self.cmd_out[i].topic.typename, msg, t)
+        """Publish ``(v, w)`` to robot ``i`` (:meth:`CommandLink.send`)."""
+        self.commands.send(i, v, w)
 
     def stop_all(self, ack_timeout: float = 1.0) -> None:
         """Send every robot zero velocity and wait for the acknowledgements."""
-        for i in range(len(self.cmd_out)):
-            try:
-                self.send(i, 0.0, 0.0)
-            except Exception:  # noqa: BLE001 - keep stopping the others
-                pass
-        for pub in self.cmd_out:
-            pub.flush(ack_timeout)
+        self.commands.stop_all(ack_timeout)
+
+    def bound_writers(self) -> dict[str, int]:
+        """Each robot topic's bound writer (the one its samples are taken from)."""
+        out = {}
+        for ns, track in zip(self.settings.namespaces, self.tracks, strict=True):
+            for name, handle in (("odom", track.odom_writer), ("amcl_pose", track.amcl_writer)):
+                if handle is not None:
+                    out[dds_topic(name, ns)] = handle
+        return out
+
+    def check_intrusion(self) -> Intrusion | None:
+        """A foreign writer on a robot's topics (noted in :attr:`intrusion`), or ``None``."""
+        if self.intrusion is None:
+            self.intrusion = self.commands.intrusion(self.bound_writers())
+        return self.intrusion
 
     # -- the loop ------------------------------------------------------------------
 
@@ -322,6 +333,13 @@ class Bridge:
         base_radii = sc.robots.radii.astype(float)
         turn_in_place = sc.controller.type != "unicycle"
         self.wait_for_robots(should_stop)
+        try:
+            self.commands.find(should_stop)
+        except CommandTypeError as e:
+            raise BridgeError(str(e)) from None
+        hit = self.check_intrusion()
+        if hit is not None:
+            raise IntrusionError(hit.line())
         grid = map_msg(sc, time.time())
         self.map_out.write(grid)  # latched: RViz gets it whenever it joins
         if self.record is not None:
@@ -372,9 +390,12 @@ class Bridge:
             stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
             self._publish_view(part, targets, sample, rec)
             timed_out = st.max_time is not None and now - t0 >= st.max_time
-            if stop.done or timed_out or should_stop():
+            intruded = self.check_intrusion() is not None
+            if stop.done or timed_out or intruded or should_stop():
                 self.reason = (
-                    "converged"
+                    "intrusion"
+                    if intruded
+                    else "converged"
                     if stop.converged
                     else "stalled"
                     if stop.stalled
@@ -453,6 +474,15 @@ class Bridge:
             dt = max(period, time.monotonic() - now)
             self._gaps.append(dt)
         rec.keep_last()
+        if self.intrusion is not None:
+            self.events.append(f"k={rec.iterations}: {self.intrusion.line()}")
+            stop = dataclasses.replace(stop, converged=False)
+        gaps = np.asarray(rec.rows["pair_gaps"], dtype=float)
+        if stop.converged and gaps.size and np.nanmin(gaps, initial=np.inf) < 0:
+            # Honest outcomes: never "converged" while the run's own gap says contact.
+            stop = dataclasses.replace(stop, converged=False)
+            self.reason = "contact"
+            self.events.append(f"k={rec.iterations}: contact: min_pair_gap {np.nanmin(gaps):.4g}")
         return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
 
     def horizon(self, dt: float) -> float:
@@ -508,6 +538,7 @@ class Bridge:
 __all__ = [
     "Bridge",
     "BridgeError",
+    "IntrusionError",
     "BridgeSettings",
     "unicycle_command",
 ]

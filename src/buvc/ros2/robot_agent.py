@@ -37,13 +37,14 @@ from buvc.config.scenario import Scenario
 from ..comms.messages import Pose, RobotState
 from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, check_state
-from . import msgs
 from .bridge import BridgeSettings
+from .commands import READER_TIMEOUT, CommandLink
+from .discovery import Intrusion
 from .frames import wrap
 from .node import RosNode
 from .pose_input import PoseConfig, PoseTrack, estimate, odom_path, take_amcl, take_odom, writer_of
-from .shaping import Actuator, clip, dead_band, realised, to_send
-from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM
+from .shaping import Actuator, clip, dead_band
+from .topics import AMCL_POSE, ODOM, dds_topic
 
 #: The most a neighbour may grow its announced radius by (its pose-error bound, m).
 MAX_GROWTH = 0.5
@@ -109,7 +110,6 @@ def serve_robot(
     )
     track = PoseTrack()
     rejected_poses: dict[str, int] = {}
-    cmd_out = node.writer(CMD_VEL_STAMPED if settings.stamped else CMD_VEL, namespace)
     state = AgentState.initial(scenario, robot_id)
     period = 1.0 / settings.rate
     # listen 1 s before moving, so the neighbours are known first
@@ -118,7 +118,6 @@ def serve_robot(
     )
     est, steps = None, 0
     heard: set[int] = set()
-    last = (0.0, 0.0)
     t0 = time.monotonic()
     dt = period
 
@@ -140,15 +139,12 @@ def serve_robot(
 
     act = Actuator.of(scenario, settings.quantum)
     band = dead_band(act, settings.latency)
+    link = CommandLink(node, (namespace,), act, settings.stamped)
+    intrusion: Intrusion | None = None
+    first_odom: float | None = None
 
     def send(v: float, w: float) -> None:
-        nonlocal last
-        v, w = realised(v, w, act)
-        sv, sw = to_send(v, w, act)
-        cmd_out.write(
-            msgs.twist_stamped(time.time(), sv, sw) if settings.stamped else msgs.twist(sv, sw)
-        )
-        last = (v, w)
+        link.send(0, v, w)
 
     try:
         while not should_stop():
@@ -160,6 +156,19 @@ def serve_robot(
                     track, why = take(track, pose_cfg, sample, writer_of(sample), now)
                     if why is not None:
                         rejected_poses[why] = rejected_poses.get(why, 0) + 1
+            # cmd_vel's type from discovery; no reader soon after the odometry: exit 2
+            first_odom = track.received if first_odom is None else first_odom
+            if not link.poll_types() and first_odom is not None:
+                if now - first_odom > READER_TIMEOUT:
+                    raise link.no_reader(READER_TIMEOUT)
+            bound = {
+                dds_topic(name, namespace): handle
+                for name, handle in (("odom", track.odom_writer), ("amcl_pose", track.amcl_writer))
+                if handle is not None
+            }
+            intrusion = link.intrusion(bound)
+            if intrusion is not None:
+                break  # every exit path sends zero (below)
             est = estimate(track, pose_cfg)
             neighbours = [
                 m for m in transport.poll() if isinstance(m, RobotState) and accept(m, time.time())
@@ -200,19 +209,20 @@ def serve_robot(
             time.sleep(max(0.0, tick - time.monotonic()))
             dt = max(period, time.monotonic() - now)
     finally:
-        send(0.0, 0.0)
-        cmd_out.flush(1.0)
+        link.stop_all(1.0)
     return {
         "id": robot_id,
         "namespace": namespace,
         "steps": steps,
         "poses_received": odom_in.received + (amcl_in.received if amcl_in else 0),
-        "cmd_vel_readers": cmd_out.matched(),
+        "cmd_vel_readers": link.summary()[namespace]["matched_readers"],
+        "cmd_vel_type": link.types[0],
+        "intrusion": None if intrusion is None else intrusion.line(),
         "rejected_poses": sum(rejected_poses.values()),
         "rejected_pose_reasons": rejected_poses,
         "rejected_states": rejections.as_dict(),
         "neighbours_heard": sorted(heard),
-        "last_command": list(last),
+        "last_command": list(link.last[0]),
         "position": None if est is None else [est.x, est.y],
         "seconds": round(time.monotonic() - t0, 3),
         "area": state.area,
