@@ -80,6 +80,8 @@ def test_buvc_ros_detects_a_foreign_writer(tmp_path, mode, topic, offset):
     assert summary["stop"] == "intrusion" and not summary["converged"], summary
     assert summary["intrusion"] == line.removeprefix("buvc: ")
     assert summary["iterations"] > 5  # it was running when the attacker came
+    assert summary["outcome"].startswith(f"not converged: ended on an intrusion ({topic})")
+    assert "nan" not in summary["outcome"]
     # every robot was sent zero last (the attacker's cmd_vel may still reach robot a)
     assert found[1]["last_command"] == [0.0, 0.0]
     if mode != "cmd_vel":

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..core.result import nan_to_none
 from . import UsageError
 from ._common import (
     add_dds_arguments,
@@ -217,7 +218,8 @@ def run(args: argparse.Namespace) -> int:
     # 3: the run ended unsafe (a foreign writer on a robot's topics, or contact)
     status = {"interrupted": 130, "intrusion": 3, "contact": 3}.get(bridge.reason, 0)
     summary = {
-        **result.summary(),
+        **nan_to_none(result.summary()),
+        "outcome": _outcome(bridge, result),
         "robots": list(settings.namespaces),
         "stop": bridge.reason,
         "rejected_poses": bridge.rejected,
@@ -253,6 +255,23 @@ def run(args: argparse.Namespace) -> int:
         if record is not None:
             print(f"wrote {record}")
     return status
+
+
+def _outcome(bridge, result) -> str:
+    """The run's outcome line: how ``buvc ros`` ended (:func:`~buvc.ros2.outcome.outcome_line`)."""
+    import numpy as np
+
+    from ..ros2.outcome import outcome_line
+
+    st = bridge.settings
+    err, what = result.stop_series()
+    detail = {
+        "iteration limit": f"stop.max_iterations = {bridge.scenario.stop.max_iterations}",
+        "max-time": f"--max-time {st.max_time:g} s" if st.max_time else "",
+        "intrusion": bridge.intrusion.topic if bridge.intrusion is not None else "",
+        "contact": f"min_pair_gap {np.nanmin(result.pair_gaps):.3g}",
+    }.get(bridge.reason, "")
+    return outcome_line(bridge.reason, err, bridge.stop_tolerance, what, detail)
 
 
 def _metrics(result, bridge) -> dict:

@@ -46,7 +46,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,22 +58,32 @@ from buvc.world.robots import Robots
 
 from ..errors import BuvcError
 from ..runtime.guard import ActuatorLimits, guard_velocities
-from . import msgs
 from .commands import CommandLink, CommandTypeError
 from .discovery import Intrusion
-from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, wrap
+from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate
 from .node import RosNode
-from .pose_input import ODOM_DRIFT, PoseConfig, PoseTrack, estimate, take_amcl, take_odom, writer_of
-from .recording import McapRecorder, map_msg, metrics_msg, write_map
+from .outcome import honest_stop
+from .pose_input import (
+    ODOM_DRIFT,
+    PoseConfig,
+    PoseTrack,
+    bound_writers,
+    estimate,
+    take_amcl,
+    take_odom,
+    writer_of,
+)
+from .recording import McapRecorder, map_msg, write_map
 from .shaping import (
     TURTLEBOT3_QUANTUM,
     Actuator,
-    clip,
     dead_band,
     round_up_steps,
     stop_tolerance,
+    unicycle_command,
 )
-from .topics import AMCL_POSE, BUVC_MAP, CELLS, ODOM, POSES, dds_topic
+from .topics import AMCL_POSE, BUVC_MAP, CELLS, ODOM, POSES
+from .view import publish_view
 
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
@@ -116,40 +126,6 @@ class BridgeSettings:
             raise BridgeError(f"--rate must be a finite number > 0, got {self.rate}")
         if not (math.isfinite(self.quantum) and 0 <= self.quantum <= 0.1):
             raise BridgeError(f"--quantum must be in [0, 0.1], got {self.quantum}")
-
-
-def unicycle_command(
-    step: Sequence[float],
-    heading: float,
-    new_heading: float,
-    dt: float,
-    turn_in_place: bool,
-    limits: Actuator,
-) -> tuple[float, float]:
-    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the robot's ``limits``.
-
-    With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
-    along the mean of ``heading`` and ``new_heading``: ``v`` is its length over ``dt`` and
-    ``w`` the heading change over ``dt``. For point-mass controllers the robot turns
-    toward the step and drives only the part of it along its heading.
-
-    >>> waffle = Actuator(0.26, 1.82)  # a Waffle's limits
-    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False, waffle)
-    >>> round(v, 6), w
-    (0.11, 0.0)
-    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True, waffle)[1]  # the rate limit
-    1.82
-    """
-    sx, sy = float(step[0]), float(step[1])
-    length = math.hypot(sx, sy)
-    if not turn_in_place:
-        mid = heading + wrap(new_heading - heading) / 2
-        v = (sx * math.cos(mid) + sy * math.sin(mid)) / dt
-        return clip(max(v, 0.0), wrap(new_heading - heading) / dt, limits)
-    if length < 1e-12:
-        return (0.0, 0.0)
-    err = wrap(math.atan2(sy, sx) - heading)
-    return clip(length / dt * max(math.cos(err), 0.0), err / dt, limits)
 
 
 class Bridge:
@@ -298,19 +274,12 @@ class Bridge:
         """Send every robot zero velocity and wait for the acknowledgements."""
         self.commands.stop_all(ack_timeout)
 
-    def bound_writers(self) -> dict[str, int]:
-        """Each robot topic's bound writer (the one its samples are taken from)."""
-        out = {}
-        for ns, track in zip(self.settings.namespaces, self.tracks, strict=True):
-            for name, handle in (("odom", track.odom_writer), ("amcl_pose", track.amcl_writer)):
-                if handle is not None:
-                    out[dds_topic(name, ns)] = handle
-        return out
-
     def check_intrusion(self) -> Intrusion | None:
         """A foreign writer on a robot's topics (noted in :attr:`intrusion`), or ``None``."""
         if self.intrusion is None:
-            self.intrusion = self.commands.intrusion(self.bound_writers())
+            self.intrusion = self.commands.intrusion(
+                bound_writers(self.settings.namespaces, self.tracks)
+            )
         return self.intrusion
 
     # -- the loop ------------------------------------------------------------------
@@ -388,7 +357,9 @@ class Bridge:
             )
             self.times.append(now - t0)
             stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
-            self._publish_view(part, targets, sample, rec)
+            publish_view(
+                self.cells_out, self.poses_out, self.record, part, targets, self.poses, sample, rec
+            )
             timed_out = st.max_time is not None and now - t0 >= st.max_time
             intruded = self.check_intrusion() is not None
             if stop.done or timed_out or intruded or should_stop():
@@ -477,12 +448,11 @@ class Bridge:
         if self.intrusion is not None:
             self.events.append(f"k={rec.iterations}: {self.intrusion.line()}")
             stop = dataclasses.replace(stop, converged=False)
-        gaps = np.asarray(rec.rows["pair_gaps"], dtype=float)
-        if stop.converged and gaps.size and np.nanmin(gaps, initial=np.inf) < 0:
-            # Honest outcomes: never "converged" while the run's own gap says contact.
-            stop = dataclasses.replace(stop, converged=False)
+        # Honest outcomes: never "converged" while the run's own gap says contact.
+        stop, contact = honest_stop(stop, rec.rows["pair_gaps"])
+        if contact and self.reason == "converged":
             self.reason = "contact"
-            self.events.append(f"k={rec.iterations}: contact: min_pair_gap {np.nanmin(gaps):.4g}")
+            self.events.append(f"k={rec.iterations}: contact: min_pair_gap below zero")
         return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
 
     def horizon(self, dt: float) -> float:
@@ -508,31 +478,6 @@ class Bridge:
                 "grown by its error bound, is outside its cell or near a wall"
             )
         self._held = held.copy()
-
-    def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
-        t = time.time()
-        cells = msgs.cell_markers(t, list(part.polygons) or [None] * len(targets), targets)
-        poses = msgs.pose_array(t, [(p.x, p.y, p.heading) for p in self.poses if p])
-        self.cells_out.write(cells)
-        self.poses_out.write(poses)
-        if self.record is not None:
-            self.record.write("/buvc/cells", CELLS.typename, cells, t)
-            self.record.write("/buvc/poses", POSES.typename, poses, t)
-            self.record.write(
-                "/buvc/metrics",
-                "buvc_msgs/msg/Metrics",
-                metrics_msg(
-                    t,
-                    sample.iteration,
-                    cost=sample.cost,
-                    mean_position_error=float(np.mean(sample.errors)),
-                    min_pair_gap=rec.rows["pair_gaps"][-1],
-                    min_obstacle_clearance=rec.rows["clearances"][-1],
-                    coverage_cost=rec.rows["coverage_costs"][-1],
-                    clipped=rec.rows["clipped"][-1],
-                ),
-                t,
-            )
 
 
 __all__ = [

@@ -66,6 +66,7 @@ from .frames import (
     position_sigma,
     uncertainty_from_covariance,
 )
+from .topics import dds_topic
 
 #: Slack (m) of the jump checks, for samples queued and taken together.
 JUMP_MARGIN = 0.05
@@ -216,6 +217,21 @@ def settle(track: PoseTrack) -> PoseTrack:
     return replace(track, correction=placed)
 
 
+def bound_writers(namespaces: Sequence[str], tracks: Sequence[PoseTrack]) -> dict[str, int]:
+    """Each robot topic's bound writer (DDS topic -> the instance handle of the writer
+    its samples are taken from).
+
+    >>> bound_writers(["a"], [PoseTrack(odom_writer=5)])
+    {'rt/a/odom': 5}
+    """
+    out = {}
+    for ns, track in zip(namespaces, tracks, strict=True):
+        for name, handle in (("odom", track.odom_writer), ("amcl_pose", track.amcl_writer)):
+            if handle is not None:
+                out[dds_topic(name, ns)] = handle
+    return out
+
+
 def odom_path(track: PoseTrack) -> float:
     """The path (m) the odometry integrated since the first sample."""
     return track.history[-1].path if track.history else 0.0
@@ -225,6 +241,7 @@ __all__: Sequence[str] = (
     "JUMP_MARGIN",
     "PoseConfig",
     "PoseTrack",
+    "bound_writers",
     "estimate",
     "frame_ok",
     "odom_path",

@@ -42,9 +42,18 @@ from .commands import READER_TIMEOUT, CommandLink
 from .discovery import Intrusion
 from .frames import wrap
 from .node import RosNode
-from .pose_input import PoseConfig, PoseTrack, estimate, odom_path, take_amcl, take_odom, writer_of
+from .pose_input import (
+    PoseConfig,
+    PoseTrack,
+    bound_writers,
+    estimate,
+    odom_path,
+    take_amcl,
+    take_odom,
+    writer_of,
+)
 from .shaping import Actuator, clip, dead_band
-from .topics import AMCL_POSE, ODOM, dds_topic
+from .topics import AMCL_POSE, ODOM
 
 #: The most a neighbour may grow its announced radius by (its pose-error bound, m).
 MAX_GROWTH = 0.5
@@ -161,12 +170,7 @@ def serve_robot(
             if not link.poll_types() and first_odom is not None:
                 if now - first_odom > READER_TIMEOUT:
                     raise link.no_reader(READER_TIMEOUT)
-            bound = {
-                dds_topic(name, namespace): handle
-                for name, handle in (("odom", track.odom_writer), ("amcl_pose", track.amcl_writer))
-                if handle is not None
-            }
-            intrusion = link.intrusion(bound)
+            intrusion = link.intrusion(bound_writers((namespace,), (track,)))
             if intrusion is not None:
                 break  # every exit path sends zero (below)
             est = estimate(track, pose_cfg)

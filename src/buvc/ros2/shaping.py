@@ -31,9 +31,12 @@ board ``int32(v * 100)`` and ``int32(w * 100)``, whole cm/s and 0.01 rad/s, towa
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from .frames import wrap
 
 #: turtlebot3_node's resolution of speed (m/s) and turn rate (rad/s): int32(x * 100).
 TURTLEBOT3_QUANTUM = 0.01
@@ -143,6 +146,40 @@ def round_up_steps(
     return steps * scale[:, None]
 
 
+def unicycle_command(
+    step: Sequence[float],
+    heading: float,
+    new_heading: float,
+    dt: float,
+    turn_in_place: bool,
+    limits: Actuator,
+) -> tuple[float, float]:
+    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the robot's ``limits``.
+
+    With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
+    along the mean of ``heading`` and ``new_heading``: ``v`` is its length over ``dt`` and
+    ``w`` the heading change over ``dt``. For point-mass controllers the robot turns
+    toward the step and drives only the part of it along its heading.
+
+    >>> waffle = Actuator(0.26, 1.82)  # a Waffle's limits
+    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False, waffle)
+    >>> round(v, 6), w
+    (0.11, 0.0)
+    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True, waffle)[1]  # the rate limit
+    1.82
+    """
+    sx, sy = float(step[0]), float(step[1])
+    length = math.hypot(sx, sy)
+    if not turn_in_place:
+        mid = heading + wrap(new_heading - heading) / 2
+        v = (sx * math.cos(mid) + sy * math.sin(mid)) / dt
+        return clip(max(v, 0.0), wrap(new_heading - heading) / dt, limits)
+    if length < 1e-12:
+        return (0.0, 0.0)
+    err = wrap(math.atan2(sy, sx) - heading)
+    return clip(length / dt * max(math.cos(err), 0.0), err / dt, limits)
+
+
 __all__ = [
     "TURTLEBOT3_QUANTUM",
     "Actuator",
@@ -152,4 +189,5 @@ __all__ = [
     "round_up_steps",
     "stop_tolerance",
     "to_send",
+    "unicycle_command",
 ]
