@@ -227,6 +227,7 @@ def run(args: argparse.Namespace) -> int:
         "stop_tolerance": bridge.stop_tolerance,
         "held": bridge.held.tolist(),
         "cmd_vel": cmd_vel,
+        "error_bounds": [None if p is None else round(p.error, 4) for p in bridge.poses],
         "intrusion": None if bridge.intrusion is None else bridge.intrusion.line(),
         "guard": bridge.guard,
         "events": bridge.events,
