@@ -58,6 +58,12 @@ def register(subparsers) -> None:
         "in DDS discovery",
     )
     p.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="command each robot through its `buvc watchdog NS` (/NS/buvc/cmd_vel); "
+        "refuse to start while a robot has none (docs/robots.md)",
+    )
+    p.add_argument(
         "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
     )
     p.add_argument(
@@ -149,6 +155,7 @@ def settings_from_args(args: argparse.Namespace, n: int):
             names,
             pose=args.pose,
             stamped=args.stamped,
+            watchdog=args.watchdog,
             rate=args.rate,
             max_time=args.max_time,
             pose_timeout=args.pose_timeout,
@@ -324,6 +331,12 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         help="with --ros: the robot's command resolution (default 0.01, turtlebot3_node's)",
     )
     g.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="with --ros: command the robot through its `buvc watchdog NS` "
+        "(/NS/buvc/cmd_vel); refuse to start without one",
+    )
+    g.add_argument(
         "--rate",
         type=float,
         default=10.0,
@@ -372,6 +385,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
             rate=args.rate,
             max_time=args.max_time,
             quantum=args.quantum,
+            watchdog=args.watchdog,
         )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None

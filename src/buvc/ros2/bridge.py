@@ -116,6 +116,8 @@ class BridgeSettings:
     pose_error: float = POSE_ERROR
     latency: float = LATENCY
     quantum: float = TURTLEBOT3_QUANTUM
+    #: commands to each robot's watchdog (RELAY_CMD_VEL, stamped), not to its cmd_vel
+    watchdog: bool = False
 
     def __post_init__(self) -> None:
         if self.pose not in ("odom", "amcl"):
@@ -193,7 +195,7 @@ class Bridge:
         ]
         self.tracks = [PoseTrack() for _ in settings.namespaces]
         self.commands = CommandLink(
-            node, settings.namespaces, self.actuator, settings.stamped, recorder
+            node, settings.namespaces, self.actuator, settings.stamped, recorder, settings.watchdog
         )
         self.intrusion: Intrusion | None = None
         self.cells_out = node.writer(CELLS)
@@ -301,6 +303,8 @@ class Bridge:
         period = 1.0 / st.rate
         base_radii = sc.robots.radii.astype(float)
         turn_in_place = sc.controller.type != "unicycle"
+        if st.watchdog:  # refuse to drive a robot no watchdog guards
+            self.commands.find(should_stop)
         self.wait_for_robots(should_stop)
         try:
             self.commands.find(should_stop)

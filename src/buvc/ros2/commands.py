@@ -18,7 +18,8 @@ from . import msgs
 from .discovery import CommandTypeError, Graph, Intrusion, command_type, intrusions
 from .node import Publisher, RosNode, Subscription
 from .shaping import Actuator, realised, to_send
-from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM, dds_topic
+from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM, RELAY_CMD_VEL, dds_topic
+from .watchdog import wait_for_watchdogs
 
 #: How long a robot heard on its odometry may take to show its cmd_vel reader (s).
 READER_TIMEOUT = 5.0
@@ -39,6 +40,10 @@ class CommandLink:
         ``True``/``False`` force ``TwistStamped``/``Twist``; ``None``: as discovered.
     recorder
         An open :class:`~buvc.ros2.recording.McapRecorder`, or ``None``.
+    watchdog
+        Command through each robot's ``buvc watchdog NS``: write its relay topic
+        (:data:`~buvc.ros2.topics.RELAY_CMD_VEL`, stamped), which only we may write;
+        the watchdog is then the robot's one writer of ``cmd_vel``.
     """
 
     def __init__(
@@ -48,22 +53,27 @@ class CommandLink:
         actuator: Actuator,
         stamped: bool | None = None,
         recorder: Any = None,
+        watchdog: bool = False,
     ) -> None:
         self.node = node
         self.namespaces = tuple(namespaces)
         self.actuator = actuator
         self.stamped = stamped
         self.record = recorder
-        self.graph = Graph(
-            node.participant,
-            [dds_topic(t, ns) for ns in namespaces for t in ("odom", "amcl_pose", "cmd_vel")],
-        )
+        self.watchdog = watchdog
+        names = (ODOM.name, AMCL_POSE.name, CMD_VEL.name, RELAY_CMD_VEL.name)
+        self.graph = Graph(node.participant, [dds_topic(t, ns) for ns in namespaces for t in names])
         self.allowed = {
             **{dds_topic(t, ns): 1 for ns in namespaces for t in (ODOM.name, AMCL_POSE.name)},
-            **{dds_topic(CMD_VEL.name, ns): 0 for ns in namespaces},
+            # the watchdog is the one writer of cmd_vel; none but ours of its relay
+            **{dds_topic(CMD_VEL.name, ns): int(watchdog) for ns in namespaces},
+            **{dds_topic(RELAY_CMD_VEL.name, ns): 0 for ns in namespaces},
         }
         self.writers: list[Publisher | None] = [None] * len(self.namespaces)
         self.types: list[str | None] = [None] * len(self.namespaces)
+        if watchdog:
+            self.writers = [node.writer(RELAY_CMD_VEL, ns) for ns in self.namespaces]
+            self.types = [RELAY_CMD_VEL.typename] * len(self.namespaces)
         self.last: list[tuple[float, float]] = [(0.0, 0.0)] * len(self.namespaces)
 
     # -- discovery -----------------------------------------------------------------
@@ -78,6 +88,8 @@ class CommandLink:
             A reader of another type than Twist/TwistStamped, or than ``stamped`` forces.
         """
         self.graph.poll()
+        if self.watchdog:
+            return True  # the relay writers exist; their readers: find()
         for i, ns in enumerate(self.namespaces):
             if self.writers[i] is not None:
                 continue
@@ -123,6 +135,10 @@ class CommandLink:
         KeyboardInterrupt
             If ``should_stop()`` while waiting.
         """
+        if self.watchdog:  # each relay writer must have matched the robot's watchdog
+            writers = [w for w in self.writers if w is not None]
+            wait_for_watchdogs(writers, self.namespaces, should_stop=should_stop)
+            return
         deadline = time.monotonic() + timeout
         while not self.poll_types():
             if should_stop():
@@ -165,7 +181,7 @@ class CommandLink:
         writer.write(msg)
         self.last[i] = (v, w)
         if self.record is not None:
-            self.record.write(f"/{self.namespaces[i]}/cmd_vel", kind, msg, t)
+            self.record.write(f"/{self.namespaces[i]}/{writer.topic.name}", kind, msg, t)
         return (v, w)
 
     def stop_all(self, ack_timeout: float = 1.0) -> None:

@@ -148,7 +148,9 @@ def serve_robot(
 
     act = Actuator.of(scenario, settings.quantum)
     band = dead_band(act, settings.latency)
-    link = CommandLink(node, (namespace,), act, settings.stamped)
+    link = CommandLink(node, (namespace,), act, settings.stamped, watchdog=settings.watchdog)
+    if settings.watchdog:  # to the robot's watchdog; refuse to start without one
+        link.find(should_stop)
     intrusion: Intrusion | None = None
     first_odom: float | None = None
 
