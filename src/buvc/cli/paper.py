@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         if "campaign" in result:
             c = result["campaign"]
             cells.append(c)
-            bar(k, c["coverage_cost"], 0.0)
+            point = (c["coverage_cost"], 0.0)
             line = (
                 f"campaign {c['scenario']} {c['kind']} L={c['level']:g}: "
                 f"{c['contacts']}/{c['trials']} trials with a true contact"
@@ -196,13 +196,15 @@ def run(args: argparse.Namespace) -> int:
         else:
             entries.append(result)
             s = result["summary"]
-            bar(k, s["cost"], s["mean_position_error"])
+            point = (s["cost"], s["mean_position_error"])
             line = (
                 f"{result['scenario']} ({result['strategy']}): {s['iterations']} "
                 f"iterations, cost {s['cost']:.4g}, converged {s['converged']}"
             )
         if not args.quiet and not args.json:
+            bar.clear()  # on a terminal the line would otherwise continue the bar's text
             print(f"[{k}/{total}] {line}", flush=True)
+        bar(k, *point)  # redrawn below the line
 
     work = [(run_job, j) for j in jobs] + [(campaign_job, p) for p in points]
     try:
@@ -220,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
         figure = _write_campaign(out, cells, figures, len(points))
     camp = (cells, figure, len(points)) if cells else earlier_campaign
     partial = None if stopped is None else (len(entries) + len(cells), total)
-    report = _write_report(out, earlier + entries, seconds, partial, camp)
+    report = _write_report(out, earlier + entries, seconds, partial, camp, kept=len(earlier))
     if isinstance(stopped, BaseException):
         from concurrent.futures.process import BrokenProcessPool
 
@@ -308,7 +310,12 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
 
 
 def _write_report(
-    out: Path, entries: list[dict], seconds: float, partial: tuple[int, int] | None, campaign=None
+    out: Path,
+    entries: list[dict],
+    seconds: float,
+    partial: tuple[int, int] | None,
+    campaign=None,
+    kept: int = 0,
 ) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
@@ -347,7 +354,17 @@ def _write_report(
         for n in OBSTACLE_SCENARIOS
         if (n, "paper") in rows and (n, "project") in rows
     ]
-    text = report_markdown(main, pairs, seconds, bots, lambdas, wall, campaign=campaign)
+    text = report_markdown(
+        main,
+        pairs,
+        seconds,
+        bots,
+        lambdas,
+        wall,
+        campaign=campaign,
+        ran=len(entries) - kept,
+        kept=kept,
+    )
     if partial is not None:
         head, _, rest = text.partition("\n")
         text = (

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from . import UsageError
 from ._common import add_dds_arguments, domain_from_args, load_scenario, stop_on_signals
+from ._options import add_distro_argument
 from .ros import secure_from_args
 
 if TYPE_CHECKING:
@@ -145,6 +146,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the slip and noise")
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="exit after S seconds")
     p.add_argument(
         "--truth",
@@ -221,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
             stamped=args.stamped,
             drift=drift,
             brake_after=args.brake_after,
+            distro=args.distro,
             amcl=args.amcl,
             amcl_sigma=args.amcl_sigma,
             amcl_sigma_yaw=args.amcl_sigma_yaw,

@@ -362,7 +362,15 @@ class Bridge:
             self.times.append(now - t0)
             stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
             publish_view(
-                self.cells_out, self.poses_out, self.record, part, targets, self.poses, sample, rec
+                self.cells_out,
+                self.poses_out,
+                self.record,
+                part,
+                targets,
+                self.poses,
+                sample,
+                rec,
+                st.namespaces,
             )
             timed_out = st.max_time is not None and now - t0 >= st.max_time
             intruded = self.check_intrusion() is not None

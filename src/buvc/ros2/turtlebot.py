@@ -330,6 +330,7 @@ def serve(
     stamped: bool = False,
     drift: Drift | None = None,
     brake_after: float | None = None,
+    distro: str = "jazzy",
     amcl: bool = False,
     amcl_sigma: float = 0.02,
     amcl_sigma_yaw: float = 0.02,
@@ -365,7 +366,13 @@ def serve(
     dt = 1.0 / ODOM_RATE
     every = max(1, round(ODOM_RATE / (amcl_rate if amcl_rate else SCAN_RATE)))
     with RosNode(
-        domain_id, config, name=f"turtlebot-{namespace}", secure=secure, enclave=enclave
+        domain_id,
+        config,
+        name=f"turtlebot-{namespace}",
+        secure=secure,
+        enclave=enclave,
+        distro=distro,
+        node=f"/{namespace}/turtlebot3_node",
     ) as node:
         odom_out = node.writer(ODOM, namespace)
         amcl_out = node.writer(AMCL_POSE, namespace) if amcl else None

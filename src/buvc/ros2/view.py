@@ -1,6 +1,6 @@
 """What ``buvc ros`` shows each iteration: the cells (``/buvc/cells``, MarkerArray) and
-the poses (``/buvc/poses``, PoseArray) for RViz, and, when recording, those and the
-iteration's metrics (``/buvc/metrics``)."""
+the poses (``/buvc/poses``, PoseArray) for RViz, and, when recording, those, ``/tf`` and
+the iteration's metrics (``/buvc/metrics``)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from . import msgs
 from .frames import PoseEstimate
-from .recording import metrics_msg
+from .recording import metrics_msg, write_tf
 from .topics import CELLS, POSES
 
 
@@ -25,9 +25,11 @@ def publish_view(
     poses: Sequence[PoseEstimate | None],
     sample: Any,
     rec: Any,
+    namespaces: Sequence[str],
 ) -> None:
     """Publish the cells of ``part`` with their ``targets`` and the robots' ``poses``;
-    record them and the metrics of ``sample`` (the last row of ``rec``) if ``record``."""
+    record them, ``/tf`` (map -> ``<ns>/base_footprint``) and the metrics of ``sample``
+    (the last row of ``rec``) if ``record``."""
     t = time.time()
     cells = msgs.cell_markers(t, list(part.polygons) or [None] * len(targets), targets)
     view = msgs.pose_array(t, [(p.x, p.y, p.heading) for p in poses if p])
@@ -37,6 +39,8 @@ def publish_view(
         return
     record.write("/buvc/cells", CELLS.typename, cells, t)
     record.write("/buvc/poses", POSES.typename, view, t)
+    ns_poses = zip(namespaces, poses, strict=True)
+    write_tf(record, t, {f"{n}/base_footprint": (p.x, p.y, p.heading) for n, p in ns_poses if p})
     record.write(
         "/buvc/metrics",
         "buvc_msgs/msg/Metrics",

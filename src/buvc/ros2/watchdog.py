@@ -229,6 +229,7 @@ def run(
     max_time: float | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     log: Callable[[str], None] = lambda line: None,
+    distro: str = "jazzy",
 ) -> dict:
     """Relay ``/<ns>/buvc/cmd_vel`` to ``/<ns>/cmd_vel`` until ``max_time``, ``should_stop()``
     or an intrusion (:class:`Intrusion`, raised after zero was written).
@@ -245,7 +246,13 @@ def run(
     relay = Relay()
     period = 1.0 / rate
     with RosNode(
-        domain_id, config, name=f"buvc-watchdog-{namespace}", secure=secure, enclave=enclave
+        domain_id,
+        config,
+        name=f"buvc-watchdog-{namespace}",
+        secure=secure,
+        enclave=enclave,
+        distro=distro,
+        node=f"/{namespace}/buvc_watchdog",
     ) as node:
         out = node.writer(CMD_VEL_STAMPED if stamped else CMD_VEL, namespace)
         cmds = node.reader(RELAY_CMD_VEL, namespace)
