@@ -88,6 +88,7 @@ def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
         ),
         (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--secure", "/nonexistent"], "--secure"),
         (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--quantum", "5"], "--quantum"),
     ],
 )
 def test_bad_arguments(argv, words, capsys):

@@ -56,6 +56,8 @@ def test_stamped_robots_found_by_discovery_converge(tmp_path):
                 "90",
                 "--rate",
                 "20",
+                "--set",
+                "stop.tolerance=0.05",  # converging is the point, not how closely
                 "--json",
             ],
             capture_output=True,

@@ -133,3 +133,25 @@ def test_robot_agent_detects_a_foreign_cmd_vel_writer(tmp_path):
     assert line.startswith(f"buvc: intrusion: /a/cmd_vel has a foreign writer (participant {guid}")
     summary = json.loads(out)
     assert summary["intrusion"] == line.removeprefix("buvc: ") and summary["steps"] > 5
+
+
+@pytest.mark.dds
+def test_an_intruder_before_the_start_ends_it_at_once(tmp_path, capsys):
+    """A foreign cmd_vel writer already there when the terminal starts: exit 3 before any
+    iteration, one line."""
+    from buvc.cli import main
+    from buvc.comms.dds import pid_domain_id
+
+    domain = pid_domain_id(os.getpid() + 163)
+    bots = [SimulatedBot(ns, pose, domain) for ns, pose in zip("ab", TWO_STARTS, strict=True)]
+    spy, guid = attacker("cmd_vel", "b", domain)
+    try:
+        argv = ["ros", str(two_room(tmp_path)), "--robots", "a,b", "--local"]
+        assert main([*argv, "--domain", str(domain)]) == 3
+    finally:
+        finish([spy])
+        for bot in bots:
+            bot.stop()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"buvc: intrusion: /b/cmd_vel has a foreign writer (participant {guid}")

@@ -31,7 +31,10 @@ def register(subparsers) -> None:
         help="drive real (or simulated) TurtleBot3s over ROS 2 topics",
         description="Subscribe each robot's pose (/NS/odom or /NS/amcl_pose), run the same "
         "iteration as `buvc run` (cells, targets, safe steps, stop rule) at --rate, and "
-        "publish unicycle commands within the TurtleBot3 Burger's limits on /NS/cmd_vel, "
+        "publish unicycle commands within the scenario's controller limits, shaped for "
+        "robots that truncate them (--quantum), on /NS/cmd_vel in the type its reader "
+        "announces; a foreign writer on a robot's odom, amcl_pose or cmd_vel ends the run "
+        "(exit 3); "
         "plus the cells (/buvc/cells, MarkerArray) and poses (/buvc/poses, PoseArray). "
         "Robot i of the scenario is namespace NS_i. Every robot is sent zero velocity on "
         "convergence, Ctrl-C, --max-time or any error. See docs/robots.md.",
