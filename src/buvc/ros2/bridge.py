@@ -32,13 +32,11 @@ distance and turn driven since (:func:`~buvc.ros2.frames.fused_error`). Keeping 
 grown disc of the estimate clear keeps the true disc clear while the real error stays
 within the bound; the metrics are recorded with the real radii at the measured poses.
 
-A robot whose odometry has not come for ``pose_timeout`` seconds (AMCL may be quiet:
-it publishes only after motion) is sent zero and stays in
-the partition at its last pose with its radius grown by its speed limit times its silence,
-so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
-Convergence is not declared while a robot is silent. On convergence, the iteration
-limit, ``max_time``, Ctrl-C or any error every robot is sent zero velocity before the
-bridge returns (:meth:`Bridge.stop_all`).
+A robot whose odometry has not come for ``pose_timeout`` s (AMCL may be quiet) is sent
+zero and stays in the partition at its last pose, its radius grown by its speed limit
+times its silence: a grown obstacle; convergence is not declared meanwhile. A foreign
+writer on a robot's topics ends the run (:mod:`~buvc.ros2.discovery`). On every way out
+every robot is sent zero velocity before the bridge returns (:meth:`Bridge.stop_all`).
 """
 
 from __future__ import annotations

@@ -65,8 +65,9 @@ class CommandLink:
         self.graph = Graph(node.participant, [dds_topic(t, ns) for ns in namespaces for t in names])
         self.allowed = {
             **{dds_topic(t, ns): 1 for ns in namespaces for t in (ODOM.name, AMCL_POSE.name)},
-            # the watchdog is the one writer of cmd_vel; none but ours of its relay
-            **{dds_topic(CMD_VEL.name, ns): int(watchdog) for ns in namespaces},
+            # none but ours (or, with watchdogs, the watchdog: the participant reading
+            # our relay) of cmd_vel and of the relay
+            **{dds_topic(CMD_VEL.name, ns): 0 for ns in namespaces},
             **{dds_topic(RELAY_CMD_VEL.name, ns): 0 for ns in namespaces},
         }
         self.writers: list[Publisher | None] = [None] * len(self.namespaces)
@@ -161,7 +162,12 @@ class CommandLink:
             guid = self.graph.writer_guid(topic, handle)
             if guid is not None:
                 guids[topic] = guid
-        found = intrusions(self.graph.writers_of(), self.allowed, self.graph.own, guids)
+        trusted = {}
+        if self.watchdog:  # a robot's watchdog is the participant that reads our relay
+            for ns in self.namespaces:
+                readers = self.graph.readers_of(dds_topic(RELAY_CMD_VEL.name, ns))
+                trusted[dds_topic(CMD_VEL.name, ns)] = [r.participant for r in readers]
+        found = intrusions(self.graph.writers_of(), self.allowed, self.graph.own, guids, trusted)
         return found[0] if found else None
 
     # -- commands ------------------------------------------------------------------

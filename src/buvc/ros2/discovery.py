@@ -111,17 +111,27 @@ def intrusions(
     allowed: Mapping[str, int],
     own: str,
     bound: Mapping[str, str] | None = None,
+    trusted: Mapping[str, Iterable[str]] | None = None,
 ) -> list[Intrusion]:
     """The foreign writers on the watched topics.
 
     ``writers`` maps a DDS topic to the writers alive on it (oldest first), ``allowed``
-    each watched topic to how many writers of other participants than ``own`` it may
-    have, ``bound`` a topic to the GUID of the writer its samples are taken from. The
-    writers beyond the allowed number are foreign, the bound one never.
+    each watched topic to how many writers of other participants than ``own`` (and than
+    the topic's ``trusted`` participants) it may have, ``bound`` a topic to the GUID of
+    the writer its samples are taken from. The writers beyond the allowed number are
+    foreign, the bound one never.
+
+    >>> dog = Endpoint("w5", "p5", "geometry_msgs::msg::dds_::Twist_")
+    >>> spy = Endpoint("w6", "p6", "geometry_msgs::msg::dds_::Twist_")
+    >>> [i.writer.guid for i in intrusions(
+    ...     {"rt/a/cmd_vel": [spy, dog]}, {"rt/a/cmd_vel": 0}, "p0",
+    ...     trusted={"rt/a/cmd_vel": ["p5"]})]
+    ['w6']
     """
     out: list[Intrusion] = []
     for topic, limit in allowed.items():
-        others = [w for w in writers.get(topic, ()) if w.participant != own]
+        ok = {own, *(trusted or {}).get(topic, ())}
+        others = [w for w in writers.get(topic, ()) if w.participant not in ok]
         if len(others) <= limit:
             continue
         keep = (bound or {}).get(topic)
