@@ -13,6 +13,7 @@ from ..core.result import nan_to_none
 from . import UsageError
 from ._common import (
     add_dds_arguments,
+    add_foxglove_argument,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -119,6 +120,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
+    add_foxglove_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=run)
 
@@ -200,6 +202,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
 
     should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
+    from .run import open_live_view
+
+    frames = [f"{ns}/base_footprint" for ns in settings.namespaces]  # as --record's /tf
+    view = open_live_view(scenario, args.foxglove, frames=frames)
     recorder = McapRecorder(record, distro=args.distro) if record is not None else None
     result, bridge = None, None
     try:
@@ -211,7 +217,8 @@ def run(args: argparse.Namespace) -> int:
             distro=args.distro,
             node="/buvc_terminal",
         ) as node:
-            bridge = Bridge(scenario, settings, node, recorder=recorder)
+            observe = None if view is None else view.observe
+            bridge = Bridge(scenario, settings, node, recorder=recorder, observe=observe)
             try:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
@@ -223,6 +230,8 @@ def run(args: argparse.Namespace) -> int:
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
+        if view is not None:
+            view.close()
         if recorder is not None:
             if result is not None:
                 recorder.attach(

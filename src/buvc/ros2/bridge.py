@@ -63,9 +63,9 @@ from .node import RosNode
 from .outcome import honest_stop
 from .pose_input import (
     ODOM_DRIFT,
-    PoseConfig,
     PoseTrack,
     bound_writers,
+    config_of,
     estimate,
     take_amcl,
     take_odom,
@@ -143,6 +143,9 @@ class Bridge:
         The partition engine (default: the scenario's grid engine).
     recorder
         An open :class:`~buvc.ros2.recording.McapRecorder`, or ``None``.
+    observe
+        Called as ``observe(recorder, partition, t)`` after each recorded iteration
+        (the live view, :meth:`buvc.live.server.LiveView.observe`), or ``None``.
     """
 
     def __init__(
@@ -152,6 +155,7 @@ class Bridge:
         node: RosNode,
         engine=None,
         recorder: McapRecorder | None = None,
+        observe=None,
     ) -> None:
         from buvc.engines.protocol import make_engine
 
@@ -166,6 +170,7 @@ class Bridge:
         self.actuator = Actuator.of(scenario, settings.quantum)
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
+        self.observe = observe
         self.starts = [
             (float(p[0]), float(p[1]), float(h))
             for p, h in zip(
@@ -178,18 +183,9 @@ class Bridge:
             if settings.pose == "amcl"
             else []
         )
-        lam = scenario.robots.uncertainties
         self.pose_config = [
-            PoseConfig(
-                settings.pose,
-                start,
-                float(lam[i]),
-                scenario.controller.max_speed,
-                settings.sigma_full,
-                settings.odom_drift,
-                settings.pose_error,
-            )
-            for i, start in enumerate(self.starts)
+            config_of(settings, start, lam, scenario.controller.max_speed)
+            for start, lam in zip(self.starts, scenario.robots.uncertainties, strict=True)
         ]
         self.tracks = [PoseTrack() for _ in settings.namespaces]
         self.commands = CommandLink(
@@ -358,6 +354,8 @@ class Bridge:
                 Robots(positions, base_radii, lambdas), headings, targets, part, clipped
             )
             self.times.append(now - t0)
+            if self.observe is not None:
+                self.observe(rec, part, now - t0)
             stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
             publish_view(
                 self.cells_out,

@@ -91,6 +91,21 @@ class PoseConfig:
     pose_error: float = POSE_ERROR
 
 
+def config_of(settings: Any, start: Sequence[float], lam: float, max_speed: float) -> PoseConfig:
+    """The :class:`PoseConfig` of a robot under a terminal's or agent's ``settings``
+    (:class:`~buvc.ros2.bridge.BridgeSettings`)."""
+    s = (float(start[0]), float(start[1]), float(start[2]))
+    return PoseConfig(
+        settings.pose,
+        s,
+        float(lam),
+        float(max_speed),
+        settings.sigma_full,
+        settings.odom_drift,
+        settings.pose_error,
+    )
+
+
 @dataclass(frozen=True)
 class PoseTrack:
     """What came from one robot: odometry marks (oldest first), its speed and when the
@@ -242,6 +257,7 @@ __all__: Sequence[str] = (
     "PoseConfig",
     "PoseTrack",
     "bound_writers",
+    "config_of",
     "estimate",
     "frame_ok",
     "odom_path",

@@ -43,9 +43,9 @@ from .discovery import Intrusion
 from .frames import wrap
 from .node import RosNode
 from .pose_input import (
-    PoseConfig,
     PoseTrack,
     bound_writers,
+    config_of,
     estimate,
     odom_path,
     take_amcl,
@@ -108,15 +108,7 @@ def serve_robot(
     radius, lam = float(team.radii[robot_id]), float(team.uncertainties[robot_id])
     odom_in = node.reader(ODOM, namespace)
     amcl_in = node.reader(AMCL_POSE, namespace) if settings.pose == "amcl" else None
-    pose_cfg = PoseConfig(
-        settings.pose,
-        start,
-        lam,
-        scenario.controller.max_speed,
-        settings.sigma_full,
-        settings.odom_drift,
-        settings.pose_error,
-    )
+    pose_cfg = config_of(settings, start, lam, scenario.controller.max_speed)
     track = PoseTrack()
     rejected_poses: dict[str, int] = {}
     state = AgentState.initial(scenario, robot_id)
