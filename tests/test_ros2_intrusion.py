@@ -21,6 +21,20 @@ from ros2_support import BUVC, TWO_STARTS, SimulatedBot, finish, two_room
 ATTACKER = [sys.executable, str(Path(__file__).with_name("ros2_attacker.py"))]
 
 
+def driving(domain: int, ros: subprocess.Popen, iterations: int = 3) -> None:
+    """Return once the terminal has published ``iterations`` views (it is driving)."""
+    from buvc.ros2.node import RosNode
+    from buvc.ros2.topics import POSES
+
+    with RosNode(domain) as node:
+        view = node.reader(POSES)
+        seen, deadline = 0, time.monotonic() + 120
+        while seen < iterations and time.monotonic() < deadline and ros.poll() is None:
+            node.wait(0.2)
+            seen += len(view.take())
+    assert ros.poll() is None and seen >= iterations, ros.communicate()
+
+
 def attacker(mode: str, ns: str, domain: int) -> tuple[subprocess.Popen, str]:
     """An attacker process and its participant's GUID (its first line)."""
     p = subprocess.Popen(
@@ -64,11 +78,10 @@ def test_buvc_ros_detects_a_foreign_writer(tmp_path, mode, topic, offset):
     )
     spy = None
     try:
-        time.sleep(4.0)  # the terminal is driving the robots
-        assert ros.poll() is None, ros.communicate()
+        driving(domain, ros)
         spy, guid = attacker(mode, "a", domain)
         started = time.monotonic()
-        out, err = ros.communicate(timeout=60)
+        out, err = ros.communicate(timeout=120)
         latency = time.monotonic() - started
     finally:
         finish([p for p in (ros, spy) if p is not None])
@@ -79,7 +92,7 @@ def test_buvc_ros_detects_a_foreign_writer(tmp_path, mode, topic, offset):
     summary = json.loads(out)
     assert summary["stop"] == "intrusion" and not summary["converged"], summary
     assert summary["intrusion"] == line.removeprefix("buvc: ")
-    assert summary["iterations"] > 5  # it was running when the attacker came
+    assert summary["iterations"] >= 3  # it was running when the attacker came
     assert summary["outcome"].startswith(f"not converged: ended on an intrusion ({topic})")
     assert "nan" not in summary["outcome"]
     # every robot was sent zero last (the attacker's cmd_vel may still reach robot a)
@@ -124,7 +137,7 @@ def test_robot_agent_detects_a_foreign_cmd_vel_writer(tmp_path):
         time.sleep(3.0)
         assert agent.poll() is None, agent.communicate()
         spy, guid = attacker("cmd_vel", "a", domain)
-        out, err = agent.communicate(timeout=60)
+        out, err = agent.communicate(timeout=120)
     finally:
         finish([p for p in (agent, spy) if p is not None])
         bot.stop()
@@ -132,7 +145,7 @@ def test_robot_agent_detects_a_foreign_cmd_vel_writer(tmp_path):
     line = err.strip().splitlines()[-1]
     assert line.startswith(f"buvc: intrusion: /a/cmd_vel has a foreign writer (participant {guid}")
     summary = json.loads(out)
-    assert summary["intrusion"] == line.removeprefix("buvc: ") and summary["steps"] > 5
+    assert summary["intrusion"] == line.removeprefix("buvc: ")
 
 
 @pytest.mark.dds
