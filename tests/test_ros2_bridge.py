@@ -18,6 +18,7 @@ from buvc.cli import main
 from buvc.ros2 import msgs
 from buvc.ros2.bridge import unicycle_command
 from buvc.ros2.frames import read_pose
+from buvc.ros2.shaping import Actuator
 from buvc.ros2.turtlebot import MAX_SPEED, MAX_TURN_RATE, unicycle_arc
 from ros2_support import (
     BUVC,
@@ -30,6 +31,8 @@ from ros2_support import (
     two_room,
 )
 
+BURGER = Actuator(MAX_SPEED, MAX_TURN_RATE)
+
 
 def test_unicycle_command_reproduces_the_cores_unicycle_step():
     """Driving (v, w) for dt from the old pose lands where the core's step said."""
@@ -40,7 +43,7 @@ def test_unicycle_command_reproduces_the_cores_unicycle_step():
         speed = rng.uniform(0, 0.2)
         mid = h + turn / 2
         step = speed * 0.1 * np.array([math.cos(mid), math.sin(mid)])
-        v, w = unicycle_command(step, h, h + turn, 0.1, turn_in_place=False)
+        v, w = unicycle_command(step, h, h + turn, 0.1, False, BURGER)
         assert 0 <= v <= MAX_SPEED and abs(w) <= MAX_TURN_RATE
         x, y, th = unicycle_arc((0.0, 0.0, h), v, w, 0.1)
         # the arc and the chord along the mean heading differ by O(turn^2) of the step
@@ -49,11 +52,11 @@ def test_unicycle_command_reproduces_the_cores_unicycle_step():
 
 
 def test_unicycle_command_for_point_mass_steps_turns_first():
-    v, w = unicycle_command((0.0, 0.01), 0.0, 0.0, 0.1, turn_in_place=True)
+    v, w = unicycle_command((0.0, 0.01), 0.0, 0.0, 0.1, True, BURGER)
     assert v < 1e-9 and w == MAX_TURN_RATE
-    v, w = unicycle_command((-0.01, 0.0), 0.0, 0.0, 0.1, turn_in_place=True)
+    v, w = unicycle_command((-0.01, 0.0), 0.0, 0.0, 0.1, True, BURGER)
     assert v == 0.0  # never backwards
-    assert unicycle_command((0.0, 0.0), 1.0, 1.0, 0.1, turn_in_place=True) == (0.0, 0.0)
+    assert unicycle_command((0.0, 0.0), 1.0, 1.0, 0.1, True, BURGER) == (0.0, 0.0)
 
 
 def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
@@ -85,6 +88,7 @@ def test_read_pose_places_odom_at_the_start_and_rejects_non_finite():
         ),
         (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--secure", "/nonexistent"], "--secure"),
         (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--pose", "gps"], "--pose"),
+        (["ros", "turtlebot-room", "--robots", "a,b,c,d", "--quantum", "5"], "--quantum"),
     ],
 )
 def test_bad_arguments(argv, words, capsys):
@@ -221,12 +225,14 @@ def test_buvc_ros_drives_four_simulated_turtlebots_to_convergence(tmp_path):
 @pytest.mark.dds
 def test_amcl_pose_too_uncertain_holds(tmp_path):
     """--pose amcl in-process: a robot whose AMCL covariance grows its disc into the wall
-    is held (zero speed, an event, counted), while a well-localised one drives."""
+    is held (zero speed, an event, counted), while a well-localised one drives. AMCL is
+    quiet after its initial pose (nav2 publishes after motion only): the robots are heard
+    by their odometry."""
     from buvc.comms.dds import pid_domain_id
     from buvc.config.load import load
     from buvc.ros2.bridge import Bridge, BridgeSettings
     from buvc.ros2.node import RosNode
-    from buvc.ros2.topics import AMCL_POSE, CMD_VEL
+    from buvc.ros2.topics import AMCL_POSE, CMD_VEL, ODOM
 
     scenario = load(str(two_room(tmp_path)), ["robots.positions=[[0.3, 0.3], [2.5, 2.5]]"])
     domain = pid_domain_id(os.getpid() + 113)
@@ -243,8 +249,13 @@ def test_amcl_pose_too_uncertain_holds(tmp_path):
                 )
             )
         cmds = {ns: robots.reader(CMD_VEL, ns) for ns in "ab"}
+        odom = [robots.writer(ODOM, ns) for ns in "ab"]
         bridge = Bridge(scenario, settings, terminal)
-        assert terminal.wait_matched(bridge.cmd_out, timeout=20)
+        bridge.commands.find(lambda: False, timeout=20)
+        assert terminal.wait_matched(bridge.commands.writers, timeout=20)
+        assert robots.wait_matched(odom, timeout=20)
+        for out in odom:  # one odometry sample each (the pose timeout is 30 s)
+            out.write(msgs.odometry(time.time(), 0.0, 0.0, 0.0, 0.0, 0.0))
         bridge.run()
         robots.wait(0.5)
         sent = {ns: [msgs.unicycle_of(c) for c in r.take()] for ns, r in cmds.items()}

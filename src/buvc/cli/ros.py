@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
+from ..core.result import nan_to_none
 from . import UsageError
 from ._common import (
     add_dds_arguments,
@@ -30,7 +32,10 @@ def register(subparsers) -> None:
         help="drive real (or simulated) TurtleBot3s over ROS 2 topics",
         description="Subscribe each robot's pose (/NS/odom or /NS/amcl_pose), run the same "
         "iteration as `buvc run` (cells, targets, safe steps, stop rule) at --rate, and "
-        "publish unicycle commands within the TurtleBot3 Burger's limits on /NS/cmd_vel, "
+        "publish unicycle commands within the scenario's controller limits, shaped for "
+        "robots that truncate them (--quantum), on /NS/cmd_vel in the type its reader "
+        "announces; a foreign writer on a robot's odom, amcl_pose or cmd_vel ends the run "
+        "(exit 3); "
         "plus the cells (/buvc/cells, MarkerArray) and poses (/buvc/poses, PoseArray). "
         "Robot i of the scenario is namespace NS_i. Every robot is sent zero velocity on "
         "convergence, Ctrl-C, --max-time or any error. See docs/robots.md.",
@@ -51,8 +56,11 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--stamped",
-        action="store_true",
-        help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy), or "
+        "--no-stamped as Twist; default: the type each robot's cmd_vel reader announces "
+        "in DDS discovery",
     )
     p.add_argument(
         "--watchdog",
@@ -84,6 +92,15 @@ def register(subparsers) -> None:
         metavar="F",
         help="odometry error bound as a fraction of the distance driven (default "
         "0.05): each robot is planned with its radius grown by 0.01 m + F * path",
+    )
+    p.add_argument(
+        "--quantum",
+        type=float,
+        default=None,
+        metavar="Q",
+        help="the robots' command resolution, m/s and rad/s (default 0.01: turtlebot3_node "
+        "truncates to whole cm/s); 0 for robots that drive any speed. Sets the dead band "
+        "(Q x 0.5 s) and the least stop tolerance (twice it); docs/robots.md",
     )
     p.add_argument(
         "--startup-timeout",
@@ -138,7 +155,9 @@ def settings_from_args(args: argparse.Namespace, n: int):
     if len(names) != n:
         raise UsageError(f"--robots: {len(names)} namespaces for the scenario's {n} robots")
     try:
-        extra = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
+        extra: dict = {} if args.odom_drift is None else {"odom_drift": args.odom_drift}
+        if args.quantum is not None:
+            extra["quantum"] = args.quantum
         return BridgeSettings(
             names,
             pose=args.pose,
@@ -171,7 +190,7 @@ def secure_from_args(args: argparse.Namespace, enclave: str = "world") -> str | 
 def run(args: argparse.Namespace) -> int:
     from cyclonedds.core import DDSException
 
-    from ..ros2.bridge import Bridge
+    from ..ros2.bridge import Bridge, IntrusionError
     from ..ros2.node import RosNode
     from ..ros2.recording import McapRecorder
 
@@ -204,6 +223,10 @@ def run(args: argparse.Namespace) -> int:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
                 return 130
+            except IntrusionError as e:  # before the first iteration
+                print(f"buvc: {e}", file=sys.stderr)
+                return 3
+            cmd_vel = bridge.commands.summary()
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
@@ -218,13 +241,20 @@ def run(args: argparse.Namespace) -> int:
                     time.time(),
                 )
             recorder.close()
-    status = 130 if bridge.reason == "interrupted" else 0
+    # 3: the run ended unsafe (a foreign writer on a robot's topics, or contact)
+    status = {"interrupted": 130, "intrusion": 3, "contact": 3}.get(bridge.reason, 0)
     summary = {
-        **result.summary(),
+        **nan_to_none(result.summary()),
+        "outcome": _outcome(bridge, result),
         "robots": list(settings.namespaces),
         "stop": bridge.reason,
         "rejected_poses": bridge.rejected,
+        "rejected_pose_reasons": bridge.rejections,
+        "stop_tolerance": bridge.stop_tolerance,
         "held": bridge.held.tolist(),
+        "cmd_vel": cmd_vel,
+        "error_bounds": [None if p is None else round(p.error, 4) for p in bridge.poses],
+        "intrusion": None if bridge.intrusion is None else bridge.intrusion.line(),
         "guard": bridge.guard,
         "events": bridge.events,
         "seconds": round(bridge.times[-1], 3),
@@ -235,6 +265,8 @@ def run(args: argparse.Namespace) -> int:
         from buvc.core.result import summary_markdown
 
         (out / "summary.md").write_text(summary_markdown(result))
+    if bridge.intrusion is not None:
+        print(f"buvc: {bridge.intrusion.line()}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -243,11 +275,30 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'robots:':<24}{','.join(summary['robots'])}")
         for event in summary["events"]:
             print(f"event: {event}")
+        for ns, c in summary["cmd_vel"].items():
+            print(f"cmd_vel {ns}: {c['type']}, {c['matched_readers']} matched reader(s)")
         if out is not None:
             print(f"wrote {out / 'metrics.json'}")
         if record is not None:
             print(f"wrote {record}")
     return status
+
+
+def _outcome(bridge, result) -> str:
+    """The run's outcome line: how ``buvc ros`` ended (:func:`~buvc.ros2.outcome.outcome_line`)."""
+    import numpy as np
+
+    from ..ros2.outcome import outcome_line
+
+    st = bridge.settings
+    err, what = result.stop_series()
+    detail = {
+        "iteration limit": f"stop.max_iterations = {bridge.scenario.stop.max_iterations}",
+        "max-time": f"--max-time {st.max_time:g} s" if st.max_time else "",
+        "intrusion": bridge.intrusion.topic if bridge.intrusion is not None else "",
+        "contact": f"min_pair_gap {np.nanmin(result.pair_gaps):.3g}",
+    }.get(bridge.reason, "")
+    return outcome_line(bridge.reason, err, bridge.stop_tolerance, what, detail)
 
 
 def _metrics(result, bridge) -> dict:
@@ -284,7 +335,20 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         default="odom",
         help="pose source with --ros (default odom)",
     )
-    g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    g.add_argument(
+        "--stamped",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="with --ros: cmd_vel as TwistStamped (--no-stamped: Twist); default: the "
+        "type the robot's cmd_vel reader announces",
+    )
+    g.add_argument(
+        "--quantum",
+        type=float,
+        default=0.01,
+        metavar="Q",
+        help="with --ros: the robot's command resolution (default 0.01, turtlebot3_node's)",
+    )
     add_distro_argument(g)
     g.add_argument(
         "--watchdog",
@@ -340,6 +404,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
             stamped=args.stamped,
             rate=args.rate,
             max_time=args.max_time,
+            quantum=args.quantum,
             watchdog=args.watchdog,
         )
     except (NamespaceError, BridgeError) as e:
@@ -398,4 +463,7 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
             )
         raise UsageError(f"agent: {e}{why}") from None
     print(json.dumps(summary), flush=True)
+    if summary["intrusion"] is not None:  # a foreign writer on the robot's topics
+        print(f"buvc: {summary['intrusion']}", file=sys.stderr)
+        return 3
     return 0

@@ -2,9 +2,11 @@
 
 Every period (``--rate``) the bridge
 
-1. takes the robots' poses: ``/<ns>/odom`` (placed in the map frame at the robot's
-   scenario start, :mod:`~buvc.ros2.frames`) or ``/<ns>/amcl_pose`` (map frame; λ_i
-   from its covariance); a non-finite pose is rejected and counted;
+1. takes the robots' poses (:mod:`~buvc.ros2.pose_input`): ``/<ns>/odom`` placed in the
+   map frame at the robot's scenario start, or, with ``--pose amcl``, the latest
+   ``/<ns>/amcl_pose`` correction composed with the odometry since (tf's ``map ->
+   odom``; λ_i from its covariance); a sample that is not finite, in the wrong frame,
+   from another writer than the topic's, or an impossible jump is rejected and counted;
 2. runs the iteration of :mod:`buvc.core.iteration` on them, as ``buvc run`` does: the cells
    (the scenario's engine), :func:`~buvc.core.iteration.choose_targets`,
    :meth:`~buvc.core.iteration.Recorder.record`, :func:`~buvc.core.iteration.update_stop` and
@@ -16,22 +18,25 @@ Every period (``--rate``) the bridge
    :func:`~buvc.core.iteration.safe_steps` where needed, then passes it through the world's
    actuator guard (:func:`buvc.runtime.guard.guard_velocities`: speed, non-finite
    values, no pair touching over the horizon), turns each robot's safe step into a
-   unicycle command within the Burger's limits (:func:`unicycle_command`) and
-   publishes it on ``/<ns>/cmd_vel``;
+   unicycle command within the scenario's ``controller.max_speed`` and
+   ``max_turn_rate`` (:func:`unicycle_command`), shaped for the robot's resolution
+   (:mod:`~buvc.ros2.shaping`: zero within the dead band of its target, one quantum
+   at least when farther, sent as the robot will truncate it) and publishes it on
+   ``/<ns>/cmd_vel``;
 4. publishes the cells (``/buvc/cells``, MarkerArray) and poses (``/buvc/poses``).
 
 Each robot is planned with its radius grown by a bound on its pose error: 0.01 m plus
-``odom_drift`` (5 %) of the distance it has driven for odometry, 0.01 m plus three
-standard deviations of the covariance for AMCL. Keeping the grown disc of the estimate
-clear keeps the true disc clear while the real error stays within the bound; the
-metrics are recorded with the real radii at the measured poses.
+``odom_drift`` (5 %) of the distance it has driven for odometry; for AMCL the
+correction's 0.01 m plus three standard deviations of its covariance, grown with the
+distance and turn driven since (:func:`~buvc.ros2.frames.fused_error`). Keeping the
+grown disc of the estimate clear keeps the true disc clear while the real error stays
+within the bound; the metrics are recorded with the real radii at the measured poses.
 
-A robot whose pose has not come for ``pose_timeout`` seconds is sent zero and stays in
-the partition at its last pose with its radius grown by ``MAX_SPEED`` times its silence,
-so its neighbours' buffered cells keep clear of everywhere it can be: a grown obstacle.
-Convergence is not declared while a robot is silent. On convergence, the iteration
-limit, ``max_time``, Ctrl-C or any error every robot is sent zero velocity before the
-bridge returns (:meth:`Bridge.stop_all`).
+A robot whose odometry has not come for ``pose_timeout`` s (AMCL may be quiet) is sent
+zero and stays in the partition at its last pose, its radius grown by its speed limit
+times its silence: a grown obstacle; convergence is not declared meanwhile. A foreign
+writer on a robot's topics ends the run (:mod:`~buvc.ros2.discovery`). On every way out
+every robot is sent zero velocity before the bridge returns (:meth:`Bridge.stop_all`).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,25 +56,46 @@ from buvc.world.robots import Robots
 
 from ..errors import BuvcError
 from ..runtime.guard import ActuatorLimits, guard_velocities
-from . import msgs
-from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate, read_pose, wrap
+from .commands import CommandLink, CommandTypeError
+from .discovery import Intrusion
+from .frames import POSE_ERROR, SIGMA_FULL, PoseEstimate
 from .node import RosNode
-from .recording import McapRecorder, map_msg, metrics_msg, write_map, write_tf
-from .topics import AMCL_POSE, BUVC_MAP, CELLS, CMD_VEL, CMD_VEL_STAMPED, ODOM, POSES, RELAY_CMD_VEL
-from .turtlebot import MAX_SPEED, clip_command
-from .watchdog import wait_for_watchdogs
+from .outcome import honest_stop
+from .pose_input import (
+    ODOM_DRIFT,
+    PoseTrack,
+    bound_writers,
+    config_of,
+    estimate,
+    take_amcl,
+    take_odom,
+    writer_of,
+)
+from .recording import McapRecorder, map_msg, write_map
+from .shaping import (
+    TURTLEBOT3_QUANTUM,
+    Actuator,
+    dead_band,
+    round_up_steps,
+    stop_tolerance,
+    unicycle_command,
+)
+from .topics import AMCL_POSE, BUVC_MAP, CELLS, ODOM, POSES
+from .view import publish_view
 
-#: Odometry error bound: ``POSE_ERROR`` plus this fraction of the distance driven.
-ODOM_DRIFT = 0.05
 #: The least time a command is assumed to last before the next one arrives (s).
 LATENCY = 0.5
 #: Time added to the horizon for the robot's speed to follow a command: a speed change
-#: of up to MAX_SPEED at the Burger's (modelled) 1 m/s² takes 0.22 s (s).
+#: of up to a Burger's 0.22 m/s at its (modelled) 1 m/s² takes 0.22 s (s).
 BRAKING = 0.25
 
 
 class BridgeError(BuvcError):
     """The bridge cannot run (robots not heard at start-up, bad settings)."""
+
+
+class IntrusionError(BuvcError):
+    """A foreign writer on a robot's topics before the run began (exit status 3)."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +104,7 @@ class BridgeSettings:
 
     namespaces: tuple[str, ...]
     pose: str = "odom"
-    stamped: bool = False
+    stamped: bool | None = None
     rate: float = 10.0
     max_time: float | None = None
     pose_timeout: float = 1.0
@@ -87,6 +113,7 @@ class BridgeSettings:
     odom_drift: float = ODOM_DRIFT
     pose_error: float = POSE_ERROR
     latency: float = LATENCY
+    quantum: float = TURTLEBOT3_QUANTUM
     #: commands to each robot's watchdog (RELAY_CMD_VEL, stamped), not to its cmd_vel
     watchdog: bool = False
 
@@ -97,34 +124,8 @@ class BridgeSettings:
             raise BridgeError(f"--robots: namespaces repeat: {','.join(self.namespaces)}")
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise BridgeError(f"--rate must be a finite number > 0, got {self.rate}")
-
-
-def unicycle_command(
-    step: Sequence[float], heading: float, new_heading: float, dt: float, turn_in_place: bool
-) -> tuple[float, float]:
-    """The ``(v, w)`` that drives ``step`` in ``dt`` seconds, within the Burger's limits.
-
-    With a ``unicycle`` controller (``turn_in_place=False``) the core's step already runs
-    along the mean of ``heading`` and ``new_heading``: ``v`` is its length over ``dt`` and
-    ``w`` the heading change over ``dt``. For point-mass controllers the robot turns
-    toward the step and drives only the part of it along its heading.
-
-    >>> v, w = unicycle_command((0.011, 0.0), 0.0, 0.0, 0.1, False)
-    >>> round(v, 6), w
-    (0.11, 0.0)
-    >>> unicycle_command((0.0, 0.05), 0.0, 0.0, 0.1, True)[1]  # a quarter turn: the rate limit
-    2.84
-    """
-    sx, sy = float(step[0]), float(step[1])
-    length = math.hypot(sx, sy)
-    if not turn_in_place:
-        mid = heading + wrap(new_heading - heading) / 2
-        v = (sx * math.cos(mid) + sy * math.sin(mid)) / dt
-        return clip_command(max(v, 0.0), wrap(new_heading - heading) / dt)
-    if length < 1e-12:
-        return (0.0, 0.0)
-    err = wrap(math.atan2(sy, sx) - heading)
-    return clip_command(length / dt * max(math.cos(err), 0.0), err / dt)
+        if not (math.isfinite(self.quantum) and 0 <= self.quantum <= 0.1):
+            raise BridgeError(f"--quantum must be in [0, 0.1], got {self.quantum}")
 
 
 class Bridge:
@@ -166,6 +167,7 @@ class Bridge:
             )
         self.scenario = scenario
         self.settings = settings
+        self.actuator = Actuator.of(scenario, settings.quantum)
         self.engine = make_engine(scenario, "grid") if engine is None else engine
         self.record = recorder
         self.observe = observe
@@ -175,19 +177,28 @@ class Bridge:
                 scenario.robots.positions, scenario.robots.start_headings(), strict=True
             )
         ]
-        source = ODOM if settings.pose == "odom" else AMCL_POSE
-        cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
-        cmd = RELAY_CMD_VEL if settings.watchdog else cmd
-        self.pose_in = [node.reader(source, ns) for ns in settings.namespaces]
-        self.cmd_out = [node.writer(cmd, ns) for ns in settings.namespaces]
+        self.odom_in = [node.reader(ODOM, ns) for ns in settings.namespaces]
+        self.amcl_in = (
+            [node.reader(AMCL_POSE, ns) for ns in settings.namespaces]
+            if settings.pose == "amcl"
+            else []
+        )
+        self.pose_config = [
+            config_of(settings, start, lam, scenario.controller.max_speed)
+            for start, lam in zip(self.starts, scenario.robots.uncertainties, strict=True)
+        ]
+        self.tracks = [PoseTrack() for _ in settings.namespaces]
+        self.commands = CommandLink(
+            node, settings.namespaces, self.actuator, settings.stamped, recorder, settings.watchdog
+        )
+        self.intrusion: Intrusion | None = None
         self.cells_out = node.writer(CELLS)
         self.poses_out = node.writer(POSES)
         self.map_out = node.writer(BUVC_MAP)
         self.node = node
         self.poses: list[PoseEstimate | None] = [None] * n
-        self.driven = np.zeros(n)  # odometry path length per robot (m)
         self.rejected = 0
-        self.last_commands: list[tuple[float, float]] = [(0.0, 0.0)] * n
+        self.rejections: dict[str, int] = {}  # rejected pose samples by reason
         self.times: list[float] = []
         self.events: list[str] = []
         self.reason = "not started"
@@ -196,56 +207,55 @@ class Bridge:
         self._silent = np.zeros(n, dtype=bool)
         self._held = np.zeros(n, dtype=bool)
         self.held = np.zeros(n, dtype=int)  # iterations each robot was held
+        self.stop_tolerance = float(scenario.stop.tolerance)
 
     # -- pose input ----------------------------------------------------------------
 
     def poll_poses(self) -> None:
-        """Take every pose that came; keep each robot's newest valid one."""
+        """Take every odometry and AMCL sample that came; keep each robot's estimate."""
         now = time.monotonic()
-        lam = self.scenario.robots.uncertainties
-        for i, sub in enumerate(self.pose_in):
-            for sample in sub.take():
-                est = read_pose(
-                    sample,
-                    self.settings.pose,
-                    self.starts[i],
-                    float(lam[i]),
-                    now,
-                    self.settings.sigma_full,
-                )
-                if est is None:
-                    self.rejected += 1
+        for i, odom in enumerate(self.odom_in):
+            amcl = self.amcl_in[i] if self.amcl_in else None
+            # AMCL first: its stamp is placed in the odometry already held
+            for sub, take in ((amcl, take_amcl), (odom, take_odom)):
+                if sub is None:
                     continue
-                last = self.poses[i]
-                if self.settings.pose == "odom":
-                    if last is not None:
-                        self.driven[i] += math.hypot(est.x - last.x, est.y - last.y)
-                    est = dataclasses.replace(
-                        est,
-                        error=self.settings.pose_error
-                        + self.settings.odom_drift * float(self.driven[i]),
+                for sample in sub.take():
+                    self.tracks[i], why = take(
+                        self.tracks[i], self.pose_config[i], sample, writer_of(sample), now
                     )
-                self.poses[i] = est
-                if self.record is not None:
-                    topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
-                    self.record.write(topic, sub.topic.typename, sample, time.time())
+                    if why is not None:
+                        self.rejected += 1
+                        self.rejections[why] = self.rejections.get(why, 0) + 1
+                        continue
+                    if self.record is not None:
+                        topic = f"/{self.settings.namespaces[i]}/{sub.topic.name}"
+                        self.record.write(topic, sub.topic.typename, sample, time.time())
+            self.poses[i] = estimate(self.tracks[i], self.pose_config[i])
 
     def wait_for_robots(self, should_stop: Callable[[], bool]) -> None:
-        """Block until every robot's pose has come once (``startup_timeout``)."""
+        """Block until every robot's pose has come once (``startup_timeout``).
+
+        Raises :class:`IntrusionError` on a foreign writer, :class:`BridgeError` if a
+        robot is not heard."""
         deadline = time.monotonic() + self.settings.startup_timeout
         while any(p is None for p in self.poses):
             if should_stop():
                 raise KeyboardInterrupt
+            hit = self.check_intrusion()
+            if hit is not None:
+                raise IntrusionError(hit.line())
             if time.monotonic() >= deadline:
                 missing = [
                     ns
                     for ns, p in zip(self.settings.namespaces, self.poses, strict=True)
                     if p is None
                 ]
+                topics = "odom" if self.settings.pose == "odom" else "odom and amcl_pose"
                 raise BridgeError(
                     f"no pose from {', '.join(missing)} within "
-                    f"{self.settings.startup_timeout:g} s (topic "
-                    f"{self.pose_in[0].topic.name}, domain {self.node.domain_id})"
+                    f"{self.settings.startup_timeout:g} s (topics {topics}, "
+                    f"domain {self.node.domain_id})"
                 )
             self.node.wait(0.05)
             self.poll_poses()
@@ -253,26 +263,20 @@ class Bridge:
     # -- command output ------------------------------------------------------------
 
     def send(self, i: int, v: float, w: float) -> None:
-        """Publish ``(v, w)`` to robot ``i`` (clipped to the Burger's limits)."""
-        v, w = clip_command(v, w)
-        t = time.time()
-        stamped = self.settings.stamped or self.settings.watchdog
-        msg = msgs.twist_stamped(t, v, w) if stamped else msgs.twist(v, w)
-        self.cmd_out[i].write(msg)
-        self.last_commands[i] = (v, w)
-        if self.record is not None:
-            topic = f"/{self.settings.namespaces[i]}/{self.cmd_out[i].topic.name}"
-            self.record.write(topic, self.cmd_out[i].topic.typename, msg, t)
+        """Publish ``(v, w)`` to robot ``i`` (:meth:`CommandLink.send`)."""
+        self.commands.send(i, v, w)
 
     def stop_all(self, ack_timeout: float = 1.0) -> None:
         """Send every robot zero velocity and wait for the acknowledgements."""
-        for i in range(len(self.cmd_out)):
-            try:
-                self.send(i, 0.0, 0.0)
-            except Exception:  # noqa: BLE001 - keep stopping the others
-                pass
-        for pub in self.cmd_out:
-            pub.flush(ack_timeout)
+        self.commands.stop_all(ack_timeout)
+
+    def check_intrusion(self) -> Intrusion | None:
+        """A foreign writer on a robot's topics (noted in :attr:`intrusion`), or ``None``."""
+        if self.intrusion is None:
+            self.intrusion = self.commands.intrusion(
+                bound_writers(self.settings.namespaces, self.tracks)
+            )
+        return self.intrusion
 
     # -- the loop ------------------------------------------------------------------
 
@@ -294,8 +298,15 @@ class Bridge:
         base_radii = sc.robots.radii.astype(float)
         turn_in_place = sc.controller.type != "unicycle"
         if st.watchdog:  # refuse to drive a robot no watchdog guards
-            wait_for_watchdogs(self.cmd_out, st.namespaces, should_stop=should_stop)
+            self.commands.find(should_stop)
         self.wait_for_robots(should_stop)
+        try:
+            self.commands.find(should_stop)
+        except CommandTypeError as e:
+            raise BridgeError(str(e)) from None
+        hit = self.check_intrusion()
+        if hit is not None:
+            raise IntrusionError(hit.line())
         grid = map_msg(sc, time.time())
         self.map_out.write(grid)  # latched: RViz gets it whenever it joins
         if self.record is not None:
@@ -304,6 +315,13 @@ class Bridge:
             )
         rec = core.Recorder(sc, self.engine)
         stop = core.StopState()
+        act = self.actuator
+        band = dead_band(act, st.latency)
+        # the stop rule reachable with truncated commands (docs/robots.md)
+        stop_rule = dataclasses.replace(
+            sc.stop, tolerance=stop_tolerance(sc.stop.tolerance, act, st.latency)
+        )
+        self.stop_tolerance = stop_rule.tolerance
         previous = None
         clipped = 0
         t0 = time.monotonic()
@@ -322,7 +340,7 @@ class Bridge:
             radii = (
                 base_radii
                 + np.array([p.error for p in est])
-                + np.where(silent, MAX_SPEED * np.array([now - p.received for p in est]), 0.0)
+                + np.where(silent, act.max_speed * np.array([now - p.received for p in est]), 0.0)
             )
             lambdas = np.where(silent, 1.0, [p.uncertainty for p in est])
             robots = Robots(positions, radii, lambdas)
@@ -338,12 +356,25 @@ class Bridge:
             self.times.append(now - t0)
             if self.observe is not None:
                 self.observe(rec, part, now - t0)
-            stop = core.update_stop(stop, sc.stop, sample, hold=bool(silent.any()))
-            self._publish_view(part, targets, sample, rec)
+            stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
+            publish_view(
+                self.cells_out,
+                self.poses_out,
+                self.record,
+                part,
+                targets,
+                self.poses,
+                sample,
+                rec,
+                st.namespaces,
+            )
             timed_out = st.max_time is not None and now - t0 >= st.max_time
-            if stop.done or timed_out or should_stop():
+            intruded = self.check_intrusion() is not None
+            if stop.done or timed_out or intruded or should_stop():
                 self.reason = (
-                    "converged"
+                    "intrusion"
+                    if intruded
+                    else "converged"
                     if stop.converged
                     else "stalled"
                     if stop.stalled
@@ -373,6 +404,11 @@ class Bridge:
             self._note_held(held, rec.iterations)
             new, cut = core.advance(plan, motion, targets, part, radii, hold=held)
             steps = new.positions - positions
+            # Truncated commands: at rest within the dead band, one quantum at least
+            # outside it; the checks below vet the lengthened steps as any other.
+            distances = np.hypot(*(targets - positions).T)
+            resting = (distances <= band) & (band > 0)
+            steps = round_up_steps(np.where(resting[:, None], 0.0, steps), distances, act, band, dt)
             # A command lasts until the next one comes, which may be late: the step must
             # stay safe if driven for the whole horizon, not just one period.
             grow = self.horizon(dt) / dt
@@ -392,7 +428,7 @@ class Bridge:
                 steps / dt,
                 positions,
                 radii,
-                ActuatorLimits(MAX_SPEED, dt * grow),
+                ActuatorLimits(act.max_speed, dt * grow),
                 holding=silent | held,
             )
             guarded = np.hypot(*(vel * dt - steps).T) > 1e-12
@@ -401,11 +437,14 @@ class Bridge:
                 self.guard[reason] = self.guard.get(reason, 0) + count
             clipped = int((cut | late | guarded).sum())
             for i in range(len(est)):
-                if silent[i]:
+                if silent[i] or resting[i]:
                     self.send(i, 0.0, 0.0)
                     continue
                 self.send(
-                    i, *unicycle_command(steps[i], headings[i], new.headings[i], dt, turn_in_place)
+                    i,
+                    *unicycle_command(
+                        steps[i], headings[i], new.headings[i], dt, turn_in_place, act
+                    ),
                 )
             previous = positions
             # Plan the next step over the period the robots will really drive it.
@@ -414,6 +453,14 @@ class Bridge:
             dt = max(period, time.monotonic() - now)
             self._gaps.append(dt)
         rec.keep_last()
+        if self.intrusion is not None:
+            self.events.append(f"k={rec.iterations}: {self.intrusion.line()}")
+            stop = dataclasses.replace(stop, converged=False)
+        # Honest outcomes: never "converged" while the run's own gap says contact.
+        stop, contact = honest_stop(stop, rec.rows["pair_gaps"])
+        if contact and self.reason == "converged":
+            self.reason = "contact"
+            self.events.append(f"k={rec.iterations}: contact: min_pair_gap below zero")
         return rec.result(stop, iterations=rec.iterations, seconds=time.monotonic() - t0)
 
     def horizon(self, dt: float) -> float:
@@ -440,38 +487,11 @@ class Bridge:
             )
         self._held = held.copy()
 
-    def _publish_view(self, part, targets: np.ndarray, sample, rec) -> None:
-        t = time.time()
-        cells = msgs.cell_markers(t, list(part.polygons) or [None] * len(targets), targets)
-        poses = msgs.pose_array(t, [(p.x, p.y, p.heading) for p in self.poses if p])
-        self.cells_out.write(cells)
-        self.poses_out.write(poses)
-        if self.record is not None:
-            self.record.write("/buvc/cells", CELLS.typename, cells, t)
-            self.record.write("/buvc/poses", POSES.typename, poses, t)
-            ns_poses = zip(self.settings.namespaces, self.poses, strict=True)
-            frames = {f"{n}/base_footprint": (p.x, p.y, p.heading) for n, p in ns_poses if p}
-            write_tf(self.record, t, frames)
-            self.record.write(
-                "/buvc/metrics",
-                "buvc_msgs/msg/Metrics",
-                metrics_msg(
-                    t,
-                    sample.iteration,
-                    cost=sample.cost,
-                    mean_position_error=float(np.mean(sample.errors)),
-                    min_pair_gap=rec.rows["pair_gaps"][-1],
-                    min_obstacle_clearance=rec.rows["clearances"][-1],
-                    coverage_cost=rec.rows["coverage_costs"][-1],
-                    clipped=rec.rows["clipped"][-1],
-                ),
-                t,
-            )
-
 
 __all__ = [
     "Bridge",
     "BridgeError",
+    "IntrusionError",
     "BridgeSettings",
     "unicycle_command",
 ]

@@ -4,8 +4,9 @@ The agent of :mod:`buvc.runtime.agent` (:func:`~buvc.runtime.agent.agent_step`: 
 cell from the neighbours it hears, the core's target and safe step) with the robot's
 own pose and velocity topics instead of a world process:
 
-- its pose from ``/<ns>/odom`` (placed at the scenario start) or ``/<ns>/amcl_pose``,
-  read as by ``buvc ros`` (:func:`~buvc.ros2.frames.read_pose`);
+- its pose from ``/<ns>/odom`` (placed at the scenario start) or, with ``--pose amcl``,
+  ``/<ns>/amcl_pose`` composed with the odometry since, read as by ``buvc ros``
+  (:mod:`~buvc.ros2.pose_input`);
 - its neighbours over the project's ``state`` topic (``rt/buvc/state``, best effort),
   stamped with wall-clock time, so the robots' clocks must agree (NTP) to within a
   fraction of the neighbour timeout, and checked by the world's validation
@@ -36,20 +37,30 @@ from buvc.config.scenario import Scenario
 from ..comms.messages import Pose, RobotState
 from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, check_state
-from . import msgs
 from .bridge import BridgeSettings
-from .frames import POSE_ERROR, read_pose, wrap
+from .commands import READER_TIMEOUT, CommandLink
+from .discovery import Intrusion
+from .frames import wrap
 from .node import RosNode
-from .topics import AMCL_POSE, CMD_VEL, CMD_VEL_STAMPED, ODOM, RELAY_CMD_VEL
-from .turtlebot import clip_command
-from .watchdog import wait_for_watchdogs
+from .pose_input import (
+    PoseTrack,
+    bound_writers,
+    config_of,
+    estimate,
+    odom_path,
+    take_amcl,
+    take_odom,
+    writer_of,
+)
+from .shaping import Actuator, clip, dead_band
+from .topics import AMCL_POSE, ODOM
 
 #: The most a neighbour may grow its announced radius by (its pose-error bound, m).
 MAX_GROWTH = 0.5
 
 
 def command_of(
-    velocity, target, position, heading: float, dt: float, max_turn_rate: float
+    velocity, target, position, heading: float, dt: float, limits: Actuator
 ) -> tuple[float, float]:
     """``(v, w)`` for an agent's :class:`~buvc.comms.messages.Command`.
 
@@ -58,21 +69,21 @@ def command_of(
     from the heading to the step. A zero step (turning toward the target first, or
     held for safety) turns in place toward the target, which moves no part of a disc.
 
-    >>> command_of((0.1, 0.0), (1.0, 0.0), (0.0, 0.0), 0.0, 0.1, 2.84)
+    >>> waffle = Actuator(0.26, 1.82)  # a Waffle's limits
+    >>> command_of((0.1, 0.0), (1.0, 0.0), (0.0, 0.0), 0.0, 0.1, waffle)
     (0.1, 0.0)
-    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, 2.84)  # turn in place
-    (0.0, 2.84)
+    >>> command_of((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), 0.0, 0.1, waffle)  # turn in place
+    (0.0, 1.82)
     """
     vx, vy = float(velocity[0]), float(velocity[1])
     speed = math.hypot(vx, vy)
     if speed > 1e-9:
         turn = 2.0 * wrap(math.atan2(vy, vx) - heading)
-        return clip_command(speed * max(math.cos(turn / 2), 0.0), turn / dt)
+        return clip(speed * max(math.cos(turn / 2), 0.0), turn / dt, limits)
     d = (float(target[0]) - position[0], float(target[1]) - position[1])
     if math.hypot(*d) < 1e-9:
         return (0.0, 0.0)
-    rate = wrap(math.atan2(d[1], d[0]) - heading) / dt
-    return clip_command(0.0, max(-max_turn_rate, min(max_turn_rate, rate)))
+    return clip(0.0, wrap(math.atan2(d[1], d[0]) - heading) / dt, limits)
 
 
 def serve_robot(
@@ -95,20 +106,19 @@ def serve_robot(
     team = scenario.robots
     start = start or (float(team.positions[robot_id][0]), float(team.positions[robot_id][1]), 0.0)
     radius, lam = float(team.radii[robot_id]), float(team.uncertainties[robot_id])
-    pose_in = node.reader(ODOM if settings.pose == "odom" else AMCL_POSE, namespace)
-    cmd = CMD_VEL_STAMPED if settings.stamped else CMD_VEL
-    cmd_out = node.writer(RELAY_CMD_VEL if settings.watchdog else cmd, namespace)
-    if settings.watchdog:  # to the robot's watchdog; refuse to start without one
-        wait_for_watchdogs([cmd_out], [namespace], should_stop=should_stop)
+    odom_in = node.reader(ODOM, namespace)
+    amcl_in = node.reader(AMCL_POSE, namespace) if settings.pose == "amcl" else None
+    pose_cfg = config_of(settings, start, lam, scenario.controller.max_speed)
+    track = PoseTrack()
+    rejected_poses: dict[str, int] = {}
     state = AgentState.initial(scenario, robot_id)
     period = 1.0 / settings.rate
     # listen 1 s before moving, so the neighbours are known first
     agent = AgentSettings(
         max_speed=scenario.controller.max_speed, listen_steps=math.ceil(1.0 / period)
     )
-    est, driven, rejected, steps = None, 0.0, 0, 0
+    est, steps = None, 0
     heard: set[int] = set()
-    last = (0.0, 0.0)
     t0 = time.monotonic()
     dt = period
 
@@ -128,27 +138,36 @@ def serve_robot(
         rejections.add(why)
         return why is None
 
+    act = Actuator.of(scenario, settings.quantum)
+    band = dead_band(act, settings.latency)
+    link = CommandLink(node, (namespace,), act, settings.stamped, watchdog=settings.watchdog)
+    if settings.watchdog:  # to the robot's watchdog; refuse to start without one
+        link.find(should_stop)
+    intrusion: Intrusion | None = None
+    first_odom: float | None = None
+
     def send(v: float, w: float) -> None:
-        nonlocal last
-        v, w = clip_command(v, w)
-        stamped = settings.stamped or settings.watchdog
-        cmd_out.write(msgs.twist_stamped(time.time(), v, w) if stamped else msgs.twist(v, w))
-        last = (v, w)
+        link.send(0, v, w)
 
     try:
         while not should_stop():
             now = time.monotonic()
             if settings.max_time is not None and now - t0 >= settings.max_time:
                 break
-            for sample in pose_in.take():
-                new = read_pose(sample, settings.pose, start, lam, now, settings.sigma_full)
-                if new is None:
-                    rejected += 1
-                    continue
-                if est is not None and settings.pose == "odom":
-                    driven += math.hypot(new.x - est.x, new.y - est.y)
-                    new = replace(new, error=POSE_ERROR + settings.odom_drift * driven)
-                est = new
+            for sub, take in ((amcl_in, take_amcl), (odom_in, take_odom)):
+                for sample in sub.take() if sub is not None else []:
+                    track, why = take(track, pose_cfg, sample, writer_of(sample), now)
+                    if why is not None:
+                        rejected_poses[why] = rejected_poses.get(why, 0) + 1
+            # cmd_vel's type from discovery; no reader soon after the odometry: exit 2
+            first_odom = track.received if first_odom is None else first_odom
+            if not link.poll_types() and first_odom is not None:
+                if now - first_odom > READER_TIMEOUT:
+                    raise link.no_reader(READER_TIMEOUT)
+            intrusion = link.intrusion(bound_writers((namespace,), (track,)))
+            if intrusion is not None:
+                break  # every exit path sends zero (below)
+            est = estimate(track, pose_cfg)
             neighbours = [
                 m for m in transport.poll() if isinstance(m, RobotState) and accept(m, time.time())
             ]
@@ -171,39 +190,42 @@ def serve_robot(
                     state, pose, neighbours, wall, plan, engine, agent
                 )
                 transport.publish(mine)
-                send(
-                    *command_of(
-                        command.velocity,
-                        command.target,
-                        (est.x, est.y),
-                        est.heading,
-                        dt,
-                        scenario.controller.max_turn_rate or 2.84,
-                    )
+                v, w = command_of(
+                    command.velocity, command.target, (est.x, est.y), est.heading, dt, act
                 )
+                far = math.dist(command.target, (est.x, est.y))
+                if far <= band:
+                    v, w = 0.0, 0.0  # arrived: at rest within the dead band
+                elif 0.0 < v < act.speed_quantum:
+                    # one quantum at least (docs/robots.md): 1 mm in a 0.1 s period,
+                    # within the 0.01 m least growth of the radius announced
+                    v = act.speed_quantum * (1 + 1e-6)
+                send(v, w)
                 steps += 1
             tick = now + period
             transport.wait(max(0.0, tick - time.monotonic()))
             time.sleep(max(0.0, tick - time.monotonic()))
             dt = max(period, time.monotonic() - now)
     finally:
-        send(0.0, 0.0)
-        cmd_out.flush(1.0)
+        link.stop_all(1.0)
     return {
         "id": robot_id,
         "namespace": namespace,
         "steps": steps,
-        "poses_received": pose_in.received,
-        "cmd_vel_readers": cmd_out.matched(),
-        "rejected_poses": rejected,
+        "poses_received": odom_in.received + (amcl_in.received if amcl_in else 0),
+        "cmd_vel_readers": link.summary()[namespace]["matched_readers"],
+        "cmd_vel_type": link.types[0],
+        "intrusion": None if intrusion is None else intrusion.line(),
+        "rejected_poses": sum(rejected_poses.values()),
+        "rejected_pose_reasons": rejected_poses,
         "rejected_states": rejections.as_dict(),
         "neighbours_heard": sorted(heard),
-        "last_command": list(last),
+        "last_command": list(link.last[0]),
         "position": None if est is None else [est.x, est.y],
         "seconds": round(time.monotonic() - t0, 3),
         "area": state.area,
         "known": list(state.known),
-        "driven": round(driven, 3),
+        "driven": round(odom_path(track), 3),
         "lambda": lam,
         "error_bound": None if est is None else round(float(est.error), 4),
     }
