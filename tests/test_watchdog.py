@@ -335,7 +335,8 @@ SECURE_COMMANDER = COMMANDER.replace(
 def test_secure_watchdog_relays_the_worlds_commands(tmp_path):
     """Under DDS Security: robot 0's identity (`buvc keys --ros`) may read its relay
     topic and the world's may write it; the robot drives through its watchdog."""
-    from buvc.comms.security import MAX_SECURE_DOMAIN, make_keystore
+    from buvc.comms.keystore import make_keystore
+    from buvc.comms.security import MAX_SECURE_DOMAIN
 
     assert SECURE_PYTHON, "CI must set BUVC_SECURE_PYTHON (.ci/run builds it)"
     from buvc.comms.dds import pid_domain_id
