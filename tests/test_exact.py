@@ -460,3 +460,22 @@ def test_the_self_check_names_the_robots_whose_cells_overlap():
             1e-9,
             SNAP,
         )
+
+
+@pytest.mark.parametrize("kind", ["voronoi", "buffered", "buvc"])
+def test_cell_touching_an_obstacle_along_a_line_issue_22(kind):
+    # Two point robots at (0.8, 0.2) and (0.2, 0.2): one's cell met F along a line as
+    # well as in its area, and GEOS raised "Overlay input is mixed-dimension" from the
+    # visibility overlay. Both engines now give the same cells.
+    from buvc.engines.grid import GridEngine
+
+    env = world_with_everything()
+    team = Robots.make([[0.8, 0.2], [0.2, 0.2]])
+    cells = CellSettings(kind, visibility=True)
+    exact = ExactEngine(env, UNIT).partition(team, cells)
+    grid = GridEngine.build(env, UNIT, 0.01).partition(team, cells)
+    assert all(g.geom_type in ("Polygon", "MultiPolygon") for g in exact.geometries)
+    np.testing.assert_allclose(grid.areas, exact.areas, rtol=0.01)
+    np.testing.assert_allclose(grid.centroids, exact.centroids, atol=0.02)
+    blind = ExactEngine(env, UNIT).partition(team, CellSettings(kind))
+    assert (exact.areas <= blind.areas + 1e-9).all() and exact.areas.sum() > 0.5 * env.free_area

@@ -12,7 +12,12 @@ to fail. Convex cells are therefore clipped by half-planes with the project's
 own clipping routine (no overlay), and every overlay that remains (with F, with
 the shadows) snap-rounds to ``grid_size``: ``GRID_SCALE * L`` (``L`` the
 region's size) rounded down to a power of ten. Every partition passes
-:func:`buvc.engines.partition_check.check_cells`.
+:func:`buvc.engines.partition_check.check_cells`. Overlay inputs are reduced to
+their polygons (a cell that meets F along a line, a shadow of zero width, are
+dropped, :mod:`buvc.engines.visibility_exact`); should an overlay still fail, or
+the self-check find cells that do not tile F, the partition is computed once more
+on the coarser grid ``FALLBACK_SCALE * L`` before a
+:class:`~buvc.errors.PartitionError` is raised.
 
 Circles (obstacles and the range disk) become regular ``4 quad_segs``-gons
 whose circumradius is enlarged so that their area equals the circle's; the
@@ -32,6 +37,7 @@ from buvc.config.scenario import CellSettings
 from buvc.engines.partition import Partition
 from buvc.engines.partition_check import check_cells, separated_pairs
 from buvc.engines.polygon_integrals import cell_integrals, polygonal, triangulate
+from buvc.errors import PartitionError
 from buvc.engines.visibility_exact import boundary_segments, visible_part
 from buvc.world.environment import Circle, Environment
 from buvc.world.geometry import point_segment_distance
@@ -49,6 +55,7 @@ __all__ = [
 ]
 
 GRID_SCALE = 1e-12  # snap-rounding grid of the overlays, relative to the region's size
+FALLBACK_SCALE = 1e-9  # the coarser snap grid of the one retry (see the module's docstring)
 CHECK_SCALE = 1e-7  # self-check tolerance on areas, relative to the region's size squared
 
 BOX = -1  # label of an edge of the bounding box
@@ -275,19 +282,29 @@ class ExactEngine:
             ok &= d <= np.minimum(rc, rc[i])
         return np.flatnonzero(ok)
 
-    def _in_free(self, verts: np.ndarray):
-        """The convex polygon ``verts`` intersected with F."""
+    @property
+    def fallback_grid_size(self) -> float:
+        """The coarser snap grid of the one retry: ``FALLBACK_SCALE`` times the size."""
+        return float(10.0 ** np.floor(np.log10(FALLBACK_SCALE * self.environment.size)))
+
+    def _in_free(self, verts: np.ndarray, grid: float | None = None):
+        """The convex polygon ``verts`` intersected with F (its polygons only)."""
         geom = shapely.Polygon(verts) if len(verts) >= 3 else shapely.Polygon()
         if self._box_is_free or geom.is_empty:
             return geom  # inside the bounding box, which is F: no overlay
-        return shapely.intersection(geom, self._free, grid_size=self.grid_size)
+        grid = self.grid_size if grid is None else grid
+        # The intersection may hold lines (a cell touching an obstacle along an edge).
+        return polygonal(shapely.intersection(geom, self._free, grid_size=grid))
 
-    def _integrals(self, geom, p) -> tuple[float, float, np.ndarray, float]:
+    def _integrals(self, geom, p, grid: float | None = None) -> tuple[float, float, np.ndarray, float]:
+        grid = self.grid_size if grid is None else grid
         return cell_integrals(
-            geom, p, self.density, self.rtol, self.environment.size / 4.0, grid_size=self.grid_size
+            geom, p, self.density, self.rtol, self.environment.size / 4.0, grid_size=grid
         )
 
-    def _cell(self, robots: Robots, i: int, cells: CellSettings, ranges) -> _Cell:
+    def _cell(
+        self, robots: Robots, i: int, cells: CellSettings, ranges, grid: float | None = None
+    ) -> _Cell:
         p = robots.positions[i]
         js = self._candidates(robots, i, cells)
         radii = cells.effective_radii(robots)
@@ -302,15 +319,16 @@ class ExactEngine:
             disc = _ccw_vertices(round_polygon(p, float(ranges[i]), self.quad_segs))
             ranged = clip_by_polygon(disc, verts)
         neighbors = tuple(sorted({int(j) for j in labels[made]}))
-        geom = self._in_free(ranged)
+        grid = self.grid_size if grid is None else grid
+        geom = self._in_free(ranged, grid)
         if cells.visibility and not geom.is_empty:
             if self.environment.contains(p[:1], p[1:])[0]:
                 env = self.environment
-                geom = visible_part(geom, p, self._segments, env.circles, grid_size=self.grid_size)
+                geom = visible_part(geom, p, self._segments, env.circles, grid_size=grid)
             else:
                 geom = shapely.Polygon()
         geom = polygonal(geom)
-        area, mass, centroid, cost = self._integrals(geom, p)
+        area, mass, centroid, cost = self._integrals(geom, p, grid)
         return _Cell(geom, verts, neighbors, area, mass, centroid, cost)
 
     def cell(self, robots: Robots, i: int, cells: CellSettings) -> Partition:
@@ -321,7 +339,11 @@ class ExactEngine:
         there is one; ``polygons`` holds that convex cell (without the disc).
         """
         ranges = cells.ranges(robots)
-        return self._partition(robots, [self._cell(robots, i, cells, ranges)], [i], ranges)
+        try:
+            one = self._cell(robots, i, cells, ranges)
+        except shapely.errors.GEOSException:
+            one = self._cell(robots, i, cells, ranges, self.fallback_grid_size)
+        return self._partition(robots, [one], [i], ranges)
 
     def partition(self, robots: Robots, cells: CellSettings, labels: bool = False) -> Partition:
         """Every robot's cell (``engine="exact"``), self-checked (:mod:`~.partition_check`).
@@ -332,18 +354,32 @@ class ExactEngine:
         Raises
         ------
         buvc.errors.PartitionError
-            If two cells overlap, or the cells and the buffers do not add up to the
-            free area, by more than :attr:`tolerance`.
+            If, on the finer and then on the coarser snap grid, an overlay fails or two
+            cells overlap, or the cells and the buffers do not add up to the free area,
+            by more than :attr:`tolerance`.
         """
+        try:
+            return self._checked(robots, cells, self.grid_size)
+        except (PartitionError, shapely.errors.GEOSException) as first:
+            try:
+                return self._checked(robots, cells, self.fallback_grid_size)
+            except shapely.errors.GEOSException as again:
+                raise PartitionError(
+                    f"exact engine: a polygon overlay failed ({again}; before: {first})",
+                    tuple(range(robots.n)),
+                ) from None
+
+    def _checked(self, robots: Robots, cells: CellSettings, grid: float) -> Partition:
+        """:meth:`partition` on snap grid ``grid``, self-checked."""
         ranges = cells.ranges(robots)
-        out = [self._cell(robots, i, cells, ranges) for i in range(robots.n)]
+        out = [self._cell(robots, i, cells, ranges, grid) for i in range(robots.n)]
         part = self._partition(robots, out, list(range(robots.n)), ranges)
         check_cells(
             part.geometries or (),
             part.areas,
             self._free,
             self.tolerance,
-            self.grid_size,
+            grid,
             separated_pairs(robots, cells),
         )
         return part

@@ -11,6 +11,12 @@ non-free side (beyond the tangent) is invisible too.
 Every shadow is a star-shaped polygon from ``p``: the caster's near side and a
 fan of far points at distance ``far`` along rays from ``p`` (at most 30 degrees
 apart, so the far side lies beyond ``0.96 far`` from ``p``).
+
+Degenerate input never reaches an overlay (issue 22: a cell meeting F along a
+line made GEOS raise "Overlay input is mixed-dimension"): the cell is reduced to
+its polygons first, shadows of (near) zero width -- an edge seen end-on, a
+tangent cone of a disc seen from its rim -- are dropped, as they hide no area,
+and every overlay's result is reduced to its polygons again.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from buvc.engines.polygon_integrals import polygonal
 from buvc.world.environment import Environment, Polygon
 from buvc.world.geometry import point_segment_distance
 
@@ -126,6 +133,7 @@ def visible_part(
         Snap-rounding grid of the union and difference (``None``: GEOS's floating
         overlay, which nearly coincident edges can break).
     """
+    geometry = polygonal(geometry)
     if geometry.is_empty:
         return geometry
     p = np.asarray(p, float)
@@ -169,7 +177,30 @@ def visible_part(
             far_c = max(far, 2.0 * float((d[cast] + radii[cast]).max()) + 1.0)
             shadows.extend(circle_shadows(p, centers[cast], radii[cast], far_c))
 
+    shadows = proper_shadows(shadows, rel_tol * far * far)
     if not shadows:
         return geometry
-    hidden = shapely.union_all(shadows, grid_size=grid_size)
-    return shapely.difference(geometry, hidden, grid_size=grid_size)
+    hidden = polygonal(shapely.union_all(shadows, grid_size=grid_size))
+    return polygonal(shapely.difference(geometry, hidden, grid_size=grid_size))
+
+
+def proper_shadows(shadows, min_area: float) -> list:
+    """The shadows that are valid polygons of area above ``min_area``.
+
+    A shadow of (near) zero width hides no area; an invalid one (a bow-tie from a
+    fan of almost coincident rays) is repaired to its polygons.
+
+    Examples
+    --------
+    >>> flat = shapely.Polygon([(0, 0), (1, 0), (2, 0)])
+    >>> square = shapely.box(0, 0, 1, 1)
+    >>> [g.area for g in proper_shadows([flat, square], 1e-12)]
+    [1.0]
+    """
+    out = []
+    for g in shadows:
+        if not g.is_valid:
+            g = polygonal(shapely.make_valid(g))
+        if not g.is_empty and g.area > min_area:
+            out.append(g)
+    return out
