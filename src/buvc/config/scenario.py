@@ -17,7 +17,7 @@ from buvc.world.robots import Robots
 
 CELL_KINDS = ("voronoi", "buffered", "buvc", "robust")
 CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
-OBSTACLE_STRATEGIES = ("paper", "project")
+OBSTACLE_STRATEGIES = ("paper", "paper-body", "project")
 STOP_RULES = ("target", "paper")
 
 

@@ -12,7 +12,8 @@ iteration, and each part of it lives here, once:
    strategy's substitute (:mod:`buvc.motion.strategies`);
 3. :meth:`Recorder.record`: one row of every series (positions, targets, centroids,
    costs, errors, areas, masses, pair gaps, clearances, clipped steps, substitutes,
-   the whole-space coverage cost, and an ``alive`` mask for robots that are absent);
+   the whole-space coverage cost, the hidden areas, and an ``alive`` mask for robots
+   that are absent);
    it returns the :class:`Sample` the stop rule reads;
 4. :func:`update_stop`: the stop rule, a frozen :class:`StopState` and one update;
 5. :func:`advance`: the controller's step (:func:`buvc.motion.controllers.desired_steps`),
@@ -88,6 +89,7 @@ from buvc.motion.controllers import MotionState, desired_steps
 from buvc.motion.safe import safe_steps as motion_safe_steps
 from buvc.motion.safe import walls_of
 from buvc.motion.strategies import obstacle_targets, reachable_all
+from buvc.motion.virtual_centroid import hidden_area_of
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
 
@@ -304,6 +306,7 @@ _SERIES = (
     "clipped",
     "substituted",
     "coverage_costs",
+    "hidden_areas",
 )
 
 
@@ -420,6 +423,7 @@ class Recorder:
             subst = full
             self.alive.append(mask.copy())
         rows["substituted"].append(subst)
+        rows["hidden_areas"].append(pad(self._hidden(robots, partition)))
         if localization_errors is not None:
             rows.setdefault("localization_errors", []).append(
                 pad(np.asarray(localization_errors, float))
@@ -430,6 +434,11 @@ class Recorder:
         if self.n <= KEEP_ALL_PARTITIONS or k == 0:
             self._keep(*self._last)
         return Sample(k, partition.cost, partition.position_errors, terr, moved)
+
+    def _hidden(self, robots: Robots, partition) -> np.ndarray:
+        """Each cell's hidden area (:func:`buvc.motion.virtual_centroid.hidden_area_of`)."""
+        planned = robots.with_positions(np.asarray(partition.positions, float))
+        return hidden_area_of(self.engine, planned, self.scenario.cells, partition)
 
     def _keep(self, partition, k: int, ids: tuple[int, ...]) -> None:
         if self.partition_iterations and self.partition_iterations[-1] == k:

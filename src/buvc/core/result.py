@@ -48,7 +48,11 @@ class RunResult:
         ``(K, n)`` distance from each robot's estimate to its true position
         (zero for exact localisation). Positions, gaps and clearances are true.
     targets, centroids
-        ``(K, n, 2)``.
+        ``(K, n, 2)``; ``centroids`` are those of the (visible) cells.
+    hidden_areas
+        ``(K, n)`` the part of each robot's cell of Sec. 4.1 (convex cell minus the
+        obstacles) that it cannot see: its cell without visibility less its visible
+        cell, whether the run uses visibility or not (zero where nothing can hide).
     """
 
     scenario: Scenario
@@ -74,6 +78,7 @@ class RunResult:
     engine: object = None
     coverage_costs: np.ndarray | None = None
     localization_errors: np.ndarray | None = None
+    hidden_areas: np.ndarray | None = None
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -185,10 +190,14 @@ class RunResult:
 
     def metrics(self) -> dict:
         """Every series and the trajectories (``metrics.json``)."""
+        from buvc.core.iteration import strategy_step, wall_margin  # (imports this module)
+
         return {
             "summary": self.summary(),
             "radii": self.scenario.robots.radii.tolist(),
             "uncertainties": self.scenario.robots.uncertainties.tolist(),
+            "obstacle_step": strategy_step(self.scenario),
+            "wall_margin": wall_margin(self.scenario),
             "series": {
                 "cost": self.costs.tolist(),
                 "mean_position_error": self.mean_errors.tolist(),
@@ -200,6 +209,12 @@ class RunResult:
                 "min_obstacle_clearance": [_finite(c) for c in self.clearances],
                 "clipped": self.clipped.tolist(),
                 "substituted": self.substituted.astype(int).tolist(),
+                "centroids": self.centroids.tolist(),
+                **(
+                    {}
+                    if self.hidden_areas is None
+                    else {"hidden_area": self.hidden_areas.tolist()}
+                ),
                 **(
                     {}
                     if self.coverage_costs is None

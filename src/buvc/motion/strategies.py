@@ -5,7 +5,11 @@ cannot be reached along a straight, safe path.
   among the points it reaches by a straight segment inside its safe set
   ``F eroded by r_i`` (a star-shaped set seen from ``p_i``). Equal to the
   centroid whenever that is reachable.
-* ``paper``: the virtual centroid of Algorithm 1 (:mod:`buvc.motion.virtual_centroid`).
+* ``paper``: the virtual centroid of Algorithm 1 (:mod:`buvc.motion.virtual_centroid`),
+  as the paper's listing gives it: only for a robot within ``r_i + delta`` of an
+  obstacle or hole whose centroid is hidden behind one (or inside one);
+* ``paper-body``: Algorithm 1 with the hidden test made for the robot's disc (this
+  project's variant, not the paper's; :mod:`buvc.motion.virtual_centroid`).
 """
 
 from __future__ import annotations
@@ -149,10 +153,11 @@ def obstacle_targets(
     rows = np.asarray(rows, dtype=np.int64)
     if not len(rows):
         return np.zeros((0, 2))
-    if strategy == "paper":
+    if strategy in ("paper", "paper-body"):
+        body = strategy == "paper-body"
         return np.array(
             [
-                paper_target(int(i), positions, previous, centroids[i], radii[i], env, delta)
+                paper_target(int(i), positions, previous, centroids[i], radii[i], env, delta, body)
                 for i in rows
             ],
             float,
@@ -171,6 +176,7 @@ def paper_target(
     radius: float,
     env: Environment,
     delta: float,
+    body: bool = False,
 ) -> np.ndarray:
     """Algorithm 1's target for robot ``i``: see :mod:`buvc.motion.virtual_centroid`."""
-    return virtual_centroid(i, positions, previous, centroid, radius, env, delta).target
+    return virtual_centroid(i, positions, previous, centroid, radius, env, delta, body=body).target
