@@ -93,3 +93,21 @@ def test_only_unreachable_centroids_get_a_substitute():
             assert subst.tolist() == (~ok).tolist()
             # Every substitute is reachable straight and safely.
             assert reachable_all(p[~ok], targets[~ok], radii[~ok] - 1e-9, sc.environment).all()
+
+
+def test_a_gain_the_controller_never_reads_is_an_error(tmp_path):
+    import pytest
+
+    from buvc.errors import ScenarioError
+
+    path = tmp_path / "uni.yaml"
+    path.write_text(
+        "domain: {rectangle: [0, 0, 5, 5]}\nrobots: {positions: [[1, 1], [3, 3]]}\n"
+        "controller: {type: unicycle, kp: 2.0}\n"
+    )
+    with pytest.raises(ScenarioError, match=r"controller\.kp.*not used by a unicycle"):
+        buvc.load(path)
+    # Switching a file's controller by an override keeps its other gains: no error.
+    assert buvc.load("paper-2", ["controller.type=unicycle"]).controller.type == "unicycle"
+    for name in ("turtlebot-cvt", "turtlebot-buvc", "turtlebot-buvc-obstacle", "turtlebot-room"):
+        assert buvc.load(name).controller.type == "unicycle"

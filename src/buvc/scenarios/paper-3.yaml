@@ -24,7 +24,7 @@
 #     buffered Voronoi cells; the buffer between two robots is r_i + r_j = 0.4 wide.
 
 name: paper-3
-description: "Paper Scenario 3: BUVC, communication range 2.0, cell range 1.0, constant density"
+description: "Paper Scenario 3: BUVC, communication range 2.0, cell range 0.8 (the safe r_c/2 - r_i), constant density"
 domain:
   rectangle: [0.0, 0.0, 5.0, 5.0]
 density:

@@ -8,7 +8,7 @@
 #   - robot order: lambda = 0.8, 0.7, 0.6, 0.3 for robots 0..3 (paper's lambda_1..4);
 #   - controller: a unicycle (TurtleBot3 is differential-drive). The paper says
 #     1 m/s, but the TurtleBot3 Burger's limits are 0.22 m/s and 2.84 rad/s, which
-#     this file uses; gains kp = kd = k = 1, dt = 0.1 s;
+#     this file uses; gain k = 1 (a unicycle reads no kp, kd), dt = 0.1 s;
 #   - density: constant 1.0; cells unlimited (all-to-all: four robots in one room);
 #   - stop: mean position error below 5e-3 m (1e-3 of the 5 m room), at most
 #     1500 steps (150 s at dt = 0.1; the paper's BUVC run settles after 26 s);
@@ -34,8 +34,6 @@ grid:
   resolution: 0.005
 controller:
   type: unicycle
-  kp: 1.0
-  kd: 1.0
   k: 1.0
   dt: 0.1
   max_speed: 0.22                               # TurtleBot3 Burger, m/s

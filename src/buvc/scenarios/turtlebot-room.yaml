@@ -31,8 +31,6 @@ grid:
   resolution: 0.01
 controller:
   type: unicycle
-  kp: 1.0
-  kd: 1.0
   k: 1.0
   dt: 0.1
   max_speed: 0.22                               # TurtleBot3 Burger, m/s
