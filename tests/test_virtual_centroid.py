@@ -77,9 +77,7 @@ def test_the_outer_wall_is_no_obstacle_a_convex_room_never_substitutes():
         assert virtual_centroid(0, p, p, np.array(c), 0.2, env, 0.3).part == -1
 
 
-@pytest.mark.parametrize(
-    ("visibility", "strategy"), [("true", "paper"), ("false", "paper-body")]
-)
+@pytest.mark.parametrize(("visibility", "strategy"), [("true", "paper"), ("false", "paper-body")])
 def test_the_robot_under_a_wall_converges(visibility, strategy):
     result = run(load_text(UNDER_A_WALL % (visibility, strategy)))
     assert result.converged, result.outcome()

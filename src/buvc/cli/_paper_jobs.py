@@ -86,6 +86,20 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
     return entry
 
 
+def nonconvex_job(job: tuple[str, str, bool]) -> dict:
+    """One run of the non-convex tables (a worker process): ``(scenario, strategy,
+    visibility)``, no folder written; its row (:func:`buvc.experiments.nonconvex.measure`)."""
+    from buvc.experiments.nonconvex import measure
+    from buvc.experiments.variants import load
+
+    from ..sim import run as simulate
+
+    name, strategy, visibility = job
+    vis = "true" if visibility else "false"
+    result = simulate(load(name, [f"obstacle_strategy={strategy}", f"cells.visibility={vis}"]))
+    return {"nonconvex": measure(name, strategy, visibility, result)}
+
+
 def campaign_job(point) -> dict:
     """One point of the report's campaign (a worker process): its summary."""
     from buvc.experiments.campaign import run_point

@@ -11,9 +11,18 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from ._common import whole_number
-from ._paper_jobs import campaign_job, folder_name, remove_partial, run_job, run_pool, swap_in
+from ._paper_jobs import (
+    campaign_job,
+    folder_name,
+    nonconvex_job,
+    remove_partial,
+    run_job,
+    run_pool,
+    swap_in,
+)
 
 DEFAULT_OUT = "paper-out"
 CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
@@ -97,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     error line (the finished runs are kept the same way).
     """
     from buvc.experiments.campaign import REPORT_TRIALS, report_points
+    from buvc.experiments.nonconvex import NONCONVEX_SCENARIOS
     from buvc.experiments.report import (
         DETOUR_SCENARIOS,
         OBSTACLE_SCENARIOS,
@@ -156,6 +166,10 @@ def run(args: argparse.Namespace) -> int:
         for n in names
         if n in OBSTACLE_SCENARIOS
     ]
+    # The non-convex tables: each obstacle scenario six ways (no folders).
+    from buvc.experiments.nonconvex import variants
+
+    tables = variants([n for n in NONCONVEX_SCENARIOS if n in names])
     # The campaign's points come last: short, they fill the pool's tail.
     points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
     folders = [folder_name(j[0], j[1], own[j[0]]) for j in jobs]
@@ -180,12 +194,21 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     entries: list[dict] = []
     cells: list[dict] = []
-    total = len(jobs) + len(points)
+    nonconvex: list[dict] = []
+    total = len(jobs) + len(tables) + len(points)
     # A bar over the runs on stderr (a terminal only); one line per run on stdout.
     bar = Progress(total, "buvc paper", enabled=None if not args.quiet else False)
 
     def done(k: int, result: dict) -> None:
-        if "campaign" in result:
+        if "nonconvex" in result:
+            r = result["nonconvex"]
+            nonconvex.append(r)
+            bar(k, r["cost"], 0.0)
+            line = (
+                f"{r['scenario']} ({r['strategy']}, visibility {r['visibility']}): "
+                f"{r['iterations']} iterations, {r['substituted']} substituted"
+            )
+        elif "campaign" in result:
             c = result["campaign"]
             cells.append(c)
             bar(k, c["coverage_cost"], 0.0)
@@ -204,7 +227,9 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet and not args.json:
             print(f"[{k}/{total}] {line}", flush=True)
 
-    work = [(run_job, j) for j in jobs] + [(campaign_job, p) for p in points]
+    work: list[tuple[Any, Any]] = [(run_job, j) for j in jobs]
+    work += [(nonconvex_job, t) for t in tables]
+    work += [(campaign_job, p) for p in points]
     try:
         with bar:
             stopped = run_pool(work, min(args.jobs, total) or 1, done)
@@ -219,8 +244,10 @@ def run(args: argparse.Namespace) -> int:
     if cells:
         figure = _write_campaign(out, cells, figures, len(points))
     camp = (cells, figure, len(points)) if cells else earlier_campaign
-    partial = None if stopped is None else (len(entries) + len(cells), total)
-    report = _write_report(out, earlier + entries, seconds, partial, camp)
+    partial = None if stopped is None else (len(entries) + len(cells) + len(nonconvex), total)
+    where_t = {t: i for i, t in enumerate(tables)}
+    nonconvex.sort(key=lambda r: where_t.get((r["scenario"], r["strategy"], r["visibility"]), 0))
+    report = _write_report(out, earlier + entries, seconds, partial, camp, nonconvex)
     if isinstance(stopped, BaseException):
         from concurrent.futures.process import BrokenProcessPool
 
@@ -308,7 +335,12 @@ def _write_campaign(out: Path, cells: list[dict], figures: bool, planned: int) -
 
 
 def _write_report(
-    out: Path, entries: list[dict], seconds: float, partial: tuple[int, int] | None, campaign=None
+    out: Path,
+    entries: list[dict],
+    seconds: float,
+    partial: tuple[int, int] | None,
+    campaign=None,
+    nonconvex: list[dict] | None = None,
 ) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
     import dataclasses
@@ -347,7 +379,9 @@ def _write_report(
         for n in OBSTACLE_SCENARIOS
         if (n, "paper") in rows and (n, "project") in rows
     ]
-    text = report_markdown(main, pairs, seconds, bots, lambdas, wall, campaign=campaign)
+    text = report_markdown(
+        main, pairs, seconds, bots, lambdas, wall, campaign=campaign, nonconvex=nonconvex or ()
+    )
     if partial is not None:
         head, _, rest = text.partition("\n")
         text = (
@@ -356,5 +390,8 @@ def _write_report(
         )
     report = out / "report.md"
     write_text(report, text)
-    write_text(out / "summary.json", json.dumps(entries, indent=1))
+    write_text(
+        out / "summary.json",
+        json.dumps(entries + [{"nonconvex": r} for r in nonconvex or ()], indent=1),
+    )
     return report

@@ -450,8 +450,7 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
         if k in d:
             raise ctx.error(
                 f"controller.{k}",
-                f"not used by a {kind} controller "
-                "(its gain is controller.k); remove it",
+                f"not used by a {kind} controller (its gain is controller.k); remove it",
             )
     return ControllerSettings(**kw)
 

@@ -211,9 +211,7 @@ class RunResult:
                 "substituted": self.substituted.astype(int).tolist(),
                 "centroids": self.centroids.tolist(),
                 **(
-                    {}
-                    if self.hidden_areas is None
-                    else {"hidden_area": self.hidden_areas.tolist()}
+                    {} if self.hidden_areas is None else {"hidden_area": self.hidden_areas.tolist()}
                 ),
                 **(
                     {}

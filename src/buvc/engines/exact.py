@@ -37,8 +37,8 @@ from buvc.config.scenario import CellSettings
 from buvc.engines.partition import Partition
 from buvc.engines.partition_check import check_cells, separated_pairs
 from buvc.engines.polygon_integrals import cell_integrals, polygonal, triangulate
-from buvc.errors import PartitionError
 from buvc.engines.visibility_exact import boundary_segments, visible_part
+from buvc.errors import PartitionError
 from buvc.world.environment import Circle, Environment
 from buvc.world.geometry import point_segment_distance
 from buvc.world.robots import Robots
@@ -296,7 +296,9 @@ class ExactEngine:
         # The intersection may hold lines (a cell touching an obstacle along an edge).
         return polygonal(shapely.intersection(geom, self._free, grid_size=grid))
 
-    def _integrals(self, geom, p, grid: float | None = None) -> tuple[float, float, np.ndarray, float]:
+    def _integrals(
+        self, geom, p, grid: float | None = None
+    ) -> tuple[float, float, np.ndarray, float]:
         grid = self.grid_size if grid is None else grid
         return cell_integrals(
             geom, p, self.density, self.rtol, self.environment.size / 4.0, grid_size=grid

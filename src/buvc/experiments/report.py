@@ -216,12 +216,16 @@ def report_markdown(
     lambdas: Sequence[Row] = (),
     wall: Row | None = None,
     campaign: tuple[Sequence[dict], str | None, int] | None = None,
+    nonconvex: Sequence[dict] = (),
 ) -> str:
     """The whole ``report.md``.
 
     ``campaign``: ``(cells, figure, points planned)`` of the localisation-error
-    campaign (:func:`campaign_section`).
+    campaign (:func:`campaign_section`). ``nonconvex``: the rows of
+    :func:`buvc.experiments.nonconvex.measure`, one table per scenario.
     """
+    from buvc.experiments.nonconvex import nonconvex_section
+
     parts = [
         "# buvc: the paper's scenarios",
         "",
@@ -266,12 +270,14 @@ def report_markdown(
             strategy_table(pairs),
             "",
             "`project` drives to the closest point of the cell that the robot reaches by a "
-            "straight safe segment; `paper` steps along the obstacle's tangent (Algorithm 1, "
-            "lines 7-11). Both keep every robot clear of obstacles. Where no robot's centroid "
-            "ever leaves straight, safe reach (0 substituted steps) the two strategies are the "
-            "same run.",
+            "straight safe segment; `paper` (Algorithm 1, lines 7-11) steps delta along the "
+            "obstacle's tangent, or toward the nearest robot (line 9), only for a robot in an "
+            "obstacle's band whose centroid is hidden behind an obstacle. All keep every robot "
+            "clear of obstacles. Where no centroid is ever substituted (0 substituted steps) "
+            "the strategies are the same run.",
             "",
         ]
+    parts += nonconvex_section(nonconvex)
     if campaign is not None:
         parts += campaign_section(*campaign)
     parts += figures_markdown([*rows, *turtlebot], pairs)

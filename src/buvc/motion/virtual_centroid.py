@@ -266,7 +266,8 @@ def can_hide(env: Environment) -> bool:
         return True
     ring = np.asarray(env.region.exterior, float)
     edge = np.roll(ring, -1, axis=0) - ring
-    turn = edge[:, 0] * np.roll(edge, -1, axis=0)[:, 1] - edge[:, 1] * np.roll(edge, -1, axis=0)[:, 0]
+    after = np.roll(edge, -1, axis=0)
+    turn = edge[:, 0] * after[:, 1] - edge[:, 1] * after[:, 0]
     return bool((turn > 1e-12).any() and (turn < -1e-12).any())
 
 
