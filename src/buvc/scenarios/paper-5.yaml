@@ -14,8 +14,20 @@
 #   - stop: mean distance to the pursued target below 5e-3 (1e-3 of the region
 #     size) for 3 iterations while the cost has stopped falling (docs/method.md,
 #     "Stop rule"), at most 1000 iterations (the paper: 119-267 to "stable");
-#   - obstacle_strategy: paper (Algorithm 1, the paper's own; no centroid here ever
-#     leaves straight reach, so `project` gives the same run);
+#   - obstacle_strategy: paper (Algorithm 1 as listed, the paper's own). Measured
+#     (report, "Non-convex scenarios"): the largest hidden part of any cell stays
+#     below 0.1 % of it and Algorithm 1 never substitutes, so
+#     visibility on or off, `paper`, `paper-body` or `project` give the same
+#     run. The paper prints no obstacle coordinates; with r_c = 2 the cells are
+#     limited to 0.8 round each robot and stay on the robots' side of the obstacle;
+#     layouts tried for this file (grid 0.01, r_c = 2): a free-standing block
+#     [3.7, 3.7, 4.4, 4.4] (hidden share 2.6 %, 234 iterations), an L of two
+#     0.15-thick arms round the corner (20-46 %, `paper` stuck at its corners:
+#     869 iterations unconverged, 976 without visibility), a bar [3.0, 3.25, 4.6, 3.4] under the peak (25 %, 857
+#     iterations, not converged): in none did Algorithm 1 ever
+#     substitute, and each left Table 2's x1.5 band (98-219 for the paper's 146).
+#     This file keeps the block in the corner for Table 2; paper-wall and
+#     hole-detour are where cells reach round obstacles and Algorithm 1 fires;
 #   - obstacle: the paper shows a block in the upper-right corner without
 #     coordinates; this file uses the rectangle [3.8, 3.8, 5, 5];
 #   - Gaussian density (Eq. 24): centre (3.5, 3.5), a = b = delta = 1 (the paper

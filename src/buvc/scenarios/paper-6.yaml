@@ -14,8 +14,20 @@
 #   - stop: mean distance to the pursued target below 5e-3 (1e-3 of the region
 #     size) for 3 iterations while the cost has stopped falling (docs/method.md,
 #     "Stop rule"), at most 1000 iterations (the paper: 119-267 to "stable");
-#   - obstacle_strategy: paper (Algorithm 1, the paper's own; no centroid here ever
-#     leaves straight reach, so `project` gives the same run);
+#   - obstacle_strategy: paper (Algorithm 1 as listed, the paper's own). Measured
+#     (report, "Non-convex scenarios"): the largest hidden part of any cell stays
+#     below 0.1 % of it and Algorithm 1 never substitutes, so
+#     visibility on or off, `paper`, `paper-body` or `project` give the same
+#     run. The paper prints no obstacle coordinates; with r_c = 2 the cells are
+#     limited to 0.8 round each robot and stay on the robots' side of the obstacle;
+#     layouts tried for this file (grid 0.01): discs at (2.9, 2.9) r 0.5, (3.0, 3.0)
+#     r 0.45, (2.7, 3.0) r 0.7, (2.3, 3.1) r 0.8, (2.6, 2.6) r 0.35, at the peak
+#     (3.5, 3.5) r 0.3, and this disc with r_c = 3, 4 or all-to-all: hidden shares
+#     0-2.2 % and not one substitution (a disc's shadow starts beyond its far
+#     rim, mostly out of the 0.8 cell range); the
+#     larger discs also left Table 2's x1.5 band (80-178 for the paper's 119).
+#     This file keeps the disc for Table 2; paper-wall and hole-detour are where
+#     cells reach round obstacles and Algorithm 1 fires;
 #   - obstacle: the paper shows a disc near the middle without coordinates;
 #     this file uses centre (2.5, 3.0), radius 0.6;
 #   - Gaussian density (Eq. 24): centre (3.5, 3.5), a = b = delta = 1 (the paper
