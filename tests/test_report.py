@@ -221,3 +221,42 @@ def test_campaign_folder_figure_and_report_link(tmp_path):
     text = "\n".join(campaign_section(cells, "campaign/campaign.png", 8))
     assert "![campaign](campaign/campaign.png)" in text and "Only" not in text
     assert "| paper-2 | 0.4 | 1.00 | 40 | 40 |" in text  # robust / buvc cost, settling
+
+
+def test_nonconvex_table_from_real_runs():
+    import buvc
+    from buvc.experiments.nonconvex import hidden_share, measure, nonconvex_section
+    from buvc.sim import run
+
+    rows = []
+    for vis in (True, False):
+        for strategy in ("paper", "project"):
+            sc = buvc.load(
+                "paper-wall",
+                [
+                    f"cells.visibility={str(vis).lower()}",
+                    f"obstacle_strategy={strategy}",
+                    "grid.resolution=0.05",
+                    "stop.max_iterations=15",
+                ],
+            )
+            result = run(sc)
+            rows.append(measure("paper-wall", strategy, vis, result))
+            # The share is the hidden area over the Sec. 4.1 cell, from the run's series.
+            whole = result.areas + (result.hidden_areas if vis else 0.0)
+            assert hidden_share(result) <= 1.0 and hidden_share(result) == max(
+                float((h / w) if w > 1e-12 else 0.0)
+                for h, w in zip(result.hidden_areas.ravel(), whole.ravel(), strict=True)
+            )
+    assert all(r["hidden_share"] > 0.01 for r in rows)
+    text = "\n".join(nonconvex_section(rows))
+    assert "### `paper-wall`" in text
+    assert text.count("| on | paper |") == 1 and text.count("| off | project |") == 1
+    # Without visibility the cells keep their hidden part; Algorithm 1 substitutes.
+    off_paper = next(r for r in rows if not r["visibility"] and r["strategy"] == "paper")
+    assert off_paper["substituted"] > 0
+
+
+def test_paper_only_unknown_names_the_tables(tmp_path, capsys):
+    assert main(["paper", "--only", "nope", "--out", str(tmp_path)]) == 2
+    assert "nonconvex" in capsys.readouterr().err

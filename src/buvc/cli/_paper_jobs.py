@@ -36,7 +36,6 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
 
     from buvc.experiments.report import WALL_SCENARIO
     from buvc.experiments.variants import LAMBDA_VARIANTS, load, rank_correlation
-    from buvc.motion.virtual_centroid import hidden_areas
 
     from ..sim import run as simulate
 
@@ -66,15 +65,11 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
             "areas_by_lambda": area[order].tolist(),
             "masses_by_lambda": mass[order].tolist(),
         }
-    if name == WALL_SCENARIO:
-        start = hidden_areas(result.engine, scenario.robots, scenario.cells)
-        end = hidden_areas(
-            result.engine, scenario.robots.with_positions(result.positions[-1]), scenario.cells
-        )
-        entry["extra"] = {
+    if name == WALL_SCENARIO and result.hidden_areas is not None:
+        entry["extra"] = {  # the run's own hidden_area series, first and last rows
             "robots_substituted": int(result.substituted.any(axis=0).sum()),
-            "hidden_area_start": float(start.sum()),
-            "hidden_area_end": float(end.sum()),
+            "hidden_area_start": float(result.hidden_areas[0].sum()),
+            "hidden_area_end": float(result.hidden_areas[-1].sum()),
         }
     if figures:
         result.plot(folder / "figure.png")

@@ -26,6 +26,7 @@ from ._paper_jobs import (
 
 DEFAULT_OUT = "paper-out"
 CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
+TABLES = "nonconvex"  # the non-convex tables' name for --only
 
 
 def register(subparsers) -> None:
@@ -46,7 +47,10 @@ def register(subparsers) -> None:
         "--only",
         action="append",
         metavar="SCENARIO",
-        help="run only these scenarios (repeatable; 'campaign': the campaign)",
+        help=(
+            "run only these scenarios (repeatable; 'campaign': the campaign; "
+            "'nonconvex': the non-convex tables)"
+        ),
     )
     p.add_argument("--jobs", type=int, default=2, metavar="N", help="runs in parallel (default 2)")
     p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
@@ -128,15 +132,17 @@ def run(args: argparse.Namespace) -> int:
         + DETOUR_SCENARIOS
     )
     campaign = not args.no_campaign
+    with_tables = True
     if args.only:
-        unknown = sorted(set(args.only) - set(names) - {CAMPAIGN})
+        unknown = sorted(set(args.only) - set(names) - {CAMPAIGN, TABLES})
         if unknown:
             raise UsageError(
                 f"paper: --only: unknown scenario {unknown[0]!r}; "
-                f"choose from {', '.join(names)}, {CAMPAIGN}"
+                f"choose from {', '.join(names)}, {CAMPAIGN}, {TABLES}"
             )
         names = [n for n in names if n in args.only]
         campaign = campaign and CAMPAIGN in args.only
+        with_tables = TABLES in args.only
     if args.jobs < 1:
         raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
     if args.campaign_trials is not None and not campaign:
@@ -169,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     # The non-convex tables: each obstacle scenario six ways (no folders).
     from buvc.experiments.nonconvex import variants
 
-    tables = variants([n for n in NONCONVEX_SCENARIOS if n in names])
+    tables = variants(NONCONVEX_SCENARIOS) if with_tables else []
     # The campaign's points come last: short, they fill the pool's tail.
     points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
     folders = [folder_name(j[0], j[1], own[j[0]]) for j in jobs]

@@ -140,8 +140,10 @@ def wall_section(row: Row) -> str:
     return "\n".join(
         [
             f"`{row.scenario}` ({'converged' if s['converged'] else 'not converged'} after "
-            f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a wall across the "
+            f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a plate across the "
             "middle, the density behind it, cells of Sec. 4.1 (hidden points kept). "
+            "Algorithm 1 as listed substitutes only for a robot within r_i + delta of the "
+            "plate whose centroid is hidden behind it. "
             f"Virtual centroids were used in {s.get('substituted_steps', 0)} robot-steps by "
             f"{x.get('robots_substituted', '—')} robots; the hidden area (cell points in S_i) "
             f"is {_fmt(x.get('hidden_area_start'), '.3f')} at the start and "
