@@ -479,3 +479,26 @@ def test_cell_touching_an_obstacle_along_a_line_issue_22(kind):
     np.testing.assert_allclose(grid.centroids, exact.centroids, atol=0.02)
     blind = ExactEngine(env, UNIT).partition(team, CellSettings(kind))
     assert (exact.areas <= blind.areas + 1e-9).all() and exact.areas.sum() > 0.5 * env.free_area
+
+
+@st.composite
+def lattice_teams(draw):
+    """Point robots on a 0.1 lattice: on the lines of the world's edges and corners,
+    the degenerate cases of the visibility overlay (issue 22)."""
+    n = draw(st.integers(2, 5))
+    cells = st.tuples(st.integers(1, 59), st.integers(1, 49))
+    pos = np.array(draw(st.lists(cells, min_size=n, max_size=n, unique=True)), float) / 10.0
+    return Robots.make(pos)
+
+
+@FEW
+@given(lattice_teams(), st.sampled_from(["voronoi", "buffered", "buvc"]))
+def test_exact_engine_never_raises_on_aligned_robots(team, kind):
+    env = world_with_everything()
+    assume(all(env.contains(p[:1], p[1:])[0] for p in team.positions))
+    eng = ExactEngine(env, UNIT)
+    seen = eng.partition(team, CellSettings(kind, visibility=True))
+    blind = eng.partition(team, CellSettings(kind))
+    assert all(g.geom_type in ("Polygon", "MultiPolygon") for g in seen.geometries)
+    assert (seen.areas <= blind.areas + 1e-9).all()
+    assert seen.areas.sum() <= env.free_area + 1e-9

@@ -44,3 +44,37 @@ def test_pair_gap_and_clearance_brute_force():
     c = clearances(np.array([[1.0, 1.0], [2.5, 3.8]]), np.array([0.1, 0.1]), env)
     # (1, 1): nearest wall 1 away; (2.5, 3.8): 0.2 above the disc of radius 0.6 at (2.5, 3).
     np.testing.assert_allclose(c, [0.9, 0.1], atol=1e-12)
+
+
+@pytest.mark.parametrize("visibility", [True, False])
+def test_metrics_json_centroids_and_hidden_area(tmp_path, visibility):
+    """The series ``centroids`` (K, n, 2) and ``hidden_area`` (K, n) in metrics.json:
+    the run's cells' centroids, and each cell's hidden part recomputed here by two
+    partitions of the exact engine (visibility off minus on)."""
+    import json
+    from dataclasses import replace
+
+    import buvc
+    from buvc.engines.exact import ExactEngine
+    from buvc.sim import run
+
+    vis = "true" if visibility else "false"
+    sc = buvc.load(
+        "paper-wall", [f"cells.visibility={vis}", "grid.resolution=0.02", "stop.max_iterations=3"]
+    )
+    result = run(sc)
+    result.save(tmp_path)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    cent, hidden = np.array(m["series"]["centroids"]), np.array(m["series"]["hidden_area"])
+    k, n = len(m["trajectories"]), sc.robots.n
+    assert cent.shape == (k, n, 2) and hidden.shape == (k, n)
+    np.testing.assert_allclose(cent, result.centroids)
+    exact = ExactEngine(sc.environment, sc.density)
+    robots = sc.robots.with_positions(np.array(m["trajectories"][0]))
+    whole = exact.partition(robots, replace(sc.cells, visibility=False)).areas
+    seen = exact.partition(robots, replace(sc.cells, visibility=True)).areas
+    np.testing.assert_allclose(hidden[0], whole - seen, atol=0.05)
+    assert (whole - seen).max() > 0.1
+    # A convex room without obstacles: nothing is ever hidden.
+    room = buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=2"])
+    assert not run(room).hidden_areas.any()
