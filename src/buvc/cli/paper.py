@@ -363,7 +363,7 @@ def _write_report(
 
     from ..outputs import write_text
 
-    if not entries and not campaign:
+    if not entries and not campaign and not nonconvex:
         return None
     fields = {f.name for f in dataclasses.fields(Row)}
     rows = {
