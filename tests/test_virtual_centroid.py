@@ -125,9 +125,18 @@ def _check_from_metrics(metrics: dict, env: Environment) -> tuple[int, float]:
     return int(sub.sum()), float(share.max())
 
 
-@pytest.mark.parametrize("name", ["paper-wall", "hole-detour"])
-def test_substitutions_in_the_non_convex_built_ins_meet_the_papers_condition(name, tmp_path):
-    sc = buvc.load(name, ["obstacle_strategy=paper", "grid.resolution=0.02"])
+@pytest.mark.parametrize(
+    ("name", "extra"),
+    [
+        ("paper-wall", []),
+        ("hole-detour", []),
+        ("turtlebot-buvc-obstacle", ["cells.visibility=false"]),
+    ],
+)
+def test_substitutions_in_the_non_convex_built_ins_meet_the_papers_condition(
+    name, extra, tmp_path
+):
+    sc = buvc.load(name, ["obstacle_strategy=paper", "grid.resolution=0.02", *extra])
     result = run(sc)
     result.save(tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
