@@ -133,9 +133,7 @@ def _check_from_metrics(metrics: dict, env: Environment) -> tuple[int, float]:
         ("turtlebot-buvc-obstacle", ["cells.visibility=false"]),
     ],
 )
-def test_substitutions_in_the_non_convex_built_ins_meet_the_papers_condition(
-    name, extra, tmp_path
-):
+def test_substitutions_in_the_non_convex_built_ins_meet_the_papers_condition(name, extra, tmp_path):
     sc = buvc.load(name, ["obstacle_strategy=paper", "grid.resolution=0.02", *extra])
     result = run(sc)
     result.save(tmp_path)
