@@ -124,9 +124,12 @@ def test_boxed_in_robot_does_not_hang(strategy):
         assert result.stalled and not result.converged
 
 
-@pytest.mark.parametrize("strategy", ["paper", "project"])
+# Only `project`: Algorithm 1 as the paper lists it (issue 22) takes no virtual
+# centroid at a dent of the outer edge (u-turn), and in hole-detour its line 9
+# deadlocks the two robots (tests/test_virtual_centroid.py, docs/scenarios.md).
+@pytest.mark.parametrize("strategy", ["project"])
 def test_both_strategies_go_round_a_dent_and_a_hole(strategy):
-    """Centroids behind a wall: each strategy reaches the far side, never touching it."""
+    """Centroids behind a wall: `project` reaches the far side, never touching it."""
     u = run(buvc.load("u-turn", [f"obstacle_strategy={strategy}"]))
     assert u.converged
     assert u.final_positions[1][0] > 3.2  # the lower robot is in the right arm
