@@ -10,7 +10,7 @@ Examples
 >>> rows = [{"scenario": "s", "visibility": v, "strategy": "paper", "hidden_share": 0.2,
 ...          "substituted": 3, "robots_substituted": 1, "iterations": 10, "converged": True,
 ...          "cost": 0.5, "min_clearance": 0.01} for v in (True, False)]
->>> print(nonconvex_section(rows)[2].splitlines()[0])
+>>> print(nonconvex_section(rows)[3].splitlines()[0])
 ### `s`
 """
 
