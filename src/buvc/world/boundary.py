@@ -6,7 +6,8 @@ Two views of the same boundary, both built once and kept on the
 * :class:`Walls`: every straight edge and circle obstacle with its unit tangent,
   normal and length, for the safe step's ray casts;
 * :class:`BoundaryPart`: one connected piece (a ring or a circle), the
-  "blocking obstacle" of Algorithm 1 (:mod:`buvc.motion.virtual_centroid`).
+  obstacle (or hole) of Algorithm 1 (:mod:`buvc.motion.virtual_centroid`; piece 0,
+  the region's outer ring, is none).
 
 :func:`cast_numpy` is the numpy ray cast of every robot's disc against the walls
 (the reference of the compiled one; :func:`buvc.motion.safe.cast` picks one through
