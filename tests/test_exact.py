@@ -502,3 +502,25 @@ def test_exact_engine_never_raises_on_aligned_robots(team, kind):
     assert all(g.geom_type in ("Polygon", "MultiPolygon") for g in seen.geometries)
     assert (seen.areas <= blind.areas + 1e-9).all()
     assert seen.areas.sum() <= env.free_area + 1e-9
+
+
+def test_a_failed_self_check_falls_back_to_the_coarser_grid():
+    from buvc.errors import PartitionError
+
+    class FirstFails(ExactEngine):
+        """The first (fine) grid's partition fails its check, as GEOS might."""
+
+        def _checked(self, robots, cells, grid):
+            if grid == self.grid_size:
+                raise PartitionError("cells of robots 0 and 1 overlap", (0, 1))
+            return super()._checked(robots, cells, grid)
+
+    env = world_with_everything()
+    team = Robots.make([[0.8, 0.2], [2.2, 1.2], [3.0, 4.0]])
+    cells = CellSettings("buvc", visibility=True)
+    fine = ExactEngine(env, UNIT)
+    coarse = FirstFails(env, UNIT)
+    assert coarse.fallback_grid_size > coarse.grid_size
+    np.testing.assert_allclose(
+        coarse.partition(team, cells).areas, fine.partition(team, cells).areas, atol=1e-7
+    )
