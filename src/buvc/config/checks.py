@@ -426,3 +426,24 @@ def map_environment(ctx: Ctx, value: Any, key: str, positions: np.ndarray) -> En
         return environment_of(read_map(path), positions)
     except MapError as e:
         raise ctx.error(key, f"map {name}: {e.message}") from None
+
+
+# Gains a controller type does not read (docs/scenarios.md, "controller").
+UNUSED_GAINS = {"unicycle": ("kp", "kd"), "single_integrator": ("kp", "kd")}
+
+
+def unused_gains(ctx: Ctx, controller: Mapping, kind: str) -> None:
+    """Raise for a gain the ``kind`` controller never reads, set in the same file.
+
+    A file that names the type and such a gain gets an error rather than a silent
+    no-op; an override of the type (``--set controller.type=...``) keeps the file's
+    other gains, for switching controllers.
+    """
+    if "controller.type" in ctx.overridden or "controller" in ctx.overridden:
+        return
+    for k in UNUSED_GAINS.get(kind, ()):
+        if k in controller:
+            raise ctx.error(
+                f"controller.{k}",
+                f"not used by a {kind} controller (its gain is controller.k); remove it",
+            )

@@ -442,21 +442,8 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     for k, bound in _CONTROLLER_BOUNDS.items():
         if k in d and not (k == "max_accel" and d[k] is None):
             kw[k] = ck.number(ctx, d[k], f"controller.{k}", **bound)
-    kind = kw.get("type", ControllerSettings().type)
-    # A file that names the type and a gain it never reads: say so rather than ignore it
-    # (an override of the type keeps the file's other gains, for switching controllers).
-    switched = "controller.type" in ctx.overridden or "controller" in ctx.overridden
-    for k in () if switched else _UNUSED_GAINS.get(kind, ()):
-        if k in d:
-            raise ctx.error(
-                f"controller.{k}",
-                f"not used by a {kind} controller (its gain is controller.k); remove it",
-            )
+    ck.unused_gains(ctx, d, kw.get("type", ControllerSettings().type))
     return ControllerSettings(**kw)
-
-
-# Gains a controller type does not read (docs/scenarios.md, "controller").
-_UNUSED_GAINS = {"unicycle": ("kp", "kd"), "single_integrator": ("kp", "kd")}
 
 
 def _stop(ctx: ck.Ctx, raw) -> StopSettings:
