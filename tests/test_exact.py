@@ -460,3 +460,67 @@ def test_the_self_check_names_the_robots_whose_cells_overlap():
             1e-9,
             SNAP,
         )
+
+
+@pytest.mark.parametrize("kind", ["voronoi", "buffered", "buvc"])
+def test_cell_touching_an_obstacle_along_a_line_issue_22(kind):
+    # Two point robots at (0.8, 0.2) and (0.2, 0.2): one's cell met F along a line as
+    # well as in its area, and GEOS raised "Overlay input is mixed-dimension" from the
+    # visibility overlay. Both engines now give the same cells.
+    from buvc.engines.grid import GridEngine
+
+    env = world_with_everything()
+    team = Robots.make([[0.8, 0.2], [0.2, 0.2]])
+    cells = CellSettings(kind, visibility=True)
+    exact = ExactEngine(env, UNIT).partition(team, cells)
+    grid = GridEngine.build(env, UNIT, 0.01).partition(team, cells)
+    assert all(g.geom_type in ("Polygon", "MultiPolygon") for g in exact.geometries)
+    np.testing.assert_allclose(grid.areas, exact.areas, rtol=0.01)
+    np.testing.assert_allclose(grid.centroids, exact.centroids, atol=0.02)
+    blind = ExactEngine(env, UNIT).partition(team, CellSettings(kind))
+    assert (exact.areas <= blind.areas + 1e-9).all() and exact.areas.sum() > 0.5 * env.free_area
+
+
+@st.composite
+def lattice_teams(draw):
+    """Point robots on a 0.1 lattice: on the lines of the world's edges and corners,
+    the degenerate cases of the visibility overlay (issue 22)."""
+    n = draw(st.integers(2, 5))
+    cells = st.tuples(st.integers(1, 59), st.integers(1, 49))
+    pos = np.array(draw(st.lists(cells, min_size=n, max_size=n, unique=True)), float) / 10.0
+    return Robots.make(pos)
+
+
+@FEW
+@given(lattice_teams(), st.sampled_from(["voronoi", "buffered", "buvc"]))
+def test_exact_engine_never_raises_on_aligned_robots(team, kind):
+    env = world_with_everything()
+    assume(all(env.contains(p[:1], p[1:])[0] for p in team.positions))
+    eng = ExactEngine(env, UNIT)
+    seen = eng.partition(team, CellSettings(kind, visibility=True))
+    blind = eng.partition(team, CellSettings(kind))
+    assert all(g.geom_type in ("Polygon", "MultiPolygon") for g in seen.geometries)
+    assert (seen.areas <= blind.areas + 1e-9).all()
+    assert seen.areas.sum() <= env.free_area + 1e-9
+
+
+def test_a_failed_self_check_falls_back_to_the_coarser_grid():
+    from buvc.errors import PartitionError
+
+    class FirstFails(ExactEngine):
+        """The first (fine) grid's partition fails its check, as GEOS might."""
+
+        def _checked(self, robots, cells, grid):
+            if grid == self.grid_size:
+                raise PartitionError("cells of robots 0 and 1 overlap", (0, 1))
+            return super()._checked(robots, cells, grid)
+
+    env = world_with_everything()
+    team = Robots.make([[0.8, 0.2], [2.2, 1.2], [3.0, 4.0]])
+    cells = CellSettings("buvc", visibility=True)
+    fine = ExactEngine(env, UNIT)
+    coarse = FirstFails(env, UNIT)
+    assert coarse.fallback_grid_size > coarse.grid_size
+    np.testing.assert_allclose(
+        coarse.partition(team, cells).areas, fine.partition(team, cells).areas, atol=1e-7
+    )

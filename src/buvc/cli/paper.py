@@ -11,12 +11,22 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from ._common import whole_number
-from ._paper_jobs import campaign_job, folder_name, remove_partial, run_job, run_pool, swap_in
+from ._paper_jobs import (
+    campaign_job,
+    folder_name,
+    nonconvex_job,
+    remove_partial,
+    run_job,
+    run_pool,
+    swap_in,
+)
 
 DEFAULT_OUT = "paper-out"
 CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
+TABLES = "nonconvex"  # the non-convex tables' name for --only
 
 
 def register(subparsers) -> None:
@@ -37,7 +47,10 @@ def register(subparsers) -> None:
         "--only",
         action="append",
         metavar="SCENARIO",
-        help="run only these scenarios (repeatable; 'campaign': the campaign)",
+        help=(
+            "run only these scenarios (repeatable; 'campaign': the campaign; "
+            "'nonconvex': the non-convex tables)"
+        ),
     )
     p.add_argument("--jobs", type=int, default=2, metavar="N", help="runs in parallel (default 2)")
     p.add_argument("--json", action="store_true", help="print every summary as one JSON object")
@@ -97,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
     error line (the finished runs are kept the same way).
     """
     from buvc.experiments.campaign import REPORT_TRIALS, report_points
+    from buvc.experiments.nonconvex import NONCONVEX_SCENARIOS
     from buvc.experiments.report import (
         DETOUR_SCENARIOS,
         OBSTACLE_SCENARIOS,
@@ -118,15 +132,17 @@ def run(args: argparse.Namespace) -> int:
         + DETOUR_SCENARIOS
     )
     campaign = not args.no_campaign
+    with_tables = True
     if args.only:
-        unknown = sorted(set(args.only) - set(names) - {CAMPAIGN})
+        unknown = sorted(set(args.only) - set(names) - {CAMPAIGN, TABLES})
         if unknown:
             raise UsageError(
                 f"paper: --only: unknown scenario {unknown[0]!r}; "
-                f"choose from {', '.join(names)}, {CAMPAIGN}"
+                f"choose from {', '.join(names)}, {CAMPAIGN}, {TABLES}"
             )
         names = [n for n in names if n in args.only]
         campaign = campaign and CAMPAIGN in args.only
+        with_tables = TABLES in args.only
     if args.jobs < 1:
         raise UsageError(f"paper: argument --jobs: must be at least 1, got {args.jobs}")
     if args.campaign_trials is not None and not campaign:
@@ -156,6 +172,10 @@ def run(args: argparse.Namespace) -> int:
         for n in names
         if n in OBSTACLE_SCENARIOS
     ]
+    # The non-convex tables: each obstacle scenario six ways (no folders).
+    from buvc.experiments.nonconvex import variants
+
+    tables = variants(NONCONVEX_SCENARIOS) if with_tables else []
     # The campaign's points come last: short, they fill the pool's tail.
     points = report_points(args.campaign_trials or REPORT_TRIALS) if campaign else []
     folders = [folder_name(j[0], j[1], own[j[0]]) for j in jobs]
@@ -180,12 +200,21 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     entries: list[dict] = []
     cells: list[dict] = []
-    total = len(jobs) + len(points)
+    nonconvex: list[dict] = []
+    total = len(jobs) + len(tables) + len(points)
     # A bar over the runs on stderr (a terminal only); one line per run on stdout.
     bar = Progress(total, "buvc paper", enabled=None if not args.quiet else False)
 
     def done(k: int, result: dict) -> None:
-        if "campaign" in result:
+        if "nonconvex" in result:
+            r = result["nonconvex"]
+            nonconvex.append(r)
+            bar(k, r["cost"], 0.0)
+            line = (
+                f"{r['scenario']} ({r['strategy']}, visibility {r['visibility']}): "
+                f"{r['iterations']} iterations, {r['substituted']} substituted"
+            )
+        elif "campaign" in result:
             c = result["campaign"]
             cells.append(c)
             point = (c["coverage_cost"], 0.0)
@@ -206,7 +235,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"[{k}/{total}] {line}", flush=True)
         bar(k, *point)  # redrawn below the line
 
-    work = [(run_job, j) for j in jobs] + [(campaign_job, p) for p in points]
+    work: list[tuple[Any, Any]] = [(run_job, j) for j in jobs]
+    work += [(nonconvex_job, t) for t in tables]
+    work += [(campaign_job, p) for p in points]
     try:
         with bar:
             stopped = run_pool(work, min(args.jobs, total) or 1, done)
@@ -221,8 +252,12 @@ def run(args: argparse.Namespace) -> int:
     if cells:
         figure = _write_campaign(out, cells, figures, len(points))
     camp = (cells, figure, len(points)) if cells else earlier_campaign
-    partial = None if stopped is None else (len(entries) + len(cells), total)
-    report = _write_report(out, earlier + entries, seconds, partial, camp, kept=len(earlier))
+    partial = None if stopped is None else (len(entries) + len(cells) + len(nonconvex), total)
+    where_t = {t: i for i, t in enumerate(tables)}
+    nonconvex.sort(key=lambda r: where_t.get((r["scenario"], r["strategy"], r["visibility"]), 0))
+    report = _write_report(
+        out, earlier + entries, seconds, partial, camp, nonconvex, kept=len(earlier)
+    )
     if isinstance(stopped, BaseException):
         from concurrent.futures.process import BrokenProcessPool
 
@@ -315,6 +350,7 @@ def _write_report(
     seconds: float,
     partial: tuple[int, int] | None,
     campaign=None,
+    nonconvex: list[dict] | None = None,
     kept: int = 0,
 ) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
@@ -332,7 +368,7 @@ def _write_report(
 
     from ..outputs import write_text
 
-    if not entries and not campaign:
+    if not entries and not campaign and not nonconvex:
         return None
     fields = {f.name for f in dataclasses.fields(Row)}
     rows = {
@@ -362,6 +398,7 @@ def _write_report(
         lambdas,
         wall,
         campaign=campaign,
+        nonconvex=nonconvex or (),
         ran=len(entries) - kept,
         kept=kept,
     )
@@ -373,5 +410,8 @@ def _write_report(
         )
     report = out / "report.md"
     write_text(report, text)
-    write_text(out / "summary.json", json.dumps(entries, indent=1))
+    write_text(
+        out / "summary.json",
+        json.dumps(entries + [{"nonconvex": r} for r in nonconvex or ()], indent=1),
+    )
     return report

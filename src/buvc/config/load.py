@@ -489,6 +489,7 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     for k, bound in _CONTROLLER_BOUNDS.items():
         if k in d and not (k == "max_accel" and d[k] is None):
             kw[k] = ck.number(ctx, d[k], f"controller.{k}", **bound)
+    ck.unused_gains(ctx, d, kw.get("type", ControllerSettings().type))
     return ControllerSettings(**kw)
 
 

@@ -140,8 +140,10 @@ def wall_section(row: Row) -> str:
     return "\n".join(
         [
             f"`{row.scenario}` ({'converged' if s['converged'] else 'not converged'} after "
-            f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a wall across the "
+            f"{s['iterations']} iterations, {_fmt(_seconds(row), '.1f')} s): a plate across the "
             "middle, the density behind it, cells of Sec. 4.1 (hidden points kept). "
+            "Algorithm 1 as listed substitutes only for a robot within r_i + delta of the "
+            "plate whose centroid is hidden behind it. "
             f"Virtual centroids were used in {s.get('substituted_steps', 0)} robot-steps by "
             f"{x.get('robots_substituted', '—')} robots; the hidden area (cell points in S_i) "
             f"is {_fmt(x.get('hidden_area_start'), '.3f')} at the start and "
@@ -216,6 +218,7 @@ def report_markdown(
     lambdas: Sequence[Row] = (),
     wall: Row | None = None,
     campaign: tuple[Sequence[dict], str | None, int] | None = None,
+    nonconvex: Sequence[dict] = (),
     *,
     ran: int = 0,
     kept: int = 0,
@@ -225,8 +228,11 @@ def report_markdown(
     ``seconds`` is the wall time of the job that wrote it, which ran ``ran``
     runs; ``kept`` more were finished by an earlier job into the same folder.
     ``campaign``: ``(cells, figure, points planned)`` of the localisation-error
-    campaign (:func:`campaign_section`).
+    campaign (:func:`campaign_section`). ``nonconvex``: the rows of
+    :func:`buvc.experiments.nonconvex.measure`, one table per scenario.
     """
+    from buvc.experiments.nonconvex import nonconvex_section
+
     parts = [
         "# buvc: the paper's scenarios",
         "",
@@ -271,12 +277,14 @@ def report_markdown(
             strategy_table(pairs),
             "",
             "`project` drives to the closest point of the cell that the robot reaches by a "
-            "straight safe segment; `paper` steps along the obstacle's tangent (Algorithm 1, "
-            "lines 7-11). Both keep every robot clear of obstacles. Where no robot's centroid "
-            "ever leaves straight, safe reach (0 substituted steps) the two strategies are the "
-            "same run.",
+            "straight safe segment; `paper` (Algorithm 1, lines 7-11) steps delta along the "
+            "obstacle's tangent, or toward the nearest robot (line 9), only for a robot in an "
+            "obstacle's band whose centroid is hidden behind an obstacle. All keep every robot "
+            "clear of obstacles. Where no centroid is ever substituted (0 substituted steps) "
+            "the strategies are the same run.",
             "",
         ]
+    parts += nonconvex_section(nonconvex)
     if campaign is not None:
         parts += campaign_section(*campaign)
     parts += figures_markdown([*rows, *turtlebot], pairs)
