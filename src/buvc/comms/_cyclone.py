@@ -127,6 +127,21 @@ def writer_user_data(reader: Any, publication_handle: int) -> bytes | None:
         lib.dds_builtintopic_free_endpoint(ep)
 
 
+def writer_guid(reader: Any, publication_handle: int) -> str | None:
+    """The GUID (32 hex digits) of the remote writer ``publication_handle`` matched by
+    ``reader`` (``None`` if it is not, or no longer, matched). Its first 24 digits are
+    its participant's GUID prefix (DDS-RTPS: an endpoint's GUID is its participant's
+    prefix and an entity id)."""
+    lib = _lib()
+    ep = lib.dds_get_matched_publication_data(reader._ref, ctypes.c_uint64(publication_handle))
+    if not ep:
+        return None
+    try:
+        return bytes(ep.contents.key.v).hex()
+    finally:
+        lib.dds_builtintopic_free_endpoint(ep)
+
+
 def take_raw(reader: Any, n: int) -> list[tuple[bytes, Any]] | int:
     """Up to ``n`` samples of ``reader`` as ``(CDR bytes, sample info)``, undecoded (so one
     malformed sample cannot take the others with it); an ``int`` is a DDS error code."""

@@ -58,10 +58,10 @@ class BusStats:
 
 @dataclass
 class _Inbox:
-    """One receiver's scheduled copies: a heap of ``(due_step, order, message)``."""
+    """One receiver's scheduled copies: a heap of ``(due_step, order, message, sender)``."""
 
     topics: frozenset[str]
-    heap: list[tuple[int, int, Message]] = field(default_factory=list)
+    heap: list[tuple[int, int, Message, str]] = field(default_factory=list)
 
 
 class InMemoryBus:
@@ -195,16 +195,17 @@ class InMemoryBus:
                     self._counts["dropped"] += 1
                     continue
                 delay = lo if lo == hi else int(self._rng.integers(lo, hi, endpoint=True))
-                heapq.heappush(box.heap, (self._step + delay, self._order, msg))
+                heapq.heappush(box.heap, (self._step + delay, self._order, msg, sender))
                 self._order += 1
             self._changed.notify_all()
 
-    def _receive(self, name: str) -> list[Message]:
+    def _receive(self, name: str) -> list[tuple[Message, str]]:
         with self._changed:
             heap = self._inboxes[name].heap
             out = []
             while heap and heap[0][0] <= self._step:
-                out.append(heapq.heappop(heap)[2])
+                _, _, msg, sender = heapq.heappop(heap)
+                out.append((msg, sender))
             self._counts["delivered"] += len(out)
             return out
 
@@ -272,8 +273,12 @@ class InMemoryEndpoint(EndpointBase):
 
     def poll(self) -> list[Message]:
         """The copies due at or before the bus's current step, oldest first."""
+        return [msg for msg, _ in self.poll_sourced()]
+
+    def poll_sourced(self) -> list[tuple[Message, str | None]]:
+        """As :meth:`poll`, each copy with its source: the sending endpoint's name."""
         self._check_open()
-        return self._bus._receive(self._name)
+        return list(self._bus._receive(self._name))
 
     def wait(self, timeout: float) -> bool:
         """Block up to ``timeout`` seconds (wall clock) until a copy is due; ``True`` if so.

@@ -35,7 +35,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._cyclone import matched_count, matched_writers, take_raw, writer_user_data
+from ._cyclone import matched_count, matched_writers, take_raw, writer_guid, writer_user_data
 from .dds_config import (
     CONFIGS,
     MAX_DOMAIN_ID,
@@ -164,6 +164,7 @@ class DdsTransport(EndpointBase):
         self._rejections: dict[str, int] = {}
         self._session = session
         self._trusted: dict[int, bool] = {}
+        self._guids: dict[int, str] = {}
         self._secure = secure is not None
         if role is None and self._secure:
             role = "world" if robot_id is None else "agent"
@@ -220,7 +221,8 @@ class DdsTransport(EndpointBase):
             self._dds_topics[(topic, rid)] = dds_topic
             topic_qos = self._qos[topic].qos()
             if write:
-                wqos = self._qos[topic].qos(extra=user) if topic == "control" else topic_qos
+                # The session travels on the world's control and pose writers alike.
+                wqos = self._qos[topic].qos(extra=user) if topic in ("control", "pose") else topic_qos
                 self._writers[(topic, rid)] = DataWriter(self._participant, dds_topic, qos=wqos)
             if read:
                 reader = DataReader(self._participant, dds_topic, qos=topic_qos)
@@ -326,13 +328,24 @@ class DdsTransport(EndpointBase):
 
         Messages are grouped by topic, in :data:`~.messages.TOPICS` order (``control``
         first), and within a topic in reception order. Samples that do not decode to a
-        valid message, controls from another session and (secure) messages on another
-        robot's topic are dropped and counted in :attr:`rejections`.
+        valid message, controls and poses from another session and (secure) messages on
+        another robot's topic are dropped and counted in :attr:`rejections`.
+        """
+        return [msg for msg, _ in self.poll_sourced()]
+
+    def poll_sourced(self) -> list[tuple[Message, str | None]]:
+        """As :meth:`poll`, each message with its *source*: the GUID of the DDS writer
+        that wrote it (32 hex digits, the first 24 its participant's), or ``None`` when
+        the writer was no longer known when its sample was taken.
+
+        The GUID is the middleware's, not the sample's: a participant cannot write
+        under another's (on plain DDS it can still *claim* any robot id in the data;
+        see ``docs/runtime.md``, "What plain DDS can promise").
         """
         self._check_open()
-        out: list[Message] = []
+        out: list[tuple[Message, str | None]] = []
         for (topic, rid), reader in self._readers.items():
-            if topic == "control":
+            if topic in ("control", "pose"):
                 self._learn_writers(reader)
             while True:
                 try:
@@ -358,11 +371,11 @@ class DdsTransport(EndpointBase):
                         self._reject("decode")
                         continue
                     if (rid is not None and msg.id != rid) or (
-                        topic == "control" and not self._trusted_writer(reader, info)
+                        topic in ("control", "pose") and not self._trusted_writer(reader, info)
                     ):
                         self._reject("wrong_sender")
                         continue
-                    out.append(msg)
+                    out.append((msg, self._source(reader, info)))
                 if len(batch) < _TAKE_BATCH:
                     break
         return out
@@ -384,8 +397,21 @@ class DdsTransport(EndpointBase):
         except Exception:  # noqa: BLE001 - unknown writers are asked again at their sample
             pass
 
+    def _source(self, reader: DataReader, info: Any) -> str | None:
+        """The writer GUID of a sample (hex), learnt once per writer while matched."""
+        handle = int(info.publication_handle)
+        guid = self._guids.get(handle)
+        if guid is None:
+            try:
+                guid = writer_guid(reader, handle)
+            except Exception:  # noqa: BLE001 - unknown writer: no source
+                guid = None
+            if guid is not None:
+                self._guids[handle] = guid
+        return guid
+
     def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
-        """Whether a control sample comes from a writer of this run's session."""
+        """Whether a control or pose sample comes from a writer of this run's session."""
         if self._session is None or self._secure:
             return True  # secure: the permissions let only the world publish controls
         handle = int(info.publication_handle)

@@ -90,6 +90,25 @@ class Transport(Protocol):
     ) -> None: ...
 
 
+def poll_sourced(transport) -> list[tuple[Message, str | None]]:
+    """``transport.poll()``, each message with its source (the writer that sent it, as
+    the transport knows it: a DDS writer GUID, a bus endpoint's name), or ``None`` for a
+    transport that cannot tell.
+
+    >>> from buvc.comms.bus import InMemoryBus
+    >>> from buvc.comms.messages import RobotState
+    >>> bus = InMemoryBus()
+    >>> a, b = bus.endpoint("a"), bus.endpoint("b")
+    >>> a.publish(RobotState(0, (1.0, 2.0)))
+    >>> [(m.id, src) for m, src in poll_sourced(b)]
+    [(0, 'a')]
+    """
+    sourced = getattr(transport, "poll_sourced", None)
+    if sourced is not None:
+        return list(sourced())
+    return [(msg, None) for msg in transport.poll()]
+
+
 class EndpointBase(Closing):
     """What every :class:`Transport` implementation shares: its topics, the closed state,
     the context manager (:class:`~buvc.closing.Closing`) and :meth:`wait_for_peers`.

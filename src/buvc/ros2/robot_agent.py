@@ -35,7 +35,8 @@ from buvc.config.scenario import Scenario
 
 from ..comms.messages import Pose, RobotState
 from ..runtime.agent import AgentSettings, AgentState, agent_step
-from ..runtime.validate import Limits, Rejections, check_state
+from ..comms.transport import poll_sourced
+from ..runtime.validate import Limits, Rejections, StateGate, admit_state, check_state
 from . import msgs
 from .bridge import BridgeSettings
 from .frames import POSE_ERROR, read_pose, wrap
@@ -108,10 +109,12 @@ def serve_robot(
     t0 = time.monotonic()
     dt = period
 
-    limits = Limits.from_scenario(scenario)
+    # A neighbour's pose error lets its reported position jump by up to MAX_GROWTH.
+    limits = Limits.from_scenario(scenario, jump=MAX_GROWTH)
     rejections = Rejections()
+    gate = StateGate()  # one writer per robot, serial numbers, physics
 
-    def accept(msg: RobotState, wall: float) -> bool:
+    def accept(msg: RobotState, source: str | None, wall: float) -> bool:
         """The world's validation of a neighbour's state (the message itself is used as
         sent): its radius may be its own grown by its pose-error bound (at most
         ``MAX_GROWTH``), its λ any in [0, 1] (AMCL's, from the covariance)."""
@@ -120,7 +123,10 @@ def serve_robot(
             nominal = limits.radii[msg.id]
             if nominal <= msg.radius <= nominal + MAX_GROWTH:
                 checked = replace(msg, radius=nominal, uncertainty=limits.uncertainties[msg.id])
+        nonlocal gate
         why = check_state(checked, limits, wall)
+        if why is None:
+            why, gate = admit_state(gate, msg, source, limits, wall, own=robot_id)
         rejections.add(why)
         return why is None
 
@@ -147,7 +153,9 @@ def serve_robot(
                     new = replace(new, error=POSE_ERROR + settings.odom_drift * driven)
                 est = new
             neighbours = [
-                m for m in transport.poll() if isinstance(m, RobotState) and accept(m, time.time())
+                m
+                for m, src in poll_sourced(transport)
+                if isinstance(m, RobotState) and accept(m, src, time.time())
             ]
             heard.update(m.id for m in neighbours if m.id != robot_id)
             if est is None or now - est.received > settings.pose_timeout:
@@ -165,7 +173,7 @@ def serve_robot(
                 state = replace(state, radius=radius + est.error, uncertainty=est.uncertainty)
                 plan = scenario.replace(controller=dataclasses.replace(scenario.controller, dt=dt))
                 state, command, mine = agent_step(
-                    state, pose, neighbours, wall, plan, engine, agent
+                    state, pose, neighbours, wall, plan, engine, agent, gate.doubtful
                 )
                 transport.publish(mine)
                 send(

@@ -189,7 +189,7 @@ def merge(
         old = table.get(s.id)
         if old is None:
             table[s.id] = Neighbour(s, None)
-        elif s.seq > old.state.seq:
+        elif 0 < (s.seq - old.state.seq) % 2**32 < 2**31:  # RFC 1982: s is newer
             table[s.id] = Neighbour(s, old.state.position)
     return tuple(table[i] for i in sorted(table))
 
@@ -274,6 +274,7 @@ def agent_step(
     scenario: Scenario,
     engine,
     settings: AgentSettings | None = None,
+    doubtful: Iterable[int] = (),
 ) -> tuple[AgentState, Command, RobotState]:
     """One control step of one robot, without I/O.
 
@@ -293,6 +294,11 @@ def agent_step(
         The scenario's :class:`~buvc.engines.grid.GridEngine`.
     settings
         Timeout, listening and noise settings (:class:`AgentSettings`).
+    doubtful
+        Neighbours whose news may be forged (another writer claimed them, or a state of
+        theirs was impossible: :class:`buvc.runtime.validate.StateGate`). Silent beyond
+        the timeout, such a neighbour is not taken to stand where it was last trusted:
+        it stays grown by ``v_max`` times the age of that state, wherever it may be.
 
     Returns
     -------
@@ -327,15 +333,19 @@ def agent_step(
     )
     v_max = ctrl.max_speed if settings.max_speed is None else settings.max_speed
     rc = np.inf if cells.communication_range is None else float(cells.communication_range)
-    chosen, grow, silent = [], [], []
+    doubt = frozenset(int(i) for i in doubtful)
+    chosen, grow, silent, moving = [], [], [], []
     for n in (*table, *unheard):
         s = n.state
         near = np.hypot(s.position[0] - p[0], s.position[1] - p[1])
         if now - s.stamp > limit:
             # Silent beyond the timeout: no longer a coverage neighbour, but its body is
-            # still an obstacle (a crashed robot stands where it stopped).
-            if near <= rc + s.radius + state.radius:
+            # still an obstacle (a crashed robot stands where it stopped). A doubtful
+            # one may be anywhere it can have driven to since it was last trusted.
+            reach = v_max * max(now - s.stamp, 0.0) if s.id in doubt else 0.0
+            if near <= rc + s.radius + state.radius + reach:
                 silent.append(s)
+                moving.append(reach)
             continue
         extra = v_max * max(now - s.stamp, 0.0)
         extra += noise_growth(settings, cells, state.uncertainty, s.uncertainty)
@@ -367,7 +377,10 @@ def agent_step(
         stale += list(range(k0, k0 + len(silent)))
         grow = [
             *grow,
-            *(noise_growth(settings, cells, state.uncertainty, s.uncertainty) for s in silent),
+            *(
+                noise_growth(settings, cells, state.uncertainty, s.uncertainty) + extra
+                for s, extra in zip(silent, moving, strict=True)
+            ),
         ]
     else:
         obstacles = robots

@@ -38,12 +38,14 @@ import numpy as np
 from buvc.config.scenario import Scenario
 
 from ..comms.messages import Command, Control, Message, Pose, RobotState
-from ..comms.transport import TransportError
+from ..comms.transport import TransportError, poll_sourced
 from .agent import AgentSettings, AgentState, agent_step, announce, timeout_of
 from .validate import (
     Limits,
     Rejections,
     SeqState,
+    StateGate,
+    admit_state,
     check_control,
     check_pose,
     check_seq,
@@ -220,8 +222,13 @@ def serve(
     answer: tuple[RobotState, Command] | None = None
     pending: Pose | None = None
     clock: float | None = None  # world time of the newest accepted pose
-    seen = SeqState()  # neighbours' states (times: world clock)
+    gate = StateGate()  # neighbours' states: writers, serial numbers, physics
     world_seq = SeqState()  # our poses (times: this process's monotonic clock)
+    # The world: the participant (writer GUID prefix) of the first accepted pose, and
+    # that pose's stamp against this process's clock (the bound on later stamps).
+    world: str | None = None
+    bound: tuple[float, float] | None = None
+    starts = {i: (x, y) for i, x, y, *_ in state.roster}
     dt = float(scenario.controller.dt)
     started = heard = time.monotonic()
     stopped = False  # a valid Control("stop") and no "start" since
@@ -245,11 +252,18 @@ def serve(
             rejected.add("dds_error")
             time.sleep(max(min(timeout, 0.1), 0.0))
 
+    def from_world(source: str | None) -> bool:
+        return source is None or (world is not None and source[:24] == world)
+
     def drain() -> str | None:
-        nonlocal pending, seen, world_seq, stopped
-        for msg in transport.poll():
+        nonlocal pending, gate, world_seq, stopped, world, bound
+        for msg, source in poll_sourced(transport):
             if isinstance(msg, Control):
                 reason = check_control(msg, limits)
+                if reason is None and world is not None and not from_world(source):
+                    reason = "wrong_writer"  # not the world this agent bound to
+                if reason is None and world is None and source is not None:
+                    world = source[:24]  # a control before any pose binds the world too
                 rejected.add(reason)
                 if reason is None and msg.applies_to(me):
                     if msg.kind == "kill":
@@ -259,16 +273,29 @@ def serve(
                 if msg.id != me:
                     continue  # another robot's pose on a shared topic: not for us
                 reason = check_pose(msg, limits, clock, step_dt=dt)
+                if reason is None and world is not None and not from_world(source):
+                    reason = "wrong_writer"
+                wall = time.monotonic()
+                if reason is None and bound is not None:
+                    lead = limits.future + limits.clock_rate * (wall - bound[1])
+                    if msg.stamp > bound[0] + lead:
+                        reason = "stamp"  # ahead of any world's pace since the first pose
                 if reason is None and msg.seq != last_seq:  # a re-sent pose is fine
-                    reason, world_seq = check_seq(world_seq, me, msg.seq, time.monotonic(), limits)
+                    reason, world_seq = check_seq(world_seq, me, msg.seq, wall, limits)
                 rejected.add(reason)
+                if reason is None and world is None and source is not None:
+                    world, bound = source[:24], (msg.stamp, wall)
                 if reason is None and (pending is None or _newer(msg.seq, pending.seq)):
                     pending = msg
-            elif isinstance(msg, RobotState) and msg.id != me:
+            elif isinstance(msg, RobotState) and msg.id == me:
+                rejected.add("wrong_writer")  # another writer speaking for this robot
+            elif isinstance(msg, RobotState):
                 now = msg.stamp if clock is None else clock  # no clock before a pose
                 reason = check_state(msg, limits, now, step_dt=dt)
                 if reason is None:
-                    reason, seen = check_seq(seen, msg.id, msg.seq, now, limits)
+                    reason, gate = admit_state(
+                        gate, msg, source, limits, now, own=me, start=starts.get(msg.id)
+                    )
                 rejected.add(reason)
                 if reason is None:
                     link.receive(msg)
@@ -317,7 +344,7 @@ def serve(
             report.stale += 1
         states = link.release(pose.stamp)
         state, command, mine = agent_step(
-            state, pose, states, pose.stamp, scenario, engine, settings
+            state, pose, states, pose.stamp, scenario, engine, settings, gate.doubtful
         )
         if stopped:  # the neighbour table is kept up to date; the robot holds still
             command = Command(me, pose.position, (0.0, 0.0), stamp=pose.stamp, seq=pose.seq)

@@ -71,11 +71,16 @@ REASONS = (
     "seq_old",
     "seq_jump",
     "wrong_sender",
+    "wrong_writer",
+    "too_far",
     "bad_control",
     "dds_error",
 )
 
 _WRAP = 2**32
+
+#: The most steps a second a world is believed to take (:attr:`Limits.clock_rate`).
+CLOCK_STEPS = 200.0
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,16 @@ class Limits:
         How far ahead of ``now`` a stamp may be (clock offsets).
     max_jump, reset_after
         The sequence rule (see the module docstring); ``reset_after`` in seconds.
+    jump
+        How far (beyond ``speed_slack * max_speed`` times the time between their stamps)
+        a robot's state may be from its last accepted one: its position's error (the
+        world's positioning noise, twice over; a robot's own pose estimate).
+    clock_rate
+        The fastest a world's clock may run against the agent's wall clock (world
+        seconds per second; :meth:`from_scenario`: ``CLOCK_STEPS * dt``): a pose
+        stamped later than the world's first one plus ``future``, plus ``clock_rate``
+        times the wall time since, is refused (``"stamp"``). The bound is from the
+        first pose, not the last, so a stream of small steps ahead cannot add up.
     """
 
     bounds: tuple[float, float, float, float]
@@ -120,6 +135,8 @@ class Limits:
     future: float = 1.0
     max_jump: int = 200
     reset_after: float = 5.0
+    jump: float = 0.0
+    clock_rate: float = 20.0
 
     @classmethod
     def from_scenario(cls, scenario, joiners: int = 0, **overrides) -> Limits:
@@ -132,6 +149,9 @@ class Limits:
         team = scenario.robots
         dt = float(scenario.controller.dt)
         window = max(40 * dt, 2.0)
+        loc = scenario.localization
+        size = max(float(loc.bound), 3.0 * float(loc.sigma))
+        lam = float(max(team.uncertainties, default=0.0)) if team.n else 0.0
         values: dict[str, Any] = dict(
             bounds=tuple(float(b) for b in scenario.environment.bounds),
             max_speed=float(scenario.controller.max_speed),
@@ -140,6 +160,8 @@ class Limits:
             joiners=int(joiners),
             stamp_window=window,
             reset_after=window,
+            jump=2.0 * size * lam + 1e-6,
+            clock_rate=CLOCK_STEPS * dt,
         )
         values.update(overrides)
         return cls(**values)
@@ -305,6 +327,132 @@ def check_seq(
                 return "duplicate", state
             return ("seq_old" if d > _WRAP // 2 else "seq_jump"), state
     return None, state.with_(sender, seq, now)
+
+
+@dataclass(frozen=True)
+class Trusted:
+    """What a receiver trusts of one robot: the writer bound to its id, and its last
+    accepted state (``stamp``: the sender's; ``at``: the receiver's time of it)."""
+
+    writer: str | None
+    seq: int
+    stamp: float
+    position: tuple[float, float]
+    at: float
+
+
+@dataclass(frozen=True)
+class StateGate:
+    """The robots' states a receiver trusts (:func:`admit_state`), immutable.
+
+    Attributes
+    ----------
+    robots
+        ``(id, Trusted)`` per robot heard, sorted by id.
+    doubtful
+        Ids another writer has claimed, or whose states were refused as impossible:
+        their news may be forged, so they are planned around as what they can have
+        become since their last trusted state (:func:`buvc.runtime.agent.agent_step`).
+    """
+
+    robots: tuple[tuple[int, Trusted], ...] = ()
+    doubtful: frozenset[int] = frozenset()
+
+    def get(self, robot: int) -> Trusted | None:
+        for i, t in self.robots:
+            if i == robot:
+                return t
+        return None
+
+    def _with(self, robot: int, trusted: Trusted) -> StateGate:
+        rest = [e for e in self.robots if e[0] != robot]
+        return StateGate(tuple(sorted([*rest, (robot, trusted)])), self.doubtful)
+
+    def _doubt(self, robot: int) -> StateGate:
+        return StateGate(self.robots, self.doubtful | {robot})
+
+
+def newer(a: int, b: int) -> bool:
+    """Whether sequence number ``a`` comes after ``b`` in 32-bit serial-number arithmetic
+    (RFC 1982): ``0 < (a - b) mod 2³² < 2³¹``. ``2³² − 1`` is *before* 5, not after it.
+
+    >>> newer(6, 5), newer(0, 2**32 - 1), newer(2**32 - 1, 5), newer(5, 5)
+    (True, True, False, False)
+    """
+    return 0 < (a - b) % _WRAP < _WRAP // 2
+
+
+def admit_state(
+    gate: StateGate,
+    msg: RobotState,
+    source: str | None,
+    limits: Limits,
+    now: float,
+    *,
+    own: int | None = None,
+    start: tuple[float, float] | None = None,
+) -> tuple[str | None, StateGate]:
+    """Whether a neighbour's state (already passed by :func:`check_state`) is taken, by
+    who wrote it and where it says the robot is; returns ``(reason or None, gate)``.
+
+    - **One writer per robot.** A robot id is bound to the first writer (``source``,
+      the middleware's writer GUID) whose state is accepted for it; a state for it from
+      any other writer is ``"wrong_writer"``, and the id becomes *doubtful*. The binding
+      moves only once nothing was accepted from the bound writer for ``reset_after``
+      seconds (an agent that restarted), and then the id is doubtful too. A state
+      claiming the receiver's own id (``own``) is always ``"wrong_writer"``.
+    - **Serial numbers** (per writer): as :func:`check_seq`, in RFC 1982 arithmetic.
+    - **Physics**: a robot cannot be farther from its last accepted position than
+      ``speed_slack * max_speed`` times the time between the stamps, plus
+      ``limits.jump``; nor, at its first state, from ``start`` (its place at time 0,
+      if known) at its stamp. Otherwise ``"too_far"``, and the id is doubtful.
+
+    ``source=None`` (a transport that cannot tell writers apart) binds nothing.
+
+    Examples
+    --------
+    >>> lim = Limits(bounds=(0.0, 0.0, 10.0, 10.0), max_speed=1.0, radii=(0.1, 0.1),
+    ...              uncertainties=(0.0, 0.0))
+    >>> g = StateGate()
+    >>> why, g = admit_state(g, RobotState(1, (1.0, 1.0), seq=5, stamp=0.5), "w1", lim, 0.5)
+    >>> why, g = admit_state(g, RobotState(1, (9.0, 9.0), seq=2**32 - 1, stamp=0.6), "w2", lim, 0.6)
+    >>> why, sorted(g.doubtful)  # another writer: ignored, and robot 1 is doubtful now
+    ('wrong_writer', [1])
+    >>> admit_state(g, RobotState(1, (1.0, 1.0), seq=2**32 - 1, stamp=0.6), "w1", lim, 0.6)[0]
+    'seq_old'
+    >>> admit_state(g, RobotState(1, (3.0, 1.0), seq=6, stamp=0.6), "w1", lim, 0.6)[0]
+    'too_far'
+    >>> why, g = admit_state(g, RobotState(1, (1.1, 1.0), seq=6, stamp=0.6), "w1", lim, 0.6)
+    >>> why, g.get(1).position
+    (None, (1.1, 1.0))
+    """
+    old = gate.get(msg.id)
+    if own is not None and msg.id == own:
+        return "wrong_writer", gate
+    fresh = old is not None and now - old.at < limits.reset_after
+    if old is not None and source is not None and old.writer not in (None, source):
+        if fresh:
+            return "wrong_writer", gate._doubt(msg.id)
+        gate = gate._doubt(msg.id)  # rebound after a silence: believed, never again fully
+    elif old is not None and fresh:
+        d = (msg.seq - old.seq) % _WRAP
+        if d == 0:
+            return "duplicate", gate
+        if d >= _WRAP // 2:
+            return "seq_old", gate
+        if d > limits.max_jump:
+            return "seq_jump", gate
+    reach = limits.speed_slack * limits.max_speed
+    if old is not None:
+        far = math.dist(msg.position, old.position)
+        if far > reach * max(msg.stamp - old.stamp, 0.0) + limits.jump + 1e-9:
+            return "too_far", gate._doubt(msg.id)
+    elif start is not None:
+        far = math.dist(msg.position, start)
+        if far > reach * max(msg.stamp, 0.0) + limits.jump + 1e-9:
+            return "too_far", gate._doubt(msg.id)
+    writer = source if source is not None else (old.writer if old is not None else None)
+    return None, gate._with(msg.id, Trusted(writer, msg.seq, msg.stamp, msg.position, now))
 
 
 def check(msg, limits: Limits, now: float) -> str | None:
