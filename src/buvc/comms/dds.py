@@ -222,7 +222,9 @@ class DdsTransport(EndpointBase):
             topic_qos = self._qos[topic].qos()
             if write:
                 # The session travels on the world's control and pose writers alike.
-                wqos = self._qos[topic].qos(extra=user) if topic in ("control", "pose") else topic_qos
+                wqos = (
+                    self._qos[topic].qos(extra=user) if topic in ("control", "pose") else topic_qos
+                )
                 self._writers[(topic, rid)] = DataWriter(self._participant, dds_topic, qos=wqos)
             if read:
                 reader = DataReader(self._participant, dds_topic, qos=topic_qos)

@@ -34,8 +34,8 @@ from dataclasses import replace
 from buvc.config.scenario import Scenario
 
 from ..comms.messages import Pose, RobotState
-from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..comms.transport import poll_sourced
+from ..runtime.agent import AgentSettings, AgentState, agent_step
 from ..runtime.validate import Limits, Rejections, StateGate, admit_state, check_state
 from . import msgs
 from .bridge import BridgeSettings
