@@ -92,3 +92,70 @@ def test_forged_states_cannot_steer_decentralised_agents_into_contact(tmp_path):
     assert gap > 0, (gap, summaries)
     for s in summaries:  # the forgeries reached them, and were refused
         assert s["rejected_states"].get("wrong_writer", 0) > 50, s["rejected_states"]
+
+
+def swarm(tmp_path, domain: int, ns: str, *extra: str) -> subprocess.Popen:
+    """``buvc swarm turtlebot-buvc --local --json`` on ``domain`` and ``ns``."""
+    return subprocess.Popen(
+        [
+            *BUVC,
+            "swarm",
+            "turtlebot-buvc",
+            "--local",
+            "--domain",
+            str(domain),
+            "--namespace",
+            ns,
+            "--json",
+            "--timeout",
+            "150",
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _pose_attack(kind: str, ns: str, dt: float) -> dict:
+    topic = f"rt/{ns}/pose"
+    if kind == "ratchet":  # robot 1's clock run ahead 1 s at a time, 20 times a second
+        return {"ratchet": {"topic": topic, "id": 1, "lead": 1.0, "dt": dt, "rate": 20}}
+    # a pose for every robot with seq 2**32 - 50, from before the world's first pose
+    import buvc
+
+    starts = buvc.load("turtlebot-buvc").robots.positions.tolist()
+    return {
+        "first_pose": {
+            "topic": topic,
+            "ids": [0, 1, 2, 3],
+            "positions": starts,
+            "seq": 2**32 - 50,
+            "dt": dt,
+            "rate": 20,
+        }
+    }
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["ratchet", "first_pose"])
+def test_forged_poses_remove_no_live_robot(tmp_path, kind):
+    import buvc
+    from buvc.comms.dds import pid_domain_id
+
+    dt = buvc.load("turtlebot-buvc").controller.dt
+    domain = pid_domain_id(os.getpid() + (7 if kind == "ratchet" else 11))
+    ns = f"poses{os.getpid()}{kind[0]}"
+    forger = attacker({"domain": domain, "seconds": 40, **_pose_attack(kind, ns, dt)})
+    run = swarm(tmp_path, domain, ns)
+    try:
+        out, err = run.communicate(timeout=170)
+    finally:
+        finish([run, forger])
+    s = json.loads(out.splitlines()[-1]) if out.strip() else {}
+    assert s.get("alive") == [0, 1, 2, 3], (s.get("events"), err[-1500:])
+    assert run.returncode == 0 and s["converged"], (s.get("outcome"), err[-1500:])
+    assert s["min_pair_gap"] >= 0
+    refused = s["agents_rejected"]
+    assert refused.get("transport_wrong_sender", 0) > 0, refused
