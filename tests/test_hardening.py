@@ -49,11 +49,9 @@ def test_agent_arguments_are_checked_like_scenario_values(argv, words, capsys):
     ],
 )
 def test_world_arguments_are_checked(argv, words, capsys):
-    from buvc.cli._world import main as world_main
-
-    assert world_main(["turtlebot-buvc", "--domain", "5", *argv]) == 2
+    assert cli(["world", "turtlebot-buvc", "--domain", "5", *argv]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("buvc world: error: ") and words in err and "\n" not in err
+    assert err.startswith("buvc: error: world: ") and words in err and "\n" not in err
 
 
 def test_swarm_limits_grow_with_the_team():

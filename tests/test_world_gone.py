@@ -110,7 +110,7 @@ def test_a_world_stopped_by_sigterm_writes_results_that_say_so(tmp_path):
         _, report = _stopped(agent, time.monotonic(), 15)
     finally:
         _stop_all([world, agent])
-    assert world.returncode == 1  # an interrupted run is not a success
+    assert world.returncode == 128 + signal.SIGTERM  # interrupted, as every buvc command
     summary = json.loads(out.strip().splitlines()[-1])
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["summary"] == summary

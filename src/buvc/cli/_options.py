@@ -1,6 +1,6 @@
 """Parsers of the runtime's flag values: ``--kill I@T``, ``--join X,Y@T``, ``--delay S|LO:HI``.
 
-Shared by ``buvc swarm``, ``buvc agent`` and the world process (:mod:`buvc.cli._world`).
+Shared by ``buvc swarm``, ``buvc agent`` and ``buvc world`` (:mod:`buvc.cli.world`).
 Each raises :class:`ValueError` with the expected form; the callers turn it into one
 ``error:`` line and exit status 2.
 """

@@ -256,6 +256,12 @@ def _transport(
         raise UsageError(
             f"agent: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'"
         ) from None
+    except RuntimeError as e:
+        # A signal while cyclonedds loads its library comes out wrapped in RuntimeError.
+        cause = e.__cause__ or e.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
+        raise
     try:
         return DdsTransport(
             domain,

@@ -202,23 +202,37 @@ def plan_from_args(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the swarm, print the summary; return the exit status."""
-    from ..runtime.swarm import run_swarm
+    """Run the swarm, print the summary; return the exit status (0; 3 if the team was
+    lost; interrupted: the summary so far, then buvc's one line and 130 / 143)."""
+    from ..runtime.swarm import SwarmInterrupted, run_swarm
+    from .world import EXIT_TEAM_LOST
 
     plan = plan_from_args(args)
-    summary = run_swarm(plan, timeout=args.timeout)
+    try:
+        summary = run_swarm(plan, timeout=args.timeout)
+    except SwarmInterrupted as e:
+        if e.summary is not None:
+            _show(e.summary, args, plan)
+        from . import Interrupted
+
+        raise Interrupted(e.signum) from None
     if plan.out:  # --force: no file of an earlier run stays beside this one's
         from ..outputs import remove_stale
         from .run import RUN_FILES
 
         remove_stale(plan.out, set(RUN_FILES) - set(SWARM_FILES))
+    _show(summary, args, plan)
+    return EXIT_TEAM_LOST if summary.get("team_lost") else 0
+
+
+def _show(summary: dict, args: argparse.Namespace, plan) -> None:
+    """Print the summary: one JSON object (``--json``) or the lines of ``buvc run``."""
     if args.json:
-        print(json.dumps(summary))
-        return 0
+        print(json.dumps(summary), flush=True)
+        return
     print(format_summary(summary))
     for event in summary.get("events", []):
         print(f"event: {event}")
     if plan.out:
         for name in SWARM_FILES:
             print(f"wrote {Path(plan.out) / name}")
-    return 0

@@ -115,13 +115,15 @@ class RunResult:
 
         tol = self.scenario.stop.tolerance
         err, what = self.stop_series()
+        if not len(err) or not np.isfinite(err[-1]):
+            return f"not converged: no robot at the last recorded step ({self.iterations} steps)"
         last = float(err[-1])
         if self.converged:
             return (
                 f"converged: {what} {last:.3g} < tolerance {tol:g} "
                 f"for {STABLE_ITERATIONS} iterations"
             )
-        best = int(np.argmin(err))
+        best = int(np.nanargmin(err))
         where = (
             f"the {what} is {last:.3g} ({last / tol:.3g} x the tolerance "
             f"{tol:g}; lowest {float(err[best]):.3g} at k = {best})"
@@ -146,17 +148,21 @@ class RunResult:
         return self.partitions[-1]
 
     def summary(self) -> dict:
-        """The JSON summary of ``buvc run --json`` (docs/scenarios.md)."""
+        """The JSON summary of ``buvc run --json`` (docs/scenarios.md); a run with no
+        recorded step (stopped at once) has ``None`` for the last step's figures."""
+        steps = len(self.costs)
         return {
             "scenario": self.scenario.name,
             "converged": bool(self.converged),
             "iterations": int(self.iterations),
-            "cost": float(self.costs[-1]),
-            "mean_position_error": float(self.mean_errors[-1]),
-            "min_pair_gap": _finite(self.pair_gaps.min()),
-            "min_obstacle_clearance": _finite(self.clearances.min()),
-            "final_positions": self.positions[-1].tolist(),
-            "areas": self.areas[-1].tolist(),
+            "cost": float(self.costs[-1]) if steps else None,
+            "mean_position_error": float(self.mean_errors[-1]) if steps else None,
+            "min_pair_gap": _finite(self.pair_gaps.min()) if self.pair_gaps.size else None,
+            "min_obstacle_clearance": (
+                _finite(self.clearances.min()) if self.clearances.size else None
+            ),
+            "final_positions": self.positions[-1].tolist() if steps else [],
+            "areas": self.areas[-1].tolist() if steps else [],
             "stalled": bool(self.stalled),
             "clipped_steps": int(self.clipped.sum()),
             "controller": self.scenario.controller.type,
@@ -166,7 +172,7 @@ class RunResult:
             "outcome": self.outcome(),
             **(
                 {}
-                if self.coverage_costs is None
+                if self.coverage_costs is None or not len(self.coverage_costs)
                 else {"coverage_cost": float(self.coverage_costs[-1])}
             ),
             **self._localization_summary(),
@@ -262,6 +268,9 @@ class SwarmResult(RunResult):
     alive_at_end
         The robots in the world when the run ended (the summary's ``alive``; default:
         those of the last recorded row).
+    lost
+        Robots the world removed while alive (no command for its missing limit, no
+        crash sent them: a paused or unreachable agent) and that did not come back.
     stopped_early
         Why the world stopped before the run's end (``"interrupted"``: SIGTERM or
         Ctrl-C; or the error), or ``None``. Then the summary's ``outcome`` says so.
@@ -275,13 +284,52 @@ class SwarmResult(RunResult):
     guarded: Mapping | None = None
     alive_at_end: tuple[int, ...] | None = None
     stopped_early: str | None = None
+    lost: tuple[int, ...] = ()
+
+    @property
+    def team_lost(self) -> bool:
+        """Whether no robot was left at the end, some of them lost (not crashed)."""
+        return bool(self.lost) and not self._alive_ids()
+
+    def _alive_ids(self) -> list[int]:
+        if self.alive_at_end is not None:
+            return list(self.alive_at_end)
+        if self.alive is None or not len(self.alive):
+            return []
+        return [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])]
+
+    def stop_series(self) -> tuple[np.ndarray, str]:
+        """As :meth:`RunResult.stop_series`, over the robots present at each step (an
+        absent robot is NaN; a step with none is NaN)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if getattr(self.scenario.stop, "rule", None) == "paper":
+                return np.nanmax(self.errors, axis=1), "largest distance to centroid"
+            return np.nanmean(self.target_errors, axis=1), "mean distance to target"
 
     def outcome(self) -> str:
-        """:meth:`RunResult.outcome`, or, for a run cut off from outside, that it was."""
-        if not self.stopped_early:
-            return super().outcome()
-        done = "it had converged" if self.converged else "not converged"
-        return f"stopped early ({self.stopped_early}) after {self.iterations} iterations; {done}"
+        """:meth:`RunResult.outcome`, or that the run was cut off from outside, that the
+        team was lost, that robots were lost or touched (never "converged" then)."""
+        if self.team_lost:
+            return (
+                f"team lost: no robot left after {self.iterations} iterations; "
+                f"robots {list(self.lost)} were removed with no command for the world's "
+                "missing limit (their agents paused, unreachable or gone), none crashed by plan"
+            )
+        if not self._alive_ids() and len(self.costs):
+            return f"no robot left after {self.iterations} iterations: every one crashed"
+        if self.stopped_early:
+            done = "it had converged" if self.converged else "not converged"
+            return (
+                f"stopped early ({self.stopped_early}) after {self.iterations} iterations; {done}"
+            )
+        note = super().outcome()
+        if self.lost:
+            note = f"robots {list(self.lost)} lost while alive (removed, not back); {note}"
+        gap = _finite(self.pair_gaps.min()) if self.pair_gaps.size else None
+        if gap is not None and gap < 0:
+            note = f"robots touched (smallest gap {gap:.3g}); {note}"
+        return note
 
     @property
     def mean_errors(self) -> np.ndarray:
@@ -309,12 +357,10 @@ class SwarmResult(RunResult):
         """The ``buvc run --json`` keys, plus ``alive``, ``events`` and ``messages``."""
         s = super().summary()
         s["final_positions"] = self.final_positions.tolist()
-        s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist()
-        s["alive"] = (
-            list(self.alive_at_end)
-            if self.alive_at_end is not None
-            else [int(i) for i in np.flatnonzero(np.asarray(self.alive, bool)[-1])]
-        )
+        s["areas"] = np.nan_to_num(self.areas[-1], nan=0.0).tolist() if len(self.areas) else []
+        s["alive"] = self._alive_ids()
+        s["lost"] = list(self.lost)
+        s["team_lost"] = self.team_lost
         s["events"] = list(self.events)
         s["messages"] = None if self.messages is None else dict(self.messages)
         s["rejected"] = dict(self.rejected or {})

@@ -272,14 +272,19 @@ def serve(
             elif isinstance(msg, Pose):
                 if msg.id != me:
                     continue  # another robot's pose on a shared topic: not for us
-                reason = check_pose(msg, limits, clock, step_dt=dt)
+                reason = check_pose(msg, limits, None, step_dt=dt)
                 if reason is None and world is not None and not from_world(source):
                     reason = "wrong_writer"
                 wall = time.monotonic()
+                if reason is None and clock is not None and msg.stamp < clock - limits.stamp_window:
+                    reason = "stamp"  # older than the window behind the newest pose
                 if reason is None and bound is not None:
+                    # Ahead: measured from the first pose, never from the last, so that a
+                    # stream of small steps ahead adds up to nothing; a world that ran on
+                    # while this agent was paused is within it.
                     lead = limits.future + limits.clock_rate * (wall - bound[1])
                     if msg.stamp > bound[0] + lead:
-                        reason = "stamp"  # ahead of any world's pace since the first pose
+                        reason = "stamp"
                 if reason is None and msg.seq != last_seq:  # a re-sent pose is fine
                     reason, world_seq = check_seq(world_seq, me, msg.seq, wall, limits)
                 rejected.add(reason)

@@ -119,6 +119,7 @@ def run_inmemory(
     while not world.done:
         k = world.step
         for i in [i for i in agents if crash.get(i, k + 1) <= k]:
+            world.note_kill(i)
             agents[i].wire.close()
             agents[i].link.close()
             del agents[i]

@@ -1,18 +1,19 @@
 """Process orchestration for ``buvc swarm``: one world process and one agent process per
 robot, over Cyclone DDS, and a clean stop of every process it started (the world process's
 lock-step loop is :func:`buvc.runtime.world_loop.serve_world`). The command lines are parsed in
-:mod:`buvc.cli` (``swarm``, ``agent``, and :mod:`buvc.cli._world` for the world process).
+:mod:`buvc.cli` (``swarm``, ``agent`` and ``world``).
 
 The children are ordinary commands, so the same run can be spread over machines by
-hand (``python -m buvc.cli._world`` on the operator's laptop, ``buvc agent --id I``
-on each robot)::
+hand (``buvc world`` on the operator's laptop, ``buvc agent --id I`` on each robot)::
 
-    python -m buvc.cli._world SCENARIO --domain D --config C --namespace NS ...
-    python -m buvc agent --id I SCENARIO --domain D --config C --namespace NS ...
+    buvc world SCENARIO --agents N --domain D --config C --namespace NS ...
+    buvc agent --id I SCENARIO --domain D --config C --namespace NS ...
 
 Each child runs in its own session (so a Ctrl-C on the terminal reaches only
 ``buvc swarm``, which then stops the children in order) and with ``--orphan-exit`` (so
-it exits by itself if ``buvc swarm`` is killed outright).
+it exits by itself if ``buvc swarm`` is killed outright). Their stderr passes through
+``buvc swarm``, which stops showing it once it is interrupted: the one line
+``buvc: interrupted`` is its own.
 """
 
 from __future__ import annotations
@@ -114,6 +115,26 @@ class SwarmError(BuvcError):
 class _Terminated(KeyboardInterrupt):
     """Raised in ``buvc swarm`` when it receives SIGTERM."""
 
+    signum = signal.SIGTERM
+
+
+class SwarmInterrupted(KeyboardInterrupt):
+    """``buvc swarm`` was interrupted (Ctrl-C, SIGTERM); every child has been stopped.
+
+    Attributes
+    ----------
+    summary
+        The world's summary of the run so far (``stopped_early: "interrupted"``), or
+        ``None`` if it had none (interrupted while starting).
+    signum
+        The signal that interrupted it.
+    """
+
+    def __init__(self, summary: dict | None, signum: int) -> None:
+        super().__init__(signum)
+        self.summary = summary
+        self.signum = signum
+
 
 @dataclass(frozen=True)
 class SwarmPlan:
@@ -200,7 +221,8 @@ class SwarmPlan:
         argv = [
             self.python,
             "-m",
-            "buvc.cli._world",
+            "buvc",
+            "world",
             *self._common(),
             "--agents",
             str(self.agents),
@@ -265,7 +287,7 @@ class SwarmPlan:
 
     def env(self) -> dict[str, str]:
         """The children's environment (with the session token)."""
-        env = dict(os.environ)
+        env = dict(os.environ, BUVC_CHILD="1")
         if self.session:
             env["BUVC_SESSION"] = self.session
         return env
@@ -304,24 +326,26 @@ def run_swarm(
     """
     procs: list[subprocess.Popen] = [] if started is None else started
     restore = _on_sigterm()
+    quiet = threading.Event()  # set once interrupted: the children's stderr is not shown
+    world: subprocess.Popen | None = None
     try:
         env = plan.env()
-        world = subprocess.Popen(
-            plan.world_argv(), stdout=subprocess.PIPE, text=True, start_new_session=True, env=env
-        )
-        procs.append(world)
-        agents = []
-        for i in range(plan.agents):
-            agents.append(
-                subprocess.Popen(
-                    plan.agent_argv(i),
-                    stdout=subprocess.PIPE,
-                    text=True,
-                    start_new_session=True,
-                    env=env,
-                )
+
+        def child(argv: list[str]) -> subprocess.Popen:
+            p = subprocess.Popen(
+                argv,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                start_new_session=True,
+                env=env,
             )
-            procs.append(agents[-1])
+            procs.append(p)
+            threading.Thread(target=_relay, args=(p.stderr, quiet), daemon=True).start()
+            return p
+
+        world = child(plan.world_argv())
+        agents = [child(plan.agent_argv(i)) for i in range(plan.agents)]
         try:
             out, _ = world.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -334,7 +358,7 @@ def run_swarm(
                 out = ""
             kept = f"; the run so far is in {plan.out}" if plan.out and _summary(out) else ""
             raise SwarmError(f"swarm: the run did not finish within {timeout:g} s{kept}") from None
-        if world.returncode != 0:
+        if world.returncode not in (0, 3):  # 3: the team was lost (the summary says so)
             raise SwarmError(f"swarm: the world process exited with status {world.returncode}")
         summary = _summary(out)
         if summary is None:
@@ -344,9 +368,40 @@ def run_swarm(
         if plan.out:
             _add_to_metrics(plan.out, {k: summary[k] for k in ("agents_rejected", "agents")})
         return summary
+    except KeyboardInterrupt as e:
+        quiet.set()
+        signum = int(getattr(e, "signum", signal.SIGINT))
+        raise SwarmInterrupted(_last_words(world), signum) from None
     finally:
+        quiet.set()
         stop_processes(procs)
         restore()
+
+
+def _relay(pipe, quiet: threading.Event) -> None:
+    """Copy a child's stderr to ours, line by line, until ``quiet`` is set."""
+    try:
+        for line in pipe:
+            if not quiet.is_set():
+                sys.stderr.write(line)
+                sys.stderr.flush()
+    except (OSError, ValueError):  # the pipe was closed under us
+        pass
+
+
+def _last_words(world: subprocess.Popen | None, grace: float = 15.0) -> dict | None:
+    """Stop the world with SIGTERM and return the summary it then prints (or ``None``)."""
+    if world is None:
+        return None
+    try:
+        if world.poll() is None:
+            world.send_signal(signal.SIGTERM)
+        out, _ = world.communicate(timeout=grace)
+    except (subprocess.TimeoutExpired, OSError, ValueError):
+        return None
+    except KeyboardInterrupt:  # a second Ctrl-C: give up waiting
+        return None
+    return _summary(out or "")
 
 
 def _summary(out: str) -> dict | None:

@@ -28,9 +28,9 @@ The result is a :class:`~buvc.core.result.SwarmResult`,
 a :class:`~buvc.core.result.RunResult` whose robots may come and go (absent robots are NaN in
 the series and ``null`` in ``metrics.json``).
 
-``python -m buvc.cli._world SCENARIO --domain D ...`` runs a world over Cyclone DDS
+``buvc world SCENARIO --agents N --domain D ...`` runs a world over Cyclone DDS
 (``buvc swarm`` starts it; the loop is :func:`buvc.runtime.world_loop.serve_world`, the
-command line :mod:`buvc.cli._world`).
+command line :mod:`buvc.cli.world`).
 """
 
 from __future__ import annotations
@@ -170,6 +170,11 @@ class World:
         self._rng = localization.generator(self._loc, seed)
         self._fix = localization.start(self._loc, self.uncertainties, self._rng)
         self._missing_limit = int(missing_limit)
+        # Robots removed without a crash sent them (a paused or lost agent): they keep
+        # getting poses, and one that answers again is readmitted.
+        self._lost: set[int] = set()
+        self._killed: set[int] = set()
+        self._contact = False  # a true gap below zero was recorded
         self._holdoff = int(holdoff)
         self._join_lead = int(join_lead)
         self._changed = -self._holdoff
@@ -258,10 +263,26 @@ class World:
             joined.append(j.id)
         return joined
 
+    @property
+    def lost(self) -> list[int]:
+        """Robots removed while alive as far as the world knows (no command for
+        ``missing_limit`` steps, no crash sent them) and not back since."""
+        return sorted(self._lost)
+
+    @property
+    def team_lost(self) -> bool:
+        """Whether the run ended with no robot left, some of them lost (not crashed)."""
+        return self.done and not self.live and bool(self._lost)
+
+    def note_kill(self, robot: int) -> None:
+        """Robot ``robot`` was sent a crash (``--kill``): its removal is no loss."""
+        self._killed.add(int(robot))
+
     def poses(self) -> list[Pose]:
-        """The measured pose of every live robot (and announced joiner) for this step."""
+        """The measured pose of every live robot (and announced joiner) for this step,
+        and of the lost robots (so that an agent that comes back can answer)."""
         out = []
-        for i in self.expected:
+        for i in sorted({*self.expected, *self._lost}):
             p = self._pos[i] + self._fix.errors[i]
             out.append(
                 Pose(i, tuple(p), float(self._head[i]), self.time, self.step, tuple(self._vel[i]))
@@ -278,6 +299,13 @@ class World:
             return True
         if not isinstance(commands, Mapping):
             commands = {c.id: c for c in commands}
+        for i in sorted(self._lost):
+            c = commands.get(i)
+            if c is not None and c.seq == self.step:  # back (a pause ended): a join
+                self._lost.discard(i)
+                self._alive[i], self._missing[i], self._changed = True, 0, self.step
+                self._vel[i] = 0.0
+                self.events.append(f"k={self.step}: robot {i} readmitted (it answered again)")
         cmds = {i: c for i, c in commands.items() if c.seq == self.step and self._alive[i]}
         live = self.live
         if not live:
@@ -305,14 +333,20 @@ class World:
             gap = _gap_to(self._pos[live], self.radii[live], self._pos[wrecks], self.radii[wrecks])
             rows = self._rec.rows["pair_gaps"]
             rows[-1] = min(rows[-1], gap)
+        gaps = self._rec.rows["pair_gaps"]
+        self._contact = self._contact or bool(gaps and gaps[-1] < 0)
         # Convergence is judged against the targets the world itself computes from the
         # true positions, not only the ones the agents command: a team misled (a
         # phantom, total loss) may well reach its own targets and stand still. Every
         # live robot must be within its own tolerance, not only the mean.
         self.true_errors[:] = np.nan
         self.true_errors[live] = self._true_errors(robots, part, live)
-        hold = self.step < self._changed + self._holdoff or bool(
-            np.any(self.true_errors[live] >= self.tolerances[live])
+        # Never converged after contact, or while a live robot is lost.
+        hold = (
+            self.step < self._changed + self._holdoff
+            or self._contact
+            or bool(self._lost)
+            or bool(np.any(self.true_errors[live] >= self.tolerances[live]))
         )
         self._stop = update_stop(self._stop, self.scenario.stop, sample, hold=hold)
         if self.done:
@@ -422,6 +456,8 @@ class World:
             if self._missing[i] >= self._missing_limit:
                 self._alive[i] = False
                 self._changed = self.step
+                if i not in self._killed:
+                    self._lost.add(i)
                 self.events.append(
                     f"k={self.step}: robot {i} removed (no command for {self._missing_limit} steps)"
                 )
@@ -440,6 +476,7 @@ class World:
             rejected=self.rejected.as_dict(),
             guarded=self.guarded.as_dict(),
             alive_at_end=tuple(self.live),
+            lost=tuple(self.lost),
         )
         assert isinstance(result, SwarmResult)  # the record is masked
         return result

@@ -1,4 +1,4 @@
-"""The world process's lock-step loop over a transport (``python -m buvc.cli._world``).
+"""The world process's lock-step loop over a transport (``buvc world``).
 
 Each step the world publishes the poses, collects the commands (validated, never an
 older step's) and advances (:class:`~buvc.runtime.world.World`); :func:`serve_world`
@@ -67,14 +67,18 @@ def serve_world(
         world.begin_step()
         for i in due.get(world.step, ()):
             call(transport.publish, Control("kill", i, world.time))
+            world.note_kill(i)
             world.events.append(f"k={world.step}: robot {i} sent kill")
         poses = {p.id: p for p in world.poses()}
         for p in poses.values():
             call(transport.publish, p)
+        # Lost robots get poses too (one that comes back is readmitted), but the step
+        # does not wait for them.
+        awaited = set(world.expected)
         got: dict[int, Command] = {}
         start = time.monotonic()
         resend_at = start + resend
-        while len(got) < len(poses) and (now := time.monotonic()) < start + cmd_timeout:
+        while not awaited <= set(got) and (now := time.monotonic()) < start + cmd_timeout:
             if call(transport.wait, max(min(resend_at, start + cmd_timeout) - now, 0.0)):
                 for msg in call(transport.poll) or ():
                     if not isinstance(msg, Command):
@@ -89,7 +93,7 @@ def serve_world(
                     if reason is None:
                         got[msg.id] = msg
             if time.monotonic() >= resend_at:
-                for i in set(poses) - set(got):
+                for i in awaited - set(got):
                     call(transport.publish, poses[i])
                 resend_at += resend
         world.finish_step(got)
