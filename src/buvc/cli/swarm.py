@@ -136,6 +136,12 @@ def plan_from_args(args: argparse.Namespace):
         raise UsageError(
             f"swarm: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'"
         ) from None
+    except RuntimeError as e:
+        # A signal while cyclonedds loads its library comes out wrapped in RuntimeError.
+        cause = e.__cause__ or e.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
+        raise
     except (FileNotFoundError, ValueError) as e:
         raise UsageError(f"swarm: argument --config: {e}") from None
     if config == "local" and total + 1 > LOCAL_PARTICIPANTS:

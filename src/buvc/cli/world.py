@@ -193,6 +193,12 @@ def _transport(args, scenario):
         raise UsageError(
             f"world: Cyclone DDS is not available ({e}); pip install 'buvc[dds]'"
         ) from None
+    except RuntimeError as e:
+        # A signal while cyclonedds loads its library comes out wrapped in RuntimeError.
+        cause = e.__cause__ or e.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
+        raise
     from ._common import domain_from_args
 
     session = os.environ.get("BUVC_SESSION")

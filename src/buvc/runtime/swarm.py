@@ -328,6 +328,7 @@ def run_swarm(
     restore = _on_sigterm()
     quiet = threading.Event()  # set once interrupted: the children's stderr is not shown
     world: subprocess.Popen | None = None
+    said: _Collector | None = None
     try:
         env = plan.env()
 
@@ -345,15 +346,16 @@ def run_swarm(
             return p
 
         world = child(plan.world_argv())
+        said = _Collector(world.stdout)  # its stdout, read as it comes (stderr: relayed)
         agents = [child(plan.agent_argv(i)) for i in range(plan.agents)]
         try:
-            out, _ = world.communicate(timeout=timeout)
+            out = said.wait(world, timeout)
         except subprocess.TimeoutExpired:
             # Interrupted, the world still writes the run so far (metrics.json) and its
             # summary before it exits.
             world.send_signal(signal.SIGINT)
             try:
-                out, _ = world.communicate(timeout=30.0)
+                out = said.wait(world, 30.0)
             except subprocess.TimeoutExpired:
                 out = ""
             kept = f"; the run so far is in {plan.out}" if plan.out and _summary(out) else ""
@@ -371,7 +373,7 @@ def run_swarm(
     except KeyboardInterrupt as e:
         quiet.set()
         signum = int(getattr(e, "signum", signal.SIGINT))
-        raise SwarmInterrupted(_last_words(world), signum) from None
+        raise SwarmInterrupted(_last_words(world, said), signum) from None
     finally:
         quiet.set()
         stop_processes(procs)
@@ -389,19 +391,44 @@ def _relay(pipe, quiet: threading.Event) -> None:
         pass
 
 
-def _last_words(world: subprocess.Popen | None, grace: float = 15.0) -> dict | None:
+class _Collector:
+    """A child's stdout gathered by a thread (so its stderr can be relayed apart)."""
+
+    def __init__(self, pipe) -> None:
+        self._parts: list[str] = []
+        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
+        self._thread.start()
+
+    def _read(self, pipe) -> None:
+        try:
+            for line in pipe:
+                self._parts.append(line)
+        except (OSError, ValueError):
+            pass
+
+    def wait(self, proc: subprocess.Popen, timeout: float) -> str:
+        """Everything ``proc`` printed, once it has exited (``TimeoutExpired`` after
+        ``timeout`` s)."""
+        proc.wait(timeout)
+        self._thread.join(5.0)
+        return "".join(self._parts)
+
+
+def _last_words(
+    world: subprocess.Popen | None, said: _Collector | None, grace: float = 15.0
+) -> dict | None:
     """Stop the world with SIGTERM and return the summary it then prints (or ``None``)."""
-    if world is None:
+    if world is None or said is None:
         return None
     try:
         if world.poll() is None:
             world.send_signal(signal.SIGTERM)
-        out, _ = world.communicate(timeout=grace)
+        out = said.wait(world, grace)
     except (subprocess.TimeoutExpired, OSError, ValueError):
         return None
     except KeyboardInterrupt:  # a second Ctrl-C: give up waiting
         return None
-    return _summary(out or "")
+    return _summary(out)
 
 
 def _summary(out: str) -> dict | None:
