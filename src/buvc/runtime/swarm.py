@@ -18,6 +18,7 @@ it exits by itself if ``buvc swarm`` is killed outright). Their stderr passes th
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -333,15 +334,16 @@ def run_swarm(
         env = plan.env()
 
         def child(argv: list[str]) -> subprocess.Popen:
-            p = subprocess.Popen(
-                argv,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
-                start_new_session=True,
-                env=env,
-            )
-            procs.append(p)
+            with _signals_deferred():  # a child started is a child known (and stopped)
+                p = subprocess.Popen(
+                    argv,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                    start_new_session=True,
+                    env=env,
+                )
+                procs.append(p)
             threading.Thread(target=_relay, args=(p.stderr, quiet), daemon=True).start()
             return p
 
@@ -378,6 +380,32 @@ def run_swarm(
         quiet.set()
         stop_processes(procs)
         restore()
+
+
+@contextlib.contextmanager
+def _signals_deferred():
+    """SIGINT and SIGTERM held back (then raised as they would have been) for the
+    duration: an interrupt between a child's fork and its record would leave it running.
+    A child does not inherit the Python-level handlers (exec resets them)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = {s: signal.signal(s, lambda signum, frame: got.append(signum)) for s in _STOPS}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        for signum in got[:1]:
+            handler = old[signum]
+            if callable(handler):
+                handler(signum, None)
+            else:
+                raise KeyboardInterrupt
+
+
+_STOPS = (signal.SIGINT, signal.SIGTERM)
 
 
 def _relay(pipe, quiet: threading.Event) -> None:
