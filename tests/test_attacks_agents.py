@@ -159,3 +159,54 @@ def test_forged_poses_remove_no_live_robot(tmp_path, kind):
     assert s["min_pair_gap"] >= 0
     refused = s["agents_rejected"]
     assert refused.get("transport_wrong_sender", 0) > 0, refused
+
+
+@pytest.mark.dds
+def test_an_agent_without_a_session_takes_poses_and_controls_only_from_its_world():
+    """Hand deployment (no BUVC_SESSION): the agent binds the world at its first pose; a
+    second participant's poses (a clock ratchet) and kill are refused."""
+    import threading
+    import time
+
+    import buvc
+    from buvc.comms.dds import DdsTransport, pid_domain_id
+    from buvc.comms.messages import Control, Pose
+    from buvc.runtime.agent import AgentState
+    from buvc.runtime.agent_loop import AgentReport, serve
+
+    sc = buvc.load("turtlebot-buvc", ["grid.resolution=0.1"])
+    domain, ns = pid_domain_id(os.getpid() + 17), f"bind{os.getpid()}"
+    topics = ("control", "pose", "cmd")
+    with (
+        DdsTransport(domain, namespace=ns, topics=("control", "pose", "cmd", "state")) as me,
+        DdsTransport(domain, namespace=ns, topics=topics, role="world") as world,
+        DdsTransport(domain, namespace=ns, topics=topics, role="world") as forger,
+    ):
+        assert world.wait_for_peers(1, timeout=30, topics=("pose",))
+        assert forger.wait_for_peers(1, timeout=30, topics=("pose",))
+        report = AgentReport()
+        why: list[str] = []
+        loop = threading.Thread(
+            target=lambda: why.append(
+                serve(
+                    me,
+                    sc,
+                    buvc.make_engine(sc),
+                    AgentState.initial(sc, 0),
+                    state_wait=0.05,
+                    report=report,
+                )
+            )
+        )
+        loop.start()
+        for k in range(12):
+            world.publish(Pose(0, (0.35, 4.65), 0.0, round(k * 0.1, 10), k))
+            if k >= 2:  # after the binding: a clock run ahead, and a kill
+                lead = 10 * (k - 1)
+                forger.publish(Pose(0, (0.35, 4.65), 0.0, round((k + lead) * 0.1, 10), k + lead))
+                forger.publish(Control("kill", -1, 0.0))
+            time.sleep(0.15)
+        world.publish(Control("kill", -1, 1.2))
+        loop.join(timeout=20)
+    assert why == ["kill"] and report.steps >= 10, (why, report)
+    assert report.rejected.as_dict().get("wrong_writer", 0) >= 10, report.rejected

@@ -241,3 +241,51 @@ def test_guard_never_executes_a_non_finite_or_huge_command(vel):
     lim = ActuatorLimits(max_speed=0.2, dt=0.1)
     out, _ = guard_velocities(np.array([vel]), np.zeros((1, 2)), np.array([0.1]), lim)
     assert np.isfinite(out).all() and np.hypot(*out[0]) <= 0.2 + 1e-12
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1))
+def test_serial_numbers_order_as_rfc_1982(a, b):
+    from buvc.runtime.validate import newer
+
+    d = (a - b) % 2**32
+    assert newer(a, b) == (0 < d < 2**31)
+    if d not in (0, 2**31):  # of two distinct numbers not 2^31 apart, one is newer
+        assert newer(a, b) != newer(b, a)
+
+
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["genuine", "forger"]),
+            st.floats(0.0, 10.0),
+            st.floats(0.0, 10.0),
+            st.integers(0, 2**32 - 1),
+        ),
+        max_size=30,
+    )
+)
+def test_a_second_writer_never_moves_a_bound_robot(samples):
+    from buvc.runtime.validate import StateGate, admit_state
+
+    lim = Limits(
+        bounds=(0.0, 0.0, 10.0, 10.0), max_speed=1.0, radii=(0.1, 0.1), uncertainties=(0.0, 0.0)
+    )
+    gate = StateGate()
+    _, gate = admit_state(gate, RobotState(1, (5.0, 5.0), seq=0, stamp=0.0), "genuine", lim, 0.0)
+    t, seq = 0.0, 0
+    for writer, x, y, s in samples:
+        t += 0.1
+        if writer == "genuine":
+            seq += 1
+            s = seq
+        before = gate.get(1)
+        why, gate = admit_state(gate, RobotState(1, (x, y), seq=s, stamp=t), writer, lim, t)
+        now = gate.get(1)
+        if writer == "forger":
+            assert why == "wrong_writer" and now == before and 1 in gate.doubtful
+        elif why is None:  # a genuine state is taken only if the robot could get there
+            dist = ((x - before.position[0]) ** 2 + (y - before.position[1]) ** 2) ** 0.5
+            assert dist <= 1.5 * (t - before.stamp) + 1e-9
+            assert now.position == (x, y) and now.writer == "genuine"
+        else:
+            assert why == "too_far" and now == before
