@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+from dataclasses import replace
 
 from . import UsageError
 from ._common import add_scenario_arguments, load_scenario
@@ -198,6 +199,9 @@ def run(args: argparse.Namespace) -> int:
     link = FaultyLink(args.drop, delay, seed=args.seed)
     parent = os.getppid() if args.orphan_exit else None
     limits = Limits.from_scenario(scenario, joiners=roster - team)
+    if args.noise > 0:  # the world's noise moves a reported position by up to 2 lambda R_u
+        lam = float(max(scenario.robots.uncertainties, default=0.0))
+        limits = replace(limits, jump=max(limits.jump, 2.0 * args.noise * lam + 1e-6))
     report = AgentReport()
     with transport:
         if not args.quiet:

@@ -108,8 +108,8 @@ class DdsTransport(EndpointBase):
     robot_id, roster
         This participant's robot (an agent), and the ids of the run's robots.
     session
-        The run's token, carried by the control writer's USER_DATA; controls are taken
-        only from writers that carry it (``None``: from anyone).
+        The run's token, carried by the control and pose writers' USER_DATA; controls
+        and poses are taken only from writers that carry it (``None``: from anyone).
     role
         ``"world"``, ``"agent"`` (with ``robot_id``) or ``None``: which endpoints exist
         (see :meth:`_endpoints`; ``None``: a reader and a writer on every topic).
@@ -287,7 +287,7 @@ class DdsTransport(EndpointBase):
     @property
     def rejections(self) -> dict[str, int]:
         """Discarded samples by reason: ``decode`` (not a valid message of its topic),
-        ``wrong_sender`` (a control from a writer without this run's session, or, secure,
+        ``wrong_sender`` (a control or pose from a writer without this run's session, or, secure,
         a message whose id is not its topic's robot)."""
         return dict(sorted(self._rejections.items()))
 

@@ -8,8 +8,12 @@ region's edge (the world enforces obstacle safety itself, from the *true* positi
 so positioning noise cannot push a robot into a wall). A unicycle's heading turns
 toward the commanded target as its base controller would
 (:func:`buvc.motion.controllers.desired_steps`). A missing command means "hold still"; a robot
-without a command for ``missing_limit`` consecutive steps is declared crashed and
-removed. Joins put a new robot at a given point at a given time.
+without a command for ``missing_limit`` consecutive steps is removed. Unless it was sent
+a crash (:meth:`World.note_kill`) it is *lost*: it keeps getting poses, and when its
+agent answers again (a pause ended) it is readmitted as a join; the run is never
+converged while a robot is lost, nor after a true gap below zero, and a run that ends
+with no robot left, some lost, is a lost team (:attr:`World.team_lost`). Joins put a
+new robot at a given point at a given time.
 
 It records the same series as :func:`buvc.sim.run` (from its own full partition of the
 live robots) and stops with the same rule, both from :mod:`buvc.core.iteration`
