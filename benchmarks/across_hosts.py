@@ -11,8 +11,9 @@ hosts is lost with probability about ``P``, and a request with its answer about 
 
 Needs root, ``ip`` (iproute2) and ``nft`` (Debian's ``nftables``).
 
-Run ``python benchmarks/across_hosts.py`` for the sweep of docs/runtime.md ("Across
-hosts"): one run per loss level, one line each.
+Run ``python benchmarks/across_hosts.py [LOSS ...]`` for the sweep of docs/runtime.md
+("Across hosts"): one run per loss level in percent (default 0 10 20 30 40 50 60 70),
+one line each.
 """
 
 from __future__ import annotations
@@ -208,7 +209,7 @@ def run_across(
     return summary, seconds, reports
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
     why = available()
     if why:
         print(f"across_hosts: {why}", file=sys.stderr)
@@ -216,9 +217,9 @@ def main() -> int:
     import tempfile
 
     print("loss  converged  iterations  alive       min gap  wall s  outcome")
-    for loss in (0, 10, 20, 30, 40, 50):
+    for loss in [int(a) for a in argv] or [0, 10, 20, 30, 40, 50, 60, 70]:
         with tempfile.TemporaryDirectory() as tmp, Hosts(5, loss, Path(tmp)) as hosts:
-            s, seconds, _ = run_across(hosts)
+            s, seconds, _ = run_across(hosts, timeout=600.0)
         if s is None:
             print(f"{loss:3d} %  (no summary)")
             continue
@@ -232,4 +233,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(sys.argv[1:]))

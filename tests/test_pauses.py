@@ -48,7 +48,8 @@ class Swarm:
         from buvc.comms.dds import pid_domain_id
 
         argv = [sys.executable, "-m", "buvc", "swarm", "turtlebot-buvc", "--local"]
-        argv += ["--domain", str(pid_domain_id(os.getpid() + len(extra) * 13 + 3))]
+        self.domain = pid_domain_id(os.getpid() + len(extra) * 13 + 3)
+        argv += ["--domain", str(self.domain)]
         argv += ["--out", str(tmp_path / "out"), "--timeout", "150", *extra]
         self.proc = subprocess.Popen(
             argv,
@@ -125,11 +126,16 @@ def test_an_agent_back_from_a_pause_is_readmitted(tmp_path):
 
 @pytest.mark.dds
 def test_swarm_json_prints_its_summary_on_sigterm(tmp_path):
-    run = Swarm(tmp_path, "--json")
-    deadline = time.monotonic() + 90
-    while not (tmp_path / "out").exists() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    time.sleep(8.0)  # the world has stepped by now
+    from buvc.comms.dds import DdsTransport
+    from buvc.comms.messages import Pose
+
+    ns = f"term{os.getpid()}"
+    run = Swarm(tmp_path, "--json", "--namespace", ns)
+    with DdsTransport(run.domain, namespace=ns, topics=("pose",)) as watch:
+        deadline, step = time.monotonic() + 120, -1
+        while step < 3 and time.monotonic() < deadline:  # the world has taken steps
+            if watch.wait(0.5):
+                step = max([step, *(m.seq for m in watch.poll() if isinstance(m, Pose))])
     run.proc.send_signal(signal.SIGTERM)
     status, out = run.finish(60)
     assert status == 128 + signal.SIGTERM

@@ -64,7 +64,9 @@ def test_an_early_ctrl_c_is_one_line_and_leaves_nothing_running(after):
         env={**os.environ, "PYTHONPATH": SRC},
     )
     deadline = time.monotonic() + 60
-    while not _running(ns, but=swarm.pid) and time.monotonic() < deadline:
+    while time.monotonic() < deadline and not any(
+        " buvc world " in line for line in _running(ns, but=swarm.pid)
+    ):
         time.sleep(0.02)  # the world's command line names the namespace
     time.sleep(after)
     swarm.send_signal(signal.SIGINT)  # what a terminal's Ctrl-C sends it
