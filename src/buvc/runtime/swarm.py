@@ -18,7 +18,6 @@ it exits by itself if ``buvc swarm`` is killed outright). Their stderr passes th
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import signal
@@ -29,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from ..errors import BuvcError
-from .processes import stop_processes, wait_all
+from .processes import Collector, relay, signals_deferred, stop_processes, wait_all
 
 
 def step_of(t: float, dt: float) -> int:
@@ -329,12 +328,12 @@ def run_swarm(
     restore = _on_sigterm()
     quiet = threading.Event()  # set once interrupted: the children's stderr is not shown
     world: subprocess.Popen | None = None
-    said: _Collector | None = None
+    said: Collector | None = None
     try:
         env = plan.env()
 
         def child(argv: list[str]) -> subprocess.Popen:
-            with _signals_deferred():  # a child started is a child known (and stopped)
+            with signals_deferred():  # a child started is a child known (and stopped)
                 p = subprocess.Popen(
                     argv,
                     stdout=subprocess.PIPE,
@@ -344,11 +343,11 @@ def run_swarm(
                     env=env,
                 )
                 procs.append(p)
-            threading.Thread(target=_relay, args=(p.stderr, quiet), daemon=True).start()
+            threading.Thread(target=relay, args=(p.stderr, quiet), daemon=True).start()
             return p
 
         world = child(plan.world_argv())
-        said = _Collector(world.stdout)  # its stdout, read as it comes (stderr: relayed)
+        said = Collector(world.stdout)  # its stdout, read as it comes (stderr: relayed)
         agents = [child(plan.agent_argv(i)) for i in range(plan.agents)]
         try:
             out = said.wait(world, timeout)
@@ -382,68 +381,8 @@ def run_swarm(
         restore()
 
 
-@contextlib.contextmanager
-def _signals_deferred():
-    """SIGINT and SIGTERM held back (then raised as they would have been) for the
-    duration: an interrupt between a child's fork and its record would leave it running.
-    A child does not inherit the Python-level handlers (exec resets them)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got: list[int] = []
-    old = {s: signal.signal(s, lambda signum, frame: got.append(signum)) for s in _STOPS}
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-        for signum in got[:1]:
-            handler = old[signum]
-            if callable(handler):
-                handler(signum, None)
-            else:
-                raise KeyboardInterrupt
-
-
-_STOPS = (signal.SIGINT, signal.SIGTERM)
-
-
-def _relay(pipe, quiet: threading.Event) -> None:
-    """Copy a child's stderr to ours, line by line, until ``quiet`` is set."""
-    try:
-        for line in pipe:
-            if not quiet.is_set():
-                sys.stderr.write(line)
-                sys.stderr.flush()
-    except (OSError, ValueError):  # the pipe was closed under us
-        pass
-
-
-class _Collector:
-    """A child's stdout gathered by a thread (so its stderr can be relayed apart)."""
-
-    def __init__(self, pipe) -> None:
-        self._parts: list[str] = []
-        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
-        self._thread.start()
-
-    def _read(self, pipe) -> None:
-        try:
-            for line in pipe:
-                self._parts.append(line)
-        except (OSError, ValueError):
-            pass
-
-    def wait(self, proc: subprocess.Popen, timeout: float) -> str:
-        """Everything ``proc`` printed, once it has exited (``TimeoutExpired`` after
-        ``timeout`` s)."""
-        proc.wait(timeout)
-        self._thread.join(5.0)
-        return "".join(self._parts)
-
-
 def _last_words(
-    world: subprocess.Popen | None, said: _Collector | None, grace: float = 15.0
+    world: subprocess.Popen | None, said: Collector | None, grace: float = 15.0
 ) -> dict | None:
     """Stop the world with SIGTERM and return the summary it then prints (or ``None``)."""
     if world is None or said is None:
