@@ -220,7 +220,7 @@ def test_swarm_frames_leave_out_a_crashed_robot():
     """The world's masked record (``buvc swarm``): after a crash the robot's column is
     empty and the scene draws only the robots left, each inside its own cell."""
     import buvc
-    from buvc.cli._world import _with_view
+    from buvc.cli.world import _with_view
     from buvc.live import scene
     from buvc.live.frame import frame_of
     from buvc.runtime.inmemory import run_inmemory

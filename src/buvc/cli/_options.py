@@ -1,8 +1,8 @@
 """Shared options: the runtime's flag values (``--kill I@T``, ``--join X,Y@T``, ``--delay
 S|LO:HI``) and ``--distro`` of the commands that speak ROS 2 types.
 
-The parsers are shared by ``buvc swarm``, ``buvc agent`` and the world process
-(:mod:`buvc.cli._world`); each raises :class:`ValueError` with the expected form, and the
+The parsers are shared by ``buvc swarm``, ``buvc agent`` and ``buvc world``
+(:mod:`buvc.cli.world`); each raises :class:`ValueError` with the expected form, and the
 callers turn it into one ``error:`` line and exit status 2. :func:`add_distro_argument`
 is shared by ``buvc ros``, ``buvc turtlebot``, ``buvc agent --ros`` and ``buvc watchdog``.
 """
