@@ -137,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the agent until it is told to stop; return the exit status."""
     from buvc.engines.protocol import make_engine
 
+    from ..comms.tiles import scenario_tiling
     from ..runtime.agent import AgentSettings, AgentState
     from ..runtime.agent_loop import AgentReport, FaultyLink, serve
     from ..runtime.inmemory import default_listen_steps
@@ -190,7 +191,10 @@ def run(args: argparse.Namespace) -> int:
         secure=args.secure,
         roster=range(roster),
         session=session.encode() if session else None,
+        tiling=scenario_tiling(scenario, args.noise),
     )
+    if args.id < team:  # its tiles' endpoints, matched while the world starts
+        transport.place(tuple(float(v) for v in scenario.robots.positions[args.id]))
     engine = make_engine(scenario, "grid")
     state = AgentState.initial(scenario, args.id, args.radius, args.uncertainty)
     listen = default_listen_steps(args.drop, (0, math.ceil(delay[1] / scenario.controller.dt)))
@@ -221,10 +225,14 @@ def run(args: argparse.Namespace) -> int:
                 world_timeout=args.world_timeout,
                 world_grace=args.world_grace,
                 report=report,
+                tiling=getattr(transport, "tiling", None),
             )
         except KeyboardInterrupt:
             report.why = "interrupted"
     out = report.as_dict(args.id)
+    tiles = getattr(transport, "tile_counts", None)
+    if tiles:
+        out.update(tiles)  # far: states taken from outside the tiles read (none expected)
     out["rejected"] = {
         **out["rejected"],
         **{f"transport_{k}": v for k, v in transport.rejections.items()},
@@ -244,7 +252,15 @@ def _env_domain() -> int:
 
 
 def _transport(
-    domain: int, config, namespace: str, robot_id: int, *, secure=None, roster=(), session=None
+    domain: int,
+    config,
+    namespace: str,
+    robot_id: int,
+    *,
+    secure=None,
+    roster=(),
+    session=None,
+    tiling=None,
 ):
     """A DDS transport, with DDS problems turned into one-line usage errors."""
     try:
@@ -273,6 +289,7 @@ def _transport(
             roster=roster,
             session=session,
             role="agent",
+            tiling=tiling,
         )
     except (FileNotFoundError, ValueError, DDSException, BuvcError) as e:
         raise UsageError(f"agent: {e}") from None

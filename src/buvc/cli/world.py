@@ -188,6 +188,7 @@ def _transport(args, scenario):
         from cyclonedds.core import DDSException
 
         from ..comms.dds import DdsTransport
+        from ..comms.tiles import scenario_tiling
         from ..errors import BuvcError
     except ImportError as e:
         raise UsageError(
@@ -213,6 +214,7 @@ def _transport(args, scenario):
             roster=range(scenario.robots.n + len(args.join)),
             role="world",
             session=session.encode() if session else None,
+            tiling=scenario_tiling(scenario, args.noise),  # per-robot pose topics if tiled
         )
     except (FileNotFoundError, ValueError, DDSException, BuvcError) as e:
         raise UsageError(f"world: {' '.join(str(e).split())}") from None

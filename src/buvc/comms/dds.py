@@ -56,6 +56,8 @@ from .messages import (
     idl_types,
     topic_of,
 )
+from .tiled import TileEndpoints
+from .tiles import Tiling, robot_pose_topic
 from .transport import EndpointBase, TransportError
 
 __all__ = [
@@ -119,6 +121,12 @@ class DdsTransport(EndpointBase):
         once). Default: the configuration's ``Discovery/LeaseDuration`` (10 s), but
         :data:`WORLD_LEASE` for a ``world``, whose agents exit when it is gone. Cyclone's
         own threads renew it, so a busy Python process does not lose it.
+    tiling
+        Spatial tiles (:func:`buvc.comms.tiles.tiling_for`; not with ``secure``): an
+        ``agent`` writes its state on its tile's topic and reads only the tiles within
+        reach, and poses travel on one topic per robot (:mod:`buvc.comms.tiled`;
+        ``docs/runtime.md``, "An agent hears only its neighbours"). The world and its
+        agents must agree on it.
 
     Examples
     --------
@@ -149,6 +157,7 @@ class DdsTransport(EndpointBase):
         session: bytes | None = None,
         role: str | None = None,
         lease: float | None = None,
+        tiling: Tiling | None = None,
     ) -> None:
         self._domain_id = check_domain_id(domain_id)
         self._topics = check_topics(topics)
@@ -173,6 +182,9 @@ class DdsTransport(EndpointBase):
                 f"role must be None, 'world' or 'agent' (with a robot_id), got {role!r}"
             )
         self._role = role
+        # Tiles: plain DDS only (secure runs keep their per-robot topics, read in full).
+        self._tiling = tiling if role in ("world", "agent") and not self._secure else None
+        self._tiles: TileEndpoints | None = None
         # An agent skips the other robots' poses on the shared topic before decoding.
         self._pose_for = robot_id if role == "agent" and not self._secure else None
         xml = config_xml(config)
@@ -215,6 +227,8 @@ class DdsTransport(EndpointBase):
                 from .security import secure_topic_name
 
                 topic_name = secure_topic_name(topic, rid, namespace)
+            elif rid is not None:  # tiled: one pose topic per robot
+                topic_name = robot_pose_topic(rid, namespace)
             else:
                 topic_name = dds_topic_name(topic, namespace)
             dds_topic: Topic = Topic(self._participant, topic_name, types[topic])
@@ -232,6 +246,15 @@ class DdsTransport(EndpointBase):
                 condition = ReadCondition(reader, mask)
                 self._waitset.attach(condition)
                 self._conditions.append(condition)
+        if self._tiling is not None and role == "agent" and "state" in self._topics:
+            self._tiles = TileEndpoints(
+                self._participant,
+                self._waitset,
+                types["state"],
+                self._qos["state"].qos(),
+                self._tiling,
+                namespace,
+            )
 
     def _endpoints(self, robot_id: int | None, ids: list[int]):
         """``(topic, robot id or None, write?, read?)`` of each topic endpoint to create.
@@ -247,6 +270,12 @@ class DdsTransport(EndpointBase):
         for topic in self._topics:
             if self._role is None:
                 yield topic, None, True, True
+            elif self._tiling is not None and topic in ("pose", "state"):
+                if topic == "state" and not world:
+                    continue  # the tiles' endpoints (TileEndpoints), made as the robot moves
+                for i in ids if world else [robot_id]:
+                    if topic == "pose":
+                        yield topic, i, world, not world
             elif not self._secure:
                 write = (topic in ("pose", "control")) if world else (topic in ("state", "cmd"))
                 read = (topic in ("cmd", "state")) if world else (topic != "cmd")
@@ -296,6 +325,28 @@ class DdsTransport(EndpointBase):
         """Whether this participant uses DDS Security (per-robot topics)."""
         return self._secure
 
+    @property
+    def tiling(self) -> Tiling | None:
+        """The spatial tiles in force (``None``: every state on one topic)."""
+        return self._tiling
+
+    @property
+    def tile_counts(self) -> dict[str, int]:
+        """An agent's tiles: ``far`` (states taken whose position was in no tile it read:
+        none, since a tile topic carries only its robots), ``tiles_read`` (now) and
+        ``tile_endpoints`` (made since the start). Empty without tiles."""
+        t = self._tiles
+        if t is None:
+            return {}
+        return {"far": t.far, "tiles_read": len(t.readers), "tile_endpoints": t.created}
+
+    def place(self, position: tuple[float, float]) -> None:
+        """Make the tile endpoints of a robot at ``position`` now (an agent at its start,
+        so that they are matched while the world starts); nothing without tiles."""
+        self._check_open()
+        if self._tiles is not None:
+            self._tiles.move(position)
+
     def _reject(self, reason: str) -> None:
         self._rejections[reason] = self._rejections.get(reason, 0) + 1
 
@@ -316,7 +367,14 @@ class DdsTransport(EndpointBase):
         """
         self._check_open()
         topic = topic_of(msg)
-        key = (topic, msg.id if self._secure and topic != "control" else None)
+        if self._tiles is not None and topic == "state":
+            try:
+                self._tiles.writer_for(msg.position).write(msg.to_idl())
+            except DDSException as e:
+                raise TransportError(f"DDS write on {topic!r} failed: {e}") from e
+            return
+        per_robot = self._secure or (self._tiling is not None and topic == "pose")
+        key = (topic, msg.id if per_robot and topic != "control" else None)
         if key not in self._writers:
             what = f"robot {key[1]}'s {topic!r}" if key[1] is not None else f"no topic {topic!r}"
             raise ValueError(f"transport may not publish {what} (topics {list(self._topics)})")
@@ -346,7 +404,11 @@ class DdsTransport(EndpointBase):
         """
         self._check_open()
         out: list[tuple[Message, str | None]] = []
-        for (topic, rid), reader in self._readers.items():
+        tiles = self._tiles
+        readers = list(self._readers.items())
+        if tiles is not None:
+            readers += [(("state", None), r) for r, _ in tiles.readers.values()]
+        for (topic, rid), reader in readers:
             if topic in ("control", "pose"):
                 self._learn_writers(reader)
             while True:
@@ -377,6 +439,8 @@ class DdsTransport(EndpointBase):
                     ):
                         self._reject("wrong_sender")
                         continue
+                    if tiles is not None and topic == "state":
+                        tiles.note(msg.position)  # type: ignore[union-attr]
                     out.append((msg, self._source(reader, info)))
                 if len(batch) < _TAKE_BATCH:
                     break
@@ -477,6 +541,9 @@ class DdsTransport(EndpointBase):
                 # (it looks up DDS_RETCODE_TIMEOUT on the wrong class): not our failure.
                 pass
         # Dropping the last references deletes the entities (children first).
+        if self._tiles is not None:
+            self._tiles.close()
+            self._tiles = None
         self._waitset = None
         self._conditions = []
         self._readers = {}

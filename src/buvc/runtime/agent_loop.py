@@ -104,11 +104,15 @@ class FaultyLink:
 
 
 def expected_ids(
-    state: AgentState, pose: Pose, scenario: Scenario, settings: AgentSettings
+    state: AgentState, pose: Pose, scenario: Scenario, settings: AgentSettings, tiling=None
 ) -> list[int]:
-    """Neighbours the agent expects to hear from this step (fresh and in range)."""
+    """Neighbours the agent expects to hear from this step (fresh and in range; with
+    ``tiling``, no farther than its tiles are sure to reach after a step of both)."""
     rc = scenario.cells.communication_range
     rc = np.inf if rc is None else 1.5 * float(rc)
+    if tiling is not None:
+        step = scenario.controller.max_speed * scenario.controller.dt
+        rc = min(rc, tiling.reach + tiling.hold - 2 * step)
     limit = min(timeout_of(settings, scenario), 3 * scenario.controller.dt)
     out = []
     for n in state.neighbours:
@@ -140,7 +144,12 @@ class AgentReport:
     silent
         After the last step: the robots of the roster this agent had not heard from
         within its neighbour timeout (never, or not lately); they count as obstacles
-        where last seen (:mod:`buvc.runtime.agent`).
+        where last seen (:mod:`buvc.runtime.agent`). With tiles, only those last seen
+        within the tiles' reach (the others are out of hearing, not silent).
+    late
+        With tiles: states of a robot within communication range that was not heard at
+        the step before (a neighbour that entered range unheard; 0 when the tiles keep
+        their promise and nothing is lost).
     rejected
         Messages dropped, by reason (:data:`buvc.runtime.validate.REASONS`).
     """
@@ -150,6 +159,7 @@ class AgentReport:
     held: int = 0
     stale: int = 0
     silent: tuple[int, ...] = ()
+    late: int = 0
     rejected: Rejections = field(default_factory=Rejections)
 
     def as_dict(self, robot_id: int) -> dict:
@@ -160,6 +170,7 @@ class AgentReport:
             "held": self.held,
             "stale": self.stale,
             "silent": list(self.silent),
+            "late": self.late,
             "rejected": self.rejected.as_dict(),
         }
 
@@ -180,6 +191,7 @@ def serve(
     world_grace: float = 1.5,
     report: AgentReport | None = None,
     batch: float | None = None,
+    tiling=None,
 ) -> str:
     """Run one agent over a transport until told to stop; returns why it stopped.
 
@@ -204,6 +216,10 @@ def serve(
         After a wake-up, let messages gather this long before taking them (seconds;
         default :func:`batch_window` of the roster). Each step brings a state from
         every neighbour, one by one; taking them together saves wake-ups.
+    tiling
+        The transport's :class:`~buvc.comms.tiles.Tiling` (``None``: it delivers every
+        state): bounds whom the agent waits for, binds a robot to its participant (it
+        writes from a new writer in each tile) and counts ``late`` states.
 
     Returns
     -------
@@ -298,19 +314,38 @@ def serve(
                 now = msg.stamp if clock is None else clock  # no clock before a pose
                 reason = check_state(msg, limits, now, step_dt=dt)
                 if reason is None:
+                    # Tiles: one writer per tile, one participant per robot.
+                    src = source[:24] if tiling is not None and source else source
                     reason, gate = admit_state(
-                        gate, msg, source, limits, now, own=me, start=starts.get(msg.id)
+                        gate, msg, src, limits, now, own=me, start=starts.get(msg.id)
                     )
                 rejected.add(reason)
                 if reason is None:
+                    if tiling is not None:
+                        note_late(msg)
                     link.receive(msg)
         return None
 
     stepped_at: float | None = None  # world time of the last step computed
+    heard_seq: dict[int, int] = {}  # tiles: the newest step heard from each robot
+    rc = scenario.cells.communication_range
+    rc = np.inf if rc is None else float(rc)
+
+    def note_late(msg: RobotState) -> None:
+        # A robot within range, not heard at the step before (step 0 is everyone's first).
+        last = heard_seq.get(msg.id)
+        heard_seq[msg.id] = msg.seq if last is None or _newer(msg.seq, last) else last
+        if state.previous is None or msg.seq == 0 or (last is not None and msg.seq - last <= 1):
+            return
+        here = state.previous
+        if np.hypot(msg.position[0] - here[0], msg.position[1] - here[1]) <= rc:
+            report.late += 1
 
     def stop(why: str) -> str:
         if stepped_at is not None:  # who had gone silent by the last step
             report.silent = silent_ids(state, stepped_at, timeout_of(settings, scenario))
+            if tiling is not None and state.previous is not None:
+                report.silent = out_of_reach(state, report.silent, tiling.reach)
         report.why = why
         return why
 
@@ -337,7 +372,7 @@ def serve(
             continue
         mine = announce(state, pose)
         send(mine)
-        expected = expected_ids(state, pose, scenario, settings)
+        expected = expected_ids(state, pose, scenario, settings, tiling)
         deadline = time.monotonic() + state_wait
         complete = link.has_all(expected, pose.seq)
         while (state.steps == 0 or not complete) and (left := deadline - time.monotonic()) > 0:
@@ -364,6 +399,15 @@ def silent_ids(state: AgentState, now: float, timeout: float) -> tuple[int, ...]
     """Robots of ``state``'s roster not heard from within ``timeout`` s before ``now``."""
     fresh = {n.state.id for n in state.neighbours if now - n.state.stamp <= timeout}
     return tuple(i for i, *_ in state.roster if i != state.id and i not in fresh)
+
+
+def out_of_reach(state: AgentState, ids: tuple[int, ...], reach: float) -> tuple[int, ...]:
+    """Those of ``ids`` last known (or, never heard, starting) within ``reach`` of the
+    agent's last position."""
+    here = state.previous
+    last = {n.state.id: n.state.position for n in state.neighbours}
+    last.update({i: (x, y) for i, x, y, *_ in state.roster if i not in last})
+    return tuple(i for i in ids if here is None or np.hypot(*np.subtract(last[i], here)) <= reach)
 
 
 def batch_window(team: int) -> float:

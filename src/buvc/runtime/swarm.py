@@ -481,6 +481,7 @@ def _agent_reports(agents: Sequence[subprocess.Popen]) -> tuple[dict[str, int], 
     stopped: dict[str, int] = {}
     stale = 0
     silent: dict[str, list[int]] = {}
+    tiles: dict[str, int] = {}
     for p in agents:
         report: dict = {}
         if p.poll() is not None and p.stdout is not None:
@@ -494,11 +495,14 @@ def _agent_reports(agents: Sequence[subprocess.Popen]) -> tuple[dict[str, int], 
         why = str(report.get("stopped") or "no_report")
         stopped[why] = stopped.get(why, 0) + 1
         stale += int(report.get("stale", 0) or 0)
+        for key in ("late", "far"):  # tiles (docs/runtime.md): both 0 when all is well
+            if key in report:
+                tiles[key] = tiles.get(key, 0) + int(report[key] or 0)
         if report.get("silent"):
             silent[str(report.get("id"))] = [int(i) for i in report["silent"]]
         for k, v in (report.get("rejected") or {}).items():
             total[k] = total.get(k, 0) + int(v)
-    how = {"stopped": dict(sorted(stopped.items())), "stale": stale, "silent": silent}
+    how = {"stopped": dict(sorted(stopped.items())), "stale": stale, "silent": silent, **tiles}
     return dict(sorted(total.items())), how
 
 
