@@ -13,6 +13,10 @@ each run: the machine is shared, so compare CPU, not wall time.
 Usage::
 
     python benchmarks/tiles.py [--sizes 16 64] [--steps 10 60] [--range 2.5]
+                               [--before SRC [--after SRC]]
+
+``--before SRC`` first measures the code in ``SRC`` (a copy of an earlier ``src/``, put
+on the children's ``PYTHONPATH``), then this one: before and after in one run.
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ def scenario(n: int, steps: int, rc: float, grid: float = 0.05) -> dict:
     }
 
 
-def run(n: int, steps: int, rc: float, timeout: float) -> dict:
+def run(n: int, steps: int, rc: float, timeout: float, src: str | None = None) -> dict:
     """One ``buvc swarm --local --json`` run: its summary, CPU and wall seconds."""
     import yaml
 
@@ -57,7 +61,10 @@ def run(n: int, steps: int, rc: float, timeout: float) -> dict:
         load = os.getloadavg()[0]
         cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        done = subprocess.run(cmd, capture_output=True, text=True)
+        env = dict(os.environ)
+        if src is not None:
+            env["PYTHONPATH"] = src
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env)
         wall = time.perf_counter() - start
         cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode not in (0, 1):  # 1: not converged, which is expected here
@@ -73,13 +80,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, nargs=2, default=[10, 60], metavar=("SHORT", "LONG"))
     p.add_argument("--range", type=float, default=2.5, dest="rc")
     p.add_argument("--timeout", type=float, default=1500.0)
+    p.add_argument("--before", default=None, metavar="SRC", help="an earlier src/ first")
+    p.add_argument("--after", default=None, metavar="SRC", help="this src/ (default: as run)")
     args = p.parse_args(argv)
     short, long = args.steps
     print(f"communication range {args.rc} m, 1 m grid, single integrator; CPU of a {long}-step")
     print(f"run minus a {short}-step run, all processes, per agent-step")
+    runs = [("before", args.before), ("after", args.after)] if args.before else [("", None)]
+    for label, src in runs:
+        if label:
+            print(f"{label}: {src or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}")
+        measure(args, short, long, src)
+    return 0
+
+
+def measure(args, short: int, long: int, src: str | None) -> None:
+    """One line per size, then the ratio of the largest to the smallest."""
     per: dict[int, float] = {}
     for n in args.sizes:
-        a, b = run(n, short, args.rc, args.timeout), run(n, long, args.rc, args.timeout)
+        a = run(n, short, args.rc, args.timeout, src)
+        b = run(n, long, args.rc, args.timeout, src)
         steps = b["summary"]["iterations"] - a["summary"]["iterations"]
         per[n] = (b["cpu"] - a["cpu"]) / (steps * n)
         agents = b["summary"].get("agents") or {}
@@ -94,8 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     if len(per) >= 2:
         lo, hi = min(per), max(per)
-        print(f"ratio {hi} / {lo} agents: {per[hi] / per[lo]:.2f}x")
-    return 0
+        print(f"ratio {hi} / {lo} agents: {per[hi] / per[lo]:.2f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -229,8 +229,8 @@ def run(args: argparse.Namespace) -> int:
             )
         except KeyboardInterrupt:
             report.why = "interrupted"
+        tiles = getattr(transport, "tile_counts", None)  # before the transport closes
     out = report.as_dict(args.id)
-    tiles = getattr(transport, "tile_counts", None)
     if tiles:
         out.update(tiles)  # far: states taken from outside the tiles read (none expected)
     out["rejected"] = {
