@@ -9,6 +9,10 @@ time and the machine's load (``uptime``) before and after.
 Usage::
 
     python benchmarks/swarm100.py [--robots 100] [--spacing 1.0] [--grid 0.05] [--out DIR]
+                                  [--range RC]
+
+``--range RC`` gives the cells a communication range (default: unlimited), so that an
+agent hears only the robots its tiles reach (``docs/runtime.md``, spatial tiles).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import time
 from pathlib import Path
 
 
-def scenario(n: int, spacing: float, grid: float) -> dict:
+def scenario(n: int, spacing: float, grid: float, rc: float | None = None) -> dict:
     """N robots on a grid squeezed to 70 % toward a corner of the room (they spread out)."""
     side = math.ceil(math.sqrt(n))
     room = side * spacing
@@ -36,7 +40,7 @@ def scenario(n: int, spacing: float, grid: float) -> dict:
         "name": f"swarm-{n}",
         "domain": {"rectangle": [0, 0, room, room]},
         "robots": {"defaults": {"radius": 0.1, "uncertainty": 0.2}, "positions": positions},
-        "cells": {"kind": "buvc"},
+        "cells": {"kind": "buvc", **({} if rc is None else {"communication_range": rc})},
         "grid": {"resolution": grid},
         "controller": {"type": "single_integrator", "dt": 0.1, "max_speed": 1.0},
         # Every robot must come within tolerance of its target (the distributed
@@ -52,12 +56,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--grid", type=float, default=0.05)
     p.add_argument("--timeout", type=float, default=1500.0)
     p.add_argument("--out", default=None)
+    p.add_argument("--range", type=float, default=None, dest="rc")
     args = p.parse_args(argv)
     import yaml
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "swarm.yaml"
-        path.write_text(yaml.safe_dump(scenario(args.robots, args.spacing, args.grid)))
+        path.write_text(yaml.safe_dump(scenario(args.robots, args.spacing, args.grid, args.rc)))
         load = os.getloadavg()
         start = time.perf_counter()
         cmd = [
@@ -83,10 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         print(run.stderr[-3000:], file=sys.stderr)
         return run.returncode
     s = json.loads(run.stdout.strip().splitlines()[-1])
+    per_step = cpu / max(s["iterations"] * args.robots, 1)  # start-up included
     print(
         json.dumps(
             {
                 "robots": args.robots,
+                "communication_range": args.rc,
+                "cpu_per_agent_step_ms": round(per_step * 1e3, 2),
                 "converged": s["converged"],
                 "stalled": s["stalled"],
                 "iterations": s["iterations"],

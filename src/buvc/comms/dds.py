@@ -50,6 +50,7 @@ from .echo import echo
 from .messages import (
     Message,
     MessageError,
+    RobotState,
     check_topics,
     dds_topic_name,
     decode,
@@ -367,7 +368,7 @@ class DdsTransport(EndpointBase):
         """
         self._check_open()
         topic = topic_of(msg)
-        if self._tiles is not None and topic == "state":
+        if self._tiles is not None and isinstance(msg, RobotState):
             try:
                 self._tiles.writer_for(msg.position).write(msg.to_idl())
             except DDSException as e:
@@ -439,8 +440,8 @@ class DdsTransport(EndpointBase):
                     ):
                         self._reject("wrong_sender")
                         continue
-                    if tiles is not None and topic == "state":
-                        tiles.note(msg.position)  # type: ignore[union-attr]
+                    if tiles is not None and isinstance(msg, RobotState):
+                        tiles.note(msg.position)
                     out.append((msg, self._source(reader, info)))
                 if len(batch) < _TAKE_BATCH:
                     break
