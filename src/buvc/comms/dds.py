@@ -408,7 +408,7 @@ class DdsTransport(EndpointBase):
         tiles = self._tiles
         readers = list(self._readers.items())
         if tiles is not None:
-            readers += [(("state", None), r) for r, _ in tiles.readers.values()]
+            readers += [(("state", None), r) for r in tiles.ready()]
         for (topic, rid), reader in readers:
             if topic in ("control", "pose"):
                 self._learn_writers(reader)

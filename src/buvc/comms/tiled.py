@@ -89,9 +89,20 @@ class TileEndpoints:
         for tile in set(self.readers) - keep_r:
             _, condition = self.readers.pop(tile)
             self._waitset.detach(condition)
-        unused = set(self._topics) - set(self.writers) - set(self.readers)
-        for tile in unused:
-            del self._topics[tile]
+        # Topics are kept: the binding builds a topic's type information in Python each
+        # time one is made (about 17 ms of CPU under load), more than a topic costs kept.
+
+    def ready(self) -> list[DataReader]:
+        """The readers with something to take (their read condition triggered), so that
+        a poll does not call into DDS for each of some 45 empty tiles."""
+        out = []
+        for reader, condition in self.readers.values():
+            try:
+                if condition.triggered:
+                    out.append(reader)
+            except Exception:  # noqa: BLE001 - unknown: take from it, as before
+                out.append(reader)
+        return out
 
     def writer_for(self, position: tuple[float, float]) -> DataWriter:
         """The writer of the tile of ``position`` (made, with its neighbours, if needed)."""
