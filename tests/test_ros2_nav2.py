@@ -1,8 +1,9 @@
 """``buvc ros --pose amcl`` as a lab with nav2 runs it: four simulated TurtleBot3s with the
 real firmware's behaviour (last command kept, commands truncated to whole cm/s, drifting
 odometry) and nav2's AMCL rule (a pose only at start and after 0.25 m / 0.2 rad of
-motion) converge on the paper room's nav2 map at the scenario's own tolerance, with no
-contact by the robots' true trajectories. (Before: robots declared silent while AMCL
+motion) converge on ROBOTIS's turtlebot3_world nav2 map (tests/data/turtlebot3_world,
+unchanged, with its NOTICE) at the scenario's own tolerance, with no contact by the
+robots' true trajectories. (Before: robots declared silent while AMCL
 was quiet, and a 5 mm tolerance with 1 cm/s steps: not converged at 1500 iterations.)"""
 
 from __future__ import annotations
@@ -12,11 +13,14 @@ import os
 import subprocess
 import time
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ros2_support import BUVC, finish, true_safety, truths, turtlebot
 
+WORLD = str(Path(__file__).parent / "data" / "turtlebot3_world" / "scenario.yaml")
 HEADINGS = [f"robots.list[{i}].heading={h}" for i, h in enumerate((-0.8, -0.3, -1.3, 0.4))]
 
 
@@ -25,7 +29,7 @@ def test_four_nav2_turtlebots_converge_on_the_map(tmp_path):
     from buvc.comms.dds import pid_domain_id
     from buvc.config.load import load
 
-    scenario = load("turtlebot-room", HEADINGS)
+    scenario = load(WORLD, HEADINGS)
     sets = [arg for h in HEADINGS for arg in ("--set", h)]
     domain = pid_domain_id(os.getpid() + 173)
     names = [f"nav_{os.getpid()}_{i}" for i in range(4)]
@@ -35,7 +39,7 @@ def test_four_nav2_turtlebots_converge_on_the_map(tmp_path):
             domain,
             tmp_path,
             "--scenario",
-            "turtlebot-room",
+            WORLD,
             "--id",
             str(i),
             *sets,
@@ -52,7 +56,7 @@ def test_four_nav2_turtlebots_converge_on_the_map(tmp_path):
             [
                 *BUVC,
                 "ros",
-                "turtlebot-room",
+                WORLD,
                 "--robots",
                 ",".join(names),
                 "--pose",
@@ -88,7 +92,7 @@ def test_four_nav2_turtlebots_converge_on_the_map(tmp_path):
     assert gap > 0 and clear > 0, (gap, clear)
     final = np.array([t[-1, 1:3] for t in trajectories])
     moved = np.hypot(*(final - scenario.robots.positions).T)
-    assert moved.min() > 0.5, moved
+    assert moved.max() > 1.0 and moved.sum() > 3.0, moved  # the team spread over the arena
     # every robot's true pose within the error bound it was planned with
     error = np.hypot(*(final - np.array(summary["final_positions"])).T)
     assert np.all(error <= np.array(summary["error_bounds"])), (error, summary["error_bounds"])
