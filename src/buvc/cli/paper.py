@@ -209,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
         if "nonconvex" in result:
             r = result["nonconvex"]
             nonconvex.append(r)
-            bar(k, r["cost"], 0.0)
+            point = (r["cost"], 0.0)
             line = (
                 f"{r['scenario']} ({r['strategy']}, visibility {r['visibility']}): "
                 f"{r['iterations']} iterations, {r['substituted']} substituted"
