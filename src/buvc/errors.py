@@ -5,6 +5,8 @@ The CLI turns every :class:`BuvcError` into one line on stderr and exit status 2
 
 from __future__ import annotations
 
+import os
+
 
 class BuvcError(Exception):
     """Base class of every error that is the user's to fix."""
@@ -45,7 +47,7 @@ class MapError(BuvcError, ValueError):
         The file concerned, if known.
     """
 
-    def __init__(self, message: str, path=None):
+    def __init__(self, message: str, path: str | os.PathLike[str] | None = None) -> None:
         self.message = message
         self.path = None if path is None else str(path)
         super().__init__(self.__str__())

@@ -34,18 +34,26 @@ True
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc.cells.certificate import intruders, kd_tree
 from buvc.cells.halfplanes import clip_columns
 from buvc.engines.grid_sums import prefix_rows_numpy, row_sums_numpy
 from buvc.world.boundary import cast_numpy
+
+if TYPE_CHECKING:
+    from buvc.cells.convex import ConvexCells
+    from buvc.engines.grid import GridEngine
+    from buvc.world.boundary import Walls
 
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
 FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
@@ -99,9 +107,9 @@ class Kernels:
 
 
 @lru_cache(maxsize=1)
-def _library():
+def _library() -> ModuleType | None:
     try:
-        from . import _kernels
+        _kernels = importlib.import_module("buvc._kernels")
     except ImportError:
         return None
     # A build from older sources (in place, not rebuilt) has other signatures.
@@ -140,16 +148,25 @@ def chosen() -> Kernels:
     return numpy_kernels() if fast is None else fast
 
 
+def _built() -> ModuleType:
+    """The compiled library; only the compiled loops call it, once :func:`compiled_kernels`
+    found it."""
+    lib = _library()
+    if lib is None:  # a caller outside compiled_kernels(): a bug, not a user's mistake
+        raise RuntimeError("buvc._kernels is not built")
+    return lib
+
+
 def available() -> bool:
     """Whether the compiled kernels are in use."""
     return chosen().name == "c"
 
 
-def _f(a) -> np.ndarray:
+def _f(a: ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _i(a) -> np.ndarray:
+def _i(a: ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
@@ -159,12 +176,21 @@ def _i(a) -> np.ndarray:
 CLIP_BLOCK = 4096
 
 
-def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
+def clip_cells(
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: np.ndarray,
+    table: np.ndarray,
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    sources: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The compiled :func:`buvc.cells.halfplanes.clip_columns` (same arguments, same result).
 
     The result is compact: as wide as the largest cell, in its own memory.
     """
-    lib = _library()
+    lib = _built()
     m, k = table.shape
     cap = vertices.shape[1] + k + 1
     pos, rad, lam, ids, tab = _f(positions), _f(radii), _f(lambdas), _i(who), _i(table)
@@ -190,9 +216,13 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     return v_out, c, s_out
 
 
-def row_sums(grid, cc, shadows=None) -> np.ndarray:
+def row_sums(
+    grid: GridEngine,
+    cc: ConvexCells,
+    shadows: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """The compiled :func:`buvc.engines.grid_sums.row_sums_numpy` (same arguments, same result)."""
-    lib = _library()
+    lib = _built()
     m = cc.n
     v = _f(cc.vertices)
     sums = np.zeros((m, 5))
@@ -221,7 +251,11 @@ def row_sums(grid, cc, shadows=None) -> np.ndarray:
     return sums
 
 
-def bucket_index(positions: np.ndarray, tree=None) -> tuple:
+#: :func:`bucket_index`'s ``(gx, gy, x0, y0, side, starts, items)``.
+BucketIndex = tuple[int, int, float, float, float, np.ndarray, np.ndarray]
+
+
+def bucket_index(positions: np.ndarray, tree: object = None) -> BucketIndex:
     """Robots sorted into square buckets about one mean spacing wide.
 
     Returns ``(gx, gy, x0, y0, side, starts, items)`` for :func:`cut_candidates`
@@ -242,10 +276,21 @@ def bucket_index(positions: np.ndarray, tree=None) -> tuple:
 
 
 def cut_candidates(
-    cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, index, batch: int = 8
+    cc: ConvexCells,
+    rows: np.ndarray,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: np.ndarray,
+    used: np.ndarray,
+    sigma: np.ndarray,
+    r_max: float,
+    rc: float,
+    index: BucketIndex,
+    batch: int = 8,
 ) -> np.ndarray:
     """The compiled :func:`buvc.cells.certificate.intruders` over a :func:`bucket_index`."""
-    lib = _library()
+    lib = _built()
     gx, gy, x0, y0, side, starts, items = index
     table = np.full((len(rows), batch), -1, dtype=np.int64)
     v = _f(cc.vertices)
@@ -277,11 +322,11 @@ def cut_candidates(
     return table
 
 
-def cast(p, u, radius, walls) -> np.ndarray:
+def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
     """The compiled :func:`buvc.world.boundary.cast_numpy` (same arguments, same result)."""
     m, k = u.shape[:2]
     out = np.empty((m, k))
-    _library().cast(
+    _built().cast(
         m,
         k,
         len(walls.a),
@@ -301,7 +346,9 @@ def cast(p, u, radius, walls) -> np.ndarray:
     return out
 
 
-def prefix_rows(free, rho, dx, dy, out) -> None:
+def prefix_rows(
+    free: np.ndarray, rho: np.ndarray, dx: np.ndarray, dy: np.ndarray, out: np.ndarray
+) -> None:
     """The compiled :func:`buvc.engines.grid_sums.prefix_rows_numpy` (same arguments, same sums)."""
     rows, nx = np.shape(rho)
-    _library().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)
+    _built().prefix_rows(rows, nx, _f(free), _f(rho), _f(dx), _f(dy), out)

@@ -24,13 +24,18 @@ from __future__ import annotations
 import math
 import os
 import resource
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from buvc.config.scenario import Scenario
+from buvc.world.density import Density
 from buvc.world.environment import Environment
 
 from .errors import ResourceError
+
+if TYPE_CHECKING:
+    from buvc.engines.grid import GridEngine
 
 GRID_BYTES_PER_POINT = 48
 """Grid engine: free mask, float32 density and five float64 prefix sums per point
@@ -136,7 +141,9 @@ def check_exact(scenario: Scenario, *, budget: int | None = None) -> None:
     check_exact_world(scenario.environment, scenario.density, budget=budget)
 
 
-def check_exact_world(environment: Environment, density, *, budget: int | None = None) -> None:
+def check_exact_world(
+    environment: Environment, density: Density, *, budget: int | None = None
+) -> None:
     """:func:`check_exact` for an environment and a density (no scenario needed)."""
     s = getattr(density, "length_scale", None)
     if s is None or getattr(density, "polynomial_degree", None) is not None:
@@ -153,7 +160,7 @@ def check_exact_world(environment: Environment, density, *, budget: int | None =
         )
 
 
-def check_mass(engine) -> None:
+def check_mass(engine: GridEngine) -> None:
     """The density has a positive, finite mass on the grid's free points."""
     rows = engine.prefix.reshape(engine.ny, engine.nx + 1, 5)[:, -1, 1]
     with np.errstate(all="ignore"):

@@ -31,7 +31,7 @@ from buvc.core.iteration import (
     wall_margin,
 )
 from buvc.core.result import RunResult
-from buvc.engines.protocol import make_engine
+from buvc.engines.protocol import Engine, make_engine
 from buvc.motion.controllers import MotionState
 from buvc.world import localization
 
@@ -50,7 +50,7 @@ __all__ = [
 def run(
     scenario: Scenario,
     seed: int | None = None,
-    engine=None,
+    engine: Engine | None = None,
     progress: Callable[[int, float, float], None] | None = None,
 ) -> RunResult:
     """Run a scenario to convergence or to its iteration limit.

@@ -8,19 +8,34 @@ cell, until none is left; the argument is in :func:`intruders`.
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc.cells.halfplanes import boundary_offset
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
+    from buvc.cells.convex import ConvexCells
+
 
 def intruders(
-    cc, rows, positions, radii, lambdas, who, used, sigma, r_max, rc, tree, batch: int = 8
-):
+    cc: ConvexCells,
+    rows: np.ndarray,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: np.ndarray,
+    used: np.ndarray,
+    sigma: np.ndarray,
+    r_max: float,
+    rc: float,
+    tree: cKDTree,
+    batch: int = 8,
+) -> np.ndarray:
     """For each cell in ``rows``, up to ``batch`` unused robots that cut it.
 
     Robot ``j`` at offset ``x = p_j - p_i`` cuts vertex ``v`` (``v' = v - p_i``)
@@ -78,7 +93,7 @@ def intruders(
     return table
 
 
-def kd_tree(positions, tree: cKDTree | None = None) -> cKDTree:
+def kd_tree(positions: ArrayLike, tree: cKDTree | None = None) -> cKDTree:
     """``tree``, or a KD-tree over ``positions`` (the numpy certificate's index).
 
     Examples
@@ -89,7 +104,7 @@ def kd_tree(positions, tree: cKDTree | None = None) -> cKDTree:
     return spatial().cKDTree(positions) if tree is None else tree
 
 
-def spatial():
+def spatial() -> ModuleType:
     """``scipy.spatial``, imported when first needed: it is most of buvc's import time,
     and small teams with the compiled loops never need it."""
     import scipy.spatial

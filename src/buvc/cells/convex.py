@@ -19,9 +19,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc import kernels
 from buvc.cells.certificate import kd_tree, spatial
@@ -104,14 +105,23 @@ class ConvexCells:
         return lo, hi
 
 
-def _segment_point_distance(a, b, p):
+def _segment_point_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
     ab = b - a
     ll = np.einsum("ij,ij->i", ab, ab)
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0, 1)
     return np.hypot(*(a + t[:, None] * ab - p).T)
 
 
-def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources):
+def clip_cells(
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: ArrayLike,
+    table: ArrayLike,
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    sources: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
 
     The one clipping routine (:func:`buvc.kernels.chosen` runs it compiled or as
@@ -130,7 +140,7 @@ def clip_cells(positions, radii, lambdas, who, table, vertices, counts, sources)
     )
 
 
-class CellPolygons(Sequence):
+class CellPolygons(Sequence[np.ndarray]):
     """The cells of a :class:`ConvexCells` as a read-only sequence of ``(k, 2)`` CCW
     vertex arrays (a partition's ``polygons``), keeping the padded arrays for
     vectorised use (:func:`padded`)."""
@@ -141,7 +151,13 @@ class CellPolygons(Sequence):
     def __len__(self) -> int:
         return self.cells.n
 
-    def __getitem__(self, i):
+    @overload
+    def __getitem__(self, i: int) -> np.ndarray: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[np.ndarray]: ...
+
+    def __getitem__(self, i: int | slice) -> np.ndarray | list[np.ndarray]:
         if isinstance(i, slice):
             return [self[j] for j in range(*i.indices(len(self)))]
         if i < 0:
@@ -151,7 +167,7 @@ class CellPolygons(Sequence):
         return self.cells.polygon(i)
 
 
-def padded(polygons) -> tuple[np.ndarray, np.ndarray]:
+def padded(polygons: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """``(vertices (n, M, 2), counts (n,))`` of a sequence of convex polygons.
 
     Examples
@@ -170,10 +186,10 @@ def padded(polygons) -> tuple[np.ndarray, np.ndarray]:
 
 
 def convex_cells(
-    positions,
-    radii,
-    lambdas,
-    bounds,
+    positions: ArrayLike,
+    radii: ArrayLike,
+    lambdas: ArrayLike,
+    bounds: tuple[float, float, float, float],
     communication_range: float | np.ndarray | None = None,
     ranges: np.ndarray | None = None,
     who: np.ndarray | None = None,
@@ -219,21 +235,22 @@ def convex_cells(
     # Per-robot ranges r_c,i: neighbours are the pairs within min(r_c,i, r_c,j);
     # the searches below use the largest range and _heard drops the rest.
     link = None if communication_range is None else per_robot(communication_range, n)
-    uneven = link is not None and np.ptp(link) > 0
+    # uneven: the per-robot ranges when they differ (None: one range for all).
+    uneven = link if link is not None and np.ptp(link) > 0 else None
     rc = np.inf if link is None else float(link.max())
     every = len(who) == n and bool(np.all(who == np.arange(n)))
     if delaunay is not None and every and link is None:
         nb, exhaustive, from_delaunay = np.asarray(delaunay, dtype=np.int64), False, True
     else:
         nb, exhaustive, from_delaunay = _initial_neighbours(
-            positions, who, tree, link if uneven else rc, kernels.chosen().all_pairs
+            positions, who, tree, rc if uneven is None else uneven, kernels.chosen().all_pairs
         )
     table = nb if from_delaunay and every and link is None else None
     # Equal radii and uncertainties, all-to-all: every half-plane is its Voronoi
     # bisector moved in by the same r, and erosion commutes with intersection,
     # so the Delaunay neighbours are exactly the ones that matter.
     uniform = np.ptp(radii) == 0 and np.ptp(lambdas) == 0
-    exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and not uneven
+    exhaustive |= uniform and from_delaunay and not np.isfinite(rc) and uneven is None
     loops = kernels.chosen()
     first = loops.first_neighbours
     if not exhaustive and first is not None and nb.shape[1] > first:
@@ -257,13 +274,15 @@ def convex_cells(
         if not len(todo):
             break
         used = np.concatenate([used, table], axis=1)
-        if uneven:
-            table = _heard(table, positions, who[todo], link)
+        if uneven is not None:
+            table = _heard(table, positions, who[todo], uneven)
         cc = _reclip(cc, todo, positions, radii, lambdas, who, table)
     return cc
 
 
-def _heard(table, positions, rows, link):
+def _heard(
+    table: np.ndarray, positions: np.ndarray, rows: np.ndarray, link: np.ndarray
+) -> np.ndarray:
     """``table`` (robot indices, -1 padded) less the robots out of mutual range of
     ``rows``: ``|p_i - p_j| > min(r_c,i, r_c,j)``."""
     j = np.maximum(table, 0)
@@ -272,7 +291,11 @@ def _heard(table, positions, rows, link):
 
 
 def _initial_neighbours(
-    positions, who, tree, rc, all_pairs: int = 0
+    positions: np.ndarray,
+    who: np.ndarray,
+    tree: cKDTree | None,
+    rc: float | np.ndarray,
+    all_pairs: int = 0,
 ) -> tuple[np.ndarray, bool, bool]:
     """A first neighbour table for robots ``who``: their Delaunay neighbours.
 
@@ -320,11 +343,13 @@ def _initial_neighbours(
     return _nearest_first(positions, who, nb, rc), exhaustive, delaunay
 
 
-def _nearest_first(positions, who, nb, rc) -> np.ndarray:
+def _nearest_first(
+    positions: np.ndarray, who: np.ndarray, nb: np.ndarray, rc: float | np.ndarray
+) -> np.ndarray:
     """The neighbour table ``nb`` sorted nearest first, robots beyond ``rc`` (a number,
     or per robot the pair's smaller range) replaced by -1 at the end."""
     dist = np.hypot(*(positions[np.maximum(nb, 0)] - positions[who][:, None]).transpose(2, 0, 1))
-    if np.ndim(rc):  # per-robot ranges: the pair's smaller one
+    if isinstance(rc, np.ndarray) and rc.ndim:  # per-robot ranges: the pair's smaller one
         rc = np.minimum(rc[who][:, None], rc[np.maximum(nb, 0)])
     bad = (nb < 0) | (dist > rc)
     dist = np.where(bad, np.inf, dist)
@@ -332,7 +357,15 @@ def _nearest_first(positions, who, nb, rc) -> np.ndarray:
     return np.take_along_axis(np.where(bad, -1, nb), order, 1)
 
 
-def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
+def _reclip(
+    cc: ConvexCells,
+    rows: np.ndarray,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: np.ndarray,
+    table: np.ndarray,
+) -> ConvexCells:
     """Clip the cells ``rows`` further by the neighbours in ``table``."""
     v, c, s = clip_cells(
         positions,
@@ -347,7 +380,9 @@ def _reclip(cc, rows, positions, radii, lambdas, who, table) -> ConvexCells:
     return _merge(cc, rows, v, c, s)
 
 
-def _merge(cc, rows, v, c, s) -> ConvexCells:
+def _merge(
+    cc: ConvexCells, rows: np.ndarray, v: np.ndarray, c: np.ndarray, s: np.ndarray
+) -> ConvexCells:
     """``cc`` with the cells ``rows`` replaced by ``(v, c, s)``."""
     width = max(cc.vertices.shape[1], v.shape[1])
     verts = np.zeros((cc.n, width, 2))

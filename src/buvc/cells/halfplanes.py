@@ -17,11 +17,14 @@ top of this module, and the exact engine clips with :func:`clip_polygons` too.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 BOX = -1  # edge source: the region's bounding box
 
 
-def pair_weight(pi, pj, ri, rj, li, lj):
+def pair_weight(
+    pi: ArrayLike, pj: ArrayLike, ri: ArrayLike, rj: ArrayLike, li: ArrayLike, lj: ArrayLike
+) -> np.ndarray:
     """The BUVC weight ``w_ij`` (paper Eq. 6).
 
     Examples
@@ -34,7 +37,9 @@ def pair_weight(pi, pj, ri, rj, li, lj):
     return (1 + delta / 2) * (np.asarray(ri) + np.asarray(rj)) * d - delta / 2 * d * d
 
 
-def boundary_offset(d, ri, rj, li, lj):
+def boundary_offset(
+    d: ArrayLike, ri: ArrayLike, rj: ArrayLike, li: ArrayLike, lj: ArrayLike
+) -> np.ndarray:
     """Distance ``t_ij`` from ``p_i`` to its side of the buffer toward ``p_j``.
 
     Examples
@@ -42,10 +47,20 @@ def boundary_offset(d, ri, rj, li, lj):
     >>> float(boundary_offset(2.0, 0.0, 0.0, 0.0, 0.0))  # plain Voronoi: the bisector
     1.0
     """
-    return (1 + (np.asarray(li) - np.asarray(lj)) / 2) * (np.asarray(d) - ri - rj) / 2
+    return (
+        (1 + (np.asarray(li) - np.asarray(lj)) / 2)
+        * (np.asarray(d) - np.asarray(ri) - np.asarray(rj))
+        / 2
+    )
 
 
-def halfplanes(positions, radii, lambdas, rows, cols):
+def halfplanes(
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Half-planes ``a . q <= b`` of robots ``rows`` from neighbours ``cols``.
 
     ``rows`` and ``cols`` are ``(m, k)`` index arrays (``cols = -1`` pads).
@@ -63,7 +78,15 @@ def halfplanes(positions, radii, lambdas, rows, cols):
     return u, b, valid
 
 
-def clip_polygons(vertices, counts, sources, a, b, valid, source):
+def clip_polygons(
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    sources: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    valid: np.ndarray,
+    source: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Clip padded convex polygons by one half-plane each (vectorised).
 
     Parameters
@@ -110,7 +133,16 @@ def clip_polygons(vertices, counts, sources, a, b, valid, source):
     return out_v[:, :width], new_counts, out_s[:, :width]
 
 
-def clip_columns(positions, radii, lambdas, who, table, vertices, counts, sources):
+def clip_columns(
+    positions: np.ndarray,
+    radii: np.ndarray,
+    lambdas: np.ndarray,
+    who: np.ndarray,
+    table: np.ndarray,
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    sources: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The numpy :func:`buvc.cells.convex.clip_cells`: :func:`clip_polygons` one column of
     ``table`` at a time (``who`` and ``table`` int64, ``table`` ``(len(who), k)``)."""
     a, b, valid = halfplanes(
@@ -122,7 +154,9 @@ def clip_columns(positions, radii, lambdas, who, table, vertices, counts, source
     return v, cnt, src
 
 
-def box_cells(bounds, m: int):
+def box_cells(
+    bounds: tuple[float, float, float, float], m: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``m`` copies of the region's bounding box as padded polygons ``(v, counts, sources)``."""
     xmin, ymin, xmax, ymax = bounds
     box = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float)

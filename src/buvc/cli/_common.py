@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, TypeAlias
 
 from buvc.config.scenario import Scenario
+
+if TYPE_CHECKING:
+    #: What each command's ``register(subparsers)`` receives: ``buvc``'s sub-parsers.
+    Subparsers: TypeAlias = argparse._SubParsersAction[argparse.ArgumentParser]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,10 +71,8 @@ def add_record_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def check_record_path(path: str | None):
+def check_record_path(path: str | None) -> Path | None:
     """``--record``'s path, checked before the run: its folder must exist; needs ``mcap``."""
-    from pathlib import Path
-
     from . import UsageError
 
     if path is None:
@@ -83,7 +89,7 @@ def check_record_path(path: str | None):
     return out
 
 
-def whole_number(minimum: int):
+def whole_number(minimum: int) -> Callable[[str], int]:
     """An ``argparse`` type: an integer ``>= minimum``.
 
     >>> whole_number(1)("3")
@@ -146,7 +152,7 @@ def domain_from_args(args: argparse.Namespace) -> int:
     return domain
 
 
-def stop_on_signals():
+def stop_on_signals() -> Callable[[], bool]:
     """Make SIGINT and SIGTERM ask a long-running loop to stop; return the question.
 
     The loop polls the returned function and ends at its next iteration (robots
@@ -156,7 +162,7 @@ def stop_on_signals():
 
     stop = {"now": False}
 
-    def _stop(signum, frame) -> None:
+    def _stop(signum: int, frame: FrameType | None) -> None:
         stop["now"] = True
 
     signal.signal(signal.SIGTERM, _stop)

@@ -18,7 +18,12 @@ import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from buvc.experiments.campaign import Point
 
 
 def folder_name(name: str, strategy: str, own: str) -> str:
@@ -86,7 +91,7 @@ def run_job(job: tuple[str, str, str, bool, bool]) -> dict:
     return entry
 
 
-def campaign_job(point) -> dict:
+def campaign_job(point: Point) -> dict:
     """One point of the report's campaign (a worker process): its summary."""
     from buvc.experiments.campaign import run_point
 
@@ -130,7 +135,11 @@ def remove_partial(out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def run_pool(work, workers: int, done):
+def run_pool(
+    work: Iterable[tuple[Callable[[Any], dict], Any]],
+    workers: int,
+    done: Callable[[int, dict], None],
+) -> BaseException | None:
     """Run ``work`` (``(function, argument)`` pairs) in ``workers`` processes, calling
     ``done(k, result)`` as each finishes; return ``None``, or the
     :class:`~buvc.cli.Interrupted` / ``BrokenProcessPool`` that stopped it.

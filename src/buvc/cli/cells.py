@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from buvc.config.scenario import Scenario
 from buvc.engines.partition import Partition
@@ -15,8 +17,11 @@ from ..errors import BuvcError
 from . import UsageError
 from ._common import add_scenario_arguments, load_scenario, positive_float
 
+if TYPE_CHECKING:
+    from ._common import Subparsers
 
-def register(subparsers) -> None:
+
+def register(subparsers: Subparsers) -> None:
     """Add the ``cells`` command."""
     p = subparsers.add_parser(
         "cells",
@@ -80,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot_function(path: str):
+def _plot_function(path: str) -> Callable[[Partition, Scenario, Path], object]:
     """``buvc.viz.plot_cells``, imported lazily; a clean error when it is missing."""
     target = Path(path).expanduser().resolve()
     parent = target.parent

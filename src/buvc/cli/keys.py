@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from . import UsageError
 
+if TYPE_CHECKING:
+    from ._common import Subparsers
 
-def register(subparsers) -> None:
+
+def register(subparsers: Subparsers) -> None:
     """Add the ``keys`` command."""
     p = subparsers.add_parser(
         "keys",

@@ -6,11 +6,16 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._common import add_scenario_arguments, load_scenario, whole_number
 
+if TYPE_CHECKING:
+    from ..progress import Progress
+    from ._common import Subparsers
 
-def register(subparsers) -> None:
+
+def register(subparsers: Subparsers) -> None:
     """Add the ``montecarlo`` command."""
     p = subparsers.add_parser(
         "montecarlo",
@@ -54,7 +59,7 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _progress(total: int, label: str, quiet: bool):
+def _progress(total: int, label: str, quiet: bool) -> Progress | None:
     if quiet:
         return None
     from ..progress import Progress

@@ -10,16 +10,28 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._common import whole_number
 from ._paper_jobs import campaign_job, folder_name, remove_partial, run_job, run_pool, swap_in
+
+if TYPE_CHECKING:
+    from buvc.experiments.campaign import Point
+    from buvc.experiments.report import Row
+
+    from ._common import Subparsers
+
+#: A campaign for the report: its cells, its figure (or ``None``) and how many points
+#: were planned.
+CampaignTable = tuple[list[dict], str | None, int]
 
 DEFAULT_OUT = "paper-out"
 CAMPAIGN = "campaign"  # the campaign's folder and its name for --only
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     """Add the ``paper`` command."""
     p = subparsers.add_parser(
         "paper",
@@ -61,7 +73,7 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _earlier_entries(out: Path, folder_of) -> list[dict]:
+def _earlier_entries(out: Path, folder_of: Callable[[str, str], str]) -> list[dict]:
     """Entries of an earlier report in ``out`` whose run folders are still there."""
     try:
         entries = json.loads((out / "summary.json").read_text(encoding="utf-8"))
@@ -215,8 +227,8 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - t0
     order = {(j[0], j[1]): i for i, j in enumerate(jobs)}
     entries.sort(key=lambda e: order[(e["scenario"], e["strategy"])])
-    where = {p: i for i, p in enumerate(points)}
-    cells.sort(key=lambda c: where.get(_point_of(c, points), len(where)))
+    where: dict[Point | None, int] = {p: i for i, p in enumerate(points)}
+    cells.sort(key=lambda c: where.get(_point_of(c), len(where)))
     figure = None
     if cells:
         figure = _write_campaign(out, cells, figures, len(points))
@@ -251,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _point_of(cell: dict, points):
+def _point_of(cell: dict) -> Point | None:
     from buvc.experiments.campaign import Point
 
     try:
@@ -274,7 +286,7 @@ def _point_of(cell: dict, points):
         return None
 
 
-def _earlier_campaign(out: Path):
+def _earlier_campaign(out: Path) -> CampaignTable | None:
     """``(cells, figure, points)`` of a campaign kept from an earlier report, or ``None``."""
     try:
         data = json.loads((out / CAMPAIGN / "campaign.json").read_text(encoding="utf-8"))
@@ -314,7 +326,7 @@ def _write_report(
     entries: list[dict],
     seconds: float,
     partial: tuple[int, int] | None,
-    campaign=None,
+    campaign: CampaignTable | None = None,
     kept: int = 0,
 ) -> Path | None:
     """Write ``report.md`` and ``summary.json`` (atomically) for ``entries``."""
@@ -342,7 +354,7 @@ def _write_report(
     present = {e["scenario"] for e in entries}
     own = {n: load(n).obstacle_strategy for n in present}
 
-    def pick(group):
+    def pick(group: Sequence[str]) -> list[Row]:
         return [rows[(n, own[n])] for n in group if n in own and (n, own[n]) in rows]
 
     main = pick(PAPER_SCENARIOS)

@@ -30,6 +30,7 @@ import datetime
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .security import (
     VALID_YEARS,
@@ -40,6 +41,14 @@ from .security import (
     permissions_xml,
     robot_enclave,
 )
+
+if TYPE_CHECKING:
+    from cryptography import x509
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.hazmat.primitives.asymmetric.types import (
+        CertificateIssuerPrivateKeyTypes,
+        PrivateKeyTypes,
+    )
 
 #: The common names of the two authorities.
 IDENTITY_CA, PERMISSIONS_CA = "buvc identity CA", "buvc permissions CA"
@@ -52,7 +61,7 @@ class KeystoreExists(SecurityError):
     """``buvc keys`` would change an existing keystore and ``force`` was not given."""
 
 
-def _name(common_name: str):
+def _name(common_name: str) -> x509.Name:
     from cryptography import x509
     from cryptography.x509.oid import NameOID
 
@@ -61,14 +70,14 @@ def _name(common_name: str):
 
 def certificate(
     subject: str,
-    key,
+    key: CertificateIssuerPrivateKeyTypes,
     issuer: str,
-    issuer_key,
+    issuer_key: CertificateIssuerPrivateKeyTypes,
     *,
     kind: str,
     not_before: datetime.datetime | None = None,
     not_after: datetime.datetime | None = None,
-):
+) -> x509.Certificate:
     """An X.509 certificate of ``kind`` ``"identity_ca"``, ``"permissions_ca"`` or
     ``"enclave"`` (key usage for authentication only), valid for :data:`VALID_YEARS`
     from a day ago unless ``not_before``/``not_after`` say otherwise."""
@@ -119,20 +128,21 @@ def certificate(
     return builder.sign(issuer_key, hashes.SHA256())
 
 
-def pem(obj) -> bytes:
+def pem(obj: x509.Certificate | PrivateKeyTypes) -> bytes:
     """PEM bytes of a certificate or (unencrypted PKCS#8) private key."""
+    from cryptography import x509
     from cryptography.hazmat.primitives import serialization
 
-    if hasattr(obj, "private_bytes"):
-        return obj.private_bytes(
-            serialization.Encoding.PEM,
-            serialization.PrivateFormat.PKCS8,
-            serialization.NoEncryption(),
-        )
-    return obj.public_bytes(serialization.Encoding.PEM)
+    if isinstance(obj, x509.Certificate):
+        return obj.public_bytes(serialization.Encoding.PEM)
+    return obj.private_bytes(
+        serialization.Encoding.PEM,
+        serialization.PrivateFormat.PKCS8,
+        serialization.NoEncryption(),
+    )
 
 
-def smime_sign(text: str, cert, key) -> bytes:
+def smime_sign(text: str, cert: x509.Certificate, key: ec.EllipticCurvePrivateKey) -> bytes:
     """An S/MIME (PKCS#7, text mode, detached) signature of ``text`` by ``cert``'s key."""
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.serialization import pkcs7
@@ -237,7 +247,7 @@ def keystore_changes(
     return tuple(changes)
 
 
-def _identity(root: Path, d: Path):
+def _identity(root: Path, d: Path) -> tuple[PrivateKeyTypes, x509.Certificate] | None:
     """The enclave's ``(key, certificate)`` if they are a pair, issued by the keystore's
     identity CA and valid now; else ``None``."""
     from cryptography import x509
@@ -259,7 +269,9 @@ def _identity(root: Path, d: Path):
     return key, cert
 
 
-def _authority(root: Path, stem: str, common_name: str, fresh: bool):
+def _authority(
+    root: Path, stem: str, common_name: str, fresh: bool
+) -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:
     from cryptography import x509
     from cryptography.hazmat.primitives import serialization
     from cryptography.hazmat.primitives.asymmetric import ec
@@ -267,7 +279,10 @@ def _authority(root: Path, stem: str, common_name: str, fresh: bool):
     cert_path, key_path = root / f"public/{stem}.cert.pem", root / f"private/{stem}.key.pem"
     if not fresh:
         cert = x509.load_pem_x509_certificate(cert_path.read_bytes())
-        return cert, serialization.load_pem_private_key(key_path.read_bytes(), None)
+        loaded = serialization.load_pem_private_key(key_path.read_bytes(), None)
+        if not isinstance(loaded, ec.EllipticCurvePrivateKey):  # buvc keys makes P-256 keys
+            raise SecurityError(f"keys: {key_path} is not an elliptic-curve private key")
+        return cert, loaded
     key = ec.generate_private_key(ec.SECP256R1())
     cert = certificate(common_name, key, common_name, key, kind=stem)
     _write(key_path, pem(key), private=True)

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 
 from buvc.config import checks as ck
@@ -14,7 +15,7 @@ from buvc.config.safe_yaml import load_text
 from buvc.errors import ScenarioError
 
 
-def _scenario_dir():
+def _scenario_dir() -> Traversable:
     return resources.files("buvc") / "scenarios"
 
 

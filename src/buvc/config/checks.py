@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -21,6 +21,12 @@ from shapely.validation import explain_validity
 from buvc.errors import ScenarioError
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
+
+    from buvc.config.scenario import CellSettings, ControllerSettings
+    from buvc.world.density import Density
 
 MAX_GRID_POINTS = 10**8
 """Largest grid a scenario may ask for (10,000 x 10,000 points)."""
@@ -283,11 +289,11 @@ def rectangle(ctx: Ctx, value: Any, key: str) -> tuple[float, float, float, floa
     return x0, y0, x1, y1
 
 
-def shapely_polygon(ring: np.ndarray):
+def shapely_polygon(ring: np.ndarray) -> BaseGeometry:
     return shapely.Polygon(ring)
 
 
-def valid(ctx: Ctx, geom, key: str, what: str) -> None:
+def valid(ctx: Ctx, geom: BaseGeometry, key: str, what: str) -> None:
     """Raise unless a shapely geometry is valid, explaining why."""
     if not geom.is_valid:
         raise ctx.error(key, f"{what} do not form a valid polygon: {explain_validity(geom)}")
@@ -353,7 +359,13 @@ def extent(ctx: Ctx, bounds: Sequence[float], key: str) -> None:
         )
 
 
-def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], key: str) -> None:
+def density_scale(
+    ctx: Ctx,
+    density: Density,
+    region: BaseGeometry,
+    probes: Sequence[Sequence[float]],
+    key: str,
+) -> None:
     """The density's largest value over the region is finite and neither over- nor underflows.
 
     Samples a 65 x 65 lattice over the region's bounding box plus ``probes``
@@ -380,7 +392,9 @@ def density_scale(ctx: Ctx, density, region, probes: Sequence[Sequence[float]], 
         )
 
 
-def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
+def check_reach(
+    ctx: Ctx, cells: CellSettings, controller: ControllerSettings, robots: Robots
+) -> None:
     """Refuse settings under which robots out of communication range can collide.
 
     Two robots farther apart than the communication range ``r_c`` do not see
@@ -390,9 +404,7 @@ def check_reach(ctx: Ctx, cells, controller, robots: Robots) -> None:
     argument). The safe default ``rho_i = r_c / 2 - r_i`` always satisfies it;
     the paper's ``r_c / 2`` does only with a small enough step.
     """
-    links = (
-        cells.link_ranges(robots) if hasattr(cells, "link_ranges") else cells.communication_range
-    )
+    links = cells.link_ranges(robots)
     ranges = cells.ranges(robots)
     if links is None or ranges is None or robots.n < 2:
         return

@@ -78,7 +78,7 @@ OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 MAX_ITERATIONS = 10**8
 
 
-def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
+def _read(source: str | Path | Mapping, base_dir: str | Path | None) -> tuple[dict, ck.Ctx, str]:
     """The raw mapping of a source, its error context and its default name."""
     if isinstance(source, Mapping):
         base = Path(base_dir) if base_dir is not None else Path.cwd()
@@ -260,7 +260,9 @@ def check_resolution(
     return h
 
 
-def _domain(ctx: ck.Ctx, raw, positions) -> tuple[Polygon, tuple]:
+def _domain(
+    ctx: ck.Ctx, raw: Any, positions: np.ndarray
+) -> tuple[Polygon, tuple[Circle | Polygon, ...]]:
     """The region and, for a ``map`` domain, the obstacles the map holds."""
     if isinstance(raw, Mapping) and "map" in raw:
         ck.mapping(ctx, raw, "domain", ("map",))
@@ -269,7 +271,7 @@ def _domain(ctx: ck.Ctx, raw, positions) -> tuple[Polygon, tuple]:
     return _region(ctx, raw), ()
 
 
-def _region(ctx: ck.Ctx, raw) -> Polygon:
+def _region(ctx: ck.Ctx, raw: Any) -> Polygon:
     d = ck.mapping(ctx, raw, "domain", ("rectangle", "polygon", "holes", "map"))
     kind = ck.exactly_one(ctx, d, "domain", ("rectangle", "polygon"))
     if kind == "rectangle":
@@ -289,7 +291,7 @@ def _region(ctx: ck.Ctx, raw) -> Polygon:
     return region
 
 
-def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
+def _obstacles(ctx: ck.Ctx, raw: Any, region: Polygon) -> tuple[Circle | Polygon, ...]:
     out: list[Circle | Polygon] = []
     circles: list[int] = []  # checked against the region all at once, below
     area = region.to_shapely()
@@ -328,7 +330,7 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
     return tuple(out)
 
 
-def _density(ctx: ck.Ctx, raw, bounds) -> Density:
+def _density(ctx: ck.Ctx, raw: Any, bounds: tuple[float, float, float, float]) -> Density:
     if raw is None:
         return ConstantDensity()
     if ck.is_number(raw):
@@ -369,7 +371,7 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
         if np.max(rho(np.array([xmin, xmax, xmin, xmax]), np.array([ymin, ymin, ymax, ymax]))) <= 0:
             raise ctx.error(key, "the linear density is zero on the whole region")
         return rho
-    return ArrayDensity(ck.density_array(ctx, v, key), tuple(bounds))
+    return ArrayDensity(ck.density_array(ctx, v, key), bounds)
 
 
 def _density_probes(density: Density, region: Polygon) -> list[tuple[float, float]]:
@@ -391,7 +393,7 @@ def _density_probes(density: Density, region: Polygon) -> list[tuple[float, floa
     return out
 
 
-def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
+def _robots(ctx: ck.Ctx, raw: Any) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
     defaults = ck.mapping(
         ctx,
@@ -444,17 +446,17 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     return Robots(np.array(pos), np.array(radii), np.array(lams), rc, headings), keys
 
 
-def _heading(ctx: ck.Ctx, value, key: str) -> float | None:
+def _heading(ctx: ck.Ctx, value: Any, key: str) -> float | None:
     """A start heading (rad, map frame, from +x counter-clockwise): ``None`` if not given."""
     return None if value is None else ck.number(ctx, value, key, ge=-math.tau, le=math.tau)
 
 
-def _range(ctx: ck.Ctx, value, key: str) -> float | None:
+def _range(ctx: ck.Ctx, value: Any, key: str) -> float | None:
     """A per-robot communication range: ``None`` (not given) or a number > 0."""
     return None if value is None else ck.length(ctx, value, key, gt=0)
 
 
-def _cells(ctx: ck.Ctx, raw) -> CellSettings:
+def _cells(ctx: ck.Ctx, raw: Any) -> CellSettings:
     keys = ("kind", "communication_range", "cell_range", "visibility")
     d = ck.mapping(ctx, raw, "cells", keys)
     kw: dict[str, Any] = {}
@@ -479,7 +481,7 @@ _CONTROLLER_BOUNDS = {
 }
 
 
-def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
+def _controller(ctx: ck.Ctx, raw: Any) -> ControllerSettings:
     d = ck.mapping(ctx, raw, "controller", ("type", *_CONTROLLER_BOUNDS))
     kw: dict[str, Any] = {}
     if "type" in d:
@@ -492,7 +494,7 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     return ControllerSettings(**kw)
 
 
-def _stop(ctx: ck.Ctx, raw, env: Environment) -> StopSettings:
+def _stop(ctx: ck.Ctx, raw: Any, env: Environment) -> StopSettings:
     d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations", "rule"))
     kw: dict[str, Any] = {"tolerance": default_tolerance(env)}
     if "rule" in d:
@@ -506,7 +508,7 @@ def _stop(ctx: ck.Ctx, raw, env: Environment) -> StopSettings:
     return StopSettings(**kw)
 
 
-def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
+def _localization(ctx: ck.Ctx, raw: Any) -> LocalizationSettings:
     keys = ("model", "bound", "sigma", "scale_by_uncertainty", "delta", "drift", "period", "seed")
     d = ck.mapping(ctx, raw, "localization", keys)
     kw: dict[str, Any] = {}

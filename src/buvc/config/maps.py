@@ -35,14 +35,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
 import yaml
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
 from buvc.errors import MapError
 from buvc.world.environment import Environment, Polygon
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
 MODES = ("trinary", "scale", "raw")
@@ -104,7 +109,7 @@ class OccupancyMap:
         x, y, _ = self.origin
         return (x, y, x + self.width * self.resolution, y + self.height * self.resolution)
 
-    def cell_of(self, points) -> np.ndarray:
+    def cell_of(self, points: ArrayLike) -> np.ndarray:
         """``(n, 2)`` ``(row, col)`` of the cells holding ``points`` (may be off the grid)."""
         pts = np.asarray(points, float).reshape(-1, 2)
         x, y, _ = self.origin
@@ -228,7 +233,7 @@ def _read_yaml(path: Path) -> dict:
     return out
 
 
-def _number(value, key: str, path: Path) -> float:
+def _number(value: object, key: str, path: Path) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise MapError(f"{key!r} must be a finite number, got {value!r}", path)
     return float(value)
@@ -350,7 +355,7 @@ def write_map(occ_map: OccupancyMap, yaml_path: str | Path) -> Path:
 # --------------------------------------------------------------------------- environment
 
 
-def map_environment(occ_map: OccupancyMap, positions) -> Environment:
+def map_environment(occ_map: OccupancyMap, positions: ArrayLike) -> Environment:
     """The free space of ``occ_map`` that holds the robots, as an Environment.
 
     Parameters
@@ -407,7 +412,7 @@ def map_environment(occ_map: OccupancyMap, positions) -> Environment:
     return Environment(region, obstacles)
 
 
-def _cells_polygon(mask: np.ndarray, occ_map: OccupancyMap):
+def _cells_polygon(mask: np.ndarray, occ_map: OccupancyMap) -> BaseGeometry:
     """The union of the cell squares of ``mask``: exact, in metres, one polygon."""
     pad = np.pad(mask, ((0, 0), (1, 1))).astype(np.int8)
     step = np.diff(pad, axis=1)
@@ -422,7 +427,7 @@ def _cells_polygon(mask: np.ndarray, occ_map: OccupancyMap):
     return shapely.transform(geom, lambda c: np.round(c * h + (x, y), _DIGITS))
 
 
-def _show_bounds(b) -> str:
+def _show_bounds(b: tuple[float, float, float, float]) -> str:
     return f"[{b[0]:g}, {b[2]:g}] x [{b[1]:g}, {b[3]:g}]"
 
 

@@ -44,7 +44,9 @@ def apply_overrides(raw: dict, overrides: list[str] | Mapping[str, Any] | None) 
     return apply_overrides_paths(raw, overrides)[0]
 
 
-def apply_overrides_paths(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
+def apply_overrides_paths(
+    raw: dict, overrides: list[str] | Mapping[str, Any] | None
+) -> tuple[dict, tuple[str, ...]]:
     """:func:`apply_overrides`, also returning the key paths that were set."""
     out = copy.deepcopy(raw)
     if not overrides:

@@ -109,7 +109,9 @@ def first_overlap(pts: np.ndarray, radii: np.ndarray) -> tuple[int, int, float] 
     return None
 
 
-def _overlapping(pts, radii, ii, jj) -> tuple[int, int, float] | None:
+def _overlapping(
+    pts: np.ndarray, radii: np.ndarray, ii: np.ndarray, jj: np.ndarray
+) -> tuple[int, int, float] | None:
     """The first candidate pair (ordered ``i < j``) that overlaps or coincides."""
     keep = ii != jj
     ii, jj = np.minimum(ii, jj)[keep], np.maximum(ii, jj)[keep]
@@ -123,5 +125,5 @@ def _overlapping(pts, radii, ii, jj) -> tuple[int, int, float] | None:
     return int(ii[k]), int(jj[k]), float(d[k])
 
 
-def _where(p) -> str:
+def _where(p: Sequence[float] | np.ndarray) -> str:
     return f"({p[0]:g}, {p[1]:g})"

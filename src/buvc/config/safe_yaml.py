@@ -38,7 +38,7 @@ MAX_INT_DIGITS = 30
 try:  # libyaml's event parser is 5x faster; composing stays in Python (checked below)
     from yaml._yaml import CParser as _Parser
 
-    def _init_parser(loader, stream) -> None:
+    def _init_parser(loader: object, stream: str) -> None:
         _Parser.__init__(loader, stream)
 except ImportError:  # pragma: no cover - PyYAML built without libyaml
     from yaml.parser import Parser as _Parser
@@ -48,7 +48,7 @@ except ImportError:  # pragma: no cover - PyYAML built without libyaml
     class _Parser(Reader, Scanner, _Parser):  # type: ignore[no-redef]
         pass
 
-    def _init_parser(loader, stream) -> None:
+    def _init_parser(loader: object, stream: str) -> None:
         Reader.__init__(loader, stream)
         Scanner.__init__(loader)
         yaml.parser.Parser.__init__(loader)
@@ -64,7 +64,7 @@ class _Loader(
     integers longer than :data:`MAX_INT_DIGITS` digits.
     """
 
-    def __init__(self, stream):
+    def __init__(self, stream: str) -> None:
         _init_parser(self, stream)
         yaml.constructor.SafeConstructor.__init__(self)
         yaml.resolver.Resolver.__init__(self)
@@ -72,7 +72,7 @@ class _Loader(
         self._depth = 0
         self._open: list[str] = []
 
-    def compose_node(self, parent, index):
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
         event = self.peek_event()
         if isinstance(event, yaml.AliasEvent) and event.anchor in self._open:
             raise yaml.composer.ComposerError(
@@ -99,7 +99,7 @@ class _Loader(
             if anchor is not None:
                 self._open.pop()
 
-    def construct_yaml_int(self, node):
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
         digits = sum(ch.isdigit() for ch in str(node.value))
         if digits > MAX_INT_DIGITS:
             raise yaml.constructor.ConstructorError(
@@ -110,8 +110,8 @@ class _Loader(
             )
         return super().construct_yaml_int(node)
 
-    def construct_mapping(self, node, deep=False):
-        seen = set()
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Hashable] = set()
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
             if isinstance(key, Hashable) and key in seen:
@@ -165,7 +165,7 @@ def parse_yaml(text: str, source: str) -> tuple[Any, dict[str, int]]:
     return data, lines
 
 
-def _place(text: str, mark) -> tuple[int, int]:
+def _place(text: str, mark: yaml.Mark) -> tuple[int, int]:
     """A mark's 1-based line and column, clamped to the text (libyaml marks end of input
     one line past the last)."""
     rows = text.split("\n")
@@ -176,13 +176,13 @@ def _place(text: str, mark) -> tuple[int, int]:
     return len(rows), len(rows[-1]) + 1
 
 
-def _children(node) -> list:
+def _children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.MappingNode):
         return [n for kv in node.value for n in kv]
     return list(node.value) if isinstance(node, yaml.SequenceNode) else []
 
 
-def _check_expansion(root) -> None:
+def _check_expansion(root: yaml.Node) -> None:
     """Refuse YAML whose aliases repeat more than :data:`MAX_ALIAS_NODES` values.
 
     Counts the values of the expanded document without expanding it (each
@@ -211,7 +211,7 @@ def _check_expansion(root) -> None:
         )
 
 
-def _index_lines(root, out: dict[str, int]) -> None:
+def _index_lines(root: yaml.Node | None, out: dict[str, int]) -> None:
     """Record the line of every key path, visiting each (possibly aliased) node once."""
     seen: set[int] = set()
     stack = [(root, "")]

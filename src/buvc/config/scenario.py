@@ -7,6 +7,7 @@ values and their defaults.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -148,6 +149,6 @@ class Scenario:
         if self.cells.localization != self.localization:
             object.__setattr__(self, "cells", replace(self.cells, localization=self.localization))
 
-    def replace(self, **changes) -> Scenario:
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (see :func:`dataclasses.replace`)."""
         return replace(self, **changes)

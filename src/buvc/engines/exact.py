@@ -33,6 +33,7 @@ from buvc.engines.partition import Partition
 from buvc.engines.partition_check import check_cells, separated_pairs
 from buvc.engines.polygon_integrals import cell_integrals, polygonal, triangulate
 from buvc.engines.visibility_exact import boundary_segments, visible_part
+from buvc.world.density import Density
 from buvc.world.environment import Circle, Environment
 from buvc.world.geometry import point_segment_distance
 from buvc.world.robots import Robots
@@ -217,7 +218,7 @@ class ExactEngine:
     """
 
     environment: Environment
-    density: object
+    density: Density
     quad_segs: int = 128
     rtol: float = 1e-9
     _free: object = field(init=False, repr=False)

@@ -14,12 +14,13 @@ their own cell's points against those elements.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Any
+from typing import TypeVar, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc import kernels
 from buvc.cells.convex import CellPolygons, ConvexCells, convex_cells
@@ -29,6 +30,7 @@ from buvc.engines.grid_sums import prefix_rows_numpy as prefix_rows_numpy
 from buvc.engines.grid_sums import row_sums_numpy as row_sums_numpy
 from buvc.engines.partition import Partition
 from buvc.engines.shadows import blocker_table, shadow_halfplanes
+from buvc.world.density import Density
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
 
@@ -62,7 +64,7 @@ class GridEngine:
     circle_r: np.ndarray
 
     @classmethod
-    def build(cls, environment: Environment, density, resolution: float) -> GridEngine:
+    def build(cls, environment: Environment, density: Density, resolution: float) -> GridEngine:
         """One-time set-up: grid, free mask, density and prefix sums."""
         xmin, ymin, xmax, ymax = environment.bounds
         h = float(resolution)
@@ -120,7 +122,9 @@ class GridEngine:
         """``(xmin, xmax, ymin, ymax)`` of the raster, for ``imshow``."""
         return (self.x0, self.x0 + self.nx * self.h, self.y0, self.y0 + self.ny * self.h)
 
-    def convex(self, robots: Robots, cells: CellSettings, who=None) -> ConvexCells:
+    def convex(
+        self, robots: Robots, cells: CellSettings, who: np.ndarray | None = None
+    ) -> ConvexCells:
         """The robots' convex pre-obstacle cells under ``cells`` settings."""
         return convex_cells(
             robots.positions,
@@ -148,7 +152,7 @@ class GridEngine:
         sums, _ = self.integrate(cc, cells.visibility, False)
         return self._result(cc, sums, None)
 
-    def _result(self, cc: ConvexCells, sums: np.ndarray, lab) -> Partition:
+    def _result(self, cc: ConvexCells, sums: np.ndarray, lab: np.ndarray | None) -> Partition:
         areas, masses, centroids, costs = cell_integrals(sums, cc.positions, self.h, self.origin)
         return Partition(
             engine="grid",
@@ -207,7 +211,7 @@ class GridEngine:
 
     # -- integration -----------------------------------------------------
 
-    def rows(self, cc: ConvexCells):
+    def rows(self, cc: ConvexCells) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The ``(robot, row, first column, end column)`` intervals of every cell.
 
         Rows and columns are half-open: a grid point on a boundary shared by
@@ -234,7 +238,9 @@ class GridEngine:
         k1 = np.clip(np.ceil((xr - self.x0) / h - 0.5), 0, self.nx).astype(np.int64)
         return robot, row, k0, np.maximum(k1, k0)
 
-    def _chains(self, cc: ConvexCells, j0, j1, starts, total):
+    def _chains(
+        self, cc: ConvexCells, j0: np.ndarray, j1: np.ndarray, starts: np.ndarray, total: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Left and right x of every (robot, row) pair, edge by edge.
 
         In a CCW convex polygon each row is crossed by exactly one rising edge
@@ -264,7 +270,9 @@ class GridEngine:
             out[slot] = np.repeat(x_first, cnt) + np.repeat(slope * h, cnt) * local
         return xl, xr
 
-    def integrate(self, cc: ConvexCells, visibility: bool, labels: bool):
+    def integrate(
+        self, cc: ConvexCells, visibility: bool, labels: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Per robot ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``, and the
         ``labels`` raster when asked (``None`` otherwise).
 
@@ -275,7 +283,7 @@ class GridEngine:
         sums = kernels.chosen().row_sums(self, cc, shadows)
         return sums, (self.labels(cc, shadows) if labels else None)
 
-    def shadows(self, cc: ConvexCells):
+    def shadows(self, cc: ConvexCells) -> tuple[np.ndarray, np.ndarray] | None:
         """``(planes, valid)`` of the blockers within each cell's reach
         (:func:`buvc.engines.shadows.shadow_halfplanes`), or ``None`` when none can hide a point."""
         if not (len(self.seg_a) or len(self.circle_r)):
@@ -290,7 +298,9 @@ class GridEngine:
         )
         return planes, valid & (cc.counts > 0)[:, None]
 
-    def labels(self, cc: ConvexCells, shadows=None) -> np.ndarray:
+    def labels(
+        self, cc: ConvexCells, shadows: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
         """The ``(ny, nx)`` raster of each free grid point's robot (-1: none or hidden)."""
         robot, row, k0, k1 = self.rows(cc)
         lab = np.full((self.ny, self.nx), -1, dtype=np.int32)
@@ -303,7 +313,12 @@ class GridEngine:
         return lab
 
 
-def cell_integrals(sums: np.ndarray, positions: np.ndarray, h: float, origin=(0.0, 0.0)):
+def cell_integrals(
+    sums: np.ndarray,
+    positions: np.ndarray,
+    h: float,
+    origin: ArrayLike = (0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Areas, masses, centroids and costs from per-cell grid sums.
 
     ``sums`` rows are ``(count, sum rho, sum x rho, sum y rho, sum rho |q|^2)``
@@ -335,14 +350,21 @@ def _can_shadow(env: Environment, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return shade
 
 
-def _clear_labels(lab, row, k0, k1) -> None:
+def _clear_labels(lab: np.ndarray, row: np.ndarray, k0: np.ndarray, k1: np.ndarray) -> None:
     lengths = k1 - k0
     pair = np.repeat(np.arange(len(row)), lengths)
     col = k0[pair] + np.arange(int(lengths.sum())) - (np.cumsum(lengths) - lengths)[pair]
     lab[row[pair], col] = -1
 
 
-def _fill_labels(lab, robot, row, k0, k1, free):
+def _fill_labels(
+    lab: np.ndarray,
+    robot: np.ndarray,
+    row: np.ndarray,
+    k0: np.ndarray,
+    k1: np.ndarray,
+    free: np.ndarray,
+) -> None:
     lengths = k1 - k0
     total = int(lengths.sum())
     pair = np.repeat(np.arange(len(row)), lengths)
@@ -352,18 +374,27 @@ def _fill_labels(lab, robot, row, k0, k1, free):
     lab[r[ok], col[ok]] = robot[pair][ok]
 
 
-class _Lazy(Sequence[Any]):
+_T = TypeVar("_T")
+
+
+class _Lazy(Sequence[_T]):
     """A read-only sequence whose items are computed on access (and cached)."""
 
-    def __init__(self, n: int, item):
+    def __init__(self, n: int, item: Callable[[int], _T]) -> None:
         self._n = n
         self._item = item
-        self._cache: dict[int, object] = {}
+        self._cache: dict[int, _T] = {}
 
     def __len__(self) -> int:
         return self._n
 
-    def __getitem__(self, i):
+    @overload
+    def __getitem__(self, i: int) -> _T: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[_T]: ...
+
+    def __getitem__(self, i: int | slice) -> _T | list[_T]:
         if isinstance(i, slice):
             return [self[j] for j in range(*i.indices(self._n))]
         if i < 0:

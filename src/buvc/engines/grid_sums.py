@@ -19,12 +19,20 @@ Examples
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from buvc.engines.shadows import shadow_pieces
 
+if TYPE_CHECKING:
+    from buvc.cells.convex import ConvexCells
+    from buvc.engines.grid import GridEngine
 
-def prefix_rows_numpy(free, rho, dx, dy, out) -> None:
+
+def prefix_rows_numpy(
+    free: np.ndarray, rho: np.ndarray, dx: np.ndarray, dy: np.ndarray, out: np.ndarray
+) -> None:
     """Running sums of ``free, rho, rho x, rho y, rho |q|^2`` along each grid row into
     ``out[:, 1:]`` (``out`` is ``(rows, nx + 1, 5)``; ``q = (dx[k], dy[j])`` from the
     grid's centre): the numpy prefix sums of :class:`buvc.kernels.Kernels`."""
@@ -34,7 +42,11 @@ def prefix_rows_numpy(free, rho, dx, dy, out) -> None:
         np.cumsum(val, axis=1, out=block[..., q])
 
 
-def row_sums_numpy(engine, cc, shadows=None) -> np.ndarray:
+def row_sums_numpy(
+    engine: GridEngine,
+    cc: ConvexCells,
+    shadows: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """The numpy row sums of :class:`buvc.kernels.Kernels`: each cell's rows
     (:meth:`buvc.engines.grid.GridEngine.rows`) from the prefix sums, less its shadows' pieces."""
     robot, row, k0, k1 = engine.rows(cc)
@@ -50,18 +62,25 @@ def row_sums_numpy(engine, cc, shadows=None) -> np.ndarray:
     return sums
 
 
-def hidden_pieces(engine, robot, row, k0, k1, shadows):
+def hidden_pieces(
+    engine: GridEngine,
+    robot: np.ndarray,
+    row: np.ndarray,
+    k0: np.ndarray,
+    k1: np.ndarray,
+    shadows: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rows (indices into ``robot``) of robots with a blocker, and each row's
     disjoint shadowed column ranges (:func:`buvc.engines.shadows.shadow_pieces`)."""
     planes, valid = shadows
-    pair = np.flatnonzero(valid.any(axis=1)[robot])
+    pair = np.flatnonzero(np.any(valid, axis=1)[robot])
     r = robot[pair]
     y = engine.y0 + (row[pair] + 0.5) * engine.h
     s0, s1 = shadow_pieces(y, k0[pair], k1[pair], planes[r], valid[r], engine.x0, engine.h)
     return pair, s0, s1
 
 
-def group_sum(out, group, vals):
+def group_sum(out: np.ndarray, group: np.ndarray, vals: np.ndarray) -> None:
     """``out[g] += sum of vals over group == g`` for a sorted ``group``."""
     if not len(group):
         return

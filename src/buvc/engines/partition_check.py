@@ -17,6 +17,7 @@ when every pair is such, the sum. Both within a tolerance, with snap-rounded ove
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -24,6 +25,9 @@ import shapely
 from buvc.config.scenario import CellSettings
 from buvc.errors import PartitionError
 from buvc.world.robots import Robots
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
 
 def separated_pairs(robots: Robots, cells: CellSettings) -> np.ndarray:
@@ -48,9 +52,9 @@ def separated_pairs(robots: Robots, cells: CellSettings) -> np.ndarray:
 
 
 def check_cells(
-    geometries: Sequence,
+    geometries: Sequence[BaseGeometry],
     areas: np.ndarray,
-    free,
+    free: BaseGeometry,
     tol: float,
     grid_size: float | None,
     separated: np.ndarray | None = None,

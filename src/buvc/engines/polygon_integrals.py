@@ -10,8 +10,12 @@ caller's snap-rounding ``grid_size`` (docs/method.md, "Cells, weights and buffer
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
 from buvc.cells.convex import BOX, clip_polygons
 from buvc.engines.quadrature import (
@@ -23,8 +27,11 @@ from buvc.engines.quadrature import (
 )
 from buvc.world.density import ArrayDensity, LinearDensity
 
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
-def triangulate(geometry) -> np.ndarray:
+
+def triangulate(geometry: BaseGeometry | np.ndarray) -> np.ndarray:
     """The polygons of a geometry as ``(t, 3, 2)`` triangles (constrained Delaunay)."""
     parts = shapely.get_parts(np.atleast_1d(geometry))
     found = []
@@ -40,7 +47,7 @@ def triangulate(geometry) -> np.ndarray:
     return shapely.get_coordinates(tris).reshape(-1, 4, 2)[:, :3].copy()
 
 
-def polygonal(geometry):
+def polygonal(geometry: BaseGeometry) -> BaseGeometry:
     """The polygons of a geometry as one Polygon or MultiPolygon (lines and points dropped)."""
     if geometry.geom_type in ("Polygon", "MultiPolygon"):
         return geometry
@@ -56,7 +63,9 @@ def polygonal(geometry):
     return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
 
 
-def _halfplane_polygon(bounds, normal, offset: float):
+def _halfplane_polygon(
+    bounds: tuple[float, float, float, float], normal: ArrayLike, offset: float
+) -> BaseGeometry:
     """The box ``bounds`` (slightly enlarged) cut by ``normal . q <= offset``."""
     xmin, ymin, xmax, ymax = bounds
     pad = 1e-6 * max(xmax - xmin, ymax - ymin, 1.0)
@@ -80,7 +89,9 @@ def _halfplane_polygon(bounds, normal, offset: float):
     return shapely.Polygon(v[0, : count[0]]) if count[0] else shapely.Polygon()
 
 
-def _grid_pieces(geometry, density: ArrayDensity, grid_size: float | None = None) -> np.ndarray:
+def _grid_pieces(
+    geometry: BaseGeometry, density: ArrayDensity, grid_size: float | None = None
+) -> np.ndarray:
     """Triangles of ``geometry`` cut along the sample lines of an array density.
 
     Between the lines through consecutive sample centres the bilinear
@@ -91,7 +102,7 @@ def _grid_pieces(geometry, density: ArrayDensity, grid_size: float | None = None
     xmin, ymin, xmax, ymax = density.bounds
     gx0, gy0, gx1, gy1 = geometry.bounds
 
-    def edges(lo, hi, n, a, b):
+    def edges(lo: float, hi: float, n: int, a: float, b: float) -> np.ndarray:
         c = lo + (np.arange(n) + 0.5) * (hi - lo) / n
         return np.concatenate([[a], c[(c > a) & (c < b)], [b]])
 
@@ -117,13 +128,13 @@ def _grid_pieces(geometry, density: ArrayDensity, grid_size: float | None = None
 
 
 def cell_integrals(
-    geometry,
-    p,
-    density,
+    geometry: BaseGeometry,
+    p: ArrayLike,
+    density: Callable[[np.ndarray, np.ndarray], np.ndarray],
     rtol: float = 1e-9,
     length_scale: float = 1.0,
     grid_size: float | None = None,
-):
+) -> tuple[float, float, np.ndarray, float]:
     """Area, mass, centroid and cost of one cell.
 
     Parameters
@@ -151,7 +162,7 @@ def cell_integrals(
     if len(tri) == 0:
         return 0.0, 0.0, p.copy(), 0.0
 
-    def f(x, y):
+    def f(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         rho = density(x, y)
         dx, dy = x - p[0], y - p[1]
         return np.stack([rho, dx * rho, dy * rho, (dx * dx + dy * dy) * rho])

@@ -10,7 +10,7 @@ either. :func:`check_engine` checks that an implementation keeps the contract.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from buvc.engines.partition import Partition
 from buvc.errors import BuvcError, ContractError, ResourceError
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
+
+if TYPE_CHECKING:
+    from buvc.engines.grid import GridEngine
 
 ENGINES = ("grid", "exact")
 
@@ -87,14 +90,15 @@ def make_engine(
     raise BuvcError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
 
 
-def checked_grid_engine(scenario: Scenario):
+def checked_grid_engine(scenario: Scenario) -> GridEngine:
     """A run's grid engine, built only after its memory is checked, and then its density
     (:mod:`buvc.preflight`): a clear :class:`~buvc.errors.ResourceError` otherwise."""
+    from buvc.engines.grid import GridEngine
     from buvc.preflight import check_grid, check_mass
 
     check_grid(scenario)
     try:
-        engine = make_engine(scenario, "grid")
+        engine = GridEngine.build(scenario.environment, scenario.density, scenario.resolution)
     except MemoryError:
         raise ResourceError(
             "out of memory building the grid; use a coarser grid.resolution"
@@ -167,7 +171,7 @@ def check_engine(
     """
     name = type(engine).__name__
 
-    def need(ok, rule: str) -> None:
+    def need(ok: bool | np.bool_, rule: str) -> None:
         if not ok:
             raise ContractError(f"{name}: {rule}")
 

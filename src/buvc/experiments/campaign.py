@@ -39,6 +39,7 @@ import json
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 KINDS = ("voronoi", "buffered", "buvc", "robust")
 MODELS = ("uniform", "gaussian", "drift")
@@ -114,7 +115,7 @@ def grid(
     *,
     kinds: Sequence[str] = KINDS,
     models: Sequence[str] = ("uniform",),
-    **settings,
+    **settings: Any,
 ) -> list[Point]:
     """Every (scenario, model, kind, level) point, in that order."""
     levels = list(levels)

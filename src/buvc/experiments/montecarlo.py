@@ -30,8 +30,10 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc.config.scenario import Scenario
 from buvc.errors import MonteCarloError as MonteCarloError
@@ -42,6 +44,9 @@ from buvc.experiments.trial_store import TrialStore as TrialStore
 from buvc.experiments.trial_store import campaign_config as campaign_config
 from buvc.world.localization import describe
 from buvc.world.robots import Robots
+
+if TYPE_CHECKING:
+    from buvc.engines.protocol import Engine
 
 CONTACT_TOL = 1e-9  # a true gap or clearance below -CONTACT_TOL is a contact
 START_STREAM = 0x57A7  # random starts use their own stream of the trial's seed
@@ -97,7 +102,7 @@ def random_starts(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
-def trial(scenario: Scenario, seed: int, engine=None) -> dict:
+def trial(scenario: Scenario, seed: int, engine: Engine | None = None) -> dict:
     """One trial: random starts and noise from ``seed``, one run, one row.
 
     ``contacts`` counts the recorded iterations with a true pair gap or a true
@@ -135,7 +140,7 @@ def trial(scenario: Scenario, seed: int, engine=None) -> dict:
     }
 
 
-def settle_iterations(costs) -> int:
+def settle_iterations(costs: ArrayLike | None) -> int:
     """First index from which ``costs`` stay within :data:`SETTLED` of the last one.
 
     Examples
@@ -143,7 +148,7 @@ def settle_iterations(costs) -> int:
     >>> settle_iterations([10.0, 5.0, 3.0, 3.05, 3.0])
     2
     """
-    c = np.asarray(costs, float)
+    c = np.asarray([] if costs is None else costs, float).ravel()
     if not c.size:
         return 0
     off = np.abs(c - c[-1]) > SETTLED * abs(c[-1])
@@ -252,7 +257,9 @@ def run_trials(
     )
 
 
-def _run_local(scenario: Scenario, seeds: list[int], workers: int, take) -> None:
+def _run_local(
+    scenario: Scenario, seeds: list[int], workers: int, take: Callable[[dict], None]
+) -> None:
     if workers == 1:
         from buvc.engines.protocol import make_engine
 
@@ -289,7 +296,9 @@ def _take(it: Iterator[int], k: int) -> list[int]:
     return out
 
 
-def _run_dask(scenario: Scenario, seeds: list[int], address: str, take) -> int:
+def _run_dask(
+    scenario: Scenario, seeds: list[int], address: str, take: Callable[[dict], None]
+) -> int:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -352,7 +361,7 @@ def aggregate(rows: Iterable[dict]) -> dict:
     k = sum(bool(r["contact"]) for r in rows)
     it = np.array([r["iterations"] for r in rows], float)
 
-    def quantiles(values):
+    def quantiles(values: ArrayLike) -> dict[str, float] | None:
         v = np.asarray(values, float)
         q = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
         names = ("min", "p05", "p25", "median", "p75", "p95", "max")
@@ -360,7 +369,7 @@ def aggregate(rows: Iterable[dict]) -> dict:
             {m: float(x) for m, x in zip(names, np.quantile(v, q), strict=True)} if v.size else None
         )
 
-    def stat(key, fn):
+    def stat(key: str, fn: Callable[[np.ndarray], float]) -> float | None:
         v = np.array([r[key] for r in rows], float)
         v = v[np.isfinite(v)]
         return float(fn(v)) if v.size else None

@@ -20,10 +20,14 @@ import os
 import time
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from buvc.config.scenario import Scenario
 from buvc.errors import MonteCarloError
 from buvc.world.localization import describe
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 FLUSH_ROWS = 64  # a part file is written after this many rows ...
 FLUSH_SECONDS = 2.0  # ... or this long after the previous one
@@ -169,7 +173,7 @@ class TrialStore:
         os.replace(tmp, path)
 
 
-def _schema():
+def _schema() -> pa.Schema:
     import pyarrow as pa
 
     types = {

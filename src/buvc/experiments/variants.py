@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc.config import load as config
 from buvc.config.scenario import Scenario
@@ -50,7 +51,7 @@ def load(name: str, overrides: Sequence[str] = ()) -> Scenario:
     )
 
 
-def rank_correlation(x, y) -> float:
+def rank_correlation(x: ArrayLike, y: ArrayLike) -> float:
     """Spearman's rank correlation of ``x`` and ``y`` (ties share their mean rank).
 
     The Pearson correlation of the ranks, as ``scipy.stats.spearmanr`` computes it
@@ -68,7 +69,7 @@ def rank_correlation(x, y) -> float:
     return float(np.corrcoef(np.column_stack([a, b]), rowvar=False)[1, 0])
 
 
-def mean_ranks(values) -> np.ndarray:
+def mean_ranks(values: ArrayLike) -> np.ndarray:
     """1-based ranks of ``values``, ties sharing their mean rank.
 
     Examples

@@ -76,7 +76,9 @@ def desired_steps(
     raise ValueError(f"unknown controller type {kind!r}")
 
 
-def _unicycle(settings: ControllerSettings, p, th, targets):
+def _unicycle(
+    settings: ControllerSettings, p: np.ndarray, th: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dt = settings.dt
     d = targets - p
     dist = np.hypot(d[:, 0], d[:, 1])

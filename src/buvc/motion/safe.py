@@ -24,16 +24,18 @@ results).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from buvc import kernels
 from buvc.world.boundary import BLOCK as BLOCK
+from buvc.world.boundary import HasBoundary
 from buvc.world.boundary import Walls as Walls
 from buvc.world.boundary import cast_numpy as cast_numpy
 from buvc.world.boundary import walls_of as walls_of
 from buvc.world.robots import per_robot
 
 
-def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.ndarray:
+def cast(p: ArrayLike, u: ArrayLike, radius: ArrayLike, walls: Walls) -> np.ndarray:
     """Distance each robot's disc travels along each of its unit directions before it
     touches the boundary of the free space (``inf`` if never).
 
@@ -69,7 +71,14 @@ def cast(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -> np.n
     return kernels.chosen().cast(p, u, radius, walls)
 
 
-def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.ndarray:
+def cell_limits(
+    p: ArrayLike,
+    steps: ArrayLike,
+    vertices: np.ndarray,
+    counts: np.ndarray,
+    ranges: ArrayLike | None = None,
+    centres: ArrayLike | None = None,
+) -> np.ndarray:
     """Largest fraction ``t`` in ``[0, 1]`` of each step that keeps ``p + t step`` in the
     robot's convex polygon and within its range of its centre.
 
@@ -119,14 +128,14 @@ def cell_limits(p, steps, vertices, counts, ranges=None, centres=None) -> np.nda
 
 
 def safe_steps(
-    p,
-    steps,
-    radii,
+    p: ArrayLike,
+    steps: ArrayLike,
+    radii: ArrayLike,
     walls: Walls,
-    vertices=None,
-    counts=None,
-    ranges=None,
-    centres=None,
+    vertices: np.ndarray | None = None,
+    counts: np.ndarray | None = None,
+    ranges: ArrayLike | None = None,
+    centres: ArrayLike | None = None,
     margin: float = 1e-9,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The part of each ``step`` from ``p`` that stays in the robot's cell and safe set.
@@ -155,6 +164,8 @@ def safe_steps(
         rng = None if ranges is None else per_robot(ranges, len(p))[go]
         cen = None if centres is None else np.asarray(centres, float).reshape(-1, 2)[go]
         if vertices is not None:
+            if counts is None:
+                raise ValueError("safe_steps: vertices need their counts")
             t[go] = cell_limits(p[go], steps[go], vertices[go], counts[go], rng, cen)
         elif ranges is not None:
             t[go] = cell_limits(
@@ -171,14 +182,20 @@ def safe_steps(
 # -- one robot ----------------------------------------------------------------------
 
 
-def ray_cast(p, directions, radius: float, env) -> np.ndarray:
+def ray_cast(p: ArrayLike, directions: ArrayLike, radius: float, env: HasBoundary) -> np.ndarray:
     """:func:`cast` for one robot at ``p`` along ``(k, 2)`` unit ``directions``."""
     u = np.asarray(directions, float).reshape(1, -1, 2)
     return cast(np.asarray(p, float)[None], u, np.array([float(radius)]), walls_of(env))[0]
 
 
 def safe_step(
-    p, step, radius: float, env, vertices, cell_range: float = np.inf, margin: float = 1e-9
+    p: ArrayLike,
+    step: ArrayLike,
+    radius: float,
+    env: HasBoundary,
+    vertices: ArrayLike,
+    cell_range: float = np.inf,
+    margin: float = 1e-9,
 ) -> tuple[np.ndarray, bool]:
     """:func:`safe_steps` for one robot (its cell ``vertices`` CCW, range about ``p``)."""
     v = np.asarray(vertices, float).reshape(1, -1, 2)

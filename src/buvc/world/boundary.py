@@ -27,12 +27,24 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 
 from buvc.world.geometry import point_segment_distance, polygon_edges
 
 BLOCK = 1 << 20  # numbers per temporary array in the ray casts
+
+
+class HasBoundary(Protocol):
+    """What :meth:`Walls.of` reads: an :class:`~buvc.world.environment.Environment`'s
+    straight edges ``(a, b)`` and circles ``(centres, radii)``."""
+
+    @property
+    def segments(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @property
+    def circles(self) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +71,7 @@ class Walls:
     radii: np.ndarray
 
     @classmethod
-    def of(cls, env) -> Walls:
+    def of(cls, env: HasBoundary) -> Walls:
         """The walls of an :class:`~buvc.world.environment.Environment`."""
         a, b = env.segments
         centres, radii = env.circles
@@ -71,7 +83,7 @@ class Walls:
         return cls(a, b, tang, normal, length, ok, centres, radii)
 
 
-def walls_of(env) -> Walls:
+def walls_of(env: HasBoundary) -> Walls:
     """The :class:`Walls` of ``env``: its cached ones, or built from anything with the
     ``segments`` and ``circles`` of an :class:`~buvc.world.environment.Environment`."""
     walls = getattr(env, "walls", None)
@@ -150,7 +162,7 @@ def cast_numpy(p: np.ndarray, u: np.ndarray, radius: np.ndarray, walls: Walls) -
     return best
 
 
-def _hit_discs(p, u, centres, radii) -> np.ndarray:
+def _hit_discs(p: np.ndarray, u: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """First ``t >= 0`` at which ``p + t u`` enters each disc, minimised over discs.
 
     ``radii`` is ``(m, s)``: per robot and disc.
@@ -168,7 +180,7 @@ def _hit_discs(p, u, centres, radii) -> np.ndarray:
     return t.min(axis=2, initial=np.inf)
 
 
-def _hit_capsules(p, u, r, walls: Walls) -> np.ndarray:
+def _hit_capsules(p: np.ndarray, u: np.ndarray, r: np.ndarray, walls: Walls) -> np.ndarray:
     """First contact with the flat sides of each segment's capsule."""
     a, n, tang = walls.a, walls.normal, walls.tangent
     dx = p[:, 0, None] - a[None, :, 0]  # (m, s)

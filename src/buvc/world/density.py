@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -20,7 +21,7 @@ class ConstantDensity:
     value: float = 1.0
     polynomial_degree: int | None = 0
 
-    def __call__(self, x, y):
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         return np.full(np.broadcast(np.asarray(x), np.asarray(y)).shape, float(self.value))
 
 
@@ -41,7 +42,7 @@ class GaussianDensity:
     delta: float = 1.0
     polynomial_degree: int | None = None
 
-    def __call__(self, x, y):
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         dx = np.asarray(x, dtype=float) - self.center[0]
         dy = np.asarray(y, dtype=float) - self.center[1]
         return np.exp(-self.delta * (self.a * dx * dx + self.b * dy * dy) / 2.0)
@@ -66,7 +67,7 @@ class MixtureDensity:
     components: tuple[MixtureComponent, ...]
     polynomial_degree: int | None = None
 
-    def __call__(self, x, y):
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         out = np.zeros(np.broadcast(x, y).shape)
@@ -92,7 +93,7 @@ class LinearDensity:
     offset: float = 1.0
     polynomial_degree: int | None = 1
 
-    def __call__(self, x, y):
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         v = (
             self.offset
             + self.gradient[0] * np.asarray(x, float)
@@ -125,7 +126,7 @@ class ArrayDensity:
         v.setflags(write=False)
         object.__setattr__(self, "values", v)
 
-    def __call__(self, x, y):
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         ny, nx = self.values.shape

@@ -9,12 +9,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 
 from buvc.world.boundary import BoundaryPart, Walls, boundary_pieces
 from buvc.world.geometry import point_segment_distance, polygon_edges
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
 QUAD_SEGS = 64
 
@@ -26,7 +31,7 @@ class Circle:
     center: tuple[float, float]
     radius: float
 
-    def to_shapely(self, quad_segs: int = QUAD_SEGS):
+    def to_shapely(self, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
         return shapely.Point(self.center).buffer(self.radius, quad_segs=quad_segs)
 
 
@@ -47,7 +52,7 @@ class Polygon:
     def rectangle(cls, xmin: float, ymin: float, xmax: float, ymax: float) -> Polygon:
         return cls(np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], float))
 
-    def to_shapely(self, quad_segs: int = QUAD_SEGS):
+    def to_shapely(self, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
         return shapely.Polygon(self.exterior, [h for h in self.holes])
 
     @property
@@ -72,7 +77,7 @@ Shape = Circle | Polygon
 _LOOP_CIRCLES = 64
 
 
-def _in_circles(x, y, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def _in_circles(x: ArrayLike, y: ArrayLike, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether each point lies strictly inside one of the circles (boundary: outside).
 
     >>> _in_circles(np.array([0.0, 1.0, 3.0]), np.zeros(3), np.array([[0.0, 0.0]]), np.ones(1))
@@ -95,7 +100,7 @@ def _in_circles(x, y, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     return hit.reshape(shape)
 
 
-def _open_ring(ring) -> np.ndarray:
+def _open_ring(ring: ArrayLike) -> np.ndarray:
     r = np.array(ring, dtype=float).reshape(-1, 2)
     if len(r) > 1 and np.array_equal(r[0], r[-1]):
         r = r[:-1]
@@ -140,7 +145,7 @@ class Environment:
         return max(xmax - xmin, ymax - ymin)
 
     @cached_property
-    def free_geometry(self):
+    def free_geometry(self) -> BaseGeometry:
         """F = Q minus O as a shapely geometry (circles as fine polygons)."""
         geom = self.region.to_shapely()
         if self.obstacles:
@@ -201,13 +206,13 @@ class Environment:
         return boundary_pieces(self.rings, self.circles)
 
     @cached_property
-    def _region_prepared(self):
+    def _region_prepared(self) -> BaseGeometry:
         g = self.region.to_shapely()
         shapely.prepare(g)
         return g
 
     @cached_property
-    def _polygon_obstacles_prepared(self):
+    def _polygon_obstacles_prepared(self) -> BaseGeometry | None:
         polys = [o.to_shapely() for o in self.obstacles if isinstance(o, Polygon)]
         if not polys:
             return None
@@ -215,7 +220,7 @@ class Environment:
         shapely.prepare(g)
         return g
 
-    def contains(self, x, y) -> np.ndarray:
+    def contains(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Whether points are in the free space F (boundary counts as inside Q, outside O)."""
         x = np.asarray(x, float)
         y = np.asarray(y, float)
@@ -235,7 +240,7 @@ class Environment:
             inside &= ~shapely.contains_xy(obst, x, y)
         return inside
 
-    def clearance(self, points) -> np.ndarray:
+    def clearance(self, points: ArrayLike) -> np.ndarray:
         """Signed distance from points to the boundary of F: positive inside F.
 
         A robot of radius ``r`` centred at ``p`` is clear of every obstacle and of

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from statistics import NormalDist
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 MODELS = ("exact", "uniform", "gaussian", "drift")
 BOUNDED = ("exact", "uniform", "drift")
@@ -92,13 +93,13 @@ class LocalizationState:
     iteration: int = 0
 
 
-def scales(settings: LocalizationSettings, uncertainties) -> np.ndarray:
+def scales(settings: LocalizationSettings, uncertainties: ArrayLike) -> np.ndarray:
     """Per robot, the factor on every error size: ``lambda_i`` or 1."""
     lam = np.asarray(uncertainties, float)
     return lam.copy() if settings.scale_by_uncertainty else np.ones_like(lam)
 
 
-def error_bounds(settings: LocalizationSettings, uncertainties) -> np.ndarray:
+def error_bounds(settings: LocalizationSettings, uncertainties: ArrayLike) -> np.ndarray:
     """Per robot, the largest error the model can produce (``inf`` for ``gaussian``).
 
     ``drift``: a fix is off by at most ``lambda_i * bound`` and each of the
@@ -131,7 +132,9 @@ def chance_factor(delta: float) -> float:
     return NormalDist().inv_cdf(1.0 - float(delta))
 
 
-def robust_margins(settings: LocalizationSettings, uncertainties) -> tuple[np.ndarray, np.ndarray]:
+def robust_margins(
+    settings: LocalizationSettings, uncertainties: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Per robot, ``(pair, wall)``: how much the ``robust`` kind grows its radius.
 
     Bounded models: both are the error bound ``E_i``, so a buffer between two
@@ -174,7 +177,7 @@ def _disc(rng: np.random.Generator, radius: np.ndarray) -> np.ndarray:
 
 
 def start(
-    settings: LocalizationSettings, uncertainties, rng: np.random.Generator
+    settings: LocalizationSettings, uncertainties: ArrayLike, rng: np.random.Generator
 ) -> LocalizationState:
     """The errors at iteration 0 (for ``drift``: the first fix)."""
     s = scales(settings, uncertainties)
@@ -183,7 +186,7 @@ def start(
 
 def advance(
     settings: LocalizationSettings,
-    uncertainties,
+    uncertainties: ArrayLike,
     state: LocalizationState,
     rng: np.random.Generator,
 ) -> LocalizationState:
@@ -204,7 +207,13 @@ def advance(
     return LocalizationState(_draw(settings, s, rng, state.errors, k), k)
 
 
-def _draw(settings, s, rng, previous, k) -> np.ndarray:
+def _draw(
+    settings: LocalizationSettings,
+    s: np.ndarray,
+    rng: np.random.Generator,
+    previous: np.ndarray | None,
+    k: int,
+) -> np.ndarray:
     n = len(s)
     if settings.model == "exact":
         return np.zeros((n, 2))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def per_robot(values, n: int) -> np.ndarray:
+def per_robot(values: ArrayLike, n: int) -> np.ndarray:
     """``values`` as an ``(n,)`` float array: itself when it already is one, else
     broadcast (a read-only view). Callers only read it.
 
@@ -74,9 +76,15 @@ class Robots:
         object.__setattr__(self, "uncertainties", lam)
 
     @classmethod
-    def make(cls, positions, radius=0.0, uncertainty=0.0) -> Robots:
+    def make(
+        cls, positions: ArrayLike, radius: ArrayLike = 0.0, uncertainty: ArrayLike = 0.0
+    ) -> Robots:
         """Build a team, broadcasting scalar ``radius`` and ``uncertainty``."""
-        return cls(np.asarray(positions, dtype=float), radius, uncertainty)
+        return cls(
+            np.asarray(positions, dtype=float),
+            np.asarray(radius, dtype=float),
+            np.asarray(uncertainty, dtype=float),
+        )
 
     @property
     def n(self) -> int:
@@ -103,7 +111,7 @@ class Robots:
         """
         return np.zeros(self.n) if self.headings is None else np.array(self.headings)
 
-    def subset(self, index) -> Robots:
+    def subset(self, index: np.ndarray | Sequence[int]) -> Robots:
         """The robots selected by ``index`` (an index array or boolean mask)."""
         rc, h = self.communication_ranges, self.headings
         return Robots(
