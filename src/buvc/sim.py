@@ -52,6 +52,7 @@ def run(
     seed: int | None = None,
     engine: Engine | None = None,
     progress: Callable[[int, float, float], None] | None = None,
+    observe: Callable[[Recorder, object], None] | None = None,
 ) -> RunResult:
     """Run a scenario to convergence or to its iteration limit.
 
@@ -66,6 +67,9 @@ def run(
         A prebuilt grid engine for the scenario's world (saves the set-up).
     progress
         Called as ``progress(iteration, cost, mean_error)`` after each iteration.
+    observe
+        Called as ``observe(recorder, partition)`` after each recorded iteration (the
+        live view, :meth:`buvc.live.server.LiveView.observe`).
 
     Examples
     --------
@@ -77,6 +81,10 @@ def run(
     t0 = time.perf_counter()
     if seed is not None:
         scenario = scenario.replace(seed=int(seed))
+    if engine is None:
+        from buvc.preflight import check_team
+
+        check_team(scenario)  # the grid and the team's record, before any of it
     eng = make_engine(scenario, "grid") if engine is None else engine
     team = scenario.robots
     motion = MotionState.at_rest(team.positions, team.start_headings())
@@ -104,6 +112,8 @@ def run(
             clipped,
             localization_errors=np.hypot(*fix.errors.T),
         )
+        if observe is not None:
+            observe(rec, part)
         if progress is not None:
             progress(sample.iteration, part.cost, float(sample.errors.mean()))
         stop = update_stop(stop, scenario.stop, sample)
