@@ -11,14 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from buvc.cells.convex import (
-    BOX,
-    boundary_offset,
-    clip_polygons,
-    convex_cells,
-    halfplanes,
-    pair_weight,
-)
+from buvc.cells.convex import convex_cells
+from buvc.cells.halfplanes import BOX, boundary_offset, clip_polygons, halfplanes, pair_weight
 
 FEW = settings(max_examples=30, deadline=None)
 coord = st.floats(-5.0, 5.0)

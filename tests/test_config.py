@@ -9,6 +9,8 @@ import pytest
 
 import buvc
 from buvc.config import load as config
+from buvc.config.builtins import builtin_description, builtin_names, builtin_path
+from buvc.config.overrides import OVERRIDE, apply_overrides
 from buvc.config.scenario import CellSettings, ControllerSettings, StopSettings
 from buvc.errors import BuvcError, ScenarioError
 from buvc.world.density import (
@@ -35,7 +37,7 @@ BASE = {
 
 def bad(overrides: dict, key: str | None, *words: str) -> None:
     """Loading BASE with ``overrides`` fails at ``key`` with all ``words`` in the message."""
-    raw = config.apply_overrides(BASE, overrides)
+    raw = apply_overrides(BASE, overrides)
     with pytest.raises(ScenarioError) as info:
         config.load(raw)
     err = info.value
@@ -50,7 +52,7 @@ def bad(overrides: dict, key: str | None, *words: str) -> None:
 
 
 def test_builtin_names_are_the_paper_and_turtlebot_scenarios():
-    assert config.builtin_names() == sorted(
+    assert builtin_names() == sorted(
         PAPER + TURTLEBOT + ["hole-detour", "u-turn", "paper-wall", "turtlebot-room"]
     )
 
@@ -114,14 +116,14 @@ def test_turtlebot_scenarios(name):
 
 @pytest.mark.parametrize("name", PAPER + TURTLEBOT)
 def test_builtin_files_document_themselves(name):
-    text = config.builtin_path(name).read_text()
+    text = builtin_path(name).read_text()
     assert text.startswith("# ") and "leaves open" in text
-    assert len(config.builtin_description(name)) > 20
+    assert len(builtin_description(name)) > 20
 
 
 def test_unknown_builtin_suggests():
     with pytest.raises(ScenarioError, match="did you mean 'paper-1'"):
-        config.builtin_path("paper1")
+        builtin_path("paper1")
     with pytest.raises(ScenarioError, match="did you mean 'paper-3'"):
         config.load("papr-3")
 
@@ -239,10 +241,10 @@ def test_overrides_parse_values_as_yaml():
 
 def test_apply_overrides_copies_and_creates_mappings():
     raw = {"cells": {"kind": "buvc"}}
-    out = config.apply_overrides(raw, ["stop.tolerance=1e-2", "cells.visibility=true"])
+    out = apply_overrides(raw, ["stop.tolerance=1e-2", "cells.visibility=true"])
     assert raw == {"cells": {"kind": "buvc"}}
     assert out == {"cells": {"kind": "buvc", "visibility": True}, "stop": {"tolerance": 0.01}}
-    assert config.apply_overrides(raw, {"cells.kind": "voronoi"})["cells"]["kind"] == "voronoi"
+    assert apply_overrides(raw, {"cells.kind": "voronoi"})["cells"]["kind"] == "voronoi"
 
 
 @pytest.mark.parametrize(
@@ -261,7 +263,7 @@ def test_apply_overrides_copies_and_creates_mappings():
 def test_override_errors_name_the_override(override, key, word):
     with pytest.raises(ScenarioError) as info:
         config.load(BASE, [override])
-    assert info.value.source == config.OVERRIDE and info.value.key == key
+    assert info.value.source == OVERRIDE and info.value.key == key
     assert word in info.value.message
 
 

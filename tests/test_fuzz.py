@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from buvc.cli import main
-from buvc.config import load as config
+from buvc.config.builtins import builtin_names, builtin_path
 
-NAMES = config.builtin_names()
+NAMES = builtin_names()
 HOSTILE = [
     0,
     -1,
@@ -91,7 +91,7 @@ def _set(raw, path, value, delete=False):
 def mutated(draw):
     """``(name, text)``: a built-in's file after one to three mutations."""
     name = draw(st.sampled_from(NAMES))
-    path = config.builtin_path(name)
+    path = builtin_path(name)
     raw = yaml.safe_load(path.read_text(encoding="utf-8"))
     raw.setdefault("grid", {})["resolution"] = 0.025 * _size(raw)
     for _ in range(draw(st.integers(1, 3))):
@@ -186,7 +186,7 @@ def test_mutated_builtins_in_subprocesses(tmp_path):
     procs = []
     for name, mutate in texts.items():
         path = tmp_path / f"{name}.yaml"
-        path.write_text(mutate(config.builtin_path(name).read_text(encoding="utf-8")))
+        path.write_text(mutate(builtin_path(name).read_text(encoding="utf-8")))
         procs.append(
             subprocess.Popen(
                 [

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 from buvc import kernels
-from buvc.cells.convex import boundary_offset, box_cells, clip_cells, convex_cells, pair_weight
+from buvc.cells.convex import clip_cells, convex_cells
+from buvc.cells.halfplanes import boundary_offset, box_cells, pair_weight
 from buvc.config.scenario import CellSettings
 from buvc.engines.grid import GridEngine
 from buvc.engines.shadows import visible_from

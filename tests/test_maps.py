@@ -16,11 +16,12 @@ from PIL import Image
 
 from buvc.cli import main
 from buvc.config import load as config
+from buvc.config.builtins import builtin_path
 from buvc.config.maps import OccupancyMap, map_environment, paper_room, read_map, write_map
 from buvc.errors import MapError
 from buvc.sim import run
 
-SHIPPED = Path(config.builtin_path("turtlebot-room")).parent / "maps" / "paper-room.yaml"
+SHIPPED = Path(builtin_path("turtlebot-room")).parent / "maps" / "paper-room.yaml"
 
 
 def f32(v: float) -> float:

@@ -16,7 +16,9 @@ import pytest
 import buvc
 from buvc.cli import main
 from buvc.engines.protocol import make_engine
+from buvc.errors import MonteCarloError
 from buvc.experiments import montecarlo as mc
+from buvc.experiments.trial_store import COLUMNS, TrialStore, campaign_config
 
 # A CI-sized world: 4 robots in a 2 x 2 room, 10 x 10 grid, one Lloyd jump of up
 # to 0.3 (about a whole cell) from a random start, uniform localisation error up to 0.15.
@@ -33,7 +35,7 @@ TINY = {
     "stop": {"max_iterations": 1},
     "localization": {"model": "uniform", "bound": 0.15},
 }
-ROW_KEYS = [c for c in mc.COLUMNS if c != "seconds"]
+ROW_KEYS = [c for c in COLUMNS if c != "seconds"]
 
 
 def tiny(kind="robust", **over):
@@ -84,20 +86,20 @@ def test_no_room_is_a_clear_error():
             "robots": {"defaults": {"radius": 0.24}, "positions": corners},
         }
     )
-    with pytest.raises(mc.MonteCarloError, match="no room"):
+    with pytest.raises(MonteCarloError, match="no room"):
         mc.random_starts(sc, np.random.default_rng(0))
 
 
 def test_pool_equals_serial_and_parquet_holds_every_row(tmp_path):
     sc = tiny()
     serial = mc.run_trials(sc, range(12), workers=1)
-    store = mc.TrialStore(tmp_path / "c", mc.campaign_config(sc), resume=False)
+    store = TrialStore(tmp_path / "c", campaign_config(sc), resume=False)
     pooled = mc.run_trials(sc, range(12), workers=2, store=store)
     rows = store.close()
     same_rows(serial.rows, pooled.rows)
     same_rows(serial.rows, rows)
     table = pq.read_table(tmp_path / "c" / "trials.parquet")
-    assert table.num_rows == 12 and table.column_names == list(mc.COLUMNS)
+    assert table.num_rows == 12 and table.column_names == list(COLUMNS)
     assert not (tmp_path / "c" / "trials.parts").exists()
 
 
@@ -156,7 +158,7 @@ def test_cli_json_resume_and_errors(tmp_path, capsys):
 
 def test_interrupted_campaign_keeps_finished_trials(tmp_path):
     sc = tiny()
-    store = mc.TrialStore(tmp_path, mc.campaign_config(sc))
+    store = TrialStore(tmp_path, campaign_config(sc))
     seen = []
 
     def stop_after_five(row):
@@ -167,7 +169,7 @@ def test_interrupted_campaign_keeps_finished_trials(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         mc.run_trials(sc, range(20), workers=1, store=store, on_row=stop_after_five)
     store.flush()
-    again = mc.TrialStore(tmp_path, mc.campaign_config(sc), resume=True)
+    again = TrialStore(tmp_path, campaign_config(sc), resume=True)
     assert again.seeds == {r["seed"] for r in seen}
     done = mc.run_trials(sc, range(20), workers=1, store=again)
     assert done.ran == 15 and len(again.close()) == 20
@@ -236,7 +238,7 @@ def dask_cluster(tmp_path):
 def test_dask_cluster_equals_local_run(dask_cluster, tmp_path):
     sc = tiny("buvc")
     local = mc.run_trials(sc, range(30), workers=1)
-    store = mc.TrialStore(tmp_path / "d", mc.campaign_config(sc))
+    store = TrialStore(tmp_path / "d", campaign_config(sc))
     remote = mc.run_trials(sc, range(30), scheduler=dask_cluster, store=store)
     same_rows(local.rows, remote.rows)
     same_rows(local.rows, store.close())

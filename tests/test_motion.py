@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 import per_robot
 from buvc import kernels
 from buvc.cells.convex import convex_cells
-from buvc.motion.safe import Walls, cast, cell_limits, safe_step, safe_steps
+from buvc.motion.safe import cast, cell_limits, safe_step, safe_steps
+from buvc.world.boundary import Walls
 from buvc.world.environment import Circle, Environment, Polygon
 from helpers import WORLDS, random_team
 

@@ -18,7 +18,8 @@ Examples
 
 from __future__ import annotations
 
-from buvc.config.load import builtin_names, load
+from buvc.config.builtins import builtin_names
+from buvc.config.load import load
 from buvc.config.scenario import CellSettings, ControllerSettings, Scenario, StopSettings
 from buvc.core.result import RunResult
 from buvc.engines.partition import Partition

@@ -20,6 +20,8 @@ from __future__ import annotations
 from types import TracebackType
 from typing import Self
 
+__all__ = ["Closing"]
+
 
 class Closing:
     """``__enter__`` returns ``self``; ``__exit__`` calls ``self.close()``."""

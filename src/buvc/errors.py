@@ -7,6 +7,17 @@ from __future__ import annotations
 
 import os
 
+__all__ = [
+    "BuvcError",
+    "ContractError",
+    "MapError",
+    "MonteCarloError",
+    "OutputError",
+    "PartitionError",
+    "ResourceError",
+    "ScenarioError",
+]
+
 
 class BuvcError(Exception):
     """Base class of every error that is the user's to fix."""

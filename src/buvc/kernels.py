@@ -55,6 +55,25 @@ if TYPE_CHECKING:
     from buvc.engines.grid import GridEngine
     from buvc.world.boundary import Walls
 
+__all__ = [
+    "ABI",
+    "ALL_PAIRS",
+    "BucketIndex",
+    "CLIP_BLOCK",
+    "FIRST",
+    "Kernels",
+    "available",
+    "bucket_index",
+    "cast",
+    "chosen",
+    "clip_cells",
+    "compiled_kernels",
+    "cut_candidates",
+    "numpy_kernels",
+    "prefix_rows",
+    "row_sums",
+]
+
 ALL_PAIRS = 24  # compiled: teams up to this size clip by every robot (Kernels.all_pairs)
 FIRST = 6  # neighbours the numpy loops clip by before the certificate asks for more
 ABI = 5  # the C functions' signatures (_kernels.c's ABI): a build of other ones is not used

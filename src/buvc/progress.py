@@ -21,6 +21,8 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
+__all__ = ["Progress"]
+
 
 class Progress:
     """A one-line progress bar: iteration/total, cost, mean error and a bar.

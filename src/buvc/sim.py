@@ -16,35 +16,22 @@ from collections.abc import Callable
 import numpy as np
 
 from buvc.config.scenario import Scenario
+from buvc.core.iteration import COST_SETTLED as COST_SETTLED  # tests/test_viz.py
+from buvc.core.iteration import STABLE_ITERATIONS as STABLE_ITERATIONS  # tests/test_viz.py
 from buvc.core.iteration import (
-    COST_SETTLED,
-    KEEP_ALL_PARTITIONS,
-    STABLE_ITERATIONS,
-    STALL_ITERATIONS,
     Recorder,
     StopState,
     advance,
     choose_targets,
     outside_own_cells,
-    strategy_step,
     update_stop,
-    wall_margin,
 )
 from buvc.core.result import RunResult
 from buvc.engines.protocol import Engine, make_engine
 from buvc.motion.controllers import MotionState
 from buvc.world import localization
 
-__all__ = [
-    "COST_SETTLED",
-    "KEEP_ALL_PARTITIONS",
-    "STABLE_ITERATIONS",
-    "STALL_ITERATIONS",
-    "choose_targets",
-    "run",
-    "strategy_step",
-    "wall_margin",
-]
+__all__ = ["run"]
 
 
 def run(

@@ -21,6 +21,8 @@ if TYPE_CHECKING:
 
     from buvc.cells.convex import ConvexCells
 
+__all__ = ["intruders", "kd_tree", "spatial"]
+
 
 def intruders(
     cc: ConvexCells,

@@ -26,18 +26,15 @@ from numpy.typing import ArrayLike
 
 from buvc import kernels
 from buvc.cells.certificate import kd_tree, spatial
-from buvc.cells.halfplanes import BOX as BOX
-from buvc.cells.halfplanes import boundary_offset as boundary_offset
-from buvc.cells.halfplanes import box_cells as box_cells
-from buvc.cells.halfplanes import clip_columns as clip_columns
-from buvc.cells.halfplanes import clip_polygons as clip_polygons
-from buvc.cells.halfplanes import halfplanes as halfplanes
-from buvc.cells.halfplanes import pair_weight as pair_weight
-from buvc.kernels import FIRST as FIRST
+from buvc.cells.halfplanes import BOX as BOX  # re-exported for buvc.runtime.agent
+from buvc.cells.halfplanes import box_cells
+from buvc.cells.halfplanes import clip_polygons as clip_polygons  # for buvc.engines.exact
 from buvc.world.robots import per_robot
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
+
+__all__ = ["CellPolygons", "ConvexCells", "clip_cells", "convex_cells", "padded"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,9 +122,10 @@ def clip_cells(
     """Clip the padded polygons of robots ``who`` by their neighbours' half-planes.
 
     The one clipping routine (:func:`buvc.kernels.chosen` runs it compiled or as
-    :func:`clip_columns`): polygon ``r`` is cut by the half-plane of robot ``who[r]``
-    from each neighbour ``table[r, k]`` (-1: none), in column order, with the
-    half-planes of :func:`halfplanes` for these ``radii`` and ``lambdas``.
+    :func:`buvc.cells.halfplanes.clip_columns`): polygon ``r`` is cut by the half-plane of
+    robot ``who[r]`` from each neighbour ``table[r, k]`` (-1: none), in column order, with
+    the half-planes of :func:`buvc.cells.halfplanes.halfplanes` for these ``radii`` and
+    ``lambdas``.
 
     Returns new ``(vertices, counts, sources)``, trimmed to the widest polygon.
     """

@@ -19,6 +19,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = [
+    "BOX",
+    "boundary_offset",
+    "box_cells",
+    "clip_columns",
+    "clip_polygons",
+    "halfplanes",
+    "pair_weight",
+]
+
 BOX = -1  # edge source: the region's bounding box
 
 

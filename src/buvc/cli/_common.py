@@ -15,6 +15,20 @@ if TYPE_CHECKING:
     #: What each command's ``register(subparsers)`` receives: ``buvc``'s sub-parsers.
     Subparsers: TypeAlias = argparse._SubParsersAction[argparse.ArgumentParser]
 
+__all__ = [
+    "add_dds_arguments",
+    "add_foxglove_argument",
+    "add_record_argument",
+    "add_scenario_arguments",
+    "check_record_path",
+    "domain_from_args",
+    "foxglove_address",
+    "load_scenario",
+    "positive_float",
+    "stop_on_signals",
+    "whole_number",
+]
+
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``SCENARIO`` and ``--set KEY=VALUE`` to a command's parser."""
@@ -39,13 +53,14 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     Errors caused by an override name ``--set`` as their source.
     """
     from buvc.config import load as config
+    from buvc.config.overrides import OVERRIDE
 
     from ..errors import ScenarioError
 
     try:
         return config.load(args.scenario, args.overrides)
     except ScenarioError as e:
-        if e.source != config.OVERRIDE:
+        if e.source != OVERRIDE:
             raise
         raise ScenarioError(e.message, source="--set", key=e.key) from None
 

@@ -25,6 +25,15 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from buvc.experiments.campaign import Point
 
+__all__ = [
+    "campaign_job",
+    "folder_name",
+    "remove_partial",
+    "run_job",
+    "run_pool",
+    "swap_in",
+]
+
 
 def folder_name(name: str, strategy: str, own: str) -> str:
     """A run's folder: the scenario's name, with the strategy when not the file's own."""

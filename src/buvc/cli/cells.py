@@ -20,6 +20,8 @@ from ._common import add_scenario_arguments, load_scenario, positive_float
 if TYPE_CHECKING:
     from ._common import Subparsers
 
+__all__ = ["format_table", "register", "run"]
+
 
 def register(subparsers: Subparsers) -> None:
     """Add the ``cells`` command."""

@@ -10,6 +10,8 @@ from . import UsageError
 if TYPE_CHECKING:
     from ._common import Subparsers
 
+__all__ = ["register", "run"]
+
 
 def register(subparsers: Subparsers) -> None:
     """Add the ``keys`` command."""

@@ -14,6 +14,8 @@ if TYPE_CHECKING:
     from ..progress import Progress
     from ._common import Subparsers
 
+__all__ = ["register", "run"]
+
 
 def register(subparsers: Subparsers) -> None:
     """Add the ``montecarlo`` command."""
@@ -81,11 +83,12 @@ def run(args: argparse.Namespace) -> int:
     """Run the campaign, print its aggregate; return the exit status."""
     from buvc.engines.protocol import checked_grid_engine
     from buvc.experiments import montecarlo as mc
+    from buvc.experiments.trial_store import TrialStore, campaign_config
 
     scenario = load_scenario(args)
     checked_grid_engine(scenario)  # memory and the density's mass, before any trial or file
     out = Path(args.out) if args.out else Path("buvc-out") / f"montecarlo-{scenario.name}"
-    store = mc.TrialStore(out, mc.campaign_config(scenario, args.overrides), resume=args.resume)
+    store = TrialStore(out, campaign_config(scenario, args.overrides), resume=args.resume)
     seeds = range(args.seed, args.seed + args.trials)
     bar = _progress(args.trials, scenario.name, args.quiet)
     counts = {"done": len(store.seeds & set(seeds)), "contacts": 0, "converged": 0}

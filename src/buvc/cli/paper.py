@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
     from ._common import Subparsers
 
+__all__ = ["CAMPAIGN", "CampaignTable", "DEFAULT_OUT", "register", "run"]
+
 #: A campaign for the report: its cells, its figure (or ``None``) and how many points
 #: were planned.
 CampaignTable = tuple[list[dict], str | None, int]

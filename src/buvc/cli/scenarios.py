@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from ._common import Subparsers
 
+__all__ = ["register", "run"]
+
 
 def register(subparsers: Subparsers) -> None:
     """Add the ``scenarios`` command."""
@@ -30,14 +32,14 @@ def register(subparsers: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the list, or one scenario's file; return the exit status."""
-    from buvc.config import load as config
+    from buvc.config import builtins
 
     if args.show:
-        print(config.builtin_path(args.show).read_text(encoding="utf-8"), end="")
+        print(builtins.builtin_path(args.show).read_text(encoding="utf-8"), end="")
         return 0
     rows = [
-        (n, config.builtin_description(n), str(config.builtin_path(n)))
-        for n in config.builtin_names()
+        (n, builtins.builtin_description(n), str(builtins.builtin_path(n)))
+        for n in builtins.builtin_names()
     ]
     if args.json:
         print(json.dumps([{"name": n, "description": d, "path": p} for n, d, p in rows]))

@@ -15,6 +15,8 @@ from typing import Any
 from cyclonedds.core import DDSException
 from cyclonedds.pub import DataWriter
 
+__all__ = ["matched_count", "matched_writers", "take_raw", "writer_user_data"]
+
 
 class _MatchedStatus(ctypes.Structure):
     # dds_publication_matched_status_t and dds_subscription_matched_status_t (same layout).

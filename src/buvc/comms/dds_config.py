@@ -18,6 +18,17 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+__all__ = [
+    "CONFIGS",
+    "LOCAL_PARTICIPANTS",
+    "MAX_DOMAIN_ID",
+    "check_domain_id",
+    "config_xml",
+    "open_domain",
+    "pid_domain_id",
+    "secure_config_xml",
+]
+
 #: Built-in configurations, by name (files next to this module).
 CONFIGS: Mapping[str, str] = MappingProxyType(
     {"local": "cyclonedds-local.xml", "robots": "cyclonedds-robots.xml"}

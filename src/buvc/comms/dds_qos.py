@@ -21,6 +21,8 @@ from typing import Any
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.util import duration
 
+__all__ = ["DEFAULT_QOS", "TopicQos", "team_qos"]
+
 
 @dataclass(frozen=True)
 class TopicQos:

@@ -50,6 +50,15 @@ if TYPE_CHECKING:
         PrivateKeyTypes,
     )
 
+__all__ = [
+    "KeystoreExists",
+    "certificate",
+    "keystore_changes",
+    "make_keystore",
+    "pem",
+    "smime_sign",
+]
+
 #: The common names of the two authorities.
 IDENTITY_CA, PERMISSIONS_CA = "buvc identity CA", "buvc permissions CA"
 

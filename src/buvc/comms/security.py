@@ -39,6 +39,25 @@ from xml.sax.saxutils import escape
 
 from ..errors import BuvcError
 
+__all__ = [
+    "MAX_SECURE_DOMAIN",
+    "NODE_SERVICES",
+    "ONE_CA_REFUSAL",
+    "SecurityError",
+    "VALID_YEARS",
+    "WORLD",
+    "enclave_dir",
+    "governance_xml",
+    "grants",
+    "permissions_xml",
+    "plugin_dir",
+    "robot_enclave",
+    "ros_node_topics",
+    "secure_topic_name",
+    "security_xml",
+    "with_security",
+]
+
 #: The enclave of the world (and operator terminal).
 WORLD = "world"
 

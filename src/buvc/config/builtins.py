@@ -14,6 +14,8 @@ from buvc.config import checks as ck
 from buvc.config.safe_yaml import load_text
 from buvc.errors import ScenarioError
 
+__all__ = ["builtin_description", "builtin_names", "builtin_path"]
+
 
 def _scenario_dir() -> Traversable:
     return resources.files("buvc") / "scenarios"

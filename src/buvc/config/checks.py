@@ -28,6 +28,37 @@ if TYPE_CHECKING:
     from buvc.config.scenario import CellSettings, ControllerSettings
     from buvc.world.density import Density
 
+__all__ = [
+    "Ctx",
+    "MAX_COORDINATE",
+    "MAX_GRID_POINTS",
+    "MAX_NUMBER",
+    "MAX_SEED",
+    "MIN_RELATIVE_SIZE",
+    "boolean",
+    "check_reach",
+    "choice",
+    "density_array",
+    "density_scale",
+    "exactly_one",
+    "extent",
+    "integer",
+    "is_number",
+    "length",
+    "map_environment",
+    "mapping",
+    "number",
+    "point",
+    "rectangle",
+    "ring",
+    "sequence",
+    "shapely_polygon",
+    "string",
+    "suggest",
+    "type_name",
+    "valid",
+]
+
 MAX_GRID_POINTS = 10**8
 """Largest grid a scenario may ask for (10,000 x 10,000 points)."""
 MAX_NUMBER = 1e100

@@ -27,9 +27,8 @@ import numpy as np
 import shapely
 
 from buvc.config import checks as ck
-from buvc.config.builtins import builtin_description as builtin_description
 from buvc.config.builtins import builtin_names, builtin_path
-from buvc.config.overrides import OVERRIDE, apply_overrides, apply_overrides_paths
+from buvc.config.overrides import apply_overrides_paths
 from buvc.config.placement import check_placement
 from buvc.config.safe_yaml import parse_yaml
 from buvc.config.scenario import (
@@ -533,12 +532,13 @@ def _localization(ctx: ck.Ctx, raw: Any) -> LocalizationSettings:
 
 
 __all__ = [
-    "OVERRIDE",
-    "apply_overrides",
+    "DENSITY_KINDS",
+    "MAX_ITERATIONS",
+    "OBSTACLE_KINDS",
+    "TOP_KEYS",
     "build",
-    "builtin_description",
-    "builtin_names",
-    "builtin_path",
     "check_resolution",
+    "default_resolution",
+    "default_tolerance",
     "load",
 ]

@@ -17,6 +17,8 @@ from buvc.config import checks as ck
 from buvc.config.safe_yaml import parse_yaml
 from buvc.errors import ScenarioError
 
+__all__ = ["OVERRIDE", "apply_overrides", "apply_overrides_paths"]
+
 OVERRIDE = "<override>"
 """The ``source`` of errors caused by a ``--set`` override."""
 _OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")

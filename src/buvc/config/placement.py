@@ -22,6 +22,8 @@ from buvc.config.checks import Ctx
 from buvc.world.environment import Circle, Environment
 from buvc.world.robots import Robots
 
+__all__ = ["TOL", "check_placement", "first_overlap"]
+
 TOL = 1e-9  # a distance this small is a touch, not a gap
 
 

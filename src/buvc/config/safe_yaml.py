@@ -27,6 +27,8 @@ import yaml
 
 from buvc.errors import ScenarioError
 
+__all__ = ["MAX_ALIAS_NODES", "MAX_INT_DIGITS", "MAX_YAML_DEPTH", "load_text", "parse_yaml"]
+
 MAX_YAML_DEPTH = 64
 """Deepest nesting of YAML lists and mappings accepted (a scenario needs about 6)."""
 MAX_ALIAS_NODES = 1_000_000

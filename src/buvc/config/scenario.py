@@ -16,6 +16,17 @@ from buvc.world.environment import Environment
 from buvc.world.localization import LocalizationSettings, robust_margins
 from buvc.world.robots import Robots
 
+__all__ = [
+    "CELL_KINDS",
+    "CONTROLLER_TYPES",
+    "CellSettings",
+    "ControllerSettings",
+    "OBSTACLE_STRATEGIES",
+    "STOP_RULES",
+    "Scenario",
+    "StopSettings",
+]
+
 CELL_KINDS = ("voronoi", "buffered", "buvc", "robust")
 CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
 OBSTACLE_STRATEGIES = ("paper", "project")

@@ -14,6 +14,8 @@ if TYPE_CHECKING:
     from buvc.engines.protocol import Engine
     from buvc.world.robots import Robots
 
+__all__ = ["clearances", "coverage_cost", "min_pair_gap"]
+
 
 def min_pair_gap(positions: np.ndarray, radii: np.ndarray) -> float:
     """Smallest ``|p_i - p_j| - r_i - r_j`` over all pairs (``inf`` for one robot).

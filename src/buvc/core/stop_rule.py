@@ -32,6 +32,18 @@ import numpy as np
 
 from buvc.config.scenario import StopSettings
 
+__all__ = [
+    "CONVERGENCE",
+    "COST_SETTLED",
+    "Rule",
+    "STABLE_ITERATIONS",
+    "STALL_ITERATIONS",
+    "STILL",
+    "Sample",
+    "StopState",
+    "update_stop",
+]
+
 STABLE_ITERATIONS = 3  # the error must stay below tolerance this long
 COST_SETTLED = 1e-3  # a relative fall of the cost per iteration still counts as falling
 STALL_ITERATIONS = 25  # no robot moving for this long ends a run

@@ -26,13 +26,13 @@ from buvc import kernels
 from buvc.cells.convex import CellPolygons, ConvexCells, convex_cells
 from buvc.config.scenario import CellSettings
 from buvc.engines.grid_sums import hidden_pieces
-from buvc.engines.grid_sums import prefix_rows_numpy as prefix_rows_numpy
-from buvc.engines.grid_sums import row_sums_numpy as row_sums_numpy
 from buvc.engines.partition import Partition
 from buvc.engines.shadows import blocker_table, shadow_halfplanes
 from buvc.world.density import Density
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
+
+__all__ = ["GridEngine", "cell_integrals"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,6 +29,8 @@ if TYPE_CHECKING:
     from buvc.cells.convex import ConvexCells
     from buvc.engines.grid import GridEngine
 
+__all__ = ["group_sum", "hidden_pieces", "prefix_rows_numpy", "row_sums_numpy"]
+
 
 def prefix_rows_numpy(
     free: np.ndarray, rho: np.ndarray, dx: np.ndarray, dy: np.ndarray, out: np.ndarray

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["Partition"]
+
 
 @dataclass(frozen=True, eq=False)
 class Partition:

@@ -29,6 +29,8 @@ from buvc.world.robots import Robots
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
 
+__all__ = ["check_cells", "separated_pairs"]
+
 
 def separated_pairs(robots: Robots, cells: CellSettings) -> np.ndarray:
     """``(n, n)``: whether the cells of robots ``i`` and ``j`` must be disjoint.

@@ -17,7 +17,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
-from buvc.cells.convex import BOX, clip_polygons
+from buvc.cells.halfplanes import BOX, clip_polygons
 from buvc.engines.quadrature import (
     integrate_adaptive,
     integrate_triangles,
@@ -29,6 +29,8 @@ from buvc.world.density import ArrayDensity, LinearDensity
 
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
+
+__all__ = ["cell_integrals", "polygonal", "triangulate"]
 
 
 def triangulate(geometry: BaseGeometry | np.ndarray) -> np.ndarray:

@@ -23,6 +23,15 @@ from buvc.world.robots import Robots
 if TYPE_CHECKING:
     from buvc.engines.grid import GridEngine
 
+__all__ = [
+    "ENGINES",
+    "Engine",
+    "check_engine",
+    "checked_grid_engine",
+    "compute_partition",
+    "make_engine",
+]
+
 ENGINES = ("grid", "exact")
 
 

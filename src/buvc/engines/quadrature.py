@@ -25,6 +25,22 @@ from functools import lru_cache
 import numpy as np
 from scipy.special import roots_jacobi, roots_legendre
 
+__all__ = [
+    "Integrand",
+    "Rule",
+    "bisect",
+    "collapsed_gauss",
+    "integrate_adaptive",
+    "integrate_triangles",
+    "max_edge",
+    "radon7",
+    "refine_to_edge",
+    "rule_points",
+    "subdivide",
+    "triangle_areas",
+    "triangle_rule",
+]
+
 Rule = tuple[np.ndarray, np.ndarray]
 Integrand = Callable[[np.ndarray, np.ndarray], np.ndarray]
 

@@ -158,14 +158,15 @@ def run_point(
     trials finish (:class:`buvc.experiments.trial_store.TrialStore`) and a rerun resumes.
     """
     from buvc.experiments import montecarlo as mc
+    from buvc.experiments.trial_store import TrialStore, campaign_config
     from buvc.experiments.variants import load
 
     over = point.overrides()
     sc = load(point.scenario, over)
     store = None
     if out is not None:
-        store = mc.TrialStore(
-            Path(out) / sc.name / point.folder(), mc.campaign_config(sc, over), resume=True
+        store = TrialStore(
+            Path(out) / sc.name / point.folder(), campaign_config(sc, over), resume=True
         )
     camp = mc.run_trials(sc, range(point.trials), workers=workers, scheduler=scheduler, store=store)
     if store is not None:
@@ -191,14 +192,6 @@ def run_point(
         "trial_seconds": camp.trial_seconds,
         "overhead_share": s["overhead_share"],
     }
-
-
-def _level_label(model: str) -> str:
-    return {
-        "uniform": "error <= lambda_i L",
-        "drift": "drift, error <= lambda_i L",
-        "gaussian": "sigma = lambda_i L / 2",
-    }.get(model, model)
 
 
 def table(cells: Sequence[dict]) -> str:

@@ -36,17 +36,27 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from buvc.config.scenario import Scenario
-from buvc.errors import MonteCarloError as MonteCarloError
-from buvc.experiments.trial_store import COLUMNS as COLUMNS
-from buvc.experiments.trial_store import FLUSH_ROWS as FLUSH_ROWS
-from buvc.experiments.trial_store import FLUSH_SECONDS as FLUSH_SECONDS
-from buvc.experiments.trial_store import TrialStore as TrialStore
-from buvc.experiments.trial_store import campaign_config as campaign_config
+from buvc.errors import MonteCarloError
+from buvc.experiments.trial_store import TrialStore
 from buvc.world.localization import describe
 from buvc.world.robots import Robots
 
 if TYPE_CHECKING:
     from buvc.engines.protocol import Engine
+
+__all__ = [
+    "CONTACT_TOL",
+    "Campaign",
+    "SETTLED",
+    "START_STREAM",
+    "START_TRIES",
+    "aggregate",
+    "clopper_pearson",
+    "random_starts",
+    "run_trials",
+    "settle_iterations",
+    "trial",
+]
 
 CONTACT_TOL = 1e-9  # a true gap or clearance below -CONTACT_TOL is a contact
 START_STREAM = 0x57A7  # random starts use their own stream of the trial's seed
@@ -70,7 +80,7 @@ def random_starts(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
     MonteCarloError
         When no such point is found for some robot (the team does not fit).
     """
-    from buvc.sim import wall_margin
+    from buvc.core.iteration import wall_margin
 
     env = scenario.environment
     team = scenario.robots

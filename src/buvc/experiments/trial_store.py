@@ -29,6 +29,8 @@ from buvc.world.localization import describe
 if TYPE_CHECKING:
     import pyarrow as pa
 
+__all__ = ["COLUMNS", "FLUSH_ROWS", "FLUSH_SECONDS", "TrialStore", "campaign_config"]
+
 FLUSH_ROWS = 64  # a part file is written after this many rows ...
 FLUSH_SECONDS = 2.0  # ... or this long after the previous one
 COLUMNS = (  # one trial's row (buvc.experiments.montecarlo.trial), in this order

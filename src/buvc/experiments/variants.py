@@ -31,6 +31,16 @@ from buvc.config import load as config
 from buvc.config.scenario import Scenario
 from buvc.world.robots import Robots
 
+__all__ = [
+    "DISTINCT_LAMBDAS",
+    "LAMBDA_BASES",
+    "LAMBDA_VARIANTS",
+    "SUFFIX",
+    "load",
+    "mean_ranks",
+    "rank_correlation",
+]
+
 DISTINCT_LAMBDAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 LAMBDA_BASES = ("paper-2", "paper-3", "paper-4", "paper-5", "paper-6")
 SUFFIX = "-lambda"

@@ -20,6 +20,8 @@ import numpy as np
 
 from buvc.config.scenario import ControllerSettings
 
+__all__ = ["MotionState", "desired_steps"]
+
 
 @dataclass(frozen=True, eq=False)
 class MotionState:

@@ -27,12 +27,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from buvc import kernels
-from buvc.world.boundary import BLOCK as BLOCK
-from buvc.world.boundary import HasBoundary
-from buvc.world.boundary import Walls as Walls
-from buvc.world.boundary import cast_numpy as cast_numpy
-from buvc.world.boundary import walls_of as walls_of
+from buvc.world.boundary import HasBoundary, Walls
+from buvc.world.boundary import walls_of as walls_of  # for motion.strategies, core.iteration
 from buvc.world.robots import per_robot
+
+__all__ = ["cast", "cell_limits", "ray_cast", "safe_step", "safe_steps"]
 
 
 def cast(p: ArrayLike, u: ArrayLike, radius: ArrayLike, walls: Walls) -> np.ndarray:

@@ -33,6 +33,16 @@ import numpy as np
 
 from buvc.world.geometry import point_segment_distance, polygon_edges
 
+__all__ = [
+    "BLOCK",
+    "BoundaryPart",
+    "HasBoundary",
+    "Walls",
+    "boundary_pieces",
+    "cast_numpy",
+    "walls_of",
+]
+
 BLOCK = 1 << 20  # numbers per temporary array in the ray casts
 
 

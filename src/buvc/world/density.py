@@ -13,6 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = [
+    "ArrayDensity",
+    "ConstantDensity",
+    "Density",
+    "GaussianDensity",
+    "LinearDensity",
+    "MixtureComponent",
+    "MixtureDensity",
+]
+
 
 @dataclass(frozen=True)
 class ConstantDensity:

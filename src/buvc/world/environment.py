@@ -21,6 +21,8 @@ from buvc.world.geometry import point_segment_distance, polygon_edges
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
 
+__all__ = ["Circle", "Environment", "Polygon", "QUAD_SEGS", "Shape"]
+
 QUAD_SEGS = 64
 
 

@@ -37,8 +37,22 @@ from statistics import NormalDist
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = [
+    "LocalizationSettings",
+    "LocalizationState",
+    "MODELS",
+    "STREAM",
+    "advance",
+    "chance_factor",
+    "describe",
+    "error_bounds",
+    "generator",
+    "robust_margins",
+    "scales",
+    "start",
+]
+
 MODELS = ("exact", "uniform", "gaussian", "drift")
-BOUNDED = ("exact", "uniform", "drift")
 STREAM = 0x10CA  # keeps the noise stream apart from other uses of the same seed
 
 

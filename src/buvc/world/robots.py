@@ -8,6 +8,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = ["Robots", "per_robot"]
+
 
 def per_robot(values: ArrayLike, n: int) -> np.ndarray:
     """``values`` as an ``(n,)`` float array: itself when it already is one, else
