@@ -28,11 +28,11 @@ import shapely
 
 from buvc.config import checks as ck
 from buvc.config.builtins import builtin_names, builtin_path
+from buvc.config.cell_kinds import CELL_KINDS
 from buvc.config.overrides import apply_overrides_paths
 from buvc.config.placement import check_placement
 from buvc.config.safe_yaml import parse_yaml
 from buvc.config.scenario import (
-    CELL_KINDS,
     CONTROLLER_TYPES,
     OBSTACLE_STRATEGIES,
     STOP_RULES,

@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 
+from buvc.config.cell_kinds import CellKind, cell_kind
 from buvc.world.density import ConstantDensity, Density
 from buvc.world.environment import Environment
 from buvc.world.localization import LocalizationSettings, robust_margins
 from buvc.world.robots import Robots
 
 __all__ = [
-    "CELL_KINDS",
     "CONTROLLER_TYPES",
     "CellSettings",
     "ControllerSettings",
@@ -27,7 +27,6 @@ __all__ = [
     "StopSettings",
 ]
 
-CELL_KINDS = ("voronoi", "buffered", "buvc", "robust")
 CONTROLLER_TYPES = ("lloyd", "single_integrator", "double_integrator", "unicycle")
 OBSTACLE_STRATEGIES = ("paper", "project")
 STOP_RULES = ("target", "paper")
@@ -50,21 +49,34 @@ class CellSettings:
     visibility: bool = False
     localization: LocalizationSettings = field(default_factory=LocalizationSettings)
 
-    def effective_radii(self, robots: Robots) -> np.ndarray:
-        """Radii used in the cell formula (zero for plain Voronoi cells).
+    def __post_init__(self) -> None:
+        cell_kind(self.kind)  # an unknown kind is refused here, not computed as another
 
-        ``robust``: ``r_i`` plus the pair margin of
+    @property
+    def rules(self) -> CellKind:
+        """What this kind puts into the cells (:mod:`buvc.config.cell_kinds`).
+
+        >>> CellSettings(kind="robust").rules.margins
+        True
+        """
+        return cell_kind(self.kind)
+
+    def effective_radii(self, robots: Robots) -> np.ndarray:
+        """Radii used in the cell formula (zero when the kind takes no radii).
+
+        With margins (``robust``): ``r_i`` plus the pair margin of
         :func:`buvc.world.localization.robust_margins`.
         """
-        if self.kind == "voronoi":
+        rules = self.rules
+        if not rules.radii:
             return np.zeros(robots.n)
-        if self.kind == "robust":
+        if rules.margins:
             return np.asarray(robots.radii) + self._margins(robots)[0]
         return np.asarray(robots.radii)
 
     def safety_radii(self, robots: Robots) -> np.ndarray:
-        """Radii that steps and targets keep from walls (``robust``: plus the wall margin)."""
-        if self.kind == "robust":
+        """Radii that steps and targets keep from walls (with margins: plus the wall margin)."""
+        if self.rules.margins:
             return np.asarray(robots.radii) + self._margins(robots)[1]
         return np.asarray(robots.radii)
 
@@ -72,8 +84,9 @@ class CellSettings:
         return robust_margins(self.localization, robots.uncertainties)
 
     def effective_uncertainties(self, robots: Robots) -> np.ndarray:
-        """Uncertainties used in the cell formula (zero unless ``buvc`` or ``robust``)."""
-        if self.kind in ("buvc", "robust"):
+        """Uncertainties used in the cell formula (zero unless the kind takes them:
+        ``buvc``, ``robust``)."""
+        if self.rules.uncertainties:
             return np.asarray(robots.uncertainties)
         return np.zeros(robots.n)
 
@@ -105,7 +118,7 @@ class CellSettings:
         smallest = float(np.min(rc))
         if not np.isfinite(smallest):
             return None
-        radii = self.effective_radii(robots) if self.kind == "robust" else robots.radii
+        radii = self.effective_radii(robots) if self.rules.margins else robots.radii
         return np.maximum(smallest / 2.0 - np.asarray(radii), 0.0)
 
 

@@ -184,7 +184,7 @@ class GridEngine:
         if (
             partition is not None
             and getattr(partition, "engine", None) == "grid"
-            and cells.kind == "voronoi"
+            and cells.rules.plain
             and cells.communication_range is None
             and ranges is None
             and not cells.visibility

@@ -41,7 +41,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-KINDS = ("voronoi", "buffered", "buvc", "robust")
+from buvc.config import cell_kinds
+
+KINDS = cell_kinds.CELL_KINDS  # every kind, in the docs' order
 MODELS = ("uniform", "gaussian", "drift")
 DRIFT_PERIOD = 10
 REPORT_SCENARIOS = ("paper-2", "turtlebot-buvc")
@@ -205,7 +207,8 @@ def table(cells: Sequence[dict]) -> str:
     for c in cells:
         lo, hi = c["contact_rate_95"]
         model = c.get("model", "uniform")
-        if model == "gaussian" and c["kind"] == "robust":
+        rules = cell_kinds.KINDS.get(c["kind"])
+        if model == "gaussian" and rules is not None and rules.margins:  # chance-constrained
             model += f" (delta {c.get('delta', 0.01):g})"
         lines.append(
             f"| {c['scenario']} | {model} | {c['kind']} | {c['level']:g} "
