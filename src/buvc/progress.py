@@ -21,6 +21,8 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
+__all__ = ["Progress"]
+
 
 class Progress:
     """A one-line progress bar: iteration/total, cost, mean error and a bar.
@@ -121,11 +123,11 @@ class Progress:
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-def _is_tty(stream) -> bool:
+def _is_tty(stream: object) -> bool:
     isatty = getattr(stream, "isatty", None)
     if isatty is None:
         return False

@@ -4,8 +4,30 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, TypeAlias
 
 from buvc.config.scenario import Scenario
+
+if TYPE_CHECKING:
+    #: What each command's ``register(subparsers)`` receives: ``buvc``'s sub-parsers.
+    Subparsers: TypeAlias = argparse._SubParsersAction[argparse.ArgumentParser]
+
+__all__ = [
+    "add_dds_arguments",
+    "add_foxglove_argument",
+    "add_record_argument",
+    "add_scenario_arguments",
+    "check_record_path",
+    "domain_from_args",
+    "foxglove_address",
+    "load_scenario",
+    "positive_float",
+    "stop_on_signals",
+    "whole_number",
+]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,13 +53,14 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     Errors caused by an override name ``--set`` as their source.
     """
     from buvc.config import load as config
+    from buvc.config.overrides import OVERRIDE
 
     from ..errors import ScenarioError
 
     try:
         return config.load(args.scenario, args.overrides)
     except ScenarioError as e:
-        if e.source != config.OVERRIDE:
+        if e.source != OVERRIDE:
             raise
         raise ScenarioError(e.message, source="--set", key=e.key) from None
 
@@ -91,10 +114,8 @@ def add_record_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def check_record_path(path: str | None):
+def check_record_path(path: str | None) -> Path | None:
     """``--record``'s path, checked before the run: its folder must exist; needs ``mcap``."""
-    from pathlib import Path
-
     from . import UsageError
 
     if path is None:
@@ -111,7 +132,7 @@ def check_record_path(path: str | None):
     return out
 
 
-def whole_number(minimum: int):
+def whole_number(minimum: int) -> Callable[[str], int]:
     """An ``argparse`` type: an integer ``>= minimum``.
 
     >>> whole_number(1)("3")
@@ -174,7 +195,7 @@ def domain_from_args(args: argparse.Namespace) -> int:
     return domain
 
 
-def stop_on_signals():
+def stop_on_signals() -> Callable[[], bool]:
     """Make SIGINT and SIGTERM ask a long-running loop to stop; return the question.
 
     The loop polls the returned function and ends at its next iteration (robots
@@ -184,7 +205,7 @@ def stop_on_signals():
 
     stop = {"now": False}
 
-    def _stop(signum, frame) -> None:
+    def _stop(signum: int, frame: FrameType | None) -> None:
         stop["now"] = True
 
     signal.signal(signal.SIGTERM, _stop)

@@ -18,7 +18,21 @@ import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from buvc.experiments.campaign import Point
+
+__all__ = [
+    "campaign_job",
+    "folder_name",
+    "remove_partial",
+    "run_job",
+    "run_pool",
+    "swap_in",
+]
 
 
 def folder_name(name: str, strategy: str, own: str) -> str:
@@ -95,7 +109,7 @@ def nonconvex_job(job: tuple[str, str, bool]) -> dict:
     return {"nonconvex": measure(name, strategy, visibility, result)}
 
 
-def campaign_job(point) -> dict:
+def campaign_job(point: Point) -> dict:
     """One point of the report's campaign (a worker process): its summary."""
     from buvc.experiments.campaign import run_point
 
@@ -139,7 +153,11 @@ def remove_partial(out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def run_pool(work, workers: int, done):
+def run_pool(
+    work: Iterable[tuple[Callable[[Any], dict], Any]],
+    workers: int,
+    done: Callable[[int, dict], None],
+) -> BaseException | None:
     """Run ``work`` (``(function, argument)`` pairs) in ``workers`` processes, calling
     ``done(k, result)`` as each finishes; return ``None``, or the
     :class:`~buvc.cli.Interrupted` / ``BrokenProcessPool`` that stopped it.

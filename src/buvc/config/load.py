@@ -27,13 +27,12 @@ import numpy as np
 import shapely
 
 from buvc.config import checks as ck
-from buvc.config.builtins import builtin_description as builtin_description
 from buvc.config.builtins import builtin_names, builtin_path
-from buvc.config.overrides import OVERRIDE, apply_overrides, apply_overrides_paths
+from buvc.config.cell_kinds import CELL_KINDS
+from buvc.config.overrides import apply_overrides_paths
 from buvc.config.placement import check_placement
 from buvc.config.safe_yaml import parse_yaml
 from buvc.config.scenario import (
-    CELL_KINDS,
     CONTROLLER_TYPES,
     OBSTACLE_STRATEGIES,
     STOP_RULES,
@@ -78,7 +77,7 @@ OBSTACLE_KINDS = ("circle", "rectangle", "polygon")
 MAX_ITERATIONS = 10**8
 
 
-def _read(source: str | Path | Mapping, base_dir) -> tuple[dict, ck.Ctx, str]:
+def _read(source: str | Path | Mapping, base_dir: str | Path | None) -> tuple[dict, ck.Ctx, str]:
     """The raw mapping of a source, its error context and its default name."""
     if isinstance(source, Mapping):
         base = Path(base_dir) if base_dir is not None else Path.cwd()
@@ -260,7 +259,9 @@ def check_resolution(
     return h
 
 
-def _domain(ctx: ck.Ctx, raw, positions) -> tuple[Polygon, tuple]:
+def _domain(
+    ctx: ck.Ctx, raw: Any, positions: np.ndarray
+) -> tuple[Polygon, tuple[Circle | Polygon, ...]]:
     """The region and, for a ``map`` domain, the obstacles the map holds."""
     if isinstance(raw, Mapping) and "map" in raw:
         ck.mapping(ctx, raw, "domain", ("map",))
@@ -269,7 +270,7 @@ def _domain(ctx: ck.Ctx, raw, positions) -> tuple[Polygon, tuple]:
     return _region(ctx, raw), ()
 
 
-def _region(ctx: ck.Ctx, raw) -> Polygon:
+def _region(ctx: ck.Ctx, raw: Any) -> Polygon:
     d = ck.mapping(ctx, raw, "domain", ("rectangle", "polygon", "holes", "map"))
     kind = ck.exactly_one(ctx, d, "domain", ("rectangle", "polygon"))
     if kind == "rectangle":
@@ -289,7 +290,7 @@ def _region(ctx: ck.Ctx, raw) -> Polygon:
     return region
 
 
-def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
+def _obstacles(ctx: ck.Ctx, raw: Any, region: Polygon) -> tuple[Circle | Polygon, ...]:
     out: list[Circle | Polygon] = []
     circles: list[int] = []  # checked against the region all at once, below
     area = region.to_shapely()
@@ -328,7 +329,7 @@ def _obstacles(ctx: ck.Ctx, raw, region: Polygon) -> tuple:
     return tuple(out)
 
 
-def _density(ctx: ck.Ctx, raw, bounds) -> Density:
+def _density(ctx: ck.Ctx, raw: Any, bounds: tuple[float, float, float, float]) -> Density:
     if raw is None:
         return ConstantDensity()
     if ck.is_number(raw):
@@ -369,7 +370,7 @@ def _density(ctx: ck.Ctx, raw, bounds) -> Density:
         if np.max(rho(np.array([xmin, xmax, xmin, xmax]), np.array([ymin, ymin, ymax, ymax]))) <= 0:
             raise ctx.error(key, "the linear density is zero on the whole region")
         return rho
-    return ArrayDensity(ck.density_array(ctx, v, key), tuple(bounds))
+    return ArrayDensity(ck.density_array(ctx, v, key), bounds)
 
 
 def _density_probes(density: Density, region: Polygon) -> list[tuple[float, float]]:
@@ -391,7 +392,7 @@ def _density_probes(density: Density, region: Polygon) -> list[tuple[float, floa
     return out
 
 
-def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
+def _robots(ctx: ck.Ctx, raw: Any) -> tuple[Robots, list[str]]:
     d = ck.mapping(ctx, raw, "robots", ("defaults", "positions", "list"))
     defaults = ck.mapping(
         ctx,
@@ -444,17 +445,17 @@ def _robots(ctx: ck.Ctx, raw) -> tuple[Robots, list[str]]:
     return Robots(np.array(pos), np.array(radii), np.array(lams), rc, headings), keys
 
 
-def _heading(ctx: ck.Ctx, value, key: str) -> float | None:
+def _heading(ctx: ck.Ctx, value: Any, key: str) -> float | None:
     """A start heading (rad, map frame, from +x counter-clockwise): ``None`` if not given."""
     return None if value is None else ck.number(ctx, value, key, ge=-math.tau, le=math.tau)
 
 
-def _range(ctx: ck.Ctx, value, key: str) -> float | None:
+def _range(ctx: ck.Ctx, value: Any, key: str) -> float | None:
     """A per-robot communication range: ``None`` (not given) or a number > 0."""
     return None if value is None else ck.length(ctx, value, key, gt=0)
 
 
-def _cells(ctx: ck.Ctx, raw) -> CellSettings:
+def _cells(ctx: ck.Ctx, raw: Any) -> CellSettings:
     keys = ("kind", "communication_range", "cell_range", "visibility")
     d = ck.mapping(ctx, raw, "cells", keys)
     kw: dict[str, Any] = {}
@@ -479,7 +480,7 @@ _CONTROLLER_BOUNDS = {
 }
 
 
-def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
+def _controller(ctx: ck.Ctx, raw: Any) -> ControllerSettings:
     d = ck.mapping(ctx, raw, "controller", ("type", *_CONTROLLER_BOUNDS))
     kw: dict[str, Any] = {}
     if "type" in d:
@@ -493,7 +494,7 @@ def _controller(ctx: ck.Ctx, raw) -> ControllerSettings:
     return ControllerSettings(**kw)
 
 
-def _stop(ctx: ck.Ctx, raw, env: Environment) -> StopSettings:
+def _stop(ctx: ck.Ctx, raw: Any, env: Environment) -> StopSettings:
     d = ck.mapping(ctx, raw, "stop", ("tolerance", "max_iterations", "rule"))
     kw: dict[str, Any] = {"tolerance": default_tolerance(env)}
     if "rule" in d:
@@ -507,7 +508,7 @@ def _stop(ctx: ck.Ctx, raw, env: Environment) -> StopSettings:
     return StopSettings(**kw)
 
 
-def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
+def _localization(ctx: ck.Ctx, raw: Any) -> LocalizationSettings:
     keys = ("model", "bound", "sigma", "scale_by_uncertainty", "delta", "drift", "period", "seed")
     d = ck.mapping(ctx, raw, "localization", keys)
     kw: dict[str, Any] = {}
@@ -532,12 +533,13 @@ def _localization(ctx: ck.Ctx, raw) -> LocalizationSettings:
 
 
 __all__ = [
-    "OVERRIDE",
-    "apply_overrides",
+    "DENSITY_KINDS",
+    "MAX_ITERATIONS",
+    "OBSTACLE_KINDS",
+    "TOP_KEYS",
     "build",
-    "builtin_description",
-    "builtin_names",
-    "builtin_path",
     "check_resolution",
+    "default_resolution",
+    "default_tolerance",
     "load",
 ]

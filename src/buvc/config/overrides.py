@@ -17,6 +17,8 @@ from buvc.config import checks as ck
 from buvc.config.safe_yaml import parse_yaml
 from buvc.errors import ScenarioError
 
+__all__ = ["OVERRIDE", "apply_overrides", "apply_overrides_paths"]
+
 OVERRIDE = "<override>"
 """The ``source`` of errors caused by a ``--set`` override."""
 _OVERRIDE_KEY = re.compile(r"^[A-Za-z_][\w-]*(\[\d+\])*(\.[A-Za-z_][\w-]*(\[\d+\])*)*$")
@@ -44,7 +46,9 @@ def apply_overrides(raw: dict, overrides: list[str] | Mapping[str, Any] | None) 
     return apply_overrides_paths(raw, overrides)[0]
 
 
-def apply_overrides_paths(raw: dict, overrides) -> tuple[dict, tuple[str, ...]]:
+def apply_overrides_paths(
+    raw: dict, overrides: list[str] | Mapping[str, Any] | None
+) -> tuple[dict, tuple[str, ...]]:
     """:func:`apply_overrides`, also returning the key paths that were set."""
     out = copy.deepcopy(raw)
     if not overrides:

@@ -39,8 +39,11 @@ import json
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
-KINDS = ("voronoi", "buffered", "buvc", "robust")
+from buvc.config import cell_kinds
+
+KINDS = cell_kinds.CELL_KINDS  # every kind, in the docs' order
 MODELS = ("uniform", "gaussian", "drift")
 DRIFT_PERIOD = 10
 REPORT_SCENARIOS = ("paper-2", "turtlebot-buvc")
@@ -114,7 +117,7 @@ def grid(
     *,
     kinds: Sequence[str] = KINDS,
     models: Sequence[str] = ("uniform",),
-    **settings,
+    **settings: Any,
 ) -> list[Point]:
     """Every (scenario, model, kind, level) point, in that order."""
     levels = list(levels)
@@ -157,14 +160,15 @@ def run_point(
     trials finish (:class:`buvc.experiments.trial_store.TrialStore`) and a rerun resumes.
     """
     from buvc.experiments import montecarlo as mc
+    from buvc.experiments.trial_store import TrialStore, campaign_config
     from buvc.experiments.variants import load
 
     over = point.overrides()
     sc = load(point.scenario, over)
     store = None
     if out is not None:
-        store = mc.TrialStore(
-            Path(out) / sc.name / point.folder(), mc.campaign_config(sc, over), resume=True
+        store = TrialStore(
+            Path(out) / sc.name / point.folder(), campaign_config(sc, over), resume=True
         )
     camp = mc.run_trials(sc, range(point.trials), workers=workers, scheduler=scheduler, store=store)
     if store is not None:
@@ -192,14 +196,6 @@ def run_point(
     }
 
 
-def _level_label(model: str) -> str:
-    return {
-        "uniform": "error <= lambda_i L",
-        "drift": "drift, error <= lambda_i L",
-        "gaussian": "sigma = lambda_i L / 2",
-    }.get(model, model)
-
-
 def table(cells: Sequence[dict]) -> str:
     """The campaign as a Markdown table (one line per point)."""
     lines = [
@@ -211,7 +207,8 @@ def table(cells: Sequence[dict]) -> str:
     for c in cells:
         lo, hi = c["contact_rate_95"]
         model = c.get("model", "uniform")
-        if model == "gaussian" and c["kind"] == "robust":
+        rules = cell_kinds.KINDS.get(c["kind"])
+        if model == "gaussian" and rules is not None and rules.margins:  # chance-constrained
             model += f" (delta {c.get('delta', 0.01):g})"
         lines.append(
             f"| {c['scenario']} | {model} | {c['kind']} | {c['level']:g} "

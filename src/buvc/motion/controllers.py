@@ -20,6 +20,8 @@ import numpy as np
 
 from buvc.config.scenario import ControllerSettings
 
+__all__ = ["MotionState", "desired_steps"]
+
 
 @dataclass(frozen=True, eq=False)
 class MotionState:
@@ -76,7 +78,9 @@ def desired_steps(
     raise ValueError(f"unknown controller type {kind!r}")
 
 
-def _unicycle(settings: ControllerSettings, p, th, targets):
+def _unicycle(
+    settings: ControllerSettings, p: np.ndarray, th: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dt = settings.dt
     d = targets - p
     dist = np.hypot(d[:, 0], d[:, 1])
