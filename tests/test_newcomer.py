@@ -241,3 +241,25 @@ def test_progress_bar_and_run_lines_do_not_share_a_terminal_line(tmp_path):
     lines = [line.rsplit("\r", 1)[-1] for line in screen.replace("\r\n", "\n").split("\n")]
     runs = [line for line in lines if "iterations, cost" in line]
     assert len(runs) == 2 and all(line.startswith("[") for line in runs), lines
+
+
+@pytest.mark.parametrize("after", [0.1, 0.25])
+def test_ctrl_c_while_buvc_swarm_itself_loads(after):
+    """From 0.1 s after launch (the interpreter has started; buvc's package and command
+    modules load), Ctrl-C is one line and status 130: no import's traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    ns = f"early{os.getpid()}x{int(after * 100)}"
+    cmd = [sys.executable, "-m", "buvc", "swarm", "turtlebot-buvc", "--local", "--quiet"]
+    swarm = subprocess.Popen(
+        [*cmd, "--namespace", ns], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    time.sleep(after)
+    swarm.send_signal(signal.SIGINT)
+    _, err = swarm.communicate(timeout=60)
+    assert swarm.returncode == 130 and "Traceback" not in err, err
+    assert err.strip().splitlines() == ["buvc: interrupted"], err

@@ -125,10 +125,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv
         The arguments after the program name (default: ``sys.argv[1:]``).
     """
-    parser = build_parser()
     with warnings.catch_warnings(record=True) as caught, _signals():
         warnings.simplefilter("default")
         try:
+            # Inside the signal handling: the commands' modules load numpy and shapely,
+            # and a Ctrl-C while they load is one line too.
+            parser = build_parser()
             args = parser.parse_args(argv)
             if getattr(args, "run", None) is None:
                 commands = ", ".join(_command_modules())
