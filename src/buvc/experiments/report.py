@@ -197,7 +197,7 @@ def _table2_section(rows: Sequence[Row]) -> list[str]:
         table2(rows),
         "",
         DIFFERENCES,
-        "`seconds` is iterations x dt; `ratio` our iterations over the paper's. "
+        "`simulated s` is iterations x dt (the robots' time, not the computer's); `ratio` our iterations over the paper's. "
         "`cost (ours, whole space)` charges every free point to its nearest robot at the "
         "squared distance capped at the cell range (it falls in every run and, like the "
         "paper's, rises from scenario 1 to 2, where the cost over the cells halves); "
@@ -250,7 +250,7 @@ def report_markdown(
             "",
             "The paper's robots reach their final allocation after 26 s (Sec. 7.2) and "
             "41 s (Sec. 7.3); ours are simulated unicycles at the Burger's limits "
-            "(0.22 m/s, 2.84 rad/s), seconds = iterations x dt.",
+            "(0.22 m/s, 2.84 rad/s), simulated s = iterations x dt.",
             "",
         ]
     if lambdas:
