@@ -197,7 +197,8 @@ def _table2_section(rows: Sequence[Row]) -> list[str]:
         table2(rows),
         "",
         DIFFERENCES,
-        "`simulated s` is iterations x dt (the robots' time, not the computer's); `ratio` our iterations over the paper's. "
+        "`simulated s` is iterations x dt (the robots' time, not the computer's); "
+        "`ratio` our iterations over the paper's. "
         "`cost (ours, whole space)` charges every free point to its nearest robot at the "
         "squared distance capped at the cell range (it falls in every run and, like the "
         "paper's, rises from scenario 1 to 2, where the cost over the cells halves); "
