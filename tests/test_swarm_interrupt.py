@@ -57,6 +57,9 @@ def test_an_early_ctrl_c_is_one_line_and_leaves_nothing_running(after):
             "--namespace",
             ns,
             "--quiet",
+            # never converged, so still running at the latest moment on a fast machine
+            "--set",
+            "stop.tolerance=1e-9",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
