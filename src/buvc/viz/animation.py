@@ -23,6 +23,7 @@ from ..errors import BuvcError
 from . import style
 from .cells import draw_cells, grid_engine
 from .figure import ERROR_FLOOR, strategy_matters
+from .frames import Blit, move_cells, redraw_after, redraw_only
 from .legend import hidden_shown, legend_handles
 
 FIGSIZE = (12.0, 8.0)
@@ -127,7 +128,6 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
 
     sc = result.scenario
     n = sc.robots.n
-    frames: list[np.ndarray] = []
     with matplotlib.rc_context(style.rc()):
         fig = style.new_figure(figsize, dpi)
         spec = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
@@ -148,39 +148,51 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
         first_legend = legend(True)
         width_px = figsize[0] * dpi * 0.55
         step = max(1, int(max(engine.nx, engine.ny) / (1.5 * width_px)))
-        art = None
-        hidden: bool | None = False
-        for count, k in enumerate(indices):
-            if art is not None:
-                for artist in art["dynamic"]:
-                    artist.remove()
-            trails = [result.positions[: k + 1, i] for i in range(n)]
-            art = draw_cells(
-                ax,
-                sc,
-                engine,
-                result.positions[k],
-                result.centroids[k],
-                trails,
-                world=art is None,
-                raster_step=step,
-                label_size=9,
-                smooth=True,
-            )
-            shown = hidden_shown(art["invisible_mask"], engine, sc.environment)
-            hidden = (
-                True if True in (hidden, shown) else (None if None in (hidden, shown) else False)
-            )
-            strategy = f" ({sc.obstacle_strategy} strategy)" if strategy_matters(sc) else ""
+        strategy = f" ({sc.obstacle_strategy} strategy)" if strategy_matters(sc) else ""
+
+        def trails(k: int) -> list[np.ndarray]:
+            return [result.positions[: k + 1, i] for i in range(n)]
+
+        def show(k: int, art: dict, hidden: bool | None) -> bool | None:
             ax.set_title(f"{sc.name}{strategy}: k = {k} / {result.iterations}", fontsize=11)
             _update_series(lines, result, k)
-            if count == 0:
-                ax.set_xlabel("")
-            fig.canvas.draw()
-            if count == 0:
-                # Freeze the layout found for the first frame: no jitter between frames.
-                fig.set_layout_engine("none")
-            frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+            shown = hidden_shown(art["invisible_mask"], engine, sc.environment)
+            return True if True in (hidden, shown) else (None if None in (hidden, shown) else False)
+
+        k = indices[0]
+        art = draw_cells(
+            ax,
+            sc,
+            engine,
+            result.positions[k],
+            result.centroids[k],
+            trails(k),
+            world=True,
+            raster_step=step,
+            label_size=9,
+            smooth=True,
+        )
+        hidden = show(k, art, False)
+        ax.set_xlabel("")
+        fig.canvas.draw()
+        # Freeze the layout found for the first frame: no jitter between frames.
+        fig.set_layout_engine("none")
+        frames = [np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()]
+        if len(indices) > 1:
+            # The map's axis, ticks and spines lie outside the region: only the
+            # world, drawn over the raster, is drawn again with what moves.
+            redrawn = redraw_only(
+                ax, [*art["dynamic"], *art["obstacles"], art["region"], ax.title]
+            )
+            for plot in {id(line.axes): line.axes for line in lines.values()}.values():
+                redrawn += redraw_after(plot, [ln for ln in lines.values() if ln.axes is plot])
+            blit = Blit(fig, redrawn)
+            for k in indices[1:]:
+                move_cells(
+                    art, sc, engine, result.positions[k], result.centroids[k], trails(k), step
+                )
+                hidden = show(k, art, hidden)
+                frames.append(blit.frame())
         if sc.cells.visibility and hidden is not True:
             # No frame hides anything: say so in the legend rather than list a hatching
             # nobody can find. The legend sits alone in the bottom margin, so its new

@@ -269,20 +269,8 @@ def draw_cells(
         import matplotlib.patheffects as pe
 
         halo = [pe.withStroke(linewidth=2.0, foreground="white")]
-        rings = np.array(
-            [
-                style.uncertainty_radius(
-                    float(team.radii[i]), float(team.uncertainties[i]), env.size
-                )
-                if scenario.cells.kind == "buvc"
-                else float(team.radii[i])
-                for i in range(n)
-            ]
-        )
-        anchors, dirs = label_places(positions, rings, centroids, env.size)
+        anchors, has, vas = number_layout(scenario, positions, centroids)
         for i in range(n):
-            ha = "left" if dirs[i, 0] > 0.3 else ("right" if dirs[i, 0] < -0.3 else "center")
-            va = "bottom" if dirs[i, 1] > 0.3 else ("top" if dirs[i, 1] < -0.3 else "center")
             txt = ax.text(
                 anchors[i, 0],
                 anchors[i, 1],
@@ -291,8 +279,8 @@ def draw_cells(
                 color="black",
                 zorder=8,
                 path_effects=halo,
-                ha=ha,
-                va=va,
+                ha=has[i],
+                va=vas[i],
             )
             art["numbers"].append(txt)
     dynamic += [
@@ -307,6 +295,25 @@ def draw_cells(
     if world:
         frame_axes(ax, env)
     return art
+
+
+def number_layout(scenario, positions, centroids) -> tuple[np.ndarray, list[str], list[str]]:
+    """Where the robots' numbers go (:func:`label_places`) and their text alignments."""
+    team = scenario.robots
+    size = scenario.environment.size
+    if scenario.cells.kind == "buvc":
+        rings = np.array(
+            [
+                style.uncertainty_radius(float(r), float(lam), size)
+                for r, lam in zip(team.radii, team.uncertainties, strict=True)
+            ]
+        )
+    else:
+        rings = np.asarray(team.radii, float)
+    anchors, dirs = label_places(positions, rings, centroids, size)
+    ha = ["left" if d > 0.3 else ("right" if d < -0.3 else "center") for d in dirs[:, 0]]
+    va = ["bottom" if d > 0.3 else ("top" if d < -0.3 else "center") for d in dirs[:, 1]]
+    return anchors, ha, va
 
 
 _DIRECTIONS = np.array(
