@@ -184,9 +184,15 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
             redrawn = redraw_only(
                 ax, [*art["dynamic"], *art["obstacles"], art["region"], ax.title]
             )
+            moving = {id(line) for line in lines.values()}
+            over = []
             for plot in {id(line.axes): line.axes for line in lines.values()}.values():
-                redrawn += redraw_after(plot, [ln for ln in lines.values() if ln.axes is plot])
-            blit = Blit(fig, redrawn)
+                tail = redraw_after(plot, [ln for ln in lines.values() if ln.axes is plot])
+                # Still artists after the last moving one go on the layer over them.
+                last = max(k for k, a in enumerate(tail) if id(a) in moving)
+                redrawn += tail[: last + 1]
+                over += tail[last + 1 :]
+            blit = Blit(fig, redrawn, over)
             for k in indices[1:]:
                 move_cells(
                     art, sc, engine, result.positions[k], result.centroids[k], trails(k), step

@@ -69,8 +69,11 @@ def cell_raster(engine, scenario, positions) -> tuple[np.ndarray, np.ndarray, np
     lut[1] = [*style.rgb(style.BUFFER), 1.0]
     lut[2:, :3] = tints
     lut[2:, 3] = 1.0
-    code = np.where(labels >= 0, labels + 2, np.asarray(engine.free, dtype=np.int32))
-    rgba = _to_uint8(lut)[code]
+    code = labels + 2
+    np.copyto(code, engine.free, where=labels < 0)
+    # One 4-byte word a colour: a gather of words, not of (n, 4) rows (7x faster).
+    words = np.ascontiguousarray(_to_uint8(lut)).view(np.uint32).ravel()
+    rgba = np.take(words, code).view(np.uint8).reshape(*labels.shape, 4)
     if invisible.any():
         rows, cols = np.nonzero(invisible)
         x = engine.x0 + (cols + 0.5) * engine.h

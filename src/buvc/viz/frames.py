@@ -67,36 +67,64 @@ class Blit:
     """A figure's background, and frames drawn on it.
 
     ``redrawn`` (artists in draw order) are hidden while the background is
-    drawn, and drawn again on it by :meth:`frame`. The figure's layout must be
-    fixed (``fig.set_layout_engine("none")``) and fully drawn once before.
+    drawn, and drawn again on it by :meth:`frame`. ``over`` are still artists
+    that a full draw paints over the moving ones (legends, spines, titles of
+    the plots): they are drawn once onto a transparent layer, which each frame
+    composites over its moving artists ("over" is associative, so the pixels
+    are a full draw's up to rounding). The figure's layout must be fixed
+    (``fig.set_layout_engine("none")``) and the figure fully drawn once before.
     """
 
-    def __init__(self, fig, redrawn: Sequence):
+    def __init__(self, fig, redrawn: Sequence, over: Sequence = ()):
         from matplotlib.text import Text
 
         self.fig = fig
         self.redrawn = list(redrawn)
-        shown = [a.get_visible() for a in self.redrawn]
+        hidden = [*self.redrawn, *over]
+        shown = [a.get_visible() for a in hidden]
         # A full draw places the axes' titles from their spines and ticks; with the
         # spines hidden it would move them: keep the places of the first draw.
-        texts = [(a, a.get_position()) for a in self.redrawn if isinstance(a, Text)]
-        for a in self.redrawn:
+        texts = [(a, a.get_position()) for a in hidden if isinstance(a, Text)]
+        for a in hidden:
             a.set_visible(False)
-        fig.canvas.draw()
-        self.background = fig.canvas.copy_from_bbox(fig.bbox)
-        for a, v in zip(self.redrawn, shown, strict=True):
+        canvas = fig.canvas
+        canvas.draw()
+        self.background = canvas.copy_from_bbox(fig.bbox)
+        for a, v in zip(hidden, shown, strict=True):
             a.set_visible(v)
         for a, xy in texts:
             a.set_position(xy)
+        self.layer: tuple[slice, slice, np.ndarray, np.ndarray] | None = None
+        if over:
+            renderer = canvas.get_renderer()
+            renderer.clear()
+            for a in over:
+                a.draw(renderer)
+            rgba = np.asarray(renderer.buffer_rgba())
+            rows, cols = np.nonzero(rgba[..., 3])
+            if len(rows):
+                box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+                part = rgba[box].astype(np.float32)
+                alpha = part[..., 3:] / 255.0
+                self.layer = (*box, part[..., :3] * alpha, 1.0 - alpha)
+            canvas.restore_region(self.background)
 
     def frame(self) -> np.ndarray:
-        """The figure now: the background and the redrawn artists, ``(h, w, 3)`` uint8."""
+        """The figure now: the background, the redrawn artists, the layer over them.
+
+        Returns an ``(h, w, 3)`` uint8 array.
+        """
         canvas = self.fig.canvas
         canvas.restore_region(self.background)
         renderer = canvas.get_renderer()
         for a in self.redrawn:
             a.draw(renderer)  # an invisible artist draws nothing
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        out = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        if self.layer is not None:
+            rows, cols, premultiplied, rest = self.layer
+            under = out[rows, cols].astype(np.float32)
+            out[rows, cols] = np.rint(premultiplied + under * rest).astype(np.uint8)
+        return out
 
 
 def move_cells(
