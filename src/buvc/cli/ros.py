@@ -11,6 +11,7 @@ from pathlib import Path
 from . import UsageError
 from ._common import (
     add_dds_arguments,
+    add_foxglove_argument,
     add_record_argument,
     add_scenario_arguments,
     check_record_path,
@@ -18,6 +19,7 @@ from ._common import (
     load_scenario,
     stop_on_signals,
 )
+from ._options import add_distro_argument
 from .run import format_summary
 
 
@@ -53,6 +55,12 @@ def register(subparsers) -> None:
         help="publish cmd_vel as geometry_msgs/TwistStamped (TurtleBot3 on Jazzy)",
     )
     p.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="command each robot through its `buvc watchdog NS` (/NS/buvc/cmd_vel); "
+        "refuse to start while a robot has none (docs/robots.md)",
+    )
+    p.add_argument(
         "--rate", type=float, default=10.0, metavar="HZ", help="control rate (default 10 Hz)"
     )
     p.add_argument(
@@ -85,6 +93,7 @@ def register(subparsers) -> None:
         help="wait at most S s for every robot's first pose (default 30)",
     )
     add_dds_arguments(p, "ROS_DOMAIN_ID, else 0")
+    add_distro_argument(p)
     p.add_argument(
         "--secure",
         metavar="KEYS",
@@ -94,6 +103,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="write metrics.json and summary.md into DIR")
     add_record_argument(p)
+    add_foxglove_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=run)
 
@@ -133,6 +143,7 @@ def settings_from_args(args: argparse.Namespace, n: int):
             names,
             pose=args.pose,
             stamped=args.stamped,
+            watchdog=args.watchdog,
             rate=args.rate,
             max_time=args.max_time,
             pose_timeout=args.pose_timeout,
@@ -172,13 +183,23 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
 
     should_stop = stop_on_signals()  # the loop ends at its next iteration, robots to zero
-    recorder = McapRecorder(record) if record is not None else None
+    from .run import open_live_view
+
+    frames = [f"{ns}/base_footprint" for ns in settings.namespaces]  # as --record's /tf
+    view = open_live_view(scenario, args.foxglove, frames=frames)
+    recorder = McapRecorder(record, distro=args.distro) if record is not None else None
     result, bridge = None, None
     try:
         with RosNode(
-            domain, "local" if args.local else args.config, name="buvc-ros", secure=secure
+            domain,
+            "local" if args.local else args.config,
+            name="buvc-ros",
+            secure=secure,
+            distro=args.distro,
+            node="/buvc_terminal",
         ) as node:
-            bridge = Bridge(scenario, settings, node, recorder=recorder)
+            observe = None if view is None else view.observe
+            bridge = Bridge(scenario, settings, node, recorder=recorder, observe=observe)
             try:
                 result = bridge.run(should_stop)
             except KeyboardInterrupt:  # interrupted while waiting for the robots
@@ -186,6 +207,8 @@ def run(args: argparse.Namespace) -> int:
     except DDSException as e:
         raise UsageError(f"DDS: {e}") from None
     finally:
+        if view is not None:
+            view.close()
         if recorder is not None:
             if result is not None:
                 recorder.attach(
@@ -262,6 +285,13 @@ def add_robot_agent_arguments(p: argparse.ArgumentParser) -> None:
         help="pose source with --ros (default odom)",
     )
     g.add_argument("--stamped", action="store_true", help="cmd_vel as TwistStamped")
+    add_distro_argument(g)
+    g.add_argument(
+        "--watchdog",
+        action="store_true",
+        help="with --ros: command the robot through its `buvc watchdog NS` "
+        "(/NS/buvc/cmd_vel); refuse to start without one",
+    )
     g.add_argument(
         "--rate",
         type=float,
@@ -305,7 +335,12 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         ns = check_namespace(args.ros)
         settings = BridgeSettings(
-            (ns,), pose=args.pose, stamped=args.stamped, rate=args.rate, max_time=args.max_time
+            (ns,),
+            pose=args.pose,
+            stamped=args.stamped,
+            rate=args.rate,
+            max_time=args.max_time,
+            watchdog=args.watchdog,
         )
     except (NamespaceError, BridgeError) as e:
         raise UsageError(f"agent: --ros: {e}") from None
@@ -323,7 +358,13 @@ def run_robot_agent(args: argparse.Namespace, scenario) -> int:
     try:
         with (
             RosNode(
-                domain, config, name=f"buvc-agent-{ns}", secure=secure, enclave=enclave
+                domain,
+                config,
+                name=f"buvc-agent-{ns}",
+                secure=secure,
+                enclave=enclave,
+                distro=args.distro,
+                node=f"/{ns}/buvc_agent",
             ) as node,
             DdsTransport(
                 domain,
