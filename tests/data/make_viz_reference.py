@@ -26,11 +26,12 @@ def shown_frames(count: int) -> list[int]:
 
 
 def main(out: Path) -> None:
+    from PIL import Image
+
     import buvc.config.load
     import buvc.sim
     from buvc.viz import animation
     from buvc.viz.cells import grid_engine
-    from PIL import Image
 
     for name, over in CASES.items():
         r = buvc.sim.run(buvc.config.load.load(name, over))

@@ -1,6 +1,10 @@
 """An animation of a run: cells, robots and trails evolving (GIF, or MP4 with ffmpeg).
 
-Frames are drawn on one pyplot-free Agg figure, then written with pillow (GIF,
+Frames are drawn on one pyplot-free Agg figure: the first whole, the others by
+blitting (:mod:`buvc.viz.frames`: the still parts -- axes, ticks, legends, the
+plots' whole-run curves -- drawn once, the cells raster, robots, rings,
+centroids, numbers, trails and the plots' new points updated in place and
+drawn on them), then written with pillow (GIF,
 one shared 128-colour palette, no dithering, no metadata) or piped as raw RGB
 into ``ffmpeg`` (MP4, bit-exact flags, metadata stripped), so identical runs
 give identical files.
@@ -181,9 +185,7 @@ def _render_frames(result, indices, engine, figsize, dpi) -> list[np.ndarray]:
         if len(indices) > 1:
             # The map's axis, ticks and spines lie outside the region: only the
             # world, drawn over the raster, is drawn again with what moves.
-            redrawn = redraw_only(
-                ax, [*art["dynamic"], *art["obstacles"], art["region"], ax.title]
-            )
+            redrawn = redraw_only(ax, [*art["dynamic"], *art["obstacles"], art["region"], ax.title])
             moving = {id(line) for line in lines.values()}
             over = []
             for plot in {id(line.axes): line.axes for line in lines.values()}.values():
