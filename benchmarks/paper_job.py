@@ -8,7 +8,11 @@ two CPU times (the goal: at most 2). The machine's load average is printed
 before and after: on a shared machine CPU time is the robust figure, wall time
 is not.
 
-Run: ``python benchmarks/paper_job.py [--jobs 2] [--keep DIR] [-- EXTRA ARGS]``;
+With ``--sandwich`` the ``--no-figures`` job runs both before and after the one
+with figures, and the ratio is taken to their mean: a load that changes during
+the run (the machine is shared) then weighs on both sides alike.
+
+Run: ``python benchmarks/paper_job.py [--jobs 2] [--sandwich] [--keep DIR] [-- EXTRA ARGS]``;
 arguments after ``--`` go to both ``buvc paper`` commands (e.g. ``--no-campaign``).
 The ``buvc`` imported is the one the ``PYTHONPATH`` of this script names.
 """
@@ -51,22 +55,28 @@ def main(argv: list[str] | None = None) -> None:
         argv, extra = argv[:cut], argv[cut + 1 :]
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--jobs", type=int, default=2, help="buvc paper --jobs (default 2)")
-    p.add_argument("--keep", metavar="DIR", help="keep the two output folders in DIR")
+    p.add_argument("--keep", metavar="DIR", help="keep the output folders in DIR")
+    p.add_argument(
+        "--sandwich", action="store_true", help="run --no-figures before and after, take the mean"
+    )
     a = p.parse_args(argv)
     base = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="buvc-paper-job."))
     common = ["paper", "--quiet", "--force", "--jobs", str(a.jobs), *extra]
     print(f"load average (1 / 5 / 15 min) before: {load()}  ({os.cpu_count()} cores)")
-    rows = {
-        "figures + animations": measure([*common, "--out", str(base / "figures")]),
-        "--no-figures": measure([*common, "--no-figures", "--out", str(base / "no-figures")]),
-    }
+    plain = [*common, "--no-figures", "--out", str(base / "no-figures")]
+    rows = {}
+    if a.sandwich:
+        rows["--no-figures (before)"] = measure(plain)
+    rows["figures + animations"] = measure([*common, "--out", str(base / "figures")])
+    rows["--no-figures (after)" if a.sandwich else "--no-figures"] = measure(plain)
     print(f"load average (1 / 5 / 15 min) after:  {load()}")
     print()
     print("| buvc paper | CPU user + sys (s) | user | sys | wall (s) |")
     print("|---|---:|---:|---:|---:|")
     for name, r in rows.items():
         print(f"| {name} | {r['cpu']:.1f} | {r['user']:.1f} | {r['sys']:.1f} | {r['wall']:.1f} |")
-    ratio = rows["figures + animations"]["cpu"] / rows["--no-figures"]["cpu"]
+    without = [r["cpu"] for name, r in rows.items() if name.startswith("--no-figures")]
+    ratio = rows["figures + animations"]["cpu"] / (sum(without) / len(without))
     verdict = "met" if ratio <= 2.0 else "NOT met"
     print()
     print(f"CPU with figures / CPU without: {ratio:.2f} (goal at most 2: {verdict})")
