@@ -463,9 +463,12 @@ class Recorder:
         """The run as a :class:`~buvc.core.result.RunResult` (a
         :class:`~buvc.core.result.SwarmResult` when ``masked``; ``extra`` are its further
         fields, e.g. ``events``)."""
-        # Each series' per-iteration rows are released as it is stacked: the record
-        # is held once, not twice, at the end of a long run.
-        arr = {k: np.array(self.rows.pop(k)) for k in list(self.rows)}
+        # A signal can land between two appends of :meth:`record`: every series (and
+        # the alive mask) is cut to the iterations recorded whole.
+        whole = min(len(v) for v in self.rows.values())
+        if self.masked:
+            whole = min(whole, len(self.alive))
+        arr = {k: np.array(v[:whole]) for k, v in self.rows.items()}
         fields = dict(
             scenario=self.scenario if scenario is None else scenario,
             converged=stop.converged,
@@ -480,5 +483,8 @@ class Recorder:
         if not self.masked:
             return RunResult(**fields, **extra)
         return SwarmResult(
-            **fields, alive=np.array(self.alive), partition_ids=tuple(self.partition_ids), **extra
+            **fields,
+            alive=np.array(self.alive[:whole]),
+            partition_ids=tuple(self.partition_ids),
+            **extra,
         )
