@@ -9,6 +9,7 @@ import pytest
 import buvc
 from buvc.config.scenario import StopSettings
 from buvc.core import iteration as core
+from buvc.core import stop_rule
 from buvc.motion.controllers import MotionState, desired_steps
 
 COARSE = ["grid.resolution=0.05"]
@@ -21,10 +22,10 @@ def _sample(k, cost=1.0, err=0.0, moved=1.0, n=3):
 RULE = StopSettings(tolerance=1e-3, max_iterations=100)
 
 
-def _run_rule(samples, settings=RULE, holds=(), rules=core.CONVERGENCE):
+def _run_rule(samples, settings=RULE, holds=(), rules=stop_rule.CONVERGENCE):
     state = core.StopState()
     for s in samples:
-        state = core.update_stop(state, settings, s, hold=s.iteration in holds, rules=rules)
+        state = stop_rule.update_stop(state, settings, s, hold=s.iteration in holds, rules=rules)
         if state.done:
             break
     return state
@@ -33,7 +34,7 @@ def _run_rule(samples, settings=RULE, holds=(), rules=core.CONVERGENCE):
 def test_converges_after_three_low_iterations_not_before():
     state = _run_rule([_sample(k, err=1.0 if k < 5 else 0.0) for k in range(20)])
     assert state.converged and state.done and not state.stalled
-    assert state.stable == core.STABLE_ITERATIONS
+    assert state.stable == stop_rule.STABLE_ITERATIONS
     # Converged at the third low sample: iterations 5, 6, 7.
     assert state.cost == 1.0
 
@@ -49,23 +50,23 @@ def test_falling_cost_or_hold_postpone_convergence():
 
 def test_stall_and_limit():
     stalled = _run_rule([_sample(k, err=1.0, moved=0.0) for k in range(100)])
-    assert stalled.stalled and not stalled.converged and stalled.still == core.STALL_ITERATIONS
+    assert stalled.stalled and not stalled.converged and stalled.still == stop_rule.STALL_ITERATIONS
     limit = _run_rule([_sample(k, err=1.0) for k in range(100)], StopSettings(max_iterations=7))
     assert limit.done and not limit.stalled and not limit.converged
-    assert core.update_stop(limit, StopSettings(), _sample(8)) is limit  # done stays done
+    assert stop_rule.update_stop(limit, StopSettings(), _sample(8)) is limit  # done stays done
 
 
 def test_a_rule_variant_is_a_predicate():
     def every_centroid(settings, state, sample):
         return bool(sample.errors.max() < settings.tolerance)
 
-    rules = {**core.CONVERGENCE, "test-every-centroid": every_centroid}
+    rules = {**stop_rule.CONVERGENCE, "test-every-centroid": every_centroid}
     settings = StopSettings(rule="test-every-centroid")
     s = [core.Sample(k, 1.0, np.array([0.0, 0.5]), np.zeros(2), 1.0) for k in range(10)]
     assert not _run_rule(s, settings, rules=rules).done  # the mean-target rule would converge
     assert _run_rule(s).converged
     with pytest.raises(TypeError):  # the registry itself is read-only
-        core.CONVERGENCE["x"] = every_centroid  # type: ignore[index]
+        stop_rule.CONVERGENCE["x"] = every_centroid  # type: ignore[index]
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +84,7 @@ def test_a_driver_made_of_the_core_equals_the_simulation(paper6):
         part = eng.partition(robots, sc.cells)
         prev = motion.positions if previous is None else previous
         targets, _ = core.choose_targets(sc, part, motion.positions, prev)
-        stop = core.update_stop(
+        stop = stop_rule.update_stop(
             stop, sc.stop, rec.record(robots, motion.headings, targets, part, clipped)
         )
         if not stop.done:

@@ -63,7 +63,7 @@ def test_more_uncertainty_larger_share(lambda_run):
 
 def test_paper_stop_rule_waits_for_every_robot():
     from buvc.config.scenario import StopSettings
-    from buvc.core.iteration import Sample, StopState, update_stop
+    from buvc.core.stop_rule import Sample, StopState, update_stop
 
     # Mean 0.0034 < 5e-3, but one robot 0.01 from its centroid.
     errors = np.array([0.0, 0.0, 0.01])

@@ -17,6 +17,7 @@ import buvc.config.load  # noqa: E402
 import buvc.engines.protocol  # noqa: E402
 import buvc.sim  # noqa: E402
 from buvc import viz  # noqa: E402
+from buvc.core.stop_rule import COST_SETTLED, STABLE_ITERATIONS  # noqa: E402
 from buvc.errors import BuvcError  # noqa: E402
 from buvc.viz import animation, style  # noqa: E402
 
@@ -130,9 +131,9 @@ def stop_rule_iteration(result) -> int | None:
     cost = result.costs
     stable = 0
     for k in range(len(mean)):
-        settled = k == 0 or cost[k - 1] - cost[k] <= buvc.sim.COST_SETTLED * abs(cost[k])
+        settled = k == 0 or cost[k - 1] - cost[k] <= COST_SETTLED * abs(cost[k])
         stable = stable + 1 if mean[k] < tol and settled else 0
-        if stable >= buvc.sim.STABLE_ITERATIONS:
+        if stable >= STABLE_ITERATIONS:
             return k
     return None
 

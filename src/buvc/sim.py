@@ -16,17 +16,15 @@ from collections.abc import Callable
 import numpy as np
 
 from buvc.config.scenario import Scenario
-from buvc.core.iteration import COST_SETTLED as COST_SETTLED  # tests/test_viz.py
-from buvc.core.iteration import STABLE_ITERATIONS as STABLE_ITERATIONS  # tests/test_viz.py
 from buvc.core.iteration import (
     Recorder,
     StopState,
     advance,
     choose_targets,
     outside_own_cells,
-    update_stop,
 )
 from buvc.core.result import RunResult
+from buvc.core.stop_rule import update_stop
 from buvc.engines.protocol import Engine, make_engine
 from buvc.motion.controllers import MotionState
 from buvc.world import localization

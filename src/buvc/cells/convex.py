@@ -26,9 +26,7 @@ from numpy.typing import ArrayLike
 
 from buvc import kernels
 from buvc.cells.certificate import kd_tree, spatial
-from buvc.cells.halfplanes import BOX as BOX  # re-exported for buvc.runtime.agent
-from buvc.cells.halfplanes import box_cells
-from buvc.cells.halfplanes import clip_polygons as clip_polygons  # for buvc.engines.exact
+from buvc.cells.halfplanes import BOX, box_cells
 from buvc.world.robots import per_robot
 
 if TYPE_CHECKING:

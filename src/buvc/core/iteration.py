@@ -15,7 +15,8 @@ iteration, and each part of it lives here, once:
    the whole-space coverage cost, the hidden areas, and an ``alive`` mask for robots
    that are absent);
    it returns the :class:`Sample` the stop rule reads;
-4. :func:`update_stop`: the stop rule, a frozen :class:`StopState` and one update;
+4. :func:`buvc.core.stop_rule.update_stop`: the stop rule, a frozen :class:`StopState`
+   and one update;
 5. :func:`advance`: the controller's step (:func:`buvc.motion.controllers.desired_steps`),
    shortened by :func:`safe_steps` to the robot's convex cell and its safe set, with
    braking when shortened;
@@ -37,8 +38,8 @@ target into its own velocity command. Absent or silent robots are left out of th
 arrays and marked in ``alive``; a driver that clips commands itself passes its own
 ``clipped`` count to :meth:`Recorder.record`.
 
-The stop rule (:class:`StopState`, :func:`update_stop`, its predicates by name in
-:data:`CONVERGENCE`) is :mod:`buvc.core.stop_rule`, re-exported here.
+The stop rule (:class:`StopState`, ``update_stop``, its predicates by name in
+``CONVERGENCE``) is :mod:`buvc.core.stop_rule`.
 
 Examples
 --------
@@ -46,6 +47,7 @@ The whole loop of :func:`buvc.sim.run`, written with the core:
 
 >>> import numpy as np, buvc
 >>> from buvc.core import iteration as core
+>>> from buvc.core.stop_rule import update_stop
 >>> from buvc.motion.controllers import MotionState
 >>> sc = buvc.load("paper-2", ["grid.resolution=0.05", "stop.max_iterations=4"])
 >>> eng = buvc.make_engine(sc)
@@ -56,7 +58,7 @@ The whole loop of :func:`buvc.sim.run`, written with the core:
 ...     part = eng.partition(robots, sc.cells)
 ...     prev = motion.positions if previous is None else previous
 ...     targets, _ = core.choose_targets(sc, part, motion.positions, prev)
-...     stop = core.update_stop(stop, sc.stop, rec.record(robots, motion.headings,
+...     stop = update_stop(stop, sc.stop, rec.record(robots, motion.headings,
 ...                                                       targets, part, clipped))
 ...     if not stop.done:
 ...         previous = motion.positions
@@ -78,18 +80,12 @@ from buvc.cells.convex import padded
 from buvc.config.scenario import Scenario
 from buvc.core.metrics import clearances, coverage_cost, min_pair_gap
 from buvc.core.result import RunResult, SwarmResult
-from buvc.core.stop_rule import CONVERGENCE as CONVERGENCE  # re-exported: drivers use core.*
-from buvc.core.stop_rule import COST_SETTLED as COST_SETTLED
-from buvc.core.stop_rule import STABLE_ITERATIONS as STABLE_ITERATIONS
-from buvc.core.stop_rule import STALL_ITERATIONS as STALL_ITERATIONS
-from buvc.core.stop_rule import STILL as STILL
 from buvc.core.stop_rule import Sample, StopState
-from buvc.core.stop_rule import update_stop as update_stop
 from buvc.motion.controllers import MotionState, desired_steps
 from buvc.motion.safe import safe_steps as motion_safe_steps
-from buvc.motion.safe import walls_of
 from buvc.motion.strategies import obstacle_targets, reachable_all
 from buvc.motion.virtual_centroid import hidden_area_of
+from buvc.world.boundary import walls_of
 from buvc.world.environment import Environment
 from buvc.world.robots import Robots
 

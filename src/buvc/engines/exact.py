@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from buvc.cells.convex import clip_polygons
+from buvc.cells.halfplanes import clip_polygons
 from buvc.config.scenario import CellSettings
 from buvc.engines.partition import Partition
 from buvc.engines.partition_check import check_cells, separated_pairs

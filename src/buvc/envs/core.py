@@ -43,7 +43,7 @@ import numpy as np
 
 from buvc.config.scenario import Scenario
 from buvc.core import iteration as core
-from buvc.core.stop_rule import Sample, StopState
+from buvc.core.stop_rule import Sample, StopState, update_stop
 from buvc.engines.partition import Partition
 from buvc.engines.protocol import Engine, make_engine
 from buvc.world import localization
@@ -232,7 +232,7 @@ def reset_state(
     est = positions + fix.errors
     part, targets = _observe_cells(model, est, est)
     sample = _sample(model, positions, part, targets, None)
-    stop = core.update_stop(StopState(), sc.stop, sample)
+    stop = update_stop(StopState(), sc.stop, sample)
     n = len(positions)
     return EnvState(
         0,
@@ -302,7 +302,7 @@ def step_state(model: Model, state: EnvState, actions) -> EnvState:
     sample = Sample(
         state.iteration + 1, sample.cost, sample.errors, sample.target_errors, sample.moved
     )
-    stop = core.update_stop(state.stop, sc.stop, sample)
+    stop = update_stop(state.stop, sc.stop, sample)
     return EnvState(
         state.iteration + 1,
         positions,

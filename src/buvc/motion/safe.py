@@ -27,8 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from buvc import kernels
-from buvc.world.boundary import HasBoundary, Walls
-from buvc.world.boundary import walls_of as walls_of  # for motion.strategies, core.iteration
+from buvc.world.boundary import HasBoundary, Walls, walls_of
 from buvc.world.robots import per_robot
 
 __all__ = ["cast", "cell_limits", "ray_cast", "safe_step", "safe_steps"]

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from buvc.motion.safe import cast, walls_of
+from buvc.motion.safe import cast
 from buvc.motion.virtual_centroid import virtual_centroid
+from buvc.world.boundary import walls_of
 from buvc.world.environment import Environment
 from buvc.world.robots import per_robot
 

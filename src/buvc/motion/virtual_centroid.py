@@ -52,8 +52,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from buvc.motion.safe import ray_cast
-from buvc.world.boundary import BoundaryPart as BoundaryPart
-from buvc.world.boundary import boundary_pieces
+from buvc.world.boundary import BoundaryPart, boundary_pieces
 from buvc.world.environment import Environment
 
 PERPENDICULAR_DEG = 5.0  # a motion this close to the normal has no tangential sense

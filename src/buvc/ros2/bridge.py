@@ -51,6 +51,7 @@ import numpy as np
 
 from buvc.config.scenario import Scenario
 from buvc.core import iteration as core
+from buvc.core.stop_rule import update_stop
 from buvc.motion.controllers import MotionState
 from buvc.world.robots import Robots
 
@@ -356,7 +357,7 @@ class Bridge:
             self.times.append(now - t0)
             if self.observe is not None:
                 self.observe(rec, part, now - t0)
-            stop = core.update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
+            stop = update_stop(stop, stop_rule, sample, hold=bool(silent.any()))
             publish_view(
                 self.cells_out,
                 self.poses_out,

@@ -47,7 +47,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from buvc.cells.convex import BOX, clip_cells
+from buvc.cells.convex import clip_cells
+from buvc.cells.halfplanes import BOX
 from buvc.config.scenario import CellSettings, Scenario
 from buvc.core.iteration import advance, choose_targets, outside_own_cells
 from buvc.motion.controllers import MotionState, desired_steps

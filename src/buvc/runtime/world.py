@@ -46,9 +46,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from buvc.config.scenario import Scenario
-from buvc.core.iteration import Recorder, StopState, choose_targets, safe_steps, update_stop
+from buvc.core.iteration import Recorder, StopState, choose_targets, safe_steps
 from buvc.core.metrics import clearances
 from buvc.core.result import SwarmResult
+from buvc.core.stop_rule import update_stop
 from buvc.engines.protocol import make_engine
 from buvc.motion.controllers import MotionState, desired_steps
 from buvc.world import localization

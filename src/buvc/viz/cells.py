@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import style
-from .legend import hidden_shown as hidden_shown
-from .legend import legend_handles as legend_handles
+from .legend import hidden_shown, legend_handles
 
 NUMBERS_UP_TO = 20
 """Robots are numbered on the map (as in the bar chart) for teams up to this size."""
