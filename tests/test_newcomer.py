@@ -243,10 +243,11 @@ def test_progress_bar_and_run_lines_do_not_share_a_terminal_line(tmp_path):
     assert len(runs) == 2 and all(line.startswith("[") for line in runs), lines
 
 
-@pytest.mark.parametrize("after", [0.1, 0.25])
+@pytest.mark.parametrize("after", [0.0, 0.15])
 def test_ctrl_c_while_buvc_swarm_itself_loads(after):
-    """From 0.1 s after launch (the interpreter has started; buvc's package and command
-    modules load), Ctrl-C is one line and status 130: no import's traceback."""
+    """Ctrl-C while ``buvc swarm`` itself loads (its command modules are importing numpy,
+    seen in /proc/PID/maps, and ``after`` s later) is one line and status 130: no
+    import's traceback. (Before, an early Ctrl-C printed the import's traceback.)"""
     import os
     import signal
     import subprocess
@@ -258,6 +259,16 @@ def test_ctrl_c_while_buvc_swarm_itself_loads(after):
     swarm = subprocess.Popen(
         [*cmd, "--namespace", ns], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
+    maps = f"/proc/{swarm.pid}/maps"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and swarm.poll() is None:
+        try:
+            with open(maps) as f:
+                if "numpy" in f.read():
+                    break
+        except OSError:
+            break
+        time.sleep(0.002)
     time.sleep(after)
     swarm.send_signal(signal.SIGINT)
     _, err = swarm.communicate(timeout=60)

@@ -54,7 +54,7 @@ def register(subparsers: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print the partition; return the exit status."""
-    from buvc.config.load import check_resolution
+    from buvc.config.grid import check_resolution
 
     from ..preflight import check_exact, check_grid
 
