@@ -35,7 +35,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._cyclone import matched_count, matched_writers, take_raw, writer_guid, writer_user_data
+from ._cyclone import matched_count, take_raw
 from .dds_config import (
     CONFIGS,
     MAX_DOMAIN_ID,
@@ -60,6 +60,7 @@ from .messages import (
 from .tiled import TileEndpoints
 from .tiles import Tiling, robot_pose_topic
 from .transport import EndpointBase, TransportError
+from .writers import WriterTrust, cdr_id
 
 __all__ = [
     "CONFIGS",
@@ -173,9 +174,8 @@ class DdsTransport(EndpointBase):
         self._closed = False
         self._rejections: dict[str, int] = {}
         self._session = session
-        self._trusted: dict[int, bool] = {}
-        self._guids: dict[int, str] = {}
         self._secure = secure is not None
+        self._trust = WriterTrust(None if self._secure else session)
         if role is None and self._secure:
             role = "world" if robot_id is None else "agent"
         if role not in (None, "world", "agent") or (role == "agent" and robot_id is None):
@@ -411,7 +411,7 @@ class DdsTransport(EndpointBase):
             readers += [(("state", None), r) for r in tiles.ready()]
         for (topic, rid), reader in readers:
             if topic in ("control", "pose"):
-                self._learn_writers(reader)
+                self._trust.learn(reader)
             while True:
                 try:
                     batch = take_raw(reader, _TAKE_BATCH)
@@ -427,7 +427,7 @@ class DdsTransport(EndpointBase):
                     if (
                         topic == "pose"
                         and self._pose_for is not None
-                        and _cdr_id(data) not in (self._pose_for, None)
+                        and cdr_id(data) not in (self._pose_for, None)
                     ):
                         continue  # another robot's pose: not for us, not decoded
                     try:
@@ -436,61 +436,16 @@ class DdsTransport(EndpointBase):
                         self._reject("decode")
                         continue
                     if (rid is not None and msg.id != rid) or (
-                        topic in ("control", "pose") and not self._trusted_writer(reader, info)
+                        topic in ("control", "pose") and not self._trust.trusted(reader, info)
                     ):
                         self._reject("wrong_sender")
                         continue
                     if tiles is not None and isinstance(msg, RobotState):
                         tiles.note(msg.position)
-                    out.append((msg, self._source(reader, info)))
+                    out.append((msg, self._trust.source(reader, info)))
                 if len(batch) < _TAKE_BATCH:
                     break
         return out
-
-    def _learn_writers(self, reader: DataReader) -> None:
-        """Note whether each control writer matched now carries this run's session.
-
-        Read while the writer is matched: a world's last ``kill`` may be taken after the
-        world has left (its writer unmatched, its USER_DATA gone).
-        """
-        if self._session is None or self._secure:
-            return
-        try:
-            handles = [h for h in matched_writers(reader) if h not in self._trusted]
-            for handle in handles:
-                data = writer_user_data(reader, handle)
-                if data is not None:
-                    self._trusted[handle] = data == self._session
-        except Exception:  # noqa: BLE001 - unknown writers are asked again at their sample
-            pass
-
-    def _source(self, reader: DataReader, info: Any) -> str | None:
-        """The writer GUID of a sample (hex), learnt once per writer while matched."""
-        handle = int(info.publication_handle)
-        guid = self._guids.get(handle)
-        if guid is None:
-            try:
-                guid = writer_guid(reader, handle)
-            except Exception:  # noqa: BLE001 - unknown writer: no source
-                guid = None
-            if guid is not None:
-                self._guids[handle] = guid
-        return guid
-
-    def _trusted_writer(self, reader: DataReader, info: Any) -> bool:
-        """Whether a control or pose sample comes from a writer of this run's session."""
-        if self._session is None or self._secure:
-            return True  # secure: the permissions let only the world publish controls
-        handle = int(info.publication_handle)
-        if handle not in self._trusted:
-            try:
-                data = writer_user_data(reader, handle)
-            except Exception:  # noqa: BLE001 - unknown: not trusted
-                data = None
-            if data is None:
-                return False  # not matched (yet): ask again next time
-            self._trusted[handle] = data == self._session
-        return self._trusted[handle]
 
     def wait(self, timeout: float) -> bool:
         """Block up to ``timeout`` seconds until something can be polled; ``True`` if so."""
@@ -552,17 +507,3 @@ class DdsTransport(EndpointBase):
         self._dds_topics = {}
         self._participant = None
         self._domain = None
-
-
-def _cdr_id(data: bytes) -> int | None:
-    """The leading ``int32 id`` of a plain-CDR sample (``None`` if it is too short): every
-    buvc message but ``Control`` starts with it, after the 4-byte encapsulation header
-    whose second byte tells the byte order.
-
-    >>> from buvc.comms.messages import Pose
-    >>> _cdr_id(Pose(7, (1.0, 2.0)).to_idl().serialize()), _cdr_id(bytes(2))
-    (7, None)
-    """
-    if len(data) < 8:
-        return None
-    return int.from_bytes(data[4:8], "little" if data[1] & 1 else "big", signed=True)
